@@ -1,0 +1,5 @@
+import sys
+
+from chembt.cli import main
+
+sys.exit(main())

@@ -1,0 +1,67 @@
+"""The ``chembt`` command line: one module per subcommand, dispatched from here.
+
+Each subcommand module ``chembt.cli.<name>`` defines ``add_parser(subparsers)``, which
+adds its parser and sets ``func`` to a function ``(args) -> int``. Modules keep their
+heavy imports inside that function so that ``chembt --help`` stays fast.
+
+Exit codes: 0 done, 2 bad input, 3 no plan, 4 aborted safely. A ChembtError prints its
+message (never a traceback); anything else is a bug and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from chembt import __version__
+from chembt.errors import ChembtError
+
+SUBCOMMANDS = ("validate", "plan", "tree", "run", "skills", "emulate", "devices")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse exits with 2 on bad arguments, as the contract wants; keep it."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="chembt", description="Chemistry experiments on a robot arm, from XDL.")
+    parser.add_argument("--version", action="version", version=f"chembt {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"chembt.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"chembt.cli.{name}":
+                continue  # subcommand not built yet
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ChembtError as exc:
+        print(f"chembt {args.command}: error: {exc}" if "\n" not in str(exc) else str(exc), file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("chembt: interrupted", file=sys.stderr)
+        return 4
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # a bug, not the user's fault
+        if args.debug:
+            raise
+        print(f"chembt {args.command}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
