@@ -1,0 +1,1 @@
+"""Backends: the simulated lab and the real one behind one interface (chembt.backends.base)."""
