@@ -1,0 +1,237 @@
+"""Inverse kinematics: damped least squares with joint limits and random restarts.
+
+The paper used TRAC-IK; this is the same idea on pinocchio. From a seed (the caller's, then
+the robot's home, then uniformly random configurations) a Levenberg-Marquardt step
+``dq = J^T (J J^T + lambda^2 I)^-1 e`` is taken on the world-frame pose error, projected onto
+the joint limits after every step; a restart that stalls or runs out of iterations is
+abandoned for a fresh random seed (TRAC-IK's random restarts). Solutions are collected
+until enough *distinct* ones are found or the time is up.
+
+Objectives:
+
+* ``"pose"``: reach the pose exactly; solutions ordered by their distance to the seed.
+* ``"manipulability"``: reach the pose, then climb Yoshikawa's manipulability
+  ``sqrt(det(J J^T))`` in the task's null space (the self-motion of the redundant arm),
+  keeping the pose; solutions ordered best first. The paper uses this for transport moves.
+* ``upright_tolerance=t``: the target's z axis is the direction the frame's z axis must
+  point in (a vessel's up axis, vertical), its yaw about that axis is free, and the
+  position is exact. The solver drives the tilt to zero (five task rows: position and
+  the two tilt directions) and accepts a result whose tilt is within ``t``.
+
+All solutions respect the joint limits exactly (they are clipped into them).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+POSITION_TOLERANCE_M = 1e-6
+ROTATION_TOLERANCE_RAD = 1e-6
+DISTINCT_RAD = 0.1  # two solutions closer than this (joint-space norm) are the same
+MAX_ITERATIONS = 60
+MAX_STEP_RAD = 0.6
+DAMPING = 1e-3
+
+
+def _rotation_error(R: np.ndarray, R_target: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector that turns R into R_target."""
+    return pin.log3(R_target @ R.T)
+
+
+def _tilt_error(a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, float]:
+    """World-frame rotation vector turning axis a onto axis d, and the angle between them."""
+    cross = np.cross(a, d)
+    s = np.linalg.norm(cross)
+    angle = float(np.arctan2(s, float(a @ d)))
+    if s < 1e-12:
+        if angle < 1.0:
+            return np.zeros(3), angle
+        # antiparallel: any perpendicular axis
+        perp = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(a, [0.0, 1.0, 0.0])
+        return perp / np.linalg.norm(perp) * angle, angle
+    return cross / s * angle, angle
+
+
+class IKProblem:
+    """One IK query bound to a robot's model and the calling thread's pinocchio Data."""
+
+    def __init__(self, robot, target, frame, tool, upright_tolerance,
+                 position_tolerance=POSITION_TOLERANCE_M, rotation_tolerance=ROTATION_TOLERANCE_RAD):
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot._data()
+        self.fid = robot.frame_id(frame)
+        self.target = np.asarray(target, dtype=float)
+        if self.target.shape != (4, 4):
+            raise ValueError(f"IK target must be a 4x4 homogeneous transform, got shape {self.target.shape}")
+        self.tool = None if tool is None else np.asarray(tool, dtype=float)
+        self.upright = upright_tolerance
+        self.lower = robot.lower
+        self.upper = robot.upper
+        self.ptol = position_tolerance
+        self.rtol = rotation_tolerance
+        self.p_target = self.target[:3, 3]
+        self.R_target = self.target[:3, :3]
+        self.axis_target = self.target[:3, 2] / np.linalg.norm(self.target[:3, 2])
+
+    # -- kinematics of the controlled frame ---------------------------------------------
+    def pose_and_jacobian(self, q):
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacement(self.model, self.data, self.fid)
+        J = pin.getFrameJacobian(self.model, self.data, self.fid, LWA)
+        M = self.data.oMf[self.fid]
+        R = M.rotation
+        p = M.translation
+        if self.tool is not None:
+            offset = R @ self.tool[:3, 3]
+            p = p + offset
+            R = R @ self.tool[:3, :3]
+            J = J.copy()
+            J[:3] -= pin.skew(offset) @ J[3:]
+        return R, p, J
+
+    def error(self, R, p, J):
+        """Task error, task Jacobian, position error norm, orientation error (rad)."""
+        e_p = self.p_target - p
+        if self.upright is None:
+            e_r = _rotation_error(R, self.R_target)
+            e = np.concatenate([e_p, e_r])
+            return e, J, float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+        a = R[:, 2]
+        e_r, angle = _tilt_error(a, self.axis_target)
+        # the two directions perpendicular to the frame's axis: rotation about the axis is free
+        u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(a, u)
+        B = np.stack([u, v])
+        e = np.concatenate([e_p, B @ e_r])
+        Jt = np.vstack([J[:3], B @ J[3:]])
+        return e, Jt, float(np.linalg.norm(e_p)), angle
+
+    def converged(self, perr, rerr) -> bool:
+        return perr < self.ptol and rerr < self.rtol
+
+    def acceptable(self, perr, rerr) -> bool:
+        if self.upright is not None:
+            return perr < self.ptol and rerr <= self.upright
+        return self.converged(perr, rerr)
+
+    # -- one damped least-squares descent ------------------------------------------------
+    def descend(self, q, max_iterations=MAX_ITERATIONS):
+        """Iterate from q; return (q, ok) where ok says the pose was reached."""
+        best = np.inf
+        stall = 0
+        perr = rerr = np.inf
+        for _ in range(max_iterations):
+            R, p, J = self.pose_and_jacobian(q)
+            e, Jt, perr, rerr = self.error(R, p, J)
+            if self.converged(perr, rerr):
+                return q, True
+            norm = perr + rerr
+            if norm < best * 0.98:
+                best = norm
+                stall = 0
+            else:
+                stall += 1
+                if stall >= 6:
+                    break
+            A = Jt @ Jt.T
+            A[np.diag_indices_from(A)] += DAMPING**2
+            dq = Jt.T @ np.linalg.solve(A, e)
+            step = np.max(np.abs(dq))
+            if step > MAX_STEP_RAD:
+                dq *= MAX_STEP_RAD / step
+            q = np.clip(q + dq, self.lower, self.upper)
+        R, p, J = self.pose_and_jacobian(q)
+        _, _, perr, rerr = self.error(R, p, J)
+        return q, self.acceptable(perr, rerr)
+
+    # -- manipulability in the null space -----------------------------------------------
+    def manipulability(self, q) -> float:
+        return self.robot.manipulability(q, frame=self.robot.model.frames[self.fid].name, tool=self.tool)
+
+    def manipulability_gradient(self, q, w0, h=1e-6) -> np.ndarray:
+        grad = np.empty(len(q))
+        for i in range(len(q)):
+            dq = q.copy()
+            dq[i] += h
+            grad[i] = (self.manipulability(dq) - w0) / h
+        return grad
+
+    def raise_manipulability(self, q, iterations=15):
+        """Gradient ascent on manipulability projected into the task's null space."""
+        w = self.manipulability(q)
+        alpha = 0.3
+        for _ in range(iterations):
+            R, p, J = self.pose_and_jacobian(q)
+            _, Jt, _, _ = self.error(R, p, J)
+            grad = self.manipulability_gradient(q, w)
+            N = np.eye(len(q)) - np.linalg.pinv(Jt) @ Jt
+            direction = N @ grad
+            norm = np.linalg.norm(direction)
+            if norm < 1e-9:
+                break
+            q_new = np.clip(q + alpha * direction / norm, self.lower, self.upper)
+            q_new, ok = self.descend(q_new, max_iterations=20)
+            w_new = self.manipulability(q_new) if ok else -1.0
+            if ok and w_new > w:
+                q, w = q_new, w_new
+                alpha = min(alpha * 1.5, 0.5)
+            else:
+                alpha *= 0.5
+                if alpha < 1e-3:
+                    break
+        return q, w
+
+
+def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, objective="pose",
+          upright_tolerance=None, rng=None, timeout=0.05, max_restarts=None,
+          position_tolerance=POSITION_TOLERANCE_M, rotation_tolerance=ROTATION_TOLERANCE_RAD):
+    """Solve IK for ``robot``; see :meth:`chembt.robots.Robot.ik`."""
+    if objective not in ("pose", "manipulability"):
+        raise ValueError(f"unknown IK objective {objective!r}: expected 'pose' or 'manipulability'")
+    if n_solutions < 1:
+        raise ValueError("n_solutions must be at least 1")
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    problem = IKProblem(robot, target, frame, tool, upright_tolerance, position_tolerance, rotation_tolerance)
+    # manipulability: gather a few more candidates than asked for, keep the best
+    wanted = n_solutions if objective == "pose" else max(n_solutions, 4)
+    seeds = []
+    if q_seed is not None:
+        seeds.append(np.clip(np.asarray(q_seed, dtype=float), robot.lower, robot.upper))
+    seeds.append(robot.home.copy())
+    deadline = time.perf_counter() + timeout
+    solutions: list[np.ndarray] = []
+    attempts = 0
+    while len(solutions) < wanted:
+        if max_restarts is not None and attempts > max_restarts:
+            break
+        if attempts > 0 and time.perf_counter() > deadline:
+            break
+        q0 = seeds[attempts] if attempts < len(seeds) else robot.random_configuration(rng)
+        attempts += 1
+        q, ok = problem.descend(q0)
+        if not ok:
+            continue
+        if all(np.linalg.norm(q - s) > DISTINCT_RAD for s in solutions):
+            solutions.append(q)
+    if objective == "manipulability":
+        scored = [problem.raise_manipulability(q) for q in solutions]
+        scored.sort(key=lambda item: -item[1])
+        unique: list[np.ndarray] = []
+        for q, _ in scored:
+            if all(np.linalg.norm(q - s) > DISTINCT_RAD for s in unique):
+                unique.append(q)
+        return unique[:n_solutions]
+    if q_seed is not None:
+        seed = np.asarray(q_seed, dtype=float)
+        solutions.sort(key=lambda q: float(np.linalg.norm(q - seed)))
+    return solutions[:n_solutions]
