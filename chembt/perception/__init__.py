@@ -1,0 +1,1 @@
+"""Perception: AprilTag poses from the in-hand camera (apriltag, scene), turbidity (turbidity)."""
