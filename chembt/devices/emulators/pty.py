@@ -1,0 +1,135 @@
+"""Serve an emulator on a pseudo-terminal, so a driver opens a real serial port path.
+
+One thread reads the master side, feeds the emulator, and writes its replies through the
+fault injector. After an injected disconnect the line is cut (the master closed: the
+driver's next read or write fails as with a pulled cable), but the emulated device stays
+powered, so its watchdog still runs.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+import tty
+
+from chembt.devices.emulators.faults import FaultInjector
+
+
+class PtyServer:
+    """``PtyServer(emulator).start()`` -> the slave's path (``/dev/pts/N``); ``stop()`` ends it."""
+
+    def __init__(self, emulator, faults: FaultInjector | None = None, poll_s: float = 0.01,
+                 on_traffic=None):
+        self.emulator = emulator
+        self.faults = faults or FaultInjector()
+        self.poll_s = poll_s
+        self.on_traffic = on_traffic  # (direction "rx"/"tx", bytes) for recordings
+        self.path: str | None = None
+        self.connected = False
+        self.commands = 0
+        self._master = self._slave = -1
+        self._pending: list[tuple[float, bytes]] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    def start(self) -> str:
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no echo, no CR/LF translation: bytes pass as they are
+        tty.setraw(self._master)
+        self.path = os.ttyname(self._slave)
+        self.connected = True
+        self._thread = threading.Thread(target=self._serve, name=f"emulator {self.path}", daemon=True)
+        self._thread.start()
+        return self.path
+
+    def _serve(self) -> None:
+        try:
+            while not self._stop.is_set():
+                if self.connected:
+                    self._exchange()
+                else:
+                    time.sleep(self.poll_s)
+                self.emulator.poll()
+        except BaseException as exc:  # keep it for the test or CLI that owns the server
+            self.error = exc
+
+    def _exchange(self) -> None:
+        ready, _, _ = select.select([self._master], [], [], self.poll_s)
+        if ready:
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:
+                data = b""
+            if data:
+                self._traffic("rx", data)
+                for command, reply in self.emulator.receive(data):
+                    self.commands += 1
+                    decision = self.faults.decide(command, reply)
+                    if decision.disconnect:
+                        self.disconnect()
+                        return
+                    if decision.reply is not None:
+                        self._pending.append((time.monotonic() + decision.delay_s, decision.reply))
+        now = time.monotonic()
+        due = [item for item in self._pending if item[0] <= now]
+        if due:
+            self._pending = [item for item in self._pending if item[0] > now]
+            for _, reply in sorted(due, key=lambda item: item[0]):
+                try:
+                    os.write(self._master, reply)
+                    self._traffic("tx", reply)
+                except OSError:
+                    pass
+
+    def _traffic(self, direction: str, data: bytes) -> None:
+        if self.on_traffic is not None:
+            self.on_traffic(direction, data)
+
+    def disconnect(self) -> None:
+        """Cut the line: the driver side sees a dead port from now on."""
+        self.connected = False
+        self._pending.clear()
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._master = self._slave = -1
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self.connected:
+            self.disconnect()
+
+
+def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, lock=None, **options):
+    """Serve ``device`` (a Hotplate or Balance: a standalone model or the simulator's twin)
+    on a new pseudo-terminal with the matching protocol; returns ``(port_path, stop)``.
+
+    ``clock`` (a callable or a base.Clock) times the watchdog; by default the device's own
+    ``clock`` when it has one, else wall time. ``lock`` is held while the emulator calls the
+    device: pass the one the simulator holds while it steps.
+    """
+    from chembt.backends.base import Balance, Hotplate
+    from chembt.devices.emulators.ika import NamurEmulator
+    from chembt.devices.emulators.sartorius import SbiEmulator
+
+    if clock is None:
+        clock = getattr(device, "clock", None)
+    if clock is not None and hasattr(clock, "now"):
+        clock = clock.now
+    if clock is not None and not callable(clock):
+        clock = None
+    if isinstance(device, Hotplate):
+        emulator = NamurEmulator(device, clock=clock, lock=lock, **options)
+    elif isinstance(device, Balance):
+        emulator = SbiEmulator(device, clock=clock, lock=lock, **options)
+    else:
+        raise TypeError(f"serve_over_serial needs a Hotplate or a Balance, not {type(device).__name__}")
+    server = PtyServer(emulator, faults)
+    return server.start(), server.stop

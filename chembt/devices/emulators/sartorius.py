@@ -1,0 +1,59 @@
+"""A byte-exact Sartorius Entris: SBI commands in, 16- or 22-character lines out, a Balance behind it."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+from chembt.backends.base import Balance
+from chembt.devices import sbi
+
+
+class SbiEmulator:
+    """Turns received bytes into replies for one balance model.
+
+    ``identifier`` None gives 16-character lines; "N" or "G" gives 22 with that identifier.
+    Key lock (ESC O / ESC R) only affects the keypad, so it changes nothing on the wire.
+    """
+
+    protocol = "sbi"
+
+    def __init__(self, device: Balance, identifier: str | None = None, decimals: int = 2,
+                 identity: dict | None = None, settings=None,
+                 clock: Callable[[], float] | None = None, lock: threading.Lock | None = None):
+        self.device = device
+        self.identifier = identifier
+        self.decimals = decimals
+        self.identity = identity or getattr(device, "ident", None) or {
+            "model": "BCE224I-1S", "serial": "0000000000", "software": "00-00-00"}
+        self.settings = settings or sbi.SETTINGS
+        self.clock = clock or time.monotonic
+        self.lock = lock or threading.Lock()
+        self.keys_locked = False
+        self._buffer = bytearray()
+
+    def receive(self, data: bytes) -> list[tuple[str, bytes | None]]:
+        self._buffer += data
+        return [(name, self.handle(name)) for name in sbi.split_commands(self._buffer)]
+
+    def handle(self, name: str) -> bytes | None:
+        with self.lock:
+            if name == "print":
+                reading = self.device.read()
+                return sbi.format_reading(reading.value, reading.unit, reading.stable, reading.status,
+                                          self.decimals, self.identifier)
+            if name in ("model", "serial", "software"):
+                return sbi.format_text(self.identity[name])
+            if name in ("tare", "tare_zero"):
+                self.device.tare()
+            elif name == "zero":
+                self.device.zero()
+            elif name == "restart":
+                self.device.zero()
+            elif name in ("lock", "unlock"):
+                self.keys_locked = name == "lock"
+        return None
+
+    def poll(self) -> None:
+        """A balance has no watchdog."""
