@@ -113,8 +113,8 @@ class Step:
         fields = self.attributes()
         parts = [self.name]
         for name, value in self.values().items():
-            if value is False or name == "comment":
-                continue
+            if name == "comment" or (value is False and fields[name].default is False):
+                continue  # a False that is the default says nothing
             parts.append(f"{name}={format_value(value, fields[name].metadata['kind'])}")
         return " ".join(parts)
 
@@ -703,8 +703,6 @@ class Repeat(Step):
             head = f"Repeat for {spec}"
         elif self.monitor is not None:
             head = f"Repeat until {self.monitor.describe()}"
-            if self.max_iterations:
-                head += f" (at most {self.max_iterations} times)"
         else:
             head = "Repeat"
         return f"{head}: {len(self.body)} steps"
