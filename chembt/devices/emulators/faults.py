@@ -1,4 +1,5 @@
-"""Fault injection for the emulators: dropped replies, garbled bytes, late replies, a disconnect.
+"""Fault injection for the emulators: dropped replies, garbled bytes, late replies, a disconnect,
+and commands lost on the way (the device never acts on them).
 
 Faults are rules on the stream of commands the emulator receives: each rule matches a
 command name (or every command), skips the first ``after`` matches and then hits
@@ -11,7 +12,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass, field
 
-KINDS = ("drop", "garble", "late", "disconnect")
+KINDS = ("drop", "garble", "late", "disconnect", "lose")  # lose: the command never arrives
 
 
 @dataclass
@@ -60,10 +61,20 @@ class FaultInjector:
         self.random = random.Random(seed)
         self.log: list[tuple[str, str]] = []  # (command, fault) for every fault applied
 
+    def arrives(self, command: str) -> bool:
+        """False when a "lose" rule swallows this command before the device sees it."""
+        lost = False
+        for rule in self.faults:
+            if rule.kind == "lose" and rule.hits(command):
+                lost = True
+        if lost:
+            self.log.append((command, "lose"))
+        return not lost
+
     def decide(self, command: str, reply: bytes | None) -> Decision:
         kind, delay = None, 0.0
         for rule in self.faults:
-            if rule.hits(command) and kind is None:
+            if rule.kind != "lose" and rule.hits(command) and kind is None:
                 kind, delay = rule.kind, rule.delay_s
         if kind is None and reply is not None:
             for rate_kind, rate in self.rates.items():

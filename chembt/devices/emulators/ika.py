@@ -42,8 +42,11 @@ class NamurEmulator:
 
     # --- framing -----------------------------------------------------------------------
 
-    def receive(self, data: bytes) -> list[tuple[str, bytes | None]]:
-        """Every complete line in ``data`` (with what came before) -> (command name, reply or None)."""
+    def receive(self, data: bytes, arrives=None) -> list[tuple[str, bytes | None]]:
+        """Every complete line in ``data`` (with what came before) -> (command name, reply or None).
+
+        ``arrives(name)`` False means the command was lost on the way (fault injection).
+        """
         self._buffer += data
         out = []
         while True:
@@ -59,6 +62,9 @@ class NamurEmulator:
             if parsed is None:
                 continue
             name, params = parsed
+            if arrives is not None and not arrives(name):
+                out.append((name, None))
+                continue
             out.append((name, self.handle(name, params)))
 
     # --- the firmware --------------------------------------------------------------------

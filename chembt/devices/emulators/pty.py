@@ -65,7 +65,7 @@ class PtyServer:
                 data = b""
             if data:
                 self._traffic("rx", data)
-                for command, reply in self.emulator.receive(data):
+                for command, reply in self.emulator.receive(data, self.faults.arrives):
                     self.commands += 1
                     decision = self.faults.decide(command, reply)
                     if decision.disconnect:

@@ -33,9 +33,11 @@ class SbiEmulator:
         self.keys_locked = False
         self._buffer = bytearray()
 
-    def receive(self, data: bytes) -> list[tuple[str, bytes | None]]:
+    def receive(self, data: bytes, arrives=None) -> list[tuple[str, bytes | None]]:
+        """Every complete command -> (name, reply or None); ``arrives(name)`` False loses it."""
         self._buffer += data
-        return [(name, self.handle(name)) for name in sbi.split_commands(self._buffer)]
+        return [(name, self.handle(name) if arrives is None or arrives(name) else None)
+                for name in sbi.split_commands(self._buffer)]
 
     def handle(self, name: str) -> bytes | None:
         with self.lock:
