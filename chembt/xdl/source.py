@@ -184,10 +184,11 @@ def parse_source(data: bytes | str, name: str) -> Source:
         line, column = exc.position if exc.position else (exc.lineno, None)
         message = exc.msg or str(exc)
         message = re.sub(r",? line \d+, column \d+$", "", message)
+        last_line = text.rstrip().count("\n") + 1
         if "Excessive depth" in message:
             message = f"elements are nested too deeply (more than {MAX_DEPTH} levels)"
-        elif "Premature end of data" in message or "EndTag" in message or "end of data" in message.lower():
-            message = f"malformed XML, the document ends too early (truncated?): {message}"
+        elif "Premature end of data" in message or (line or 0) >= last_line:
+            message = f"malformed XML: the document ends before its elements are closed (truncated?): {message}"
         else:
             message = f"malformed XML: {message}"
         raise _error(name, message, line or None, column or None) from None
