@@ -58,6 +58,13 @@ class ServoMount:
     fingers close horizontally (hand y is horizontal), and the mount keeps Franka's -45 deg
     yaw of the hand, so panda_joint7 = pi/4 points the approach along the base's +x axis.
 
+    Offsets: the servo's axis is 60 mm below the flange face (a 31 mm bracket above the
+    58.5 mm servo body) and the hand sits 50 mm in front of the horn (an adapter plate):
+    the Franka Hand is 0.2 m wide, and nearer the flange its ends would sweep into links 6
+    and 7 as the servo rolls it (with the axis 40 mm below the flange, every servo angle
+    beyond +-0.9 rad at the home pose collided); at these offsets the hand rolls through
+    the whole +-2 rad at the home pose without touching the arm.
+
     Limits (the XM540-W150 datasheet: 360 deg position range, about 53 rpm = 5.5 rad/s
     no-load at 12 V, stall torque 7.3 N m; profile acceleration and jerk are not published
     as such): +-2.0 rad is enough to empty a beaker in either direction (a pour needs about
@@ -68,8 +75,8 @@ class ServoMount:
     the acceleration bound for the jerk).
     """
 
-    axis_below_flange_m: float = 0.040
-    horn_to_hand_m: float = 0.010
+    axis_below_flange_m: float = 0.060
+    horn_to_hand_m: float = 0.050
     body_size_m: tuple = (0.0585, 0.0335, 0.044)  # along servo x (= flange axis), y, z (= servo axis)
     bracket_thickness_m: float = 0.011
     mass_kg: float = 0.165 + 0.060  # servo + bracket and adapter plate

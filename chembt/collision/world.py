@@ -1,0 +1,415 @@
+"""CollisionWorld: the robot, what it holds and the scene, as python-fcl objects.
+
+See the package docstring (:mod:`chembt.collision`) for the interface. How a check runs:
+pinocchio places the joints, every robot shape's world pose is one batched matrix product,
+its world bounding box is compared with every scene object's (inflated by the margin) in
+one numpy expression, and only the pairs whose boxes overlap go to fcl (``collide``, and
+``distance`` when a margin is set). Self-collision works the same way over the pairs that
+are not filtered out.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+import pinocchio as pin
+
+from chembt.collision.geometry import Shape, robot_shapes
+
+ATTACHED = "attached"  # the group name of the held object in allow()/disallow()
+ROBOT = "robot"  # the group name of every robot link
+FINGER_LINKS = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
+DEFAULT_MARGIN_M = 0.0
+
+
+def _fcl_geometry(kind: str, dims) -> fcl.CollisionGeometry:
+    if kind == "box":
+        return fcl.Box(*[float(v) for v in dims])
+    if kind == "cylinder":
+        return fcl.Cylinder(float(dims[0]), float(dims[1]))
+    if kind == "capsule":
+        return fcl.Capsule(float(dims[0]), float(dims[1]))
+    if kind == "sphere":
+        return fcl.Sphere(float(dims[0]))
+    raise ValueError(f"unknown collision shape {kind!r}: expected box, cylinder, capsule or sphere")
+
+
+def _half_extents(kind: str, dims) -> np.ndarray:
+    if kind == "sphere":
+        return np.full(3, float(dims[0]))
+    return Shape("", kind, tuple(dims), np.eye(4)).half_extents
+
+
+def _check_pose(T, what: str) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"{what}: pose must be a 4x4 transform, got shape {T.shape}")
+    return T
+
+
+def _transform(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+@dataclass
+class SceneObject:
+    name: str
+    kind: str
+    dims: tuple
+    pose: np.ndarray  # 4x4 of the shape's centre (cylinder axis along z)
+    obj: fcl.CollisionObject
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass
+class Attached:
+    name: str
+    kind: str
+    dims: tuple
+    T_frame_object: np.ndarray  # the object's centre in the frame it hangs from (tcp by default)
+    frame: str
+    allowed_links: tuple
+
+
+class CollisionWorld:
+    """The robot against itself, its held object and the scene, checked with python-fcl."""
+
+    def __init__(self, robot, lab=None, margin: float = DEFAULT_MARGIN_M, self_collision: bool = True):
+        self.robot = robot
+        self.margin = float(margin)
+        self.self_collision = self_collision
+        model = robot.model
+        self._shapes: list[Shape] = list(robot_shapes(str(robot.urdf_path)))
+        self.link_names = [s.link for s in self._shapes]
+        joints, locals_ = [], []
+        for shape in self._shapes:
+            frame = model.frames[model.getFrameId(shape.link)]
+            joints.append(frame.parentJoint)
+            locals_.append(frame.placement.homogeneous @ shape.T_link_shape)
+        self._joint_of = np.array(joints)
+        self._T_joint_shape = np.array(locals_)
+        self._half = np.array([s.half_extents for s in self._shapes])
+        self._scene: dict[str, SceneObject] = {}
+        self._attached: Attached | None = None
+        self._allowed: set[frozenset] = {frozenset(("panda_link0", "table"))}
+        self._local = threading.local()
+        self._self_pairs = self._default_self_pairs()
+        self._dirty = True
+        if lab is not None:
+            self.add_lab(lab)
+
+    # -- construction ------------------------------------------------------------------------
+    @classmethod
+    def from_lab(cls, robot, lab, margin: float = DEFAULT_MARGIN_M) -> "CollisionWorld":
+        """A world holding the lab's table (a box below z = 0), devices (boxes) and vessels (cylinders)."""
+        return cls(robot, lab, margin=margin)
+
+    def add_lab(self, lab) -> None:
+        table = lab.table
+        T = np.eye(4)
+        T[:3, 3] = [table.center_xy[0], table.center_xy[1], -table.thickness_m / 2]
+        self.add_box("table", T, (table.size_m[0], table.size_m[1], table.thickness_m))
+        for device in lab.devices.values():
+            T = device.pose.copy()
+            T[:3, 3] = T[:3, :3] @ np.array([0.0, 0.0, device.size_m[2] / 2]) + T[:3, 3]
+            self.add_box(device.id, T, device.size_m)
+        for vessel in lab.vessels.values():
+            self.add_vessel(vessel)
+
+    def add_vessel(self, vessel, pose: np.ndarray | None = None) -> None:
+        """A vessel as a cylinder standing on its bottom-centre pose (the layout's, or ``pose``)."""
+        bottom = _check_pose(vessel.pose if pose is None else pose, vessel.id)
+        T = bottom.copy()
+        T[:3, 3] = bottom[:3, :3] @ np.array([0.0, 0.0, vessel.height_m / 2]) + bottom[:3, 3]
+        self.add_cylinder(vessel.id, T, (vessel.radius_m, vessel.height_m))
+
+    def add_box(self, name: str, T, dims) -> None:
+        """A box of sizes (x, y, z) m centred at pose T."""
+        self._add(name, "box", tuple(float(v) for v in dims), T)
+
+    def add_cylinder(self, name: str, T, dims) -> None:
+        """A cylinder (radius, height) m centred at pose T, its axis along T's z."""
+        self._add(name, "cylinder", tuple(float(v) for v in dims), T)
+
+    def _add(self, name: str, kind: str, dims: tuple, T) -> None:
+        if name in (ROBOT, ATTACHED) or name in self.link_names:
+            raise ValueError(f"scene object name {name!r} is reserved")
+        if any(d <= 0 for d in dims):
+            raise ValueError(f"scene object {name!r}: sizes must be positive, got {dims}")
+        T = _check_pose(T, name)
+        obj = fcl.CollisionObject(_fcl_geometry(kind, dims), _transform(T))
+        record = SceneObject(name, kind, dims, T.copy(), obj, *self._aabb(T, _half_extents(kind, dims)))
+        self._scene[name] = record
+        self._dirty = True
+
+    @staticmethod
+    def _aabb(T: np.ndarray, half: np.ndarray):
+        ext = np.abs(T[:3, :3]) @ half
+        return T[:3, 3] - ext, T[:3, 3] + ext
+
+    def set_pose(self, name: str, T) -> None:
+        """Move scene object ``name`` (its centre) to pose T."""
+        record = self._get(name)
+        T = _check_pose(T, name)
+        record.pose = T.copy()
+        record.obj.setTransform(_transform(T))
+        record.lo, record.hi = self._aabb(T, _half_extents(record.kind, record.dims))
+        self._dirty = True
+
+    def remove(self, name: str) -> None:
+        self._get(name)
+        del self._scene[name]
+        self._dirty = True
+
+    def _get(self, name: str) -> SceneObject:
+        try:
+            return self._scene[name]
+        except KeyError:
+            raise KeyError(f"no scene object {name!r}; the scene holds {sorted(self._scene)}") from None
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._scene)
+
+    def pose(self, name: str) -> np.ndarray:
+        return self._get(name).pose.copy()
+
+    # -- allowed contacts --------------------------------------------------------------------
+    def allow(self, a: str, b: str) -> None:
+        """Ignore contact between a and b (link names, scene names, "robot", "attached")."""
+        self._allowed.add(frozenset((a, b)))
+        self._dirty = True
+
+    def disallow(self, a: str, b: str) -> None:
+        self._allowed.discard(frozenset((a, b)))
+        self._dirty = True
+
+    def _is_allowed(self, a: str, b: str, a_is_robot: bool) -> bool:
+        group = ATTACHED if a == ATTACHED else ROBOT
+        return (frozenset((a, b)) in self._allowed or (a_is_robot and frozenset((group, b)) in self._allowed))
+
+    # -- the held object -----------------------------------------------------------------
+    def attach(self, name: str, T_grasped_object, geometry=None, T_tcp_grasped=None, frame: str = "tcp",
+               allowed_links=FINGER_LINKS) -> None:
+        """Hang an object from the hand: its centre at T_tcp_grasped @ T_grasped_object in ``frame``.
+
+        ``geometry`` is ("cylinder", (radius, height)) or ("box", (x, y, z)); when None the
+        scene object ``name`` (which is then removed from the scene) gives it. Contact with
+        ``allowed_links`` (the hand and fingers that hold it) is ignored.
+        """
+        if geometry is None:
+            record = self._get(name)
+            kind, dims = record.kind, record.dims
+            self.remove(name)
+        else:
+            kind, dims = geometry[0], tuple(float(v) for v in geometry[1])
+            _fcl_geometry(kind, dims)
+        T = _check_pose(T_grasped_object, name)
+        if T_tcp_grasped is not None:
+            T = _check_pose(T_tcp_grasped, "T_tcp_grasped") @ T
+        self.robot.frame_id(frame)
+        self._attached = Attached(name, kind, dims, T, frame, tuple(allowed_links))
+        self._dirty = True
+
+    def attach_vessel(self, vessel, grasp) -> None:
+        """Take ``vessel`` (a layout Vessel) out of the scene into the hand with a SideGrasp."""
+        T_grasped_centre = grasp.T_grasped_bottom.copy()
+        T_grasped_centre[2, 3] += vessel.height_m / 2
+        if vessel.id in self._scene:
+            self.remove(vessel.id)
+        self.attach(vessel.id, T_grasped_centre, ("cylinder", (vessel.radius_m, vessel.height_m)),
+                    T_tcp_grasped=grasp.T_tcp_grasped)
+
+    @property
+    def attached(self) -> str | None:
+        return None if self._attached is None else self._attached.name
+
+    def detach(self, q=None) -> np.ndarray | None:
+        """Let go of the held object; with q, it stays in the scene where it is at q (pose returned)."""
+        held = self._attached
+        if held is None:
+            return None
+        self._attached = None
+        self._dirty = True
+        if q is None:
+            return None
+        T = self.robot.fk(q, held.frame) @ held.T_frame_object
+        self._add(held.name, held.kind, held.dims, T)
+        return T
+
+    # -- bookkeeping -------------------------------------------------------------------------
+    def _default_self_pairs(self) -> list[tuple[int, int]]:
+        """Pairs of links that are checked: not on the same or adjacent joints, not touching at home."""
+        parents = self.robot.model.parents
+        pairs = []
+        for i in range(len(self._shapes)):
+            for k in range(i + 1, len(self._shapes)):
+                a, b = int(self._joint_of[i]), int(self._joint_of[k])
+                if a == b or parents[a] == b or parents[b] == a:
+                    continue
+                pairs.append((i, k))
+        self._self_pairs = pairs
+        home = [p for p in pairs if self._pair_collides(self._robot_transforms(self.robot.home), p)]
+        return [p for p in pairs if p not in home]
+
+    def _rebuild(self) -> None:
+        """Masks of the pairs to check after the scene, the held object or the allowed set changed."""
+        names = list(self._scene)
+        self._scene_names = names
+        self._scene_objs = [self._scene[n].obj for n in names]
+        lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - self.margin
+        hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + self.margin
+        # a robot box [lo, -hi] overlaps a scene box when it is <= [hi, -lo] in all six entries
+        self._scene_box = np.concatenate([hi, -lo], axis=1)
+        rows = self.link_names + ([ATTACHED] if self._attached else [])
+        mask = np.ones((len(rows), len(names)), dtype=bool)
+        for g, row in enumerate(rows):
+            for s, name in enumerate(names):
+                if self._is_allowed(row, name, True):
+                    mask[g, s] = False
+        self._scene_mask = mask
+        self_pairs = list(self._self_pairs) if self.self_collision else []
+        if self._attached is not None:
+            g = len(self.link_names)
+            for i, link in enumerate(self.link_names):
+                if link in self._attached.allowed_links or self._is_allowed(ATTACHED, link, False):
+                    continue
+                self_pairs.append((i, g))
+        self._pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
+        half = self._half
+        if self._attached is not None:
+            half = np.vstack([half, _half_extents(self._attached.kind, self._attached.dims)])
+        self._rows_half = half[:, :, None]
+        self._rows = self.link_names + ([ATTACHED] if self._attached else [])
+        self._dirty = False
+
+    def _robot_objects(self) -> list[fcl.CollisionObject]:
+        """This thread's fcl objects for the robot's shapes (their transforms are set per check)."""
+        objs = getattr(self._local, "objs", None)
+        if objs is None:
+            objs = [fcl.CollisionObject(_fcl_geometry(s.kind, s.dims), fcl.Transform()) for s in self._shapes]
+            self._local.objs = objs
+        held = self._attached
+        if held is not None:
+            key = (held.kind, held.dims)
+            if getattr(self._local, "held_key", None) != key:
+                self._local.held_obj = fcl.CollisionObject(_fcl_geometry(held.kind, held.dims), fcl.Transform())
+                self._local.held_key = key
+            return objs + [self._local.held_obj]
+        return objs
+
+    def _robot_transforms(self, q) -> np.ndarray:
+        """World poses (G, 4, 4) of the robot's shapes, plus the held object's last."""
+        robot = self.robot
+        data = robot._data()
+        q = robot._q(q)
+        pin.forwardKinematics(robot.model, data, q)
+        oMi = data.oMi
+        # tolist() then .homogeneous is ~3x faster than indexing data.oMi joint by joint
+        joints = np.array([M.homogeneous for M in oMi.tolist()])
+        W = joints[self._joint_of] @ self._T_joint_shape
+        held = self._attached
+        if held is not None:
+            fid = robot.frame_id(held.frame)
+            frame = robot.model.frames[fid]
+            T = oMi[frame.parentJoint].homogeneous @ frame.placement.homogeneous @ held.T_frame_object
+            W = np.concatenate([W, T[None]], axis=0)
+        return W
+
+    def _pair_collides(self, W, pair, objs=None) -> bool:
+        objs = objs or self._robot_objects()
+        i, k = pair
+        objs[i].setTransform(_transform(W[i]))
+        objs[k].setTransform(_transform(W[k]))
+        return self._narrow(objs[i], objs[k])
+
+    _request = fcl.CollisionRequest()
+    _result = fcl.CollisionResult()  # collide() returns this call's contact count; the result is not read
+
+    def _narrow(self, a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
+        if fcl.collide(a, b, self._request, self._result):
+            return True
+        if self.margin > 0:
+            d = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())
+            return d < self.margin
+        return False
+
+    # -- queries ---------------------------------------------------------------------------
+    def contacts(self, q, first: bool = False) -> list[tuple[str, str]]:
+        """The pairs (robot link or "attached", scene object or link) in contact (within the margin) at q."""
+        if self._dirty:
+            self._rebuild()
+        W = self._robot_transforms(q)
+        R, centre = W[:, :3, :3], W[:, :3, 3]
+        ext = (np.abs(R) @ self._rows_half)[:, :, 0]
+        box = np.concatenate([centre - ext, -(centre + ext)], axis=1)  # [lo, -hi]
+        candidates = []
+        if self._scene_names:
+            overlap = np.all(box[:, None, :] <= self._scene_box[None], axis=2)
+            overlap &= self._scene_mask
+            g, k = np.nonzero(overlap)
+            candidates = [(a, b, True) for a, b in zip(g.tolist(), k.tolist())]
+        pairs = self._pairs
+        if len(pairs):
+            grown = box - self.margin
+            other = np.concatenate([-box[:, 3:], -box[:, :3]], axis=1)  # [hi, -lo]
+            near = np.all(grown[pairs[:, 0]] <= other[pairs[:, 1]], axis=1)
+            candidates += [(a, b, False) for a, b in pairs[near].tolist()]
+        if not candidates:
+            return []
+        objs = self._robot_objects()
+        placed = set()
+        found = []
+        rows = self._rows
+        for a, b, with_scene in candidates:
+            for g in (a,) if with_scene else (a, b):
+                if g not in placed:
+                    objs[g].setRotation(R[g])
+                    objs[g].setTranslation(centre[g])
+                    placed.add(g)
+            if with_scene:
+                hit = self._narrow(objs[a], self._scene_objs[b])
+                pair = (rows[a], self._scene_names[b])
+            else:
+                hit = self._narrow(objs[a], objs[b])
+                pair = (rows[a], rows[b])
+            if hit:
+                found.append(pair)
+                if first:
+                    return found
+        return found
+
+    def in_collision(self, q) -> bool:
+        """True when anything touches (or comes within the margin) at q; a plain Python bool."""
+        return bool(self.contacts(q, first=True))
+
+    def is_valid(self, q) -> bool:
+        """Within the joint limits and collision free (a plain bool, for OMPL validity checkers)."""
+        return bool(self.robot.within_limits(q) and not self.contacts(q, first=True))
+
+    def distance(self, q) -> float:
+        """Smallest distance (m) between any checked pair at q; 0.0 when something touches."""
+        if self._dirty:
+            self._rebuild()
+        W = self._robot_transforms(q)
+        objs = self._robot_objects()
+        for g, obj in enumerate(objs[: len(W)]):
+            obj.setTransform(_transform(W[g]))
+        best = np.inf
+        for g, row in enumerate(objs[: len(W)]):
+            for s, other in enumerate(self._scene_objs):
+                if self._scene_mask[g, s]:
+                    best = min(best, self._pair_distance(row, other))
+        for i, k in self._pairs:
+            best = min(best, self._pair_distance(objs[i], objs[k]))
+        return float(best)
+
+    @staticmethod
+    def _pair_distance(a, b) -> float:
+        if fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()):
+            return 0.0
+        return max(float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())), 0.0)
