@@ -1,0 +1,135 @@
+"""The real backend against emulated devices and a recorded camera: preflight, dry run, safety."""
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+
+from chembt.backends.real import RealBackend, dry_run
+from chembt.devices.emulators import start_emulator
+from chembt.errors import DeviceError, InputError
+from chembt.plan import Action, Goal, Loop, Plan
+from chembt.resources import tree_file
+from chembt.world.layout import load_lab
+
+
+@pytest.fixture
+def camera_file(tmp_path):
+    """A recorded 640x480 stream, opened by OpenCV as a camera would be."""
+    path = tmp_path / "camera.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (640, 480))
+    for i in range(20):
+        writer.write(np.full((480, 640, 3), 10 * i, np.uint8))
+    writer.release()
+    return str(path)
+
+
+@pytest.fixture
+def bench():
+    """paper_lab with its devices on emulator ports instead of 'sim'."""
+    servers = {"hotplate": start_emulator("ika"), "balance": start_emulator("sartorius")}
+    lab = load_lab(tree_file("labs/paper_lab.yaml"))
+    lab.devices = {k: dataclasses.replace(d, port=servers[k].path) for k, d in lab.devices.items()}
+    yield lab, servers
+    for server in servers.values():
+        server.stop()
+
+
+def changing_commands(events):
+    """Commands that switch or set something (a dry run must send none)."""
+    return [e["command"] for e in events if e["kind"] == "device_command"
+            and not (e["command"].startswith(("IN_", "STATUS_")) or e["command"] in ("ESC P", "ESC x1_", "ESC x2_", "ESC x3_"))]
+
+
+def heat_plan(temperature_c):
+    return Plan("exp.xdl", "paper_lab", "panda8", goals=[
+        Goal(1, "heat the dish", [Action("heat", {"vessel": "dish", "temperature_c": temperature_c})]),
+        Goal(2, "dissolve", [Loop([Action("stir", {"speed_rpm": 300})], Action("observe_turbidity", {}))]),
+    ])
+
+
+def test_dry_run_checks_devices_camera_and_plan_and_changes_nothing(bench, camera_file):
+    lab, servers = bench
+    events = []
+    checks = dry_run(lab, heat_plan(80.0), camera_source=camera_file, on_event=events.append)
+    parts = {c.part: c for c in checks}
+    assert parts["hotplate"].ok and "IKARET 1102" in parts["hotplate"].detail
+    assert parts["balance"].ok and "BCE224I-1S" in parts["balance"].detail
+    assert parts["camera"].ok and "640x480" in parts["camera"].detail
+    assert parts["plan 1: heat"].ok and "vessels.dish.max_temperature" in parts["plan 1: heat"].detail
+    assert changing_commands(events) == []
+    assert not servers["hotplate"].emulator.device.heater_on
+
+
+def test_dry_run_refuses_a_plan_above_the_vessels_limit(bench, camera_file):
+    lab, _ = bench
+    with pytest.raises(DeviceError) as caught:
+        dry_run(lab, heat_plan(150.0), camera_source=camera_file)
+    assert "150 °C above 120 °C (vessels.dish.max_temperature)" in str(caught.value)
+
+
+def test_preflight_refuses_without_arm_and_names_every_missing_part(bench, tmp_path):
+    lab, servers = bench
+    lab.devices["balance"] = dataclasses.replace(lab.devices["balance"], port=servers["hotplate"].path)
+    lab.devices["balance"].serial.timeout_s = 0.2
+    with RealBackend(lab, robot_ip=None, camera_source=str(tmp_path / "no-camera.avi")) as backend:
+        with pytest.raises(DeviceError) as caught:
+            backend.preflight()
+    message = str(caught.value)
+    assert "preflight failed, nothing was started" in message
+    assert f"balance: Sartorius balance 'balance' on {servers['hotplate'].path}: no reply" in message
+    assert "camera:" in message and "OpenCV cannot open it" in message
+    assert "arm: no robot address given" in message
+    assert "hotplate:" not in message  # the hotplate answered
+
+
+def test_an_arm_without_franky_says_how_to_install_it(bench, camera_file):
+    pytest.importorskip("chembt")
+    try:
+        import franky  # noqa: F401
+        pytest.skip("franky is installed here")
+    except ImportError:
+        pass
+    lab, _ = bench
+    lab.robot = dataclasses.replace(lab.robot, model="panda7")
+    with RealBackend(lab, robot_ip="172.16.0.2", camera_source=camera_file) as backend:
+        with pytest.raises(DeviceError, match=r"arm: the real arm needs franky: pip install 'chembt\[franka\]'"):
+            backend.preflight()
+
+
+def test_panda8_is_refused_on_the_real_arm(bench):
+    lab, _ = bench
+    with pytest.raises(InputError, match="robot.model"):
+        RealBackend(lab, robot_ip="172.16.0.2")
+
+
+def test_a_device_left_on_sim_is_an_input_error_naming_the_key():
+    lab = load_lab(tree_file("labs/paper_lab.yaml"))
+    with pytest.raises(InputError) as caught:
+        RealBackend(lab)
+    assert "devices.hotplate.port" in str(caught.value) and "devices.balance.port" in str(caught.value)
+    assert "paper_lab.yaml:" in str(caught.value)
+
+
+def test_vessel_limit_watchdog_and_everything_off_on_abort(bench, camera_file):
+    lab, servers = bench
+    emulated = servers["hotplate"].emulator
+    with pytest.raises(RuntimeError, match="skill crashed"):
+        with RealBackend(lab, camera_source=camera_file) as backend:
+            hotplate = backend.hotplate()
+            with pytest.raises(InputError, match="outside 0..120"):  # the dish on the plate allows 120 °C
+                hotplate.set_temperature(150)
+            hotplate.set_temperature(90)
+            hotplate.set_stir_speed(300)
+            hotplate.start_heater()
+            hotplate.start_stirrer()
+            hotplate.read_plate_temperature()  # a reply: the commands before it have arrived
+            assert emulated.device.heater_on and emulated.device.motor_on
+            assert emulated.watchdog_mode == 1  # armed before heating
+            raise RuntimeError("skill crashed")
+    import time
+    deadline = time.monotonic() + 1.0
+    while (emulated.device.heater_on or emulated.device.motor_on) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not emulated.device.heater_on and not emulated.device.motor_on
