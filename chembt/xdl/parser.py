@@ -441,6 +441,7 @@ class _Parser:
         fields = cls.attributes()
         values: dict[str, Any] = {}
         loop_variables: dict[str, list[tuple[str, str]]] = {}
+        given = {spellings.get(n[len("param."):] if n.startswith("param.") else n) for n in element.attrib}
         ok = True
         for name, text in element.attrib.items():
             attribute = name
@@ -492,7 +493,7 @@ class _Parser:
                 self.error(element, str(exc), attribute)
                 ok = False
         for field_name, f in fields.items():
-            if f.metadata["required"] and field_name not in values:
+            if f.metadata["required"] and field_name not in given:
                 self.error(element, f'{tag}: missing mandatory attribute "{field_name}" ({V.hint(f.metadata["kind"])})')
                 ok = False
         return (values if ok else None), loop_variables

@@ -184,10 +184,11 @@ def parse_source(data: bytes | str, name: str) -> Source:
         line, column = exc.position if exc.position else (exc.lineno, None)
         message = exc.msg or str(exc)
         message = re.sub(r",? line \d+, column \d+$", "", message)
-        last_line = text.rstrip().count("\n") + 1
+        lines = text.rstrip().split("\n")
+        at_end = (line or 0) > len(lines) or ((line or 0) == len(lines) and (column or 0) >= len(lines[-1]))
         if "Excessive depth" in message:
             message = f"elements are nested too deeply (more than {MAX_DEPTH} levels)"
-        elif "Premature end of data" in message or (line or 0) >= last_line:
+        elif "Premature end of data" in message or (at_end and "mismatch" not in message):
             message = f"malformed XML: the document ends before its elements are closed (truncated?): {message}"
         else:
             message = f"malformed XML: {message}"
