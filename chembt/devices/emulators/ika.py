@@ -38,6 +38,7 @@ class NamurEmulator:
         self.scale_on = False
         self.tare_done = False
         self.last_command_at = self.clock()
+        self.model_error: Exception | None = None  # the last exception the device model raised
         self._buffer = bytearray()
 
     # --- framing -----------------------------------------------------------------------
@@ -78,7 +79,11 @@ class NamurEmulator:
         if self.watchdog_mode == 2 and self.watchdog_tripped:
             self.watchdog_tripped = False  # mode 2 recovers as soon as the PC talks again
         with self.lock:
-            return self._dispatch(name, params)
+            try:
+                return self._dispatch(name, params)
+            except Exception as exc:  # the model failed: a device in trouble says nothing
+                self.model_error = exc
+                return None
 
     def _number(self, params: list[str]) -> float | None:
         if len(params) != 1:
@@ -180,14 +185,20 @@ class NamurEmulator:
             return
         self.watchdog_tripped = True
         with self.lock:
-            if self.watchdog_mode == 1:  # ER 2: heating and stirring off
-                self.device.stop_heater()
+            try:
+                self._fall_back()
+            except Exception as exc:  # keep serving; the test or simulator inspects it
+                self.model_error = exc
+
+    def _fall_back(self) -> None:
+        if self.watchdog_mode == 1:  # ER 2: heating and stirring off
+            self.device.stop_heater()
+            self.device.stop_stirrer()
+        else:  # PC 2: fall back to the safe values
+            self.device.set_temperature(self.safe_values["temperature"])
+            self.setpoints[namur.PROBE] = self.setpoints[namur.PLATE] = self.safe_values["temperature"]
+            if self.safe_values["speed"] >= namur.SPEED_RANGE_RPM[0]:
+                self.device.set_stir_speed(self.safe_values["speed"])
+            else:
                 self.device.stop_stirrer()
-            else:  # PC 2: fall back to the safe values
-                self.device.set_temperature(self.safe_values["temperature"])
-                self.setpoints[namur.PROBE] = self.setpoints[namur.PLATE] = self.safe_values["temperature"]
-                if self.safe_values["speed"] >= namur.SPEED_RANGE_RPM[0]:
-                    self.device.set_stir_speed(self.safe_values["speed"])
-                else:
-                    self.device.stop_stirrer()
-                self.setpoints[namur.SPEED] = self.safe_values["speed"]
+            self.setpoints[namur.SPEED] = self.safe_values["speed"]

@@ -31,6 +31,7 @@ class SbiEmulator:
         self.clock = clock or time.monotonic
         self.lock = lock or threading.Lock()
         self.keys_locked = False
+        self.model_error: Exception | None = None  # the last exception the device model raised
         self._buffer = bytearray()
 
     def receive(self, data: bytes, arrives=None) -> list[tuple[str, bytes | None]]:
@@ -41,20 +42,27 @@ class SbiEmulator:
 
     def handle(self, name: str) -> bytes | None:
         with self.lock:
-            if name == "print":
-                reading = self.device.read()
-                return sbi.format_reading(reading.value, reading.unit, reading.stable, reading.status,
-                                          self.decimals, self.identifier)
-            if name in ("model", "serial", "software"):
-                return sbi.format_text(self.identity[name])
-            if name in ("tare", "tare_zero"):
-                self.device.tare()
-            elif name == "zero":
-                self.device.zero()
-            elif name == "restart":
-                self.device.zero()
-            elif name in ("lock", "unlock"):
-                self.keys_locked = name == "lock"
+            try:
+                return self._dispatch(name)
+            except Exception as exc:  # the model failed: a device in trouble says nothing
+                self.model_error = exc
+                return None
+
+    def _dispatch(self, name: str) -> bytes | None:
+        if name == "print":
+            reading = self.device.read()
+            return sbi.format_reading(reading.value, reading.unit, reading.stable, reading.status,
+                                      self.decimals, self.identifier)
+        if name in ("model", "serial", "software"):
+            return sbi.format_text(self.identity[name])
+        if name in ("tare", "tare_zero"):
+            self.device.tare()
+        elif name == "zero":
+            self.device.zero()
+        elif name == "restart":
+            self.device.zero()
+        elif name in ("lock", "unlock"):
+            self.keys_locked = name == "lock"
         return None
 
     def poll(self) -> None:
