@@ -233,6 +233,20 @@ class SkillContext:
             return None
         return self.perception(vessel_id)
 
+    def device(self, device_id: str | None, kind: str = "hotplate"):
+        """The backend device ``device_id``, or the lab's one ``kind`` device when None.
+
+        Raises DeviceError naming the device when the backend has no such device.
+        """
+        from chembt.errors import DeviceError
+
+        devices = getattr(self.backend, "devices", {}) or {}
+        if device_id is not None:
+            if device_id not in devices:
+                raise DeviceError(f"no device {device_id!r} on this backend (devices: {', '.join(devices) or 'none'})")
+            return devices[device_id]
+        return self.backend.hotplate() if kind == "hotplate" else self.backend.balance()
+
     def capability(self, name: str):
         """The backend object behind a capability, or None when this lab lacks it."""
         from chembt.errors import DeviceError
@@ -271,6 +285,8 @@ class Skill(py_trees.behaviour.Behaviour):
 
     manifest: ClassVar[SkillManifest]
     package: ClassVar[str] = ""  # set by the registry: the distribution that provides it
+    attempts: ClassVar[int] = 1  # > 1: the compiler wraps the skill in Retry (replan, try again)
+    grasps: ClassVar[str | None] = None  # the parameter naming the vessel grasped: RefineBeforeGrasp
 
     def __init__(self, name: str, args: dict | None = None, context: SkillContext | None = None, trajectory=None):
         super().__init__(name=name)
@@ -279,6 +295,7 @@ class Skill(py_trees.behaviour.Behaviour):
         self.trajectory = trajectory
         self.progress: tuple[float, float, str] | None = None
         self.started_at: float | None = None
+        self.runs = 0  # how many times this node has started (loops run it again)
         self._bb = self.attach_blackboard_client(name=name)
         for key in self.manifest.reads:
             self._bb.register_key(key=_absolute(key), access=py_trees.common.Access.READ)
@@ -324,10 +341,17 @@ class Skill(py_trees.behaviour.Behaviour):
         """
         return False
 
+    def time_limit(self) -> float | None:
+        """Seconds on the run clock after which this skill has surely failed (Timeout), or None."""
+        if self.trajectory is not None:
+            return 2.0 * self.trajectory.duration + 10.0
+        return None
+
     # -- py_trees lifecycle ------------------------------------------------------
     def tick(self):
         if self.status != py_trees.common.Status.RUNNING:
             self.started_at = self.now()
+            self.runs += 1
         yield from super().tick()
 
     @classmethod

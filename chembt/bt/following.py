@@ -1,0 +1,90 @@
+"""Following a planned trajectory without blocking, and planning it again when asked.
+
+Motion skills (constrained_move, pick, place) share this: start the backend's arm on the
+trajectory, watch the joint states against the trajectory's samples every tick (a real
+arm that is blocked or slips shows up as a tracking error), finish when the arm has
+settled at the end, and on ``replan`` ask the motion planner for a new trajectory from
+where the arm is now to the same goal (or a moved goal), with the same constraint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from chembt.motion.trajectory import Trajectory
+
+START_TOLERANCE_RAD = 1e-3  # what the backends accept as "starts at the current configuration"
+TRACKING_TOLERANCE_RAD = 0.1
+GOAL_TOLERANCE_RAD = 0.01
+
+
+class TrackingError(Exception):
+    """The arm left the trajectory; the message says by how much and where."""
+
+
+class Follower:
+    """One trajectory being followed by ``arm``, checked every tick."""
+
+    def __init__(self, arm, clock, trajectory: Trajectory, tracking_tolerance: float = TRACKING_TOLERANCE_RAD):
+        self.arm = arm
+        self.clock = clock
+        self.trajectory = trajectory
+        self.tracking_tolerance = tracking_tolerance
+        self.t0: float | None = None
+
+    def start(self) -> None:
+        self.arm.follow(self.trajectory)
+        self.t0 = self.clock.now()
+
+    def elapsed(self) -> float:
+        return 0.0 if self.t0 is None else self.clock.now() - self.t0
+
+    def poll(self) -> bool:
+        """True once the arm settled at the end; raises TrackingError when it strayed."""
+        q = np.asarray(self.arm.joint_state().positions, dtype=float)
+        t = self.elapsed()
+        expected = self.trajectory.sample(t)
+        error = np.abs(q - expected)
+        worst = int(np.argmax(error))
+        if error[worst] > self.tracking_tolerance:
+            raise TrackingError(
+                f"{self.trajectory.joint_names[worst]} is {error[worst]:.3f} rad off the trajectory at t={t:.2f} s "
+                f"(tolerance {self.tracking_tolerance} rad)"
+            )
+        if self.arm.is_following():
+            return False
+        final = np.abs(q - self.trajectory.positions[-1])
+        return bool(np.max(final) <= GOAL_TOLERANCE_RAD) or t > self.trajectory.duration + 2.0
+
+    def progress(self) -> tuple[float, float, str]:
+        return (min(self.elapsed(), self.trajectory.duration), self.trajectory.duration, "s")
+
+
+def starts_here(arm, trajectory: Trajectory) -> bool:
+    q = np.asarray(arm.joint_state().positions, dtype=float)
+    return bool(np.max(np.abs(q - trajectory.positions[0])) <= START_TOLERANCE_RAD)
+
+
+def replan_trajectory(context, trajectory: Trajectory, goal: np.ndarray | None = None, time_budget: float = 2.0):
+    """A new trajectory from the arm's configuration now to ``goal`` (default: the old end).
+
+    Keeps the old trajectory's constraint (meta ``constrained``, ``tolerance_rad``,
+    ``carrying_liquid``). Returns (trajectory or None, message).
+    """
+    planner = context.planner
+    if planner is None:
+        return None, "no motion planner in this run"
+    q_now = np.asarray(context.backend.arm.joint_state().positions, dtype=float)
+    meta = trajectory.meta or {}
+    goal = trajectory.positions[-1] if goal is None else np.asarray(goal, dtype=float)
+    result = planner.plan_to_config(
+        q_now,
+        goal,
+        constrained=bool(meta.get("constrained", False)),
+        tolerance=float(meta.get("tolerance_rad", 0.1)),
+        carrying_liquid=meta.get("carrying_liquid"),
+        time_budget=time_budget,
+    )
+    if not result.ok:
+        return None, f"replanning failed ({getattr(result.reason, 'value', result.reason)}): {result.message}"
+    return result.trajectory, "replanned"

@@ -1,0 +1,78 @@
+"""pytest plugin (entry point ``pytest11``): fixtures giving a skill a lab to run against.
+
+Kept light at import time: pytest loads it in every session of every project that has
+chembt installed, so everything heavy is imported inside the fixtures.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line("markers", "chembt_lab(path): the lab layout (under trees/ or a path) the chembt fixtures build")
+    config.addinivalue_line("markers", "chembt_seed(n): the seed of the simulated lab the chembt fixtures build")
+
+
+def _marker_arg(request, name: str, default):
+    marker = request.node.get_closest_marker(name)
+    return marker.args[0] if marker is not None and marker.args else default
+
+
+@pytest.fixture
+def chembt_lab(request):
+    """The lab layout (default: trees/labs/paper_lab.yaml)."""
+    from pathlib import Path
+
+    from chembt.resources import DEFAULT_LAB, tree_file
+    from chembt.world.layout import load_lab
+
+    path = _marker_arg(request, "chembt_lab", DEFAULT_LAB)
+    candidate = Path(path)
+    return load_lab(candidate if candidate.is_file() else tree_file(path))
+
+
+@pytest.fixture
+def sim_backend(request, chembt_lab):
+    """The simulated lab (pybullet world, emulated devices, rendered camera) with its clock."""
+    try:
+        from chembt.backends.sim import SimBackend
+    except ImportError as exc:  # the simulator is an optional part of a partial checkout
+        pytest.skip(f"chembt.backends.sim is not available: {exc}")
+    backend = SimBackend(chembt_lab, seed=int(_marker_arg(request, "chembt_seed", 0)))
+    yield backend
+    backend.close()
+
+
+@pytest.fixture
+def fake_backend():
+    """An in-memory backend for tree-logic tests (no physics); see chembt.testing.fakes."""
+    from chembt.testing.fakes import FakeBackend
+
+    return FakeBackend()
+
+
+@pytest.fixture
+def skill_context(sim_backend, chembt_lab):
+    """A SkillContext on the simulated lab: backend, lab, robot model (no planner, no perception)."""
+    from chembt.bt.skill import SkillContext, clear_blackboard
+    from chembt.robots import load_robot
+
+    clear_blackboard()
+    robot_name = getattr(getattr(chembt_lab, "robot", None), "model", "panda7")
+    return SkillContext(backend=sim_backend, robot=load_robot(robot_name), lab=chembt_lab)
+
+
+@pytest.fixture
+def skill_runner(skill_context, tmp_path):
+    """``skill_runner(name_or_class, args, max_sim_time_s=600, trajectory=None) -> SkillRun``."""
+    from chembt.testing.runner import run_skill
+
+    count = {"n": 0}
+
+    def run(skill, args=None, max_sim_time_s: float = 600.0, trajectory=None, context=None):
+        count["n"] += 1
+        return run_skill(context or skill_context, skill, args, record_dir=tmp_path / f"record{count['n']}",
+                         max_sim_time_s=max_sim_time_s, trajectory=trajectory)
+
+    return run

@@ -1,0 +1,99 @@
+"""pick: open, approach along the planned motion, close on the vessel, check the grasp.
+
+The compiler wraps it in RefineBeforeGrasp (the vessel's pose is refreshed from close by
+and the approach replanned when it moved) inside a Retry (a missed grasp opens the
+fingers, replans and tries again). The grasp is judged from what the gripper reports:
+fingers that stopped on an object (``holding``), not closed to nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from chembt.bt.skill import Param, SkillManifest
+from skills.constrained_move import MotionSkill
+
+
+class Pick(MotionSkill):
+    grasps = "vessel"
+    manifest = SkillManifest(
+        name="pick",
+        description="grasp a vessel from the side after the planned approach",
+        parameters={
+            "vessel": Param("vessel", "the vessel to grasp"),
+            "grasp": Param("pose", "the grasp (TCP pose in the vessel frame or in the world)", default=None),
+            "support": Param("text", "what the vessel stands on (table or a device id)", default=None),
+        },
+        requires=("arm", "gripper"),
+        writes=("/holding",),
+        pddl_action="pick",
+    )
+
+    def __init__(self, name, args=None, context=None, trajectory=None):
+        super().__init__(name, args, context, trajectory)
+        self.planned_pose = _believed(self.context, self.args["vessel"])
+
+    def before_motion(self) -> Status:
+        gripper = self.backend.gripper
+        if not getattr(self, "_opening", False):
+            gripper.open()
+            self._opening = True
+            self.feedback_message = "opening the gripper"
+        if gripper.is_moving():
+            return Status.RUNNING
+        self._opening = False
+        self._closing = False
+        return Status.SUCCESS
+
+    def after_motion(self) -> Status:
+        gripper = self.backend.gripper
+        vessel = self.args["vessel"]
+        if not self._closing:
+            gripper.close()
+            self._closing = True
+            self.feedback_message = f"closing on {vessel}"
+            return Status.RUNNING
+        if gripper.is_moving():
+            return Status.RUNNING
+        if gripper.holding():
+            self.write("/holding", vessel)
+            self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
+            self.event("grasp", vessel=vessel, ok=True, width_m=gripper.width())
+            return Status.SUCCESS
+        gripper.open()  # let go of whatever was half-caught before the next attempt
+        self.feedback_message = f"grasp of {vessel} missed: fingers closed to {gripper.width() * 1000:.1f} mm"
+        self.event("grasp", vessel=vessel, ok=False, width_m=gripper.width())
+        return Status.FAILURE
+
+    def initialise(self) -> None:
+        super().initialise()
+        self._opening = False
+        self._closing = False
+
+    def replan_goal(self):
+        """The grasp configuration moved with the vessel (rigidly) when perception saw it move."""
+        believed = _believed(self.context, self.args["vessel"])
+        robot = self.context.robot
+        if self.trajectory is None or robot is None or believed is None or self.planned_pose is None:
+            return None
+        if np.allclose(believed, self.planned_pose, atol=1e-6):
+            return None
+        q_goal = self.trajectory.positions[-1]
+        tcp = robot.fk(q_goal, "tcp")
+        target = believed @ np.linalg.inv(self.planned_pose) @ tcp
+        solutions = robot.ik(target, "tcp", q_seed=q_goal, n_solutions=1)
+        if not solutions:
+            return None
+        self.planned_pose = believed
+        return solutions[0]
+
+
+def _believed(context, vessel_id):
+    poses = context.options.get("vessel_poses", {})
+    if vessel_id in poses:
+        return np.asarray(poses[vessel_id], dtype=float)
+    lab = context.lab
+    if lab is not None and vessel_id in lab.vessels:
+        return np.asarray(lab.vessels[vessel_id].pose, dtype=float)
+    return None

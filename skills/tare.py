@@ -1,0 +1,60 @@
+"""tare: zero a scale (the balance, or the hotplate's built-in scale) and wait until it reads zero.
+
+A scale that does not settle at zero within ``settle`` fails the skill with its last
+reading (something still moving on the pan, a draught, a broken load cell).
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from chembt.backends.base import Balance
+from chembt.bt.skill import Param, Skill, SkillManifest
+
+READ_PERIOD_S = 0.5
+
+
+class Tare(Skill):
+    manifest = SkillManifest(
+        name="tare",
+        description="tare a scale and wait for a stable zero",
+        parameters={
+            "device": Param("device", "the scale (default: the balance, else the hotplate's scale)", default=None),
+            "settle": Param("time", "longest wait for a stable zero", default=15.0, minimum=0.5),
+            "resolution": Param("mass", "how close to zero counts as zero", default=None, minimum=0.0),
+        },
+        pddl_action="tare",
+    )
+
+    def initialise(self) -> None:
+        devices = self.backend.devices
+        if self.args["device"] is not None:
+            self.device = self.context.device(self.args["device"])
+        else:
+            balances = [d for d in devices.values() if isinstance(d, Balance)]
+            self.device = balances[0] if balances else self.context.device(None, "hotplate")
+        self.is_balance = isinstance(self.device, Balance)
+        self.resolution = self.args["resolution"]
+        if self.resolution is None:
+            self.resolution = 0.02 if self.is_balance else 1.0
+        self.device.tare()
+        self.event("tare", device=self.device.device_id)
+        self._read_at = self.now() + READ_PERIOD_S
+        self.feedback_message = f"taring {self.device.device_id}"
+
+    def update(self) -> Status:
+        now = self.now()
+        if now < self._read_at:
+            return Status.RUNNING
+        self._read_at = now + READ_PERIOD_S
+        reading = self.device.read() if self.is_balance else self.device.read_weight()
+        if reading.stable and reading.status == "ok" and abs(reading.value) <= self.resolution:
+            self.feedback_message = f"{self.device.device_id} reads {reading.value:g} {reading.unit}"
+            return Status.SUCCESS
+        if self.elapsed() > self.args["settle"]:
+            self.feedback_message = (
+                f"{self.device.device_id} did not settle at zero within {self.args['settle']:g} s "
+                f"(last reading {reading.value:g} {reading.unit}, {'stable' if reading.stable else 'unstable'}, {reading.status})"
+            )
+            return Status.FAILURE
+        return Status.RUNNING
