@@ -324,11 +324,9 @@ class _Parser:
                 continue
             key = name[len("param."):] if name.startswith("param.") else name
             if name.startswith("param."):
-                source = scope.parameters.get(text.strip())
-                if source is None:
-                    self.error(element, f'"{text}" used as parameter in procedure but not declared in <Parameters> section of XDL', name)
+                text = self._parameter_text(element, name, text, scope)
+                if text is None:
                     continue
-                text = source.text
             if key in blueprint.hardware:
                 resolved = self._resolve(element, name, text.strip(), scope.vessels, "vessel", "Hardware")
                 if resolved:
@@ -394,6 +392,24 @@ class _Parser:
         location = self.source.location(element)
         return {"line": location.line, "col": location.column}
 
+    _UNSET = object()
+
+    def _parameter_text(self, element, attribute: str, ident: str, scope: _Scope, required: bool = True):
+        """The text of parameter ``ident``; None (after an error) if undeclared or without a value.
+
+        With ``required=False`` an undeclared id is not an error: the value is then a
+        literal that merely could have been a parameter id (returns _UNSET).
+        """
+        parameter = scope.parameters.get(ident.strip())
+        if parameter is None:
+            if required:
+                self.error(element, f'"{ident}" used as parameter in procedure but not declared in <Parameters> section of XDL', attribute)
+                return None
+            return self._UNSET
+        if parameter.text is None:
+            self.error(element, f'parameter "{parameter.id}" has no value: give it one in <Parameters> or where the Blueprint is used', attribute)
+        return parameter.text
+
     def _resolve(self, element, attribute: str, value: str, names: dict[str, str], what: str, section: str) -> str | None:
         if value in names:
             return names[value]
@@ -447,16 +463,10 @@ class _Parser:
             attribute = name
             if name.startswith("param."):
                 name = name[len("param."):]
-                parameter = scope.parameters.get(text.strip())
-                if parameter is None:
-                    self.error(element, f'"{text}" used as parameter in procedure but not declared in <Parameters> section of XDL', attribute)
+                text = self._parameter_text(element, attribute, text, scope)
+                if text is None:
                     ok = False
                     continue
-                if parameter.text is None:
-                    self.error(element, f'parameter "{parameter.id}" has no value: give it one in <Parameters> or where the Blueprint is used', attribute)
-                    ok = False
-                    continue
-                text = parameter.text
             elif cls is Repeat and "." in name:
                 var, _, prop = name.partition(".")
                 loop_variables.setdefault(var, []).append((prop, text))
@@ -480,13 +490,12 @@ class _Parser:
                 ok = ok and resolved is not None
                 values[field_name] = resolved
                 continue
-            parameter = scope.parameters.get(text.strip()) if kind != V.TEXT else None
-            if parameter is not None:
-                if parameter.text is None:
-                    self.error(element, f'parameter "{parameter.id}" has no value: give it one in <Parameters> or where the Blueprint is used', attribute)
+            if kind != V.TEXT:  # a parameter id in place of a value
+                resolved = self._parameter_text(element, attribute, text, scope, required=False)
+                if resolved is None:
                     ok = False
                     continue
-                text = parameter.text
+                text = text if resolved is self._UNSET else resolved
             try:
                 values[field_name] = V.convert(tag, name, text, kind)
             except V.ValueProblem as exc:
