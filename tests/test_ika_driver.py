@@ -172,7 +172,7 @@ def test_disconnect_mid_run_keeps_the_record_and_the_watchdog_switches_off():
 def test_keepalive_feeds_the_watchdog(served):
     server, driver, events = served()
     driver.start_stirrer()
-    driver.link.last_io -= 10.0  # as if the executive had been quiet for 10 s
+    driver._last_command_at -= 10.0  # as if the executive had been quiet for 10 s
     driver.keepalive()
     assert events[-1]["kind"] == "device_reading"
 

@@ -46,6 +46,7 @@ class IkaRetControlVisc(Hotplate):
         self.watchdog_s = int(watchdog_s)
         self.safe_temperature_c = float(safe_temperature_c)
         self.watchdog_armed = False
+        self._last_command_at = self._now()
         options = {} if serial_factory is None else {"serial_factory": serial_factory}
         self.link = SerialLink(port, settings or namur.SETTINGS, f"IKA hotplate '{device_id}'",
                                self._emit, **options)
@@ -56,7 +57,10 @@ class IkaRetControlVisc(Hotplate):
         return self._clock.now() if self._clock is not None else time.monotonic() - self._t0
 
     def _emit(self, kind: str, **fields) -> None:
-        super()._emit(kind, stamp=self._now(), **fields)
+        stamp = self._now()
+        if kind == "device_command":
+            self._last_command_at = stamp
+        super()._emit(kind, stamp=stamp, **fields)
 
     def _send(self, name: str, *params) -> None:
         self.link.send(namur.command(name, *params), name)
@@ -128,8 +132,12 @@ class IkaRetControlVisc(Hotplate):
                    safe_speed_rpm=safe_speed_rpm)
 
     def keepalive(self) -> None:
-        """Talk to the device often enough that an armed watchdog does not trip."""
-        if self.watchdog_armed and time.monotonic() - self.link.last_io > self.watchdog_s / 3.0:
+        """Talk to the device often enough that an armed watchdog does not trip.
+
+        Time is the run's clock, the same one the device's watchdog counts in when the
+        simulator runs the emulator; call it every control period (backends do, in step).
+        """
+        if self.watchdog_armed and self._now() - self._last_command_at > self.watchdog_s / 3.0:
             self.read_plate_temperature()
 
     def start_heater(self) -> None:

@@ -50,7 +50,6 @@ class SerialLink:
         self.timeout_s = float(settings.timeout_s)
         self.retries = retries
         self._emit = emit
-        self.last_io = time.monotonic()
         try:
             self._serial = serial_factory(port, timeout=_POLL_S, write_timeout=max(1.0, self.timeout_s),
                                           **serial_options(settings))
@@ -71,7 +70,6 @@ class SerialLink:
             self._serial.flush()
         except _LINK_ERRORS as exc:
             raise self._lost(command, exc) from None
-        self.last_io = time.monotonic()
         self._emit("device_command", port=self.port, command=command, raw=payload.decode("ascii", "replace"))
 
     def receive(self, command: str, terminator: bytes = b"\n", timeout_s: float | None = None) -> bytes | None:
@@ -88,7 +86,6 @@ class SerialLink:
                 end = buffer.find(terminator)
                 if end >= 0:
                     raw = bytes(buffer[: end + len(terminator)])
-                    self.last_io = time.monotonic()
                     self._emit("device_reply", port=self.port, command=command, raw=raw.decode("ascii", "replace"))
                     return raw
             elif time.monotonic() >= deadline:
