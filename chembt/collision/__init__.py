@@ -17,16 +17,16 @@
 
 What is in it:
 
-* the robot's links as capsules or boxes enclosing their collision meshes
-  (:mod:`chembt.collision.geometry`), placed by pinocchio's forward kinematics;
+* the robot's links as convex pieces, the convex hulls of their collision meshes (what
+  pybullet collides too; :mod:`chembt.collision.geometry`), placed by pinocchio's forward
+  kinematics, each with a bounding box for the broad phase;
 * the held object, hung from the TCP, with contact against the hand and fingers holding
   it ignored;
 * the scene from a lab layout: the table as a box whose top is z = 0 (the robot's base
   link stands on it: that contact is ignored), each device as a box on its footprint, each
   vessel as a cylinder on its bottom centre;
-* self-collision between links on joints that are neither the same nor adjacent (and not
-  already touching at the home configuration, where the enclosing shapes of the wrist
-  overlap);
+* self-collision between links on joints that are neither the same nor adjacent (pairs
+  already touching at the home configuration, a pose the real arm takes, are filtered too);
 * ``margin``: a pair closer than this counts as a collision (fcl distance).
 
 Thread safety: the fcl objects of the robot are per thread; the scene may be changed only

@@ -38,9 +38,20 @@ def _fcl_geometry(kind: str, dims) -> fcl.CollisionGeometry:
 
 
 def _half_extents(kind: str, dims) -> np.ndarray:
+    """Half sizes of a primitive's own bounding box (capsule and cylinder axes along z)."""
     if kind == "sphere":
         return np.full(3, float(dims[0]))
-    return Shape("", kind, tuple(dims), np.eye(4)).half_extents
+    if kind == "box":
+        return np.asarray(dims, dtype=float) / 2
+    r, length = float(dims[0]), float(dims[1])
+    return np.array([r, r, length / 2 + (r if kind == "capsule" else 0.0)])
+
+
+def _shape_geometry(shape: Shape) -> fcl.CollisionGeometry:
+    if shape.kind == "convex":
+        faces = np.hstack([np.full((len(shape.faces), 1), 3), shape.faces]).ravel()
+        return fcl.Convex(shape.vertices, len(shape.faces), faces)
+    return _fcl_geometry(shape.kind, shape.dims)
 
 
 def _check_pose(T, what: str) -> np.ndarray:
@@ -178,6 +189,15 @@ class CollisionWorld:
     def pose(self, name: str) -> np.ndarray:
         return self._get(name).pose.copy()
 
+    def scene_objects(self) -> list[tuple[str, str, tuple, np.ndarray]]:
+        """(name, kind, dims, centre pose) of every scene object, e.g. to rebuild the scene elsewhere."""
+        return [(o.name, o.kind, o.dims, o.pose.copy()) for o in self._scene.values()]
+
+    @property
+    def self_pairs(self) -> list[tuple[str, str]]:
+        """The link pairs checked for self-collision."""
+        return [(self.link_names[i], self.link_names[k]) for i, k in self._self_pairs]
+
     # -- allowed contacts --------------------------------------------------------------------
     def allow(self, a: str, b: str) -> None:
         """Ignore contact between a and b (link names, scene names, "robot", "attached")."""
@@ -291,7 +311,7 @@ class CollisionWorld:
         """This thread's fcl objects for the robot's shapes (their transforms are set per check)."""
         objs = getattr(self._local, "objs", None)
         if objs is None:
-            objs = [fcl.CollisionObject(_fcl_geometry(s.kind, s.dims), fcl.Transform()) for s in self._shapes]
+            objs = [fcl.CollisionObject(_shape_geometry(s), fcl.Transform()) for s in self._shapes]
             self._local.objs = objs
         held = self._attached
         if held is not None:
