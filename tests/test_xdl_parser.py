@@ -246,3 +246,21 @@ def test_root_and_synthesis_structure_errors():
     assert "has no <Procedure>" in errors("<Synthesis><Hardware/></Synthesis>")[0]
     assert "holds no <Synthesis>" in errors("<XDL/>")[0]
     assert "steps go inside <Procedure>" in errors("<Synthesis><Add/><Procedure/></Synthesis>")[0]
+
+
+def test_blueprint_errors():
+    text = """<XDL>
+<Blueprint id="Warm">
+  <Hardware><Component id="v"/></Hardware>
+  <Parameters><Parameter id="d" type="time"/></Parameters>
+  <Procedure><HeatChill vessel="v" temp="40" param.time="d"/></Procedure>
+</Blueprint>
+<Synthesis><Hardware><Component id="reactor"/></Hardware><Reagents/>
+<Procedure>
+  <Warm v="reactor"/>
+  <Warm v="pot" d="1 h" speed="2"/>
+</Procedure></Synthesis></XDL>"""
+    found = errors(text)
+    assert any(m.startswith("t.xdl:5:") and 'parameter "d" has no value' in m for m in found), found
+    assert any(m.startswith("t.xdl:10:") and '"pot" used as vessel' in m for m in found), found
+    assert any(m.startswith("t.xdl:10:") and "speed is not a valid attribute for Warm." in m for m in found), found

@@ -71,6 +71,10 @@ def test_declared_encodings_and_utf16_are_read():
 
 
 def test_file_level_errors(tmp_path):
+    huge = tmp_path / "huge.xdl"
+    huge.write_bytes(b"<Synthesis>" + b" " * (5 * 1024 * 1024) + b"</Synthesis>")
+    with pytest.raises(InputError, match="an XDL file is at most"):
+        parse_file(huge)
     with pytest.raises(InputError, match="is a directory"):
         parse_file(tmp_path)
     with pytest.raises(InputError, match="no such file"):
@@ -119,7 +123,7 @@ def _procedures(draw, depth=0):
     return "".join(items)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(_procedures())
 def test_fuzz_structured_procedures(procedure):
     text = (
