@@ -75,6 +75,7 @@ class MotionSkill(Skill):
             self.feedback_message = f"moving {self.follower.elapsed():.1f} of {self.trajectory.duration:.1f} s"
             return Status.RUNNING
         self.event("motion_done", duration_s=self.follower.elapsed())
+        self.feedback_message = f"moved in {self.follower.elapsed():.1f} s"
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:

@@ -80,6 +80,11 @@ class RefineBeforeGrasp(_RunDecorator):
     the approach is replanned for the new pose; beyond it the grasp fails (the object is
     not where the plan thinks it is). Without a perception hook the grasp runs as
     planned and the record says so.
+
+    The hook ``context.perceive(vessel)`` returns the pose seen (4x4) or None, or a look
+    in progress: an object with ``tick() -> "running"|"success"|"failure"`` and, once it
+    succeeded, ``pose``. A look is ticked with the tree (it moves the camera over several
+    periods); the grasp starts when it is done.
     """
 
     def __init__(self, name: str, child, context: SkillContext, vessel: str, tolerance_m: float = 0.002, bound_m: float = 0.05):
@@ -89,16 +94,28 @@ class RefineBeforeGrasp(_RunDecorator):
         self.bound_m = float(bound_m)
         self._verdict: Status | None = None
         self.shift_m: float | None = None
+        self._look = None
+        self._believed = None
 
     def initialise(self) -> None:
         self._verdict = None
         self.shift_m = None
+        self._look = None
         if self.context.perception is None:
             self.feedback_message = "no perception: grasping at the planned pose"
             self.event("refine", vessel=self.vessel, outcome="skipped", reason="no perception hook")
             return
-        believed = self._believed_pose()
+        self._believed = self._believed_pose()
         seen = self.context.perceive(self.vessel)
+        if hasattr(seen, "tick"):  # a look that moves the camera over several ticks
+            self._look = seen
+            self.feedback_message = f"looking at {self.vessel} from close by"
+            return
+        self._judge(seen)
+
+    def _judge(self, seen) -> None:
+        """Compare what was seen with what the plan believes, and decide."""
+        believed = self._believed
         if seen is None:
             self.feedback_message = f"{self.vessel} not seen from close by: grasping at the last known pose"
             self.event("refine", vessel=self.vessel, outcome="not_seen")
@@ -123,6 +140,14 @@ class RefineBeforeGrasp(_RunDecorator):
     def tick(self):
         if self.status != Status.RUNNING:
             self.initialise()
+        if self._look is not None:  # still looking: the grasp waits
+            state = self._look.tick()
+            if state == "running":
+                self.status = Status.RUNNING
+                yield self
+                return
+            look, self._look = self._look, None
+            self._judge(getattr(look, "pose", None) if state == "success" else None)
         if self._verdict is not None:  # refused before the grasp started
             self.stop(self._verdict)
             self.status = self._verdict

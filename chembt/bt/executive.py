@@ -109,6 +109,8 @@ class Executive:
         if node.feedback_message:
             fields["message"] = node.feedback_message
         self.record.event("status", **fields)
+        if self.view is not None and hasattr(self.view, "on_status"):
+            self.view.on_status(node, self.clock.now())
         if status == Status.RUNNING:
             self._running[key] = node
         else:

@@ -1,0 +1,170 @@
+"""What a person watching a run sees: a live tree in a terminal, plain lines elsewhere.
+
+:class:`LiveView` (``--live`` on a terminal) redraws the tree in place with rich: each
+node's status and feedback message, progress bars for pours, stirring, waits and heating,
+the goal being worked on expanded and the others folded to one line. It redraws at most
+``refresh_hz`` times a wall-clock second, however fast the simulation ticks.
+:class:`PlainProgress` (no terminal, or no ``--live``) prints a line when a step starts
+or ends, when a skill finishes or fails, and at each quarter of a long skill's progress,
+so a log file tells the same story.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from py_trees.common import Status
+
+from chembt.bt.skill import Skill
+
+MARKS = {Status.SUCCESS: "✓", Status.FAILURE: "✗", Status.RUNNING: "▶", Status.INVALID: "·"}
+STYLES = {Status.SUCCESS: "green", Status.FAILURE: "bold red", Status.RUNNING: "bold yellow", Status.INVALID: "dim"}
+
+
+def make_view(root, live: bool = False, stream=None):
+    """The rich view when asked for and on a terminal, plain lines otherwise."""
+    stream = stream if stream is not None else sys.stdout
+    if live and getattr(stream, "isatty", lambda: False)():
+        return LiveView(root, stream)
+    return PlainProgress(root, stream)
+
+
+def _fmt_progress(progress) -> str:
+    done, total, unit = progress
+    return f"{done:.1f}/{total:.1f} {unit}"
+
+
+class PlainProgress:
+    """Plain progress lines, one event a line, with the run clock's time."""
+
+    long_s = 10.0  # timed skills shorter than this get no progress lines
+
+    def __init__(self, root, stream=None):
+        self.root = root
+        self.stream = stream if stream is not None else sys.stdout
+        self.goals = {id(g) for g in getattr(root, "children", [])}
+        self._announced: set = set()
+        self._quarters: dict = {}
+
+    def _line(self, t: float, text: str) -> None:
+        print(f"[{t:9.1f} s] {text}", file=self.stream, flush=True)
+
+    def _goal_of(self, node):
+        while node is not None and id(node) not in self.goals:
+            node = node.parent
+        return node
+
+    def _announce(self, node, t: float) -> None:
+        goal = self._goal_of(node)
+        if goal is not None and id(goal) not in self._announced:
+            self._announced.add(id(goal))
+            self._line(t, goal.name)
+
+    def on_status(self, node, t: float) -> None:
+        status = node.status
+        if id(node) in self.goals:
+            self._announce(node, t)
+            if status == Status.FAILURE:
+                self._line(t, f"{node.name}: FAILED")
+            return
+        if status == Status.INVALID:
+            return
+        self._announce(node, t)
+        if isinstance(node, Skill) and status in (Status.SUCCESS, Status.FAILURE):
+            message = f" — {node.feedback_message}" if node.feedback_message else ""
+            word = "done" if status == Status.SUCCESS else "FAILED"
+            loop = getattr(node.parent, "parent", None)
+            if getattr(loop, "until", None) is node:
+                word = "condition met" if status == Status.SUCCESS else "condition not met yet"
+            self._line(t, f"  {node.name}: {word}{message}")
+        elif not isinstance(node, Skill) and status == Status.RUNNING and node.feedback_message and type(node).__name__ in ("Retry", "RepeatUntil"):
+            self._line(t, f"  {node.name}: {node.feedback_message}")
+
+    def update(self, executive) -> None:
+        """A line at each quarter of a long skill (a wait, a stir, a heat-up, a pour)."""
+        for skill in executive.running_skills():
+            progress = skill.progress
+            if progress is None or progress[1] <= 0 or (progress[2] == "s" and progress[1] < self.long_s):
+                continue
+            done, total, _ = progress
+            quarter = int(4 * max(0.0, min(1.0, done / total)))
+            key = (skill.id, skill.runs)
+            if 0 < quarter < 4 and quarter > self._quarters.get(key, 0):
+                self._quarters[key] = quarter
+                self._line(executive.clock.now(), f"  {skill.name}: {_fmt_progress(progress)}")
+
+    def close(self, outcome) -> None:
+        self._line(outcome.sim_time_s, f"{outcome.outcome}: {outcome.reason} (sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)")
+
+
+class LiveView:
+    """The tree redrawn in place (rich.live), with statuses, messages and progress bars."""
+
+    refresh_hz = 8.0
+
+    def __init__(self, root, stream=None):
+        from rich.console import Console
+        from rich.live import Live
+
+        self.root = root
+        self.console = Console(file=stream if stream is not None else sys.stdout)
+        self.live = Live(console=self.console, auto_refresh=False, transient=False)
+        self._last = 0.0
+        self.sim_time = 0.0
+        self.live.start()
+
+    def on_status(self, node, t: float) -> None:
+        pass
+
+    def update(self, executive) -> None:
+        now = time.monotonic()
+        if now - self._last < 1.0 / self.refresh_hz:
+            return
+        self._last = now
+        self.sim_time = executive.clock.now()
+        self.live.update(self.render(), refresh=True)
+
+    def render(self):
+        from rich.tree import Tree
+
+        tree = Tree(self._label(self.root, f"  [dim]t = {self.sim_time:.1f} s[/dim]"))
+        for goal in getattr(self.root, "children", []):
+            branch = tree.add(self._label(goal))
+            if goal.status == Status.RUNNING:
+                self._add_children(branch, goal)
+        return tree
+
+    def _add_children(self, branch, node) -> None:
+        for child in getattr(node, "children", []):
+            sub = branch.add(self._label(child))
+            self._add_children(sub, child)
+        decorated = getattr(node, "decorated", None)
+        if decorated is not None:
+            self._add_children(branch.add(self._label(decorated)), decorated)
+
+    def _label(self, node, suffix: str = ""):
+        from rich.progress_bar import ProgressBar
+        from rich.table import Table
+        from rich.text import Text
+
+        status = node.status
+        text = Text(f"{MARKS[status]} {node.name}", style=STYLES[status])
+        if node.feedback_message and status != Status.INVALID:
+            text.append(f"  {node.feedback_message}", style="italic")
+        if suffix:
+            text.append_text(Text.from_markup(suffix))
+        progress = getattr(node, "progress", None)
+        if status != Status.RUNNING or not progress or progress[1] <= 0:
+            return text
+        grid = Table.grid(padding=(0, 1))
+        grid.add_row(text, ProgressBar(total=float(progress[1]), completed=float(min(progress[0], progress[1])), width=24),
+                     Text(_fmt_progress(progress), style="cyan"))
+        return grid
+
+    def close(self, outcome) -> None:
+        self.live.update(self.render(), refresh=True)
+        self.live.stop()
+        style = "green" if outcome.outcome == "done" else "bold red"
+        self.console.print(f"[{style}]{outcome.outcome}[/{style}]: {outcome.reason} "
+                           f"(sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)")
