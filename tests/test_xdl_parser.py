@@ -214,6 +214,8 @@ def test_reference_wording_with_line_and_column():
         ('<Wait time="1"><Wait time="2"/></Wait>', "cannot contain other elements"),
         ('<Monitor vessel="reactor" quantity="turbidity" threshold="150 %"/>', 'does not match "threshold" prop limit'),
         ('<Wait param.time="nope"/>', '"nope" used as parameter in procedure but not declared'),
+        ('<Stir vessel="reactor" time="1" purpose="fun"/>', 'Stir: Value "fun" does not match "purpose" prop limit. Expecting one of "dissolve".'),
+        ('<Separate purpose="mix" from_vessel="reactor" separation_vessel="dish" to_vessel="dish"/>', 'Expecting one of "extract" or "wash".'),
     ],
 )
 def test_bad_values_and_structure(step, expected):
@@ -228,12 +230,13 @@ def test_declaration_errors_are_all_collected():
     <Component id="r"/>
     <Component type="x"/>
   </Hardware>
-  <Reagents><Reagent name="w"/><Reagent name="w"/><Reagent name="v" density="heavy"/></Reagents>
+  <Reagents><Reagent name="w"/><Reagent name="w"/><Reagent name="v" density="heavy" role="chef"/></Reagents>
   <Banana/>
   <Procedure><Add vessel="r" reagent="w" volume="1 mL"/><Stir vessel="q" time="-1 s"/></Procedure>
 </Synthesis>"""
     found = errors(text)
-    assert len(found) == 7, found
+    assert len(found) == 8, found
+    assert any('"role" prop limit. Expecting one of "solvent", "reagent"' in m for m in found)
     assert found[0].startswith('t.xdl:4:16: duplicate id "r" in <Hardware> (first declared at line 3)')
     assert any("Banana" in m and "not a section of <Synthesis>" in m for m in found)
     assert any('duplicate reagent "w"' in m for m in found)

@@ -47,6 +47,7 @@ _REAGENT_ATTRIBUTES = {
     "amount", "mass", "volume",
 }  # fmt: skip
 _PARAMETER_ATTRIBUTES = {"id", "type", "value", "min", "max", "comment", "units"}
+REAGENT_ROLES = ("solvent", "reagent", "catalyst", "substrate", "acid", "base", "activating-agent")
 
 # Parameter types -> attribute kinds (the reference's spellings, and the quantity kinds).
 _PARAMETER_KINDS = {
@@ -225,6 +226,11 @@ class _Parser:
                 self.error(child, f'duplicate reagent "{name}" in <Reagents> (first declared at line {reagents[name].line})')
                 continue
             reagent = Reagent(name, line, role=child.get("role"), properties=dict(child.attrib))
+            if reagent.role is not None:
+                try:
+                    reagent.role = V.convert("Reagent", "role", reagent.role, V.TEXT, REAGENT_ROLES)
+                except V.ValueProblem as exc:
+                    self.error(child, str(exc), "role")
             if child.get("solid") is not None:
                 reagent.solid = V.parse_bool(child.get("solid"))
                 if reagent.solid is None:
@@ -497,7 +503,7 @@ class _Parser:
                     continue
                 text = text if resolved is self._UNSET else resolved
             try:
-                values[field_name] = V.convert(tag, name, text, kind)
+                values[field_name] = V.convert(tag, name, text, kind, fields[field_name].metadata["choices"])
             except V.ValueProblem as exc:
                 self.error(element, str(exc), attribute)
                 ok = False

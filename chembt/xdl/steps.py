@@ -51,13 +51,26 @@ from chembt.xdl.values import (
 VOLUME, MASS, TEMP, TIME, PRESSURE, SPEED = "volume", "mass", "temperature", "time", "pressure", "speed"
 
 
-def attr(kind: str, default: Any = None, *, required: bool = False, aliases: tuple[str, ...] = ()) -> Any:
+def attr(
+    kind: str, default: Any = None, *, required: bool = False, aliases: tuple[str, ...] = (), choices: tuple[str, ...] = ()
+) -> Any:
     """Declare a step attribute: its kind (see :mod:`chembt.xdl.values`), default, mandatory-ness.
 
     ``aliases`` are older spellings the reference also reads (``filter_vessel`` for
-    ``vessel`` in Filter, ``rotavap_name`` in Evaporate).
+    ``vessel`` in Filter, ``rotavap_name`` in Evaporate); ``choices`` the only values a
+    text attribute may take (the reference's enumerated prop limits).
     """
-    return field(default=default, metadata={"kind": kind, "required": required, "aliases": aliases})
+    metadata = {"kind": kind, "required": required, "aliases": aliases, "choices": choices}
+    return field(default=default, metadata=metadata)
+
+
+# The reference's enumerated prop limits.
+ADD_PURPOSES = ("neutralize", "precipitate", "dissolve", "basify", "acidify", "dilute")
+HEATCHILL_PURPOSES = ("control-exotherm", "reaction", "unstable-reagent")
+STIR_PURPOSES = ("dissolve",)
+SEPARATION_PURPOSES = ("extract", "wash")
+PHASES = ("top", "bottom")
+COLORS = ("red", "green", "blue", "white", "UV365", "UV395")
 
 
 @dataclass(kw_only=True)
@@ -143,7 +156,7 @@ class Add(Step):
     stir: bool = attr(BOOL, False)
     stir_speed: float | None = attr(SPEED)
     viscous: bool = attr(BOOL, False)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=ADD_PURPOSES)
     port: str | None = attr(TEXT)
     through: str | None = attr(TEXT)
     move_speed: float | None = attr(NUMBER)
@@ -165,7 +178,7 @@ class AddSolid(Step):
     time: float | None = attr(TIME)
     stir: bool = attr(BOOL, False)
     stir_speed: float | None = attr(SPEED)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=ADD_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -196,8 +209,8 @@ class Separate(Step):
     """Liquid-liquid separation (wash or extract) in a separation vessel."""
 
     name: ClassVar[str] = "Separate"
-    purpose: str | None = attr(TEXT, required=True)
-    product_phase: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, required=True, choices=SEPARATION_PURPOSES)
+    product_phase: str | None = attr(TEXT, choices=PHASES)
     product_bottom: bool | None = attr(BOOL)  # older files
     from_vessel: str | None = attr(VESSEL, required=True)
     separation_vessel: str | None = attr(VESSEL, required=True)
@@ -224,7 +237,7 @@ class StartStir(Step):
     name: ClassVar[str] = "StartStir"
     vessel: str | None = attr(VESSEL, required=True)
     stir_speed: float = attr(SPEED, 250.0)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=STIR_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -236,7 +249,7 @@ class Stir(Step):
     time: float | None = attr(TIME, required=True)
     stir_speed: float = attr(SPEED, 250.0)
     continue_stirring: bool = attr(BOOL, False)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=STIR_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -257,7 +270,7 @@ class HeatChill(Step):
     time: float | None = attr(TIME, required=True)
     stir: bool = attr(BOOL, True)
     stir_speed: float | None = attr(SPEED, 250.0)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=HEATCHILL_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -271,7 +284,7 @@ class HeatChillToTemp(Step):
     continue_heatchill: bool = attr(BOOL, True)
     stir: bool = attr(BOOL, True)
     stir_speed: float | None = attr(SPEED, 250.0)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=HEATCHILL_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -281,7 +294,7 @@ class StartHeatChill(Step):
     name: ClassVar[str] = "StartHeatChill"
     vessel: str | None = attr(VESSEL, required=True)
     temp: float | None = attr(TEMP, required=True)
-    purpose: str | None = attr(TEXT)
+    purpose: str | None = attr(TEXT, choices=HEATCHILL_PURPOSES)
 
 
 @dataclass(kw_only=True)
@@ -513,7 +526,7 @@ class Irradiate(Step):
     vessel: str | None = attr(VESSEL, required=True)
     time: float | None = attr(TIME, required=True)
     wavelength: str | None = attr(TEXT)
-    color: str | None = attr(TEXT)
+    color: str | None = attr(TEXT, choices=COLORS)
     temp: float | None = attr(TEMP)
     stir: bool = attr(BOOL, False)
     stir_speed: float | None = attr(SPEED)

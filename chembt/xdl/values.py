@@ -117,12 +117,21 @@ def _parse_amount(text: str) -> Amount:
     raise UnitError(text)
 
 
-def convert(step: str, prop: str, text: str, kind: str) -> Any:
-    """The typed value of attribute ``prop`` of ``step`` written as ``text``."""
+def convert(step: str, prop: str, text: str, kind: str, choices: tuple[str, ...] = ()) -> Any:
+    """The typed value of attribute ``prop`` of ``step`` written as ``text``.
+
+    ``choices``: the only values a text attribute may take (matched ignoring case).
+    """
     raw = text.strip()
     if kind in (VESSEL, REAGENT, TEXT):
         if kind != TEXT and not raw:
             raise _limit_problem(step, prop, text, kind)
+        if choices:
+            folded = {choice.casefold(): choice for choice in choices}
+            if raw.casefold() not in folded:
+                listed = ", ".join(f'"{c}"' for c in choices[:-1]) + f' or "{choices[-1]}"' if len(choices) > 1 else f'"{choices[0]}"'
+                raise ValueProblem(f'{step}: Value "{text}" does not match "{prop}" prop limit. Expecting one of {listed}.')
+            return folded[raw.casefold()]
         return raw
     if kind == BOOL:
         value = parse_bool(raw)
