@@ -425,7 +425,7 @@ class WashSolid(Step):
     volume: float | None = attr(VOLUME, required=True)
     temp: float | None = attr(TEMP)
     vacuum_time: float | None = attr(TIME)
-    stir: Any = attr(STIR_MODE, False)
+    stir: Any = attr(STIR_MODE, True)
     stir_time: float | None = attr(TIME)
     stir_speed: float | None = attr(SPEED)
     time: float | None = attr(TIME)
