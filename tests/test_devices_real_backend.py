@@ -133,3 +133,34 @@ def test_vessel_limit_watchdog_and_everything_off_on_abort(bench, camera_file):
     while (emulated.device.heater_on or emulated.device.motor_on) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert not emulated.device.heater_on and not emulated.device.motor_on
+
+
+def test_chembt_run_backend_real_dry_run_and_refusal(bench, camera_file, tmp_path):
+    """The user's path: a plan file, a layout with serial ports, the emulators as the bench."""
+    import json
+    import subprocess
+    import sys
+
+    lab, servers = bench
+    text = tree_file("labs/paper_lab.yaml").read_text(encoding="utf-8")
+    text = text.replace("port: sim", f"port: {servers['hotplate'].path}", 1)
+    text = text.replace("port: sim", f"port: {servers['balance'].path}", 1)
+    text = text.replace("model: panda8", "model: panda7")
+    layout = tmp_path / "bench.yaml"
+    layout.write_text(text, encoding="utf-8")
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(heat_plan(80.0).to_json()), encoding="utf-8")
+
+    def run(*extra):
+        return subprocess.run([sys.executable, "-m", "chembt", "run", str(plan), "--lab", str(layout),
+                               "--backend", "real", "--camera", camera_file, *extra],
+                              capture_output=True, text=True, timeout=120)
+
+    dry = run("--dry-run")
+    assert dry.returncode == 0, dry.stderr
+    assert "ok   hotplate: IKARET 1102" in dry.stdout and "ok   camera: 640x480 frame" in dry.stdout
+    refused = run()  # no --robot-ip: the arm cannot report its state
+    assert refused.returncode == 4, refused.stderr
+    assert "preflight failed, nothing was started" in refused.stderr and "arm:" in refused.stderr
+    assert "Traceback" not in refused.stderr
+    assert not servers["hotplate"].emulator.device.heater_on

@@ -184,6 +184,9 @@ class Check:
     ok: bool
     detail: str
 
+    def __str__(self) -> str:
+        return f"{'ok  ' if self.ok else 'FAIL'} {self.part}: {self.detail}"
+
 
 def _hotplate_limits(lab) -> dict[str, tuple[float, str]]:
     """Per hotplate: the lowest temperature limit of it and the vessels standing on it, and whose it is."""
@@ -319,9 +322,12 @@ class RealBackend(Backend):
             self.camera = OpenCVCamera(camera_source, lab.camera, self.clock, self._camera_pose)
         except DeviceError as exc:
             self.camera, self.camera_error = None, str(exc)
+        self.set_event_sink(on_event)
+
+    def set_event_sink(self, sink) -> None:
         for part in (self.arm, self.gripper, self.camera, *self.devices.values()):
-            if part is not None:
-                part.on_event = on_event
+            if part is not None:  # a dry run has no arm
+                part.on_event = sink
 
     def _camera_pose(self) -> np.ndarray:
         q = self.arm.joint_state().positions

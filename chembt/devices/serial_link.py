@@ -53,7 +53,7 @@ class SerialLink:
         try:
             self._serial = serial_factory(port, timeout=_POLL_S, write_timeout=max(1.0, self.timeout_s),
                                           **serial_options(settings))
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except (*_LINK_ERRORS, ValueError) as exc:
             raise DeviceError(f"{device}: cannot open serial port {port}: {exc}") from None
 
     # --- low level -------------------------------------------------------------------

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import select
+import termios
 import threading
 import time
 import tty
@@ -56,6 +57,23 @@ class PtyServer:
         except BaseException as exc:  # keep it for the test or CLI that owns the server
             self.error = exc
 
+    def _unpin_speed(self) -> None:
+        """Keep the line's nominal speed away from the clients' (at B38400).
+
+        A pty ignores data bits and parity, and tcsetattr fails (EINVAL) when none of the
+        requested changes can be applied: a client reopening at 7E1 and the speed it had
+        before would be refused. A pty's speed means nothing to the data, so it is reset
+        after every exchange; every open then changes the speed and succeeds.
+        """
+        try:
+            attrs = termios.tcgetattr(self._slave)
+            if attrs[4] != termios.B38400:
+                attrs[2] = (attrs[2] & ~termios.CBAUD) | termios.B38400
+                attrs[4] = attrs[5] = termios.B38400
+                termios.tcsetattr(self._slave, termios.TCSANOW, attrs)
+        except (termios.error, OSError):
+            pass
+
     def _exchange(self) -> None:
         ready, _, _ = select.select([self._master], [], [], self.poll_s)
         if ready:
@@ -83,6 +101,7 @@ class PtyServer:
                     self._traffic("tx", reply)
                 except OSError:
                     pass
+        self._unpin_speed()
 
     def _traffic(self, direction: str, data: bytes) -> None:
         if self.on_traffic is not None:
