@@ -1,0 +1,169 @@
+"""How material leaves a tilted vessel: weir flow for liquids, avalanching granular flow for solids.
+
+Liquid (a sharp-crested weir, facts.md): Q = C_d (2/3) b sqrt(2 g) h^(3/2), h the head of
+the free surface above the crest. The lip is the rim with a pouring spout (a notch of
+width b and depth delta) at the lowest point: the notch carries C_d (2/3) b sqrt(2g) h_n^1.5
+and, once the surface is above the plain rim too, every rim element ds beside the notch
+adds C_d (2/3) sqrt(2g) h(s)^1.5 ds (the same law per unit width). Heads are measured
+vertically (along the effective gravity). The flow starts only when the surface stands
+``wetting_head`` above the crest (surface tension holds a meniscus) and then runs down to
+zero head.
+
+Granular solid (Beverloo): W = C rho_bulk sqrt(g) (D - k d)^(5/2), independent of the
+height of material. The bed's surface stays fixed to the vessel until its slope to the
+horizontal passes the static angle of repose; then it avalanches: the surface relaxes to
+the dynamic angle (a few degrees lower) and whatever now stands above the lip flows out
+at the Beverloo rate through the aperture D (the chord of rim under the surface, at least
+the spout's width) until none is left above it; then it sticks again. Tilting steadily
+gives bursts, as in a real pour of salt.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.sim.geometry import surface_height, tilt_of, volume_below, wet_half_angle
+
+G = 9.81
+_RIM_SAMPLES = 24
+INVERTED_COS = 0.02  # below this the vessel is on its side or upside down: it empties
+
+
+@dataclass(frozen=True)
+class Lip:
+    """A vessel's inner geometry and its pouring spout."""
+
+    radius_m: float  # inner radius
+    height_m: float  # rim height above the inner bottom
+    spout_width_m: float
+    spout_depth_m: float
+
+    @property
+    def crest_m(self) -> float:
+        return self.height_m - self.spout_depth_m
+
+
+def weir_flow_m3s(z0: float, t: float, cos_tilt: float, lip: Lip, c_d: float) -> float:
+    """Liquid flow (m^3/s) over the lip for the surface (z0, t); cos_tilt is the vessel axis' cosine to vertical."""
+    r = lip.radius_m
+    k = c_d * (2.0 / 3.0) * math.sqrt(2.0 * G)
+    head_notch = (z0 + t * r - lip.crest_m) * cos_tilt
+    if head_notch <= 0.0:
+        return 0.0
+    q = k * lip.spout_width_m * head_notch ** 1.5
+    half = wet_half_angle(z0, t, r, lip.height_m)
+    notch_half = min(0.5 * lip.spout_width_m / r, math.pi)
+    if half > notch_half:
+        phi = np.linspace(notch_half, half, _RIM_SAMPLES)
+        heads = np.clip((z0 + t * r * np.cos(phi) - lip.height_m) * cos_tilt, 0.0, None)
+        # both sides of the notch: 2 * integral of h^1.5 r dphi
+        q += k * 2.0 * r * float(np.trapezoid(heads ** 1.5, phi))
+    return q
+
+
+def head_above_crest(z0: float, t: float, cos_tilt: float, lip: Lip) -> float:
+    return (z0 + t * lip.radius_m - lip.crest_m) * cos_tilt
+
+
+@dataclass
+class LiquidPour:
+    """One vessel's liquid outflow state (the meniscus hysteresis)."""
+
+    c_d: float
+    wetting_head_m: float
+    flowing: bool = False
+
+    def step(self, volume_m3: float, up_in_vessel: np.ndarray, lip: Lip, dt: float) -> tuple[float, float]:
+        """Volume (m^3) leaving during dt and the head (m) at the spout."""
+        cos_tilt = float(up_in_vessel[2])
+        if volume_m3 <= 0.0:
+            self.flowing = False
+            return 0.0, 0.0
+        if cos_tilt < INVERTED_COS:
+            self.flowing = True
+            return volume_m3, lip.height_m
+        t, _ = tilt_of(up_in_vessel)
+        z0 = surface_height(volume_m3, t, lip.radius_m)
+        head = head_above_crest(z0, t, cos_tilt, lip)
+        if not self.flowing and head < self.wetting_head_m:
+            return 0.0, head
+        if head <= 0.0:
+            self.flowing = False
+            return 0.0, head
+        self.flowing = True
+        q = weir_flow_m3s(z0, t, cos_tilt, lip, self.c_d)
+        # never take more than brings the surface down to the crest this step
+        z_crest = lip.crest_m - t * lip.radius_m
+        held = volume_below(z_crest, t, lip.radius_m)
+        return min(q * dt, max(volume_m3 - held, 0.0)), head
+
+
+def beverloo_rate_kg_s(aperture_m: float, bulk_density_kg_m3: float, grain_m: float, c: float, k: float) -> float:
+    """Beverloo's discharge rate W = C rho sqrt(g) (D - k d)^(5/2) (0 when the aperture jams)."""
+    free = aperture_m - k * grain_m
+    if free <= 0.0:
+        return 0.0
+    return c * bulk_density_kg_m3 * math.sqrt(G) * free ** 2.5
+
+
+@dataclass
+class GranularPour:
+    """One vessel's granular bed: its surface normal (in the vessel frame) and whether it is sliding."""
+
+    static_repose_rad: float
+    dynamic_repose_rad: float
+    c: float
+    k: float
+    grain_m: float
+    normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    sliding: bool = False
+    avalanches: int = 0
+
+    def step(self, bulk_volume_m3: float, bulk_density_kg_m3: float, up_in_vessel: np.ndarray, lip: Lip, dt: float) -> float:
+        """Bulk volume (m^3) leaving during dt."""
+        up = np.asarray(up_in_vessel, dtype=float)
+        if bulk_volume_m3 <= 0.0:
+            self.normal = up.copy()
+            self.sliding = False
+            return 0.0
+        if up[2] < INVERTED_COS:
+            self.sliding = True
+            return bulk_volume_m3
+        slope = math.acos(max(-1.0, min(1.0, float(self.normal @ up))))
+        if slope > self.static_repose_rad:
+            # avalanche: rotate the surface normal towards up until it makes the dynamic angle
+            self.normal = _rotate_towards(self.normal, up, self.dynamic_repose_rad)
+            if not self.sliding:
+                self.avalanches += 1
+            self.sliding = True
+        if not self.sliding:
+            return 0.0
+        t, _ = tilt_of(self.normal)
+        r = lip.radius_m
+        z0 = surface_height(bulk_volume_m3, t, r)
+        z_at_crest = lip.crest_m - t * r
+        held = volume_below(z_at_crest, t, r)
+        excess = bulk_volume_m3 - held
+        if excess <= 0.0:
+            self.sliding = False
+            return 0.0
+        half = wet_half_angle(z0, t, r, lip.crest_m)
+        aperture = min(2.0 * r, max(2.0 * r * math.sin(min(half, 0.5 * math.pi)), lip.spout_width_m))
+        rate = beverloo_rate_kg_s(aperture, bulk_density_kg_m3, self.grain_m, self.c, self.k) / bulk_density_kg_m3
+        out = min(rate * dt, excess)
+        if out >= excess:
+            self.sliding = False
+        return out
+
+
+def _rotate_towards(n: np.ndarray, up: np.ndarray, angle: float) -> np.ndarray:
+    """The unit vector in the plane of n and up that makes ``angle`` with up, on n's side."""
+    side = n - (n @ up) * up
+    norm = np.linalg.norm(side)
+    if norm < 1e-12:
+        return up.copy()
+    side /= norm
+    return math.cos(angle) * up + math.sin(angle) * side

@@ -1,0 +1,300 @@
+"""The lab's physics between the scene's poses: pouring, spilling, dissolving, heating, weighing.
+
+Each step it takes the vessels' poses from the scene, lets material leave any vessel whose
+free surface reaches its lip (chembt.sim.flow, following the vessel's actual tilt and, for
+a carried vessel, its acceleration), sends it down as a falling stream that either lands
+inside a vessel's opening or is spilled, dissolves and crystallises (chembt.sim.contents),
+heats the medium on the hotplate (chembt.sim.thermal) and feeds each scale the true load on
+it. Spills are kept with when, from where, what and where they landed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.chemistry import substance
+from chembt.sim.contents import Portion, VesselContents
+from chembt.sim.flow import G, GranularPour, LiquidPour, Lip
+from chembt.sim.geometry import surface_height, tilt_of
+from chembt.sim.thermal import relax_to_room
+
+GLASS_DENSITY_G_PER_CM3 = 2.23
+STIR_BAR_G = 3.0
+ACCEL_FILTER_S = 0.12  # the free surface follows the carried vessel's acceleration with a lag (sloshing)
+MAX_ACCEL = 20.0
+STREAM_SPEED_SOLID_M_S = 0.25
+TARGET_MARGIN_M = 0.002
+UPRIGHT_COS = 0.95
+
+
+def glass_mass_g(vessel) -> float:
+    """An empty vessel's mass from its wall and bottom (borosilicate glass), plus its stir bar."""
+    r_cm, h_cm, w_cm = 100 * vessel.radius_m, 100 * vessel.height_m, 100 * vessel.wall_m
+    glass = (2 * math.pi * r_cm * h_cm + math.pi * r_cm * r_cm) * w_cm * GLASS_DENSITY_G_PER_CM3
+    return glass + (STIR_BAR_G if vessel.stir_bar else 0.0)
+
+
+def inner_radius(vessel) -> float:
+    return max(vessel.radius_m - vessel.wall_m, 0.5 * vessel.radius_m)
+
+
+@dataclass
+class Parcel:
+    arrival_t: float
+    source: str
+    portion: Portion
+    target: str | None
+    landing: np.ndarray
+    held: bool
+
+
+@dataclass
+class SpillRecord:
+    t: float
+    source: str
+    mass_g: float
+    substances: dict
+    at: list
+    while_held: bool
+
+    def as_dict(self) -> dict:
+        return {"t": self.t, "from": self.source, "mass_g": self.mass_g, "substances": self.substances,
+                "at": self.at, "while_held": self.while_held}
+
+
+@dataclass
+class VesselPhysics:
+    vessel: object
+    contents: VesselContents
+    lip: Lip
+    liquid: LiquidPour
+    granular: GranularPour
+    glass_g: float
+    support: str | None  # "table", a device id, None while held, "floor" when it fell
+    suspension: float = 0.45  # share of undissolved solid in suspension (stirring raises it)
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    history: list = field(default_factory=list)
+    poured_out_g: float = 0.0
+
+
+class LabPhysics:
+    def __init__(self, lab, params: dict):
+        self.lab = lab
+        self.params = params
+        flow = params["flow"]
+        self.ambient_c = params["thermal"]["ambient_c"]
+        self.vessels: dict[str, VesselPhysics] = {}
+        for vid, v in lab.vessels.items():
+            contents = VesselContents(temperature_c=self.ambient_c)
+            for name, amount in params["fill"][vid].items():
+                if name in v.contents.liquids:
+                    contents.liquids[substance(name).name] = amount
+                else:
+                    contents.solids[substance(name).name] = amount
+            lp = params["lips"][vid]
+            lip = Lip(inner_radius(v), v.height_m - min(v.wall_m, 0.3 * v.height_m), lp["spout_width_m"], lp["spout_depth_m"])
+            solid = next(iter(contents.solids), None)
+            s = substance(solid) if solid else None
+            repose = params["repose_deg"].get(s.name, 35.0) if s else 35.0
+            granular = GranularPour(math.radians(repose), math.radians(repose - params["avalanche_drop_deg"]),
+                                    flow["beverloo_c"], flow["beverloo_k"], (s.grain_diameter_m if s else 0.5e-3))
+            self.vessels[vid] = VesselPhysics(v, contents, lip, LiquidPour(flow["weir_cd"], lp["wetting_head_m"]),
+                                              granular, glass_mass_g(v), v.support)
+        self.parcels: list[Parcel] = []
+        self.spills: list[SpillRecord] = []
+        self.spilled: dict[str, float] = {}
+        self.events: list[dict] = []
+
+    # -- loads -------------------------------------------------------------------------
+    def load_on(self, device_id: str) -> float:
+        """True mass (g) standing on a device: vessels and their contents."""
+        return sum(vp.glass_g + vp.contents.mass_g() for vp in self.vessels.values() if vp.support == device_id)
+
+    def vessel_on(self, device_id: str) -> VesselPhysics | None:
+        for vp in self.vessels.values():
+            if vp.support == device_id:
+                return vp
+        return None
+
+    # -- pouring -----------------------------------------------------------------------
+    def track_motion(self, vid: str, T: np.ndarray, t: float, dt: float) -> None:
+        """Filtered acceleration of a carried vessel (its free surface feels it)."""
+        vp = self.vessels[vid]
+        centre = T[:3, 3] + T[:3, 2] * (0.5 * vp.vessel.height_m)
+        vp.history.append((t, centre))
+        if len(vp.history) > 3:
+            vp.history.pop(0)
+        if len(vp.history) == 3:
+            (t0, p0), (t1, p1), (t2, p2) = vp.history
+            h0, h1 = t1 - t0, t2 - t1
+            if h0 > 0 and h1 > 0:
+                a = 2.0 * ((p2 - p1) / h1 - (p1 - p0) / h0) / (h0 + h1)
+                norm = np.linalg.norm(a)
+                if norm > MAX_ACCEL:
+                    a *= MAX_ACCEL / norm
+                k = 1.0 - math.exp(-dt / ACCEL_FILTER_S)
+                vp.accel = vp.accel + k * (a - vp.accel)
+
+    def release_motion(self, vid: str) -> None:
+        vp = self.vessels[vid]
+        vp.history.clear()
+        vp.accel = np.zeros(3)
+
+    def pour_step(self, t: float, dt: float, poses: dict[str, np.ndarray], held: str | None) -> None:
+        for vid, vp in self.vessels.items():
+            T = poses[vid]
+            c = vp.contents
+            if c.liquid_ml() <= 0 and c.solid_g() <= 0:
+                continue
+            up_world = np.array([vp.accel[0], vp.accel[1], G + vp.accel[2]])
+            up_world /= np.linalg.norm(up_world)
+            up = T[:3, :3].T @ up_world
+            if up[2] > 0.9998 and vid != held and not self._overfull(vp):
+                continue  # upright and at rest: nothing can leave
+            out = Portion(temperature_c=c.temperature_c)
+            speed = STREAM_SPEED_SOLID_M_S
+            if c.liquid_ml() > 0:
+                solid_volume = sum(g / substance(n).density_g_per_ml for n, g in c.solids.items())  # mL displaced
+                volume_m3 = (c.liquid_ml() + solid_volume) * 1e-6
+                leaving_m3, head = vp.liquid.step(volume_m3, up, vp.lip, dt)
+                if leaving_m3 > 0:
+                    out = c.take_liquid(min(leaving_m3 * 1e6, c.liquid_ml()))
+                    speed = math.sqrt(2 * G * max(head, 0.0))
+                if up[2] < 0.02 and c.solid_g() > 0:  # upside down: the wet solid goes too
+                    out.solids.update(c.take_solid(c.solid_g()).solids)
+            elif c.solid_g() > 0:
+                bulk = sum(g / substance(n).bulk_density_g_per_ml for n, g in c.solids.items())  # mL
+                density = c.solid_g() / bulk  # g/mL == 1000 kg/m^3
+                leaving_m3 = vp.granular.step(bulk * 1e-6, density * 1000.0, up, vp.lip, dt)
+                if leaving_m3 > 0:
+                    out = c.take_solid(leaving_m3 * 1e6 * density)
+            if out.is_empty():
+                continue
+            vp.poured_out_g += out.mass_g()
+            self._emit_stream(t, vid, T, up, out, speed, held == vid, poses)
+
+    def _overfull(self, vp: VesselPhysics) -> bool:
+        volume = vp.contents.liquid_ml() * 1e-6
+        return volume > math.pi * vp.lip.radius_m ** 2 * vp.lip.crest_m
+
+    def _emit_stream(self, t, vid, T, up, portion, speed, held, poses) -> None:
+        vp = self.vessels[vid]
+        slope, d = tilt_of(up if portion.liquids else vp.granular.normal)
+        if slope < 1e-9:
+            d = np.array([1.0, 0.0])
+        lip_point = T[:3, :3] @ np.array([vp.lip.radius_m * d[0], vp.lip.radius_m * d[1], vp.vessel.height_m - vp.lip.spout_depth_m]) + T[:3, 3]
+        outward = T[:3, :3] @ np.array([d[0], d[1], 0.0])
+        outward[2] = 0.0
+        norm = np.linalg.norm(outward)
+        outward = outward / norm if norm > 1e-9 else np.zeros(3)
+        target, landing, fall_s = self._landing(vid, lip_point, outward * speed, poses)
+        self.parcels.append(Parcel(t + fall_s, vid, portion, target, landing, held))
+
+    def _landing(self, source: str, start: np.ndarray, velocity: np.ndarray, poses) -> tuple[str | None, np.ndarray, float]:
+        best = None
+        for vid, vp in self.vessels.items():
+            if vid == source:
+                continue
+            T = poses[vid]
+            if T[2, 2] < UPRIGHT_COS:
+                continue
+            rim = T[:3, 3] + T[:3, 2] * vp.vessel.height_m
+            drop = start[2] - rim[2]
+            if drop <= 0:
+                continue
+            fall = math.sqrt(2 * drop / G)
+            point = start + velocity * fall
+            if np.linalg.norm(point[:2] - rim[:2]) <= vp.lip.radius_m - TARGET_MARGIN_M:
+                if best is None or rim[2] > best[1][2]:
+                    best = (vid, np.array([point[0], point[1], rim[2]]), fall)
+        if best is not None:
+            return best
+        ground = self._surface_below(start[:2])
+        fall = math.sqrt(2 * max(start[2] - ground, 0.0) / G)
+        point = start + velocity * fall
+        return None, np.array([point[0], point[1], ground]), fall
+
+    def _surface_below(self, xy) -> float:
+        z = 0.0
+        for device in self.lab.devices.values():
+            local = np.linalg.inv(device.pose) @ np.array([xy[0], xy[1], 0.0, 1.0])
+            if abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2:
+                z = max(z, device.top_height_m)
+        t = self.lab.table
+        if abs(xy[0] - t.center_xy[0]) > t.size_m[0] / 2 or abs(xy[1] - t.center_xy[1]) > t.size_m[1] / 2:
+            return -0.75  # off the table: the floor
+        return z
+
+    def land_parcels(self, t: float) -> None:
+        if not self.parcels:
+            return
+        due = [p for p in self.parcels if p.arrival_t <= t]
+        self.parcels = [p for p in self.parcels if p.arrival_t > t]
+        for parcel in due:
+            if parcel.target is not None:
+                self.vessels[parcel.target].contents.add(parcel.portion)
+            else:
+                self._spill(parcel.arrival_t, parcel.source, parcel.portion, parcel.landing, parcel.held)
+
+    def _spill(self, t, source, portion: Portion, at, held) -> None:
+        amounts = {}
+        for group in (portion.liquids, portion.solids, portion.dissolved):
+            for name, amount in group.items():
+                grams = amount * substance(name).density_g_per_ml if group is portion.liquids else amount
+                amounts[name] = amounts.get(name, 0.0) + grams
+                self.spilled[name] = self.spilled.get(name, 0.0) + grams
+        mass = sum(amounts.values())
+        last = self.spills[-1] if self.spills else None
+        if last is not None and last.source == source and t - last.t < 0.5 and last.while_held == held:
+            last.mass_g += mass
+            for name, grams in amounts.items():
+                last.substances[name] = last.substances.get(name, 0.0) + grams
+            last.t = t
+            return
+        self.spills.append(SpillRecord(t, source, mass, amounts, [float(x) for x in at], held))
+
+    def spill_everything(self, t: float, vid: str, at) -> None:
+        c = self.vessels[vid].contents
+        portion = c.take_liquid(c.liquid_ml())
+        portion.solids.update(c.take_solid(c.solid_g()).solids)
+        if not portion.is_empty():
+            self._spill(t, vid, portion, at, False)
+
+    # -- chemistry and heat -----------------------------------------------------------
+    def contents_step(self, dt: float, stirring: dict[str, float], hotplates: dict) -> None:
+        """Dissolution in every vessel, heat on every hotplate; ``stirring`` maps vessel id -> rpm."""
+        scale = self.params["dissolution"]
+        on_plate = {}
+        for device_id, thermal in hotplates.items():
+            vp = self.vessel_on(device_id)
+            medium = vp.contents if vp is not None and vp.contents.heat_capacity() > 0 else None
+            new = thermal.step(dt, None if medium is None else medium.temperature_c, 0.0 if medium is None else medium.heat_capacity())
+            if medium is not None:
+                medium.temperature_c = new
+                on_plate[vp.vessel.id] = device_id
+        for vid, vp in self.vessels.items():
+            c = vp.contents
+            if vid not in on_plate and abs(c.temperature_c - self.ambient_c) > 0.01:
+                c.temperature_c = relax_to_room(c.temperature_c, self.ambient_c, c.heat_capacity(), dt)
+            rpm = stirring.get(vid, 0.0)
+            target = 1.0 if rpm > 50 else 0.45
+            tau = 2.0 if rpm > 50 else 15.0
+            vp.suspension += (target - vp.suspension) * (1.0 - math.exp(-dt / tau))
+            if c.solids or c.dissolved:
+                if c.liquid_ml() > 0:
+                    c.dissolve(dt, rpm, scale["rate_scale"], scale["crystallisation_scale"])
+
+    def surface_height(self, vid: str) -> float:
+        """Height of the contents' top above the vessel's bottom (upright), -1 when empty."""
+        vp = self.vessels[vid]
+        c = vp.contents
+        volume = c.liquid_ml() + sum(g / substance(n).density_g_per_ml for n, g in c.solids.items())
+        if c.liquid_ml() <= 0:
+            volume = sum(g / substance(n).bulk_density_g_per_ml for n, g in c.solids.items())
+        if volume <= 1e-6:
+            return -1.0
+        floor = min(vp.vessel.wall_m, 0.3 * vp.vessel.height_m)
+        return floor + surface_height(volume * 1e-6, 0.0, vp.lip.radius_m)

@@ -1,0 +1,215 @@
+"""The pybullet scene built from a lab layout: table, devices, robot, vessels with their tags.
+
+pybullet supplies the geometry: link poses of the robot at its joint states, the vessels'
+poses, collision queries between the robot and the bench, and the rendered camera images.
+The arm is kinematic (joint states are set each control step from what was commanded), so
+nothing is integrated here: the simulator's own models (chembt.sim.flow, contents,
+thermal, scales) run on top, driven by the poses this scene reports.
+
+Every body is created in a private physics client, so several simulators can live in one
+process (tests do).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from chembt.sim import meshes
+from chembt.world.markers import printed_size_m, tag_pose_in_vessel
+
+GLASS_RGBA = [0.80, 0.86, 0.92, 1.0]
+TABLE_RGBA = [0.62, 0.52, 0.40, 1.0]
+HOTPLATE_RGBA = [0.93, 0.93, 0.92, 1.0]
+PLATE_TOP_RGBA = [0.20, 0.20, 0.22, 1.0]  # the hotplate's dark ceramic top: contrast for turbidity
+BALANCE_RGBA = [0.55, 0.57, 0.60, 1.0]
+PAN_RGBA = [0.78, 0.78, 0.80, 1.0]
+BUBBLES = 14
+HIDDEN = [0.0, 0.0, -5.0]
+
+
+def _quat_from_matrix(R: np.ndarray) -> list[float]:
+    """(x, y, z, w) quaternion of a rotation matrix (Shepperd's method)."""
+    m = R
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        return [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+    if m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        return [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    if m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        return [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+    return [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
+
+
+def pose_from(position, quaternion) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(quaternion), (3, 3))
+    T[:3, 3] = position
+    return T
+
+
+class SimWorld:
+    """The bodies of one simulated lab in their own pybullet client."""
+
+    def __init__(self, lab, robot, vessel_poses: dict[str, np.ndarray], gui: bool = False):
+        self.lab = lab
+        self.robot = robot
+        self.gui = gui
+        self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.p.setGravity(0, 0, -9.81)
+        if gui:
+            self.p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+        self.bodies: dict[str, int] = {}
+        self._build_table()
+        for device in lab.devices.values():
+            self._build_device(device)
+        self.robot_id = self.p.loadURDF(str(robot.urdf_path), basePosition=list(lab.robot.base[:3, 3]),
+                                        baseOrientation=_quat_from_matrix(lab.robot.base[:3, :3]), useFixedBase=True)
+        self.base_link = self.p.getBodyInfo(self.robot_id)[0].decode()
+        self.joint_index: dict[str, int] = {}
+        self.link_index: dict[str, int] = {}
+        for i in range(self.p.getNumJoints(self.robot_id)):
+            info = self.p.getJointInfo(self.robot_id, i)
+            self.joint_index[info[1].decode()] = i
+            self.link_index[info[12].decode()] = i
+        missing = [j for j in (*robot.joint_names, *robot.finger_joint_names) if j not in self.joint_index]
+        if missing:
+            raise RuntimeError(f"{robot.name}: the URDF lacks joints {missing}")
+        self.arm_joints = [self.joint_index[j] for j in robot.joint_names]
+        self.finger_joints = [self.joint_index[j] for j in robot.finger_joint_names]
+        self.vessel_ids: dict[str, int] = {}
+        self.content_ids: dict[str, int] = {}
+        self.tag_ids: dict[str, int] = {}
+        self.tag_offsets: dict[str, np.ndarray] = {}
+        self.vessel_poses: dict[str, np.ndarray] = {}
+        self.surface_heights: dict[str, float] = {}
+        for vid, vessel in lab.vessels.items():
+            self._build_vessel(vessel, vessel_poses[vid])
+        bubble_shape = self.p.createVisualShape(pybullet.GEOM_SPHERE, radius=0.0016, rgbaColor=[0.97, 0.97, 0.97, 1.0])
+        self.bubble_ids = [self.p.createMultiBody(0, -1, bubble_shape, basePosition=HIDDEN) for _ in range(BUBBLES)]
+
+    # -- construction ----------------------------------------------------------------
+    def _box(self, name: str, half, position, quaternion, rgba, collide: bool = True) -> int:
+        visual = self.p.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+        collision = self.p.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half) if collide else -1
+        body = self.p.createMultiBody(0, collision, visual, basePosition=position, baseOrientation=quaternion)
+        self.bodies[name] = body
+        return body
+
+    def _build_table(self) -> None:
+        t = self.lab.table
+        half = [t.size_m[0] / 2, t.size_m[1] / 2, t.thickness_m / 2]
+        self._box("table", half, [t.center_xy[0], t.center_xy[1], -t.thickness_m / 2], [0, 0, 0, 1], TABLE_RGBA)
+
+    def _build_device(self, device) -> None:
+        w, d, h = device.size_m
+        q = _quat_from_matrix(device.pose[:3, :3])
+        centre = device.pose[:3, 3] + device.pose[:3, :3] @ np.array([0, 0, h / 2])
+        is_hotplate = device.model == "ika_ret_control_visc"
+        self._box(device.id, [w / 2, d / 2, h / 2], list(centre), q, HOTPLATE_RGBA if is_hotplate else BALANCE_RGBA)
+        top = device.top_center()
+        radius = min(w, d) * (0.45 if is_hotplate else 0.35)
+        disk = self.p.createVisualShape(pybullet.GEOM_CYLINDER, radius=radius, length=0.002, rgbaColor=PLATE_TOP_RGBA if is_hotplate else PAN_RGBA)
+        self.bodies[f"{device.id}/top"] = self.p.createMultiBody(0, -1, disk, basePosition=list(top - [0, 0, 0.0009]), baseOrientation=q)
+
+    def _build_vessel(self, vessel, pose: np.ndarray) -> None:
+        visual = self.p.createVisualShape(pybullet.GEOM_MESH, fileName=str(meshes.open_vessel_obj(vessel.radius_m, vessel.height_m, vessel.wall_m)),
+                                          rgbaColor=GLASS_RGBA)
+        collision = self.p.createCollisionShape(pybullet.GEOM_CYLINDER, radius=vessel.radius_m, height=vessel.height_m,
+                                                collisionFramePosition=[0, 0, vessel.height_m / 2])
+        self.vessel_ids[vessel.id] = self.p.createMultiBody(0, collision, visual, basePosition=list(pose[:3, 3]),
+                                                            baseOrientation=_quat_from_matrix(pose[:3, :3]))
+        inner = max(vessel.radius_m - vessel.wall_m, 0.5 * vessel.radius_m) * 0.985
+        disk = self.p.createVisualShape(pybullet.GEOM_CYLINDER, radius=inner, length=0.0015, rgbaColor=[0.3, 0.35, 0.4, 1])
+        self.content_ids[vessel.id] = self.p.createMultiBody(0, -1, disk, basePosition=HIDDEN)
+        if vessel.tag_id is not None:
+            side = printed_size_m(vessel.tag_size_m)
+            quad = self.p.createVisualShape(pybullet.GEOM_MESH, fileName=str(meshes.tag_quad_obj(side)), rgbaColor=[1, 1, 1, 1])
+            tag_body = self.p.createMultiBody(0, -1, quad, basePosition=HIDDEN)
+            texture = self.p.loadTexture(str(meshes.tag_texture_png(vessel.tag_id)))
+            self.p.changeVisualShape(tag_body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1])
+            self.tag_ids[vessel.id] = tag_body
+            self.tag_offsets[vessel.id] = tag_pose_in_vessel(vessel)
+        self.surface_heights[vessel.id] = -1.0
+        self.set_vessel_pose(vessel.id, pose)
+
+    # -- state -------------------------------------------------------------------------
+    def set_arm(self, q: np.ndarray, finger_width: float) -> None:
+        for index, value in zip(self.arm_joints, q):
+            self.p.resetJointState(self.robot_id, index, float(value))
+        half = 0.5 * float(finger_width)
+        for index in self.finger_joints:
+            self.p.resetJointState(self.robot_id, index, half)
+
+    def link_pose(self, link: str) -> np.ndarray:
+        index = self.link_index.get(link)
+        if index is None:
+            raise ValueError(f"{self.robot.name} has no link {link!r}")
+        state = self.p.getLinkState(self.robot_id, index, computeForwardKinematics=True)
+        return pose_from(state[4], state[5])
+
+    def set_vessel_pose(self, vid: str, T: np.ndarray) -> None:
+        self.vessel_poses[vid] = T.copy()
+        self.p.resetBasePositionAndOrientation(self.vessel_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
+        if vid in self.tag_ids:
+            Tt = T @ self.tag_offsets[vid]
+            self.p.resetBasePositionAndOrientation(self.tag_ids[vid], list(Tt[:3, 3]), _quat_from_matrix(Tt[:3, :3]))
+        self._place_contents(vid)
+
+    def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
+        """Show the contents' top surface ``surface_height`` above the bottom (negative: empty)."""
+        self.surface_heights[vid] = surface_height
+        self.p.changeVisualShape(self.content_ids[vid], -1, rgbaColor=list(rgba))
+        self._place_contents(vid)
+
+    def _place_contents(self, vid: str) -> None:
+        z = self.surface_heights.get(vid, -1.0)
+        if z <= 0:
+            self.p.resetBasePositionAndOrientation(self.content_ids[vid], HIDDEN, [0, 0, 0, 1])
+            return
+        T = self.vessel_poses[vid].copy()
+        T[:3, 3] = T[:3, 3] + T[:3, 2] * (z - 0.00075)
+        self.p.resetBasePositionAndOrientation(self.content_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
+
+    def show_bubbles(self, points: np.ndarray | None) -> None:
+        for k, body in enumerate(self.bubble_ids):
+            where = HIDDEN if points is None or k >= len(points) else list(points[k])
+            self.p.resetBasePositionAndOrientation(body, where, [0, 0, 0, 1])
+
+    # -- queries ----------------------------------------------------------------------
+    def robot_contacts(self, ignore: set[str] = frozenset(), margin: float = 0.0) -> list[dict]:
+        """Robot links touching (or within ``margin`` of) the table, devices or vessels."""
+        hits = []
+        named = {**{k: v for k, v in self.bodies.items() if "/" not in k}, **self.vessel_ids}
+        for name, body in named.items():
+            if name in ignore:
+                continue
+            for point in self.p.getClosestPoints(self.robot_id, body, distance=margin):
+                link = point[3]
+                link_name = self.p.getJointInfo(self.robot_id, link)[12].decode() if link >= 0 else self.base_link
+                if name == "table" and link_name == "panda_link0":
+                    continue  # the robot is bolted to the table
+                hits.append({"link": link_name, "object": name, "distance_m": float(point[8])})
+        return hits
+
+    def render(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
+        """An RGB uint8 image from the TinyRenderer (view and projection as 4x4 OpenGL matrices)."""
+        _, _, rgba, _, _ = self.p.getCameraImage(
+            width, height, viewMatrix=view.T.flatten().tolist(), projectionMatrix=projection.T.flatten().tolist(),
+            renderer=pybullet.ER_TINY_RENDERER, shadow=0, lightDirection=list(light["direction"]),
+            lightAmbientCoeff=light["ambient"], lightDiffuseCoeff=light["diffuse"], lightSpecularCoeff=light["specular"],
+        )
+        return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect()
+        except Exception:  # already gone
+            pass
