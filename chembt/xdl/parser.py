@@ -96,6 +96,7 @@ class _Parser:
         self.source = source
         self.diagnostics: list[Diagnostic] = []
         self.state = _State()
+        self._experiment: Experiment | None = None  # set once the Synthesis's declarations are read
 
     # -- reporting --------------------------------------------------------------------
 
@@ -177,7 +178,6 @@ class _Parser:
             reagents={r: r for r in experiment.reagents},
             parameters=dict(experiment.parameters),
         )
-        self._global_scope = scope
         self._experiment = experiment
         procedure = parts.get("Procedure")
         if procedure is None:
@@ -556,7 +556,7 @@ class _Parser:
             self.error(element, 'Repeat without "repeats", loop variables or a <Monitor> child would never end')
 
     def _loop_matches(self, specs: list[tuple[str, str]]) -> list[str]:
-        experiment = self._experiment if hasattr(self, "_experiment") else None
+        experiment = self._experiment
         if experiment is None:
             return []
 
