@@ -91,8 +91,8 @@ class CollisionWorld:
 
     def __init__(self, robot, lab=None, margin: float = DEFAULT_MARGIN_M, self_collision: bool = True):
         self.robot = robot
-        self.margin = float(margin)
-        self.self_collision = self_collision
+        self._margin = float(margin)
+        self._self_collision = bool(self_collision)
         model = robot.model
         self._shapes: list[Shape] = list(robot_shapes(str(robot.urdf_path)))
         self.link_names = [s.link for s in self._shapes]
@@ -112,6 +112,28 @@ class CollisionWorld:
         self._dirty = True
         if lab is not None:
             self.add_lab(lab)
+
+    @property
+    def margin(self) -> float:
+        """Clearance (m): pairs closer than this count as colliding."""
+        return self._margin
+
+    @margin.setter
+    def margin(self, value: float) -> None:
+        if value < 0:
+            raise ValueError(f"margin must be non-negative, got {value}")
+        self._margin = float(value)
+        self._dirty = True
+
+    @property
+    def self_collision(self) -> bool:
+        """Whether link-against-link contacts are checked."""
+        return self._self_collision
+
+    @self_collision.setter
+    def self_collision(self, value: bool) -> None:
+        self._self_collision = bool(value)
+        self._dirty = True
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
