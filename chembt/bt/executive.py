@@ -44,18 +44,6 @@ class RunOutcome:
         return EXIT_DONE if self.outcome == "done" else EXIT_ABORTED
 
 
-class _StatusRecorder(py_trees.visitors.VisitorBase):
-    """Records each node's status change as it is visited (cheap: only ticked nodes)."""
-
-    def __init__(self, executive: "Executive"):
-        super().__init__(full=False)
-        self.executive = executive
-        self.last: dict = {}
-
-    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
-        self.executive._note(behaviour)
-
-
 class Executive:
     """Runs a compiled tree on a backend through a clock, into a record.
 
@@ -145,17 +133,17 @@ class Executive:
     def run(self) -> RunOutcome:
         backend = self.context.backend
         py_trees.blackboard.Blackboard.storage.clear()
-        tree = py_trees.trees.BehaviourTree(self.root)
-        recorder = _StatusRecorder(self)
-        tree.visitors.append(recorder)
+        note = self._note
         if backend is not None:
             backend.set_event_sink(self.record.device_sink)
         self.record.event("run_start", experiment=self.experiment, control_period_s=self.control_period, simulated=self.clock.simulated)
         outcome, reason = "aborted", ""
         try:
-            tree.setup()
+            for node in self.root.iterate():
+                node.setup()
             while True:
-                tree.tick()
+                for node in self.root.tick():  # what py_trees' BehaviourTree.tick does, without its overhead
+                    note(node)
                 self.ticks += 1
                 self._sweep_interrupted()
                 if self.view is not None:

@@ -249,3 +249,51 @@ def line_trajectory(start, goal, duration: float = 1.0, dt: float = 0.01, joint_
     s = np.linspace(0.0, 1.0, n)[:, None]
     positions = (1 - s) * np.asarray(start, float) + s * np.asarray(goal, float)
     return Trajectory(list(joint_names), dt, positions)
+
+
+# -- scripted skills: test doubles for tree logic ------------------------------------------
+import py_trees as _py_trees  # noqa: E402
+
+from chembt.bt.skill import Param, Skill, SkillManifest  # noqa: E402
+
+_STATUS = {"R": _py_trees.common.Status.RUNNING, "S": _py_trees.common.Status.SUCCESS, "F": _py_trees.common.Status.FAILURE}
+
+
+class ScriptedSkill(Skill):
+    """Returns the statuses of ``script`` one tick after another (space-separated "R", "S", "F"; "!" raises a
+    DeviceError, "^C" a KeyboardInterrupt); the script carries on across runs, so a Retry or a
+    loop sees attempt after attempt. ``replans`` counts the replan calls it accepted."""
+
+    manifest = SkillManifest(
+        name="scripted",
+        description="a test double following a script of statuses",
+        parameters={"script": Param("text", "space-separated statuses one tick after another, e.g. 'R R F R S'"),
+                    "sensing": Param("bool", "counts as a sensing skill", default=True)},
+        requires=("camera",),
+        writes=("/results/scripted_ticks",),
+    )
+
+    def __init__(self, name, args=None, context=None, trajectory=None):
+        super().__init__(name, args, context, trajectory)
+        self.steps = self.args["script"].split()
+        self.position = 0
+        self.replans = 0
+        self.terminated: list[str] = []
+
+    def update(self):
+        token = self.steps[min(self.position, len(self.steps) - 1)]
+        self.position += 1
+        self.result("scripted_ticks", self.position)
+        if token == "!":
+            raise DeviceError("scripted device (port fake): no reply")
+        if token == "^C":
+            raise KeyboardInterrupt
+        self.feedback_message = f"step {self.position}: {token}"
+        return _STATUS[token]
+
+    def replan(self, reason: str = "") -> bool:
+        self.replans += 1
+        return True
+
+    def terminate(self, new_status) -> None:
+        self.terminated.append(new_status.name)
