@@ -1,6 +1,7 @@
 """The real backend against emulated devices and a recorded camera: preflight, dry run, safety."""
 
 import dataclasses
+import time
 
 import cv2
 import numpy as np
@@ -34,6 +35,14 @@ def bench():
     yield lab, servers
     for server in servers.values():
         server.stop()
+
+
+def wait_for(condition, timeout=1.0):
+    """Commands get no reply: wait until the emulator has acted on them."""
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return condition()
 
 
 def changing_commands(events):
@@ -71,14 +80,18 @@ def test_dry_run_refuses_a_plan_above_the_vessels_limit(bench, camera_file):
 
 def test_preflight_refuses_without_arm_and_names_every_missing_part(bench, tmp_path):
     lab, servers = bench
-    lab.devices["balance"] = dataclasses.replace(lab.devices["balance"], port=servers["hotplate"].path)
-    lab.devices["balance"].serial.timeout_s = 0.2
-    with RealBackend(lab, robot_ip=None, camera_source=str(tmp_path / "no-camera.avi")) as backend:
-        with pytest.raises(DeviceError) as caught:
-            backend.preflight()
+    silent = start_emulator("ika")  # a hotplate where the balance should be: SBI gets no answer
+    try:
+        lab.devices["balance"] = dataclasses.replace(lab.devices["balance"], port=silent.path)
+        lab.devices["balance"].serial.timeout_s = 0.2
+        with RealBackend(lab, robot_ip=None, camera_source=str(tmp_path / "no-camera.avi")) as backend:
+            with pytest.raises(DeviceError) as caught:
+                backend.preflight()
+    finally:
+        silent.stop()
     message = str(caught.value)
     assert "preflight failed, nothing was started" in message
-    assert f"balance: Sartorius balance 'balance' on {servers['hotplate'].path}: no reply" in message
+    assert f"balance: Sartorius balance 'balance' on {silent.path}: no reply" in message
     assert "camera:" in message and "OpenCV cannot open it" in message
     assert "arm: no robot address given" in message
     assert "hotplate:" not in message  # the hotplate answered
@@ -124,15 +137,10 @@ def test_vessel_limit_watchdog_and_everything_off_on_abort(bench, camera_file):
             hotplate.set_stir_speed(300)
             hotplate.start_heater()
             hotplate.start_stirrer()
-            hotplate.read_plate_temperature()  # a reply: the commands before it have arrived
-            assert emulated.device.heater_on and emulated.device.motor_on
+            assert wait_for(lambda: emulated.device.heater_on and emulated.device.motor_on)
             assert emulated.watchdog_mode == 1  # armed before heating
             raise RuntimeError("skill crashed")
-    import time
-    deadline = time.monotonic() + 1.0
-    while (emulated.device.heater_on or emulated.device.motor_on) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert not emulated.device.heater_on and not emulated.device.motor_on
+    assert wait_for(lambda: not emulated.device.heater_on and not emulated.device.motor_on)
 
 
 def test_chembt_run_backend_real_dry_run_and_refusal(bench, camera_file, tmp_path):

@@ -203,9 +203,14 @@ def _hotplate_limits(lab) -> dict[str, tuple[float, str]]:
     return limits
 
 
-def open_devices(lab, clock: Clock, on_event=None) -> dict:
-    """A driver for every device of ``lab``; a device left on ``port: sim`` is an input error."""
+def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict:
+    """A driver for every device of ``lab``; a device left on ``port: sim`` is an input error.
+
+    ``polled`` wraps each driver so its readings are polled on a thread and reads return at
+    once (chembt.devices.polled), as a run needs; checks read synchronously.
+    """
     from chembt.devices.ika import IkaRetControlVisc
+    from chembt.devices.polled import PolledBalance, PolledHotplate
     from chembt.devices.sartorius import SartoriusEntris
 
     problems = [Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.port"),
@@ -221,9 +226,11 @@ def open_devices(lab, clock: Clock, on_event=None) -> dict:
                 driver = IkaRetControlVisc(device.port, settings=device.serial, device_id=device.id,
                                            max_temperature_c=limits[device.id][0], clock=clock, on_event=on_event)
                 driver.limit_source = limits[device.id][1]
+                driver = PolledHotplate(driver) if polled else driver
             elif device.model == "sartorius_entris":
                 driver = SartoriusEntris(device.port, settings=device.serial, device_id=device.id,
                                          clock=clock, on_event=on_event)
+                driver = PolledBalance(driver) if polled else driver
             else:
                 raise InputError(Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.model"),
                                             f"no real driver for model {device.model!r}"))
@@ -297,7 +304,7 @@ class RealBackend(Backend):
 
     real_time = True
 
-    def __init__(self, lab, robot_ip: str | None = None, camera_source=0, on_event=None):
+    def __init__(self, lab, robot_ip: str | None = None, camera_source=0, on_event=None, polled: bool = True):
         from chembt.robots import load_robot
 
         if lab.robot.model != "panda7" and robot_ip is not None:
@@ -306,7 +313,7 @@ class RealBackend(Backend):
                                         "servo has no driver yet"))
         self.lab = lab
         self.clock = WallClock()
-        self.devices = open_devices(lab, self.clock, on_event)
+        self.devices = open_devices(lab, self.clock, on_event, polled=polled)
         self.robot = load_robot(lab.robot.model)
         self.arm = self.gripper = None
         self.arm_error = self.camera_error = None
@@ -354,10 +361,13 @@ class RealBackend(Backend):
         return checks
 
     def step(self, dt: float) -> None:
-        """Real hardware moves on its own; the loop only keeps the device watchdogs fed."""
+        """Real hardware moves on its own; the loop feeds the device watchdogs and hands the
+        pollers' events to the record on this (the run's) thread."""
         for device in self.devices.values():
             if isinstance(device, Hotplate):
                 device.keepalive()
+            if hasattr(device, "drain_events"):
+                device.drain_events()
 
     def safe_stop(self) -> None:
         for device in self.devices.values():
@@ -387,7 +397,7 @@ def dry_run(lab, plan=None, camera_source=0, on_event=None) -> list[Check]:
     """``chembt run --backend real --dry-run``: the devices answer, the camera sees, the plan's
     temperatures are within the vessels' limits. Nothing moves, heats or stirs."""
     checks: list[Check] = []
-    backend = RealBackend(lab, robot_ip=None, camera_source=camera_source, on_event=on_event)
+    backend = RealBackend(lab, robot_ip=None, camera_source=camera_source, on_event=on_event, polled=False)
     try:
         checks = check_devices(backend.devices)
         checks.append(check_camera(backend.camera, backend.camera_error))

@@ -100,8 +100,9 @@ class IkaRetControlVisc(Hotplate):
 
     def _write_verified(self, out: str, inp: str, channel: int, value: float) -> None:
         for _ in range(2):  # writing a setpoint twice is harmless
-            self._send(out, value)
-            echoed = self._read_value(inp, channel)
+            with self.link.lock:
+                self._send(out, value)
+                echoed = self._read_value(inp, channel)
             if abs(echoed - value) <= _SETPOINT_TOLERANCE:
                 return
         raise DeviceError(f"{self.device_id} on {self.port}: setpoint {out} {namur.format_number(value)} "
@@ -188,8 +189,9 @@ class IkaRetControlVisc(Hotplate):
 
     def read_weight(self) -> Reading:
         """The built-in scale's weight with its stability and overload bits from STATUS_90."""
-        grams = self._read_value("IN_PV_90", namur.WEIGHT)
-        word = self.status_word()
+        with self.link.lock:
+            grams = self._read_value("IN_PV_90", namur.WEIGHT)
+            word = self.status_word()
         status = "overload" if word >> namur.STATUS_OVERLOAD & 1 else "ok"
         return self._reading("weight", grams, "g", stable=bool(word >> namur.STATUS_STABLE & 1), status=status)
 

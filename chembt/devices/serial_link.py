@@ -10,6 +10,7 @@ goes to ``emit`` so the run record keeps everything read up to a fault.
 from __future__ import annotations
 
 import termios
+import threading
 import time
 from typing import Callable
 
@@ -50,6 +51,7 @@ class SerialLink:
         self.timeout_s = float(settings.timeout_s)
         self.retries = retries
         self._emit = emit
+        self.lock = threading.RLock()  # one exchange at a time (a poller thread may share the port)
         try:
             self._serial = serial_factory(port, timeout=_POLL_S, write_timeout=max(1.0, self.timeout_s),
                                           **serial_options(settings))
@@ -64,12 +66,13 @@ class SerialLink:
 
     def send(self, payload: bytes, command: str) -> None:
         """Write one command (stale input is dropped first so replies cannot be mixed up)."""
-        try:
-            self._serial.reset_input_buffer()
-            self._serial.write(payload)
-            self._serial.flush()
-        except _LINK_ERRORS as exc:
-            raise self._lost(command, exc) from None
+        with self.lock:
+            try:
+                self._serial.reset_input_buffer()
+                self._serial.write(payload)
+                self._serial.flush()
+            except _LINK_ERRORS as exc:
+                raise self._lost(command, exc) from None
         self._emit("device_command", port=self.port, command=command, raw=payload.decode("ascii", "replace"))
 
     def receive(self, command: str, terminator: bytes = b"\n", timeout_s: float | None = None) -> bytes | None:
@@ -101,6 +104,10 @@ class SerialLink:
         A retry is safe here because every transaction that uses it only reads (or sets a
         value and reads the same value back).
         """
+        with self.lock:
+            return self._transact(payload, command, parse, terminator)
+
+    def _transact(self, payload: bytes, command: str, parse, terminator: bytes):
         problem = ""
         for attempt in range(1 + self.retries):
             self.send(payload, command)
