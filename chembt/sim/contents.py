@@ -127,14 +127,17 @@ class VesselContents(Portion):
         return 1.0 if total <= 0 else self.dissolved_g() / total
 
     def as_dict(self) -> dict:
+        def plain(d):
+            return {k: float(v) for k, v in d.items()}
+
         return {
-            "liquids_ml": dict(self.liquids),
-            "solids_g": dict(self.solids),
-            "dissolved_g": dict(self.dissolved),
-            "liquid_ml": self.liquid_ml(),
-            "solid_g": self.solid_g(),
-            "dissolved_total_g": self.dissolved_g(),
-            "mass_g": self.mass_g(),
-            "temperature_c": self.temperature_c,
-            "dissolved_fraction": self.dissolved_fraction(),
+            "liquids_ml": plain(self.liquids),
+            "solids_g": plain(self.solids),
+            "dissolved_g": plain(self.dissolved),
+            "liquid_ml": float(self.liquid_ml()),
+            "solid_g": float(self.solid_g()),
+            "dissolved_total_g": float(self.dissolved_g()),
+            "mass_g": float(self.mass_g()),
+            "temperature_c": float(self.temperature_c),
+            "dissolved_fraction": float(self.dissolved_fraction()),
         }

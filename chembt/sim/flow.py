@@ -83,8 +83,10 @@ class LiquidPour:
             self.flowing = False
             return 0.0, 0.0
         if cos_tilt < INVERTED_COS:
+            # on its side or upside down: it empties through the whole mouth as an orifice
             self.flowing = True
-            return volume_m3, lip.height_m
+            q = self.c_d * math.pi * lip.radius_m ** 2 * math.sqrt(2.0 * G * lip.radius_m)
+            return min(volume_m3, q * dt), lip.radius_m
         t, _ = tilt_of(up_in_vessel)
         z0 = surface_height(volume_m3, t, lip.radius_m)
         head = head_above_crest(z0, t, cos_tilt, lip)
@@ -129,9 +131,6 @@ class GranularPour:
             self.normal = up.copy()
             self.sliding = False
             return 0.0
-        if up[2] < INVERTED_COS:
-            self.sliding = True
-            return bulk_volume_m3
         slope = math.acos(max(-1.0, min(1.0, float(self.normal @ up))))
         if slope > self.static_repose_rad:
             # avalanche: rotate the surface normal towards up until it makes the dynamic angle
@@ -139,6 +138,11 @@ class GranularPour:
             if not self.sliding:
                 self.avalanches += 1
             self.sliding = True
+        if self.normal[2] < INVERTED_COS:
+            # the bed's surface stands along the vessel's axis: grains leave through the whole mouth
+            self.sliding = True
+            rate = beverloo_rate_kg_s(2.0 * lip.radius_m, bulk_density_kg_m3, self.grain_m, self.c, self.k) / bulk_density_kg_m3
+            return min(bulk_volume_m3, rate * dt)
         if not self.sliding:
             return 0.0
         t, _ = tilt_of(self.normal)

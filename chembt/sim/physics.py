@@ -78,6 +78,7 @@ class VesselPhysics:
     accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     history: list = field(default_factory=list)
     poured_out_g: float = 0.0
+    maybe_overfull: bool = True  # checked again whenever material arrives
 
 
 class LabPhysics:
@@ -146,14 +147,15 @@ class LabPhysics:
     def pour_step(self, t: float, dt: float, poses: dict[str, np.ndarray], held: str | None) -> None:
         for vid, vp in self.vessels.items():
             T = poses[vid]
+            if vid != held and T[2, 2] > 0.9998 and not vp.maybe_overfull:
+                continue  # upright and at rest with room to spare: nothing can leave
             c = vp.contents
+            vp.maybe_overfull = self._overfull(vp)
             if c.liquid_ml() <= 0 and c.solid_g() <= 0:
                 continue
             up_world = np.array([vp.accel[0], vp.accel[1], G + vp.accel[2]])
             up_world /= np.linalg.norm(up_world)
             up = T[:3, :3].T @ up_world
-            if up[2] > 0.9998 and vid != held and not self._overfull(vp):
-                continue  # upright and at rest: nothing can leave
             out = Portion(temperature_c=c.temperature_c)
             speed = STREAM_SPEED_SOLID_M_S
             if c.liquid_ml() > 0:
@@ -236,6 +238,7 @@ class LabPhysics:
         for parcel in due:
             if parcel.target is not None:
                 self.vessels[parcel.target].contents.add(parcel.portion)
+                self.vessels[parcel.target].maybe_overfull = True
             else:
                 self._spill(parcel.arrival_t, parcel.source, parcel.portion, parcel.landing, parcel.held)
 
@@ -243,10 +246,10 @@ class LabPhysics:
         amounts = {}
         for group in (portion.liquids, portion.solids, portion.dissolved):
             for name, amount in group.items():
-                grams = amount * substance(name).density_g_per_ml if group is portion.liquids else amount
+                grams = float(amount * substance(name).density_g_per_ml if group is portion.liquids else amount)
                 amounts[name] = amounts.get(name, 0.0) + grams
                 self.spilled[name] = self.spilled.get(name, 0.0) + grams
-        mass = sum(amounts.values())
+        mass = float(sum(amounts.values()))
         last = self.spills[-1] if self.spills else None
         if last is not None and last.source == source and t - last.t < 0.5 and last.while_held == held:
             last.mass_g += mass

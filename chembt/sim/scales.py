@@ -31,21 +31,19 @@ class _History:
 
     def push(self, t: float, load: float) -> None:
         self.samples.append((t, load))
-        horizon = t - self.delay_s - 1.0
-        while len(self.samples) > 2 and self.samples[1][0] < horizon:
-            self.samples.popleft()
 
     def at(self, t: float) -> float:
+        """The load at t - delay, linear between samples (times only move forward)."""
         target = t - self.delay_s
-        previous = self.samples[0]
-        for sample in self.samples:
-            if sample[0] >= target:
-                if sample is previous or sample[0] == previous[0]:
-                    return sample[1]
-                a = (target - previous[0]) / (sample[0] - previous[0])
-                return previous[1] + a * (sample[1] - previous[1])
-            previous = sample
-        return previous[1]
+        samples = self.samples
+        while len(samples) > 2 and samples[1][0] <= target:
+            samples.popleft()
+        (t0, v0), (t1, v1) = samples[0], samples[1] if len(samples) > 1 else samples[0]
+        if target <= t0 or t1 <= t0:
+            return v0
+        if target >= t1:
+            return v1
+        return v0 + (target - t0) / (t1 - t0) * (v1 - v0)
 
 
 class DelayedScale:
@@ -80,7 +78,7 @@ class DelayedScale:
         if not self._trail:
             return True
         values = [v for _, v in self._trail]
-        return max(values) - min(values) < self.resolution_g
+        return bool(max(values) - min(values) < self.resolution_g)
 
     def read(self) -> tuple[float, bool, str]:
         """(value g, stable, status) as the display would show it now."""
@@ -131,7 +129,7 @@ class SettlingBalance:
 
     def stable(self) -> bool:
         values = [v for _, v in self._trail]
-        return bool(values) and max(values) - min(values) < 0.5 * self.resolution_g
+        return bool(values) and bool(max(values) - min(values) < 0.5 * self.resolution_g)
 
     def read(self) -> tuple[float, bool, str]:
         gross = self.x + self.rng.normal(0.0, self.noise_g)

@@ -63,6 +63,7 @@ class SimWorld:
         self.robot = robot
         self.gui = gui
         self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.cid = self.p._client
         self.p.setGravity(0, 0, -9.81)
         if gui:
             self.p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
@@ -84,12 +85,14 @@ class SimWorld:
             raise RuntimeError(f"{robot.name}: the URDF lacks joints {missing}")
         self.arm_joints = [self.joint_index[j] for j in robot.joint_names]
         self.finger_joints = [self.joint_index[j] for j in robot.finger_joint_names]
+        self._all_joints = self.arm_joints + self.finger_joints
         self.vessel_ids: dict[str, int] = {}
         self.content_ids: dict[str, int] = {}
         self.tag_ids: dict[str, int] = {}
         self.tag_offsets: dict[str, np.ndarray] = {}
         self.vessel_poses: dict[str, np.ndarray] = {}
         self.surface_heights: dict[str, float] = {}
+        self._hidden: dict[str, bool] = {}
         for vid, vessel in lab.vessels.items():
             self._build_vessel(vessel, vessel_poses[vid])
         bubble_shape = self.p.createVisualShape(pybullet.GEOM_SPHERE, radius=0.0016, rgbaColor=[0.97, 0.97, 0.97, 1.0])
@@ -142,11 +145,9 @@ class SimWorld:
 
     # -- state -------------------------------------------------------------------------
     def set_arm(self, q: np.ndarray, finger_width: float) -> None:
-        for index, value in zip(self.arm_joints, q):
-            self.p.resetJointState(self.robot_id, index, float(value))
         half = 0.5 * float(finger_width)
-        for index in self.finger_joints:
-            self.p.resetJointState(self.robot_id, index, half)
+        values = [[float(x)] for x in q] + [[half]] * len(self.finger_joints)
+        pybullet.resetJointStatesMultiDof(self.robot_id, self._all_joints, values, physicsClientId=self.cid)
 
     def link_pose(self, link: str) -> np.ndarray:
         index = self.link_index.get(link)
@@ -157,10 +158,10 @@ class SimWorld:
 
     def set_vessel_pose(self, vid: str, T: np.ndarray) -> None:
         self.vessel_poses[vid] = T.copy()
-        self.p.resetBasePositionAndOrientation(self.vessel_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
+        pybullet.resetBasePositionAndOrientation(self.vessel_ids[vid], T[:3, 3].tolist(), _quat_from_matrix(T[:3, :3]), physicsClientId=self.cid)
         if vid in self.tag_ids:
             Tt = T @ self.tag_offsets[vid]
-            self.p.resetBasePositionAndOrientation(self.tag_ids[vid], list(Tt[:3, 3]), _quat_from_matrix(Tt[:3, :3]))
+            pybullet.resetBasePositionAndOrientation(self.tag_ids[vid], Tt[:3, 3].tolist(), _quat_from_matrix(Tt[:3, :3]), physicsClientId=self.cid)
         self._place_contents(vid)
 
     def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
@@ -172,8 +173,11 @@ class SimWorld:
     def _place_contents(self, vid: str) -> None:
         z = self.surface_heights.get(vid, -1.0)
         if z <= 0:
-            self.p.resetBasePositionAndOrientation(self.content_ids[vid], HIDDEN, [0, 0, 0, 1])
+            if self._hidden.get(vid) is not True:
+                self.p.resetBasePositionAndOrientation(self.content_ids[vid], HIDDEN, [0, 0, 0, 1])
+                self._hidden[vid] = True
             return
+        self._hidden[vid] = False
         T = self.vessel_poses[vid].copy()
         T[:3, 3] = T[:3, 3] + T[:3, 2] * (z - 0.00075)
         self.p.resetBasePositionAndOrientation(self.content_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
