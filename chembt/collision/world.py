@@ -137,9 +137,9 @@ class CollisionWorld:
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
-    def from_lab(cls, robot, lab, margin: float = DEFAULT_MARGIN_M) -> "CollisionWorld":
+    def from_lab(cls, robot, lab, margin: float = DEFAULT_MARGIN_M, self_collision: bool = True) -> "CollisionWorld":
         """A world holding the lab's table (a box below z = 0), devices (boxes) and vessels (cylinders)."""
-        return cls(robot, lab, margin=margin)
+        return cls(robot, lab, margin=margin, self_collision=self_collision)
 
     def add_lab(self, lab) -> None:
         table = lab.table

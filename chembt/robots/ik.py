@@ -36,6 +36,8 @@ DISTINCT_RAD = 0.1  # two solutions closer than this (joint-space norm) are the 
 MAX_ITERATIONS = 60
 MAX_STEP_RAD = 0.6
 DAMPING = 1e-3
+DAMPING_PER_ERROR = 0.05  # Levenberg-Marquardt: lambda^2 = DAMPING^2 + this * |e|^2
+ABORT_AFTER, ABORT_ERROR = 15, 1e-2  # a descent this far off after 15 iterations rarely arrives
 
 
 def _rotation_error(R: np.ndarray, R_target: np.ndarray) -> np.ndarray:
@@ -125,16 +127,26 @@ class IKProblem:
 
     # -- one damped least-squares descent ------------------------------------------------
     def descend(self, q, max_iterations=MAX_ITERATIONS):
-        """Iterate from q; return (q, ok) where ok says the pose was reached."""
+        """Iterate from q; return (q, ok) where ok says the pose was reached.
+
+        Levenberg-Marquardt damping grows with the squared error (big, cautious steps far
+        away, Gauss-Newton close in); a joint that the step would push through its limit
+        is taken out of that step (its Jacobian column zeroed) so the others make up for
+        it instead of the step being cut short by clipping; a descent still far from the
+        target after ``ABORT_AFTER`` iterations, or not improving, gives way to a restart.
+        """
         best = np.inf
         stall = 0
         perr = rerr = np.inf
-        for _ in range(max_iterations):
+        lower, upper = self.lower, self.upper
+        for k in range(max_iterations):
             R, p, J = self.pose_and_jacobian(q)
             e, Jt, perr, rerr = self.error(R, p, J)
             if self.converged(perr, rerr):
                 return q, True
             norm = perr + rerr
+            if k == ABORT_AFTER and norm > ABORT_ERROR:
+                break
             if norm < best * 0.98:
                 best = norm
                 stall = 0
@@ -142,16 +154,26 @@ class IKProblem:
                 stall += 1
                 if stall >= 6:
                     break
-            A = Jt @ Jt.T
-            A[np.diag_indices_from(A)] += DAMPING**2
-            dq = Jt.T @ np.linalg.solve(A, e)
+            damping = DAMPING**2 + DAMPING_PER_ERROR * float(e @ e)
+            dq = self._step(Jt, e, damping)
+            blocked = ((q + dq < lower) | (q + dq > upper))
+            if blocked.any():
+                Jt = Jt.copy()
+                Jt[:, blocked] = 0.0
+                dq = self._step(Jt, e, damping)
             step = np.max(np.abs(dq))
             if step > MAX_STEP_RAD:
                 dq *= MAX_STEP_RAD / step
-            q = np.clip(q + dq, self.lower, self.upper)
+            q = np.clip(q + dq, lower, upper)
         R, p, J = self.pose_and_jacobian(q)
         _, _, perr, rerr = self.error(R, p, J)
         return q, self.acceptable(perr, rerr)
+
+    @staticmethod
+    def _step(Jt, e, damping):
+        A = Jt @ Jt.T
+        A[np.diag_indices_from(A)] += damping
+        return Jt.T @ np.linalg.solve(A, e)
 
     # -- manipulability in the null space -----------------------------------------------
     def manipulability(self, q) -> float:
