@@ -206,3 +206,23 @@ def test_the_hein_lab_ika_package_drives_the_emulator():
         plate._ser.close()
     finally:
         server.stop()
+
+
+def test_random_faults_never_yield_a_wrong_reading(served):
+    """Soak: with a quarter of the replies dropped, garbled or late, every read is either the
+    device's value or a DeviceError naming the port; never a wrong number."""
+    server, driver, events = served()
+    server.faults = FaultInjector(rates={"drop": 0.1, "garble": 0.1, "late": 0.05}, seed=7, late_s=0.3)
+    model = server.emulator.device
+    model.plate_c = model.setpoint_c = 41.0  # held at 41 °C
+    model.heater_on = True
+    good = errors = 0
+    for _ in range(40):
+        try:
+            assert driver.read_plate_temperature().value == 41.0
+            good += 1
+        except DeviceError as exc:
+            assert server.path in str(exc) and "IN_PV_2" in str(exc)
+            errors += 1
+    assert good >= 30 and good + errors == 40
+    assert {kind for _, kind in server.faults.log} == {"drop", "garble", "late"}

@@ -22,9 +22,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
                         help="KIND[:COMMAND][:after=N][:count=N][:delay=S]; KIND is drop, garble, late, "
                              "lose or disconnect (repeatable)")
-    for kind in ("drop", "garble", "late"):
+    for kind, done in (("drop", "dropped"), ("garble", "garbled"), ("late", "delayed")):
         parser.add_argument(f"--{kind}-rate", type=float, default=0.0, metavar="P",
-                            help=f"probability that a reply is {'delayed' if kind == 'late' else kind + 'ped' if kind == 'drop' else 'garbled'}")
+                            help=f"probability that a reply is {done}")
     parser.add_argument("--late-s", type=float, default=2.0, help="delay of a late reply (s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random faults")
     parser.add_argument("--record", metavar="FILE", help="write the traffic as JSON lines to FILE")
