@@ -172,3 +172,19 @@ def test_chembt_run_backend_real_dry_run_and_refusal(bench, camera_file, tmp_pat
     assert "preflight failed, nothing was started" in refused.stderr and "arm:" in refused.stderr
     assert "Traceback" not in refused.stderr
     assert not servers["hotplate"].emulator.device.heater_on
+
+
+def test_franky_waypoints_keep_the_trajectory_and_its_timing():
+    from chembt.backends.real import waypoint_samples
+    from chembt.motion.trajectory import Trajectory
+
+    t = np.arange(0, 2.001, 0.01)
+    positions = np.stack([np.sin(t + j) for j in range(7)], axis=1)
+    trajectory = Trajectory([f"panda_joint{j + 1}" for j in range(7)], 0.01, positions)
+    samples = waypoint_samples(trajectory, step_s=0.05)
+    assert len(samples) == 40
+    assert sum(ms for _, _, ms in samples) == pytest.approx(2000, abs=len(samples))  # the planned pace
+    assert np.allclose(samples[-1][0], positions[-1]) and not samples[-1][1].any()  # ends at rest
+    for k, (q, v, _) in enumerate(samples[:-1]):
+        assert np.allclose(q, positions[5 * (k + 1)]) and np.allclose(v, trajectory.velocities[5 * (k + 1)])
+    assert len(waypoint_samples(Trajectory(trajectory.joint_names, 0.01, positions[:1]))) == 1

@@ -48,6 +48,22 @@ def import_franky():
     return franky
 
 
+def waypoint_samples(trajectory: Trajectory, step_s: float = WAYPOINT_DT_S):
+    """(position, velocity, minimum milliseconds since the previous one) every ``step_s``,
+    ending at rest on the trajectory's last sample: what franky's waypoint motion is given."""
+    times = list(np.arange(step_s, trajectory.duration, step_s)) + [trajectory.duration]
+    samples, previous = [], 0.0
+    for t in times:
+        if t <= previous and samples:
+            continue
+        index = min(int(round(t / trajectory.dt)), len(trajectory.positions) - 1)
+        last = t >= trajectory.duration
+        velocity = np.zeros(trajectory.positions.shape[1]) if last else np.asarray(trajectory.velocities[index], float)
+        samples.append((trajectory.sample(t), velocity, max(1, int(math.ceil((t - previous) * 1000 - 1e-6)))))
+        previous = t
+    return samples
+
+
 class FrankyArm(Arm):
     """The Panda's 7 joints through franky.
 
@@ -84,17 +100,8 @@ class FrankyArm(Arm):
         if np.max(np.abs(np.asarray(trajectory.positions[0]) - start)) > 0.01:
             raise DeviceError("arm: the trajectory does not start at the arm's configuration (> 0.01 rad)")
         f = self._franky
-        times = np.arange(WAYPOINT_DT_S, trajectory.duration + 1e-9, WAYPOINT_DT_S)
-        if not len(times) or times[-1] < trajectory.duration:
-            times = np.append(times, trajectory.duration)
-        waypoints, previous = [], 0.0
-        for t in times:
-            q = trajectory.sample(t)
-            index = min(int(round(t / trajectory.dt)), len(trajectory.positions) - 1)
-            v = np.zeros_like(q) if t >= trajectory.duration else np.asarray(trajectory.velocities[index])
-            minimum = f.Duration(int(math.ceil((t - previous) * 1000)))
-            waypoints.append(f.JointWaypoint(f.JointState(q.tolist(), v.tolist()), minimum_time=minimum))
-            previous = t
+        waypoints = [f.JointWaypoint(f.JointState(q.tolist(), v.tolist()), minimum_time=f.Duration(ms))
+                     for q, v, ms in waypoint_samples(trajectory)]
         self._emit("arm_follow", duration_s=trajectory.duration, waypoints=len(waypoints), stamp=self._clock.now())
         self._robot.move(f.JointWaypointMotion(waypoints), asynchronous=True)
 
