@@ -1,0 +1,36 @@
+"""Task and motion planning: the paper's algorithm 1 over optimistic stream planning.
+
+Public API::
+
+    from chembt.tamp import plan_experiment, PlannerOptions
+    plan = plan_experiment(experiment, lab, "panda8", seed=0, time_budget=120.0)
+    # -> chembt.plan.Plan; raises InputError (a step or lab it cannot plan) or
+    #    NoPlanError (names the goal that failed and the streams' last reasons)
+
+Layers, each usable on its own:
+
+* :mod:`chembt.tamp.pddl`: a small PDDL model (read domains, write problems, replay plans);
+* :mod:`chembt.tamp.fd`: Fast Downward from the up-fast-downward wheel, a subprocess per
+  call in its own temporary directory;
+* :mod:`chembt.tamp.streams`: stream declarations (PDDLStream style) bound to samplers;
+* :mod:`chembt.tamp.focused`: the adaptive/focused algorithm (optimistic instances with
+  placeholder objects, stream plans, failures fed back, complexity raised) and the
+  incremental baseline; robot-independent;
+* :mod:`chembt.tamp.chemlab`: the chemlab domain's samplers (grasps, placements, IK,
+  pour and view poses, OMPL motions, fcl collision tests);
+* :mod:`chembt.tamp.goals`: XDL steps -> intermediate goals and loops;
+* :mod:`chembt.tamp.planner`: algorithm 1 (goal after goal, scene updated in between).
+
+The domain and stream declarations are ``domains/chemlab/domain.pddl`` and
+``domains/chemlab/streams.pddl``. Plan actions (``Action.name`` is the skill and the PDDL
+action): ``move`` (trajectory; args from, to, constrained, holding), ``pick`` / ``place``
+(trajectory: approach / descent; args vessel, pose, grasp, q_pre, q_grasp, q_lift,
+T_world_tcp, lift_trajectory / retreat_trajectory), ``tare`` (device, vessel), ``pour``
+(vessel, target, reagent, scale, q, pour_direction, target_g [, target_ml]), ``stir``
+(vessel, device, speed_rpm, duration_s), ``heat`` (vessel, device, temperature_c, active
+| off), ``observe_turbidity`` (vessel, q, threshold), ``wait`` (duration_s).
+"""
+
+from chembt.tamp.planner import PlannerOptions, plan_experiment
+
+__all__ = ["plan_experiment", "PlannerOptions"]

@@ -38,6 +38,7 @@ class FDResult:
     plan: list[tuple[str, tuple[str, ...]]] | None  # None when the problem is unsolvable
     time_s: float
     log: str
+    timed_out: bool = False
 
 
 @lru_cache(maxsize=1)
@@ -64,7 +65,7 @@ def solve(domain_text: str, problem_text: str, timeout_s: float = 60.0, search: 
         try:
             proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=max(timeout_s, 1.0))
         except subprocess.TimeoutExpired:
-            return FDResult(None, time.perf_counter() - start, "Fast Downward timed out")
+            return FDResult(None, time.perf_counter() - start, "Fast Downward timed out", timed_out=True)
         log = proc.stdout + proc.stderr
         plan_file = work / "sas_plan"
         if proc.returncode == 0 and plan_file.is_file():

@@ -84,7 +84,7 @@ class FocusedPlanner:
     """
 
     def __init__(self, domain: Domain, streams: list[Stream], objects: dict[str, Any], options: FocusedOptions | None = None,
-                 planner: Callable[..., fd.FDResult] = fd.solve):
+                 planner: Callable[..., fd.FDResult] = fd.solve, discover: Callable[[], set[Atom]] | None = None):
         bad = [n for n in objects if not is_valid_name(n) or is_placeholder(n)]
         if bad:
             raise ValueError(f"object names must be PDDL names (lower case, letters, digits, _ and -): {bad}")
@@ -92,6 +92,9 @@ class FocusedPlanner:
         self.streams = streams
         self.options = options or FocusedOptions()
         self.planner = planner
+        # Facts the samplers learnt while sampling (e.g. "this vessel is in the way"),
+        # added to the state before every planning round.
+        self.discover = discover
         self.values: dict[str, Any] = dict(objects)
         self.evaluated: set[Atom] = set()  # facts certified by real stream evaluations
         self.instances: dict[tuple[str, tuple[str, ...]], Instance] = {}
@@ -108,12 +111,15 @@ class FocusedPlanner:
     def solve(self, state: set[Atom], goal: Formula, description: str = "goal") -> Solution:
         """A plan from ``state`` (facts over known objects) to ``goal``; NoPlanError otherwise."""
         start = time.perf_counter()
+        self._description = description
         before = Counter(self.stats)
         opts = self.options
         complexity = opts.initial_complexity
         while True:
             if time.perf_counter() - start > opts.time_budget_s:
                 raise self._no_plan(description, f"the time budget of {opts.time_budget_s:.0f} s ran out")
+            if self.discover is not None:
+                state = set(state) | self.discover()
             facts = set(state) | self.evaluated
             if opts.algorithm == "incremental":
                 solution = self._incremental_step(facts, goal, complexity)
@@ -166,6 +172,9 @@ class FocusedPlanner:
         result = self.planner(self.domain.text, problem.pddl(), timeout_s=max(remaining, 1.0), search=self.options.fd_search)
         self.stats["fd_calls"] += 1
         self.stats["fd_time_s"] += result.time_s
+        self.stats["fd_max_facts"] = max(self.stats["fd_max_facts"], len(facts))
+        if result.timed_out:
+            raise self._no_plan(self._description, f"Fast Downward ran out of time on {len(facts)} facts")
         return result.plan
 
     def _objects(self, facts: set[Atom]) -> list[str]:
@@ -214,19 +223,18 @@ class FocusedPlanner:
         for atom in facts:
             index.setdefault(atom.predicate, []).append(atom)
         optimistic: dict[tuple, OptimisticInstance] = {}
-        seen: set[tuple] = set()
         pruned = False
         changed = True
+        # A fixpoint in the Bellman-Ford manner: an instance's complexity falls when one of
+        # its domain facts is later found to be cheaper, so revisit until nothing changes.
         while changed:
             changed = False
+            pruned = False
             for stream in self.streams:
                 snapshot = {p: list(v) for p, v in index.items()}
                 for binding in _join(stream.domain, snapshot, {}):
                     inputs = tuple(binding[v] for v in stream.inputs)
                     key = (stream.name, inputs)
-                    if key in seen:
-                        continue
-                    seen.add(key)
                     real = self.instances.get(key)
                     if real is not None and real.exhausted:
                         continue
@@ -236,6 +244,9 @@ class FocusedPlanner:
                     if cost > complexity:
                         pruned = True
                         continue
+                    known = optimistic.get(key)
+                    if known is not None and known.complexity <= cost:
+                        continue
                     outputs = tuple(self._placeholder(key, calls, i) for i in range(len(stream.outputs)))
                     full = dict(zip(stream.inputs, inputs)) | dict(zip(stream.outputs, outputs))
                     certified = tuple(a.substitute(full) for a in stream.certified)
@@ -244,8 +255,9 @@ class FocusedPlanner:
                     optimistic[key] = OptimisticInstance(stream, inputs, outputs, domain, certified, cost)
                     for atom in certified:
                         if atom not in level:
-                            level[atom] = cost
                             index.setdefault(atom.predicate, []).append(atom)
+                        if atom not in level or level[atom] > cost:
+                            level[atom] = cost
                             changed = True
         self.stats["optimistic_instances"] = max(self.stats["optimistic_instances"], len(optimistic))
         return optimistic, pruned

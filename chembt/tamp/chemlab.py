@@ -1,0 +1,491 @@
+"""The chemlab domain's samplers: grasps, placements, IK, pour and view poses, motions, collisions.
+
+Each sampler is the real thing: IK with pinocchio (``chembt.robots``), collision checks
+with python-fcl (``chembt.collision``), motions with OMPL timed by Ruckig
+(``chembt.motion``). They are bound by name to the declarations in
+``domains/chemlab/streams.pddl``.
+
+Collisions are split the way PDDLStream's examples split them. A motion is planned in
+the scene as it stands when the goal is planned (every vessel where it is); if that
+fails, a second sample is planned against the fixed scene only (table, devices and the
+vessels that never move). Whether a trajectory clears one movable vessel at one pose is
+a separate test stream (``test-cfree-traj``), so the task planner can see that a beaker
+is in the way, and move it first.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.motion.trajectory import Trajectory
+from chembt.tamp.streams import StreamFailure
+
+APPROACH_M = 0.10  # pre-grasp stand-off along the approach
+LIFT_M = 0.04  # lift after closing, before a carried move
+POUR_CLEARANCE_M = 0.04  # the held vessel's bottom above the target's rim
+VIEW_HEIGHT_M = 0.32  # camera above the observed vessel's rim
+TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
+POUR_ROOM_RAD = 1.6  # the pouring joint needs this much travel on one side
+MOTION_BUDGET_S = 1.5
+YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
+PLACEMENT_AREA = ((0.30, 0.75), (-0.55, 0.55))  # x, y on the table a beaker may be put (reachable)
+STREAM_COSTS = {
+    "sample-grasp": 0.1, "sample-placement": 0.1, "test-cfree-pose": 0.05, "sample-view": 0.5,
+    "inverse-kinematics": 0.5, "sample-pour": 0.5, "test-cfree-traj": 0.2,
+    "plan-free-motion": 5.0, "plan-holding-motion": 6.0,
+}
+PREFIXES = {
+    "sample-grasp": "g", "sample-placement": "p", "inverse-kinematics": "q", "sample-pour": "q",
+    "sample-view": "q", "plan-free-motion": "t", "plan-holding-motion": "t",
+}
+
+
+# ------------------------------------------------------------------ values the streams make
+
+
+@dataclass(eq=False)
+class Pose:
+    vessel: str
+    T: np.ndarray  # the vessel's bottom centre in the world
+
+    def to_json(self):
+        return np.round(self.T, 6).tolist()
+
+
+@dataclass(eq=False)
+class Grasp:
+    vessel: str
+    side: object  # chembt.robots.SideGrasp
+
+    def to_json(self):
+        return {"height_m": round(self.side.height_m, 4), "T_tcp_grasped": np.round(self.side.T_tcp_grasped, 6).tolist()}
+
+
+@dataclass(eq=False)
+class Conf:
+    q: np.ndarray
+    label: str = ""
+
+    def to_json(self):
+        return np.round(self.q, 6).tolist()
+
+
+@dataclass(eq=False)
+class PickPath:
+    """Approach from the pre-grasp, close, lift: what pick follows and place reverses."""
+
+    vessel: str
+    grasp: Grasp
+    q_pre: np.ndarray
+    q_grasp: np.ndarray
+    q_lift: np.ndarray
+    approach: Trajectory
+    lift: Trajectory
+    T_world_tcp: np.ndarray
+    check_states: list = field(default_factory=list)  # (q, holding?) pairs for the collision tests
+
+
+@dataclass(eq=False)
+class Motion:
+    trajectory: Trajectory
+    holding: str | None
+    grasp: Grasp | None
+    constrained: bool
+    check_states: np.ndarray | None = None
+
+
+@dataclass
+class Scene:
+    """Where things are between goals (algorithm 1's scene representation)."""
+
+    poses: dict[str, np.ndarray]  # vessel id -> bottom-centre pose
+    q: np.ndarray  # the arm's configuration
+    liquids: dict[str, dict[str, float]]  # vessel id -> substance -> mL
+    solids: dict[str, dict[str, float]]  # vessel id -> substance -> g
+
+    @classmethod
+    def from_lab(cls, lab, q: np.ndarray, poses: dict[str, np.ndarray] | None = None) -> "Scene":
+        """The layout's scene; ``poses`` (e.g. perceived ones) override the nominal poses."""
+        chosen = {vid: np.array(v.pose, dtype=float) for vid, v in lab.vessels.items()}
+        for vid, T in (poses or {}).items():
+            chosen[vid] = np.asarray(T, dtype=float)
+        return cls(chosen, np.asarray(q, dtype=float),
+                   {vid: dict(v.contents.liquids) for vid, v in lab.vessels.items()},
+                   {vid: dict(v.contents.solids) for vid, v in lab.vessels.items()})
+
+    def filled(self, vessel_id: str) -> bool:
+        return any(v > 0 for v in self.liquids[vessel_id].values()) or any(v > 0 for v in self.solids[vessel_id].values())
+
+    def liquid(self, vessel_id: str) -> bool:
+        return any(v > 0 for v in self.liquids[vessel_id].values())
+
+
+# ------------------------------------------------------------------ geometry helpers
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _frame(origin, yaw: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = _rot_z(yaw)
+    T[:3, 3] = origin
+    return T
+
+
+def _check_subset(path: np.ndarray, max_step: float = 0.03) -> np.ndarray:
+    """States of a dense path no more than ``max_step`` rad apart (the ends always kept)."""
+    path = np.asarray(path)
+    if len(path) <= 2:
+        return path
+    keep = [0]
+    for i in range(1, len(path)):
+        if np.max(np.abs(path[i] - path[keep[-1]])) >= max_step:
+            keep.append(i)
+    if keep[-1] != len(path) - 1:
+        keep.append(len(path) - 1)
+    return path[keep]
+
+
+def _put(world, vessel, T_bottom: np.ndarray) -> None:
+    """(Re)place a vessel's cylinder in a collision world, standing on ``T_bottom``."""
+    if vessel.id in world.names:
+        world.remove(vessel.id)
+    world.add_vessel(vessel, T_bottom)
+
+
+def _line(q_from: np.ndarray, q_to: np.ndarray, max_step: float = 0.01) -> np.ndarray:
+    n = max(2, int(np.ceil(np.max(np.abs(q_to - q_from)) / max_step)) + 1)
+    return np.linspace(q_from, q_to, n)
+
+
+# ------------------------------------------------------------------ the samplers
+
+
+class ChemlabStreams:
+    """Samplers for one robot in one lab; ``scene`` says where every vessel is now."""
+
+    def __init__(self, robot, lab, scene, rng=None, motion_budget_s: float = MOTION_BUDGET_S):
+        from chembt.collision import CollisionWorld
+        from chembt.motion.planner import MotionPlanner
+
+        self.robot = robot
+        self.lab = lab
+        self.scene = scene
+        self.rng = np.random.default_rng(rng)
+        self.motion_budget_s = motion_budget_s
+        self.movable = {vid for vid, v in lab.vessels.items() if v.max_carry_ml > 0}
+        # the fixed scene: table, devices, vessels that never move
+        self.static_world = CollisionWorld.from_lab(robot, lab)
+        # the scene as it stands: the fixed scene and every movable vessel where it is
+        self.scene_world = CollisionWorld.from_lab(robot, lab)
+        for vid in lab.vessels:
+            if vid in self.movable:
+                self.static_world.remove(vid)
+            else:
+                _put(self.static_world, lab.vessels[vid], scene.poses[vid])
+            _put(self.scene_world, lab.vessels[vid], scene.poses[vid])
+        self.static_planner = MotionPlanner(robot, self.static_world, rng=int(self.rng.integers(1 << 30)), planner="rrtconnect")
+        self.scene_planner = MotionPlanner(robot, self.scene_world, rng=int(self.rng.integers(1 << 30)), planner="rrtconnect")
+        # one world per movable vessel, holding only it: the collision tests
+        self.probe_worlds = {}
+        for vid in self.movable:
+            world = CollisionWorld(robot)
+            world.add_vessel(lab.vessels[vid])
+            self.probe_worlds[vid] = world
+        self.stats = {"motion_plans": 0, "motion_time_s": 0.0}
+        self.blockers: set[str] = set()  # movable vessels some trajectory was found to hit
+
+    def scene_updated(self) -> None:
+        """Move the scene world's vessels to where the scene now says they are."""
+        for vid in self.movable:
+            _put(self.scene_world, self.lab.vessels[vid], self.scene.poses[vid])
+        self.scene_planner.scene_changed()
+
+    def samplers(self) -> dict:
+        return {
+            "sample-grasp": self.sample_grasp,
+            "sample-placement": self.sample_placement,
+            "inverse-kinematics": self.inverse_kinematics,
+            "sample-pour": self.sample_pour,
+            "sample-view": self.sample_view,
+            "plan-free-motion": self.plan_free_motion,
+            "plan-holding-motion": self.plan_holding_motion,
+            "test-cfree-traj": self.test_cfree_traj,
+            "test-cfree-pose": self.test_cfree_pose,
+        }
+
+    # -- grasps and placements ----------------------------------------------------------
+
+    def sample_grasp(self, vessel_id: str):
+        """Side grasps, lowest first: about half the vessel's height, the hand clear of its support."""
+        from chembt.robots import side_grasp
+
+        vessel = self.lab.vessels[vessel_id]
+        made = False
+        for fraction in (0.5, 0.65, 0.35):
+            height = min(max(fraction * vessel.height_m, 0.045), vessel.height_m - 0.01)
+            try:
+                grasp = side_grasp(vessel.radius_m, height)
+            except ValueError as exc:
+                yield StreamFailure(f"{vessel_id}: {exc}")
+                return
+            made = True
+            yield (Grasp(vessel_id, grasp),)
+        if not made:
+            yield StreamFailure(f"{vessel_id}: no side grasp")
+
+    def sample_placement(self, vessel_id: str, surface: str):
+        """Free spots on the table within reach, clear of devices and of vessels where they stand now."""
+        vessel = self.lab.vessels[vessel_id]
+        (x0, x1), (y0, y1) = PLACEMENT_AREA
+        table = self.lab.table
+        tx0, tx1 = table.center_xy[0] - table.size_m[0] / 2, table.center_xy[0] + table.size_m[0] / 2
+        ty0, ty1 = table.center_xy[1] - table.size_m[1] / 2, table.center_xy[1] + table.size_m[1] / 2
+        for _ in range(40):
+            found = None
+            for _ in range(200):
+                x, y = self.rng.uniform(x0, x1), self.rng.uniform(y0, y1)
+                r = vessel.radius_m + 0.02
+                if not (tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r):
+                    continue
+                if math.hypot(x, y) < 0.35:
+                    continue
+                if any(self._near_device(d, x, y, r) for d in self.lab.devices.values()):
+                    continue
+                if any(math.hypot(x - T[0, 3], y - T[1, 3]) < r + self.lab.vessels[o].radius_m + 0.02
+                       for o, T in self.scene.poses.items() if o != vessel_id):
+                    continue
+                found = (x, y)
+                break
+            if found is None:
+                yield StreamFailure(f"no free spot on the {surface} for {vessel_id}")
+                continue
+            yield (Pose(vessel_id, _frame((found[0], found[1], 0.0), 0.0)),)
+
+    @staticmethod
+    def _near_device(device, x, y, r) -> bool:
+        local = np.linalg.inv(device.pose) @ np.array([x, y, 0.0, 1.0])
+        return abs(local[0]) <= device.size_m[0] / 2 + r and abs(local[1]) <= device.size_m[1] / 2 + r
+
+    # -- IK -----------------------------------------------------------------------------
+
+    def _ik(self, T_world_tcp: np.ndarray, seed: np.ndarray, n: int = 1) -> list[np.ndarray]:
+        return self.robot.ik(T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05)
+
+    def _valid(self, q: np.ndarray, world=None) -> bool:
+        world = world or self.static_world
+        return bool(self.robot.within_limits(q)) and not world.in_collision(q)
+
+    def inverse_kinematics(self, vessel_id: str, pose: Pose, grasp: Grasp):
+        """Pre-grasp, grasp and lifted configurations for a side grasp, approaching from the robot's side."""
+        vessel = self.lab.vessels[vessel_id]
+        bottom = pose.T[:3, 3]
+        base_yaw = math.atan2(bottom[1], bottom[0])
+        T_tcp_grasped = grasp.side.T_tcp_grasped
+        failures = []
+        for offset in YAW_OFFSETS:
+            yaw = base_yaw + offset
+            T_grasped = _frame(bottom + np.array([0.0, 0.0, grasp.side.height_m]), yaw)
+            T_tcp = T_grasped @ np.linalg.inv(T_tcp_grasped)
+            approach = T_tcp[:3, 2]
+            grasps = self._ik(T_tcp, self.robot.home, n=2)
+            for q_grasp in grasps:
+                T_pre = T_tcp.copy()
+                T_pre[:3, 3] -= APPROACH_M * approach
+                T_lift = T_tcp.copy()
+                T_lift[2, 3] += LIFT_M
+                pre = self._ik(T_pre, q_grasp)
+                lift = self._ik(T_lift, q_grasp)
+                if not pre or not lift:
+                    failures.append("no IK for the pre-grasp or lift")
+                    continue
+                q_pre, q_lift = pre[0], lift[0]
+                if np.max(np.abs(q_pre - q_grasp)) > 0.6 or np.max(np.abs(q_lift - q_grasp)) > 0.4:
+                    failures.append("pre-grasp or lift flips the arm")
+                    continue
+                approach_path = _line(q_pre, q_grasp)
+                lift_path = _line(q_grasp, q_lift)
+                if not all(self._valid(q) for q in _check_subset(approach_path, 0.02)):
+                    failures.append("approach collides with the fixed scene")
+                    continue
+                if not self._holding_clear(lift_path, vessel, grasp):
+                    failures.append("lift collides with the fixed scene")
+                    continue
+                from chembt.motion.timing import time_path
+
+                try:
+                    approach_traj = time_path(self.robot, approach_path, meta={"kind": "approach", "vessel": vessel_id})
+                    lift_traj = time_path(self.robot, lift_path, carrying_liquid=vessel.contents.liquid_ml > 0,
+                                          meta={"kind": "lift", "vessel": vessel_id})
+                except Exception as exc:  # TimingError: report, try the next candidate
+                    failures.append(f"timing: {exc}")
+                    continue
+                checks = [(q, False) for q in _check_subset(approach_path)] + [(q, True) for q in _check_subset(lift_path)]
+                path = PickPath(vessel_id, grasp, q_pre, q_grasp, q_lift, approach_traj, lift_traj, T_tcp, checks)
+                yield (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
+            if not grasps:
+                failures.append(f"no IK for the grasp at yaw {math.degrees(yaw):.0f} deg")
+        yield StreamFailure(f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK"))
+
+    def _holding_clear(self, path, vessel, grasp, world=None) -> bool:
+        world = world or self.static_world
+        world.attach_vessel(vessel, grasp.side)
+        try:
+            return all(self._valid(q, world) for q in _check_subset(path, 0.02))
+        finally:
+            world.detach()
+
+    def sample_pour(self, vessel_id: str, grasp: Grasp, target_id: str, target_pose: Pose):
+        """Holding the vessel upright, its lip over the target's centre, the pouring joint free to tilt."""
+        if vessel_id == target_id:
+            return
+        vessel = self.lab.vessels[vessel_id]
+        target = self.lab.vessels[target_id]
+        centre = target_pose.T[:3, 3]
+        base_yaw = math.atan2(centre[1], centre[0])
+        failures = []
+        for offset in YAW_OFFSETS:
+            yaw = base_yaw + offset
+            R = _rot_z(yaw)
+            for side in (1.0, -1.0):
+                # the lip that goes down when the vessel is tilted about the approach (grasped x)
+                lip_dir = -side * R[:, 1]
+                axis_xy = centre[:2] - lip_dir[:2] * vessel.radius_m * 0.9
+                z = centre[2] + target.height_m + POUR_CLEARANCE_M + grasp.side.height_m
+                T_grasped = _frame((axis_xy[0], axis_xy[1], z), yaw)
+                T_tcp = T_grasped @ np.linalg.inv(grasp.side.T_tcp_grasped)
+                for q in self._ik(T_tcp, self.robot.home, n=2):
+                    last = len(q) - 1
+                    room = (self.robot.upper[last] - q[last]) if side > 0 else (q[last] - self.robot.lower[last])
+                    if room < POUR_ROOM_RAD:
+                        failures.append("the pouring joint has too little travel")
+                        continue
+                    if not self._holding_clear([q], vessel, grasp):
+                        failures.append("collides with the fixed scene")
+                        continue
+                    conf = Conf(q, f"pour {vessel_id} into {target_id}")
+                    conf.pour_direction = int(side)
+                    yield (conf,)
+                failures.append(f"no IK at yaw {math.degrees(yaw):.0f} deg")
+        yield StreamFailure(f"pour {vessel_id} into {target_id}: {failures[-1] if failures else 'no IK'}")
+
+    def sample_view(self, vessel_id: str, pose: Pose):
+        """The in-hand camera above the vessel, looking straight down at it."""
+        camera = self.lab.camera
+        vessel = self.lab.vessels[vessel_id]
+        if camera.link != "tcp":
+            yield StreamFailure(f"the camera is on {camera.link}; views are computed for a camera on the tcp")
+            return
+        T_tcp_camera = camera.T_link_camera
+        top = pose.T[:3, 3] + np.array([0.0, 0.0, vessel.height_m])
+        failures = 0
+        for height in (VIEW_HEIGHT_M, VIEW_HEIGHT_M - 0.06, VIEW_HEIGHT_M + 0.06):
+            T_camera = np.eye(4)
+            T_camera[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical axis (z) down
+            T_camera[:3, 3] = top + np.array([0.0, 0.0, height])
+            solutions = self.robot.ik(T_camera, "tcp", q_seed=self.robot.home, n_solutions=3, objective="manipulability",
+                                      upright_tolerance=0.03, tool=T_tcp_camera, rng=self.rng, timeout=0.08)
+            for q in solutions:
+                if self._valid(q, self.scene_world):
+                    yield (Conf(q, f"view {vessel_id}"),)
+                else:
+                    failures += 1
+        yield StreamFailure(f"no collision-free view of {vessel_id} ({failures} views in collision)")
+
+    # -- motions ------------------------------------------------------------------------
+
+    def _record(self, result) -> None:
+        self.stats["motion_plans"] += 1
+        self.stats["motion_time_s"] += result.stats.get("total_time_s", result.stats.get("plan_time_s", 0.0))
+
+    def plan_free_motion(self, q1: Conf, q2: Conf):
+        """An empty-handed motion: among the vessels as they stand, else against the fixed scene only."""
+        if np.allclose(q1.q, q2.q):
+            return
+        for planner in (self.scene_planner, self.static_planner):
+            result = planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=self.motion_budget_s)
+            self._record(result)
+            if result.ok:
+                yield (Motion(result.trajectory, None, None, False, _check_subset(result.trajectory.positions)),)
+            else:
+                yield StreamFailure(f"free motion: {result.reason.value}: {result.message}")
+
+    def plan_holding_motion(self, q1: Conf, q2: Conf, vessel_id: str, grasp: Grasp):
+        """Carrying a vessel: upright within 0.1 rad when it holds anything (the paper's constraint)."""
+        if np.allclose(q1.q, q2.q):
+            return
+        vessel = self.lab.vessels[vessel_id]
+        filled = self.scene.filled(vessel_id)
+        liquid = self.scene.liquid(vessel_id)
+        for planner, world in ((self.scene_planner, self.scene_world), (self.static_planner, self.static_world)):
+            had = vessel_id in world.names
+            world.attach_vessel(vessel, grasp.side)
+            planner.scene_changed()
+            try:
+                result = planner.plan_to_config(q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD,
+                                                time_budget=self.motion_budget_s, carrying_liquid=liquid)
+            finally:
+                world.detach()
+                if had:
+                    _put(world, vessel, self.scene.poses[vessel_id])
+                planner.scene_changed()
+            self._record(result)
+            if result.ok:
+                yield (Motion(result.trajectory, vessel_id, grasp, filled, _check_subset(result.trajectory.positions)),)
+            else:
+                yield StreamFailure(f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}")
+
+    # -- collision tests ----------------------------------------------------------------
+
+    def test_cfree_traj(self, path, other_id: str, pose: Pose):
+        """The arm (and what it holds) along ``path`` stays clear of ``other_id`` standing at ``pose``."""
+        world = self.probe_worlds.get(other_id)
+        if world is None:  # a fixed vessel: already in every planning world
+            yield ()
+            return
+        if isinstance(path, PickPath):
+            if path.vessel == other_id:
+                yield ()  # the vessel being grasped is meant to be touched
+                return
+            states = path.check_states
+            held, grasp = path.vessel, path.grasp
+        else:
+            if path.holding == other_id:
+                yield ()
+                return
+            states = [(q, path.holding is not None) for q in path.check_states]
+            held, grasp = path.holding, path.grasp
+        _put(world, self.lab.vessels[other_id], pose.T)
+        clear = True
+        attached = False
+        try:
+            for q, holding in states:
+                if holding and not attached and held is not None:
+                    world.attach_vessel(self.lab.vessels[held], grasp.side)
+                    attached = True
+                if world.in_collision(q):
+                    clear = False
+                    break
+        finally:
+            if attached:
+                world.detach()
+        if clear:
+            yield ()
+        else:
+            self.blockers.add(other_id)
+
+    def test_cfree_pose(self, vessel_id: str, pose: Pose, other_id: str, other_pose: Pose):
+        """Two upright cylinders overlap when their axes are closer than their radii (plus 1 cm)."""
+        if vessel_id == other_id:
+            yield ()
+            return
+        a, b = self.lab.vessels[vessel_id], self.lab.vessels[other_id]
+        d = float(np.hypot(*(pose.T[:2, 3] - other_pose.T[:2, 3])))
+        if d >= a.radius_m + b.radius_m + 0.01:
+            yield ()

@@ -1,0 +1,224 @@
+"""Goals from XDL: each step of the procedure becomes one or more intermediate goals.
+
+The paper's algorithm 1 plans these in order, updating the scene after each. A goal is a
+conjunction of PDDL facts over the chemlab domain plus the step's parameters, which are
+handed to the action that achieves the goal (the pour gets its target mass, the stir
+its speed and time). A Repeat that a Monitor ends becomes a :class:`LoopGoal`: its body
+is planned once and the behaviour tree repeats it until the observation says so.
+
+Step -> goal:
+
+=====================  =========================================  ==========================
+XDL step               goal facts                                 parameters (action)
+=====================  =========================================  ==========================
+AddSolid, Add          (added R V) (handempty)                    target_g, target_ml (pour)
+Stir                   (stirred V)                                speed_rpm, duration_s (stir)
+StartStir / StopStir   (stirred V)                                continuous / stop (stir)
+HeatChillToTemp,       (heated V)                                 temperature_c, active,
+StartHeatChill,                                                   stir_speed_rpm (heat)
+HeatChill
+StopHeatChill          (heated V)                                 off (heat)
+Wait                   (waited)                                   duration_s (wait)
+Monitor                (observed V)                               quantity, threshold (observe)
+Repeat count=N         the body's goals, N times
+Repeat + Monitor       LoopGoal(body goals, until: observed)      max_iterations
+=====================  =========================================  ==========================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from chembt.errors import Diagnostic, InputError, Location
+from chembt.tamp.pddl import Atom
+from chembt.xdl import steps as S
+
+EVENT_PREDICATES = ("added", "stirred", "heated", "observed", "waited")
+"""Facts that say a step happened; cleared before each goal so that a step can recur."""
+
+FOCUS_PREDICATES = ("active", "pourable", "observable")
+"""Facts that say what one goal may handle (the stock to pour from, the dish to look at);
+they keep each goal's optimistic problem small and are replaced for every goal."""
+
+DEFAULT_DENSITY_G_PER_ML = {"water": 0.998}
+
+
+@dataclass
+class StepGoal:
+    step: int  # index of the top-level step it comes from
+    description: str
+    atoms: list[Atom]
+    action: str  # the PDDL action whose effect achieves the goal
+    params: dict = field(default_factory=dict)
+    line: int | None = None
+    focus: list[Atom] = field(default_factory=list)  # what the goal may handle (see FOCUS_PREDICATES)
+
+
+@dataclass
+class LoopGoal:
+    step: int
+    description: str
+    body: list[StepGoal]
+    until: StepGoal  # an observation
+    max_iterations: int
+    line: int | None = None
+
+
+Goal = StepGoal | LoopGoal
+
+
+class Names:
+    """PDDL names for lab objects and reagents (lower case, letters, digits, ``_``)."""
+
+    def __init__(self):
+        self.to_pddl: dict[tuple[str, str], str] = {}
+        self.from_pddl: dict[str, str] = {}
+
+    def name(self, kind: str, ident: str) -> str:
+        key = (kind, ident)
+        if key not in self.to_pddl:
+            base = "".join(c if c.isalnum() else "_" for c in ident.lower()).strip("_") or kind
+            if not base[0].isalpha():
+                base = f"{kind[0]}_{base}"
+            if kind == "reagent":
+                base = f"r_{base}"
+            name, n = base, 1
+            while name in self.from_pddl:
+                n += 1
+                name = f"{base}_{n}"
+            self.to_pddl[key] = name
+            self.from_pddl[name] = ident
+        return self.to_pddl[key]
+
+    def ident(self, name: str) -> str:
+        return self.from_pddl.get(name, name)
+
+
+def goals_from_experiment(experiment, binding, names: Names) -> list[Goal]:
+    """The experiment's goals in order; InputError for steps this bench cannot plan."""
+    builder = _Builder(experiment, binding, names)
+    goals: list[Goal] = []
+    for index, step in enumerate(experiment.steps):
+        goals.extend(builder.step(step, index))
+    if builder.diagnostics:
+        raise InputError(builder.diagnostics)
+    return goals
+
+
+class _Builder:
+    def __init__(self, experiment, binding, names: Names):
+        self.experiment = experiment
+        self.binding = binding
+        self.names = names
+        self.diagnostics: list[Diagnostic] = []
+
+    def error(self, step, message: str) -> None:
+        self.diagnostics.append(Diagnostic(Location(self.experiment.path, step.line, getattr(step, "col", None)), message))
+
+    def vessel(self, step, xdl_id: str | None) -> str | None:
+        if xdl_id is None:
+            self.error(step, f"{step.name}: no vessel given")
+            return None
+        lab_id = self.binding.vessels.get(xdl_id, xdl_id)
+        if lab_id not in self.binding.lab.vessels:
+            self.error(step, f'{step.name}: "{xdl_id}" is not a vessel of lab {self.binding.lab.name}')
+            return None
+        return self.names.name("vessel", lab_id)
+
+    def step(self, step, index: int) -> list[Goal]:
+        if isinstance(step, S.Repeat):
+            return self.repeat(step, index)
+        goal = self.simple(step, index)
+        return [goal] if goal is not None else []
+
+    def simple(self, step, index: int) -> StepGoal | None:
+        text = step.describe()
+        if isinstance(step, (S.Add, S.AddSolid)):
+            vessel = self.vessel(step, step.vessel)
+            if vessel is None:
+                return None
+            if step.reagent not in self.binding.reagents:
+                self.error(step, f'{step.name}: no container in lab {self.binding.lab.name} holds reagent "{step.reagent}"')
+                return None
+            reagent = self.names.name("reagent", step.reagent)
+            params = {"reagent": step.reagent, "source": self.binding.reagents[step.reagent]}
+            mass = getattr(step, "mass", None)
+            volume = getattr(step, "volume", None)
+            if mass is not None:
+                params["target_g"] = round(float(mass), 6)
+            elif volume is not None:
+                density = self.density(step.reagent)
+                params["target_ml"] = round(float(volume), 6)
+                params["target_g"] = round(float(volume) * density, 6)
+                params["density_g_per_ml"] = density
+            else:
+                self.error(step, f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)")
+                return None
+            stock = self.names.name("vessel", self.binding.reagents[step.reagent])
+            focus = [Atom("active", (stock,)), Atom("pourable", (stock, vessel))]
+            return StepGoal(index, text, [Atom("added", (reagent, vessel)), Atom("handempty")], "pour", params, step.line, focus)
+        if isinstance(step, S.Stir):
+            vessel = self.vessel(step, step.vessel)
+            return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir",
+                                       {"speed_rpm": step.stir_speed, "duration_s": step.time}, step.line)
+        if isinstance(step, (S.StartStir, S.StopStir)):
+            vessel = self.vessel(step, step.vessel)
+            params = {"speed_rpm": step.stir_speed, "continuous": True} if isinstance(step, S.StartStir) else {"stop": True}
+            return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line)
+        if isinstance(step, (S.HeatChillToTemp, S.StartHeatChill, S.HeatChill)):
+            vessel = self.vessel(step, step.vessel)
+            params = {"temperature_c": step.temp, "active": bool(getattr(step, "active", True))}
+            if getattr(step, "stir", False):
+                params["stir_speed_rpm"] = getattr(step, "stir_speed", None)
+            if isinstance(step, S.HeatChill):
+                params["duration_s"] = step.time
+            return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line)
+        if isinstance(step, S.StopHeatChill):
+            vessel = self.vessel(step, step.vessel)
+            return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line)
+        if isinstance(step, S.Wait):
+            return StepGoal(index, text, [Atom("waited")], "wait", {"duration_s": step.time}, step.line)
+        if isinstance(step, S.Monitor):
+            vessel = self.vessel(step, step.vessel)
+            if step.quantity and step.quantity.lower() != "turbidity":
+                self.error(step, f'Monitor: this bench observes "turbidity" only, not "{step.quantity}"')
+                return None
+            params = {"quantity": "turbidity", "threshold": step.threshold, "min": step.min, "max": step.max}
+            return vessel and StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
+                                       {k: v for k, v in params.items() if v is not None}, step.line,
+                                       [Atom("observable", (vessel,))])
+        self.error(step, f"{step.name} cannot be planned on this bench (it plans Add, AddSolid, Stir, StartStir, StopStir, "
+                         "HeatChill, HeatChillToTemp, StartHeatChill, StopHeatChill, Wait, Monitor and Repeat)")
+        return None
+
+    def density(self, reagent: str) -> float:
+        declared = self.experiment.reagents.get(reagent)
+        if declared is not None and declared.density:
+            return float(declared.density)
+        return DEFAULT_DENSITY_G_PER_ML.get(reagent.lower(), 1.0)
+
+    def repeat(self, step: S.Repeat, index: int) -> list[Goal]:
+        monitor = step.monitor
+        body_steps = [s for s in step.body if s is not monitor]
+        if any(isinstance(s, S.Repeat) for s in body_steps):
+            self.error(step, "Repeat: a Repeat inside a Repeat cannot be planned on this bench")
+            return []
+        if monitor is not None:
+            if not isinstance(monitor, S.Monitor):
+                self.error(monitor, f"{monitor.name} cannot end a Repeat on this bench (use Monitor quantity=\"turbidity\")")
+                return []
+            until = self.simple(monitor, index)
+            body = [g for g in (self.simple(s, index) for s in body_steps) if g is not None]
+            if until is None:
+                return []
+            return [LoopGoal(index, step.describe(), body, until, int(step.max_iterations or 20), step.line)]
+        if step.count is None:
+            self.error(step, "Repeat: give a count, or a Monitor child that says when to stop")
+            return []
+        goals: list[Goal] = []
+        for _ in range(int(step.count)):
+            for child in step.body:
+                goal = self.simple(child, index)
+                if goal is not None:
+                    goals.append(goal)
+        return goals

@@ -1,0 +1,281 @@
+"""The paper's algorithm 1: plan an experiment goal after goal in the chemlab domain.
+
+For each intermediate goal (chembt.tamp.goals) the focused planner finds actions and
+continuous bindings from the scene as it is; the plan's effects then update the scene
+(where each vessel stands, where the arm is, what each vessel holds) before the next goal.
+A loop's body is planned once, from the pose the loop's observation leaves the arm in, and
+required to end where it began (arm at that view, every vessel back where it stood), so
+that the behaviour tree can run it again and again unchanged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.errors import NoPlanError
+from chembt.plan import Action, Goal, Loop, Plan
+from chembt.resources import domain_file
+from chembt.tamp import chemlab
+from chembt.tamp.focused import FocusedOptions, FocusedPlanner
+from chembt.tamp.goals import EVENT_PREDICATES, FOCUS_PREDICATES, LoopGoal, Names, StepGoal, goals_from_experiment
+from chembt.tamp.pddl import And, Atom, State, holds, load_domain
+from chembt.tamp.streams import load_streams
+
+DOMAIN = "chemlab/domain.pddl"
+STREAMS = "chemlab/streams.pddl"
+SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "stirrer", "heater", "reagent", "surface",
+                    "pose", "supported", "conf", "freeconf", "graspconf", "grasp", "viewconf"}
+"""Facts kept when stream results are *not* reused across goals: types, and what the scene's objects are."""
+
+
+@dataclass
+class PlannerOptions:
+    """The planner's optimisations, each of which tools/bench_planning.py switches off in turn."""
+
+    reuse_streams: bool = True  # keep grasps, IK, motions and tests from earlier goals
+    cheap_streams_first: bool = True  # evaluate grasps and IK before motions
+    algorithm: str = "focused"  # or "incremental" (every stream instance evaluated up front)
+    skip_satisfied: bool = True  # no Fast Downward call for a goal that already holds
+    initial_complexity: int = 4
+    motion_budget_s: float = chemlab.MOTION_BUDGET_S
+
+
+@dataclass
+class _Context:
+    experiment: object
+    lab: object
+    robot: object
+    names: Names
+    scene: chemlab.Scene
+    samplers: chemlab.ChemlabStreams
+    domain: object
+    streams: list
+    options: PlannerOptions
+    deadline: float
+    planner: FocusedPlanner | None = None
+    state: set = field(default_factory=set)
+    stats: dict = field(default_factory=dict)
+
+
+def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget: float = 120.0,
+                    options: PlannerOptions | None = None, poses: dict | None = None) -> Plan:
+    """Plan every step of ``experiment`` in ``lab`` for robot ``robot_name``.
+
+    ``poses`` (vessel id -> 4x4 bottom-centre pose, e.g. from perception) override the
+    layout's nominal poses. Raises InputError for steps or labs it cannot plan and
+    NoPlanError (naming the goal and the streams' last reasons) when no plan is found
+    within ``time_budget`` seconds.
+    """
+    from chembt.robots import load_robot
+    from chembt.world.binding import bind
+
+    start = time.perf_counter()
+    options = options or PlannerOptions()
+    binding = bind(experiment, lab)
+    robot = load_robot(robot_name)
+    names = Names()
+    goals = goals_from_experiment(experiment, binding, names)
+    scene = chemlab.Scene.from_lab(lab, robot.home, poses)
+    samplers = chemlab.ChemlabStreams(robot, lab, scene, rng=seed, motion_budget_s=options.motion_budget_s)
+    domain = load_domain(domain_file(DOMAIN))
+    streams = load_streams(domain_file(STREAMS), samplers.samplers(), chemlab.STREAM_COSTS, chemlab.PREFIXES)
+    ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget)
+    objects, ctx.state = _initial_problem(ctx, binding)
+    ctx.planner = _new_planner(ctx, objects)
+    plan = Plan(experiment=str(experiment.path), lab=lab.name, robot=robot_name, seed=seed)
+    goal_times = []
+    for goal in goals:
+        t0 = time.perf_counter()
+        if isinstance(goal, LoopGoal):
+            plan.goals.extend(_plan_loop(ctx, goal))
+        else:
+            plan.goals.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, _label(ctx, goal))))
+        goal_times.append(round(time.perf_counter() - t0, 3))
+    stats = dict(ctx.stats)
+    stats.update({k: round(v, 4) if isinstance(v, float) else v for k, v in samplers.stats.items()})
+    stats["goal_times_s"] = goal_times
+    stats["planning_time_s"] = round(time.perf_counter() - start, 3)
+    stats["options"] = {k: v for k, v in options.__dict__.items()}
+    plan.stats = stats
+    return plan
+
+
+# ------------------------------------------------------------------ the initial problem
+
+
+def _initial_problem(ctx: _Context, binding) -> tuple[dict, set[Atom]]:
+    names, lab = ctx.names, ctx.lab
+    objects: dict = {}
+    facts: set[Atom] = {Atom("handempty"), Atom("canmove")}
+    table = names.name("surface", "table")
+    objects[table] = "table"
+    facts.add(Atom("surface", (table,)))
+    roles = {"hotplate": "heater", "stirrer": "stirrer", "scale": "scale", "balance": "scale"}
+    for did, device in lab.devices.items():
+        n = names.name("device", did)
+        objects[n] = did
+        facts.add(Atom("device", (n,)))
+        for role in device.roles:
+            if role in roles:
+                facts.add(Atom(roles[role], (n,)))
+    for vid, vessel in lab.vessels.items():
+        n = names.name("vessel", vid)
+        objects[n] = vid
+        facts.add(Atom("vessel", (n,)))
+        if vid in ctx.samplers.movable:
+            facts.add(Atom("movable", (n,)))
+        p = f"p0_{n}"
+        objects[p] = chemlab.Pose(vid, ctx.scene.poses[vid])
+        support = table if vessel.support == "table" else names.name("device", vessel.support)
+        facts |= {Atom("pose", (n, p)), Atom("atpose", (n, p)), Atom("supported", (n, p, support))}
+    for reagent, stock in binding.reagents.items():
+        r = names.name("reagent", reagent)
+        objects[r] = reagent
+        facts |= {Atom("reagent", (r,)), Atom("contains", (names.name("vessel", stock), r))}
+    objects["q0"] = chemlab.Conf(ctx.scene.q, "start")
+    facts |= {Atom("conf", ("q0",)), Atom("freeconf", ("q0",)), Atom("atconf", ("q0",))}
+    return objects, facts
+
+
+def _new_planner(ctx: _Context, objects: dict) -> FocusedPlanner:
+    opts = ctx.options
+    focused = FocusedOptions(time_budget_s=max(1.0, ctx.deadline - time.perf_counter()), initial_complexity=opts.initial_complexity,
+                             cheap_streams_first=opts.cheap_streams_first, algorithm=opts.algorithm)
+    return FocusedPlanner(ctx.domain, ctx.streams, objects, focused, discover=lambda: _blocker_facts(ctx))
+
+
+def _blocker_facts(ctx: _Context) -> set[Atom]:
+    """Vessels a collision test found in the way: the robot may now move them aside."""
+    facts = set()
+    for vid in ctx.samplers.blockers:
+        n = ctx.names.name("vessel", vid)
+        facts |= {Atom("active", (n,)), Atom("blocker", (n,))}
+    return facts
+
+
+def _label(ctx: _Context, goal) -> str:
+    where = f"{ctx.experiment.path}:{goal.line}" if goal.line else str(ctx.experiment.path)
+    return f"step {goal.step + 1} ({goal.description}) at {where}"
+
+
+# ------------------------------------------------------------------ planning one goal
+
+
+def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str) -> list[Action]:
+    """Plan from the current state to ``atoms``; update the state and the scene; return actions."""
+    remaining = ctx.deadline - time.perf_counter()
+    if remaining <= 0:
+        raise NoPlanError(f"no plan for {label}: the planning time budget ran out before this goal")
+    state = {a for a in ctx.state if a.predicate not in EVENT_PREDICATES and a.predicate not in FOCUS_PREDICATES}
+    state |= set(goal.focus) if goal is not None else set()
+    formula = And(tuple(atoms))
+    planner = ctx.planner
+    if not ctx.options.reuse_streams:
+        values = dict(planner.values)
+        kept = {a for a in planner.evaluated if a.predicate in SCENE_PREDICATES}
+        state |= kept
+        planner = ctx.planner = _new_planner(ctx, values)
+    planner.options.time_budget_s = remaining
+    if ctx.options.skip_satisfied and holds(formula, State(state | planner.evaluated), [])[0]:
+        ctx.state = state
+        return []
+    solution = planner.solve(state, formula, label)
+    for key, value in solution.stats.items():
+        if isinstance(value, (int, float)) and not key.startswith("complexity"):
+            ctx.stats[key] = round(ctx.stats.get(key, 0) + value, 4)
+    ctx.state = {a for a in solution.final_state if a.predicate not in EVENT_PREDICATES or a in atoms}
+    ctx.state = {a for a in ctx.state if a.predicate not in FOCUS_PREDICATES}
+    actions = [_to_action(ctx, name, args, goal) for name, args in solution.plan]
+    _update_scene(ctx, solution.plan, goal)
+    return actions
+
+
+def _plan_loop(ctx: _Context, goal: LoopGoal) -> list[Goal]:
+    """A reference observation, then a body that ends where it began, then the observation."""
+    until = goal.until
+    label = _label(ctx, goal)
+    reference = _solve(ctx, until.atoms, until, f"{label}: reference observation")
+    start = {a for a in ctx.state if a.predicate in ("atconf", "atpose")}
+    body: list[Action] = []
+    for part in goal.body:
+        body.extend(_solve(ctx, part.atoms, part, f"{label}: {part.description}"))
+    body.extend(_solve(ctx, sorted(start, key=str) + [Atom("handempty")], None, f"{label}: back to the view"))
+    observe = _solve(ctx, until.atoms, until, f"{label}: {until.description}")
+    if not observe or observe[-1].name != "observe_turbidity":
+        raise NoPlanError(f"no plan for {label}: the loop's observation did not end the body")
+    body.extend(observe[:-1])
+    loop = Loop(body=body, until=observe[-1], max_iterations=goal.max_iterations, name=goal.description)
+    return [Goal(goal.step, f"{goal.description}: reference observation", reference),
+            Goal(goal.step, goal.description, [loop])]
+
+
+# ------------------------------------------------------------------ plan actions
+
+
+def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal | None) -> Action:
+    value = ctx.planner.value
+    ident = ctx.names.ident
+    params = dict(goal.params) if goal is not None and goal.action == name else {}
+    if name == "move":
+        motion = value(args[2])
+        return Action("move", {"from": value(args[0]).to_json(), "to": value(args[1]).to_json(),
+                               "constrained": motion.constrained, "holding": motion.holding,
+                               "tolerance_rad": chemlab.TOLERANCE_RAD if motion.constrained else None}, motion.trajectory)
+    if name in ("pick", "place"):
+        v, p, g, _, _, t = args
+        path = value(t)
+        common = {"vessel": ident(v), "pose": value(p).to_json(), "grasp": value(g).to_json(),
+                  "q_pre": np.round(path.q_pre, 6).tolist(), "q_grasp": np.round(path.q_grasp, 6).tolist(),
+                  "q_lift": np.round(path.q_lift, 6).tolist(), "T_world_tcp": np.round(path.T_world_tcp, 6).tolist()}
+        if name == "pick":  # follow the approach, close, follow the lift
+            return Action("pick", common | {"lift_trajectory": path.lift.to_json()}, path.approach)
+        # follow the descent (the lift reversed), open, follow the retreat (the approach reversed)
+        return Action("place", common | {"retreat_trajectory": _reversed(path.approach).to_json()}, _reversed(path.lift))
+    if name == "tare":
+        return Action("tare", {"device": ident(args[0]), "vessel": ident(args[1])})
+    if name == "pour":
+        v, g, q, r, d, _, s = args
+        conf = value(q)
+        return Action("pour", {"vessel": ident(v), "target": ident(d), "reagent": ident(r), "scale": ident(s),
+                               "q": conf.to_json(), "pour_direction": getattr(conf, "pour_direction", 1),
+                               "grasp": value(g).to_json()} | params)
+    if name in ("stir", "heat"):
+        return Action(name, {"vessel": ident(args[0]), "device": ident(args[2])} | params)
+    if name == "observe_turbidity":
+        return Action(name, {"vessel": ident(args[0]), "q": value(args[2]).to_json()} | params)
+    if name == "wait":
+        return Action("wait", params)
+    raise ValueError(f"no plan action for PDDL action {name}")
+
+
+def _reversed(traj):
+    from chembt.motion.trajectory import Trajectory
+
+    return Trajectory(traj.joint_names, traj.dt, traj.positions[::-1].copy(), -traj.velocities[::-1].copy(),
+                      dict(traj.meta, reversed=True))
+
+
+def _update_scene(ctx: _Context, plan, goal: StepGoal | None) -> None:
+    """Algorithm 1's scene update: poses, the arm, and the contents that pours moved."""
+    scene, value = ctx.scene, ctx.planner.value
+    moved = False
+    for atom in ctx.state:
+        if atom.predicate == "atpose":
+            vid, pose = ctx.names.ident(atom.args[0]), value(atom.args[1])
+            if not np.allclose(scene.poses[vid], pose.T):
+                scene.poses[vid] = pose.T
+                moved = True
+        elif atom.predicate == "atconf":
+            scene.q = value(atom.args[0]).q
+    for name, args in plan:
+        if name == "pour" and goal is not None and goal.action == "pour":
+            src, dst = ctx.names.ident(args[0]), ctx.names.ident(args[4])
+            substance = goal.params["reagent"]
+            kind = scene.liquids if "target_ml" in goal.params else scene.solids
+            amount = goal.params.get("target_ml", goal.params.get("target_g", 0.0))
+            kind[dst][substance] = kind[dst].get(substance, 0.0) + amount
+    if moved:
+        ctx.samplers.scene_updated()
