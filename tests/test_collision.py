@@ -178,3 +178,14 @@ def test_agreement_with_pybullet_on_random_configurations(robot, lab):
         assert disagree / trials <= 0.05
     finally:
         reference.close()
+
+
+def test_scene_is_expressed_in_the_robot_base_frame(lab):
+    import dataclasses
+
+    robot = load_robot("panda7")
+    base = _translation(0.1, -0.05, 0.0)
+    moved = dataclasses.replace(lab, robot=dataclasses.replace(lab.robot, base=base))
+    world = CollisionWorld.from_lab(robot, moved)
+    np.testing.assert_allclose(world.pose("hotplate")[:3, 3],
+                               CollisionWorld.from_lab(robot, lab).pose("hotplate")[:3, 3] - [0.1, -0.05, 0.0])

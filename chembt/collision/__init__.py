@@ -29,6 +29,9 @@ What is in it:
   already touching at the home configuration, a pose the real arm takes, are filtered too);
 * ``margin``: a pair closer than this counts as a collision (fcl distance).
 
+Frames: everything is in the robot's base frame, where the robot's FK answers; a lab whose
+robot base is not at the world origin is moved into it by ``from_lab``.
+
 Thread safety: the fcl objects of the robot are per thread; the scene may be changed only
 while no other thread checks.
 """

@@ -142,16 +142,18 @@ class CollisionWorld:
         return cls(robot, lab, margin=margin, self_collision=self_collision)
 
     def add_lab(self, lab) -> None:
+        """The lab's table, devices and vessels, in the robot's base frame (where FK answers)."""
+        base_from_world = np.linalg.inv(lab.robot.base)
         table = lab.table
         T = np.eye(4)
         T[:3, 3] = [table.center_xy[0], table.center_xy[1], -table.thickness_m / 2]
-        self.add_box("table", T, (table.size_m[0], table.size_m[1], table.thickness_m))
+        self.add_box("table", base_from_world @ T, (table.size_m[0], table.size_m[1], table.thickness_m))
         for device in lab.devices.values():
             T = device.pose.copy()
             T[:3, 3] = T[:3, :3] @ np.array([0.0, 0.0, device.size_m[2] / 2]) + T[:3, 3]
-            self.add_box(device.id, T, device.size_m)
+            self.add_box(device.id, base_from_world @ T, device.size_m)
         for vessel in lab.vessels.values():
-            self.add_vessel(vessel)
+            self.add_vessel(vessel, base_from_world @ vessel.pose)
 
     def add_vessel(self, vessel, pose: np.ndarray | None = None) -> None:
         """A vessel as a cylinder standing on its bottom-centre pose (the layout's, or ``pose``)."""
@@ -295,38 +297,45 @@ class CollisionWorld:
                     continue
                 pairs.append((i, k))
         self._self_pairs = pairs
-        home = [p for p in pairs if self._pair_collides(self._robot_transforms(self.robot.home), p)]
-        return [p for p in pairs if p not in home]
+        self._rebuild()
+        index = {name: i for i, name in enumerate(self.link_names)}
+        touching = {(index[a], index[b]) for a, b in self.contacts(self.robot.home)}
+        return [pair for pair in pairs if pair not in touching]
 
     def _rebuild(self) -> None:
-        """Masks of the pairs to check after the scene, the held object or the allowed set changed."""
+        """Arrays of what to check, after the scene, the held object or the allowed set changed."""
         names = list(self._scene)
         self._scene_names = names
         self._scene_objs = [self._scene[n].obj for n in names]
-        lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - self.margin
-        hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + self.margin
+        lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - self._margin
+        hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + self._margin
         # a robot box [lo, -hi] overlaps a scene box when it is <= [hi, -lo] in all six entries
         self._scene_box = np.concatenate([hi, -lo], axis=1)
-        rows = self.link_names + ([ATTACHED] if self._attached else [])
+        held = self._attached
+        rows = self.link_names + ([ATTACHED] if held else [])
+        self._rows = rows
         mask = np.ones((len(rows), len(names)), dtype=bool)
         for g, row in enumerate(rows):
             for s, name in enumerate(names):
                 if self._is_allowed(row, name, True):
                     mask[g, s] = False
         self._scene_mask = mask
-        self_pairs = list(self._self_pairs) if self.self_collision else []
-        if self._attached is not None:
+        self_pairs = list(self._self_pairs) if self._self_collision else []
+        row_joint, row_T, half = list(self._joint_of), list(self._T_joint_shape), list(self._half)
+        if held is not None:
             g = len(self.link_names)
             for i, link in enumerate(self.link_names):
-                if link in self._attached.allowed_links or self._is_allowed(ATTACHED, link, False):
-                    continue
-                self_pairs.append((i, g))
-        self._pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
-        half = self._half
-        if self._attached is not None:
-            half = np.vstack([half, _half_extents(self._attached.kind, self._attached.dims)])
-        self._rows_half = half[:, :, None]
-        self._rows = self.link_names + ([ATTACHED] if self._attached else [])
+                if link not in held.allowed_links and not self._is_allowed(ATTACHED, link, False):
+                    self_pairs.append((i, g))
+            frame = self.robot.model.frames[self.robot.frame_id(held.frame)]
+            row_joint.append(frame.parentJoint)
+            row_T.append(frame.placement.homogeneous @ held.T_frame_object)
+            half.append(_half_extents(held.kind, held.dims))
+        pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
+        self._pairs, self._pair_a, self._pair_b = pairs, pairs[:, 0].copy(), pairs[:, 1].copy()
+        self._row_joint = np.array(row_joint)
+        self._row_T = np.array(row_T)
+        self._row_half = np.array(half)[:, :, None]
         self._dirty = False
 
     def _robot_objects(self) -> list[fcl.CollisionObject]:
@@ -348,26 +357,10 @@ class CollisionWorld:
         """World poses (G, 4, 4) of the robot's shapes, plus the held object's last."""
         robot = self.robot
         data = robot._data()
-        q = robot._q(q)
-        pin.forwardKinematics(robot.model, data, q)
-        oMi = data.oMi
+        pin.forwardKinematics(robot.model, data, robot._q(q))
         # tolist() then .homogeneous is ~3x faster than indexing data.oMi joint by joint
-        joints = np.array([M.homogeneous for M in oMi.tolist()])
-        W = joints[self._joint_of] @ self._T_joint_shape
-        held = self._attached
-        if held is not None:
-            fid = robot.frame_id(held.frame)
-            frame = robot.model.frames[fid]
-            T = oMi[frame.parentJoint].homogeneous @ frame.placement.homogeneous @ held.T_frame_object
-            W = np.concatenate([W, T[None]], axis=0)
-        return W
-
-    def _pair_collides(self, W, pair, objs=None) -> bool:
-        objs = objs or self._robot_objects()
-        i, k = pair
-        objs[i].setTransform(_transform(W[i]))
-        objs[k].setTransform(_transform(W[k]))
-        return self._narrow(objs[i], objs[k])
+        joints = np.array([M.homogeneous for M in data.oMi.tolist()])
+        return joints[self._row_joint] @ self._row_T
 
     _request = fcl.CollisionRequest()
     _result = fcl.CollisionResult()  # collide() returns this call's contact count; the result is not read
@@ -375,9 +368,9 @@ class CollisionWorld:
     def _narrow(self, a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
         if fcl.collide(a, b, self._request, self._result):
             return True
-        if self.margin > 0:
+        if self._margin > 0:
             d = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())
-            return d < self.margin
+            return d < self._margin
         return False
 
     # -- queries ---------------------------------------------------------------------------
@@ -387,20 +380,20 @@ class CollisionWorld:
             self._rebuild()
         W = self._robot_transforms(q)
         R, centre = W[:, :3, :3], W[:, :3, 3]
-        ext = (np.abs(R) @ self._rows_half)[:, :, 0]
-        box = np.concatenate([centre - ext, -(centre + ext)], axis=1)  # [lo, -hi]
+        ext = (np.abs(R) @ self._row_half)[:, :, 0]
+        lo, hi = centre - ext, centre + ext
         candidates = []
         if self._scene_names:
-            overlap = np.all(box[:, None, :] <= self._scene_box[None], axis=2)
+            box = np.concatenate([lo, -hi], axis=1)
+            overlap = (box[:, None, :] <= self._scene_box[None]).all(2)
             overlap &= self._scene_mask
-            g, k = np.nonzero(overlap)
-            candidates = [(a, b, True) for a, b in zip(g.tolist(), k.tolist())]
-        pairs = self._pairs
-        if len(pairs):
-            grown = box - self.margin
-            other = np.concatenate([-box[:, 3:], -box[:, :3]], axis=1)  # [hi, -lo]
-            near = np.all(grown[pairs[:, 0]] <= other[pairs[:, 1]], axis=1)
-            candidates += [(a, b, False) for a, b in pairs[near].tolist()]
+            candidates = [(a, b, True) for a, b in np.argwhere(overlap).tolist()]
+        if len(self._pairs):
+            a, b = self._pair_a, self._pair_b
+            m = self._margin
+            near = ((lo[a] - m <= hi[b]) & (lo[b] - m <= hi[a])).all(1)
+            if near.any():
+                candidates += [(i, k, False) for i, k in self._pairs[near].tolist()]
         if not candidates:
             return []
         objs = self._robot_objects()
@@ -439,14 +432,15 @@ class CollisionWorld:
             self._rebuild()
         W = self._robot_transforms(q)
         objs = self._robot_objects()
-        for g, obj in enumerate(objs[: len(W)]):
-            obj.setTransform(_transform(W[g]))
+        for g in range(len(W)):
+            objs[g].setRotation(W[g, :3, :3])
+            objs[g].setTranslation(W[g, :3, 3])
         best = np.inf
-        for g, row in enumerate(objs[: len(W)]):
+        for g in range(len(W)):
             for s, other in enumerate(self._scene_objs):
                 if self._scene_mask[g, s]:
-                    best = min(best, self._pair_distance(row, other))
-        for i, k in self._pairs:
+                    best = min(best, self._pair_distance(objs[g], other))
+        for i, k in self._pairs.tolist():
             best = min(best, self._pair_distance(objs[i], objs[k]))
         return float(best)
 
