@@ -28,6 +28,7 @@ START_TOLERANCE_RAD = 0.02
 LIMIT_TOLERANCE_RAD = 1e-3
 VELOCITY_TOLERANCE = 1.05
 MAX_SUBSTEP_S = 0.01
+IDLE_SUBSTEP_S = 0.05  # while nothing moves; every model is exact or stable at this step
 COLLISION_CHECK_EVERY = 10
 SETTLE_MAX_DROP_M = 0.03
 SETTLE_MAX_TILT_RAD = math.radians(15.0)
@@ -322,11 +323,19 @@ class SimBackend(Backend):
             return
         start = time.perf_counter()
         with self._lock:
-            n = max(1, int(math.ceil(dt / MAX_SUBSTEP_S - 1e-9)))
-            h = dt / n
-            for _ in range(n):
+            remaining = dt
+            while remaining > 1e-12:
+                limit = IDLE_SUBSTEP_S if self._idle() else MAX_SUBSTEP_S
+                h = remaining if remaining <= limit * (1 + 1e-9) else min(limit, remaining / math.ceil(remaining / limit))
                 self._substep(h)
+                remaining -= h
         self._wall_s += time.perf_counter() - start
+
+    def _idle(self) -> bool:
+        """Nothing moves and nothing is in flight: the slow models (heat, dissolution, scales) take longer steps."""
+        arm = self.arm
+        return (arm._trajectory is None and not np.any(arm._velocity) and not self.gripper.is_moving()
+                and self.gripper._held is None and not self._physics.parcels)
 
     def _substep(self, dt: float) -> None:
         self.clock.t += dt

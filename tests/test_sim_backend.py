@@ -1,0 +1,311 @@
+"""SimBackend end to end: the arm, grasps that hold or fail, a pour into the dish, spills, scales, camera."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from chembt.errors import DeviceError
+from chembt.motion.trajectory import Trajectory
+from chembt.resources import tree_file
+from chembt.robots import side_grasp
+from chembt.sim import SimBackend
+from chembt.world.markers import tag_corners_in_tag, tag_pose_in_vessel
+
+LAB = tree_file("labs/paper_lab.yaml")
+
+
+def go(backend, q_goal, speed=0.6):
+    """A smooth joint-space move to q_goal, followed to the end."""
+    q0 = backend.arm.q.copy()
+    n = max(2, int(np.abs(q_goal - q0).max() / speed / 0.01) + 1)
+    s = (1 - np.cos(np.linspace(0, np.pi, n))) / 2
+    backend.arm.follow(Trajectory(list(backend.robot.joint_names), 0.01, q0 + np.outer(s, q_goal - q0)))
+    while backend.arm.is_following():
+        backend.step(0.01)
+
+
+def ik(backend, T):
+    solutions = backend.robot.ik(T, "tcp", q_seed=backend.arm.q, n_solutions=1, timeout=1.0, rng=0)
+    assert solutions, "no IK solution for the test pose"
+    return solutions[0]
+
+
+def side_grasp_pose(backend, vessel_id, height=0.05, lateral=0.0):
+    """TCP pose for a horizontal side grasp of the vessel's true pose, approaching from the robot."""
+    Tv = backend.truth.vessel_pose(vessel_id)
+    v = backend.lab.vessels[vessel_id]
+    approach = Tv[:2, 3] / np.linalg.norm(Tv[:2, 3])
+    Tg = np.eye(4)
+    Tg[:3, 0] = [approach[0], approach[1], 0.0]
+    Tg[:3, 1] = np.cross([0.0, 0.0, 1.0], Tg[:3, 0])
+    Tg[:3, 3] = Tv[:3, 3] + [0.0, 0.0, height] + lateral * Tg[:3, 0]
+    return Tg @ np.linalg.inv(side_grasp(v.radius_m, height).T_tcp_grasped)
+
+
+def grasp(backend, vessel_id, **kw):
+    T = side_grasp_pose(backend, vessel_id, **kw)
+    pre = T.copy()
+    pre[:3, 3] -= 0.1 * T[:3, 2]
+    go(backend, ik(backend, pre))
+    go(backend, ik(backend, T))
+    backend.gripper.close()
+    for _ in range(100):
+        backend.step(0.01)
+    return T
+
+
+@pytest.fixture(scope="module")
+def panda8():
+    backend = SimBackend(LAB, seed=3)
+    yield backend
+    backend.close()
+
+
+def test_builds_from_a_layout_with_the_layouts_robot_and_parameters(panda8):
+    assert panda8.robot.name == "panda8"
+    assert panda8.arm.joint_names[-1] == "servo_joint"
+    assert set(panda8.devices) == {"hotplate", "balance"}
+    assert panda8.parameters["seed"] == 3
+    # the true poses are the nominal ones moved by the drawn offsets
+    nominal = panda8.lab.vessels["nacl_beaker"].pose[:3, 3]
+    assert 0 < np.linalg.norm(panda8.truth.vessel_pose("nacl_beaker")[:3, 3] - nominal) <= 0.03
+
+
+def test_arm_refuses_trajectories_a_real_arm_would_refuse(panda8):
+    q = panda8.arm.q.copy()
+    names = list(panda8.robot.joint_names)
+    far = np.vstack([q + 0.3, q + 0.3])
+    with pytest.raises(DeviceError, match="starts 0.300 rad from the current configuration"):
+        panda8.arm.follow(Trajectory(names, 0.01, far))
+    fast = np.vstack([q, q + [0, 0, 0, 0.1, 0, 0, 0, 0]])
+    with pytest.raises(DeviceError, match="velocity limit of panda_joint4"):
+        panda8.arm.follow(Trajectory(names, 0.01, fast))
+    with pytest.raises(DeviceError, match="not this arm's"):
+        panda8.arm.follow(Trajectory(names[:7], 0.01, np.vstack([q[:7], q[:7]])))
+    with pytest.raises(DeviceError, match="exceeds the velocity limit"):
+        panda8.arm.set_joint_velocities(np.full(8, 5.0))
+
+
+def test_arm_tracks_the_commanded_trajectory_exactly():
+    with SimBackend(LAB, robot="panda7", seed=0) as b:
+        q0 = b.arm.q.copy()
+        goal = q0 + np.array([0.3, -0.2, 0.1, 0.2, 0.0, 0.1, -0.3])
+        s = np.linspace(0, 1, 101)[:, None]
+        traj = Trajectory(list(b.robot.joint_names), 0.01, q0 + s * (goal - q0))
+        b.arm.follow(traj)
+        for k in range(1, 50):
+            b.step(0.01)
+            assert np.allclose(b.arm.joint_state().positions, traj.sample(k * 0.01), atol=1e-9)
+        while b.arm.is_following():
+            b.step(0.01)
+        assert np.allclose(b.arm.q, goal)
+        # the camera pose follows the arm's forward kinematics and the hand-eye mount
+        expected = b.robot.fk(goal, b.lab.camera.link) @ b.lab.camera.T_link_camera
+        assert np.allclose(b.camera.pose(), expected)
+        b.arm.set_joint_velocities(np.r_[np.zeros(6), 0.5])
+        b.step(0.2)
+        assert b.arm.q[6] == pytest.approx(goal[6] + 0.1)
+        b.arm.stop()
+        b.step(0.1)
+        assert b.arm.q[6] == pytest.approx(goal[6] + 0.1)
+
+
+def test_grasp_far_off_the_axis_or_at_the_wrong_height_fails_and_says_so():
+    with SimBackend(LAB, seed=3) as b:
+        grasp(b, "nacl_beaker", height=0.035, lateral=0.02)  # 2 cm past the axis along the approach
+        assert not b.gripper.holding()
+        assert b.gripper.width() == pytest.approx(0.0, abs=1e-6)
+        assert "off its axis" in b.truth.last_grasp()
+        b.gripper.open()
+        b.step(1.0)
+        go(b, b.robot.home)
+        grasp(b, "nacl_beaker", height=0.069)  # above the rim
+        assert not b.gripper.holding()
+        assert "grasp height" in b.truth.last_grasp()
+
+
+def test_pour_into_the_dish_lands_there_and_the_ika_scale_shows_it_late():
+    with SimBackend(LAB, seed=3) as b:
+        T = grasp(b, "water_beaker")
+        assert b.gripper.holding()
+        assert b.gripper.width() == pytest.approx(2 * b.lab.vessels["water_beaker"].radius_m, abs=1e-6)
+        assert b.truth.support("water_beaker") is None
+        lift = T.copy()
+        lift[2, 3] += 0.15
+        go(b, ik(b, lift), 0.3)
+        # where the lip goes when the servo rolls: put the beaker beside the dish on that side
+        q = b.arm.q.copy()
+        q[7] -= 0.5
+        axis = (b.robot.fk(q, "tcp") @ b.gripper._T_tcp_vessel)[:3, 2]
+        d = axis[:2] / np.linalg.norm(axis[:2])
+        dish = b.truth.vessel_pose("dish")[:3, 3]
+        over = lift.copy()
+        over[:3, 3] = dish + [-0.10 * d[0], -0.10 * d[1], 0.14]
+        go(b, ik(b, over), 0.3)
+        hotplate = b.devices["hotplate"]
+        b.step(4.0)
+        hotplate.tare()
+        b.step(4.0)
+        assert hotplate.read_weight().value == pytest.approx(0.0, abs=1.0)
+        start = b.truth.total_mass_g()
+        b.arm.set_joint_velocities(np.r_[np.zeros(7), -0.3])
+        t_first = None
+        while b.truth.contents("dish")["liquid_ml"] < 25.0:
+            b.step(0.01)
+            if t_first is None and b.truth.contents("dish")["liquid_ml"] > 0.5:
+                t_first = b.clock.now()
+                assert hotplate.read_weight().value <= 1.0  # the scale has not seen it yet
+            assert b.clock.now() < 60
+        b.arm.set_joint_velocities(np.r_[np.zeros(7), 0.6])
+        while b.arm.q[7] < -0.05:
+            b.step(0.01)
+        b.arm.stop()
+        # the scale shows the first water about 3 s after it landed
+        seen = None
+        while seen is None and b.clock.now() < t_first + 6.0:
+            b.step(0.01)
+            if hotplate.read_weight().value >= 1.0:
+                seen = b.clock.now()
+        assert seen is not None and 2.4 < seen - t_first < 4.0
+        b.step(6.0)
+        in_dish = b.truth.contents("dish")["mass_g"]
+        assert hotplate.read_weight().value == pytest.approx(in_dish, abs=1.5)
+        assert b.truth.spilled_total_g() < 0.5
+        assert b.truth.total_mass_g() == pytest.approx(start, rel=1e-9)
+        # the balance under the beaker's place reads nothing of the beaker now
+        assert b.truth.true_load_g("balance") == 0.0
+
+
+def test_tilting_a_carried_vessel_over_the_table_spills_and_is_accounted_for():
+    with SimBackend(LAB, seed=5) as b:
+        T = grasp(b, "water_beaker")
+        lift = T.copy()
+        lift[2, 3] += 0.12
+        go(b, ik(b, lift), 0.3)
+        before = b.truth.contents("water_beaker")["mass_g"]
+        b.arm.set_joint_velocities(np.r_[np.zeros(7), -0.6])
+        b.step(3.0)
+        b.arm.stop()
+        b.step(1.0)
+        spilled = b.truth.spilled()
+        assert spilled.get("water", 0.0) > 50.0
+        lost = before - b.truth.contents("water_beaker")["mass_g"]
+        assert spilled["water"] == pytest.approx(lost, rel=1e-6)
+        assert b.truth.spills()[0]["while_held"] is True
+
+
+def test_releasing_a_vessel_sets_it_on_its_support_and_the_balance_weighs_it():
+    with SimBackend(LAB, seed=3) as b:
+        balance = b.devices["balance"]
+        b.step(2.0)
+        loaded = balance.read().value
+        T = grasp(b, "water_beaker")
+        lift = T.copy()
+        lift[2, 3] += 0.03
+        go(b, ik(b, lift), 0.3)
+        b.step(2.0)
+        reading = balance.read()
+        assert reading.value == pytest.approx(0.0, abs=0.02) and reading.stable
+        go(b, ik(b, T), 0.3)
+        b.gripper.open()
+        b.step(0.1)
+        assert not b.balance().read().stable  # settling
+        b.step(2.0)
+        assert b.truth.support("water_beaker") == "balance"
+        assert balance.read().value == pytest.approx(loaded, abs=0.02)
+
+
+def look_down_at(backend, point, height):
+    """A panda7 configuration whose camera looks straight down at ``point`` from ``height``."""
+    T_cam = np.eye(4)
+    T_cam[:3, :3] = [[0, -1, 0], [-1, 0, 0], [0, 0, -1]]  # z down, image up = +x
+    T_cam[:3, 3] = point + [0, 0, height]
+    T_tcp = T_cam @ np.linalg.inv(backend.lab.camera.T_link_camera)
+    return ik(backend, T_tcp)
+
+
+@pytest.fixture(scope="module")
+def panda7():
+    backend = SimBackend(LAB, robot="panda7", seed=4)
+    yield backend
+    backend.close()
+
+
+def detect(rgb):
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), cv2.aruco.DetectorParameters())
+    corners, ids, _ = detector.detectMarkers(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+    return {} if ids is None else {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
+
+
+def test_rendered_tags_are_detected_where_the_vessels_truly_are(panda7):
+    dish = panda7.truth.vessel_pose("dish")[:3, 3]
+    go(panda7, look_down_at(panda7, dish, 0.30))
+    image = panda7.camera.capture()
+    assert image.rgb.shape == (480, 640, 3) and image.rgb.dtype == np.uint8
+    found = detect(image.rgb)
+    assert 0 in found
+    v = panda7.lab.vessels["dish"]
+    K = panda7.camera.intrinsics().K
+    ok, rvec, tvec = cv2.solvePnP(tag_corners_in_tag(v.tag_size_m), found[0], K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    R, _ = cv2.Rodrigues(rvec)
+    T_cam_tag = np.eye(4)
+    T_cam_tag[:3, :3], T_cam_tag[:3, 3] = R, tvec.ravel()
+    measured = panda7.camera.pose() @ T_cam_tag
+    truth = panda7.truth.vessel_pose("dish") @ tag_pose_in_vessel(v)
+    assert np.linalg.norm(measured[:3, 3] - truth[:3, 3]) < 0.008
+    assert np.degrees(np.arccos(np.clip((np.trace(measured[:3, :3].T @ truth[:3, :3]) - 1) / 2, -1, 1))) < 3.0
+
+
+def dish_brightness(backend):
+    """Mean HSV V inside the dish's projected disk (the truth gives where it is, for the test only)."""
+    rgb = backend.camera.capture().rgb
+    Tv = backend.truth.vessel_pose("dish")
+    T_cam_world = np.linalg.inv(backend.camera.pose())
+    centre = T_cam_world @ np.r_[Tv[:3, 3] + [0, 0, 0.008], 1.0]
+    K = backend.camera.intrinsics().K
+    u, v = (K @ centre[:3])[:2] / centre[2]
+    radius_px = 0.6 * backend.lab.vessels["dish"].radius_m * K[0, 0] / centre[2]
+    mask = np.zeros(rgb.shape[:2], np.uint8)
+    cv2.circle(mask, (int(u), int(v)), int(radius_px), 255, -1)
+    value = cv2.cvtColor(cv2.GaussianBlur(rgb, (3, 3), 0), cv2.COLOR_RGB2HSV)[:, :, 2]
+    return float(value[mask > 0].mean())
+
+
+def test_dish_looks_turbid_with_suspended_solid_and_clear_once_dissolved(panda7):
+    dish = panda7.truth.vessel_pose("dish")[:3, 3]
+    go(panda7, look_down_at(panda7, dish, 0.30))
+    contents = panda7._physics.vessels["dish"].contents  # set up a suspension directly (test only)
+    contents.liquids["water"] = 30.0
+    contents.solids["nacl"] = 3.0
+    hotplate = panda7.devices["hotplate"]
+    hotplate.set_stir_speed(600)
+    hotplate.start_stirrer()
+    panda7.step(3.0)
+    turbid = dish_brightness(panda7)
+    panda7.step(600.0)
+    assert panda7.truth.dissolved_fraction("dish") == pytest.approx(1.0, abs=1e-3)
+    stirred_clear = dish_brightness(panda7)
+    hotplate.stop_stirrer()
+    panda7.step(5.0)
+    clear = dish_brightness(panda7)
+    assert turbid > clear + 60
+    assert abs(stirred_clear - clear) < 25  # bubbles are noise, not turbidity
+
+
+def test_hotplate_heats_the_dish_and_reads_through_its_probe():
+    with SimBackend(LAB, seed=1) as b:
+        b._physics.vessels["dish"].contents.liquids["water"] = 30.0
+        hotplate = b.devices["hotplate"]
+        room = hotplate.read_probe_temperature().value
+        hotplate.set_temperature(50.0)
+        hotplate.start_heater()
+        b.step(60.0)
+        assert b.truth.temperatures()["plates"]["hotplate"] <= room + 0.6 * 60 + 0.5
+        b.step(900.0)
+        assert hotplate.read_probe_temperature().value == pytest.approx(50.0, abs=2.0)
+        b.safe_stop()
+        assert not b._twins["hotplate"].heating
+        with pytest.raises(DeviceError, match="hotplate: stir speed 5000 rpm"):
+            hotplate.set_stir_speed(5000)
