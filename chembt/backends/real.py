@@ -278,20 +278,26 @@ def check_camera(camera: Camera | None, error: str | None = None) -> Check:
 
 
 def check_plan_temperatures(lab, plan) -> list[Check]:
-    """Every temperature a plan's actions ask for, against the hotplate's and its vessels' limits."""
+    """Every temperature a plan's actions ask for, against the limits of the vessel it names
+    (and the hotplate it stands on), or of every hotplate and its vessels when it names none."""
     limits = _hotplate_limits(lab)
     if not limits or plan is None:
         return []
-    limit, source = min(limits.values())
     checks = []
     for goal in plan.goals:
         for item in goal.items:
             for action in ([item] if hasattr(item, "args") else [*item.body, item.until]):
+                vessel = lab.vessels.get(action.args.get("vessel"))
+                if vessel is not None:
+                    limit = (vessel.max_temperature_c, f"vessels.{vessel.id}.max_temperature")
+                    limit = min(limit, limits.get(vessel.support, limit))
+                else:
+                    limit = min(limits.values())
                 for key, value in action.args.items():
                     if "temperature" in key and isinstance(value, (int, float)):
-                        ok = value <= limit
+                        ok = value <= limit[0]
                         checks.append(Check(f"plan {goal.step}: {action.name}", ok,
-                                            f"{key} {value:g} °C {'within' if ok else 'above'} {limit:g} °C ({source})"))
+                                            f"{key} {value:g} °C {'within' if ok else 'above'} {limit[0]:g} °C ({limit[1]})"))
     return checks
 
 
