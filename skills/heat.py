@@ -4,7 +4,9 @@ Succeeds once the probe reads within ``tolerance`` of the setpoint and has staye
 for ``hold``. The setpoint is checked against the device's and the vessel's limits from
 the lab layout before the run starts. The heater stays on afterwards (later steps
 happen hot) unless ``keep_on`` is false; every abort switches it off (the executive's
-safe stop). ``timeout`` bounds the whole heat-up on the run clock.
+safe stop). ``timeout`` bounds the whole heat-up on the run clock. A probe that stays
+cold while the plate is at the setpoint is reported (it is not in the medium) instead of
+heating on for the whole timeout; ``sensor: plate`` regulates on the plate instead.
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ class Heat(Skill):
             "hold": Param("time", "how long to stay within tolerance", default=0.0, minimum=0.0),
             "timeout": Param("time", "longest heat-up allowed", default=3600.0, minimum=1.0),
             "keep_on": Param("bool", "leave the heater on at the end", default=True),
+            "sensor": Param("text", "what to regulate on: the probe in the medium, or the plate", default="probe",
+                            choices=("probe", "plate")),
+            "probe_check": Param("time", "fail when the plate is hot this long and the probe has not warmed", default=300.0,
+                                 minimum=10.0),
         },
         requires=("hotplate",),
         writes=("/state/temperature_c",),
@@ -65,16 +71,21 @@ class Heat(Skill):
         self._read_at = self.now()
         self._within_since: float | None = None
         self._start_c: float | None = None
+        self._plate_hot_since: float | None = None
 
     def update(self) -> Status:
         now = self.now()
         if now < self._read_at:
             return Status.RUNNING
         self._read_at = now + READ_PERIOD_S
-        reading = self.device.read_probe_temperature()
+        probe = self.args["sensor"] == "probe"
+        reading = self.device.read_probe_temperature() if probe else self.device.read_plate_temperature()
         current = reading.value
         if self._start_c is None:
             self._start_c = current
+        if probe and self._probe_left_out(now, current):
+            self.device.stop_heater()
+            return Status.FAILURE
         self.write("/state/temperature_c", current)
         target, tolerance = self.args["temperature"], self.args["tolerance"]
         self.progress = (current, target, "°C")
@@ -90,6 +101,23 @@ class Heat(Skill):
             self.feedback_message = f"at {current:.1f} °C (setpoint {target:g} °C)"
             return Status.SUCCESS
         return Status.RUNNING
+
+    def _probe_left_out(self, now: float, probe_c: float) -> bool:
+        """The plate is at the setpoint but the probe has not warmed: it is not in the medium."""
+        target, tolerance = self.args["temperature"], self.args["tolerance"]
+        if target <= self._start_c + tolerance or int(now) % 5:  # nothing to see when cooling; read the plate every 5 s
+            return False
+        plate_c = self.device.read_plate_temperature().value
+        if plate_c < target - tolerance:
+            self._plate_hot_since = None
+            return False
+        if self._plate_hot_since is None:
+            self._plate_hot_since = now
+        if now - self._plate_hot_since >= self.args["probe_check"] and probe_c - self._start_c < 1.0:
+            self.feedback_message = (f"the plate is at {plate_c:.0f} °C but the probe still reads {probe_c:.1f} °C "
+                                     f"after {self.args['probe_check']:g} s: is the probe in the medium?")
+            return True
+        return False
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "device"):

@@ -51,6 +51,14 @@ class Compiler:
             raise InputError(self._problems)
         return py_trees.composites.Sequence(name=plan.experiment or "experiment", memory=True, children=goals)
 
+    def action_node(self, action: Action, where: str = "action"):
+        """One action's node, decorated as in a compiled plan (raises InputError on bad arguments)."""
+        self._problems = []
+        node = self._action(action, where)
+        if self._problems or node is None:
+            raise InputError(self._problems)
+        return node
+
     # -- items -------------------------------------------------------------------
     def _item(self, item, where: str):
         if isinstance(item, Loop):

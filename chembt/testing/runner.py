@@ -8,8 +8,11 @@ from pathlib import Path
 from chembt.bt.clock import SimClock
 from chembt.bt.executive import Executive, RunOutcome
 from chembt.bt.record import RunRecord, read_events
-from chembt.bt.registry import discover
+from chembt.bt.compiler import Compiler
+from chembt.bt.decorators import leaves
+from chembt.bt.registry import Registry, SkillEntry, discover
 from chembt.bt.skill import Skill, SkillContext
+from chembt.plan import Action
 
 
 @dataclass
@@ -32,15 +35,25 @@ class SkillRun:
 
 def run_skill(context: SkillContext, skill, args: dict | None = None, record_dir: str | Path | None = None,
               max_sim_time_s: float = 600.0, trajectory=None, registry=None) -> SkillRun:
-    """Build ``skill`` (a name from the registry, a Skill class, or a built node) and run it to its end."""
-    if isinstance(skill, str):
-        skill = (registry or discover()).get(skill).cls
+    """Run ``skill`` (a registered name, a Skill class, or a built tree) to its end.
+
+    A name or class is built and decorated exactly as the compiler does for a plan action
+    (Retry, RefineBeforeGrasp, Timeout), so what passes here behaves the same in a run.
+    """
+    registry = registry or discover()
     if isinstance(skill, type) and issubclass(skill, Skill):
-        node = skill(skill.manifest.name, args or {}, context, trajectory=trajectory)
+        entry = registry.find(skill.manifest.name)
+        if entry is None or entry.cls is not skill:
+            registry = Registry(dict(registry.entries), list(registry.problems))
+            registry.entries[skill.manifest.name] = SkillEntry(skill.manifest.name, skill, skill.package or "test", "")
+        skill = skill.manifest.name
+    if isinstance(skill, str):
+        root = Compiler(context, registry).action_node(Action(skill, dict(args or {}), trajectory), where="test")
+        node = leaves(root)[-1]
     else:
-        node = skill
+        root = node = skill
     record = RunRecord(record_dir)
-    outcome = Executive(node, context, SimClock(context.backend), record, experiment=f"skill {node.name}",
+    outcome = Executive(root, context, SimClock(context.backend), record, experiment=f"skill {node.name}",
                         max_sim_time_s=max_sim_time_s).run()
     events = read_events(record_dir) if record_dir is not None else []
     return SkillRun(node.status.name, node.feedback_message, outcome, events, node)
