@@ -1,0 +1,74 @@
+"""XDL steps -> intermediate goals (the paper's algorithm 1, line 1)."""
+
+from __future__ import annotations
+
+import pytest
+
+from chembt.errors import InputError
+from chembt.resources import tree_file
+from chembt.tamp.goals import LoopGoal, Names, StepGoal, goals_from_experiment
+from chembt.tamp.pddl import Atom
+from chembt.world.binding import bind
+from chembt.world.layout import load_lab
+from chembt.xdl import parse_file, parse_string
+
+
+@pytest.fixture(scope="module")
+def lab():
+    return load_lab(tree_file("labs/paper_lab.yaml"))
+
+
+def goals_of(experiment, lab):
+    return goals_from_experiment(experiment, bind(experiment, lab), Names())
+
+
+def test_solubility_is_a_pour_then_a_loop(lab):
+    goals = goals_of(parse_file(tree_file("solubility_nacl.xdl")), lab)
+    assert [type(g) for g in goals] == [StepGoal, LoopGoal]
+    solid, loop = goals
+    assert solid.atoms == [Atom("added", ("r_sodium_chloride", "dish")), Atom("handempty")]
+    assert solid.params["target_g"] == 5.0 and solid.params["source"] == "nacl_beaker"
+    assert Atom("pourable", ("nacl_beaker", "dish")) in solid.focus
+    water, stir = loop.body
+    assert water.params["target_ml"] == 4.0 and water.params["target_g"] == pytest.approx(4 * 0.998)
+    assert stir.action == "stir" and stir.params == {"speed_rpm": 300.0, "duration_s": 60.0}
+    assert loop.until.action == "observe_turbidity" and loop.until.params["threshold"] == pytest.approx(0.02)
+    assert loop.max_iterations == 40
+
+
+def test_recrystallisation_heats_stops_and_waits(lab):
+    goals = goals_of(parse_file(tree_file("recrystallization_alum.xdl")), lab)
+    kinds = [g.action if isinstance(g, StepGoal) else "loop" for g in goals]
+    assert kinds == ["pour", "heat", "pour", "loop", "heat", "heat", "loop"]
+    assert goals[1].params["temperature_c"] == 60.0 and goals[1].params["active"] is True
+    assert goals[4].params == {"off": True}
+    assert goals[5].params["active"] is False and goals[5].params["temperature_c"] == 30.0
+    assert goals[6].body[0].action == "wait" and goals[6].body[0].params["duration_s"] == 120.0
+
+
+def test_repeat_with_count_is_unrolled(lab):
+    xdl = """<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>
+    <Reagents><Reagent name="water"/></Reagents><Procedure>
+    <Repeat repeats="3"><Stir vessel="dish" time="10 s"/></Repeat></Procedure></Synthesis>"""
+    goals = goals_of(parse_string(xdl, source="count.xdl"), lab)
+    assert len(goals) == 3 and all(g.action == "stir" for g in goals)
+
+
+def test_steps_the_bench_cannot_do_are_errors_at_their_line(lab):
+    xdl = """<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>
+    <Reagents><Reagent name="water"/></Reagents><Procedure>
+    <Stir vessel="dish" time="10 s"/>
+    <Evaporate vessel="dish" pressure="50 mbar" time="10 min"/></Procedure></Synthesis>"""
+    experiment = parse_string(xdl, source="evap.xdl")
+    with pytest.raises(InputError) as info:
+        goals_of(experiment, lab)
+    message = str(info.value)
+    assert "evap.xdl:4" in message and "Evaporate cannot be planned on this bench" in message
+
+
+def test_names_are_pddl_names():
+    names = Names()
+    assert names.name("reagent", "sodium chloride") == "r_sodium_chloride"
+    assert names.name("vessel", "2nd Beaker") == "v_2nd_beaker"
+    assert names.name("vessel", "2nd-beaker") == "v_2nd_beaker_2"
+    assert names.ident("v_2nd_beaker_2") == "2nd-beaker"

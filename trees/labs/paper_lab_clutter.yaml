@@ -1,0 +1,139 @@
+# The paper's bench, cluttered: the same layout as paper_lab.yaml with extra things on
+# the table. A jar of ethanol stands right in front of the sodium chloride beaker (between
+# it and the robot), so no side grasp of that beaker can reach it: the hand, 0.2 m wide,
+# sweeps through the jar from every approach direction the arm can take. Two heavy stock
+# bottles (too heavy to carry: max_carry 0 mL) stand behind and beside it. The solubility
+# experiment can only be planned here by moving the jar out of the way first (the paper's
+# "reposition obstacles if necessary").
+# The paper's bench (Yoshikawa et al., "Chemistry Lab Automation via Constrained Task and
+# Motion Planning"): a Franka Panda with the 8th joint at the wrist, an IKA RET
+# control-visc hotplate-stirrer with its built-in scale and a Petri dish with a stir bar on
+# it, a Sartorius precision balance with the water beaker on it, and beakers of solid.
+# World frame: robot base at the origin, x away from the robot, z up, table top at z = 0.
+name: paper_lab_clutter
+description: The paper's bench with a jar blocking the sodium chloride beaker and two heavy stock bottles beside it.
+
+table:
+  size: [1.4 m, 1.4 m]
+  center: [0.35, 0.0]
+  thickness: 40 mm
+
+robot:
+  model: panda8
+  base: {xyz: [0, 0, 0], yaw: 0 deg}
+
+# Intel RealSense D435i colour stream (640x480, about 42.5 degrees vertical field of view),
+# mounted on the gripper beside the fingers, looking along the approach direction.
+camera:
+  link: tcp
+  width: 640
+  height: 480
+  fov_y: 42.5 deg
+  mount: {xyz: [0.065, 0.0, -0.09], rpy: [0, 0, 0]}
+  near: 30 mm
+  far: 3 m
+
+devices:
+  - id: hotplate
+    model: ika_ret_control_visc
+    port: sim
+    serial: {baudrate: 9600, bytesize: 7, parity: E, stopbits: 1}
+    pose: {xy: [0.52, -0.28], yaw: 0 deg}
+    size: [270 mm, 160 mm, 105 mm]
+    max_temperature: 340 °C
+  - id: balance
+    model: sartorius_entris
+    port: sim
+    serial: {baudrate: 9600, bytesize: 8, parity: N, stopbits: 1}
+    pose: {xy: [0.50, 0.30], yaw: 0 deg}
+    size: [300 mm, 220 mm, 80 mm]
+
+vessels:
+  - id: dish
+    kind: petri_dish
+    radius: 45 mm
+    height: 16 mm
+    wall: 1.5 mm
+    capacity: 70 mL
+    max_carry: 0 mL
+    tag: {id: 0, size: 30 mm}
+    stands_on: hotplate
+    stir_bar: true
+    max_temperature: 120 °C
+  - id: water_beaker
+    kind: beaker
+    radius: 35 mm
+    height: 95 mm
+    wall: 2 mm
+    capacity: 250 mL
+    max_carry: 200 mL
+    tag: {id: 1, size: 30 mm}
+    stands_on: balance
+    contents: {water: 150 mL}
+  - id: nacl_beaker
+    kind: beaker
+    radius: 26 mm
+    height: 70 mm
+    capacity: 100 mL
+    max_carry: 100 mL
+    tag: {id: 2, size: 25 mm}
+    pose: {xy: [0.62, -0.02]}
+    contents: {nacl: 60 g}
+  - id: sucrose_beaker
+    kind: beaker
+    radius: 26 mm
+    height: 70 mm
+    capacity: 100 mL
+    max_carry: 100 mL
+    tag: {id: 3, size: 25 mm}
+    pose: {xy: [0.62, 0.10]}
+    contents: {sucrose: 60 g}
+  - id: alum_beaker
+    kind: beaker
+    radius: 26 mm
+    height: 70 mm
+    capacity: 100 mL
+    max_carry: 100 mL
+    tag: {id: 4, size: 25 mm}
+    pose: {xy: [0.30, -0.45]}
+    contents: {alum: 40 g}
+
+  - id: ethanol_jar
+    kind: bottle
+    radius: 30 mm
+    height: 120 mm
+    wall: 3 mm
+    capacity: 250 mL
+    max_carry: 250 mL
+    tag: {id: 5, size: 25 mm}
+    pose: {xy: [0.50, -0.02]}
+    contents: {ethanol: 120 mL}
+  - id: stock_bottle_back
+    kind: bottle
+    radius: 45 mm
+    height: 220 mm
+    wall: 4 mm
+    capacity: 1000 mL
+    max_carry: 0 mL
+    tag: {id: 6, size: 30 mm}
+    pose: {xy: [0.74, -0.04]}
+    contents: {water: 800 mL}
+  - id: stock_bottle_side
+    kind: bottle
+    radius: 45 mm
+    height: 220 mm
+    wall: 4 mm
+    capacity: 1000 mL
+    max_carry: 0 mL
+    tag: {id: 7, size: 30 mm}
+    pose: {xy: [0.64, -0.135]}
+    contents: {water: 800 mL}
+
+# Where each XDL reagent's stock is (XDL reagent name -> vessel id).
+reagents:
+  water: water_beaker
+  sodium chloride: nacl_beaker
+  NaCl: nacl_beaker
+  sucrose: sucrose_beaker
+  potassium alum: alum_beaker
+  alum: alum_beaker
