@@ -79,7 +79,7 @@ def test_emulator_settles_tares_and_reports_states():
     assert sbi.parse_reading(emu.receive(b"\x1bP")[0][1]).status == "underload"
 
 
-FAST = SerialSettings(baudrate=19200, bytesize=8, parity="N", stopbits=1, timeout_s=0.25)
+FAST = SerialSettings(baudrate=9600, bytesize=8, parity="N", stopbits=1, timeout_s=0.25)
 
 
 @pytest.fixture
@@ -144,3 +144,19 @@ def test_driver_disconnect(balance):
 def test_a_port_that_does_not_exist_is_named():
     with pytest.raises(DeviceError, match="/dev/nonexistent-balance"):
         SartoriusEntris("/dev/nonexistent-balance")
+
+
+def test_port_settings_are_configurable_and_a_wrong_speed_gets_silence():
+    at_19200 = SerialSettings(baudrate=19200, bytesize=7, parity="O", stopbits=1, timeout_s=0.2)
+    server = start_emulator("sartorius", settings=at_19200)
+    try:
+        right = SartoriusEntris(server.path, settings=at_19200)
+        assert right.read().status == "ok"
+        right.close()
+        wrong = SartoriusEntris(server.path, settings=SerialSettings(9600, 7, "O", 1, timeout_s=0.2))
+        with pytest.raises(DeviceError, match=f"{server.path}: no reply"):
+            wrong.read()
+        wrong.close()
+        assert server.noise == 2 and server.client_baud == 9600
+    finally:
+        server.stop()

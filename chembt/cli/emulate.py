@@ -19,6 +19,8 @@ def add_parser(subparsers) -> None:
                         help="ika: end replies with CR LF only, as some firmware does")
     parser.add_argument("--identifier", choices=("N", "G"),
                         help="sartorius: 22-character lines with this identifier (default 16)")
+    parser.add_argument("--baudrate", type=int, default=9600,
+                        help="the device's speed; a driver at another speed gets no answer (default 9600)")
     parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
                         help="KIND[:COMMAND][:after=N][:count=N][:delay=S]; KIND is drop, garble, late, "
                              "lose or disconnect (repeatable)")
@@ -56,7 +58,11 @@ def run(args: argparse.Namespace) -> int:
     from chembt.devices.emulators import start_emulator
     from chembt.errors import InputError
 
-    options = {}
+    from dataclasses import replace
+
+    from chembt.devices import namur, sbi
+
+    options = {"settings": replace(namur.SETTINGS if args.device == "ika" else sbi.SETTINGS, baudrate=args.baudrate)}
     if args.device == "ika":
         options["space_before_crlf"] = not args.no_space
     elif args.identifier:

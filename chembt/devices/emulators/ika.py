@@ -20,12 +20,12 @@ class NamurEmulator:
     """Turns received bytes into replies for one IKA hotplate model."""
 
     protocol = "namur"
-    settings = namur.SETTINGS
 
     def __init__(self, device: Hotplate, name: str = "IKARET", version: str = "1102",
                  space_before_crlf: bool = True, clock: Callable[[], float] | None = None,
-                 lock: threading.Lock | None = None):
+                 lock: threading.Lock | None = None, settings=None):
         self.device = device
+        self.settings = settings or namur.SETTINGS  # the pty server answers only at this speed
         self.name, self.version = name, version
         self.space = space_before_crlf
         self.clock = clock or time.monotonic

@@ -17,6 +17,9 @@ import tty
 
 from chembt.devices.emulators.faults import FaultInjector
 
+_BAUDS = {getattr(termios, f"B{rate}"): rate for rate in
+          (150, 300, 600, 1200, 1800, 2400, 4800, 9600, 19200, 38400, 57600, 115200) if hasattr(termios, f"B{rate}")}
+
 
 class PtyServer:
     """``PtyServer(emulator).start()`` -> the slave's path (``/dev/pts/N``); ``stop()`` ends it."""
@@ -30,6 +33,8 @@ class PtyServer:
         self.path: str | None = None
         self.connected = False
         self.commands = 0
+        self.client_baud: int | None = None  # the speed the last client opened the port at
+        self.noise = 0  # reads heard at a speed other than the device's
         self._master = self._slave = -1
         self._pending: list[tuple[float, bytes]] = []
         self._stop = threading.Event()
@@ -57,31 +62,42 @@ class PtyServer:
         except BaseException as exc:  # keep it for the test or CLI that owns the server
             self.error = exc
 
-    def _unpin_speed(self) -> None:
-        """Keep the line's nominal speed away from the clients' (at B38400).
+    def _note_and_unpin_speed(self) -> None:
+        """Note the speed a client set, then set the line's nominal speed back to 50 baud.
 
         A pty ignores data bits and parity, and tcsetattr fails (EINVAL) when none of the
-        requested changes can be applied: a client reopening at 7E1 and the speed it had
-        before would be refused. A pty's speed means nothing to the data, so it is reset
-        after every exchange; every open then changes the speed and succeeds.
+        requested changes can be applied: a client reopening at 7E1 and the speed the line
+        already has would be refused. A pty's speed means nothing to the data, so it is
+        parked at 50 baud (which no lab device uses) after the client has set it: every
+        open then changes it, and the client's speed is known (``client_baud``), so a
+        driver at the wrong speed gets what a real device gives it: nothing.
         """
         try:
             attrs = termios.tcgetattr(self._slave)
-            if attrs[4] != termios.B38400:
-                attrs[2] = (attrs[2] & ~termios.CBAUD) | termios.B38400
-                attrs[4] = attrs[5] = termios.B38400
+            if attrs[4] != termios.B50:
+                self.client_baud = _BAUDS.get(attrs[4])
+                attrs[2] = (attrs[2] & ~termios.CBAUD) | termios.B50
+                attrs[4] = attrs[5] = termios.B50
                 termios.tcsetattr(self._slave, termios.TCSANOW, attrs)
         except (termios.error, OSError):
             pass
 
+    def _speed_matches(self) -> bool:
+        expected = getattr(getattr(self.emulator, "settings", None), "baudrate", None)
+        return expected is None or self.client_baud is None or self.client_baud == expected
+
     def _exchange(self) -> None:
         ready, _, _ = select.select([self._master], [], [], self.poll_s)
+        self._note_and_unpin_speed()
         if ready:
             try:
                 data = os.read(self._master, 4096)
             except OSError:
                 data = b""
-            if data:
+            if data and not self._speed_matches():
+                self.noise += 1  # bytes at the wrong speed: the device hears noise and says nothing
+                self._traffic("rx", data)
+            elif data:
                 self._traffic("rx", data)
                 for command, reply in self.emulator.receive(data, self.faults.arrives):
                     self.commands += 1
@@ -101,7 +117,7 @@ class PtyServer:
                     self._traffic("tx", reply)
                 except OSError:
                     pass
-        self._unpin_speed()
+        self._note_and_unpin_speed()
 
     def _traffic(self, direction: str, data: bytes) -> None:
         if self.on_traffic is not None:

@@ -27,7 +27,7 @@ class SbiEmulator:
         self.decimals = decimals
         self.identity = identity or getattr(device, "ident", None) or {
             "model": "BCE224I-1S", "serial": "0000000000", "software": "00-00-00"}
-        self.settings = settings or sbi.SETTINGS
+        self.settings = settings or sbi.SETTINGS  # the pty server answers only at this speed
         self.clock = clock or time.monotonic
         self.lock = lock or threading.Lock()
         self.keys_locked = False
