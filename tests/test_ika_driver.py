@@ -226,3 +226,10 @@ def test_random_faults_never_yield_a_wrong_reading(served):
             errors += 1
     assert good >= 30 and good + errors == 40
     assert {kind for _, kind in server.faults.log} == {"drop", "garble", "late"}
+
+
+def test_a_port_that_echoes_is_not_a_device():
+    driver = IkaRetControlVisc("loop://", settings=FAST)  # pyserial's loopback: every command comes back
+    with pytest.raises(DeviceError, match="echoed the command back"):
+        driver.identify()
+    driver.close()

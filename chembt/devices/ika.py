@@ -77,8 +77,8 @@ class IkaRetControlVisc(Hotplate):
 
     def identify(self) -> str:
         """``"IKARET 1102"``: the device's name and firmware version, as it reports them."""
-        name = self.link.transact(namur.command("IN_NAME"), "IN_NAME", namur.parse_text)
-        version = self.link.transact(namur.command("IN_VERSION"), "IN_VERSION", namur.parse_text)
+        name, version = (self.link.transact(namur.command(c), c, lambda raw, c=c: namur.parse_text(raw, c))
+                         for c in ("IN_NAME", "IN_VERSION"))
         return f"{name} {version}"
 
     # --- setpoints -------------------------------------------------------------------

@@ -72,11 +72,14 @@ def parse_echo(raw: bytes) -> float:
     return float(parts[0])
 
 
-def parse_text(raw: bytes) -> str:
-    """A name or version reply such as ``b"IKARET\\r\\n"``."""
+def parse_text(raw: bytes, command: str | None = None) -> str:
+    """A name or version reply such as ``b"IKARET\\r\\n"``; the command itself coming back
+    (a port looped back, or a modem echoing) is not an answer."""
     text = _text(raw)
     if not text or not text.isprintable():
         raise ValueError("empty or unprintable text")
+    if command is not None and text == command:
+        raise ValueError("the port echoed the command back")
     return text
 
 
