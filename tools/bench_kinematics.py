@@ -37,12 +37,23 @@ from chembt.world.layout import load_lab  # noqa: E402
 
 
 def _median_call_us(fn, inputs) -> float:
+    """Median wall time of single calls (us)."""
     times = []
     for x in inputs:
         t = time.perf_counter()
         fn(x)
         times.append(time.perf_counter() - t)
     return float(np.median(times) * 1e6)
+
+
+def _median_cpu_us(fn, inputs) -> float:
+    """Median CPU time of this thread for single calls (us): what the call costs on a shared machine."""
+    times = []
+    for x in inputs:
+        t = time.thread_time_ns()
+        fn(x)
+        times.append(time.thread_time_ns() - t)
+    return float(np.median(times) / 1e3)
 
 
 def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
@@ -68,6 +79,7 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
     scene.in_collision(qs[0])
     full.in_collision(qs[0])
     collision_us = _median_call_us(scene.in_collision, qs)
+    collision_cpu_us = _median_cpu_us(scene.in_collision, qs)
     collision_self_us = _median_call_us(full.in_collision, qs)
     free = [q for q in qs if not full.in_collision(q)]
     collision_free_us = _median_call_us(scene.in_collision, free) if free else float("nan")
@@ -88,6 +100,7 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
         "ik_p95_ms": float(np.percentile(ik_times, 95) * 1e3),
         "fk_jacobian_us": fk_jacobian_us,
         "collision_check_us": collision_us,
+        "collision_check_cpu_us": collision_cpu_us,
         "collision_check_free_us": collision_free_us,
         "collision_check_with_self_us": collision_self_us,
         "collision_rate": 1.0 - len(free) / len(qs),
@@ -110,15 +123,18 @@ def main(argv=None) -> int:
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
     results = {name: bench_robot(name, lab, args.trials, args.seed) for name in args.robots}
 
-    header = f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'FK+J':>7s} {'coll':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}"
+    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'FK+J':>7s} {'coll':>7s} {'cpu':>7s} "
+              f"{'free':>7s} {'+self':>7s} {'pb diff':>8s}")
     print(header)
-    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} {'%':>8s}")
+    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} {'%':>8s}")
     for name, r in results.items():
         print(f"{name:8s} {100 * r['ik_success']:7.1f} {r['ik_median_ms']:8.2f} {r['ik_p95_ms']:8.2f} "
-              f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_free_us']:7.1f} "
+              f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_cpu_us']:7.1f} "
+              f"{r['collision_check_free_us']:7.1f} "
               f"{r['collision_check_with_self_us']:7.1f} {100 * r['pybullet_disagreement']:8.2f}")
     print(f"(targets: FK of {args.trials} random configurations, seed {args.seed}; collision: lab {lab.name}, "
-          f"median of single calls over random configurations; 'free': collision-free ones only)")
+          f"median of single calls over random configurations ('cpu': this thread's CPU time); "
+          f"'free': collision-free ones only; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     if args.json:
         results["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count(),
                               "load_average_1min": os.getloadavg()[0]}

@@ -309,8 +309,9 @@ class CollisionWorld:
         self._scene_objs = [self._scene[n].obj for n in names]
         lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - self._margin
         hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + self._margin
-        # a robot box [lo, -hi] overlaps a scene box when it is <= [hi, -lo] in all six entries
-        self._scene_box = np.concatenate([hi, -lo], axis=1)
+        # a robot box [lo, -hi, 0, 0] overlaps a scene box when it is <= [hi, -lo, 0, 0] in every entry
+        self._scene_box = np.concatenate([hi, -lo, np.zeros((len(names), 2))], axis=1)
+        self._margin_row = np.array([self._margin] * 6 + [0.0, 0.0])
         held = self._attached
         rows = self.link_names + ([ATTACHED] if held else [])
         self._rows = rows
@@ -333,6 +334,7 @@ class CollisionWorld:
             half.append(_half_extents(held.kind, held.dims))
         pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
         self._pairs, self._pair_a, self._pair_b = pairs, pairs[:, 0].copy(), pairs[:, 1].copy()
+        self._pair_list = [tuple(p) for p in pairs.tolist()]
         self._row_joint = np.array(row_joint)
         self._row_T = np.array(row_T)
         self._row_half = np.array(half)[:, :, None]
@@ -382,18 +384,29 @@ class CollisionWorld:
         R, centre = W[:, :3, :3], W[:, :3, 3]
         ext = (np.abs(R) @ self._row_half)[:, :, 0]
         lo, hi = centre - ext, centre + ext
+        # boxes as 8 entries [lo, -hi, 0, 0]: "a > b" in no entry (the 8 bools read as one
+        # uint64 equal to 0) means the boxes overlap; this is several numpy calls cheaper
+        box = np.zeros((len(W), 8))
+        box[:, :3] = lo
+        box[:, 3:6] = -hi
         candidates = []
-        if self._scene_names:
-            box = np.concatenate([lo, -hi], axis=1)
-            overlap = (box[:, None, :] <= self._scene_box[None]).all(2)
-            overlap &= self._scene_mask
-            candidates = [(a, b, True) for a, b in np.argwhere(overlap).tolist()]
+        n_scene = len(self._scene_names)
+        if n_scene:
+            apart = (box[:, None, :] > self._scene_box[None]).view(np.uint64)[:, :, 0]
+            hits = np.flatnonzero((apart == 0) & self._scene_mask).tolist()
+            candidates = [(i // n_scene, i % n_scene, True) for i in hits]
         if len(self._pairs):
-            a, b = self._pair_a, self._pair_b
-            m = self._margin
-            near = ((lo[a] - m <= hi[b]) & (lo[b] - m <= hi[a])).all(1)
-            if near.any():
-                candidates += [(i, k, False) for i, k in self._pairs[near].tolist()]
+            other = np.zeros((len(W), 8))  # [hi, -lo, 0, 0]
+            other[:, :3] = hi
+            other[:, 3:6] = -lo
+            grown = box[self._pair_a]
+            if self._margin > 0:
+                grown -= self._margin_row
+            apart = (grown > other[self._pair_b]).view(np.uint64)[:, 0]
+            near = np.flatnonzero(apart == 0).tolist()
+            if near:
+                pairs = self._pair_list
+                candidates += [(*pairs[i], False) for i in near]
         if not candidates:
             return []
         objs = self._robot_objects()

@@ -8,7 +8,7 @@
     robot.fk(q, "tcp", tool=T_tcp_grasped(r))   # the grasped vessel's frame
     robot.jacobian(q, "tcp")   # 6 x n, LOCAL_WORLD_ALIGNED, linear rows first
     robot.ik(T, "tcp", q_seed=q, n_solutions=4, objective="pose"|"manipulability",
-             upright_tolerance=0.1, tool=..., rng=seed, timeout=0.05) -> [q, ...]
+             upright_tolerance=0.1, tool=..., rng=seed, timeout=0.1) -> [q, ...]
     robot.manipulability(q), robot.random_configuration(rng), robot.within_limits(q)
 
 Robots are cached per name (``load_robot`` returns the same object) and thread safe.

@@ -214,7 +214,7 @@ class IKProblem:
 
 
 def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, objective="pose",
-          upright_tolerance=None, rng=None, timeout=0.05, max_restarts=None,
+          upright_tolerance=None, rng=None, timeout=0.1, max_restarts=None,
           position_tolerance=POSITION_TOLERANCE_M, rotation_tolerance=ROTATION_TOLERANCE_RAD):
     """Solve IK for ``robot``; see :meth:`chembt.robots.Robot.ik`."""
     if objective not in ("pose", "manipulability"):

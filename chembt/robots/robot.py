@@ -13,7 +13,6 @@ PRM* checks states on a second thread), so a Robot may be shared freely.
 from __future__ import annotations
 
 import threading
-from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -89,10 +88,6 @@ class Robot:
             self._frame_ids[frame] = fid
         return fid
 
-    @cached_property
-    def frame_names(self) -> list[str]:
-        return [f.name for f in self.model.frames]
-
     def _q(self, q) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.dof,):
@@ -124,12 +119,6 @@ class Robot:
         J = self.jacobian(q, frame, tool)
         return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
-    def link_placements(self, q) -> pin.Data:
-        """Forward kinematics of every frame; returns this thread's Data (oMf, oMi filled)."""
-        data = self._data()
-        pin.framesForwardKinematics(self.model, data, self._q(q))
-        return data
-
     # -- configurations -----------------------------------------------------------------
     def random_configuration(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
         """A configuration drawn uniformly within the joint limits."""
@@ -143,7 +132,7 @@ class Robot:
         return bool(np.all(q >= self.lower - tolerance) and np.all(q <= self.upper + tolerance))
 
     def ik(self, target, frame: str = "tcp", q_seed=None, n_solutions: int = 1, objective: str = "pose",
-           upright_tolerance: float | None = None, rng=None, timeout: float = 0.05, *,
+           upright_tolerance: float | None = None, rng=None, timeout: float = 0.1, *,
            tool: np.ndarray | None = None, max_restarts: int | None = None,
            position_tolerance: float = _ik.POSITION_TOLERANCE_M,
            rotation_tolerance: float = _ik.ROTATION_TOLERANCE_RAD) -> list[np.ndarray]:
