@@ -177,9 +177,10 @@ def test_keepalive_feeds_the_watchdog(served):
     assert events[-1]["kind"] == "device_reading"
 
 
-def test_the_hein_lab_ika_package_drives_the_emulator():
+@pytest.mark.parametrize("space_before_crlf", [True, False])
+def test_the_hein_lab_ika_package_drives_the_emulator(space_before_crlf):
     magnetic_stirrer = pytest.importorskip("ika.magnetic_stirrer")
-    server = start_emulator("ika")
+    server = start_emulator("ika", space_before_crlf=space_before_crlf)
     try:
         plate = magnetic_stirrer.MagneticStirrer(server.path)
         result = {}
