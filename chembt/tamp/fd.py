@@ -1,11 +1,14 @@
 """Fast Downward, from the up-fast-downward wheel, run as a subprocess.
 
 We never import ``up_fast_downward`` (its ``__init__`` needs unified_planning); we locate
-its ``downward/fast-downward.py`` driver and run it with the current interpreter. Every
-call gets its own temporary directory, because the planner writes ``output.sas`` and
-``sas_plan`` into its working directory and parallel calls would overwrite each other.
-The environment drops PYTHONPATH so that a PyPI package called ``pddl`` can never shadow
-the translator's own ``pddl`` module (library-notes.md).
+the wheel's ``downward`` folder and run its two components directly, as its driver
+``fast-downward.py`` would: the translator (``python -S -m fast_downward.translate`` with
+only the build's ``bin`` on PYTHONPATH, so that no PyPI package called ``pddl`` can shadow
+the translator's own, library-notes.md) and the ``downward`` search binary. Skipping the
+driver and the site-packages scan saves about half the CPU time of a call, which the
+focused algorithm makes many of. Every call gets its own temporary directory, because
+the components write ``output.sas`` and ``sas_plan`` into it and parallel calls would
+overwrite each other.
 """
 
 from __future__ import annotations
@@ -22,9 +25,13 @@ from pathlib import Path
 
 from chembt.errors import ChembtError
 
-# lama-first: greedy best-first search with FF and landmarks, the first plan it finds.
-# Our problems are small and we want a plan quickly, not an optimal one.
-DEFAULT_SEARCH = ("--alias", "lama-first")
+# lama-first (the driver's alias, written out): lazy greedy best-first search with FF and
+# landmarks, the first plan it finds. Our problems are small; we want a plan quickly.
+LAMA_FIRST = ("--search",
+              "let(hlm,eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),cost_type=one),"
+              "let(hff,eval_modify_costs(ff(),cost_type=one),"
+              "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))")
+DEFAULT_SEARCH = LAMA_FIRST
 
 
 class PlannerUnavailable(ChembtError):
@@ -42,38 +49,52 @@ class FDResult:
 
 
 @lru_cache(maxsize=1)
-def driver_path() -> Path:
+def downward_dir() -> Path:
+    """The wheel's ``downward`` folder (driver, translator, search binary)."""
     spec = importlib.util.find_spec("up_fast_downward")
     if spec is None or not spec.submodule_search_locations:
         raise PlannerUnavailable("Fast Downward not found: install the PyPI package up-fast-downward")
     for location in spec.submodule_search_locations:
-        candidate = Path(location) / "downward" / "fast-downward.py"
-        if candidate.is_file():
+        candidate = Path(location) / "downward"
+        if (candidate / "builds" / "release" / "bin" / "downward").is_file():
             return candidate
-    raise PlannerUnavailable("up-fast-downward is installed but downward/fast-downward.py is missing")
+    raise PlannerUnavailable("up-fast-downward is installed but its downward/builds/release/bin is missing")
 
 
 def solve(domain_text: str, problem_text: str, timeout_s: float = 60.0, search: tuple[str, ...] = DEFAULT_SEARCH) -> FDResult:
     """Run Fast Downward on a domain and a problem (PDDL text); parse the plan it writes."""
     start = time.perf_counter()
+    bin_dir = downward_dir() / "builds" / "release" / "bin"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env["PYTHONPATH"] = str(bin_dir)
+    deadline = start + max(timeout_s, 1.0)
     with tempfile.TemporaryDirectory(prefix="chembt-fd-") as tmp:
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_text)
         (work / "problem.pddl").write_text(problem_text)
-        cmd = [sys.executable, str(driver_path()), "--plan-file", "sas_plan", *search, "domain.pddl", "problem.pddl"]
+        translate = [sys.executable, "-S", "-m", "fast_downward.translate", "domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
+        search_cmd = [str(bin_dir / "downward"), *search, "--internal-plan-file", "sas_plan"]
+        log = ""
         try:
-            proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=max(timeout_s, 1.0))
+            proc = subprocess.run(translate, cwd=work, env=env, capture_output=True, text=True, timeout=deadline - time.perf_counter())
+            log += proc.stdout + proc.stderr
+            if proc.returncode != 0:
+                if proc.returncode == 10:  # the translator proved the task unsolvable
+                    return FDResult(None, time.perf_counter() - start, log)
+                raise RuntimeError(f"Fast Downward's translator failed with exit code {proc.returncode}:\n{log[-2000:]}")
+            with open(work / "output.sas") as sas:
+                proc = subprocess.run(search_cmd, cwd=work, stdin=sas, capture_output=True, text=True,
+                                      timeout=max(deadline - time.perf_counter(), 0.1))
+            log += proc.stdout + proc.stderr
         except subprocess.TimeoutExpired:
-            return FDResult(None, time.perf_counter() - start, "Fast Downward timed out", timed_out=True)
-        log = proc.stdout + proc.stderr
+            return FDResult(None, time.perf_counter() - start, log + "\nFast Downward timed out", timed_out=True)
         plan_file = work / "sas_plan"
         if proc.returncode == 0 and plan_file.is_file():
             return FDResult(parse_plan(plan_file.read_text()), time.perf_counter() - start, log)
-        # 11/12: unsolvable (proved / incomplete search); 10: translator proved unsolvable
-        if proc.returncode in (10, 11, 12):
+        # 11: proved unsolvable, 12: search space exhausted without a plan
+        if proc.returncode in (11, 12):
             return FDResult(None, time.perf_counter() - start, log)
-        raise RuntimeError(f"Fast Downward failed with exit code {proc.returncode}:\n{log[-2000:]}")
+        raise RuntimeError(f"Fast Downward's search failed with exit code {proc.returncode}:\n{log[-2000:]}")
 
 
 def parse_plan(text: str) -> list[tuple[str, tuple[str, ...]]]:

@@ -97,6 +97,8 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     stats = dict(ctx.stats)
     stats.update({k: round(v, 4) if isinstance(v, float) else v for k, v in samplers.stats.items()})
     stats["goal_times_s"] = goal_times
+    picked = {a.args["vessel"] for a in plan.actions() if a.name == "pick"}
+    stats["blockers_moved"] = sorted(picked & samplers.blockers)
     stats["planning_time_s"] = round(time.perf_counter() - start, 3)
     stats["options"] = {k: v for k, v in options.__dict__.items()}
     plan.stats = stats
