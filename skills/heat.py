@@ -1,12 +1,16 @@
 """heat: bring the medium to a temperature on the hotplate, regulated on the probe, and hold it.
 
-Succeeds once the probe reads within ``tolerance`` of the setpoint and has stayed there
-for ``hold``. The setpoint is checked against the device's and the vessel's limits from
-the lab layout before the run starts. The heater stays on afterwards (later steps
-happen hot) unless ``keep_on`` is false; every abort switches it off (the executive's
-safe stop). ``timeout`` bounds the whole heat-up on the run clock. A probe that stays
-cold while the plate is at the setpoint is reported (it is not in the medium) instead of
-heating on for the whole timeout; ``sensor: plate`` regulates on the plate instead.
+XDL's heating steps map onto the arguments the planner passes: HeatChillToTemp waits
+until the probe reads within ``tolerance`` of ``temperature_c`` (``active``), then the
+heater stays on for the steps that follow; StartHeatChill (``active`` false) switches it
+on and goes on at once; HeatChill holds the temperature for ``duration_s`` and then
+switches off; StopHeatChill (``off``) switches it off. ``stir_speed_rpm`` stirs while
+heating. The setpoint is checked against the device's and the vessel's limits from the
+lab layout before the run starts; every abort switches the heater off (the executive's
+safe stop, and this skill's own terminate). ``timeout`` bounds the heat-up on the run
+clock. A probe that stays cold while the plate is at the setpoint is reported (it is not
+in the medium) instead of heating on for the whole timeout; ``sensor: plate``
+regulates on the plate instead.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from chembt.bt.skill import Param, Skill, SkillManifest
 from chembt.errors import Diagnostic, InputError, Location
 
 READ_PERIOD_S = 1.0
+PLATE_CHECK_PERIOD_S = 5.0
 
 
 class Heat(Skill):
@@ -24,13 +29,15 @@ class Heat(Skill):
         name="heat",
         description="heat to a temperature (probe in the medium) and hold it",
         parameters={
-            "temperature": Param("temperature", "the setpoint", minimum=-20.0, maximum=340.0),
+            "temperature_c": Param("temperature", "the setpoint", default=None, minimum=-20.0, maximum=340.0),
             "vessel": Param("vessel", "the vessel heated (its limit applies)", default=None),
             "device": Param("device", "the hotplate (default: the lab's)", default=None),
+            "active": Param("bool", "wait until the setpoint is reached", default=True),
+            "duration_s": Param("time", "hold this long, then switch off (XDL HeatChill)", default=None, minimum=0.0),
+            "off": Param("bool", "switch the heater off (XDL StopHeatChill)", default=False),
+            "stir_speed_rpm": Param("speed", "stir while heating", default=None, minimum=50.0, maximum=1700.0),
             "tolerance": Param("temperature", "how close counts as reached", default=2.0, minimum=0.1, maximum=20.0),
-            "hold": Param("time", "how long to stay within tolerance", default=0.0, minimum=0.0),
             "timeout": Param("time", "longest heat-up allowed", default=3600.0, minimum=1.0),
-            "keep_on": Param("bool", "leave the heater on at the end", default=True),
             "sensor": Param("text", "what to regulate on: the probe in the medium, or the plate", default="probe",
                             choices=("probe", "plate")),
             "probe_check": Param("time", "fail when the plate is hot this long and the probe has not warmed", default=300.0,
@@ -43,13 +50,16 @@ class Heat(Skill):
 
     def __init__(self, name, args=None, context=None, trajectory=None):
         super().__init__(name, args, context, trajectory)
+        if self.args["temperature_c"] is None and not self.args["off"]:
+            raise InputError(Diagnostic(Location(file=f"skill heat ({name})"),
+                                        "parameter 'temperature_c' is required unless the heater is switched off"))
         self._check_limits()
 
     def _check_limits(self) -> None:
         lab = self.context.lab
-        if lab is None:
+        target = self.args["temperature_c"]
+        if lab is None or target is None:
             return
-        target = self.args["temperature"]
         limits = []
         if self.args["vessel"] in lab.vessels:
             limits.append((lab.vessels[self.args["vessel"]].max_temperature_c, f"vessel {self.args['vessel']}"))
@@ -58,22 +68,37 @@ class Heat(Skill):
         for limit, what in limits:
             if limit is not None and target > limit:
                 raise InputError(Diagnostic(Location(file=f"skill heat ({self.name})"),
-                                            f"parameter 'temperature': {target:g} °C is above the {what} limit of {limit:g} °C"))
+                                            f"parameter 'temperature_c': {target:g} °C is above the {what} limit of {limit:g} °C"))
 
     def time_limit(self) -> float:
-        return self.args["timeout"]
+        hold = self.args["duration_s"] or 0.0
+        return self.args["timeout"] + hold
 
     def initialise(self) -> None:
         self.device = self.context.device(self.args["device"], "hotplate")
-        self.device.set_temperature(self.args["temperature"])
-        self.device.start_heater()
-        self.event("heat_start", device=self.device.device_id, setpoint_c=self.args["temperature"])
         self._read_at = self.now()
         self._within_since: float | None = None
         self._start_c: float | None = None
         self._plate_hot_since: float | None = None
+        self._plate_checked_at = -1e9
+        if self.args["off"]:
+            self.device.stop_heater()
+            self.event("heat_stop", device=self.device.device_id)
+            return
+        self.device.set_temperature(self.args["temperature_c"])
+        self.device.start_heater()
+        if self.args["stir_speed_rpm"]:
+            self.device.set_stir_speed(self.args["stir_speed_rpm"])
+            self.device.start_stirrer()
+        self.event("heat_start", device=self.device.device_id, setpoint_c=self.args["temperature_c"])
 
     def update(self) -> Status:
+        if self.args["off"]:
+            self.feedback_message = "heater off"
+            return Status.SUCCESS
+        if not self.args["active"]:
+            self.feedback_message = f"heating to {self.args['temperature_c']:g} °C in the background"
+            return Status.SUCCESS
         now = self.now()
         if now < self._read_at:
             return Status.RUNNING
@@ -83,30 +108,32 @@ class Heat(Skill):
         current = reading.value
         if self._start_c is None:
             self._start_c = current
+        self.write("/state/temperature_c", current)
         if probe and self._probe_left_out(now, current):
             self.device.stop_heater()
             return Status.FAILURE
-        self.write("/state/temperature_c", current)
-        target, tolerance = self.args["temperature"], self.args["tolerance"]
+        target, tolerance = self.args["temperature_c"], self.args["tolerance"]
         self.progress = (current, target, "°C")
         self.feedback_message = f"{current:.1f} °C of {target:g} °C"
         if abs(current - target) > tolerance:
             self._within_since = None
             return Status.RUNNING
         if self._within_since is None:
-            self._within_since = reading.stamp or now
-        if now - self._within_since + 1e-9 >= self.args["hold"]:
-            if not self.args["keep_on"]:
+            self._within_since = now
+        hold = self.args["duration_s"] or 0.0
+        if now - self._within_since + 1e-9 >= hold:
+            if self.args["duration_s"] is not None:
                 self.device.stop_heater()
-            self.feedback_message = f"at {current:.1f} °C (setpoint {target:g} °C)"
+            self.feedback_message = f"at {current:.1f} °C (setpoint {target:g} °C)" + (f", held {hold:g} s" if hold else "")
             return Status.SUCCESS
         return Status.RUNNING
 
     def _probe_left_out(self, now: float, probe_c: float) -> bool:
         """The plate is at the setpoint but the probe has not warmed: it is not in the medium."""
-        target, tolerance = self.args["temperature"], self.args["tolerance"]
-        if target <= self._start_c + tolerance or int(now) % 5:  # nothing to see when cooling; read the plate every 5 s
-            return False
+        target, tolerance = self.args["temperature_c"], self.args["tolerance"]
+        if target <= self._start_c + tolerance or now - self._plate_checked_at < PLATE_CHECK_PERIOD_S:
+            return False  # nothing to see when cooling; the plate is read every few seconds
+        self._plate_checked_at = now
         plate_c = self.device.read_plate_temperature().value
         if plate_c < target - tolerance:
             self._plate_hot_since = None

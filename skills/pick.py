@@ -1,4 +1,4 @@
-"""pick: open, approach along the planned motion, close on the vessel, check the grasp.
+"""pick: open, approach along the planned motion, close on the vessel, check the grasp, lift.
 
 The compiler wraps it in RefineBeforeGrasp (the vessel's pose is refreshed from close by
 and the approach replanned when it moved) inside a Retry (a missed grasp opens the
@@ -15,16 +15,27 @@ from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 
 
+GRASP_PARAMETERS = {
+    "pose": Param("json", "the vessel's pose the grasp was planned for (planner data)", default=None),
+    "grasp": Param("json", "the side grasp (planner data)", default=None),
+    "q_pre": Param("list", "the pre-grasp configuration", default=None),
+    "q_grasp": Param("list", "the grasp configuration", default=None),
+    "q_lift": Param("list", "the configuration after the lift", default=None),
+    "T_world_tcp": Param("pose", "the TCP pose at the grasp", default=None),
+}
+
+
 class Pick(MotionSkill):
     grasps = "vessel"
+    second_trajectory_param = "lift_trajectory"
     manifest = SkillManifest(
         name="pick",
         description="grasp a vessel from the side after the planned approach",
-        parameters={
-            "vessel": Param("vessel", "the vessel to grasp"),
-            "grasp": Param("pose", "the grasp (TCP pose in the vessel frame or in the world)", default=None),
-            "support": Param("text", "what the vessel stands on (table or a device id)", default=None),
-        },
+        parameters=dict(
+            vessel=Param("vessel", "the vessel to grasp"),
+            lift_trajectory=Param("trajectory", "the lift after the grasp", default=None),
+            **GRASP_PARAMETERS,
+        ),
         requires=("arm", "gripper"),
         writes=("/holding",),
         pddl_action="pick",
@@ -32,7 +43,8 @@ class Pick(MotionSkill):
 
     def __init__(self, name, args=None, context=None, trajectory=None):
         super().__init__(name, args, context, trajectory)
-        self.planned_pose = _believed(self.context, self.args["vessel"])
+        planned = self.args.get("pose")
+        self.planned_pose = _pose_of(planned) if planned is not None else _believed(self.context, self.args["vessel"])
 
     def before_motion(self) -> Status:
         gripper = self.backend.gripper
@@ -71,11 +83,17 @@ class Pick(MotionSkill):
         self._opening = False
         self._closing = False
 
-    def replan_goal(self):
+    def resume_phase(self) -> str:
+        """Holding the vessel already (the lift failed): only the lift is tried again."""
+        if self.reached in ("after", "move2") and self.backend.gripper.holding():
+            return "move2"
+        return "before"
+
+    def replan_goal(self, attribute: str):
         """The grasp configuration moved with the vessel (rigidly) when perception saw it move."""
         believed = _believed(self.context, self.args["vessel"])
         robot = self.context.robot
-        if self.trajectory is None or robot is None or believed is None or self.planned_pose is None:
+        if attribute != "trajectory" or self.trajectory is None or robot is None or believed is None or self.planned_pose is None:
             return None
         if np.allclose(believed, self.planned_pose, atol=1e-6):
             return None
@@ -87,6 +105,17 @@ class Pick(MotionSkill):
             return None
         self.planned_pose = believed
         return solutions[0]
+
+
+def _pose_of(data):
+    """A 4x4 from the planner's pose data (a matrix, or a dict holding one under "T")."""
+    if isinstance(data, dict):
+        data = data.get("T", data.get("pose", data.get("matrix")))
+    try:
+        pose = np.asarray(data, dtype=float).reshape(4, 4)
+    except (TypeError, ValueError):
+        return None
+    return pose
 
 
 def _believed(context, vessel_id):

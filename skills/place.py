@@ -1,4 +1,4 @@
-"""place: carry the vessel down along the planned motion, open, check it was let go.
+"""place: carry the vessel down along the planned motion, open, check it was let go, retreat.
 
 Fails before moving when the gripper holds nothing (a vessel dropped on the way is a
 fault to report, not something to place).
@@ -10,17 +10,19 @@ from py_trees.common import Status
 
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
+from skills.pick import GRASP_PARAMETERS
 
 
 class Place(MotionSkill):
+    second_trajectory_param = "retreat_trajectory"
     manifest = SkillManifest(
         name="place",
         description="set a held vessel down at the planned placement and release it",
-        parameters={
-            "vessel": Param("vessel", "the vessel being placed"),
-            "placement": Param("pose", "the vessel's pose when set down (bottom centre, world)", default=None),
-            "support": Param("text", "what it is set on (table or a device id)", default=None),
-        },
+        parameters=dict(
+            vessel=Param("vessel", "the vessel being placed"),
+            retreat_trajectory=Param("trajectory", "the retreat after letting go", default=None),
+            **GRASP_PARAMETERS,
+        ),
         requires=("arm", "gripper"),
         writes=("/holding",),
         pddl_action="place",
@@ -29,6 +31,12 @@ class Place(MotionSkill):
     def initialise(self) -> None:
         super().initialise()
         self._opening = False
+
+    def resume_phase(self) -> str:
+        """Let go already (the retreat failed): only the retreat is tried again."""
+        if self.reached in ("after", "move2") and not self.backend.gripper.holding():
+            return "move2"
+        return "before"
 
     def before_motion(self) -> Status:
         if not self.backend.gripper.holding():

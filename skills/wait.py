@@ -11,12 +11,12 @@ class Wait(Skill):
     manifest = SkillManifest(
         name="wait",
         description="wait for a duration on the run clock",
-        parameters={"duration": Param("time", "how long to wait", minimum=0.0, maximum=7 * 86400.0)},
+        parameters={"duration_s": Param("time", "how long to wait", minimum=0.0, maximum=7 * 86400.0)},
         pddl_action="wait",
     )
 
     def update(self) -> Status:
-        duration = self.args["duration"]
+        duration = self.args["duration_s"]
         elapsed = self.elapsed()
         self.progress = (min(elapsed, duration), duration, "s")
         if elapsed + 1e-9 >= duration:

@@ -34,12 +34,12 @@ def make_plan():
     return Plan("solubility test", "paper_lab", "panda7", 0, [
         Goal(0, "Add water", [
             Action("pick", {"vessel": "water_beaker"}, line_trajectory(q0, q1)),
-            Action("move", {"vessel": "water_beaker", "constrained": True}, line_trajectory(q1, q0)),
+            Action("move", {"holding": "water_beaker", "constrained": True}, line_trajectory(q1, q0)),
             Action("place", {"vessel": "water_beaker"}, line_trajectory(q0, q0, 0.1)),
         ]),
-        Goal(1, "Dissolve", [Loop([Action("stir", {"speed": "300 rpm", "duration": "1 min"})],
+        Goal(1, "Dissolve", [Loop([Action("stir", {"speed_rpm": "300 rpm", "duration_s": "1 min"})],
                                   Action("scripted", {"script": "S"}), max_iterations=7, name="until dissolved")]),
-        Goal(2, "Heat", [Action("heat", {"temperature": "60 °C"})]),
+        Goal(2, "Heat", [Action("heat", {"temperature_c": "60 °C"})]),
     ])
 
 
@@ -61,7 +61,7 @@ def test_one_sequence_per_goal_with_decorated_leaves(lab, registry):
 def test_all_bad_actions_are_reported_together_with_their_step(lab, registry):
     plan = make_plan()
     plan.goals[0].items[0].args["vessel"] = "cauldron"
-    plan.goals[2].items[0].args["temperature"] = "400 °C"
+    plan.goals[2].items[0].args["temperature_c"] = "400 °C"
     plan.goals[2].items.append(Action("teleport", {}))
     with pytest.raises(InputError) as info:
         compile_plan(plan, SkillContext(lab=lab), registry, source="plan.json")
@@ -74,13 +74,13 @@ def test_all_bad_actions_are_reported_together_with_their_step(lab, registry):
 
 def test_heat_refuses_a_setpoint_above_the_vessel_limit(lab, registry):
     limit = lab.vessels["dish"].max_temperature_c
-    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "Heat", [Action("heat", {"temperature": limit + 5, "vessel": "dish"})])])
+    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "Heat", [Action("heat", {"temperature_c": limit + 5, "vessel": "dish"})])])
     with pytest.raises(InputError, match=f"above the vessel dish limit of {limit:g}"):
         compile_plan(plan, SkillContext(lab=lab), registry)
 
 
 def test_a_loop_condition_must_sense(lab, registry):
-    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "loop", [Loop([Action("wait", {"duration": 1})], Action("wait", {"duration": 1}))])])
+    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("wait", {"duration_s": 1}))])])
     with pytest.raises(InputError, match="not a sensing skill"):
         compile_plan(plan, SkillContext(lab=lab), registry)
 
@@ -95,12 +95,12 @@ def test_btcpp_xml_is_version_4_with_a_nodes_model(lab, registry):
     pick = tree.find(".//RetryUntilSuccessful/Timeout/RefineBeforeGrasp/pick")
     assert pick.get("vessel") == "water_beaker" and "samples" in pick.get("trajectory")
     assert tree.find(".//RepeatUntil").get("max_iterations") == "7"
-    assert tree.find(".//stir").get("speed") == "300" and tree.find(".//stir").get("duration") == "60"
+    assert tree.find(".//stir").get("speed_rpm") == "300" and tree.find(".//stir").get("duration_s") == "60"
     model = xml.find("TreeNodesModel")
     ids = {n.get("ID") for n in model}
     assert {"pick", "constrained_move", "place", "stir", "heat", "scripted", "RepeatUntil", "RefineBeforeGrasp"} <= ids
     heat_ports = {p.get("name"): p for p in model.find("Action[@ID='heat']")}
-    assert heat_ports["temperature"].get("type") == "double" and "°C" in heat_ports["temperature"].text
+    assert heat_ports["temperature_c"].get("type") == "double" and "°C" in heat_ports["temperature_c"].text
 
 
 def test_unicode_and_dot(lab, registry):

@@ -45,7 +45,7 @@ def plan_of(*items, name="test"):
 
 
 def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_path):
-    plan = plan_of(Action("heat", {"temperature": "40 °C", "tolerance": "1 °C"}), Action("wait", {"duration": "30 s"}),
+    plan = plan_of(Action("heat", {"temperature_c": "40 °C", "tolerance": "1 °C"}), Action("wait", {"duration_s": "30 s"}),
                    Action("scripted", {"script": "S"}))
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "done" and outcome.exit_code == 0
@@ -56,7 +56,7 @@ def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_p
     times = [e["t"] for e in events]
     assert times == sorted(times)
     heat_readings = [e for e in events if e["kind"] == "reading" and e["device"] == "hotplate"]
-    assert heat_readings and all(e["quantity"] == "probe_temperature" for e in heat_readings)
+    assert heat_readings and heat_readings[0]["quantity"] == "probe_temperature"  # regulated on the probe
     commands = [e["command"] for e in events if e["kind"] == "command" and e["device"] == "hotplate"]
     assert commands[:2] == ["set_temperature", "start_heater"]
     statuses = [(e["node"], e["status"]) for e in events if e["kind"] == "status"]
@@ -66,7 +66,7 @@ def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_p
 
 
 def test_a_failed_tree_aborts_safely_with_the_failing_skill_named(lab, registry, tmp_path):
-    plan = plan_of(Action("stir", {"speed": "300 rpm", "duration": 0, "keep_on": True}), Action("scripted", {"script": "R R F"}))
+    plan = plan_of(Action("stir", {"speed_rpm": "300 rpm", "continuous": True}), Action("scripted", {"script": "R R F"}))
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "aborted" and outcome.exit_code == 4
     assert "scripted R R F: step 3: F" in summary["reason"]
@@ -77,7 +77,7 @@ def test_a_device_fault_mid_run_halts_safely_and_keeps_the_record(lab, registry,
     backend = FakeBackend()
     backend.fault_at = 12.0
     q0 = np.zeros(7)
-    plan = plan_of(Action("heat", {"temperature": "50 °C", "hold": "5 min"}), Action("move", {}, line_trajectory(q0, q0 + 0.1)))
+    plan = plan_of(Action("heat", {"temperature_c": "50 °C", "duration_s": "5 min"}), Action("move", {}, line_trajectory(q0, q0 + 0.1)))
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path, backend=backend)
     assert outcome.outcome == "aborted" and "DeviceError" in summary["reason"] and "link lost" in summary["reason"]
     hotplate = backend.devices["hotplate"]
@@ -93,8 +93,8 @@ def test_a_device_fault_mid_run_halts_safely_and_keeps_the_record(lab, registry,
 
 
 def test_ctrl_c_halts_safely(lab, registry, tmp_path):
-    plan = plan_of(Action("stir", {"speed": "300 rpm", "duration": 0, "keep_on": True}),
-                   Action("heat", {"temperature": "30 °C"}), Action("scripted", {"script": "R R ^C"}))
+    plan = plan_of(Action("stir", {"speed_rpm": "300 rpm", "continuous": True}),
+                   Action("heat", {"temperature_c": "30 °C"}), Action("scripted", {"script": "R R ^C"}))
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "aborted" and summary["reason"] == "interrupted (Ctrl-C)"
     assert not backend.devices["hotplate"].stirring and not backend.devices["hotplate"].heating
@@ -125,7 +125,7 @@ def test_events_are_on_disk_before_the_run_ends(lab, registry, tmp_path):
         def close(self, outcome):
             pass
 
-    run_plan(plan_of(Action("wait", {"duration": "1 s"})), lab, registry, tmp_path, view=Peek())
+    run_plan(plan_of(Action("wait", {"duration_s": "1 s"})), lab, registry, tmp_path, view=Peek())
     assert any(json.loads(line)["kind"] == "status" for line in seen["lines"])
 
 

@@ -8,24 +8,28 @@ from chembt.testing.fakes import FakeBackend
 
 
 def test_heat_on_the_simulated_plate(skill_runner, sim_backend):
-    run = skill_runner("heat", {"temperature": "45 °C", "sensor": "plate", "hold": "10 s"})
+    run = skill_runner("heat", {"temperature_c": "45 °C", "sensor": "plate"})
     assert run.status == "SUCCESS", run.message
     plate = [e["value"] for e in run.of_kind("reading") if e.get("quantity") == "plate_temperature"]
     assert plate[-1] == pytest.approx(45, abs=2.0) and plate[0] < 30
-    assert sim_backend.truth.temperatures()  # the heater is still on: later steps happen hot
+    commands = [e["command"] for e in run.of_kind("command")]
+    assert commands[:2] == ["set_temperature", "start_heater"]
+    assert "stop_heater" not in commands[:-2]  # the skill leaves it on for the next steps (the run's safe stop ends it)
 
 
 def test_a_probe_not_in_the_medium_is_reported(skill_runner):
     # the dish on the simulated hotplate is empty: the probe reads the air
-    run = skill_runner("heat", {"temperature": "40 °C", "probe_check": "30 s"})
+    run = skill_runner("heat", {"temperature_c": "40 °C", "probe_check": "30 s"})
     assert run.status == "FAILURE" and "is the probe in the medium?" in run.message
     assert run.sim_time_s < 200
 
 
-def test_heat_on_the_probe_holds_then_succeeds(skill_context, skill_runner):
+def test_heat_on_the_probe_holds_then_switches_off(skill_context, skill_runner):
     skill_context.backend = FakeBackend()
-    run = skill_runner("heat", {"temperature": "35 °C", "tolerance": "0.5 °C", "hold": "20 s"}, context=skill_context)
-    assert run.status == "SUCCESS"
+    run = skill_runner("heat", {"temperature_c": "35 °C", "tolerance": "0.5 °C", "duration_s": "20 s"}, context=skill_context)
+    assert run.status == "SUCCESS" and "held 20 s" in run.message
+    heater = [e["command"] for e in run.of_kind("command") if "heater" in e["command"]]
+    assert heater[:2] == ["start_heater", "stop_heater"]
     probe = [e for e in run.of_kind("reading") if e["quantity"] == "probe_temperature"]
     within = [e["t"] for e in probe if abs(e["value"] - 35) <= 0.5]
     assert probe[-1]["t"] - within[0] >= 20.0 - 1e-6
@@ -35,15 +39,25 @@ def test_heat_times_out_and_switches_the_heater_off(skill_context, skill_runner)
     backend = FakeBackend()
     backend.devices["hotplate"].tau_s = 1e6  # a heater that barely warms
     skill_context.backend = backend
-    run = skill_runner("heat", {"temperature": "80 °C", "timeout": "30 s"}, context=skill_context)
+    run = skill_runner("heat", {"temperature_c": "80 °C", "timeout": "30 s"}, context=skill_context)
     assert run.outcome.outcome == "aborted" and "timed out after 30" in run.outcome.reason
     assert not backend.devices["hotplate"].heating
+
+
+def test_start_and_stop_heating_in_the_background(skill_context, skill_runner):
+    backend = skill_context.backend = FakeBackend()
+    run = skill_runner("heat", {"temperature_c": "60 °C", "active": False, "stir_speed_rpm": 300}, context=skill_context)
+    assert run.status == "SUCCESS" and run.sim_time_s < 0.05
+    commands = [e["command"] for e in run.of_kind("command")]
+    assert commands[:4] == ["set_temperature", "start_heater", "set_stir_speed", "start_stirrer"]
+    run = skill_runner("heat", {"off": True}, context=skill_context)
+    assert run.status == "SUCCESS" and not backend.devices["hotplate"].heating
 
 
 def test_setpoints_beyond_the_lab_limits_are_refused_before_running(chembt_lab):
     from skills.heat import Heat
 
     with pytest.raises(InputError, match="above the vessel dish limit of 120"):
-        Heat("heat", {"temperature": "130 °C", "vessel": "dish"}, SkillContext(lab=chembt_lab))
-    with pytest.raises(InputError, match="'temperature'.*above the maximum 340"):
-        Heat("heat", {"temperature": "400 °C"}, SkillContext(lab=chembt_lab))
+        Heat("heat", {"temperature_c": "130 °C", "vessel": "dish"}, SkillContext(lab=chembt_lab))
+    with pytest.raises(InputError, match="'temperature_c'.*above the maximum 340"):
+        Heat("heat", {"temperature_c": "400 °C"}, SkillContext(lab=chembt_lab))

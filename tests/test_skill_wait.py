@@ -9,7 +9,7 @@ from chembt.errors import InputError
 
 def test_wait_costs_simulated_time_only(skill_runner):
     start = time.monotonic()
-    run = skill_runner("wait", {"duration": "1.5 min"})
+    run = skill_runner("wait", {"duration_s": "1.5 min"})
     assert run.status == "SUCCESS" and run.message == "waited 90 s"
     assert run.sim_time_s == pytest.approx(90.0, abs=0.02)
     assert time.monotonic() - start < 45.0  # at least 2x faster than real time even on a loaded 2-core machine
@@ -18,5 +18,5 @@ def test_wait_costs_simulated_time_only(skill_runner):
 
 
 def test_wait_refuses_a_negative_duration(skill_runner):
-    with pytest.raises(InputError, match="skill wait.*'duration'.*below the minimum"):
-        skill_runner("wait", {"duration": "-3 s"})
+    with pytest.raises(InputError, match="skill wait.*'duration_s'.*below the minimum"):
+        skill_runner("wait", {"duration_s": "-3 s"})

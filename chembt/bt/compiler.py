@@ -198,7 +198,10 @@ def _btcpp_node(node, parent, skills: dict) -> None:
         skills[name] = type(node)
         attrs = {"name": node.name}
         for key, value in node.args.items():
-            text = _port_value(value)
+            kind = node.manifest.parameters[key].kind
+            if kind == "json" or value is None:
+                continue  # planner data (configurations, grasps) stays in the plan JSON
+            text = f"{len(value)} samples, {value.duration:.2f} s" if kind == "trajectory" else _port_value(value)
             if text is not None:
                 attrs[key] = text
         if node.trajectory is not None:

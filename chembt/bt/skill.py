@@ -33,7 +33,7 @@ from chembt.units import STANDARD_UNITS, UnitError, parse_quantity
 
 CAPABILITIES = ("arm", "gripper", "hotplate", "balance", "camera", "planner")
 # kinds that are not physical quantities
-PLAIN_KINDS = ("vessel", "device", "pose", "text", "number", "integer", "bool", "list")
+PLAIN_KINDS = ("vessel", "device", "pose", "text", "number", "integer", "bool", "list", "json", "trajectory")
 RESULTS = "/results"
 
 
@@ -175,9 +175,22 @@ def _convert(param: Param, value, lab):
             raise ValueError("expected a 4x4 pose, xyz or xyz+quaternion")
         return pose
     if kind == "list":
-        if not isinstance(value, (list, tuple)):
+        if not isinstance(value, (list, tuple, np.ndarray)):
             raise ValueError(f"expected a list, got {value!r}")
         return list(value)
+    if kind == "json":  # structured planner data (a configuration, a grasp) passed through as is
+        return value
+    if kind == "trajectory":
+        from chembt.motion.trajectory import Trajectory
+
+        if isinstance(value, Trajectory):
+            return value
+        if not isinstance(value, dict):
+            raise ValueError("expected a trajectory (its JSON object)")
+        try:
+            return Trajectory.from_json(value)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"not a trajectory: {exc}") from None
     raise ValueError(f"unknown kind {kind}")  # pragma: no cover (Param checks kinds)
 
 
