@@ -42,7 +42,7 @@ def rig():
 
 
 def heat(backend, tmp_path):
-    return run_skill(SkillContext(backend=backend), "heat", {"temperature": 40.0, "tolerance": 1.0, "timeout": 600.0},
+    return run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
                      record_dir=tmp_path)
 
 

@@ -234,3 +234,11 @@ def test_a_port_that_echoes_is_not_a_device():
     with pytest.raises(DeviceError, match="echoed the command back"):
         driver.identify()
     driver.close()
+
+
+def test_a_watchdog_error_from_an_earlier_session_is_cleared_before_heating(served):
+    server, driver, _ = served()
+    server.emulator.watchdog_mode, server.emulator.watchdog_tripped = 1, True  # ER 2 from last time
+    driver.set_temperature(50)
+    driver.start_heater()
+    assert eventually(lambda: server.emulator.device.heater_on)

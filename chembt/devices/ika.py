@@ -46,6 +46,7 @@ class IkaRetControlVisc(Hotplate):
         self.watchdog_s = int(watchdog_s)
         self.safe_temperature_c = float(safe_temperature_c)
         self.watchdog_armed = False
+        self._reset_done = False
         self._last_command_at = self._now()
         options = {} if serial_factory is None else {"serial_factory": serial_factory}
         self.link = SerialLink(port, settings or namur.SETTINGS, f"IKA hotplate '{device_id}'",
@@ -115,7 +116,9 @@ class IkaRetControlVisc(Hotplate):
         """Arm the device's watchdog: with no command for ``timeout_s`` the device itself
         switches heater and motor off (mode 1) or falls back to the safe values (mode 2).
 
-        The safe values are set first in either mode and their echoes checked.
+        The safe values are set first in either mode and their echoes checked. The first
+        arming of a session sends RESET (normal operating mode), which clears a watchdog
+        error left by an earlier session; nothing of ours is running yet at that point.
         """
         timeout_s = int(self.watchdog_s if timeout_s is None else timeout_s)
         self._check_range("watchdog time", timeout_s, *namur.WATCHDOG_RANGE_S, "NAMUR watchdog range, s")
@@ -127,6 +130,9 @@ class IkaRetControlVisc(Hotplate):
             if abs(echo - value) > _SETPOINT_TOLERANCE:
                 raise DeviceError(f"{self.device_id} on {self.port}: {name}{namur.format_number(value)} "
                                   f"echoed {echo:g}")
+        if not self._reset_done:  # a watchdog tripped in an earlier session blocks START until RESET
+            self._send("RESET")
+            self._reset_done = True
         self._send(f"OUT_WD{mode}@", timeout_s)
         self.watchdog_armed = True
         self._emit("device_watchdog", mode=mode, timeout_s=timeout_s, safe_temperature_c=safe_t,
