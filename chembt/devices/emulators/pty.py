@@ -148,7 +148,10 @@ def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, l
 
     ``clock`` (a callable or a base.Clock) times the watchdog; by default the device's own
     ``clock`` when it has one, else wall time. ``lock`` is held while the emulator calls the
-    device: pass the one the simulator holds while it steps.
+    device: pass the one the simulator holds while it steps. Without ``settings`` the
+    emulator answers at whatever speed the driver opened the port. The IKA's watchdog
+    runs on ``clock``: a driver that is silent for its time (30 s by default) sees the
+    heater switched off, so a backend calls the driver's ``keepalive()`` in its step.
     """
     from chembt.backends.base import Balance, Hotplate
     from chembt.devices.emulators.ika import NamurEmulator
@@ -166,5 +169,7 @@ def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, l
         emulator = SbiEmulator(device, clock=clock, lock=lock, **options)
     else:
         raise TypeError(f"serve_over_serial needs a Hotplate or a Balance, not {type(device).__name__}")
+    if "settings" not in options:
+        emulator.settings = None  # answer at any speed: the layout's serial settings rule the driver
     server = PtyServer(emulator, faults)
     return server.start(), server.stop
