@@ -1,0 +1,189 @@
+#!/usr/bin/env python3
+"""Perception in simulation: pose error at working distances, and whole runs with and without refinement.
+
+Part 1 (pose error): for each seed, the simulated lab places the vessels up to 3 cm from
+their nominal poses; the camera is moved (IK + the motion planner, as in a run) to views
+of each vessel's tag at each working distance, one image is taken, and the vessel pose
+from that one detection is compared with the simulator's truth (position of the vessel's
+bottom centre; angle of the tag's full rotation).
+
+Part 2 (whole experiments, ``--runs N``, 0 to skip): ``chembt run`` of the solubility
+experiment with the perceived initial poses and RefineBeforeGrasp on, and again with
+refinement off (``--no-refine``), each seed in its own process (``--jobs``).
+
+    python3 tools/eval_perception.py --seeds 5 --runs 50 --jobs 2 --json perception.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+DISTANCES = (0.3, 0.4, 0.5)
+
+
+def _angle_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
+    return math.degrees(math.acos(float(np.clip((np.trace(Ra.T @ Rb) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def pose_errors(seed: int, lab_path: str) -> list[dict]:
+    """One image per vessel and working distance; the errors of the single-view pose."""
+    from chembt.collision import CollisionWorld
+    from chembt.motion.planner import MotionPlanner
+    from chembt.perception.apriltag import detect_tags
+    from chembt.perception.service import Perception
+    from chembt.perception.views import tag_views
+    from chembt.sim import SimBackend
+    from chembt.world.layout import load_lab
+    from chembt.world.markers import tag_pose_in_vessel
+
+    lab = load_lab(lab_path)
+    backend = SimBackend(lab, seed=seed)
+    try:
+        robot = backend.robot
+        planner = MotionPlanner(robot, CollisionWorld.from_lab(robot, lab), rng=seed)
+        perception = Perception(backend, robot, planner, lab)
+        rows = []
+        for vid, vessel in lab.vessels.items():
+            if vessel.tag_id is None:
+                continue
+            for distance in DISTANCES:
+                row = {"seed": seed, "vessel": vid, "distance_m": distance, "detected": False}
+                for T_view in tag_views(vessel, distances=(distance,))[::2]:
+                    trajectory = perception.move_camera(T_view)
+                    if trajectory is None:
+                        continue
+                    backend.arm.follow(trajectory)
+                    while backend.arm.is_following():
+                        backend.step(backend.control_period)
+                    backend.step(0.2)
+                    image = backend.camera.capture()
+                    intr = backend.camera.intrinsics()
+                    dets = [d for d in detect_tags(image.rgb, intr.K, intr.dist, tag_sizes={vessel.tag_id: vessel.tag_size_m})]
+                    if not dets:
+                        continue
+                    T_world_tag = backend.camera.pose() @ dets[0].T_camera_tag
+                    T_world_vessel = T_world_tag @ np.linalg.inv(tag_pose_in_vessel(vessel))
+                    truth = backend.truth.vessel_pose(vid)
+                    truth_tag = truth @ tag_pose_in_vessel(vessel)
+                    row.update(
+                        detected=True,
+                        measured_distance_m=dets[0].distance_m,
+                        position_error_mm=1000.0 * float(np.linalg.norm(T_world_vessel[:3, 3] - truth[:3, 3])),
+                        angle_error_deg=_angle_deg(T_world_tag[:3, :3], truth_tag[:3, :3]),
+                        reprojection_px=dets[0].reprojection_error_px,
+                    )
+                    break
+                rows.append(row)
+        return rows
+    finally:
+        backend.close()
+
+
+def whole_run(seed: int, experiment: str, refine: bool, robot: str | None) -> dict:
+    """``chembt run`` in its own process; success and reason from its summary.json."""
+    with tempfile.TemporaryDirectory() as record:
+        cmd = [sys.executable, "-m", "chembt", "run", experiment, "--seed", str(seed), "--record", record]
+        if not refine:
+            cmd.append("--no-refine")
+        if robot:
+            cmd += ["--robot", robot]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+        wall = time.perf_counter() - t0
+        summary_path = Path(record) / "summary.json"
+        summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    return {
+        "seed": seed,
+        "refinement": refine,
+        "exit_code": proc.returncode,
+        "success": proc.returncode == 0 and summary.get("outcome") == "done",
+        "reason": summary.get("reason") or (proc.stderr.strip().splitlines() or [""])[-1],
+        "wall_time_s": wall,
+        "sim_time_s": summary.get("sim_time_s"),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, default=5, help="seeded labs for the pose-error part (default 5)")
+    parser.add_argument("--runs", type=int, default=50, help="seeded whole runs with and without refinement (default 50; 0 skips)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--lab", default=str(REPO / "trees/labs/paper_lab.yaml"))
+    parser.add_argument("--experiment", default=str(REPO / "trees/solubility_nacl.xdl"))
+    parser.add_argument("--robot", choices=("panda7", "panda8"))
+    parser.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    args = parser.parse_args(argv)
+
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        rows = [r for part in pool.map(pose_errors, seeds, [args.lab] * len(seeds)) for r in part]
+        runs = []
+        if args.runs > 0:
+            run_seeds = list(range(args.seed, args.seed + args.runs))
+            for refine in (True, False):
+                runs += list(pool.map(whole_run, run_seeds, [args.experiment] * len(run_seeds), [refine] * len(run_seeds), [args.robot] * len(run_seeds)))
+
+    print(f"pose error from one image (seeds {seeds[0]}..{seeds[-1]}, {len(rows)} views)")
+    print(f"{'distance':>9} {'detected':>9} {'median mm':>10} {'p95 mm':>8} {'median deg':>11} {'p95 deg':>8}")
+    by_distance = {}
+    for d in DISTANCES:
+        sel = [r for r in rows if r["distance_m"] == d]
+        ok = [r for r in sel if r["detected"]]
+        pos = [r["position_error_mm"] for r in ok]
+        ang = [r["angle_error_deg"] for r in ok]
+        by_distance[d] = {
+            "detected": len(ok) / max(len(sel), 1),
+            "median_position_error_mm": float(np.median(pos)) if pos else None,
+            "p95_position_error_mm": float(np.percentile(pos, 95)) if pos else None,
+            "median_angle_error_deg": float(np.median(ang)) if ang else None,
+            "p95_angle_error_deg": float(np.percentile(ang, 95)) if ang else None,
+        }
+        b = by_distance[d]
+        fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        print(f"{d:>8.2f}m {b['detected']:>9.0%} {fmt(b['median_position_error_mm']):>10} {fmt(b['p95_position_error_mm']):>8} "
+              f"{fmt(b['median_angle_error_deg']):>11} {fmt(b['p95_angle_error_deg']):>8}")
+
+    def rate(refine):
+        sel = [r for r in runs if r["refinement"] == refine]
+        return (sum(r["success"] for r in sel) / len(sel)) if sel else None
+
+    if runs:
+        print(f"\nwhole runs of {Path(args.experiment).name}, poses perturbed up to 3 cm ({args.runs} seeds each)")
+        for refine in (True, False):
+            sel = [r for r in runs if r["refinement"] == refine]
+            print(f"  {'with' if refine else 'without'} refinement: {sum(r['success'] for r in sel)}/{len(sel)} succeeded")
+            for r in sel:
+                if not r["success"]:
+                    print(f"    seed {r['seed']}: {r['reason'][:120]}")
+    at = by_distance[0.4]
+    out = {
+        "median_position_error_mm": at["median_position_error_mm"],
+        "median_angle_error_deg": at["median_angle_error_deg"],
+        "success_with_refinement": rate(True),
+        "success_without_refinement": rate(False),
+        "by_distance": {f"{d:.2f}": v for d, v in by_distance.items()},
+        "views": rows,
+        "runs": runs,
+    }
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
