@@ -1,6 +1,6 @@
 """CollisionWorld: the lab scene, the held object, margins, allowed contacts, and pybullet's verdicts."""
 
-import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -135,18 +135,11 @@ def test_collision_checks_are_thread_safe(robot, lab):
     rng = np.random.default_rng(6)
     qs = [robot.random_configuration(rng) for _ in range(300)]
     expected = [world.in_collision(q) for q in qs]
-    results = {}
-
-    def work(key, order):
-        results[key] = [(i, world.in_collision(qs[i])) for i in order]
-
-    threads = [threading.Thread(target=work, args=(k, order)) for k, order in ((0, range(300)), (1, range(299, -1, -1)))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for key in results:
-        assert all(expected[i] == hit for i, hit in results[key])
+    assert 0 < sum(expected) < len(qs)
+    with ThreadPoolExecutor(2) as pool:  # two threads walking the list in opposite orders
+        forward, backward = pool.map(lambda order: [world.in_collision(qs[i]) for i in order],
+                                     [range(300), range(299, -1, -1)])
+    assert forward == expected and backward[::-1] == expected
 
 
 def test_agreement_with_pybullet_on_random_configurations(robot, lab):

@@ -1,6 +1,6 @@
 """Robot models: generated URDFs, limits from libfranka, panda8's servo mounting, grasp frames."""
 
-import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -159,16 +159,7 @@ def test_fk_is_thread_safe(robot):
     rng = np.random.default_rng(5)
     qs = [robot.random_configuration(rng) for _ in range(300)]
     expected = [robot.fk(q) for q in qs]
-    results = {}
-
-    def work(key, order):
-        results[key] = [(i, robot.fk(qs[i])) for i in order]
-
-    threads = [threading.Thread(target=work, args=(k, list(range(300))[::step])) for k, step in ((0, 1), (1, -1))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for key in results:
-        for i, T in results[key]:
-            np.testing.assert_allclose(T, expected[i], atol=1e-12)
+    with ThreadPoolExecutor(2) as pool:  # two threads walking the list in opposite orders
+        forward, backward = pool.map(lambda order: [robot.fk(qs[i]) for i in order], [range(300), range(299, -1, -1)])
+    np.testing.assert_allclose(forward, expected, atol=1e-12)
+    np.testing.assert_allclose(backward[::-1], expected, atol=1e-12)

@@ -32,27 +32,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from chembt.collision import CollisionWorld  # noqa: E402
 from chembt.collision.reference import PybulletReference  # noqa: E402
 from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
-from chembt.robots import ROBOT_NAMES, load_robot  # noqa: E402
+from chembt.robots import ROBOT_NAMES, T_tcp_grasped, load_robot  # noqa: E402
 from chembt.world.layout import load_lab  # noqa: E402
 
 
-def _median_call_us(fn, inputs) -> float:
-    """Median wall time of single calls (us)."""
-    times = []
-    for x in inputs:
-        t = time.perf_counter()
-        fn(x)
-        times.append(time.perf_counter() - t)
-    return float(np.median(times) * 1e6)
+# x, y, z bounds (m, base frame) of the upright-grasp targets: over the table in front of the arm
+UPRIGHT_VOLUME = (np.array([0.30, -0.35, 0.10]), np.array([0.65, 0.35, 0.40]))
 
 
-def _median_cpu_us(fn, inputs) -> float:
-    """Median CPU time of this thread for single calls (us): what the call costs on a shared machine."""
+def _median_call_us(fn, inputs, clock=time.perf_counter_ns) -> float:
+    """Median time of single calls (us): wall time, or with ``time.thread_time_ns`` this thread's
+    CPU time (what the call costs on a shared machine)."""
     times = []
     for x in inputs:
-        t = time.thread_time_ns()
+        t = clock()
         fn(x)
-        times.append(time.thread_time_ns() - t)
+        times.append(clock() - t)
     return float(np.median(times) / 1e3)
 
 
@@ -74,12 +69,23 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
             ok = np.linalg.norm(T[:3, 3] - target[:3, 3]) < 1e-5 and robot.within_limits(solutions[0])
             reached += bool(ok)
 
+    # upright targets for a side-grasped 70 mm beaker anywhere over the bench in front of the arm
+    tool = T_tcp_grasped(0.035)
+    upright_times, upright_reached = [], 0
+    for _ in range(trials):
+        target = np.eye(4)
+        target[:3, 3] = rng.uniform(UPRIGHT_VOLUME[0], UPRIGHT_VOLUME[1])
+        t = time.perf_counter()
+        solutions = robot.ik(target, "tcp", tool=tool, upright_tolerance=0.1, rng=rng)
+        upright_times.append(time.perf_counter() - t)
+        upright_reached += bool(solutions) and robot.tilt(solutions[0], "tcp", tool) <= 0.1
+
     scene = CollisionWorld.from_lab(robot, lab, margin=0.0, self_collision=False)
     full = CollisionWorld.from_lab(robot, lab, margin=0.0)
     scene.in_collision(qs[0])
     full.in_collision(qs[0])
     collision_us = _median_call_us(scene.in_collision, qs)
-    collision_cpu_us = _median_cpu_us(scene.in_collision, qs)
+    collision_cpu_us = _median_call_us(scene.in_collision, qs, time.thread_time_ns)
     collision_self_us = _median_call_us(full.in_collision, qs)
     free = [q for q in qs if not full.in_collision(q)]
     collision_free_us = _median_call_us(scene.in_collision, free) if free else float("nan")
@@ -98,6 +104,8 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
         "ik_success": reached / trials,
         "ik_median_ms": float(np.median(ik_times) * 1e3),
         "ik_p95_ms": float(np.percentile(ik_times, 95) * 1e3),
+        "ik_upright_success": upright_reached / trials,
+        "ik_upright_median_ms": float(np.median(upright_times) * 1e3),
         "fk_jacobian_us": fk_jacobian_us,
         "collision_check_us": collision_us,
         "collision_check_cpu_us": collision_cpu_us,
@@ -123,16 +131,20 @@ def main(argv=None) -> int:
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
     results = {name: bench_robot(name, lab, args.trials, args.seed) for name in args.robots}
 
-    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'FK+J':>7s} {'coll':>7s} {'cpu':>7s} "
-              f"{'free':>7s} {'+self':>7s} {'pb diff':>8s}")
+    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'upr ok':>7s} {'upr med':>8s} {'FK+J':>7s} "
+              f"{'coll':>7s} {'cpu':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}")
     print(header)
-    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} {'%':>8s}")
+    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'%':>7s} {'ms':>8s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} "
+          f"{'us':>7s} {'%':>8s}")
     for name, r in results.items():
         print(f"{name:8s} {100 * r['ik_success']:7.1f} {r['ik_median_ms']:8.2f} {r['ik_p95_ms']:8.2f} "
+              f"{100 * r['ik_upright_success']:7.1f} {r['ik_upright_median_ms']:8.2f} "
               f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_cpu_us']:7.1f} "
               f"{r['collision_check_free_us']:7.1f} "
               f"{r['collision_check_with_self_us']:7.1f} {100 * r['pybullet_disagreement']:8.2f}")
-    print(f"(targets: FK of {args.trials} random configurations, seed {args.seed}; collision: lab {lab.name}, "
+    print(f"(IK targets: FK of {args.trials} random configurations; 'upr': {args.trials} positions over the bench "
+          f"{UPRIGHT_VOLUME[0].tolist()}..{UPRIGHT_VOLUME[1].tolist()} m with a side-grasped beaker upright within 0.1 rad, "
+          f"any yaw; seed {args.seed}; collision: lab {lab.name}, "
           f"median of single calls over random configurations ('cpu': this thread's CPU time); "
           f"'free': collision-free ones only; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     if args.json:

@@ -23,6 +23,7 @@ All solutions respect the joint limits exactly (they are clipped into them).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -105,7 +106,7 @@ class IKProblem:
         if self.upright is None:
             e_r = _rotation_error(R, self.R_target)
             e = np.concatenate([e_p, e_r])
-            return e, J, float(np.linalg.norm(e_p)), float(np.linalg.norm(e_r))
+            return e, J, math.sqrt(e_p @ e_p), math.sqrt(e_r @ e_r)
         a = R[:, 2]
         e_r, angle = _tilt_error(a, self.axis_target)
         # the two directions perpendicular to the frame's axis: rotation about the axis is free
@@ -115,7 +116,7 @@ class IKProblem:
         B = np.stack([u, v])
         e = np.concatenate([e_p, B @ e_r])
         Jt = np.vstack([J[:3], B @ J[3:]])
-        return e, Jt, float(np.linalg.norm(e_p)), angle
+        return e, Jt, math.sqrt(e_p @ e_p), angle
 
     def converged(self, perr, rerr) -> bool:
         return perr < self.ptol and rerr < self.rtol
@@ -156,12 +157,13 @@ class IKProblem:
                     break
             damping = DAMPING**2 + DAMPING_PER_ERROR * float(e @ e)
             dq = self._step(Jt, e, damping)
-            blocked = ((q + dq < lower) | (q + dq > upper))
+            q_new = q + dq
+            blocked = (q_new < lower) | (q_new > upper)
             if blocked.any():
                 Jt = Jt.copy()
                 Jt[:, blocked] = 0.0
                 dq = self._step(Jt, e, damping)
-            step = np.max(np.abs(dq))
+            step = np.abs(dq).max()
             if step > MAX_STEP_RAD:
                 dq *= MAX_STEP_RAD / step
             q = np.clip(q + dq, lower, upper)
@@ -172,7 +174,7 @@ class IKProblem:
     @staticmethod
     def _step(Jt, e, damping):
         A = Jt @ Jt.T
-        A[np.diag_indices_from(A)] += damping
+        A.flat[:: len(A) + 1] += damping
         return Jt.T @ np.linalg.solve(A, e)
 
     # -- manipulability in the null space -----------------------------------------------
