@@ -9,18 +9,16 @@ confirms a set command.
 
 from __future__ import annotations
 
-import time
-
 from chembt.backends.base import Clock, Hotplate, Reading
 from chembt.devices import namur
-from chembt.devices.serial_link import SerialLink
+from chembt.devices.serial_link import SerialDriver
 from chembt.errors import DeviceError, InputError
 from chembt.world.layout import SerialSettings
 
 _SETPOINT_TOLERANCE = 0.55  # the device keeps setpoints to 0.1; allow its rounding
 
 
-class IkaRetControlVisc(Hotplate):
+class IkaRetControlVisc(SerialDriver, Hotplate):
     """Driver for one IKA RET control-visc on ``port`` (a device path or a pyserial URL).
 
     ``regulate_on`` picks the temperature the heater controls: "probe" (OUT_SP_1, the
@@ -36,32 +34,23 @@ class IkaRetControlVisc(Hotplate):
         if regulate_on not in ("probe", "plate"):
             raise InputError(f"{device_id}: regulate_on must be 'probe' or 'plate', not {regulate_on!r}")
         self.device_id = device_id
-        self.on_event = on_event
-        self.port = port
         limit = namur.TEMPERATURE_RANGE_C[1]
         self.max_temperature_c = min(limit, max_temperature_c) if max_temperature_c is not None else limit
-        self._clock = clock
-        self._t0 = time.monotonic()
         self._channel = namur.PROBE if regulate_on == "probe" else namur.PLATE
         self.watchdog_s = int(watchdog_s)
         self.safe_temperature_c = float(safe_temperature_c)
         self.watchdog_armed = False
         self._reset_done = False
+        self._last_command_at = 0.0
+        self._open(port, settings or namur.SETTINGS, f"IKA hotplate '{device_id}'", clock, on_event, serial_factory)
         self._last_command_at = self._now()
-        options = {} if serial_factory is None else {"serial_factory": serial_factory}
-        self.link = SerialLink(port, settings or namur.SETTINGS, f"IKA hotplate '{device_id}'",
-                               self._emit, **options)
 
     # --- plumbing --------------------------------------------------------------------
 
-    def _now(self) -> float:
-        return self._clock.now() if self._clock is not None else time.monotonic() - self._t0
-
     def _emit(self, kind: str, **fields) -> None:
-        stamp = self._now()
         if kind == "device_command":
-            self._last_command_at = stamp
-        super()._emit(kind, stamp=stamp, **fields)
+            self._last_command_at = self._now()
+        super()._emit(kind, **fields)
 
     def _send(self, name: str, *params) -> None:
         self.link.send(namur.command(name, *params), name)
@@ -208,5 +197,3 @@ class IkaRetControlVisc(Hotplate):
     def tare_done(self) -> bool:
         return bool(self.status_word() >> namur.STATUS_TARE_DONE & 1)
 
-    def close(self) -> None:
-        self.link.close()

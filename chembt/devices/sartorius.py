@@ -7,15 +7,13 @@ the default. Tare and zero get no reply: the next print line tells whether they 
 
 from __future__ import annotations
 
-import time
-
 from chembt.backends.base import Balance, Clock, Reading
 from chembt.devices import sbi
-from chembt.devices.serial_link import SerialLink
+from chembt.devices.serial_link import SerialDriver
 from chembt.world.layout import SerialSettings
 
 
-class SartoriusEntris(Balance):
+class SartoriusEntris(SerialDriver, Balance):
     """Driver for one Sartorius Entris (or BCE/BCA with SBI) on ``port``."""
 
     model = "sartorius_entris"
@@ -23,19 +21,7 @@ class SartoriusEntris(Balance):
     def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "balance",
                  clock: Clock | None = None, on_event=None, serial_factory=None):
         self.device_id = device_id
-        self.on_event = on_event
-        self.port = port
-        self._clock = clock
-        self._t0 = time.monotonic()
-        options = {} if serial_factory is None else {"serial_factory": serial_factory}
-        self.link = SerialLink(port, settings or sbi.SETTINGS, f"Sartorius balance '{device_id}'",
-                               self._emit, **options)
-
-    def _now(self) -> float:
-        return self._clock.now() if self._clock is not None else time.monotonic() - self._t0
-
-    def _emit(self, kind: str, **fields) -> None:
-        super()._emit(kind, stamp=self._now(), **fields)
+        self._open(port, settings or sbi.SETTINGS, f"Sartorius balance '{device_id}'", clock, on_event, serial_factory)
 
     def _ask(self, name: str, parse):
         return self.link.transact(sbi.command(name), f"ESC {sbi.COMMANDS[name].decode()}", parse)
@@ -70,6 +56,3 @@ class SartoriusEntris(Balance):
 
     def tare_and_zero(self) -> None:
         self._tell("tare_zero")
-
-    def close(self) -> None:
-        self.link.close()

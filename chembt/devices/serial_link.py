@@ -130,3 +130,30 @@ class SerialLink:
             self._serial.close()
         except Exception:  # closing a port that is already gone
             pass
+
+
+class SerialDriver:
+    """What the device drivers share: a port opened as a :class:`SerialLink`, and every
+    event stamped on the run's clock (``clock``; wall time since opening without one).
+
+    Mixed in before the device class (``class X(SerialDriver, Hotplate)``), whose
+    ``_emit`` sends the event to ``on_event``.
+    """
+
+    def _open(self, port: str, settings: SerialSettings, label: str, clock=None, on_event=None,
+              serial_factory=None) -> None:
+        self.port = port
+        self.on_event = on_event
+        self._clock = clock
+        self._t0 = time.monotonic()
+        options = {} if serial_factory is None else {"serial_factory": serial_factory}
+        self.link = SerialLink(port, settings, label, self._emit, **options)
+
+    def _now(self) -> float:
+        return self._clock.now() if self._clock is not None else time.monotonic() - self._t0
+
+    def _emit(self, kind: str, **fields) -> None:
+        super()._emit(kind, stamp=self._now(), **fields)
+
+    def close(self) -> None:
+        self.link.close()
