@@ -260,7 +260,12 @@ class CollisionWorld:
         self._dirty = True
 
     def attach_vessel(self, vessel, grasp) -> None:
-        """Take ``vessel`` (a layout Vessel) out of the scene into the hand with a SideGrasp."""
+        """Take ``vessel`` (a layout Vessel) out of the scene into the hand with a SideGrasp.
+
+        A vessel still standing on its support touches it (fcl may call that contact, the
+        more so when the grasp leaves it tilted): ``allow("attached", support)`` for the
+        lift-off and the set-down, and ``disallow`` it for the transfer.
+        """
         T_grasped_centre = grasp.T_grasped_bottom.copy()
         T_grasped_centre[2, 3] += vessel.height_m / 2
         if vessel.id in self._scene:
