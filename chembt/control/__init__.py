@@ -1,0 +1,37 @@
+"""Pouring control: the paper's shaping-function controller and the PD baseline.
+
+Public API::
+
+    from chembt.control import make_controller, ScaleProfile, TiltVolumeModel
+    ctrl = make_controller("shaping" | "pd", target_g, "ika" | "balance", model)
+    cmd = ctrl.update(t, reading_value_g, reading_stamp, tilt_rad)  # -> PourCommand
+    cmd.tilt_rate (rad/s), cmd.done, cmd.phase, cmd.predicted_g, cmd.reading_g
+"""
+
+from chembt.control.geometry import TiltVolumeModel
+from chembt.control.pouring import (
+    CONTROLLERS,
+    PDParams,
+    PDPourController,
+    PourCommand,
+    PourController,
+    ScaleProfile,
+    ShapingParams,
+    ShapingPourController,
+    make_controller,
+    shaping_function,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "PDParams",
+    "PDPourController",
+    "PourCommand",
+    "PourController",
+    "ScaleProfile",
+    "ShapingParams",
+    "ShapingPourController",
+    "TiltVolumeModel",
+    "make_controller",
+    "shaping_function",
+]

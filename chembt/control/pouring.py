@@ -1,0 +1,432 @@
+"""Pouring controllers: from scale readings and the vessel's tilt to a wrist angular velocity.
+
+Two controllers share one interface, so the pour skill and the evaluation can swap them:
+
+* :class:`ShapingPourController`, the paper's: a PD signal on the scale error, convolved
+  with a shaping function s(t). Each burst k starts at t_k with the amplitude a_k of the
+  PD signal sampled then, and the wrist follows ``omega(t) = sum_k a_k s(t - t_k)``: a
+  smooth forward lobe that tilts the vessel a little past the lip, a short backward lobe
+  that stops the flow, then stillness while the late reading catches up. That is what a
+  chemist does with a scale that answers seconds late: pour a little, wait, look, pour a
+  little more. The PD acts on the *predicted* error: what the scale shows plus what has
+  left the vessel and not yet been read (estimated from the tilt through
+  :class:`~chembt.control.geometry.TiltVolumeModel`, calibrated online from the readings
+  by an angle offset). The stop rule uses the same prediction: stop pouring when the
+  reading plus what is still in flight reaches the target, then wait for the reading
+  to settle and top up only when it says so.
+* :class:`PDPourController`, the paper's baseline: angular velocity proportional to the
+  error on the raw (late) reading, and back upright once the reading reaches the target.
+  It overshoots by whatever flows during the scale's delay.
+
+Both are pure: they are fed the clock, the latest reading and the measured tilt, and
+return a :class:`PourCommand`; they never sleep and never see the simulator's truth.
+Angles are the vessel's tilt from upright (rad); the skill maps the tilt rate onto the
+wrist joint.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass, field, replace
+
+from chembt.control.geometry import TiltVolumeModel
+from chembt.control.predictor import FlowPredictor
+
+CONTROLLERS = ("shaping", "pd")
+
+
+@dataclass(frozen=True)
+class PourCommand:
+    """What the controller wants now: tilt rate (rad/s, + pours more), and whether it is done."""
+
+    tilt_rate: float
+    done: bool
+    phase: str
+    predicted_g: float  # what the controller believes has been poured
+    reading_g: float  # the latest reading, relative to the pour's start
+
+
+@dataclass(frozen=True)
+class ScaleProfile:
+    """What the controller knows of the scale it reads: how late, how coarse."""
+
+    delay_s: float = 3.4  # a change of mass shows (mostly) this long after it happened
+    resolution_g: float = 1.0
+    settle_s: float = 1.4  # extra wait after the flow stops, until the scale's filter has settled
+
+    @classmethod
+    def for_device(cls, kind: str) -> "ScaleProfile":
+        """The IKA's built-in scale ("ika": 1 g, about 3 s late) or the precision balance ("balance")."""
+        if kind == "ika":  # about 3 s late, then a filter of about half a second
+            return cls(delay_s=3.4, resolution_g=1.0, settle_s=1.4)
+        if kind == "balance":  # a fraction of a second late, settles in about a second
+            return cls(delay_s=0.4, resolution_g=0.01, settle_s=0.8)
+        raise ValueError(f"unknown scale kind {kind!r} (expected ika or balance)")
+
+
+@dataclass(frozen=True)
+class ShapingParams:
+    """Tuning of the shaping controller (documented defaults, tuned in simulation)."""
+
+    kp: float = 0.85  # fraction of the predicted error a burst aims to pour
+    kd: float = 0.2  # s: damping on the reading's rate of change (g/s)
+    kp_first: float = 0.6  # before any flow was seen the lip and the flow gain are guesses
+    lobe_s: float = 0.4  # forward lobe of s(t)
+    hold_s: float = 0.6  # at the peak, for the big bursts only
+    max_hold_s: float = 4.0  # a burst that must pour much holds its peak up to this long
+    hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds
+    back_s: float = 0.3  # backward lobe of s(t)
+    back_off_rad: float = 0.05  # the backward lobe returns this far below the lip: the flow stops
+    back_fraction: float = 1.0  # ... plus this fraction of how far past the lip the burst went
+    approach_margin_rad: float = 0.08  # approach fast to this far before the modelled lip
+    lip_offset_rad: float = 0.0  # a priori correction of the modelled lip
+    max_rate: float = 1.5  # rad/s: the wrist's limit (a conservative servo limit)
+    max_accel: float = 8.0  # rad/s^2, for the approach
+    max_tilt: float = 2.3  # rad
+    max_step_rad: float = 0.3  # the largest advance past the lip of one burst
+    static_cap: float = 1.5  # once calibrated: the peak never passes where a still vessel pours this many wants
+    lip_uncertainty_rad: float = 0.04  # how much earlier than modelled the lip may be (fill +-3 %, spout depth)
+    probe_step_rad: float = 0.03  # before any flow was seen: the largest advance past the previous peak
+    min_step_rad: float = 0.002
+    min_burst_g: float = 0.05
+    tolerance_g: float = 0.3  # done when the settled reading is within this of the target
+    average_s: float = 0.6  # average the settled readings this long (a 1 g scale dithers with its noise)
+    pipeline_fraction: float = 0.6  # burst again without waiting while the predicted error is above this fraction
+    max_bursts: int = 40
+    max_time_s: float = 120.0
+
+
+@dataclass(frozen=True)
+class PDParams:
+    """Tuning of the PD baseline."""
+
+    kp: float = 0.02  # (rad/s) per g of error
+    kd: float = 0.0  # (rad/s) per (g/s)
+    max_rate: float = 0.6
+    max_tilt: float = 2.3
+    return_rate: float = 1.5
+
+
+class PourController(abc.ABC):
+    """Common state: target, tare, last reading, the return to upright."""
+
+    name: str = ""
+
+    def __init__(self, target_g: float, scale: ScaleProfile):
+        if not (target_g > 0 and math.isfinite(target_g)):
+            raise ValueError(f"pour target must be a positive mass, got {target_g!r}")
+        self.target_g = float(target_g)
+        self.scale = scale
+        self.tare_g: float | None = None
+        self.reading_g = 0.0
+        self.reading_stamp = -math.inf
+        self.raw_readings: list[tuple[float, float]] = []
+        self._tare_samples: list[float] = []
+        self._tare_until: float | None = None
+        self.prev_reading: tuple[float, float] | None = None  # (stamp, value) of the one before
+        self.phase = "start"
+        self.start_time: float | None = None
+        self.finish_time: float | None = None
+
+    def observe(self, value: float | None, stamp: float | None) -> bool:
+        """Feed a scale reading (absolute). True when it is a new one.
+
+        The tare is the mean of the readings of the first ``delay_s``: nothing poured can
+        show on a late scale before then, and averaging beats the scale's last digit.
+        """
+        if value is None or stamp is None or not math.isfinite(value):
+            return False
+        if stamp <= self.reading_stamp:
+            return False
+        if self._tare_until is None:
+            self._tare_until = stamp + self.scale.delay_s * 0.8
+        if stamp <= self._tare_until:
+            self._tare_samples.append(float(value))
+            self.tare_g = sum(self._tare_samples) / len(self._tare_samples)
+        if math.isfinite(self.reading_stamp):
+            self.prev_reading = (self.reading_stamp, self.reading_g)
+        self.raw_readings.append((float(stamp), float(value)))
+        self.reading_g = float(value) - self.tare_g
+        self.reading_stamp = float(stamp)
+        return True
+
+    def reading_rate(self) -> float:
+        """g/s between the last two readings (0 when unknown)."""
+        if self.prev_reading is None:
+            return 0.0
+        t0, v0 = self.prev_reading
+        dt = self.reading_stamp - t0
+        return 0.0 if dt <= 1e-6 else (self.reading_g - v0) / dt
+
+    def _returning(self, tilt: float, rate: float) -> PourCommand:
+        self.phase = "return"
+        if tilt <= 0.01:
+            self.phase = "done"
+            return self._command(0.0, tilt, done=True)
+        return self._command(-min(rate, max(tilt * 4.0, 0.05)), tilt)
+
+    def _command(self, rate: float, tilt: float, done: bool = False) -> PourCommand:
+        return PourCommand(rate, done, self.phase, self.predicted_g(tilt), self.reading_g)
+
+    def predicted_g(self, tilt: float) -> float:
+        return self.reading_g
+
+    @abc.abstractmethod
+    def update(self, t: float, reading_value: float | None, reading_stamp: float | None, tilt: float) -> PourCommand:
+        """One control step at run time ``t`` with the latest reading and the measured tilt."""
+
+
+class PDPourController(PourController):
+    """The baseline: tilt rate proportional to the error on the late reading."""
+
+    name = "pd"
+
+    def __init__(self, target_g: float, scale: ScaleProfile, params: PDParams | None = None):
+        super().__init__(target_g, scale)
+        self.params = params or PDParams()
+
+    def update(self, t, reading_value, reading_stamp, tilt):
+        p = self.params
+        self.observe(reading_value, reading_stamp)
+        if self.start_time is None:
+            self.start_time = t
+        if self.phase in ("return", "done"):
+            return self._returning(tilt, p.return_rate)
+        error = self.target_g - self.reading_g
+        if error <= 0.0:
+            return self._returning(tilt, p.return_rate)
+        self.phase = "pour"
+        rate = p.kp * error - p.kd * self.reading_rate()
+        rate = min(max(rate, 0.0), p.max_rate)
+        if tilt >= p.max_tilt:
+            rate = 0.0
+        return self._command(rate, tilt)
+
+
+@dataclass
+class _Burst:
+    start: float
+    amplitude: float  # forward tilt of the lobe (rad)
+    back: float  # backward tilt (rad)
+    lobe_s: float
+    hold_s: float
+    back_s: float
+    from_tilt: float
+    fitted: bool = False
+
+    @property
+    def end(self) -> float:
+        return self.start + self.lobe_s + self.hold_s + self.back_s
+
+    def velocity(self, t: float) -> float:
+        """omega(t) = a s(t - t_k): the burst's share of the convolution."""
+        tau = t - self.start
+        if tau < self.lobe_s + self.hold_s:
+            return self.amplitude * shaping_function(tau, self.lobe_s, 0.0, 0.0)
+        tau -= self.lobe_s + self.hold_s
+        return -self.back * shaping_function(tau, self.back_s, 0.0, 0.0)
+
+    def tilt_at(self, tau: float) -> float:
+        """The tilt the burst leads to ``tau`` after its start (the integral of ``velocity``)."""
+        if tau <= 0.0:
+            return self.from_tilt
+        if tau < self.lobe_s:
+            return self.from_tilt + self.amplitude * _lobe_integral(tau / self.lobe_s)
+        peak = self.from_tilt + self.amplitude
+        tau -= self.lobe_s + self.hold_s
+        if tau <= 0.0:
+            return peak
+        if tau < self.back_s:
+            return peak - self.back * _lobe_integral(tau / self.back_s)
+        return peak - self.back
+
+
+def _lobe_integral(x: float) -> float:
+    """Integral of the unit raised-cosine lobe from 0 to x (in lobe durations)."""
+    return x - math.sin(2.0 * math.pi * x) / (2.0 * math.pi)
+
+
+def shaping_function(tau: float, lobe_s: float, back_s: float, back_ratio: float) -> float:
+    """s(tau): the unit burst the wrist follows, per radian of forward amplitude.
+
+    A raised-cosine forward lobe of unit area over ``lobe_s``, then a backward lobe of area
+    ``-back_ratio`` over ``back_s``, then zero: smooth (no steps in the wrist's
+    acceleration) and short, so each burst pours a little and stops the flow itself.
+    """
+    if tau < 0.0:
+        return 0.0
+    if tau < lobe_s:
+        return (1.0 - math.cos(2.0 * math.pi * tau / lobe_s)) / lobe_s
+    tau -= lobe_s
+    if tau < back_s:
+        return -back_ratio * (1.0 - math.cos(2.0 * math.pi * tau / back_s)) / back_s
+    return 0.0
+
+
+class ShapingPourController(PourController):
+    """The paper's controller: shaped bursts whose amplitudes come from a PD on the predicted error.
+
+    The burst amplitude a_k is the PD signal turned into an angle: the forward integration
+    of the flow law over the burst's own shape says how far past the lip the wrist must
+    go to pour ``kp e + kd de/dt``, with e the error on the *predicted* mass (reading plus
+    in flight, :class:`~chembt.control.predictor.FlowPredictor`).
+    """
+
+    name = "shaping"
+
+    def __init__(self, target_g: float, scale: ScaleProfile, model: TiltVolumeModel,
+                 params: ShapingParams | None = None, law: str = "liquid"):
+        super().__init__(target_g, scale)
+        self.params = params or ShapingParams()
+        self.model = model
+        self.predictor = FlowPredictor(model, law, scale.delay_s, scale.resolution_g)
+        self.predictor.offset_rad = self.params.lip_offset_rad
+        self.bursts: list[_Burst] = []
+        self.top_ups = 0
+        self.calibrated = False  # flow has been seen and the law fitted to it
+        self.peak_tilt = 0.0
+        self.observations: list[tuple[float, float]] = []
+
+    def predicted_g(self, tilt: float) -> float:
+        return self.predictor.estimate_g()
+
+    def observe(self, value, stamp):
+        new = super().observe(value, stamp)
+        if new:
+            self.predictor.anchor(self.reading_g, stamp)
+        return new
+
+    def _settled_since(self) -> float:
+        last = self.bursts[-1] if self.bursts else None
+        return -math.inf if last is None else last.end + self.scale.delay_s + self.scale.settle_s
+
+    def settled_reading(self, t: float) -> float | None:
+        """The mean of the readings since the scale settled after the last burst (None: not yet)."""
+        since = self._settled_since()
+        values = [v - self.tare_g for s, v in self.raw_readings if s >= since]
+        if not values or (t - since) < self.params.average_s:
+            return None
+        return sum(values) / len(values)
+
+    def _plan_burst(self, t: float, tilt: float, want_g: float) -> _Burst:
+        """The smallest shaped burst the flow law says pours ``want_g``."""
+        p = self.params
+        lip = self.predictor.lip_tilt()
+        dt = 0.02
+
+        def make(amplitude: float, hold: float | None = None) -> _Burst:
+            amplitude = min(amplitude, p.max_tilt - tilt)
+            lobe = max(p.lobe_s, 2.0 * amplitude / p.max_rate)  # the raised cosine peaks at 2 a / T
+            peak = tilt + amplitude
+            back = max(peak - lip, 0.0) * p.back_fraction + p.back_off_rad
+            back = min(back, peak)
+            if hold is None:
+                hold = p.hold_s if want_g > p.hold_above_fraction * self.target_g else 0.0
+            back_s = max(p.back_s, 2.0 * back / p.max_rate)
+            return _Burst(t, amplitude, back, lobe, hold, back_s, tilt)
+
+        def pours(burst: _Burst) -> float:
+            n = (burst.end - burst.start) / dt
+            return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
+
+        lo = max(lip - tilt, 0.0)
+        hi = max(p.max_tilt - tilt, lo)
+        if not self.calibrated:
+            # the lip is a guess until flow has been seen: even if it is as early as the fill and
+            # the spout allow, a still vessel at the peak must not pour more than the want
+            early = self.model.tilt_for_poured(want_g) - self.predictor.offset_rad - p.lip_uncertainty_rad
+            hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
+        else:
+            # a wrong flow gain must not pour much in one burst: a still vessel at the peak
+            # would not pour more than ``static_cap`` wants
+            static = self.model.tilt_for_poured(self.predictor.estimate_g() + p.static_cap * want_g) - self.predictor.offset_rad
+            hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
+        if pours(make(hi)) < want_g:
+            # the largest allowed tilt is not enough in one short burst: hold it longer
+            short, long_ = 0.0, p.max_hold_s if self.calibrated else p.hold_s
+            if pours(make(hi, long_)) < want_g:
+                return make(hi, long_)
+            for _ in range(10):
+                mid = 0.5 * (short + long_)
+                if pours(make(hi, mid)) < want_g:
+                    short = mid
+                else:
+                    long_ = mid
+            return make(hi, long_)
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            if pours(make(mid)) < want_g:
+                lo = mid
+            else:
+                hi = mid
+        return make(max(lo, p.min_step_rad))
+
+    def _new_burst(self, t: float, tilt: float, error_g: float, calibrated: bool) -> PourCommand:
+        p = self.params
+        gain = p.kp if calibrated else p.kp_first
+        want = max(gain * error_g - p.kd * self.reading_rate(), p.min_burst_g)
+        burst = self._plan_burst(t, tilt, want)
+        self.bursts.append(burst)
+        self.phase = "burst"
+        return self._command(burst.velocity(t), tilt)
+
+    def update(self, t, reading_value, reading_stamp, tilt):
+        p = self.params
+        self.observe(reading_value, reading_stamp)
+        self.predictor.record(t, tilt)
+        self.peak_tilt = max(self.peak_tilt, tilt) if self.phase not in ("start", "approach") else self.peak_tilt
+        if self.start_time is None:
+            self.start_time = t
+        if self.phase in ("return", "done"):
+            return self._returning(tilt, p.max_rate)
+        if len(self.bursts) >= p.max_bursts or t - self.start_time > p.max_time_s:
+            return self._returning(tilt, p.max_rate)
+
+        if self.phase in ("start", "approach"):
+            self.phase = "approach"
+            ready = max(self.predictor.lip_tilt() - p.approach_margin_rad, 0.0)
+            if tilt < ready - 1e-3:
+                # as fast as the wrist may, braking in time (accel-limited)
+                rate = min(p.max_rate, max(math.sqrt(2.0 * p.max_accel * (ready - tilt)), 0.05))
+                return self._command(rate, tilt)
+            return self._new_burst(t, tilt, self.target_g, calibrated=False)
+
+        last = self.bursts[-1]
+        if t < last.end:
+            self.phase = "burst"
+            return self._command(last.velocity(t), tilt)
+
+        error = self.target_g - self.predictor.estimate_g()
+        if len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
+            return self._new_burst(t, tilt, error, self.calibrated)
+        measured = self.settled_reading(t)
+        if measured is None:
+            self.phase = "wait"
+            return self._command(0.0, tilt)
+        if last.fitted is False:
+            last.fitted = True
+            self.observations.append((last.end + self.scale.settle_s, measured))
+            self.predictor.fit(self.observations)
+            self.predictor.anchor(self.reading_g, self.reading_stamp)
+            self.calibrated = self.calibrated or measured > 1.5 * self.scale.resolution_g
+        remaining = self.target_g - measured
+        if remaining <= p.tolerance_g:
+            return self._returning(tilt, p.max_rate)
+        self.top_ups += 1
+        return self._new_burst(t, tilt, remaining, self.calibrated)
+
+
+def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika",
+                    model: TiltVolumeModel | None = None, **params) -> PourController:
+    """A controller by name ("shaping" or "pd"); ``params`` override the tuning defaults."""
+    if isinstance(scale, str):
+        scale = ScaleProfile.for_device(scale)
+    if kind == "shaping":
+        if model is None:
+            raise ValueError("the shaping controller needs the source vessel's TiltVolumeModel")
+        law = params.pop("law", "liquid")
+        return ShapingPourController(target_g, scale, model, replace(ShapingParams(), **params), law=law)
+    if kind == "pd":
+        return PDPourController(target_g, scale, replace(PDParams(), **params))
+    raise ValueError(f"unknown pouring controller {kind!r} (expected one of {', '.join(CONTROLLERS)})")

@@ -1,0 +1,206 @@
+"""What has left the vessel but not reached the scale yet: a Smith predictor for pouring.
+
+The scale shows, late, what had been poured ``delay`` seconds ago. The predictor takes
+that reading as the truth for that moment, and integrates a flow law over the tilt the
+wrist has actually followed since then, to estimate what has been poured by now.
+The law is physics with unknown coefficients: a liquid leaves over the lip as a weir,
+Q proportional to (excess volume)^1.5 where the excess is what the tilted vessel holds
+above the plane through its lip; a granular solid leaves at a roughly constant
+(Beverloo) rate once its surface passes the angle of repose. Two numbers are calibrated
+from the readings as they come: the flow gain (observed over predicted increments) and
+an angle offset for the lip (the real fill differs from the nominal one: flow seen
+earlier or later than the model says), both fitted to the settled readings after each
+burst by re-running the law over the whole tilt history.
+
+The same integration, run forward over a planned burst, tells the controller how large
+a burst pours a given mass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from chembt.control.geometry import TiltVolumeModel
+
+LAWS = ("liquid", "granular")
+_G = 9.81
+SPOUT_WIDTH_M = 0.012  # a typical beaker's pouring spout: width
+SPOUT_DEPTH_M = 0.0015  # ... and depth below the rim
+WEIR_CD = 0.61  # facts.md: 0.60-0.62
+GAIN_GRID = (0.4, 0.55, 0.75, 1.0, 1.35, 1.8, 2.5)  # flow gains tried against the prior
+
+
+def weir_ml_per_s(excess_ml: float, tilt: float, radius_m: float) -> float:
+    """Liquid over a beaker's lip (facts.md's sharp-crested weir) for ``excess_ml`` above the crest.
+
+    The head h is the excess spread over the free surface (an ellipse of area
+    pi r^2 / cos(tilt)); the spout (a notch SPOUT_WIDTH_M wide, SPOUT_DEPTH_M deep) carries
+    Cd (2/3) sqrt(2g) b h^1.5, and once the surface stands above the plain rim the rim
+    beside it adds the same law integrated along the arc where it is wet, which for a
+    surface tilted by t = tan(tilt) comes to (3 pi / 8) r h_r^2 / sqrt(t r cos(tilt) / 2).
+    """
+    if excess_ml <= 0.0:
+        return 0.0
+    c = min(max(math.cos(tilt), 0.05), 1.0)
+    head = excess_ml * 1e-6 * c / (math.pi * radius_m**2)
+    k = WEIR_CD * (2.0 / 3.0) * math.sqrt(2.0 * _G)
+    q = k * SPOUT_WIDTH_M * head**1.5
+    rim_head = head - SPOUT_DEPTH_M * c
+    if rim_head > 0.0:
+        curvature = max(math.tan(min(tilt, 1.5)) * radius_m * c / 2.0, 1e-4)
+        q += k * (3.0 * math.pi / 8.0) * radius_m * rim_head**2 / math.sqrt(curvature)
+    return q * 1e6
+
+
+class FlowPredictor:
+    """Estimates the mass poured by now from late readings and the tilt history."""
+
+    def __init__(self, model: TiltVolumeModel, law: str = "liquid", delay_s: float = 3.0,
+                 resolution_g: float = 1.0, gain: float = 1.0):
+        if law not in LAWS:
+            raise ValueError(f"unknown flow law {law!r} (expected one of {', '.join(LAWS)})")
+        self.model = model
+        self.law = law
+        self.delay_s = float(delay_s)
+        self.resolution_g = float(resolution_g)
+        self.gain = float(gain)
+        self.prior_gain = float(gain)
+        self.offset_rad = 0.0
+        self.history: deque[tuple[float, float]] = deque()  # (time, tilt) of every control step
+        self.full_history: list[tuple[float, float]] = []  # decimated, for fitting
+        self.fit_step_s = 0.04
+        self.fits = 0
+        self.anchor_time = -math.inf  # the moment the last reading shows
+        self.anchor_g = 0.0
+        # the estimate integrated from the anchor up to ``now_time``
+        self.now_time = -math.inf
+        self.now_volume = model.fill_ml
+        self.now_g = 0.0
+        self._k0 = 15.0  # granular: mL/s while the surface is past the angle of repose
+
+    # -- the flow law -------------------------------------------------------------
+    def flow_ml_per_s(self, volume_ml: float, tilt: float) -> float:
+        excess = volume_ml - self.model.kept_ml(tilt + self.offset_rad)
+        if excess <= 0.0:
+            return 0.0
+        if self.law == "liquid":
+            return self.gain * weir_ml_per_s(excess, tilt, self.model.radius_m)
+        return min(self.gain * self._k0, excess / 0.15)
+
+    def _integrate(self, volume: float, poured: float, samples, start: float):
+        """Integrate the law over (time, tilt) samples after ``start``; returns (volume, poured)."""
+        prev = start
+        rho = self.model.density
+        for t, tilt in samples:
+            if t <= prev:
+                continue
+            dt = t - prev
+            dv = min(self.flow_ml_per_s(volume, tilt) * dt, max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+            volume -= dv
+            poured += dv * rho
+            prev = t
+        return volume, poured
+
+    # -- feeding it -----------------------------------------------------------------
+    def record(self, t: float, tilt: float) -> None:
+        """The tilt the wrist measured at ``t`` (call every control step)."""
+        self.history.append((t, tilt))
+        if not self.full_history or t - self.full_history[-1][0] >= self.fit_step_s - 1e-9:
+            self.full_history.append((t, tilt))
+        horizon = min(self.anchor_time, t - self.delay_s) - 1.0
+        while self.history and self.history[0][0] < horizon:
+            self.history.popleft()
+        # continue the estimate incrementally
+        if self.now_time > -math.inf:
+            self.now_volume, self.now_g = self._integrate(self.now_volume, self.now_g, [(t, tilt)], self.now_time)
+            self.now_time = t
+
+    def anchor(self, reading_g: float, stamp: float) -> None:
+        """A new reading: it shows what had poured at ``stamp - delay``; re-integrate from there."""
+        t0 = stamp - self.delay_s
+        observed = max(reading_g, 0.0)
+        self.anchor_time, self.anchor_g = t0, observed
+        volume = self.model.fill_ml - observed / self.model.density
+        samples = [s for s in self.history if s[0] > t0]
+        self.now_volume, self.now_g = self._integrate(volume, observed, samples, t0)
+        self.now_time = samples[-1][0] if samples else t0
+
+    def _simulate_history(self, until: list[float]) -> list[float]:
+        """Poured mass the law predicts, from the pour's start, at each time in ``until`` (sorted)."""
+        volume, poured, prev = self.model.fill_ml, 0.0, None
+        out, i = [], 0
+        rho = self.model.density
+        for t, tilt in self.full_history:
+            while i < len(until) and t > until[i]:
+                out.append(poured)
+                i += 1
+            if i >= len(until):
+                break
+            if prev is not None:
+                dt = t - prev
+                dv = min(self.flow_ml_per_s(volume, tilt) * dt,
+                         max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+                volume -= dv
+                poured += dv * rho
+            prev = t
+        out.extend([poured] * (len(until) - len(out)))
+        return out
+
+    def fit(self, observations: list[tuple[float, float]]) -> None:
+        """Fit the lip offset and the flow gain to settled readings [(when it had poured, grams)].
+
+        With one observation only the offset is fitted (the gain keeps its prior); with more,
+        the gain that best explains the earlier ones is chosen, each with the offset that
+        matches the latest one exactly.
+        """
+        if not observations:
+            return
+        times = [t for t, _ in observations]
+        latest_t, latest_g = observations[-1]
+        gains = [self.prior_gain] if len(observations) < 2 else [self.prior_gain * f for f in GAIN_GRID]
+        best = None
+        for gain in gains:
+            self.gain = gain
+            # nothing seen yet: put the lip where the law would just have started to pour
+            goal = max(latest_g, self.resolution_g * 0.5 if latest_g <= self.resolution_g else latest_g)
+            lo, hi = -0.4, 0.4
+            for _ in range(14):
+                self.offset_rad = 0.5 * (lo + hi)
+                if self._simulate_history([latest_t])[0] < goal:
+                    lo = self.offset_rad
+                else:
+                    hi = self.offset_rad
+            self.offset_rad = 0.5 * (lo + hi)
+            predicted = self._simulate_history(times)
+            cost = sum((p - g) ** 2 for p, (_, g) in zip(predicted, observations))
+            if best is None or cost < best[0]:
+                best = (cost, gain, self.offset_rad)
+        _, self.gain, self.offset_rad = best
+        self.fits += 1
+
+    # -- what the controller asks -----------------------------------------------------
+    def estimate_g(self) -> float:
+        """The mass poured by now (the last reading plus what is in flight)."""
+        return max(self.now_g, self.anchor_g)
+
+    def in_flight_g(self) -> float:
+        return max(self.now_g - self.anchor_g, 0.0)
+
+    def lip_tilt(self) -> float:
+        """The tilt at which the vessel, holding what it holds now, starts to pour."""
+        poured = self.estimate_g()
+        return self.model.tilt_for_poured(poured) - self.offset_rad
+
+    def simulate(self, tilts, dt: float, extra_s: float = 1.5) -> float:
+        """Mass the law predicts a planned tilt sequence (every ``dt``) pours, counting the drain after it."""
+        volume, poured = self.now_volume, 0.0
+        rho = self.model.density
+        seq = list(tilts)
+        if seq:
+            seq.extend([seq[-1]] * int(extra_s / dt))
+        for tilt in seq:
+            dv = min(self.flow_ml_per_s(volume, tilt) * dt, max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+            volume -= dv
+            poured += dv * rho
+        return poured

@@ -1,0 +1,177 @@
+"""The pouring controllers against a small delayed-scale pouring model of this test's own.
+
+The model is deliberately not the simulator's: weir flow out of a tilted cylinder whose
+real fill differs from what the controller was told, a scale that answers late, filtered,
+quantised and noisy. The shaping controller must land close to the target; the PD
+baseline must overshoot by what flows during the delay (the paper's finding).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+
+from chembt.control import (
+    PDPourController,
+    ScaleProfile,
+    ShapingPourController,
+    TiltVolumeModel,
+    make_controller,
+    shaping_function,
+)
+
+
+class DelayedScalePour:
+    """A cylinder of liquid poured by tilting it, over a late, coarse scale."""
+
+    def __init__(self, rng, fill_ml=150.0, radius=0.035, height=0.095, delay=3.0, resolution=1.0,
+                 noise=0.3, tau=0.4, repose=0.0, density=1.0, flow_gain=1.0):
+        self.geometry = TiltVolumeModel(radius, height, fill_ml, repose_rad=repose, density_g_per_ml=density)
+        self.volume = fill_ml
+        self.radius = radius
+        self.density = density
+        self.poured = 0.0
+        self.delay = delay
+        self.resolution = resolution
+        self.noise = noise
+        self.tau = tau
+        self.rng = rng
+        self.flow_gain = flow_gain
+        self.filtered = 0.0
+        self.history: deque = deque()
+        self.tilt = 0.0
+        self.t = 0.0
+
+    def step(self, tilt_rate: float, dt: float) -> None:
+        self.tilt = max(0.0, self.tilt + tilt_rate * dt)
+        excess = self.volume - self.geometry.kept_ml(self.tilt)
+        if excess > 0:
+            area = math.pi * self.radius**2 / max(math.cos(min(self.tilt, 1.45)), 0.1)
+            head = excess * 1e-6 / area
+            q = self.flow_gain * 0.61 * (2 / 3) * (1.2 * self.radius) * math.sqrt(2 * 9.81) * head**1.5 * 1e6
+            dv = min(q * dt, excess)
+            self.volume -= dv
+            self.poured += dv * self.density
+        self.t += dt
+        self.history.append((self.t, self.poured))
+        while self.history and self.history[0][0] < self.t - self.delay:
+            late = self.history.popleft()[1]
+            self.filtered += (late - self.filtered) * min(dt / self.tau, 1.0)
+
+    def read(self) -> float:
+        noisy = self.filtered + self.rng.normal(0.0, self.noise)
+        return round(noisy / self.resolution) * self.resolution
+
+
+def run_pour(controller, bench: DelayedScalePour, dt=0.01, limit=120.0, read_period=0.1):
+    t, reading, stamp = 0.0, bench.read(), 0.0
+    cmd = None
+    while t < limit:
+        if t - stamp >= read_period - 1e-9:
+            reading, stamp = bench.read(), t
+        cmd = controller.update(t, reading, stamp, bench.tilt)
+        if cmd.done:
+            break
+        assert abs(cmd.tilt_rate) <= 1.5 + 1e-6, cmd
+        bench.step(cmd.tilt_rate, dt)
+        t += dt
+    # let what is in flight land
+    for _ in range(int(2.0 / dt)):
+        bench.step(0.0, dt)
+    return bench.poured, t, cmd
+
+
+def test_shaping_function_has_a_forward_and_a_backward_lobe():
+    lobe, back = 0.5, 0.3
+    taus = np.linspace(0, lobe + back, 8001)
+    values = np.array([shaping_function(x, lobe, back, 0.25) for x in taus])
+    dtau = taus[1] - taus[0]
+    assert np.sum(values[taus < lobe]) * dtau == pytest.approx(1.0, rel=1e-2)
+    assert np.sum(values[taus >= lobe]) * dtau == pytest.approx(-0.25, rel=2e-2)
+    assert shaping_function(-0.1, lobe, back, 0.25) == 0.0
+    assert shaping_function(lobe + back + 0.1, lobe, back, 0.25) == 0.0
+
+
+@pytest.mark.parametrize("target", [10.0, 30.0, 50.0])
+def test_shaping_lands_within_a_gram_on_a_late_coarse_scale(target):
+    rng = np.random.default_rng(int(target))
+    errors = []
+    for trial in range(3):
+        # the controller is told 150 mL; the beaker really holds 145-155 mL and flows faster or slower
+        bench = DelayedScalePour(rng, fill_ml=150.0 + rng.uniform(-5, 5), flow_gain=rng.uniform(0.75, 1.25))
+        model = TiltVolumeModel(0.035, 0.095, 150.0)
+        ctrl = ShapingPourController(target, ScaleProfile.for_device("ika"), model)
+        poured, elapsed, cmd = run_pour(ctrl, bench)
+        assert cmd.done, cmd
+        errors.append(poured - target)
+        assert elapsed < 60.0
+    assert np.mean(np.abs(errors)) <= 1.0, errors
+
+
+def test_pd_baseline_overshoots_on_a_late_scale_and_shaping_does_not():
+    rng = np.random.default_rng(7)
+    target = 30.0
+    pd_poured, _, pd_cmd = run_pour(PDPourController(target, ScaleProfile.for_device("ika")), DelayedScalePour(rng))
+    shaping = ShapingPourController(target, ScaleProfile.for_device("ika"), TiltVolumeModel(0.035, 0.095, 150.0))
+    sh_poured, _, _ = run_pour(shaping, DelayedScalePour(rng))
+    assert pd_cmd.done
+    assert pd_poured - target > 3.0  # the delay lets it run on
+    assert abs(sh_poured - target) < pd_poured - target
+
+
+def test_shaping_on_the_balance_is_finer():
+    rng = np.random.default_rng(3)
+    target = 20.0
+    bench = DelayedScalePour(rng, delay=1.0, resolution=0.01, noise=0.005, tau=0.3, fill_ml=145.0)
+    ctrl = make_controller("shaping", target, "balance", TiltVolumeModel(0.035, 0.095, 150.0))
+    poured, elapsed, cmd = run_pour(ctrl, bench)
+    assert cmd.done
+    assert abs(poured - target) < 0.3
+    assert elapsed < 25.0
+
+
+def test_shaping_pours_a_granular_solid_past_its_angle_of_repose():
+    rng = np.random.default_rng(11)
+    repose = math.radians(34)
+    bench = DelayedScalePour(rng, fill_ml=50.0, radius=0.026, height=0.07, repose=repose + 0.03, density=1.2)
+    model = TiltVolumeModel(0.026, 0.07, 50.0, repose_rad=repose, density_g_per_ml=1.2)
+    poured, _, cmd = run_pour(ShapingPourController(20.0, ScaleProfile.for_device("ika"), model), bench)
+    assert cmd.done
+    assert abs(poured - 20.0) <= 1.5
+
+
+def test_controllers_refuse_a_bad_target_and_a_bad_name():
+    with pytest.raises(ValueError, match="positive mass"):
+        PDPourController(-1.0, ScaleProfile())
+    with pytest.raises(ValueError, match="unknown pouring controller"):
+        make_controller("bang-bang", 10.0)
+    with pytest.raises(ValueError, match="unknown scale"):
+        ScaleProfile.for_device("kitchen")
+
+
+def test_the_tare_is_the_mean_of_the_readings_before_anything_can_show():
+    ctrl = PDPourController(10.0, ScaleProfile(delay_s=3.0))
+    ctrl.update(0.0, 112.0, 0.0, 0.0)
+    ctrl.update(0.1, 113.0, 0.1, 0.0)  # a late scale cannot show a pour yet: part of the tare
+    cmd = ctrl.update(3.0, 115.5, 3.0, 0.0)
+    assert ctrl.tare_g == pytest.approx(112.5)
+    assert cmd.reading_g == pytest.approx(3.0)
+    assert cmd.tilt_rate > 0.0
+
+
+def test_tilt_volume_model_is_monotonic_and_inverts():
+    model = TiltVolumeModel(0.035, 0.095, 150.0)
+    tilts = np.linspace(0.0, 1.58, 300)
+    poured = [model.poured_g(x) for x in tilts]
+    assert all(b >= a - 1e-9 for a, b in zip(poured, poured[1:]))
+    assert poured[0] == 0.0 and poured[-1] == pytest.approx(150.0, abs=1.0)
+    for grams in (1.0, 10.0, 50.0, 120.0):
+        assert model.poured_g(model.tilt_for_poured(grams)) == pytest.approx(grams, abs=0.05)
+    # an upright cylinder keeps pi r^2 (h - r tan) while the surface stays off the bottom
+    full = TiltVolumeModel(0.035, 0.095, 1000.0)  # filled to the brim
+    tilt = 0.3
+    expected = math.pi * 0.035**2 * (0.095 - 0.035 * math.tan(tilt)) * 1e6
+    assert full.kept_ml(tilt) == pytest.approx(expected, rel=2e-3)
