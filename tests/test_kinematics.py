@@ -146,3 +146,19 @@ def test_bad_ik_arguments_are_refused(robot):
         robot.ik(np.eye(4), objective="fastest")
     with pytest.raises(ValueError, match="n_solutions"):
         robot.ik(np.eye(4), n_solutions=0)
+
+
+def test_upright_transport_goals_with_manipulability():
+    """The planner's transport goals: vessel upright within 0.1 rad, yaw free, best manipulability first."""
+    robot = load_robot("panda8")
+    tool = T_tcp_grasped(0.035)
+    target = np.eye(4)
+    target[:3, 3] = [0.5, 0.15, 0.3]
+    solutions = robot.ik(target, "tcp", tool=tool, upright_tolerance=0.1, objective="manipulability",
+                         n_solutions=3, rng=3, timeout=2.0)
+    assert len(solutions) == 3
+    scores = [robot.manipulability(q, "tcp", tool) for q in solutions]
+    assert scores == sorted(scores, reverse=True)
+    for q in solutions:
+        assert robot.within_limits(q) and robot.tilt(q, "tcp", tool) <= 0.1
+        np.testing.assert_allclose(robot.fk(q, "tcp", tool)[:3, 3], target[:3, 3], atol=1e-5)
