@@ -3,7 +3,9 @@
 The compiler wraps it in RefineBeforeGrasp (the vessel's pose is refreshed from close by
 and the approach replanned when it moved) inside a Retry (a missed grasp opens the
 fingers, replans and tries again). The grasp is judged from what the gripper reports:
-fingers that stopped on an object (``holding``), not closed to nothing.
+fingers that stopped on an object (``holding``), not closed to nothing. A missed grasp
+opens the hand and backs off along the approach, so the next attempt starts clear of
+the vessel.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
+from chembt.bt.following import Follower, TrackingError, reversed_trajectory
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 
@@ -71,17 +74,37 @@ class Pick(MotionSkill):
         if gripper.holding():
             self.write("/holding", vessel)
             self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
-            self.event("grasp", vessel=vessel, ok=True, width_m=gripper.width())
+            self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
             return Status.SUCCESS
-        gripper.open()  # let go of whatever was half-caught before the next attempt
-        self.feedback_message = f"grasp of {vessel} missed: fingers closed to {gripper.width() * 1000:.1f} mm"
-        self.event("grasp", vessel=vessel, ok=False, width_m=gripper.width())
+        if self._backing_off is None:
+            self._miss = f"grasp of {vessel} missed: fingers closed to {gripper.width() * 1000:.1f} mm"
+            self.event("grasp_check", vessel=vessel, ok=False, width_m=gripper.width())
+            gripper.open()  # let go of whatever was half-caught
+            self.feedback_message = f"{self._miss}; backing off along the approach"
+            self._backing_off = Follower(self.backend.arm, self.context.clock, reversed_trajectory(self.trajectory)) if self.trajectory is not None else None
+            if self._backing_off is not None:
+                self._backing_off.start()
+            return Status.RUNNING if self._backing_off is not None else self._missed()
+        try:
+            done = self._backing_off.poll()
+        except TrackingError as exc:
+            self.backend.arm.stop()
+            self._miss += f"; backing off failed: {exc}"
+            return self._missed()
+        return self._missed() if done and not gripper.is_moving() else Status.RUNNING
+
+    def _missed(self) -> Status:
+        """Back at the approach's start with the hand open: the next attempt can start from here."""
+        self._backing_off = None
+        self.feedback_message = self._miss
         return Status.FAILURE
 
     def initialise(self) -> None:
         super().initialise()
         self._opening = False
         self._closing = False
+        self._backing_off = None
+        self._miss = ""
 
     def resume_phase(self) -> str:
         """Holding the vessel already (the lift failed): only the lift is tried again."""

@@ -257,7 +257,13 @@ def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
     failed = [n for n in node.iterate() if n.status == Status.FAILURE and n.feedback_message]
     if failed:
         deepest = failed[0]  # iterate() yields children before parents
-        return f"{deepest.name}: {deepest.feedback_message}"
+        text = f"{deepest.name}: {deepest.feedback_message}"
+        parent = deepest.parent
+        while parent is not None and parent is not node.parent:
+            if isinstance(parent, Retry) and parent.status == Status.FAILURE:
+                return f"{text} (failed {parent.failures} of {parent.attempts} attempts)"
+            parent = parent.parent
+        return text
     return f"{node.name} failed"
 
 

@@ -60,6 +60,12 @@ class Follower:
         return (min(self.elapsed(), self.trajectory.duration), self.trajectory.duration, "s")
 
 
+def reversed_trajectory(trajectory: Trajectory) -> Trajectory:
+    """The same path backwards (a retreat along the approach), same timing."""
+    return Trajectory(list(trajectory.joint_names), trajectory.dt, trajectory.positions[::-1].copy(),
+                      -trajectory.velocities[::-1].copy(), dict(trajectory.meta, reversed=True))
+
+
 def starts_here(arm, trajectory: Trajectory) -> bool:
     q = np.asarray(arm.joint_state().positions, dtype=float)
     return bool(np.max(np.abs(q - trajectory.positions[0])) <= START_TOLERANCE_RAD)
