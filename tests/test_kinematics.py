@@ -162,3 +162,22 @@ def test_upright_transport_goals_with_manipulability():
     for q in solutions:
         assert robot.within_limits(q) and robot.tilt(q, "tcp", tool) <= 0.1
         np.testing.assert_allclose(robot.fk(q, "tcp", tool)[:3, 3], target[:3, 3], atol=1e-5)
+
+
+def test_bench_kinematics_prints_a_table_and_writes_the_agreed_json(tmp_path, capsys):
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "tools" / "bench_kinematics.py"
+    spec = importlib.util.spec_from_file_location("bench_kinematics", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "kinematics.json"
+    assert bench.main(["--robots", "panda8", "--trials", "10", "--json", str(out)]) == 0
+    assert "panda8" in capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert list(figures) == ["panda8"]
+    for key in ("ik_success", "ik_median_ms", "fk_jacobian_us", "collision_check_us"):
+        assert isinstance(figures["panda8"][key], float)
+    assert 0.0 <= figures["panda8"]["ik_success"] <= 1.0

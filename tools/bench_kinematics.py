@@ -12,7 +12,7 @@ self-collision off) and with self-collision on, over random configurations; and 
 of random configurations on which CollisionWorld and pybullet disagree. Times are medians
 of single calls. The JSON is
 ``{"panda7": {"ik_success": ..., "ik_median_ms": ..., "fk_jacobian_us": ..., "collision_check_us": ...}, ...}``
-plus a few more figures per robot and a ``machine`` entry.
+with a few more figures (and the machine) in each robot's entry.
 """
 
 from __future__ import annotations
@@ -148,8 +148,9 @@ def main(argv=None) -> int:
           f"median of single calls over random configurations ('cpu': this thread's CPU time); "
           f"'free': collision-free ones only; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     if args.json:
-        results["machine"] = {"platform": platform.platform(), "cpus": os.cpu_count(),
-                              "load_average_1min": os.getloadavg()[0]}
+        machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
+        for figures in results.values():
+            figures["machine"] = machine
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
 
