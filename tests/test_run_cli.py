@@ -1,0 +1,114 @@
+"""``chembt run`` / ``chembt tree`` / ``chembt skills``: exit codes, messages without tracebacks, records kept."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from chembt.cli import main
+
+
+def write_plan(path, *goals, experiment="cli test"):
+    plan = {"experiment": experiment, "lab": "paper_lab", "robot": "panda8", "seed": 0,
+            "goals": [{"step": i, "description": d, "items": items} for i, (d, items) in enumerate(goals)]}
+    path.write_text(json.dumps(plan))
+    return str(path)
+
+
+def action(name, **args):
+    return {"type": "action", "name": name, "args": args}
+
+
+def test_run_a_plan_to_done(tmp_path, capsys):
+    plan = write_plan(tmp_path / "plan.json", ("stir", [action("stir", speed_rpm=250, duration_s=5)]))
+    assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 0
+    out = capsys.readouterr().out
+    assert "step 0: stir" in out and "stir 250 rpm 5 s: done" in out and "done: every step finished" in out
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
+    assert summary["outcome"] == "done" and summary["experiment"] == "cli test"
+
+
+def test_an_aborted_run_exits_4_and_keeps_its_record(tmp_path, capsys):
+    plan = write_plan(tmp_path / "plan.json", ("heat the empty dish", [action("heat", temperature_c=40, probe_check=20)]))
+    assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 4
+    err = capsys.readouterr().err
+    assert "aborted safely" in err and "is the probe in the medium?" in err and "Traceback" not in err
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
+    assert summary["outcome"] == "aborted" and "probe" in summary["reason"]
+    kinds = [json.loads(line)["kind"] for line in (tmp_path / "rec" / "events.jsonl").read_text().splitlines()]
+    assert "safe_stop" in kinds and kinds.count("reading") > 20
+
+
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        ("{not json", ["plan.json:1:2", "not JSON"]),
+        ('{"goals": []}', ["plan.json", "not a chembt plan", "experiment"]),
+        (None, ["no such plan file"]),
+    ],
+)
+def test_bad_plan_files_exit_2_naming_the_file(tmp_path, capsys, content, words):
+    path = tmp_path / "plan.json"
+    if content is not None:
+        path.write_text(content)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words) and "Traceback" not in err
+
+
+def test_bad_actions_exit_2_before_anything_runs(tmp_path, capsys):
+    plan = write_plan(tmp_path / "plan.json", ("bad", [action("stir", speed_rpm="fast"), action("levitate")]))
+    assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 2
+    err = capsys.readouterr().err
+    assert "skill stir (step 0 (bad), item 1)" in err and "'speed_rpm'" in err and "no skill 'levitate'" in err
+    assert not (tmp_path / "rec" / "summary.json").exists()
+
+
+def test_bad_experiment_and_lab_exit_2(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "missing.xdl")]) == 2
+    assert main(["tree", write_plan(tmp_path / "p.json", ("x", [])), "--lab", str(tmp_path / "nolab.yaml")]) == 2
+    assert main(["run", write_plan(tmp_path / "p.json", ("x", [])), "--backend", "real", "--gui"]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_tree_formats(tmp_path, capsys):
+    plan = write_plan(tmp_path / "plan.json", ("stir", [action("stir", speed_rpm=250, duration_s=5)]),
+                      ("wait", [action("wait", duration_s=3)]), experiment="two steps")
+    assert main(["tree", plan]) == 0
+    assert "step 1: wait" in capsys.readouterr().out
+    assert main(["tree", plan, "--format", "btcpp-xml"]) == 0
+    xml = ET.fromstring(capsys.readouterr().out)
+    assert xml.get("BTCPP_format") == "4" and xml.find("BehaviorTree").get("ID") == "two_steps"
+    assert main(["tree", plan, "--format", "dot", "--out", str(tmp_path / "t.dot")]) == 0
+    assert (tmp_path / "t.dot").read_text().startswith("digraph")
+
+
+def test_skills_list(capsys):
+    assert main(["skills", "list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("constrained_move", "pick", "place", "stir", "heat", "wait", "tare"):
+        assert name in out
+
+
+def test_ctrl_c_halts_a_run_safely(tmp_path):
+    plan = write_plan(tmp_path / "plan.json", ("heat and wait", [action("heat", temperature_c=50, active=False),
+                                                                   action("wait", duration_s=36000)]))
+    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    events = tmp_path / "rec" / "events.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (events.exists() and '"wait 36000 s"' in events.read_text()):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 4, err
+    assert "interrupted (Ctrl-C)" in err and "Traceback" not in err
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
+    assert summary["outcome"] == "aborted" and summary["reason"] == "interrupted (Ctrl-C)"
+    lines = [json.loads(line) for line in events.read_text().splitlines()]
+    assert [e for e in lines if e.get("command") == "stop_heater"]  # the heater was switched off on the way out
