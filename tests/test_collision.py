@@ -155,13 +155,22 @@ def test_agreement_with_pybullet_on_random_configurations(robot, lab):
     world = CollisionWorld.from_lab(robot, lab)
     padded = CollisionWorld.from_lab(robot, lab, margin=0.0025)
     reference = PybulletReference(world)
+    # pybullet is asked about every pair of links not on the same or adjacent joints, so a pair
+    # that CollisionWorld leaves out (never close in its own sampling) is checked here too
+    model = robot.model
+    joint = {name: model.frames[model.getFrameId(name)].parentJoint for name in world.link_names}
+    apart = [(a, b) for i, a in enumerate(world.link_names) for b in world.link_names[i + 1:]
+             if joint[a] != joint[b] and model.parents[joint[a]] != joint[b] and model.parents[joint[b]] != joint[a]]
+    touching_at_home = reference.self_contacts(robot.home, apart)
+    apart = [pair for pair in apart if pair not in touching_at_home]
+    assert len(apart) > len(world.self_pairs)
     try:
         rng = np.random.default_rng(31)
         trials, disagree, scene_hits, self_hits = 400, 0, 0, 0
         for _ in range(trials):
             q = robot.random_configuration(rng)
             ours = set(world.contacts(q))
-            theirs = reference.scene_contacts(q) | reference.self_contacts(q, world.self_pairs)
+            theirs = reference.scene_contacts(q) | reference.self_contacts(q, apart)
             scene_hits += any(b in world.names for _, b in theirs)
             self_hits += any(b not in world.names for _, b in theirs)
             assert ours <= theirs, f"fcl finds contacts pybullet does not at q={q.tolist()}"

@@ -25,8 +25,10 @@ What is in it:
 * the scene from a lab layout: the table as a box whose top is z = 0 (the robot's base
   link stands on it: that contact is ignored), each device as a box on its footprint, each
   vessel as a cylinder on its bottom centre;
-* self-collision between links on joints that are neither the same nor adjacent (pairs
-  already touching at the home configuration, a pose the real arm takes, are filtered too);
+* self-collision between links on joints that are neither the same nor adjacent, not
+  touching at the home configuration, and that come within 1 cm of each other in at least
+  one of 5000 random configurations (MoveIt's setup assistant filters pairs the same way;
+  panda7 keeps 22 of 38 such pairs, panda8 27 of 47; cached next to the URDF);
 * ``margin``: a pair closer than this counts as a collision (fcl distance).
 
 Frames: everything is in the robot's base frame, where the robot's FK answers; a lab whose

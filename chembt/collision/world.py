@@ -10,8 +10,12 @@ are not filtered out.
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 import fcl
 import numpy as np
@@ -23,6 +27,8 @@ ATTACHED = "attached"  # the group name of the held object in allow()/disallow()
 ROBOT = "robot"  # the group name of every robot link
 FINGER_LINKS = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
 DEFAULT_MARGIN_M = 0.0
+SELF_SAMPLES = 5000  # random configurations sampled for the link pairs that can touch
+SAMPLE_CLEARANCE_M = 0.01  # a pair that comes this close in any sample is checked
 
 
 def _fcl_geometry(kind: str, dims) -> fcl.CollisionGeometry:
@@ -292,7 +298,16 @@ class CollisionWorld:
 
     # -- bookkeeping -------------------------------------------------------------------------
     def _default_self_pairs(self) -> list[tuple[int, int]]:
-        """Pairs of links that are checked: not on the same or adjacent joints, not touching at home."""
+        """Link pairs to check: those that can touch, as MoveIt's setup assistant finds them.
+
+        Pairs on the same or adjacent joints are never checked, nor pairs already touching
+        at the home configuration (a pose the real arm takes). Of the rest, only the pairs
+        that came within ``SAMPLE_CLEARANCE_M`` of each other in ``SELF_SAMPLES`` random
+        configurations are kept: links two joints apart whose bounding boxes overlap in
+        almost every configuration but that the joint limits keep apart (link 2 and link 4,
+        for instance) would otherwise cost a narrow-phase test on every check. The result is
+        cached next to the URDF, keyed by the geometry.
+        """
         parents = self.robot.model.parents
         pairs = []
         for i in range(len(self._shapes)):
@@ -301,11 +316,48 @@ class CollisionWorld:
                 if a == b or parents[a] == b or parents[b] == a:
                     continue
                 pairs.append((i, k))
+        cache = self._self_pairs_cache()
+        if cache.is_file():
+            try:
+                index = {name: i for i, name in enumerate(self.link_names)}
+                return [(index[a], index[b]) for a, b in json.loads(cache.read_text())]
+            except (ValueError, KeyError):
+                pass
         self._self_pairs = pairs
         self._rebuild()
         index = {name: i for i, name in enumerate(self.link_names)}
         touching = {(index[a], index[b]) for a, b in self.contacts(self.robot.home)}
-        return [pair for pair in pairs if pair not in touching]
+        unseen = [pair for pair in pairs if pair not in touching]
+        seen = []
+        margin, self._margin = self._margin, SAMPLE_CLEARANCE_M
+        rng = np.random.default_rng(0)
+        try:
+            for _ in range(SELF_SAMPLES):
+                self._self_pairs = unseen
+                self._rebuild()
+                found = {(index[a], index[b]) for a, b in self.contacts(self.robot.random_configuration(rng))}
+                if found:
+                    seen += [pair for pair in unseen if pair in found]
+                    unseen = [pair for pair in unseen if pair not in found]
+        finally:
+            self._margin = margin
+        kept = sorted(seen)
+        text = json.dumps([[self.link_names[i], self.link_names[k]] for i, k in kept])
+        tmp = cache.with_name(f"{cache.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, cache)
+        except OSError:
+            pass
+        return kept
+
+    def _self_pairs_cache(self) -> Path:
+        from chembt.collision import geometry
+
+        urdf = Path(self.robot.urdf_path)
+        key = hashlib.sha256(urdf.read_bytes() + Path(geometry.__file__).read_bytes()
+                             + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()).hexdigest()[:16]
+        return urdf.with_name(f"{urdf.stem}-self-pairs-{key}.json")
 
     def _rebuild(self) -> None:
         """Arrays of what to check, after the scene, the held object or the allowed set changed."""
