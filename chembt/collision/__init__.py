@@ -28,7 +28,7 @@ What is in it:
 * self-collision between links on joints that are neither the same nor adjacent, not
   touching at the home configuration, and that come within 1 cm of each other in at least
   one of 5000 random configurations (MoveIt's setup assistant filters pairs the same way;
-  panda7 keeps 22 of 38 such pairs, panda8 27 of 47; cached next to the URDF);
+  panda7 keeps 22 of its 39 non-adjacent pairs, panda8 27 of 48; cached next to the URDF);
 * ``margin``: a pair closer than this counts as a collision (fcl distance).
 
 Frames: everything is in the robot's base frame, where the robot's FK answers; a lab whose
