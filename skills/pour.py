@@ -1,0 +1,255 @@
+"""pour: tilt the held vessel with the wrist until the scale under the target says enough.
+
+The arm is already at the pour configuration (the planner's ``q``: the held vessel upright,
+its lip over the target). The skill turns the last joint (panda8's servo, panda7's joint 7)
+at the angular velocity a pouring controller asks for (:mod:`chembt.control`: the paper's
+shaping-function controller by default, or the PD baseline), fed by the scale under the
+target (the IKA's built-in scale, or the balance) and the vessel's tilt measured from the
+joint states. It never reads anything a real robot could not: readings and joint states.
+At the end the wrist is back where it started, so the next planned motion starts there.
+
+The source's fill (what the controller's lip model needs) comes from the lab layout and
+is kept up to date on the blackboard (``/fill``: vessel id -> mL or g) as pours take from it. With
+``increment_from`` the mass to pour is read from that blackboard key when it is set (the
+solubility procedure's next water increment).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from chembt.backends.base import Balance
+from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.chemistry import substance
+from chembt.control import CONTROLLERS, ScaleProfile, ShapingParams, TiltVolumeModel, make_controller
+from chembt.control.predictor import SPOUT_DEPTH_M
+from chembt.errors import DeviceError
+
+READ_PERIOD_S = 0.1  # how often the scale is polled (a NAMUR device answers about 10 times a second)
+SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
+RETURN_GAIN = 4.0  # 1/s, the last few milliradians back to the start angle
+DEFAULTS = ShapingParams()
+
+
+class Pour(Skill):
+    manifest = SkillManifest(
+        name="pour",
+        description="pour from the held vessel into a target until the scale under it reads the target mass",
+        parameters={
+            "vessel": Param("vessel", "the held vessel poured from"),
+            "target": Param("vessel", "the vessel poured into"),
+            "reagent": Param("text", "what is poured (default: the source's contents)", default=None),
+            "target_g": Param("mass", "the mass to pour", default=None, minimum=0.0, maximum=2000.0),
+            "target_ml": Param("volume", "the volume to pour (converted with the reagent's density)", default=None,
+                               minimum=0.0, maximum=2000.0),
+            "increment_from": Param("text", "blackboard key that, when set, holds the mass (g) to pour instead", default=None),
+            "scale": Param("device", "the scale under the target (default: the device the target stands on)", default=None),
+            "controller": Param("text", "pouring controller", default="shaping", choices=CONTROLLERS),
+            "pour_direction": Param("number", "sign of the wrist velocity that tilts the lip down (planner data)", default=1.0),
+            "q": Param("json", "the pour configuration (planner data)", default=None),
+            "grasp": Param("json", "the side grasp (planner data)", default=None),
+            "kp": Param("number", "shaping: fraction of the predicted error a burst pours", default=DEFAULTS.kp,
+                        minimum=0.05, maximum=1.0),
+            "kd": Param("number", "shaping: damping on the reading's rate (s)", default=DEFAULTS.kd, minimum=0.0, maximum=5.0),
+            "tolerance_g": Param("mass", "done when the settled reading is this close below the target",
+                                 default=DEFAULTS.tolerance_g, minimum=0.0),
+            "max_rate": Param("number", "wrist speed limit (rad/s)", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
+            "pd_kp": Param("number", "PD baseline: (rad/s) per g of error", default=0.02, minimum=0.0),
+            "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
+        },
+        requires=("arm",),
+        reads=("/fill",),
+        writes=("/fill", "/pours/last", "/results/poured_g"),
+        pddl_action="pour",
+    )
+
+    def __init__(self, name, args=None, context=None, trajectory=None):
+        super().__init__(name, args, context, trajectory)
+        key = self.args["increment_from"]
+        if key:
+            self.increment_key = key if key.startswith("/") else f"/procedure/{key}"
+            self._bb.register_key(key=self.increment_key, access=py_trees.common.Access.READ)
+        else:
+            self.increment_key = None
+
+    # -- set-up -----------------------------------------------------------------------
+    def initialise(self) -> None:
+        lab = self.context.lab
+        if lab is None or self.context.robot is None:
+            raise DeviceError("pour: needs the lab layout and the robot model (kinematics) in the skill context")
+        self.source = lab.vessels[self.args["vessel"]]
+        self.target_vessel = lab.vessels[self.args["target"]]
+        self.reagent = substance(self.args["reagent"] or _main_content(self.source))
+        self.mass_g = self._mass_to_pour()
+        self.scale_device = self._scale()
+        self.is_balance = isinstance(self.scale_device, Balance)
+        profile = ScaleProfile.for_device("balance" if self.is_balance else "ika")
+        kind = self.args["controller"]
+        if kind == "shaping":
+            self.controller = make_controller("shaping", self.mass_g, profile, self._lip_model(), law=self._law(),
+                                              kp=self.args["kp"], kd=self.args["kd"], tolerance_g=self.args["tolerance_g"],
+                                              max_rate=self.args["max_rate"])
+        else:
+            self.controller = make_controller("pd", self.mass_g, profile, kp=self.args["pd_kp"], max_rate=self.args["max_rate"])
+        arm = self.backend.arm
+        state = arm.joint_state()
+        self.wrist = len(state.positions) - 1
+        self.q0 = np.array(state.positions, dtype=float)
+        self.direction = 1.0 if self.args["pour_direction"] >= 0 else -1.0
+        # the vessel is upright now: its axis, in the hand's frame, is the world's vertical
+        R = self.context.robot.fk(self.q0, "tcp")[:3, :3]
+        self.axis_in_tcp = R.T @ np.array([0.0, 0.0, 1.0])
+        self.tilt0 = 0.0
+        self._reading = None
+        self._read_at = -math.inf
+        self._command = None
+        self._returning_home = False
+        self.feedback_message = f"pouring {self.mass_g:.2f} g of {self.reagent.name} into {self.target_vessel.id} ({kind})"
+        self.event("pour_start", vessel=self.source.id, target=self.target_vessel.id, reagent=self.reagent.name,
+                   target_g=self.mass_g, controller=kind, scale=self.scale_device.device_id)
+
+    def _mass_to_pour(self) -> float:
+        key = self.increment_key
+        if key:
+            value = self.read(key)
+            if value is not None:
+                return float(value)
+        if self.args["target_g"] is not None:
+            return float(self.args["target_g"])
+        if self.args["target_ml"] is not None:
+            return float(self.args["target_ml"]) * self.reagent.density_g_per_ml
+        raise DeviceError(f"pour {self.name}: give target_g or target_ml (or set {key!r} on the blackboard)")
+
+    def _scale(self):
+        if self.args["scale"] is not None:
+            return self.context.device(self.args["scale"])
+        support = self.target_vessel.support
+        devices = self.backend.devices
+        if support in devices:
+            return devices[support]
+        return self.context.device(None, "hotplate")
+
+    def _law(self) -> str:
+        return "liquid" if self.reagent.phase == "liquid" else "granular"
+
+    def _lip_model(self) -> TiltVolumeModel:
+        """The source's inside as the controller's lip model, with what it holds now."""
+        v = self.source
+        fill = (self.read("/fill") or {}).get(v.id)
+        if fill is None:
+            contents = v.contents
+            fill = contents.liquid_ml if self.reagent.phase == "liquid" else contents.solid_g
+        radius = max(v.radius_m - v.wall_m, 0.5 * v.radius_m)
+        height = v.height_m - min(v.wall_m, 0.3 * v.height_m) - SPOUT_DEPTH_M
+        if self.reagent.phase == "liquid":
+            return TiltVolumeModel(radius, height, fill, 0.0, self.reagent.density_g_per_ml)
+        bulk = self.reagent.bulk_density_g_per_ml or self.reagent.density_g_per_ml
+        repose = math.radians((self.reagent.angle_of_repose_deg or 35.0) - 3.0)  # the avalanche settles lower
+        return TiltVolumeModel(radius, height, fill / bulk, repose, bulk)
+
+    # -- measuring -----------------------------------------------------------------------
+    def tilt(self, q) -> float:
+        axis = self.context.robot.fk(q, "tcp")[:3, :3] @ self.axis_in_tcp
+        return float(math.acos(max(-1.0, min(1.0, axis[2]))))
+
+    def _tilt_gain(self, q) -> float:
+        """d(tilt)/d(wrist angle) in the pouring direction (1 for a horizontal wrist axis)."""
+        step = 1e-3
+        q2 = q.copy()
+        q2[self.wrist] += self.direction * step
+        gain = (self.tilt(q2) - self.tilt(q)) / step
+        return gain if gain > 0.2 else 1.0
+
+    def _poll(self) -> None:
+        now = self.now()
+        if now < self._read_at:
+            return
+        self._read_at = now + READ_PERIOD_S
+        reading = self.scale_device.read() if self.is_balance else self.scale_device.read_weight()
+        if reading.status not in ("ok",):
+            raise DeviceError(f"pour: {self.scale_device.device_id} reports {reading.status} ({reading.value:g} {reading.unit})")
+        self._reading = reading
+
+    # -- ticking ------------------------------------------------------------------------------
+    def update(self) -> Status:
+        arm = self.backend.arm
+        gripper = getattr(self.backend, "gripper", None)
+        if gripper is not None and not gripper.holding():
+            arm.set_joint_velocities(np.zeros(len(self.q0)))
+            self.feedback_message = f"pour: not holding {self.source.id}"
+            return Status.FAILURE
+        q = np.array(arm.joint_state().positions, dtype=float)
+        if self._returning_home:
+            return self._settle(q)
+        self._poll()
+        tilt = self.tilt(q)
+        reading = self._reading
+        cmd = self.controller.update(self.now(), None if reading is None else reading.value,
+                                     None if reading is None else reading.stamp, tilt)
+        self._command = cmd
+        self.progress = (max(cmd.reading_g, 0.0), self.mass_g, "g")
+        if cmd.done or self.elapsed() > self.args["time_limit_s"]:
+            if not cmd.done:
+                self.feedback_message = f"pour: gave up after {self.args['time_limit_s']:g} s at {cmd.reading_g:.2f} g"
+                self._timed_out = True
+            self._returning_home = True
+            return self._settle(q)
+        velocity = np.zeros(len(q))
+        velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
+        arm.set_joint_velocities(velocity)
+        self.feedback_message = f"{cmd.phase}: {cmd.reading_g:.2f} of {self.mass_g:.2f} g read, {cmd.predicted_g:.2f} g predicted"
+        return Status.RUNNING
+
+    def _settle(self, q) -> Status:
+        """Bring the wrist back to its start angle exactly, then report."""
+        arm = self.backend.arm
+        error = self.q0[self.wrist] - q[self.wrist]
+        if abs(error) > SETTLE_RAD:
+            velocity = np.zeros(len(q))
+            rate = max(min(abs(error) * RETURN_GAIN, self.args["max_rate"]), 0.02)
+            velocity[self.wrist] = math.copysign(rate, error)
+            arm.set_joint_velocities(velocity)
+            return Status.RUNNING
+        arm.set_joint_velocities(np.zeros(len(q)))
+        return self._finish()
+
+    def _finish(self) -> Status:
+        cmd = self._command
+        poured = cmd.reading_g if cmd is not None else 0.0
+        fills = dict(self.read("/fill") or {})
+        fill = fills.get(self.source.id)
+        if fill is None:
+            fill = self.source.contents.liquid_ml if self.reagent.phase == "liquid" else self.source.contents.solid_g
+        taken = poured / self.reagent.density_g_per_ml if self.reagent.phase == "liquid" else poured
+        fills[self.source.id] = max(fill - taken, 0.0)
+        self.write("/fill", fills)
+        record = {"vessel": self.source.id, "target": self.target_vessel.id, "reagent": self.reagent.name,
+                  "target_g": self.mass_g, "reading_g": poured, "time_s": self.elapsed(),
+                  "scale": self.scale_device.device_id, "controller": self.args["controller"]}
+        self.write("/pours/last", record)
+        self.result("poured_g", round(poured, 3))
+        self.event("pour_done", **record)
+        if getattr(self, "_timed_out", False):
+            return Status.FAILURE
+        self.feedback_message = f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g)"
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and hasattr(self, "q0"):
+            try:  # interrupted: hold the wrist still
+                self.backend.arm.set_joint_velocities(np.zeros(len(self.q0)))
+            except Exception:
+                pass
+
+
+def _main_content(vessel) -> str:
+    contents = vessel.contents
+    if contents.liquids:
+        return max(contents.liquids, key=contents.liquids.get)
+    if contents.solids:
+        return max(contents.solids, key=contents.solids.get)
+    raise DeviceError(f"pour: {vessel.id} holds nothing according to the layout; name the reagent")

@@ -1,0 +1,254 @@
+#!/usr/bin/env python3
+"""The paper's pouring evaluation (its Fig. "Evaluation of pouring error") on the simulated lab.
+
+For each material (water from the water beaker, salt from a beaker of NaCl), controller
+(the shaping-function controller and the PD baseline), scale (the IKA's built-in scale,
+1 g and about 3 s late, under the Petri dish; or the precision balance under a receiving
+beaker) and target (10-50 g), ``--trials`` seeded runs: the robot grasps the source, holds
+it over the target (scripted set-up motions: this evaluates the pour, not the planner),
+tares, and runs the ``pour`` skill. The poured mass is the simulator's truth of what landed
+in the target; the skill only ever saw the scale.
+
+    python3 tools/eval_pouring.py [--trials 10] [--seed 0] [--json OUT] [--png OUT.png]
+        [--materials water,salt] [--controllers shaping,pd] [--scales ika,balance]
+        [--targets 10,20,30,40,50]
+
+Prints a table (mean error +- std, mean relative error, mean time) and writes the figure:
+bars of the error, a line of the relative error, error bars of the standard deviation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
+
+SOURCES = {"water": "water_beaker", "salt": "nacl_beaker"}
+SALT_STOCK_G = 90.0  # the salt beaker is filled for the evaluation (50 g must leave it)
+RECEIVER = "receiver"  # the beaker on the balance in the balance runs
+DT = 0.01
+
+
+def lab_for(scale: str, material: str, workdir: Path):
+    """paper_lab with the target on the chosen scale: the dish on the IKA, or a beaker on the balance."""
+    from chembt.world.layout import load_lab
+
+    data = yaml.safe_load(tree_file(DEFAULT_LAB).read_text(encoding="utf-8"))
+    vessels = data["vessels"]
+    by_id = {v["id"]: v for v in vessels}
+    by_id["nacl_beaker"]["contents"] = {"nacl": f"{SALT_STOCK_G:g} g"}
+    if scale == "balance":
+        water = by_id["water_beaker"]
+        water.pop("stands_on", None)
+        water["pose"] = {"xy": [0.40, 0.12]}  # on the table beside the balance
+        vessels.append({"id": RECEIVER, "kind": "beaker", "radius": "40 mm", "height": "80 mm", "wall": "2 mm",
+                        "capacity": "350 mL", "max_carry": "0 mL", "tag": {"id": 9, "size": "25 mm"},
+                        "stands_on": "balance"})
+    path = workdir / f"eval_pouring_{scale}_{material}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return load_lab(path)
+
+
+def hold_over(backend, source: str, target: str, clearance: float = 0.05):
+    """Scripted set-up: grasp ``source`` from the side, lift it, hold it with its lip over ``target``."""
+    from chembt.sim.scripted import approach_and_close, joint_move, side_grasp_tcp, solve_ik
+
+    v = backend.lab.vessels[source]
+    T = side_grasp_tcp(backend.truth.vessel_pose(source), v.radius_m, 0.5 * v.height_m)
+    approach_and_close(backend, T)
+    if not backend.gripper.holding():
+        raise RuntimeError(f"set-up: the grasp of {source} failed ({backend.truth.last_grasp()})")
+    lift = T.copy()
+    lift[2, 3] += 0.15
+    joint_move(backend, solve_ik(backend, lift), 0.4)
+    q = backend.arm.joint_state().positions.copy()
+    q[-1] -= 0.5  # which way the lip goes when the wrist turns negative
+    axis = (backend.lab.robot.base @ backend.robot.fk(q, "tcp"))[:3, :3] @ _axis_in_tcp(backend)
+    d = axis[:2] / np.linalg.norm(axis[:2])
+    t = backend.truth.vessel_pose(target)[:3, 3]
+    tv = backend.lab.vessels[target]
+    over = lift.copy()
+    over[:3, 3] = [t[0] - (v.radius_m + 0.4 * tv.radius_m) * d[0], t[1] - (v.radius_m + 0.4 * tv.radius_m) * d[1],
+                   t[2] + tv.height_m + clearance + 0.5 * v.height_m]
+    joint_move(backend, solve_ik(backend, over), 0.4)
+    return -1.0  # the pour direction: the wrist turns negative
+
+
+def _axis_in_tcp(backend) -> np.ndarray:
+    R = (backend.lab.robot.base @ backend.robot.fk(backend.arm.joint_state().positions, "tcp"))[:3, :3]
+    return R.T @ np.array([0.0, 0.0, 1.0])
+
+
+def one_pour(material: str, controller: str, scale: str, target_g: float, seed: int, workdir: Path) -> dict:
+    import py_trees
+
+    from chembt.bt.skill import SkillContext, clear_blackboard
+    from chembt.sim import SimBackend
+    from skills.pour import Pour
+
+    lab = lab_for(scale, material, workdir)
+    source = SOURCES[material]
+    target = "dish" if scale == "ika" else RECEIVER
+    clear_blackboard()
+    with SimBackend(lab, seed=seed) as backend:
+        direction = hold_over(backend, source, target)
+        device = backend.devices["hotplate" if scale == "ika" else "balance"]
+        device.tare()
+        backend.step(4.0 if scale == "ika" else 1.5)
+        before = backend.truth.contents(target)["mass_g"]
+        # what the robot believes is in the source: the layout's nominal contents
+        context = SkillContext(backend=backend, robot=backend.robot, lab=backend.lab)
+        skill = Pour("pour", {"vessel": source, "target": target, "target_g": target_g, "controller": controller,
+                              "pour_direction": direction, "scale": device.device_id}, context)
+        skill.setup()
+        start = backend.clock.now()
+        status = py_trees.common.Status.RUNNING
+        while status == py_trees.common.Status.RUNNING:
+            skill.tick_once()
+            status = skill.status
+            backend.step(DT)
+            if backend.clock.now() - start > 200.0:
+                break
+        elapsed = backend.clock.now() - start
+        backend.step(3.0)  # let what was in the air land
+        poured = backend.truth.contents(target)["mass_g"] - before
+        spilled = backend.truth.spilled_total_g()
+    error = poured - target_g
+    return {"material": material, "controller": controller, "scale": scale, "target_g": target_g,
+            "poured_g": round(poured, 4), "error_g": round(error, 4), "rel_error_pct": round(100.0 * abs(error) / target_g, 3),
+            "time_s": round(elapsed, 3), "seed": seed, "status": status.name.lower(), "spilled_g": round(spilled, 4)}
+
+
+def summarise(results: list[dict]) -> list[dict]:
+    groups: dict = {}
+    for r in results:
+        groups.setdefault((r["material"], r["controller"], r["scale"], r["target_g"]), []).append(r)
+    rows = []
+    for (material, controller, scale, target), rs in sorted(groups.items()):
+        err = np.array([r["error_g"] for r in rs])
+        rel = np.array([r["rel_error_pct"] for r in rs])
+        tt = np.array([r["time_s"] for r in rs])
+        rows.append({"material": material, "controller": controller, "scale": scale, "target_g": target, "n": len(rs),
+                     "error_mean_g": float(err.mean()), "error_std_g": float(err.std()),
+                     "rel_error_mean_pct": float(rel.mean()), "rel_error_std_pct": float(rel.std()),
+                     "time_mean_s": float(tt.mean()), "time_max_s": float(tt.max())})
+    return rows
+
+
+def print_table(rows: list[dict], results: list[dict]) -> None:
+    print(f"{'material':8} {'ctrl':8} {'scale':8} {'target':>6} {'n':>3} {'error g':>15} {'rel err %':>15} {'time s':>8}")
+    for r in rows:
+        print(f"{r['material']:8} {r['controller']:8} {r['scale']:8} {r['target_g']:6.0f} {r['n']:3d} "
+              f"{r['error_mean_g']:+7.2f} +- {r['error_std_g']:5.2f} {r['rel_error_mean_pct']:7.2f} +- {r['rel_error_std_pct']:5.2f} "
+              f"{r['time_mean_s']:8.1f}")
+    print()
+    print("overall (all targets):")
+    keys = sorted({(r["material"], r["controller"], r["scale"]) for r in results})
+    for m, c, s in keys:
+        rs = [r for r in results if (r["material"], r["controller"], r["scale"]) == (m, c, s)]
+        rel = np.array([r["rel_error_pct"] for r in rs])
+        err = np.array([abs(r["error_g"]) for r in rs])
+        fifty = [r["time_s"] for r in rs if r["target_g"] == 50]
+        t50 = f"{np.mean(fifty):.1f} s" if fifty else "-"
+        print(f"  {m:6} {c:8} {s:8}: |error| {err.mean():.2f} +- {err.std():.2f} g, relative error {rel.mean():.2f} +- {rel.std():.2f} %, "
+              f"50 g in {t50}")
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = sorted({(r["material"], r["scale"]) for r in rows})
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    for ax, (material, scale) in zip(axes[0], panels):
+        sel = [r for r in rows if r["material"] == material and r["scale"] == scale]
+        controllers = sorted({r["controller"] for r in sel}, key=lambda c: c != "shaping")
+        targets = sorted({r["target_g"] for r in sel})
+        width = 8.0 / max(len(controllers), 1)
+        ax2 = ax.twinx()
+        for i, c in enumerate(controllers):
+            rs = {r["target_g"]: r for r in sel if r["controller"] == c}
+            xs = np.array(targets) + (i - (len(controllers) - 1) / 2) * width
+            ax.bar(xs, [rs[t]["error_mean_g"] for t in targets], width * 0.9, yerr=[rs[t]["error_std_g"] for t in targets],
+                   capsize=3, label=f"{c}: error", alpha=0.75)
+            ax2.errorbar(targets, [rs[t]["rel_error_mean_pct"] for t in targets], yerr=[rs[t]["rel_error_std_pct"] for t in targets],
+                         marker="o", capsize=3, label=f"{c}: relative error", linestyle="-" if c == "shaping" else "--")
+        ax.axhline(0.0, color="black", linewidth=0.6)
+        ax.set_xlabel("target (g)")
+        ax.set_ylabel("error: poured - target (g)")
+        ax2.set_ylabel("relative error (%)")
+        ax.set_title(f"{material}, {'IKA scale (1 g, ~3 s late)' if scale == 'ika' else 'precision balance'}")
+        ax.set_xticks(targets)
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize="x-small", loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--trials", type=int, default=10, help="seeded runs per configuration (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed")
+    parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    parser.add_argument("--png", type=Path, default=Path("eval_pouring.png"), help="the figure (default eval_pouring.png)")
+    parser.add_argument("--materials", default="water,salt")
+    parser.add_argument("--controllers", default="shaping,pd")
+    parser.add_argument("--scales", default="ika,balance")
+    parser.add_argument("--targets", default="10,20,30,40,50")
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error("--trials must be at least 1")
+    materials = [m for m in args.materials.split(",") if m]
+    for m in materials:
+        if m not in SOURCES:
+            parser.error(f"unknown material {m!r} (water, salt)")
+    controllers = [c for c in args.controllers.split(",") if c]
+    scales = [s for s in args.scales.split(",") if s]
+    try:
+        targets = [float(t) for t in args.targets.split(",") if t]
+    except ValueError:
+        parser.error("--targets: a comma-separated list of masses in g")
+    results = []
+    wall = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        for material in materials:
+            for scale in scales:
+                for controller in controllers:
+                    for target in targets:
+                        for k in range(args.trials):
+                            seed = args.seed + k
+                            r = one_pour(material, controller, scale, target, seed, Path(tmp))
+                            results.append(r)
+                            print(f"  {material} {controller} {scale} {target:g} g seed {seed}: poured {r['poured_g']:.2f} g "
+                                  f"({r['error_g']:+.2f}) in {r['time_s']:.1f} s", file=sys.stderr, flush=True)
+    rows = summarise(results)
+    print_table(rows, results)
+    print(f"\n{len(results)} pours, seeds {args.seed}..{args.seed + args.trials - 1}, wall {time.time() - wall:.0f} s")
+    if args.png:
+        plot(rows, args.png)
+        print(f"figure: {args.png}")
+    if args.json:
+        args.json.write_text(json.dumps({"results": results}, indent=1) + "\n", encoding="utf-8")
+        print(f"json: {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
