@@ -191,3 +191,12 @@ def test_scene_is_expressed_in_the_robot_base_frame(lab):
     world = CollisionWorld.from_lab(robot, moved)
     np.testing.assert_allclose(world.pose("hotplate")[:3, 3],
                                CollisionWorld.from_lab(robot, lab).pose("hotplate")[:3, 3] - [0.1, -0.05, 0.0])
+
+
+def test_repeated_checks_do_not_accumulate_contacts(lab):
+    robot = load_robot("panda7")
+    world = CollisionWorld.from_lab(robot, lab)
+    q = _low_configuration(robot)
+    for _ in range(50):
+        assert world.in_collision(q)
+    assert len(CollisionWorld._result.contacts) == 0

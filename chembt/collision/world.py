@@ -92,6 +92,26 @@ class Attached:
     allowed_links: tuple
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """Everything one check reads, built together so that a check never sees half an update."""
+
+    margin: float
+    margin_row: np.ndarray
+    scene_names: list
+    scene_objs: list
+    scene_box: np.ndarray
+    scene_mask: np.ndarray
+    rows: list
+    held_geometry: tuple | None
+    pair_a: np.ndarray
+    pair_b: np.ndarray
+    pair_list: list
+    row_joint: np.ndarray
+    row_T: np.ndarray
+    row_half: np.ndarray
+
+
 class CollisionWorld:
     """The robot against itself, its held object and the scene, checked with python-fcl."""
 
@@ -114,6 +134,8 @@ class CollisionWorld:
         self._attached: Attached | None = None
         self._allowed: set[frozenset] = {frozenset(("panda_link0", "table"))}
         self._local = threading.local()
+        self._plan: _Plan | None = None
+        self._plan_lock = threading.Lock()
         self._self_pairs = self._default_self_pairs()
         self._dirty = True
         if lab is not None:
@@ -332,13 +354,15 @@ class CollisionWorld:
         margin, self._margin = self._margin, SAMPLE_CLEARANCE_M
         rng = np.random.default_rng(0)
         try:
+            self._self_pairs = unseen
+            self._rebuild()
             for _ in range(SELF_SAMPLES):
-                self._self_pairs = unseen
-                self._rebuild()
                 found = {(index[a], index[b]) for a, b in self.contacts(self.robot.random_configuration(rng))}
                 if found:
                     seen += [pair for pair in unseen if pair in found]
                     unseen = [pair for pair in unseen if pair not in found]
+                    self._self_pairs = unseen
+                    self._rebuild()
         finally:
             self._margin = margin
         kept = sorted(seen)
@@ -359,87 +383,106 @@ class CollisionWorld:
                              + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()).hexdigest()[:16]
         return urdf.with_name(f"{urdf.stem}-self-pairs-{key}.json")
 
-    def _rebuild(self) -> None:
-        """Arrays of what to check, after the scene, the held object or the allowed set changed."""
-        names = list(self._scene)
-        self._scene_names = names
-        self._scene_objs = [self._scene[n].obj for n in names]
-        lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - self._margin
-        hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + self._margin
-        # a robot box [lo, -hi, 0, 0] overlaps a scene box when it is <= [hi, -lo, 0, 0] in every entry
-        self._scene_box = np.concatenate([hi, -lo, np.zeros((len(names), 2))], axis=1)
-        self._margin_row = np.array([self._margin] * 6 + [0.0, 0.0])
-        held = self._attached
-        rows = self.link_names + ([ATTACHED] if held else [])
-        self._rows = rows
-        mask = np.ones((len(rows), len(names)), dtype=bool)
-        for g, row in enumerate(rows):
-            for s, name in enumerate(names):
-                if self._is_allowed(row, name, True):
-                    mask[g, s] = False
-        self._scene_mask = mask
-        self_pairs = list(self._self_pairs) if self._self_collision else []
-        row_joint, row_T, half = list(self._joint_of), list(self._T_joint_shape), list(self._half)
-        if held is not None:
-            g = len(self.link_names)
-            for i, link in enumerate(self.link_names):
-                if link not in held.allowed_links and not self._is_allowed(ATTACHED, link, False):
-                    self_pairs.append((i, g))
-            frame = self.robot.model.frames[self.robot.frame_id(held.frame)]
-            row_joint.append(frame.parentJoint)
-            row_T.append(frame.placement.homogeneous @ held.T_frame_object)
-            half.append(_half_extents(held.kind, held.dims))
-        pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
-        self._pairs, self._pair_a, self._pair_b = pairs, pairs[:, 0].copy(), pairs[:, 1].copy()
-        self._pair_list = [tuple(p) for p in pairs.tolist()]
-        self._row_joint = np.array(row_joint)
-        self._row_T = np.array(row_T)
-        self._row_half = np.array(half)[:, :, None]
-        self._dirty = False
+    def _rebuild(self) -> "_Plan":
+        """What to check, rebuilt after the scene, the held object or the allowed set changed.
 
-    def _robot_objects(self) -> list[fcl.CollisionObject]:
+        The plan is made whole and then swapped in with one assignment, so a thread that is
+        checking meanwhile keeps using the previous one.
+        """
+        with self._plan_lock:
+            self._dirty = False
+            names = list(self._scene)
+            margin = self._margin
+            lo = np.array([self._scene[n].lo for n in names]).reshape(-1, 3) - margin
+            hi = np.array([self._scene[n].hi for n in names]).reshape(-1, 3) + margin
+            held = self._attached
+            rows = self.link_names + ([ATTACHED] if held else [])
+            mask = np.ones((len(rows), len(names)), dtype=bool)
+            for g, row in enumerate(rows):
+                for s, name in enumerate(names):
+                    if self._is_allowed(row, name, True):
+                        mask[g, s] = False
+            self_pairs = list(self._self_pairs) if self._self_collision else []
+            row_joint, row_T, half = list(self._joint_of), list(self._T_joint_shape), list(self._half)
+            if held is not None:
+                g = len(self.link_names)
+                for i, link in enumerate(self.link_names):
+                    if link not in held.allowed_links and not self._is_allowed(ATTACHED, link, False):
+                        self_pairs.append((i, g))
+                frame = self.robot.model.frames[self.robot.frame_id(held.frame)]
+                row_joint.append(frame.parentJoint)
+                row_T.append(frame.placement.homogeneous @ held.T_frame_object)
+                half.append(_half_extents(held.kind, held.dims))
+            pairs = np.array(self_pairs, dtype=int).reshape(-1, 2)
+            plan = _Plan(
+                margin=margin,
+                margin_row=np.array([margin] * 6 + [0.0, 0.0]),
+                scene_names=names,
+                scene_objs=[self._scene[n].obj for n in names],
+                # a robot box [lo, -hi, 0, 0] overlaps a scene box when it is <= [hi, -lo, 0, 0] in every entry
+                scene_box=np.concatenate([hi, -lo, np.zeros((len(names), 2))], axis=1),
+                scene_mask=mask,
+                rows=rows,
+                held_geometry=None if held is None else (held.kind, held.dims),
+                pair_a=pairs[:, 0].copy(),
+                pair_b=pairs[:, 1].copy(),
+                pair_list=[tuple(p) for p in pairs.tolist()],
+                row_joint=np.array(row_joint),
+                row_T=np.array(row_T),
+                row_half=np.array(half)[:, :, None],
+            )
+            self._plan = plan
+            return plan
+
+    def _current(self) -> "_Plan":
+        plan = self._plan
+        if self._dirty or plan is None:
+            plan = self._rebuild()
+        return plan
+
+    def _robot_objects(self, plan: "_Plan") -> list[fcl.CollisionObject]:
         """This thread's fcl objects for the robot's shapes (their transforms are set per check)."""
         objs = getattr(self._local, "objs", None)
         if objs is None:
             objs = [fcl.CollisionObject(_shape_geometry(s), fcl.Transform()) for s in self._shapes]
             self._local.objs = objs
-        held = self._attached
-        if held is not None:
-            key = (held.kind, held.dims)
-            if getattr(self._local, "held_key", None) != key:
-                self._local.held_obj = fcl.CollisionObject(_fcl_geometry(held.kind, held.dims), fcl.Transform())
-                self._local.held_key = key
+        if plan.held_geometry is not None:
+            if getattr(self._local, "held_key", None) != plan.held_geometry:
+                self._local.held_obj = fcl.CollisionObject(_fcl_geometry(*plan.held_geometry), fcl.Transform())
+                self._local.held_key = plan.held_geometry
             return objs + [self._local.held_obj]
         return objs
 
-    def _robot_transforms(self, q) -> np.ndarray:
+    def _robot_transforms(self, q, plan: "_Plan") -> np.ndarray:
         """World poses (G, 4, 4) of the robot's shapes, plus the held object's last."""
         robot = self.robot
         data = robot._data()
         pin.forwardKinematics(robot.model, data, robot._q(q))
         # tolist() then .homogeneous is ~3x faster than indexing data.oMi joint by joint
         joints = np.array([M.homogeneous for M in data.oMi.tolist()])
-        return joints[self._row_joint] @ self._row_T
+        return joints[plan.row_joint] @ plan.row_T
 
+    # one request and result for every call (making them costs more than the test itself);
+    # collide() returns this call's contact count, and appends contacts to the result, which
+    # are dropped again so that it does not grow
     _request = fcl.CollisionRequest()
-    _result = fcl.CollisionResult()  # collide() returns this call's contact count; the result is not read
+    _result = fcl.CollisionResult()
 
-    def _narrow(self, a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
+    def _narrow(self, a: fcl.CollisionObject, b: fcl.CollisionObject, margin: float) -> bool:
         if fcl.collide(a, b, self._request, self._result):
+            del self._result.contacts[:]
             return True
-        if self._margin > 0:
-            d = fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())
-            return d < self._margin
+        if margin > 0:
+            return fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()) < margin
         return False
 
     # -- queries ---------------------------------------------------------------------------
     def contacts(self, q, first: bool = False) -> list[tuple[str, str]]:
         """The pairs (robot link or "attached", scene object or link) in contact (within the margin) at q."""
-        if self._dirty:
-            self._rebuild()
-        W = self._robot_transforms(q)
+        plan = self._current()
+        W = self._robot_transforms(q, plan)
         R, centre = W[:, :3, :3], W[:, :3, 3]
-        ext = (np.abs(R) @ self._row_half)[:, :, 0]
+        ext = (np.abs(R) @ plan.row_half)[:, :, 0]
         lo, hi = centre - ext, centre + ext
         # boxes as 8 entries [lo, -hi, 0, 0]: "a > b" in no entry (the 8 bools read as one
         # uint64 equal to 0) means the boxes overlap; this is several numpy calls cheaper
@@ -447,29 +490,28 @@ class CollisionWorld:
         box[:, :3] = lo
         box[:, 3:6] = -hi
         candidates = []
-        n_scene = len(self._scene_names)
+        n_scene = len(plan.scene_names)
         if n_scene:
-            apart = (box[:, None, :] > self._scene_box[None]).view(np.uint64)[:, :, 0]
-            hits = np.flatnonzero((apart == 0) & self._scene_mask).tolist()
+            apart = (box[:, None, :] > plan.scene_box[None]).view(np.uint64)[:, :, 0]
+            hits = np.flatnonzero((apart == 0) & plan.scene_mask).tolist()
             candidates = [(i // n_scene, i % n_scene, True) for i in hits]
-        if len(self._pairs):
+        if plan.pair_list:
             other = np.zeros((len(W), 8))  # [hi, -lo, 0, 0]
             other[:, :3] = hi
             other[:, 3:6] = -lo
-            grown = box[self._pair_a]
-            if self._margin > 0:
-                grown -= self._margin_row
-            apart = (grown > other[self._pair_b]).view(np.uint64)[:, 0]
+            grown = box[plan.pair_a]
+            if plan.margin > 0:
+                grown -= plan.margin_row
+            apart = (grown > other[plan.pair_b]).view(np.uint64)[:, 0]
             near = np.flatnonzero(apart == 0).tolist()
             if near:
-                pairs = self._pair_list
-                candidates += [(*pairs[i], False) for i in near]
+                candidates += [(*plan.pair_list[i], False) for i in near]
         if not candidates:
             return []
-        objs = self._robot_objects()
+        objs = self._robot_objects(plan)
         placed = set()
         found = []
-        rows = self._rows
+        rows = plan.rows
         for a, b, with_scene in candidates:
             for g in (a,) if with_scene else (a, b):
                 if g not in placed:
@@ -477,10 +519,10 @@ class CollisionWorld:
                     objs[g].setTranslation(centre[g])
                     placed.add(g)
             if with_scene:
-                hit = self._narrow(objs[a], self._scene_objs[b])
-                pair = (rows[a], self._scene_names[b])
+                hit = self._narrow(objs[a], plan.scene_objs[b], plan.margin)
+                pair = (rows[a], plan.scene_names[b])
             else:
-                hit = self._narrow(objs[a], objs[b])
+                hit = self._narrow(objs[a], objs[b], plan.margin)
                 pair = (rows[a], rows[b])
             if hit:
                 found.append(pair)
@@ -498,19 +540,18 @@ class CollisionWorld:
 
     def distance(self, q) -> float:
         """Smallest distance (m) between any checked pair at q; 0.0 when something touches."""
-        if self._dirty:
-            self._rebuild()
-        W = self._robot_transforms(q)
-        objs = self._robot_objects()
+        plan = self._current()
+        W = self._robot_transforms(q, plan)
+        objs = self._robot_objects(plan)
         for g in range(len(W)):
             objs[g].setRotation(W[g, :3, :3])
             objs[g].setTranslation(W[g, :3, 3])
         best = np.inf
         for g in range(len(W)):
-            for s, other in enumerate(self._scene_objs):
-                if self._scene_mask[g, s]:
+            for s, other in enumerate(plan.scene_objs):
+                if plan.scene_mask[g, s]:
                     best = min(best, self._pair_distance(objs[g], other))
-        for i, k in self._pairs.tolist():
+        for i, k in plan.pair_list:
             best = min(best, self._pair_distance(objs[i], objs[k]))
         return float(best)
 
