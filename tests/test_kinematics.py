@@ -146,6 +146,12 @@ def test_bad_ik_arguments_are_refused(robot):
         robot.ik(np.eye(4), objective="fastest")
     with pytest.raises(ValueError, match="n_solutions"):
         robot.ik(np.eye(4), n_solutions=0)
+    with pytest.raises(ValueError, match="NaN"):
+        robot.ik(np.full((4, 4), np.nan))
+    with pytest.raises(ValueError, match="not a rotation matrix"):
+        robot.ik(np.diag([1.0, 1.0, 2.0, 1.0]))
+    with pytest.raises(ValueError, match=f"{robot.dof} joints"):
+        robot.ik(robot.fk(robot.home), q_seed=[0.0, 0.0])
 
 
 def test_upright_transport_goals_with_manipulability():

@@ -74,6 +74,11 @@ class IKProblem:
         self.target = np.asarray(target, dtype=float)
         if self.target.shape != (4, 4):
             raise ValueError(f"IK target must be a 4x4 homogeneous transform, got shape {self.target.shape}")
+        if not np.all(np.isfinite(self.target)):
+            raise ValueError("IK target holds NaN or infinite values")
+        R = self.target[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError("IK target's rotation is not a rotation matrix (orthonormal, determinant +1)")
         self.tool = None if tool is None else np.asarray(tool, dtype=float)
         self.upright = upright_tolerance
         self.lower = robot.lower
@@ -230,7 +235,7 @@ def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, 
     wanted = n_solutions if objective == "pose" else max(n_solutions, 4)
     seeds = []
     if q_seed is not None:
-        seeds.append(np.clip(np.asarray(q_seed, dtype=float), robot.lower, robot.upper))
+        seeds.append(np.clip(robot._q(q_seed), robot.lower, robot.upper))
     seeds.append(robot.home.copy())
     deadline = time.perf_counter() + timeout
     solutions: list[np.ndarray] = []
