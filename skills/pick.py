@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.following import Follower, TrackingError, reversed_trajectory
+from chembt.bt.following import Follower, TrackingError, concatenate, joint_line, reversed_trajectory
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 
@@ -112,22 +112,74 @@ class Pick(MotionSkill):
             return "move2"
         return "before"
 
-    def replan_goal(self, attribute: str):
-        """The grasp configuration moved with the vessel (rigidly) when perception saw it move."""
-        believed = _believed(self.context, self.args["vessel"])
-        robot = self.context.robot
-        if attribute != "trajectory" or self.trajectory is None or robot is None or believed is None or self.planned_pose is None:
-            return None
-        if np.allclose(believed, self.planned_pose, atol=1e-6):
-            return None
-        q_goal = self.trajectory.positions[-1]
-        tcp = robot.fk(q_goal, "tcp")
-        target = believed @ np.linalg.inv(self.planned_pose) @ tcp
-        solutions = robot.ik(target, "tcp", q_seed=q_goal, n_solutions=1)
-        if not solutions:
-            return None
-        self.planned_pose = believed
-        return solutions[0]
+    def _replan(self, attribute: str, reason: str) -> bool:
+        if attribute != "trajectory":
+            return super()._replan(attribute, reason)
+        ok, message = self._replan_approach()
+        self.event("replan", reason=reason, ok=ok, message=message, which=attribute)
+        if not ok:
+            self.feedback_message = message
+        return ok
+
+    def _replan_approach(self) -> tuple[bool, str]:
+        """A new way to the grasp: free motion to the pre-grasp, then the straight approach.
+
+        When perception saw the vessel somewhere else than the plan assumed, the pre-grasp,
+        grasp and lift configurations move with it (the same grasp on the vessel where it
+        is now, by IK seeded with the planned ones) and the planner's scene is updated.
+        """
+        from chembt.motion.timing import TimingError, time_path
+
+        robot, planner, vessel = self.context.robot, self.context.planner, self.args["vessel"]
+        if self.trajectory is None:
+            return False, "no approach to replan"
+        if planner is None or robot is None:
+            return False, "no motion planner in this run"
+        q_pre, q_grasp = self.trajectory.positions[0].copy(), self.trajectory.positions[-1].copy()
+        q_lift = None if self.second is None else self.second.positions[-1].copy()
+        believed = _believed(self.context, vessel)
+        moved = believed is not None and self.planned_pose is not None and not np.allclose(believed, self.planned_pose, atol=1e-6)
+        if moved:
+            shift = believed @ np.linalg.inv(self.planned_pose)
+            moved_qs = []
+            for q in (q_pre, q_grasp, q_lift):
+                if q is None:
+                    moved_qs.append(None)
+                    continue
+                solutions = robot.ik(shift @ robot.fk(q, "tcp"), "tcp", q_seed=q, n_solutions=1)
+                if not solutions:
+                    return False, f"no IK for the grasp of {vessel} where it is now"
+                moved_qs.append(np.asarray(solutions[0], dtype=float))
+            q_pre, q_grasp, q_lift = moved_qs
+            world = getattr(planner, "world", None)
+            if world is not None and vessel in world.names():
+                lab_vessel = self.context.lab.vessels[vessel]
+                centre = believed.copy()
+                centre[:3, 3] = believed[:3, :3] @ np.array([0.0, 0.0, lab_vessel.height_m / 2]) + believed[:3, 3]
+                world.set_pose(vessel, centre)
+                planner.scene_changed()
+        q_now = np.asarray(self.backend.arm.joint_state().positions, dtype=float)
+        meta = dict(self.trajectory.meta, replanned=True)
+        try:
+            approach = time_path(robot, joint_line(q_pre, q_grasp), meta=meta)
+            lift = None
+            if q_lift is not None and moved:
+                lift = time_path(robot, joint_line(q_grasp, q_lift), carrying_liquid=bool(self.second.meta.get("carrying_liquid", False)),
+                                 meta=dict(self.second.meta, replanned=True))
+        except TimingError as exc:
+            return False, f"could not time the new approach: {exc}"
+        if np.max(np.abs(q_now - q_pre)) > 1e-3:
+            result = planner.plan_to_config(q_now, q_pre, constrained=False)
+            if not result.ok:
+                return False, f"no way to the pre-grasp of {vessel} ({getattr(result.reason, 'value', result.reason)}): {result.message}"
+            approach = concatenate(result.trajectory, approach)
+        self.trajectory = approach
+        if lift is not None:
+            self.second = lift
+        if moved:
+            self.planned_pose = believed
+        self.follower = None
+        return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
 
 
 def _pose_of(data):

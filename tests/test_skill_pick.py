@@ -108,3 +108,4 @@ def test_a_pick_that_holds_only_retries_its_lift(skill_context, skill_runner):
             break
     assert pick.status.name == "FAILURE" and pick.reached == "after" and backend.gripper.holding()
     assert pick.resume_phase() == "move2"  # a Retry would redo the lift, not reopen the hand
+

@@ -164,6 +164,10 @@ class RefineBeforeGrasp(_RunDecorator):
         return self.decorated.status
 
     def _believed_pose(self):
+        for skill in leaves(self.decorated):  # the pose the grasp was planned for
+            planned = getattr(skill, "planned_pose", None)
+            if planned is not None:
+                return np.asarray(planned, dtype=float)
         poses = self.context.options.setdefault("vessel_poses", {})
         if self.vessel in poses:
             return poses[self.vessel]

@@ -66,6 +66,23 @@ def reversed_trajectory(trajectory: Trajectory) -> Trajectory:
                       -trajectory.velocities[::-1].copy(), dict(trajectory.meta, reversed=True))
 
 
+def joint_line(q_a, q_b, step_rad: float = 0.01) -> np.ndarray:
+    """States on the straight joint-space segment from q_a to q_b (for short approaches and lifts)."""
+    q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+    n = max(2, int(np.ceil(np.max(np.abs(q_b - q_a)) / step_rad)) + 1)
+    return np.linspace(q_a, q_b, n)
+
+
+def concatenate(first: Trajectory, second: Trajectory) -> Trajectory:
+    """``first`` then ``second`` (which starts where ``first`` ends, both at rest there)."""
+    if first.dt != second.dt or list(first.joint_names) != list(second.joint_names):
+        raise ValueError("trajectories to join must share joints and period")
+    if np.max(np.abs(first.positions[-1] - second.positions[0])) > START_TOLERANCE_RAD:
+        raise ValueError("the second trajectory does not start where the first ends")
+    return Trajectory(list(first.joint_names), first.dt, np.vstack([first.positions, second.positions[1:]]),
+                      np.vstack([first.velocities, second.velocities[1:]]), dict(second.meta, joined=True))
+
+
 def starts_here(arm, trajectory: Trajectory) -> bool:
     q = np.asarray(arm.joint_state().positions, dtype=float)
     return bool(np.max(np.abs(q - trajectory.positions[0])) <= START_TOLERANCE_RAD)
