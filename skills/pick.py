@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.following import Follower, TrackingError, concatenate, joint_line, reversed_trajectory
+from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, joint_line, reversed_trajectory
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 
@@ -73,6 +73,7 @@ class Pick(MotionSkill):
             return Status.RUNNING
         if gripper.holding():
             self.write("/holding", vessel)
+            attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
             self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
             self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
             return Status.SUCCESS

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
+from chembt.bt.following import detach_held
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 from skills.pick import GRASP_PARAMETERS
@@ -58,6 +59,7 @@ class Place(MotionSkill):
             self.feedback_message = f"{self.args['vessel']} still held after opening"
             return Status.FAILURE
         self.write("/holding", None)
+        detach_held(self.context)
         self.event("released", vessel=self.args["vessel"])
         self.feedback_message = f"placed {self.args['vessel']}"
         return Status.SUCCESS

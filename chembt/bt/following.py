@@ -111,3 +111,26 @@ def replan_trajectory(context, trajectory: Trajectory, goal: np.ndarray | None =
     if not result.ok:
         return None, f"replanning failed ({getattr(result.reason, 'value', result.reason)}): {result.message}"
     return result.trajectory, "replanned"
+
+
+def attach_held(context, vessel_id: str, grasp: dict | None = None) -> None:
+    """Tell the planner's collision world that the hand now holds ``vessel_id`` (replans avoid with it)."""
+    world = getattr(context.planner, "world", None)
+    lab = context.lab
+    if world is None or lab is None or vessel_id not in lab.vessels or getattr(world, "attached", None):
+        return
+    from chembt.robots import side_grasp
+
+    vessel = lab.vessels[vessel_id]
+    height = float((grasp or {}).get("height_m", 0.5 * vessel.height_m))
+    world.attach_vessel(vessel, side_grasp(vessel.radius_m, height))
+    context.planner.scene_changed()
+
+
+def detach_held(context) -> None:
+    """The hand let go: the vessel stays in the planner's world where the arm put it."""
+    world = getattr(context.planner, "world", None)
+    if world is None or not getattr(world, "attached", None):
+        return
+    world.detach(np.asarray(context.backend.arm.joint_state().positions, dtype=float))
+    context.planner.scene_changed()
