@@ -12,7 +12,8 @@ Objectives:
 * ``"pose"``: reach the pose exactly; solutions ordered by their distance to the seed.
 * ``"manipulability"``: reach the pose, then climb Yoshikawa's manipulability
   ``sqrt(det(J J^T))`` in the task's null space (the self-motion of the redundant arm),
-  keeping the pose; solutions ordered best first. The paper uses this for transport moves.
+  keeping the pose, for as long as the timeout allows; solutions ordered best first. The
+  paper uses this for transport moves.
 * ``upright_tolerance=t``: the target's z axis is the direction the frame's z axis must
   point in (a vessel's up axis, vertical), its yaw about that axis is free, and the
   position is exact. The solver drives the tilt to zero (five task rows: position and
@@ -194,11 +195,13 @@ class IKProblem:
             grad[i] = (self.manipulability(dq) - w0) / h
         return grad
 
-    def raise_manipulability(self, q, iterations=15):
-        """Gradient ascent on manipulability projected into the task's null space."""
+    def raise_manipulability(self, q, iterations=15, deadline=math.inf):
+        """Gradient ascent on manipulability projected into the task's null space (until ``deadline``)."""
         w = self.manipulability(q)
         alpha = 0.3
         for _ in range(iterations):
+            if time.perf_counter() > deadline:
+                break
             R, p, J = self.pose_and_jacobian(q)
             _, Jt, _, _ = self.error(R, p, J)
             grad = self.manipulability_gradient(q, w)
@@ -253,7 +256,11 @@ def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, 
         if all(np.linalg.norm(q - s) > DISTINCT_RAD for s in solutions):
             solutions.append(q)
     if objective == "manipulability":
-        scored = [problem.raise_manipulability(q) for q in solutions]
+        # the climb shares the timeout: each candidate gets an equal part of what is left
+        scored = []
+        for k, q in enumerate(solutions):
+            share = max(deadline - time.perf_counter(), 0.0) / (len(solutions) - k)
+            scored.append(problem.raise_manipulability(q, deadline=time.perf_counter() + share))
         scored.sort(key=lambda item: -item[1])
         unique: list[np.ndarray] = []
         for q, _ in scored:
