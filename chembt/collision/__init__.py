@@ -19,7 +19,8 @@ What is in it:
 
 * the robot's links as convex pieces, the convex hulls of their collision meshes (what
   pybullet collides too; :mod:`chembt.collision.geometry`), placed by pinocchio's forward
-  kinematics, each with a bounding box for the broad phase;
+  kinematics, each with a bounding box for the broad phase; the fingers stand fully open
+  (``robot.finger_position``, 0.04 m each), the widest they get, so a closed grip is covered;
 * the held object, hung from the TCP, with contact against the hand and fingers holding
   it ignored;
 * the scene from a lab layout: the table as a box whose top is z = 0 (the robot's base
