@@ -153,7 +153,7 @@ class Pick(MotionSkill):
                 moved_qs.append(np.asarray(solutions[0], dtype=float))
             q_pre, q_grasp, q_lift = moved_qs
             world = getattr(planner, "world", None)
-            if world is not None and vessel in world.names():
+            if world is not None and vessel in world.names:
                 lab_vessel = self.context.lab.vessels[vessel]
                 centre = believed.copy()
                 centre[:3, 3] = believed[:3, :3] @ np.array([0.0, 0.0, lab_vessel.height_m / 2]) + believed[:3, 3]

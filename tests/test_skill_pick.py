@@ -64,7 +64,7 @@ def test_pick_carry_place_on_the_simulator(skill_context, skill_runner, sim_back
     root = compile_plan(plan, skill_context)
     outcome = Executive(root, skill_context, SimClock(sim_backend), RunRecord(None), view=Watch()).run()
     assert outcome.outcome == "done", outcome.reason
-    assert "nacl_beaker" in attached and attached[-1] is None and "nacl_beaker" in planner.world.names()
+    assert "nacl_beaker" in attached and attached[-1] is None and "nacl_beaker" in planner.world.names
     assert truth.held_vessel() is None
     assert np.linalg.norm(truth.vessel_pose("nacl_beaker")[:3, 3] - start[:3, 3]) < 0.01  # set down where it was
     assert outcome.sim_time_s == pytest.approx(3 + 2 + 1.5 + 1 + 1 + 1.5 + 2, abs=2.5)  # motions plus gripper time
