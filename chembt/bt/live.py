@@ -77,6 +77,7 @@ class PlainProgress:
             loop = getattr(node.parent, "parent", None)
             if getattr(loop, "until", None) is node:
                 word = "condition met" if status == Status.SUCCESS else "condition not met yet"
+                word += f" (round {loop.iteration} of at most {loop.max_iterations})"
             self._line(t, f"  {node.name}: {word}{message}")
         elif not isinstance(node, Skill) and status == Status.RUNNING and node.feedback_message and type(node).__name__ in ("Retry", "RepeatUntil"):
             self._line(t, f"  {node.name}: {node.feedback_message}")
@@ -103,12 +104,12 @@ class LiveView:
 
     refresh_hz = 8.0
 
-    def __init__(self, root, stream=None):
+    def __init__(self, root, stream=None, console=None):
         from rich.console import Console
         from rich.live import Live
 
         self.root = root
-        self.console = Console(file=stream if stream is not None else sys.stdout)
+        self.console = console or Console(file=stream if stream is not None else sys.stdout)
         self.live = Live(console=self.console, auto_refresh=False, transient=False)
         self._last = 0.0
         self.sim_time = 0.0
