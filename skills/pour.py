@@ -46,7 +46,9 @@ class Pour(Skill):
             "target_g": Param("mass", "the mass to pour", default=None, minimum=0.0, maximum=2000.0),
             "target_ml": Param("volume", "the volume to pour (converted with the reagent's density)", default=None,
                                minimum=0.0, maximum=2000.0),
-            "increment_from": Param("text", "blackboard key that, when set, holds the mass (g) to pour instead", default=None),
+            "increment_from": Param("text", "blackboard key that, when set, holds the mass (g) to pour instead "
+                                    "(default: the solubility procedure's next increment, when it is for this target and reagent)",
+                                    default=None),
             "scale": Param("device", "the scale under the target (default: the device the target stands on)", default=None),
             "controller": Param("text", "pouring controller", default="shaping", choices=CONTROLLERS),
             "pour_direction": Param("number", "sign of the wrist velocity that tilts the lip down (planner data)", default=1.0),
@@ -62,8 +64,8 @@ class Pour(Skill):
             "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
         },
         requires=("arm",),
-        reads=("/fill",),
-        writes=("/fill", "/pours/last", "/results/poured_g"),
+        reads=("/fill", "/procedure/next_increment", "/pours/total"),
+        writes=("/fill", "/pours/last", "/pours/total", "/results/poured_g"),
         pddl_action="pour",
     )
 
@@ -118,6 +120,10 @@ class Pour(Skill):
             value = self.read(key)
             if value is not None:
                 return float(value)
+        planned = self.read("/procedure/next_increment")
+        if (planned and planned.get("vessel") == self.target_vessel.id and planned.get("reagent")
+                and substance(planned["reagent"]).name == self.reagent.name):
+            return float(planned["g"])
         if self.args["target_g"] is not None:
             return float(self.args["target_g"])
         if self.args["target_ml"] is not None:
@@ -231,6 +237,9 @@ class Pour(Skill):
                   "target_g": self.mass_g, "reading_g": poured, "time_s": self.elapsed(),
                   "scale": self.scale_device.device_id, "controller": self.args["controller"]}
         self.write("/pours/last", record)
+        totals = dict(self.read("/pours/total") or {})
+        totals[(self.target_vessel.id, self.reagent.name)] = totals.get((self.target_vessel.id, self.reagent.name), 0.0) + poured
+        self.write("/pours/total", totals)
         self.result("poured_g", round(poured, 3))
         self.event("pour_done", **record)
         if getattr(self, "_timed_out", False):

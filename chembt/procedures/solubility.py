@@ -1,0 +1,192 @@
+"""The solubility procedure: water in increments until the solute dissolves, and the result.
+
+The paper adds fixed 10 g increments and reports solute / water x 100 at the first
+observation that stops changing, so its resolution error is up to one increment (and the
+increment after dissolution is counted too). This policy does better on three counts:
+
+* Increments adapt. A chemist starts from what the handbook says: with an expected
+  solubility (``expected_g_per_100g``, e.g. chembt.chemistry's table at the bench's
+  temperature) the first increment is ``prior_fraction`` of the water that would dissolve
+  the solute, and the rest comes in steps of ``fine_fraction`` of the water so far, so
+  the answer is measured, not assumed, as long as the truth is within the prior's
+  margin. Without a prior the increments start small relative to the solute, grow
+  geometrically while the turbidity stays saturated, and shrink to the fine steps once
+  the turbidity's drop says the solution is close to clear (a little undissolved solid
+  clouds the liquid strongly; the turbidity only falls near the end).
+* Dissolution is decided the paper's way (successive observations after stirring change
+  by less than a threshold), but only on a plateau well below the turbid level, so that
+  the flat readings of a saturated, milky slurry are not mistaken for a clear solution.
+* The water is what the balance under the water beaker says left it (weighed by
+  difference, 0.01 g), and the answer lies between the water of the last turbid
+  observation and that of the first clear one: the midpoint halves the resolution error,
+  and the small final increments make that interval short.
+
+Solubility = solute / water x 100 at the measured temperature (g per 100 g water; for a
+hydrate such as alum, grams of hydrate per 100 g of added water, the paper's basis).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from chembt.errors import InputError
+
+
+@dataclass(frozen=True)
+class IncrementPolicy:
+    """How much water to add next."""
+
+    first_fraction: float = 0.1  # first increment, as a fraction of the solute's mass (the most soluble: ~0.2)
+    first_min_g: float = 1.0
+    first_max_g: float = 10.0  # the paper's fixed increment is the largest first one
+    growth: float = 1.5  # while the turbidity stays saturated
+    max_increment_g: float = 10.0
+    near_drop: float = 0.04  # relative drop from the most turbid observation that says "close"
+    fine_fraction: float = 0.03  # once close: this fraction of the water so far
+    very_near_drop: float = 0.25  # ... and half of it once the drop is this large
+    min_increment_g: float = 0.3  # what the pour can still deliver reliably
+    clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
+    prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
+    threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
+
+    def __post_init__(self) -> None:
+        if not 0 < self.threshold < 1:
+            raise ValueError("threshold must be a fraction between 0 and 1")
+        if self.min_increment_g <= 0 or self.growth < 1:
+            raise ValueError("increments must be positive and must not shrink while turbid")
+
+
+@dataclass
+class Observation:
+    water_g: float
+    turbidity: float
+    temperature_c: float | None = None
+
+
+@dataclass
+class SolubilityProcedure:
+    """The state of one solubility measurement: feed it each observation, ask for the next increment."""
+
+    solute: str
+    solute_g: float
+    policy: IncrementPolicy = field(default_factory=IncrementPolicy)
+    observations: list[Observation] = field(default_factory=list)
+    expected_g_per_100g: float | None = None
+    next_increment_g: float = 0.0
+    dissolved: bool = False
+    phase: str = "coarse"  # coarse -> fine -> done
+
+    def __post_init__(self) -> None:
+        if not (self.solute_g > 0 and math.isfinite(self.solute_g)):
+            raise InputError(f"solubility: the solute mass must be positive, got {self.solute_g!r} g")
+        p = self.policy
+        if self.expected_g_per_100g:
+            self.next_increment_g = p.prior_fraction * 100.0 * self.solute_g / self.expected_g_per_100g
+            self.phase = "fine"
+        else:
+            self.next_increment_g = min(max(p.first_fraction * self.solute_g, p.first_min_g), p.first_max_g)
+
+    # -- feeding it -------------------------------------------------------------------
+    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None) -> bool:
+        """One observation after stirring: total water added so far (g) and the turbidity. True once dissolved."""
+        if not (math.isfinite(water_g) and water_g >= 0):
+            raise InputError(f"solubility: water added must be a mass >= 0, got {water_g!r}")
+        if not math.isfinite(turbidity):
+            raise InputError(f"solubility: turbidity must be a number, got {turbidity!r}")
+        if self.observations and water_g < self.observations[-1].water_g - 0.05:
+            raise InputError(f"solubility: water went down from {self.observations[-1].water_g:.2f} g to {water_g:.2f} g "
+                             "(weighing by difference needs the beaker back on the balance)")
+        self.observations.append(Observation(float(water_g), float(turbidity), temperature_c))
+        self._decide()
+        return self.dissolved
+
+    @property
+    def peak_turbidity(self) -> float:
+        return max(o.turbidity for o in self.observations)
+
+    def drop(self) -> float:
+        """Relative drop of the latest turbidity below the most turbid one."""
+        peak = self.peak_turbidity
+        return (peak - self.observations[-1].turbidity) / max(abs(peak), 1e-9)
+
+    def relative_change(self) -> float | None:
+        if len(self.observations) < 2:
+            return None
+        a, b = self.observations[-2].turbidity, self.observations[-1].turbidity
+        return abs(b - a) / max(abs(a), 1e-9)
+
+    def _decide(self) -> None:
+        p = self.policy
+        drop = self.drop()
+        change = self.relative_change()
+        if change is not None and change < p.threshold and drop >= p.clear_drop and self.water_added_g > 0:
+            self.dissolved = True
+            self.phase = "done"
+            self.next_increment_g = 0.0
+            return
+        water = self.observations[-1].water_g
+        if self.phase == "coarse" and drop < p.near_drop:
+            if len(self.observations) > 1:
+                self.next_increment_g = min(self.next_increment_g * p.growth, p.max_increment_g)
+            return
+        self.phase = "fine"
+        fraction = p.fine_fraction * (0.5 if drop >= p.very_near_drop else 1.0)
+        self.next_increment_g = max(p.min_increment_g, fraction * water)
+
+    # -- the answer ---------------------------------------------------------------------
+    @property
+    def water_added_g(self) -> float:
+        return self.observations[-1].water_g if self.observations else 0.0
+
+    def water_to_dissolve_g(self) -> float:
+        """The water that just dissolves the solute: the midpoint of the interval it lies in."""
+        if not self.dissolved:
+            raise InputError("solubility: the solute has not dissolved yet")
+        clear_at = self._first_clear_index()
+        high = self.observations[clear_at].water_g
+        low = self.observations[clear_at - 1].water_g if clear_at > 0 else 0.0
+        return 0.5 * (low + high)
+
+    def _first_clear_index(self) -> int:
+        """The first observation of the final clear plateau."""
+        p = self.policy
+        obs = self.observations
+        i = len(obs) - 1
+        while i > 0 and abs(obs[i - 1].turbidity - obs[i].turbidity) / max(abs(obs[i - 1].turbidity), 1e-9) < p.threshold:
+            i -= 1
+        return i
+
+    def interval_g(self) -> tuple[float, float]:
+        """The water the answer lies between (last turbid, first clear)."""
+        i = self._first_clear_index()
+        return (self.observations[i - 1].water_g if i > 0 else 0.0, self.observations[i].water_g)
+
+    def temperature_c(self) -> float | None:
+        temps = [o.temperature_c for o in self.observations if o.temperature_c is not None]
+        return sum(temps[-2:]) / len(temps[-2:]) if temps else None
+
+    def result(self) -> dict:
+        """What the run reports: solubility (g per 100 g water) and how it was measured."""
+        water = self.water_to_dissolve_g()
+        low, high = self.interval_g()
+        return {
+            "solute": self.solute,
+            "solute_g": round(self.solute_g, 4),
+            "water_g": round(water, 4),
+            "water_interval_g": [round(low, 4), round(high, 4)],
+            "solubility_g_per_100g": round(solubility_g_per_100g(self.solute_g, water), 4),
+            "temperature_c": None if self.temperature_c() is None else round(self.temperature_c(), 2),
+            "increments": len(self.observations),
+        }
+
+
+def solubility_g_per_100g(solute_g: float, water_g: float) -> float:
+    """solute / water x 100."""
+    if water_g <= 0:
+        raise InputError(f"solubility: no water was added ({water_g:g} g)")
+    return 100.0 * solute_g / water_g
+
+
+def error_pct(measured: float, literature: float) -> float:
+    return 100.0 * abs(measured - literature) / literature

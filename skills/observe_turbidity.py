@@ -1,0 +1,247 @@
+"""observe_turbidity: look at the dish, measure its turbidity, and say whether the solute dissolved.
+
+The camera is above the dish (the planner's view configuration). After the stirring
+bubbles have gone (``settle_s``) the skill takes ``frames`` images, measures each
+(:mod:`chembt.perception.turbidity`: Hough dish, square region, mean HSV V) and averages
+them, then:
+
+* ``procedure="solubility"`` (the loop's condition): weighs the water added so far by
+  difference on the balance under the water beaker, feeds the observation to the
+  :class:`~chembt.procedures.SolubilityProcedure` on the blackboard, sets the next water
+  increment for the pour skill (``/procedure/next_increment``) and succeeds once the
+  solute has dissolved, writing the solubility to the results; otherwise it fails (one
+  more round of the loop);
+* ``procedure="recrystallisation"``: feeds the observation to the recrystallisation
+  monitor (``phase`` says heating, hot or cooling) and succeeds (with ``until`` set, only
+  once dissolved hot or crystals were seen while cooling);
+* ``procedure="none"``: the paper's rule alone, succeeding when the relative change from
+  the previous observation is below ``threshold``.
+
+Every value goes to the run record, and each image too when the record has a folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from py_trees.common import Status
+
+from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.chemistry import solubility_g_per_100g, substance
+from chembt.errors import DeviceError, InputError
+from chembt.perception.turbidity import measure_turbidity
+from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure
+from skills.weigh import read_stable
+
+FRAME_PERIOD_S = 0.2
+PROCEDURES = ("solubility", "recrystallisation", "none")
+
+
+class ObserveTurbidity(Skill):
+    manifest = SkillManifest(
+        name="observe_turbidity",
+        description="measure the dish's turbidity from the camera; succeed once dissolved",
+        parameters={
+            "vessel": Param("vessel", "the dish looked at"),
+            "q": Param("json", "the view configuration (planner data)", default=None),
+            "threshold": Param("number", "relative change between observations that means dissolved", default=0.02,
+                               minimum=1e-4, maximum=0.5),
+            "frames": Param("integer", "images averaged per observation", default=3, minimum=1, maximum=50),
+            "settle_s": Param("time", "wait for the stirring bubbles to go", default=3.0, minimum=0.0),
+            "procedure": Param("text", "what the observation is for", default="solubility", choices=PROCEDURES),
+            "phase": Param("text", "recrystallisation: heating, hot or cooling", default="hot"),
+            "until": Param("text", "recrystallisation: succeed only once 'dissolved' or 'crystals'", default=None),
+            "solute": Param("text", "the solute (default: the solid in the dish per the layout)", default=None),
+            "solute_g": Param("mass", "the solute's mass (default: what was poured, else the layout's)", default=None,
+                              minimum=0.0),
+            "water_source": Param("vessel", "the water beaker weighed by difference", default=None),
+            "balance": Param("device", "the balance under the water beaker (default: the lab's)", default=None),
+            "settle_weight_s": Param("time", "longest wait for a stable balance reading", default=10.0, minimum=0.2),
+            "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
+        },
+        requires=("camera",),
+        reads=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/weights", "/pours/total",
+               "/pours/last", "/turbidity/history"),
+        writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment",
+                "/procedure/weights", "/turbidity/history", "/results/turbidity", "/results/solubility_g_per_100g",
+                "/results/temperature_c", "/results/solubility", "/results/recrystallisation", "/results/dissolved"),
+        pddl_action="observe_turbidity",
+    )
+
+    def initialise(self) -> None:
+        self.stage = "settle"
+        self.stage_at = self.now()
+        self.values: list[float] = []
+        self._frame_at = -1.0
+        self.feedback_message = f"waiting {self.args['settle_s']:g} s for the bubbles to go"
+
+    def update(self) -> Status:
+        now = self.now()
+        if self.stage == "settle":
+            if now - self.stage_at < self.args["settle_s"]:
+                return Status.RUNNING
+            self.stage, self.stage_at = "frames", now
+        if self.stage == "frames":
+            if now < self._frame_at:
+                return Status.RUNNING
+            self._frame_at = now + FRAME_PERIOD_S
+            image = self.backend.camera.capture()
+            m = measure_turbidity(image.rgb, stamp=image.stamp)
+            self.values.append(m.value)
+            self._save(image.rgb, len(self.values))
+            if len(self.values) < self.args["frames"]:
+                return Status.RUNNING
+            self.turbidity = float(np.mean(self.values))
+            self.stage, self.stage_at = "weigh", now
+        if self.args["procedure"] == "solubility":
+            return self._solubility()
+        if self.args["procedure"] == "recrystallisation":
+            return self._recrystallisation()
+        return self._plain()
+
+    # -- the three uses --------------------------------------------------------------------
+    def _history(self) -> list[float]:
+        history = list(self.read("/turbidity/history") or [])
+        history.append(self.turbidity)
+        self.write("/turbidity/history", history)
+        return history
+
+    def _plain(self) -> Status:
+        history = self._history()
+        self.event("turbidity", value=self.turbidity, vessel=self.args["vessel"])
+        self.result("turbidity", round(self.turbidity, 3))
+        if len(history) < 2:
+            return Status.FAILURE
+        change = abs(history[-1] - history[-2]) / max(abs(history[-2]), 1e-9)
+        self.feedback_message = f"turbidity {self.turbidity:.1f} (change {100 * change:.1f} %)"
+        return Status.SUCCESS if change < self.args["threshold"] else Status.FAILURE
+
+    def _solubility(self) -> Status:
+        water = self._water_added()
+        if water is None:
+            return Status.RUNNING
+        proc = self.read("/procedure/solubility")
+        temperature = self._temperature()
+        if proc is None:
+            solute, solute_g = self._solute()
+            expected = None
+            if self.args["prior"]:
+                try:  # the handbook's figure at the bench's temperature: where the fine search starts
+                    expected = solubility_g_per_100g(solute, temperature if temperature is not None else 20.0)
+                except InputError:
+                    expected = None
+            proc = SolubilityProcedure(solute, solute_g, IncrementPolicy(threshold=self.args["threshold"]),
+                                       expected_g_per_100g=expected)
+        dissolved = proc.observe(water, self.turbidity, temperature)
+        self.write("/procedure/solubility", proc)
+        self._history()
+        self.event("turbidity", value=self.turbidity, water_added_g=water, vessel=self.args["vessel"],
+                   temperature_c=temperature, dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
+        self.result("turbidity", round(self.turbidity, 3))
+        if dissolved:
+            result = proc.result()
+            self.write("/procedure/next_increment", None)
+            self.result("solubility_g_per_100g", result["solubility_g_per_100g"])
+            self.result("temperature_c", result["temperature_c"])
+            self.result("solubility", result)
+            self.result("dissolved", True)
+            self.feedback_message = (f"dissolved: {result['solute_g']:.2f} g {result['solute']} in {result['water_g']:.2f} g water "
+                                     f"-> {result['solubility_g_per_100g']:.2f} g/100 g")
+            return Status.SUCCESS
+        self.write("/procedure/next_increment", {"vessel": self.args["vessel"], "reagent": "water", "g": proc.next_increment_g})
+        self.feedback_message = (f"turbidity {self.turbidity:.1f} after {water:.2f} g water: not dissolved, "
+                                 f"next {proc.next_increment_g:.2f} g")
+        return Status.FAILURE
+
+    def _recrystallisation(self) -> Status:
+        monitor = self.read("/procedure/recrystallisation") or RecrystallisationMonitor(clear_threshold=self.args["threshold"])
+        temperature = self._temperature()
+        monitor.observe(self.args["phase"], self.turbidity, temperature, self.now())
+        self.write("/procedure/recrystallisation", monitor)
+        self._history()
+        self.event("turbidity", value=self.turbidity, vessel=self.args["vessel"], phase=self.args["phase"],
+                   temperature_c=temperature)
+        report = monitor.report()
+        self.result("recrystallisation", report)
+        until = self.args["until"]
+        if until == "dissolved" and not report["dissolved_hot"]:
+            return Status.FAILURE
+        if until == "crystals" and not report["crystals_observed"]:
+            return Status.FAILURE
+        self.feedback_message = f"turbidity {self.turbidity:.1f} ({self.args['phase']})"
+        return Status.SUCCESS
+
+    # -- measurements -------------------------------------------------------------------------
+    def _water_added(self) -> float | None:
+        """Water added so far (g): by difference on the balance when the water beaker stands on it."""
+        lab = self.context.lab
+        source_id = self.args["water_source"] or (lab.reagents.get("water") if lab is not None else None)
+        source = lab.vessels.get(source_id) if (lab is not None and source_id) else None
+        balance = None
+        devices = getattr(self.backend, "devices", {}) or {}
+        if source is not None and source.support in devices:
+            balance = devices[source.support]
+        elif self.args["balance"] is not None:
+            balance = self.context.device(self.args["balance"], "balance")
+        poured = self._poured_water()
+        if balance is None:
+            return poured  # only the pours' own (coarser) readings
+        outcome = read_stable(self, balance, self.args["settle_weight_s"], since=self.stage_at)
+        if outcome is None:
+            return None
+        reading, why = outcome
+        if reading is None:
+            raise DeviceError(f"observe_turbidity: {why}")
+        weights = dict(self.read("/procedure/weights") or {})
+        if "start" not in weights:
+            # nobody weighed the beaker before the first pour: reconstruct it from that pour's reading
+            weights["start"] = reading.value + poured
+            weights["start_from"] = "first pour's reading"
+            self.write("/procedure/weights", weights)
+        return max(weights["start"] - reading.value, 0.0)
+
+    def _poured_water(self) -> float:
+        totals = self.read("/pours/total") or {}
+        return float(sum(g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"))
+
+    def _solute(self) -> tuple[str, float]:
+        lab = self.context.lab
+        name = self.args["solute"]
+        mass = self.args["solute_g"]
+        totals = self.read("/pours/total") or {}
+        solids = {r: g for (t, r), g in totals.items() if t == self.args["vessel"] and r != "water"}
+        if name is None and solids:
+            name = max(solids, key=solids.get)
+        if name is None and lab is not None:
+            contents = lab.vessels[self.args["vessel"]].contents.solids
+            if contents:
+                name = max(contents, key=contents.get)
+        if name is None:
+            raise DeviceError(f"observe_turbidity: which solute is in {self.args['vessel']}? (none poured, none in the layout)")
+        name = substance(name).name
+        if mass is None:
+            mass = solids.get(name)
+        if mass is None and lab is not None:
+            mass = {substance(k).name: v for k, v in lab.vessels[self.args["vessel"]].contents.solids.items()}.get(name)
+        if not mass:
+            raise DeviceError(f"observe_turbidity: how much {name} is in {self.args['vessel']}? (give solute_g)")
+        return name, float(mass)
+
+    def _temperature(self) -> float | None:
+        try:
+            return float(self.backend.hotplate().read_probe_temperature().value)
+        except Exception:  # a lab without a probe: the result says so (None)
+            return None
+
+    def _save(self, rgb, k: int) -> None:
+        directory = getattr(self.context.record, "directory", None)
+        if directory is None:
+            return
+        import cv2
+
+        folder = Path(directory) / "images"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"turbidity_{self.now():09.2f}_{k}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        self.event("image", path=str(path), vessel=self.args["vessel"])

@@ -1,0 +1,68 @@
+"""weigh: read a stable value from the balance and keep it on the blackboard.
+
+The solubility procedure weighs the water it adds by difference: the water beaker stands
+on the precision balance between pours, so what it lost is what went into the dish (to
+0.01 g, where the hotplate's own scale resolves 1 g). This skill takes one such reading
+(``/procedure/weights/<key>``); observe_turbidity takes the later ones itself.
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from chembt.backends.base import Balance
+from chembt.bt.skill import Param, Skill, SkillManifest
+
+READ_PERIOD_S = 0.2
+
+
+class Weigh(Skill):
+    manifest = SkillManifest(
+        name="weigh",
+        description="read a stable weight from a balance onto the blackboard",
+        parameters={
+            "device": Param("device", "the balance (default: the lab's balance)", default=None),
+            "key": Param("text", "name of the weight on the blackboard", default="start"),
+            "settle": Param("time", "longest wait for a stable reading", default=10.0, minimum=0.2),
+        },
+        requires=("balance",),
+        reads=("/procedure/weights",),
+        writes=("/procedure/weights",),
+        pddl_action="weigh",
+    )
+
+    def initialise(self) -> None:
+        self.device = self.context.device(self.args["device"], "balance")
+        self._read_at = self.now()
+        self.feedback_message = f"weighing on {self.device.device_id}"
+
+    def update(self) -> Status:
+        outcome = read_stable(self, self.device, self.args["settle"])
+        if outcome is None:
+            return Status.RUNNING
+        reading, why = outcome
+        if reading is None:
+            self.feedback_message = why
+            return Status.FAILURE
+        weights = dict(self.read("/procedure/weights") or {})
+        weights[self.args["key"]] = reading.value
+        self.write("/procedure/weights", weights)
+        self.event("weight", device=self.device.device_id, key=self.args["key"], value=reading.value, unit=reading.unit)
+        self.feedback_message = f"{self.args['key']}: {reading.value:.2f} {reading.unit}"
+        return Status.SUCCESS
+
+
+def read_stable(skill: Skill, device, settle_s: float, since: float | None = None):
+    """Poll ``device`` until it reads stable: (reading, "") once it does, (None, why) after ``settle_s``, None meanwhile."""
+    now = skill.now()
+    waited = skill.elapsed() if since is None else now - since
+    if now < getattr(skill, "_read_at", now):
+        return None
+    skill._read_at = now + READ_PERIOD_S
+    reading = device.read() if isinstance(device, Balance) else device.read_weight()
+    if reading.status == "ok" and reading.stable:
+        return reading, ""
+    if waited > settle_s:
+        return None, (f"{device.device_id} did not settle within {settle_s:g} s "
+                      f"(last {reading.value:g} {reading.unit}, {reading.status})")
+    return None

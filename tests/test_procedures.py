@@ -1,0 +1,111 @@
+"""The solubility increment policy and result, and the recrystallisation report, on model observations.
+
+The turbidity model here is this test's own: a milky slurry saturates the camera, and
+only the last bit of undissolved solid lets the turbidity fall (scattering grows like the
+square root of the suspended concentration).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from chembt.errors import InputError
+from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct, solubility_g_per_100g
+
+
+def turbidity(solute_g, water_g, solubility, rng=None):
+    undissolved = max(solute_g - solubility * water_g / 100.0, 0.0)
+    opacity = 1.0 - math.exp(-5.0 * math.sqrt(undissolved / max(water_g, 1e-6)))
+    value = 60.0 + 170.0 * opacity
+    return value + (rng.normal(0, 0.3) if rng is not None else 0.0)
+
+
+def run_procedure(solute_g, solubility, rng, pour_sd=0.1, policy=None, expected=None):
+    proc = SolubilityProcedure("x", solute_g, policy or IncrementPolicy(), expected_g_per_100g=expected)
+    water = 0.0
+    for _ in range(80):
+        water += max(proc.next_increment_g + rng.normal(0, pour_sd), 0.05)  # the pour is not exact; the balance is
+        if proc.observe(round(water, 2), turbidity(solute_g, water, solubility, rng), 21.0):
+            return proc
+    raise AssertionError("never dissolved")
+
+
+@pytest.mark.parametrize("solute_g, solubility, prior", [(5.0, 35.9, 35.9), (20.0, 203.9, 190.0), (3.0, 11.6, 12.5),
+                                                        (5.0, 35.9, None)])
+def test_adaptive_increments_measure_within_two_percent(solute_g, solubility, prior):
+    """With a handbook prior (here off by up to 7 %) or without one: the answer is measured."""
+    rng = np.random.default_rng(0)
+    errors = []
+    for _ in range(5):
+        proc = run_procedure(solute_g, solubility, rng, expected=prior)
+        result = proc.result()
+        errors.append(error_pct(result["solubility_g_per_100g"], solubility))
+        low, high = result["water_interval_g"]
+        true_water = 100.0 * solute_g / solubility
+        assert low <= true_water <= high + 1e-9
+        assert result["temperature_c"] == pytest.approx(21.0)
+    assert np.mean(errors) <= 2.0, errors
+
+
+def test_fixed_ten_gram_increments_are_what_the_adaptive_policy_beats():
+    rng = np.random.default_rng(1)
+    paper = IncrementPolicy(first_fraction=10.0, first_max_g=10.0, growth=1.0, near_drop=2.0, min_increment_g=10.0)
+    fixed = run_procedure(5.0, 35.9, rng, policy=paper)
+    adaptive = run_procedure(5.0, 35.9, rng)
+    assert error_pct(adaptive.result()["solubility_g_per_100g"], 35.9) < error_pct(fixed.result()["solubility_g_per_100g"], 35.9)
+    assert fixed.observations[1].water_g - fixed.observations[0].water_g == pytest.approx(10.0, abs=0.5)
+
+
+def test_increments_shrink_once_the_turbidity_falls():
+    proc = SolubilityProcedure("nacl", 10.0)
+    first = proc.next_increment_g
+    assert first == pytest.approx(1.0)
+    assert SolubilityProcedure("nacl", 10.0, expected_g_per_100g=36.0).next_increment_g == pytest.approx(0.8 * 1000 / 36.0)
+    proc.observe(3.0, 230.0)
+    proc.observe(6.0, 229.5)
+    assert proc.next_increment_g == pytest.approx(first * 1.5)  # still saturated: grow
+    proc.observe(13.0, 200.0)  # a clear drop: close to dissolving
+    assert proc.phase == "fine"
+    assert proc.next_increment_g == pytest.approx(max(0.3, 0.03 * 13.0))
+
+
+def test_a_flat_milky_slurry_is_not_dissolved():
+    proc = SolubilityProcedure("nacl", 10.0)
+    assert not proc.observe(3.0, 230.0)
+    assert not proc.observe(5.0, 229.8)  # changed by 0.1 %, but nowhere near clear
+    assert not proc.dissolved
+
+
+def test_result_arithmetic_and_bad_input():
+    assert solubility_g_per_100g(5.0, 13.9) == pytest.approx(35.97, abs=0.01)
+    assert error_pct(33.2, 35.8) == pytest.approx(7.26, abs=0.01)
+    with pytest.raises(InputError, match="positive"):
+        SolubilityProcedure("nacl", 0.0)
+    proc = SolubilityProcedure("nacl", 5.0)
+    with pytest.raises(InputError, match="not dissolved"):
+        proc.result()
+    proc.observe(4.0, 230.0)
+    with pytest.raises(InputError, match="went down"):
+        proc.observe(3.0, 229.0)
+    with pytest.raises(InputError, match="no water"):
+        solubility_g_per_100g(5.0, 0.0)
+
+
+def test_recrystallisation_report_sees_dissolving_hot_and_crystals_cooling():
+    m = RecrystallisationMonitor()
+    for t, (phase, value, temp) in enumerate([("heating", 225, 30), ("hot", 150, 55), ("hot", 70, 60), ("hot", 69.5, 60),
+                                              ("cooling", 70, 45), ("cooling", 95, 30), ("cooling", 140, 22)]):
+        m.observe(phase, value, temp, float(t))
+    report = m.report()
+    assert report["dissolved_hot"] and report["crystals_observed"]
+    assert report["crystals_at_c"] == 30
+    assert report["turbidity_rise_pct"] == pytest.approx(100 * (140 - 69.5) / 69.5)
+    never = RecrystallisationMonitor()
+    never.observe("hot", 225, 60, 0.0)
+    never.observe("hot", 224, 60, 1.0)  # flat but milky: not dissolved
+    assert not never.report()["dissolved_hot"]
+    with pytest.raises(InputError, match="phase"):
+        never.observe("boiling", 100, 100, 2.0)
