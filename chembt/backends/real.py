@@ -10,13 +10,18 @@ lost link.
 
 franky (PyPI ``franky-control``, the extra ``chembt[franka]``) is imported only when the arm
 is connected, so everything else works without it.
+
+panda8: joints 1-7 go through franky and joint 8 through the Dynamixel wrist servo of the
+layout's ``robot.servo`` (:class:`chembt.devices.dynamixel.WristServo`), joined by
+:class:`Panda8Arm`. A safe stop halts the servo with its torque on, so a held vessel is not
+dropped or tipped (see :meth:`WristServo.stop`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,7 +100,7 @@ class FrankyArm(Arm):
         if tuple(trajectory.joint_names[:7]) != self.joint_names[:7]:
             raise DeviceError(f"arm: trajectory joints {trajectory.joint_names} are not {self.joint_names}")
         if len(trajectory.joint_names) > 7:
-            raise DeviceError("arm: the 8th joint's servo has no real driver yet; run panda7 on the real arm")
+            raise DeviceError("arm: franky drives joints 1-7 only; panda8's servo_joint goes through Panda8Arm")
         start = self.joint_state().positions
         if np.max(np.abs(np.asarray(trajectory.positions[0]) - start)) > 0.01:
             raise DeviceError("arm: the trajectory does not start at the arm's configuration (> 0.01 rad)")
@@ -116,6 +121,71 @@ class FrankyArm(Arm):
     def stop(self) -> None:
         self._robot.move(self._franky.JointStopMotion(), asynchronous=True)
         self._emit("arm_stop", stamp=self._clock.now())
+
+
+class Panda8Arm(Arm):
+    """panda8 on the bench: joints 1-7 through ``arm7`` (franky), joint 8 through the servo.
+
+    ``follow`` starts both at once on the same clock: franky gets the first 7 columns, the
+    servo streams the 8th as goal positions (:meth:`WristServo.follow`); the motion lasts
+    until both are done. ``set_joint_velocities`` sends the 8th velocity to the servo in
+    velocity mode. A servo failure while following stops the arm too and is raised here.
+    """
+
+    def __init__(self, arm7: Arm, servo, clock: Clock, joint_names):
+        self.device_id = "arm"
+        self.arm7, self.servo, self._clock = arm7, servo, clock
+        self.joint_names = tuple(joint_names)
+        if len(self.joint_names) != 8:
+            raise ValueError(f"Panda8Arm needs 8 joint names, got {self.joint_names}")
+
+    def joint_state(self) -> JointState:
+        state = self.arm7.joint_state()
+        q8, v8, _ = self.servo.joint_state()
+        return JointState(self.joint_names, np.append(np.asarray(state.positions, float)[:7], q8),
+                          np.append(np.asarray(state.velocities, float)[:7], v8), self._clock.now())
+
+    def follow(self, trajectory: Trajectory) -> None:
+        if tuple(trajectory.joint_names) != self.joint_names:
+            raise DeviceError(f"arm: trajectory joints {trajectory.joint_names} are not {self.joint_names}")
+        q8 = self.servo.joint_state()[0]
+        if abs(float(trajectory.positions[0, 7]) - q8) > 0.01:
+            raise DeviceError(f"arm: the trajectory starts servo_joint at {trajectory.positions[0, 7]:.3f} rad, "
+                              f"the servo is at {q8:.3f} rad (> 0.01 rad)")
+        arm_part = Trajectory(list(self.joint_names[:7]), trajectory.dt, trajectory.positions[:, :7],
+                              trajectory.velocities[:, :7], dict(trajectory.meta))
+        times = np.arange(len(trajectory.positions)) * trajectory.dt
+        self.arm7.follow(arm_part)
+        try:
+            self.servo.follow(times, trajectory.positions[:, 7], start=self._clock.now())
+        except ChembtError:
+            self.arm7.stop()
+            raise
+
+    def _servo_failed(self) -> None:
+        error = self.servo.stream_error
+        if error is not None:
+            self.servo.stream_error = None
+            self.arm7.stop()
+            raise DeviceError(f"arm: servo_joint stopped following, the arm was stopped: {error}")
+
+    def is_following(self) -> bool:
+        following = self.servo.is_following()
+        self._servo_failed()
+        return bool(self.arm7.is_following()) or following
+
+    def set_joint_velocities(self, velocities: np.ndarray) -> None:
+        velocities = np.asarray(velocities, float)
+        if velocities.shape != (8,):
+            raise DeviceError(f"arm: panda8 takes 8 joint velocities, got shape {velocities.shape}")
+        self.servo.set_velocity(float(velocities[7]))
+        self.arm7.set_joint_velocities(velocities[:7])
+
+    def stop(self) -> None:
+        try:
+            self.servo.stop()
+        finally:
+            self.arm7.stop()
 
 
 class FrankyGripper(Gripper):
@@ -267,6 +337,28 @@ def check_devices(devices: dict) -> list[Check]:
     return checks
 
 
+def open_servo(lab, clock: Clock):
+    """(panda8's WristServo on the layout's ``robot.servo`` port, None) or (None, why not)."""
+    from chembt.devices.dynamixel import SETTINGS, WristServo
+
+    spec = lab.robot.servo
+    try:
+        return WristServo(spec.port, spec.id, replace(SETTINGS, baudrate=spec.baudrate), clock=clock), None
+    except DeviceError as exc:
+        return None, str(exc)
+
+
+def check_servo(servo, error: str | None = None) -> Check:
+    """panda8's wrist servo answers PING, is an XM540-W150, has no hardware error and stands
+    within the joint's limits. Reads only."""
+    if servo is None:
+        return Check("servo", False, error or "no robot.servo in the layout for panda8's 8th joint")
+    try:
+        return Check("servo", True, servo.check())
+    except ChembtError as exc:
+        return Check("servo", False, str(exc))
+
+
 def check_camera(camera: Camera | None, error: str | None = None) -> Check:
     if camera is None:
         return Check("camera", False, error or "no camera")
@@ -320,22 +412,29 @@ class RealBackend(Backend):
     def __init__(self, lab, robot_ip: str | None = None, camera_source=0, on_event=None, polled: bool = True):
         from chembt.robots import load_robot
 
-        if lab.robot.model != "panda7" and robot_ip is not None:
-            raise InputError(Diagnostic(Location(str(lab.path), key="robot.model"),
-                                        f"the real backend drives panda7 only: {lab.robot.model}'s wrist "
-                                        "servo has no driver yet"))
+        servo_port = lab.robot.servo
+        if lab.robot.model == "panda8" and servo_port is None and robot_ip is not None:
+            raise InputError(Diagnostic(Location(str(lab.path), key="robot.servo"),
+                                        "robot.model panda8 needs robot.servo: {port, baudrate, id} for the "
+                                        "Dynamixel wrist servo that drives its 8th joint"))
         self.lab = lab
         self.clock = WallClock()
         self.devices = open_devices(lab, self.clock, on_event, polled=polled)
         self.robot = load_robot(lab.robot.model)
-        self.arm = self.gripper = None
-        self.arm_error = self.camera_error = None
+        self.arm = self.gripper = self.servo = None
+        self.arm_error = self.camera_error = self.servo_error = None
+        if servo_port is not None:
+            self.servo, self.servo_error = open_servo(lab, self.clock)
         if robot_ip is not None:
             try:
-                self.arm = FrankyArm(robot_ip, self.robot.joint_names, self.clock)
+                self.arm = FrankyArm(robot_ip, self.robot.joint_names[:7], self.clock)
                 self.gripper = FrankyGripper(robot_ip)
             except DeviceError as exc:
                 self.arm_error = str(exc)
+            if self.arm is not None and self.robot.dof == 8:
+                self.arm = Panda8Arm(self.arm, self.servo, self.clock, self.robot.joint_names) \
+                    if self.servo is not None else None
+                self.arm_error = self.arm_error if self.arm is not None else f"servo: {self.servo_error}"
         else:
             self.arm_error = "no robot address given"
         try:
@@ -345,7 +444,7 @@ class RealBackend(Backend):
         self.set_event_sink(on_event)
 
     def set_event_sink(self, sink) -> None:
-        for part in (self.arm, self.gripper, self.camera, *self.devices.values()):
+        for part in (self.arm, self.gripper, self.camera, self.servo, *self.devices.values()):
             if part is not None:  # a dry run has no arm
                 part.on_event = sink
 
@@ -357,6 +456,8 @@ class RealBackend(Backend):
         """Every part answers, or a DeviceError listing each one that did not (nothing started)."""
         checks = check_devices(self.devices)
         checks.append(check_camera(self.camera, self.camera_error))
+        if self.robot.dof == 8 and (self.servo is not None or self.servo_error or require_arm):
+            checks.append(check_servo(self.servo, self.servo_error))
         if require_arm:
             if self.arm is None:
                 checks.append(Check("arm", False, self.arm_error or "no arm"))
@@ -381,10 +482,17 @@ class RealBackend(Backend):
                 device.keepalive()
             if hasattr(device, "drain_events"):
                 device.drain_events()
+        if self.servo is not None:
+            self.servo.guard()  # velocity mode: the servo's own position limits do not apply
 
     def safe_stop(self) -> None:
         for device in self.devices.values():
             device.safe_off()
+        if self.servo is not None:
+            try:
+                self.servo.stop()  # torque stays on: a held vessel is neither dropped nor tipped
+            except Exception:  # the servo may be the part that failed
+                pass
         if self.arm is not None:
             try:
                 self.arm.stop()
@@ -394,6 +502,8 @@ class RealBackend(Backend):
     def close(self) -> None:
         for device in self.devices.values():
             device.close()
+        if self.servo is not None:
+            self.servo.close()
         if self.camera is not None:
             self.camera.close()
 
@@ -414,6 +524,8 @@ def dry_run(lab, plan=None, camera_source=0, on_event=None) -> list[Check]:
     try:
         checks = check_devices(backend.devices)
         checks.append(check_camera(backend.camera, backend.camera_error))
+        if backend.servo is not None or backend.servo_error:
+            checks.append(check_servo(backend.servo, backend.servo_error))
         checks += check_plan_temperatures(lab, plan)
     finally:
         backend.close()
@@ -423,5 +535,5 @@ def dry_run(lab, plan=None, camera_source=0, on_event=None) -> list[Check]:
     return checks
 
 
-__all__ = ["Check", "RealBackend", "WallClock", "FrankyArm", "FrankyGripper", "OpenCVCamera",
-           "dry_run", "open_devices", "check_devices", "check_plan_temperatures"]
+__all__ = ["Check", "RealBackend", "WallClock", "FrankyArm", "FrankyGripper", "OpenCVCamera", "Panda8Arm",
+           "dry_run", "open_devices", "open_servo", "check_devices", "check_servo", "check_plan_temperatures"]

@@ -1,4 +1,4 @@
-"""``chembt emulate ika|sartorius``: serve a device emulator on a pseudo-terminal.
+"""``chembt emulate ika|sartorius|dynamixel``: serve a device emulator on a pseudo-terminal.
 
 The first line printed is the port's path, so a script can read it and point a driver
 at it; the emulator serves until SIGINT or SIGTERM and then closes the port cleanly.
@@ -11,19 +11,23 @@ import argparse
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "emulate", help="serve an IKA or Sartorius emulator on a pseudo-terminal",
+        "emulate", help="serve an IKA, Sartorius or Dynamixel emulator on a pseudo-terminal",
         description="Serve a byte-exact device emulator on a pseudo-terminal. Prints the port's "
                     "path on the first line and serves until stopped (Ctrl-C or SIGTERM).")
-    parser.add_argument("device", choices=("ika", "sartorius"), help="which device to emulate")
+    parser.add_argument("device", choices=("ika", "sartorius", "dynamixel"),
+                        help="which device to emulate (dynamixel: panda8's XM540-W150 wrist servo)")
     parser.add_argument("--no-space", action="store_true",
                         help="ika: end replies with CR LF only, as some firmware does")
     parser.add_argument("--identifier", choices=("N", "G"),
                         help="sartorius: 22-character lines with this identifier (default 16)")
-    parser.add_argument("--baudrate", type=int, default=9600,
-                        help="the device's speed; a driver at another speed gets no answer (default 9600)")
+    parser.add_argument("--baudrate", type=int,
+                        help="the device's speed; a driver at another speed gets no answer "
+                             "(default 9600; dynamixel 57600)")
+    parser.add_argument("--id", type=int, default=1, help="dynamixel: the servo's ID (default 1)")
     parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
                         help="KIND[:COMMAND][:after=N][:count=N][:delay=S]; KIND is drop, garble, late, "
-                             "lose or disconnect (repeatable)")
+                             "lose or disconnect (repeatable); dynamixel commands: PING, READ_<address>, "
+                             "WRITE_<address>")
     for kind, done in (("drop", "dropped"), ("garble", "garbled"), ("late", "delayed")):
         parser.add_argument(f"--{kind}-rate", type=float, default=0.0, metavar="P",
                             help=f"probability that a reply is {done}")
@@ -60,10 +64,15 @@ def run(args: argparse.Namespace) -> int:
 
     from dataclasses import replace
 
-    from chembt.devices import namur, sbi
+    from chembt.devices import dynamixel, namur, sbi
 
-    options = {"settings": replace(namur.SETTINGS if args.device == "ika" else sbi.SETTINGS, baudrate=args.baudrate)}
-    if args.device == "ika":
+    base = {"ika": namur.SETTINGS, "sartorius": sbi.SETTINGS, "dynamixel": dynamixel.SETTINGS}[args.device]
+    options = {"settings": replace(base, baudrate=args.baudrate or base.baudrate)}
+    if args.device == "dynamixel":
+        if not 0 <= args.id <= dynamixel.MAX_ID:
+            raise InputError(f"--id {args.id}: a Dynamixel ID is 0 to {dynamixel.MAX_ID}")
+        options["servo_id"] = args.id
+    elif args.device == "ika":
         options["space_before_crlf"] = not args.no_space
     elif args.identifier:
         options["identifier"] = args.identifier

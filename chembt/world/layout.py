@@ -110,9 +110,20 @@ class Table:
 
 
 @dataclass
+class ServoPort:
+    """panda8's wrist servo (a Dynamixel on its own serial bus): port, speed and ID."""
+
+    port: str
+    baudrate: int = 57600
+    id: int = 1
+    line: int | None = None
+
+
+@dataclass
 class RobotPlacement:
     model: str
     base: np.ndarray  # 4x4
+    servo: ServoPort | None = None  # panda8 on the real bench only
 
 
 @dataclass
@@ -371,12 +382,33 @@ def _table(r: _Reader, data) -> Table:
 
 
 def _robot(r: _Reader, data) -> RobotPlacement | None:
-    data = r.mapping(data, "robot", {"model", "base"}, {"model"})
+    data = r.mapping(data, "robot", {"model", "base", "servo"}, {"model"})
     model = r.text(data, "model", "robot", choices=ROBOT_MODELS)
     xyz, yaw, rpy = r.pose(data.get("base", {}), "robot.base")
+    servo = _servo(r, data["servo"], model) if "servo" in data else None
     if model is None:
         return None
-    return RobotPlacement(model, pose_matrix(xyz or (0.0, 0.0, 0.0), yaw, rpy))
+    return RobotPlacement(model, pose_matrix(xyz or (0.0, 0.0, 0.0), yaw, rpy), servo)
+
+
+DYNAMIXEL_BAUD_RATES = (9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, 4500000)
+
+
+def _servo(r: _Reader, data, model: str | None) -> ServoPort | None:
+    kp = "robot.servo"
+    data = r.mapping(data, kp, {"port", "baudrate", "id"}, {"port"})
+    if model is not None and model != "panda8":
+        r.error(kp, f"only panda8 has a wrist servo; robot.model is {model}")
+    port = r.text(data, "port", kp)
+    baud = r.number(data, "baudrate", kp, default=57600, integer=True)
+    if baud not in DYNAMIXEL_BAUD_RATES:
+        r.error(f"{kp}.baudrate", f"expected a Dynamixel baud rate ({', '.join(map(str, DYNAMIXEL_BAUD_RATES))}), got {baud!r}")
+    servo_id = r.number(data, "id", kp, default=1, integer=True)
+    if not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
+        r.error(f"{kp}.id", f"expected a Dynamixel ID from 0 to 252, got {servo_id!r}")
+    if port is None:
+        return None
+    return ServoPort(port, baud, servo_id, r._line_of(kp))
 
 
 def _camera(r: _Reader, data) -> CameraSpec:

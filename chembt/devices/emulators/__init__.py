@@ -17,7 +17,9 @@ __all__ = ["Fault", "FaultInjector", "PtyServer", "parse_fault_spec", "serve_ove
 
 
 def make_emulator(kind: str, device=None, clock=None, **options):
-    """The protocol emulator for ``kind`` ("ika" or "sartorius") over ``device`` (default: a standalone model)."""
+    """The protocol emulator for ``kind`` ("ika", "sartorius" or "dynamixel") over ``device``
+    (default: a standalone model)."""
+    from chembt.devices.emulators.dynamixel import DynamixelEmulator, ServoModel
     from chembt.devices.emulators.ika import NamurEmulator
     from chembt.devices.emulators.models import StandaloneBalance, StandaloneHotplate
     from chembt.devices.emulators.sartorius import SbiEmulator
@@ -27,7 +29,9 @@ def make_emulator(kind: str, device=None, clock=None, **options):
         return NamurEmulator(device or StandaloneHotplate(clock=clock), clock=clock, **options)
     if kind == "sartorius":
         return SbiEmulator(device or StandaloneBalance(clock=clock), clock=clock, **options)
-    raise ValueError(f"no emulator for {kind!r}: expected ika or sartorius")
+    if kind == "dynamixel":
+        return DynamixelEmulator(device or ServoModel(clock=clock), clock=clock, **options)
+    raise ValueError(f"no emulator for {kind!r}: expected ika, sartorius or dynamixel")
 
 
 def start_emulator(kind: str, device=None, faults: FaultInjector | None = None, clock=None,
