@@ -35,6 +35,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--robot-ip", metavar="IP", help="the Panda's address (real backend)")
     parser.add_argument("--camera", metavar="SOURCE", default="0", help="OpenCV camera index or URL (real backend)")
     parser.add_argument("--dry-run", action="store_true", help="real backend: check devices, camera and the plan, move nothing")
+    parser.add_argument("--no-perception", action="store_true",
+                        help="plan on the layout's nominal poses and grasp without looking again (no AprilTag look-around)")
     parser.set_defaults(func=run)
 
 
@@ -65,10 +67,12 @@ def resolve_lab_path(name: str | None, plan_lab: str | None = None) -> Path:
     return tree_file(DEFAULT_LAB)
 
 
-def load_inputs(args):
+def load_inputs(args, plan_now: bool = True):
     """(plan, lab, source path) from the command line: plan the XDL, or read a plan JSON.
 
-    Raises InputError (bad experiment, lab or plan file) and NoPlanError (nothing found).
+    With ``plan_now`` False an XDL experiment comes back unplanned (an Experiment in place
+    of the plan), for ``chembt run`` to plan after the look-around. Raises InputError (bad
+    experiment, lab or plan file) and NoPlanError (nothing found).
     """
     from chembt.errors import Diagnostic, InputError, Location, NoPlanError
     from chembt.plan import Plan
@@ -94,13 +98,20 @@ def load_inputs(args):
     experiment = parse_file(source)
     lab = load_lab(resolve_lab_path(args.lab))
     bind(experiment, lab)
-    robot = args.robot or lab.robot.model
+    if not plan_now:
+        return experiment, lab, str(source)
+    return plan_for(experiment, lab, args.robot or lab.robot.model, args.seed, source), lab, str(source)
+
+
+def plan_for(experiment, lab, robot_name: str, seed: int, source):
+    """The task and motion plan of ``experiment`` in ``lab`` (NoPlanError when there is none)."""
+    from chembt.errors import NoPlanError
+
     try:
         from chembt.tamp import plan_experiment
     except ImportError as exc:
         raise NoPlanError(f"{source}: the task planner is not available in this installation ({exc})") from None
-    plan = plan_experiment(experiment, lab, robot, seed=args.seed)
-    return plan, lab, str(source)
+    return plan_experiment(experiment, lab, robot_name, seed=seed)
 
 
 def make_backend(args, lab, robot_name: str):
@@ -144,40 +155,81 @@ def run(args) -> int:
     from chembt.bt.record import RunRecord, default_record_dir
     from chembt.bt.skill import SkillContext
     from chembt.errors import AbortedError, InputError
+    from chembt.plan import Plan
     from chembt.robots import load_robot
 
     if args.gui and args.backend != "sim":
         raise InputError("--gui: only the simulated lab has a window (use --backend sim)")
-    plan, lab, source = load_inputs(args)
-    robot_name = args.robot or plan.robot or lab.robot.model
+    loaded, lab, source = load_inputs(args, plan_now=False)
+    plan = loaded if isinstance(loaded, Plan) else None
+    robot_name = args.robot or (plan.robot if plan else None) or lab.robot.model
     robot = load_robot(robot_name)
     if args.backend == "real" and args.dry_run:
         from chembt.backends.real import dry_run
 
+        plan = plan or plan_for(loaded, lab, robot_name, args.seed, source)
         for check in dry_run(lab, plan, camera_source=int(args.camera) if str(args.camera).isdigit() else args.camera):
             print(check)
         return 0
-    record = RunRecord(Path(args.record) if args.record else default_record_dir())
     backend = make_backend(args, lab, robot_name)
+    record = RunRecord(Path(args.record) if args.record else default_record_dir(), clock=backend.clock)
+    backend.set_event_sink(record.device_sink)
     _sigterm_as_interrupt()
     try:
         planner = make_planner(robot, lab, args.seed)
+        perception = None if args.no_perception else make_perception(backend, lab, robot, planner)
+        if plan is None:
+            planning_lab = look_around(backend, lab, planner, perception, record) if perception else lab
+            plan = plan_for(loaded, planning_lab, robot_name, args.seed, source)
         options = {"attempts": args.attempts} if args.attempts else {}
-        context = SkillContext(backend=backend, robot=robot, planner=planner, lab=lab, record=record, options=options)
-        context.perception = make_perception(backend, lab, robot, planner)
+        context = SkillContext(backend=backend, robot=robot, planner=planner, lab=lab, record=record, options=options,
+                               perception=perception)
         root = compile_plan(plan, context, source=source)
         view = make_view(root, live=args.live, stream=sys.stdout)
         record.event("plan", experiment=plan.experiment, lab=lab.name, robot=robot_name, seed=args.seed,
                      backend=args.backend, goals=len(plan.goals), actions=len(plan.actions()), stats=plan.stats,
-                     parameters=getattr(backend, "parameters", None))
+                     parameters=getattr(backend, "parameters", None), perception=perception is not None)
         outcome = Executive(root, context, clock_for(backend), record, experiment=plan.experiment, view=view,
                             max_sim_time_s=args.max_sim_time).run()
+    except BaseException:
+        backend.safe_stop()  # planning or compiling failed, or Ctrl-C before the tree ran: still leave it safe
+        record.close()
+        raise
     finally:
         backend.close()
     print(f"record: {outcome.record_dir}")
     if outcome.outcome != "done":
         raise AbortedError(f"run aborted safely (heaters and stirrers off, arm stopped): {outcome.reason}; record kept in {outcome.record_dir}")
     return 0
+
+
+def look_around(backend, lab, planner, hook, record):
+    """The look-around before planning: every tagged vessel's pose from the camera, then back to the start.
+
+    Returns the lab with the perceived poses (unseen vessels keep their nominal poses and
+    are reported; RefineBeforeGrasp looks again before each grasp).
+    """
+    from chembt.perception import perceived_lab
+    from chembt.bt.following import Follower
+
+    perception = getattr(hook, "perception", None)
+    if perception is None:
+        return lab
+    q_start = backend.arm.joint_state().positions.copy()
+    wanted = [vid for vid, v in lab.vessels.items() if v.tag_id is not None]
+    report = perception.look_around(wanted)
+    record.event("look_around", seen={vid: e.pose[:3, 3].round(4).tolist() for vid, e in report.estimates.items()},
+                 missing=report.missing, images=report.images, unreachable_views=report.unreachable_views,
+                 sim_time_s=report.sim_time_s)
+    if report.missing:
+        print(f"look-around: not seen {', '.join(report.missing)} (planning with their layout poses)", file=sys.stderr)
+    back = planner.plan_to_config(backend.arm.joint_state().positions, q_start, constrained=False)
+    if back.ok:
+        follower = Follower(backend.arm, backend.clock, back.trajectory)
+        follower.start()
+        while not follower.poll():
+            backend.step(backend.control_period)
+    return perceived_lab(lab, report.estimates)
 
 
 def _sigterm_as_interrupt() -> None:
