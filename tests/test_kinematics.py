@@ -187,3 +187,15 @@ def test_bench_kinematics_prints_a_table_and_writes_the_agreed_json(tmp_path, ca
     for key in ("ik_success", "ik_median_ms", "fk_jacobian_us", "collision_check_us"):
         assert isinstance(figures["panda8"][key], float)
     assert 0.0 <= figures["panda8"]["ik_success"] <= 1.0
+
+
+def test_manipulability_gradient_is_exact(robot):
+    rng = np.random.default_rng(13)
+    tool = T_tcp_grasped(0.03)
+    for _ in range(5):
+        q = robot.random_configuration(rng)
+        w, grad = IKProblem.manipulability_gradient(robot.jacobian(q, "tcp", tool))
+        assert w == pytest.approx(robot.manipulability(q, "tcp", tool))
+        h = 1e-6
+        numeric = [(robot.manipulability(q + h * np.eye(robot.dof)[i], "tcp", tool) - w) / h for i in range(robot.dof)]
+        np.testing.assert_allclose(grad, numeric, atol=1e-6 + 1e-4 * np.abs(numeric).max())

@@ -47,19 +47,27 @@ def _rotation_error(R: np.ndarray, R_target: np.ndarray) -> np.ndarray:
     return pin.log3(R_target @ R.T)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors; numpy's np.cross costs tens of microseconds for one pair."""
+    return pin.skew(a) @ b
+
+
+_X, _Y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+# the three generators of 3x3 skew matrices, so that skew(v) = v @ _SKEW reshaped
+_SKEW = np.array([pin.skew(e) for e in np.eye(3)]).reshape(3, 9)
+
+
 def _tilt_error(a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, float]:
     """World-frame rotation vector turning axis a onto axis d, and the angle between them."""
-    cross = np.cross(a, d)
-    s = np.linalg.norm(cross)
-    angle = float(np.arctan2(s, float(a @ d)))
+    cross = _cross(a, d)
+    s = math.sqrt(cross @ cross)
+    angle = math.atan2(s, float(a @ d))
     if s < 1e-12:
         if angle < 1.0:
             return np.zeros(3), angle
         # antiparallel: any perpendicular axis
-        perp = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(a, [0.0, 1.0, 0.0])
-        return perp / np.linalg.norm(perp) * angle, angle
+        perp = _cross(a, _X if abs(a[0]) < 0.9 else _Y)
+        return perp / math.sqrt(perp @ perp) * angle, angle
     return cross / s * angle, angle
 
 
@@ -116,9 +124,9 @@ class IKProblem:
         a = R[:, 2]
         e_r, angle = _tilt_error(a, self.axis_target)
         # the two directions perpendicular to the frame's axis: rotation about the axis is free
-        u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
-        u /= np.linalg.norm(u)
-        v = np.cross(a, u)
+        u = _cross(a, _X if abs(a[0]) < 0.9 else _Y)
+        u /= math.sqrt(u @ u)
+        v = _cross(a, u)
         B = np.stack([u, v])
         e = np.concatenate([e_p, B @ e_r])
         Jt = np.vstack([J[:3], B @ J[3:]])
@@ -187,27 +195,42 @@ class IKProblem:
     def manipulability(self, q) -> float:
         return self.robot.manipulability(q, frame=self.robot.model.frames[self.fid].name, tool=self.tool)
 
-    def manipulability_gradient(self, q, w0, h=1e-6) -> np.ndarray:
-        grad = np.empty(len(q))
-        for i in range(len(q)):
-            dq = q.copy()
-            dq[i] += h
-            grad[i] = (self.manipulability(dq) - w0) / h
-        return grad
+    @staticmethod
+    def manipulability_gradient(J: np.ndarray) -> tuple[float, np.ndarray]:
+        """Yoshikawa's w = sqrt(det(J J^T)) and its exact gradient in q, from the 6 x n Jacobian.
 
-    def raise_manipulability(self, q, iterations=15, deadline=math.inf):
+        d w / d q_i = w trace(J^+ dJ/dq_i), with the serial chain's Jacobian derivative in
+        closed form (columns [v_j; z_j] at the frame's point, world axes): for i <= j,
+        dz_j = z_i x z_j and dv_j = z_i x v_j; for i > j, dz_j = 0 and dv_j = z_j x v_i.
+        One pass instead of n extra Jacobians by finite differences.
+        """
+        n = J.shape[1]
+        A = J @ J.T
+        w = math.sqrt(max(np.linalg.det(A), 0.0))
+        M = np.linalg.solve(A, J)  # (J^+)^T
+        V, Z = J[:3], J[3:]
+        skew_z = (Z.T @ _SKEW).reshape(n, 3, 3)  # skew(z_i)
+        skew_v = (V.T @ _SKEW).reshape(n, 3, 3)
+        upstream = np.triu(np.ones((n, n), dtype=bool))[:, None, :]  # [i, :, j]: i <= j
+        dV = np.where(upstream, skew_z @ V, -(skew_v @ Z))  # [i, :, j]: z_i x v_j, or z_j x v_i
+        dZ = np.where(upstream, skew_z @ Z, 0.0)  # z_i x z_j
+        grad = w * (np.einsum("ikj,kj->i", dV, M[:3]) + np.einsum("ikj,kj->i", dZ, M[3:]))
+        return w, grad
+
+    def raise_manipulability(self, q, iterations=8, deadline=math.inf):
         """Gradient ascent on manipulability projected into the task's null space (until ``deadline``)."""
         w = self.manipulability(q)
         alpha = 0.3
+        eye = np.eye(len(q))
         for _ in range(iterations):
             if time.perf_counter() > deadline:
                 break
             R, p, J = self.pose_and_jacobian(q)
             _, Jt, _, _ = self.error(R, p, J)
-            grad = self.manipulability_gradient(q, w)
-            N = np.eye(len(q)) - np.linalg.pinv(Jt) @ Jt
+            w, grad = self.manipulability_gradient(J)
+            N = eye - Jt.T @ np.linalg.solve(Jt @ Jt.T + 1e-9 * np.eye(len(Jt)), Jt)
             direction = N @ grad
-            norm = np.linalg.norm(direction)
+            norm = math.sqrt(direction @ direction)
             if norm < 1e-9:
                 break
             q_new = np.clip(q + alpha * direction / norm, self.lower, self.upper)
@@ -220,7 +243,7 @@ class IKProblem:
                 alpha *= 0.5
                 if alpha < 1e-3:
                     break
-        return q, w
+        return q, self.manipulability(q)
 
 
 def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, objective="pose",
