@@ -7,6 +7,8 @@
 For each robot: FK + frame Jacobian time (one ``robot.jacobian`` call at the TCP, which
 runs pinocchio's forward kinematics too); IK on targets made by FK of random
 configurations (success rate, median and 95th percentile time, with the default timeout);
+upright targets for a side-grasped vessel over the bench (success, median time), and
+transport goals (upright, three solutions, best manipulability first; median time);
 the time of a full robot-vs-scene collision check in the lab (``in_collision`` with
 self-collision off) and with self-collision on, over random configurations; and the share
 of random configurations on which CollisionWorld and pybullet disagree. Times are medians
@@ -79,6 +81,14 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
         solutions = robot.ik(target, "tcp", tool=tool, upright_tolerance=0.1, rng=rng)
         upright_times.append(time.perf_counter() - t)
         upright_reached += bool(solutions) and robot.tilt(solutions[0], "tcp", tool) <= 0.1
+    # transport goals as the planner asks for them: upright, 3 solutions, best manipulability first
+    manipulability_times = []
+    for _ in range(min(trials, 50)):
+        target = np.eye(4)
+        target[:3, 3] = rng.uniform(UPRIGHT_VOLUME[0], UPRIGHT_VOLUME[1])
+        t = time.perf_counter()
+        robot.ik(target, "tcp", tool=tool, upright_tolerance=0.1, objective="manipulability", n_solutions=3, rng=rng)
+        manipulability_times.append(time.perf_counter() - t)
 
     scene = CollisionWorld.from_lab(robot, lab, margin=0.0, self_collision=False)
     full = CollisionWorld.from_lab(robot, lab, margin=0.0)
@@ -106,6 +116,7 @@ def bench_robot(name: str, lab, trials: int, seed: int) -> dict:
         "ik_p95_ms": float(np.percentile(ik_times, 95) * 1e3),
         "ik_upright_success": upright_reached / trials,
         "ik_upright_median_ms": float(np.median(upright_times) * 1e3),
+        "ik_manipulability_median_ms": float(np.median(manipulability_times) * 1e3),
         "fk_jacobian_us": fk_jacobian_us,
         "collision_check_us": collision_us,
         "collision_check_cpu_us": collision_cpu_us,
@@ -131,14 +142,14 @@ def main(argv=None) -> int:
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
     results = {name: bench_robot(name, lab, args.trials, args.seed) for name in args.robots}
 
-    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'upr ok':>7s} {'upr med':>8s} {'FK+J':>7s} "
-              f"{'coll':>7s} {'cpu':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}")
+    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'upr ok':>7s} {'upr med':>8s} {'manip':>7s} "
+              f"{'FK+J':>7s} {'coll':>7s} {'cpu':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}")
     print(header)
-    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'%':>7s} {'ms':>8s} {'us':>7s} {'us':>7s} {'us':>7s} {'us':>7s} "
-          f"{'us':>7s} {'%':>8s}")
+    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'%':>7s} {'ms':>8s} {'ms':>7s} {'us':>7s} {'us':>7s} {'us':>7s} "
+          f"{'us':>7s} {'us':>7s} {'%':>8s}")
     for name, r in results.items():
         print(f"{name:8s} {100 * r['ik_success']:7.1f} {r['ik_median_ms']:8.2f} {r['ik_p95_ms']:8.2f} "
-              f"{100 * r['ik_upright_success']:7.1f} {r['ik_upright_median_ms']:8.2f} "
+              f"{100 * r['ik_upright_success']:7.1f} {r['ik_upright_median_ms']:8.2f} {r['ik_manipulability_median_ms']:7.1f} "
               f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_cpu_us']:7.1f} "
               f"{r['collision_check_free_us']:7.1f} "
               f"{r['collision_check_with_self_us']:7.1f} {100 * r['pybullet_disagreement']:8.2f}")
