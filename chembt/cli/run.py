@@ -128,8 +128,12 @@ def make_backend(args, lab, robot_name: str):
     return SimBackend(lab, robot=robot_name, seed=args.seed, gui=args.gui)
 
 
-def make_planner(robot, lab, seed: int):
-    """The motion planner used to replan at run time, or None when it cannot be built."""
+def make_planner(robot, lab, seed: int | None):
+    """The motion planner used to replan at run time, or None when it cannot be built.
+
+    ``seed`` None leaves OMPL's process-wide random generator to whoever seeds it first (the
+    task planner, when it plans in this process: seeding twice makes OMPL complain).
+    """
     try:
         from chembt.collision import CollisionWorld
         from chembt.motion.planner import MotionPlanner
@@ -176,7 +180,7 @@ def run(args) -> int:
     backend.set_event_sink(record.device_sink)
     _sigterm_as_interrupt()
     try:
-        planner = make_planner(robot, lab, args.seed)
+        planner = make_planner(robot, lab, args.seed if plan is not None else None)
         perception = None if args.no_perception else make_perception(backend, lab, robot, planner)
         if plan is None:
             planning_lab = look_around(backend, lab, planner, perception, record) if perception else lab
