@@ -1,6 +1,30 @@
 """The behaviour-tree executive: skill plugins, the plan-to-tree compiler, the tick loop.
 
-``chembt.bt.skill`` is the plugin contract (Skill, SkillManifest, Param, SkillContext);
-``registry`` discovers skills through the ``chembt.skills`` entry points; ``compiler``
-turns a Plan into a py_trees tree; ``executive`` ticks it on a Clock and halts safely.
+Public API::
+
+    from chembt.bt import Skill, SkillManifest, Param, SkillContext        # the plugin contract
+    from chembt.bt import discover, compile_plan, Executive, RunRecord, SimClock, WallClock
+    registry = discover()                               # skills from the chembt.skills entry points
+    root = compile_plan(plan, context, registry)        # py_trees tree (InputError lists every bad action)
+    outcome = Executive(root, context, SimClock(backend), RunRecord("runs/x"), experiment=plan.experiment).run()
+    outcome.outcome, outcome.reason, outcome.results, outcome.exit_code   # "done" | "aborted", ...
+
+Modules: ``skill`` (Skill, SkillManifest, Param, SkillContext), ``registry`` (entry-point
+discovery), ``compiler`` (Plan -> tree; unicode, dot and BehaviorTree.CPP XML),
+``decorators`` (Retry, RefineBeforeGrasp, RepeatUntil, Timeout), ``clock`` (SimClock,
+WallClock), ``executive`` (the tick loop and the safe halt), ``live`` (rich view, plain
+lines), ``record`` (events.jsonl, summary.json, plots), ``following`` (trajectory
+following and replanning shared by the motion skills).
 """
+
+from chembt.bt.clock import SimClock, WallClock, clock_for
+from chembt.bt.compiler import compile_plan, to_btcpp_xml, to_dot, to_unicode
+from chembt.bt.executive import Executive, RunOutcome
+from chembt.bt.record import RunRecord
+from chembt.bt.registry import Registry, discover
+from chembt.bt.skill import Param, Skill, SkillContext, SkillManifest
+
+__all__ = [
+    "Skill", "SkillManifest", "Param", "SkillContext", "Registry", "discover", "compile_plan", "to_unicode",
+    "to_dot", "to_btcpp_xml", "Executive", "RunOutcome", "RunRecord", "SimClock", "WallClock", "clock_for",
+]
