@@ -627,8 +627,7 @@ class WristServo(_Emitter):
                               f"its {self.velocity_limit:g} rad/s limit")
         self.stop_stream()
         self._configure(VELOCITY_MODE)
-        q = self._recent_state()[0]
-        if (q >= self.upper and v > 0) or (q <= self.lower and v < 0):
+        if self._too_near_a_limit(self._recent_state()[0], v):
             v = 0.0  # at a limit: only back inside
         units = self.velocity_units(v)
         if units != self._goal_units:  # a pouring controller repeats itself every tick
@@ -642,15 +641,19 @@ class WristServo(_Emitter):
             return self._state
         return self._read_state()
 
+    def _too_near_a_limit(self, q: float, v: float) -> bool:
+        """Moving toward a limit closer than the braking distance (at the profile
+        acceleration) plus one guard period's travel."""
+        margin = v * v / (2 * self.acceleration_limit) + abs(v) * GUARD_PERIOD_S
+        return (v > 0 and q >= self.upper - margin) or (v < 0 and q <= self.lower + margin)
+
     def guard(self) -> None:
         """Velocity mode ignores the position limits: stop at one (called every backend step)."""
         self.drain_events()
         if self.mode != VELOCITY_MODE or not self._velocity:
             return
         q = self._recent_state(max_age_s=0.02)[0]
-        # the servo brakes at the profile acceleration: stop early enough to stay inside
-        margin = self._velocity ** 2 / (2 * self.acceleration_limit) + abs(self._velocity) * GUARD_PERIOD_S
-        if (q >= self.upper - margin and self._velocity > 0) or (q <= self.lower + margin and self._velocity < 0):
+        if self._too_near_a_limit(q, self._velocity):
             self.servo.write("goal_velocity", 0)
             self._velocity, self._goal_units = 0.0, 0
             self._emit("servo_limit", position=q)
