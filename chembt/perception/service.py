@@ -56,13 +56,13 @@ class Perception:
         result = self.planner.plan_to_config(q_now, goals, constrained=False, time_budget=self.time_budget_s)
         return result.trajectory if result.ok else None
 
-    def look(self, vessel_ids, close: bool = False, min_views: int = 2, max_views_per_vessel: int = 4) -> Look:
+    def look(self, vessel_ids, close: bool = False, min_views: int = 3, max_views_per_vessel: int = 4) -> Look:
         """A Look (tick it) that views each vessel's tag until seen ``min_views`` times.
 
         ``close`` looks from nearer (0.28 m) around the latest estimate, as a refinement
         before grasping does; otherwise views come from the layout's nominal poses.
         """
-        views = []
+        per_vessel = []
         for vid in vessel_ids:
             vessel = self.lab.vessels[vid]
             pose = None
@@ -70,13 +70,15 @@ class Perception:
                 pose = est.pose
             distances = (0.28, 0.33) if close else (0.35, 0.42, 0.3)
             candidates = tag_views(vessel, pose, distances=distances)
-            views.extend(candidates[: max_views_per_vessel * 6 : 3])
+            per_vessel.append([(vid, T) for T in candidates[: max_views_per_vessel * 3]])
+        # Round robin: every vessel gets its first view before any gets a second.
+        views = [view for round_ in zip(*per_vessel) for view in round_] if per_vessel else []
         if close:
             for vid in vessel_ids:
                 self.estimator.forget(vid)
         return Look(self.backend, self.estimator, views, self.move_camera, wanted=tuple(vessel_ids), min_views=min_views)
 
-    def look_around(self, vessel_ids, min_views: int = 2, max_sim_s: float = 300.0) -> LookReport:
+    def look_around(self, vessel_ids, min_views: int = 3, max_sim_s: float = 300.0) -> LookReport:
         """Drive a look at every vessel in ``vessel_ids`` to its end (before planning)."""
         start = self.backend.clock.now()
         look = self.look(vessel_ids, min_views=min_views)

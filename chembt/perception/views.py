@@ -47,9 +47,15 @@ def tag_views(
     vessel_pose: np.ndarray | None = None,
     distances=(0.35, 0.28, 0.45),
     elevations_deg=(35.0, 50.0, 20.0),
+    azimuths_deg=(0.0, 25.0, -25.0),
     rolls_deg=(0.0, 90.0, -90.0, 180.0),
 ) -> list[np.ndarray]:
-    """Candidate camera poses that see ``vessel``'s tag, best first."""
+    """Candidate camera poses that see ``vessel``'s tag, best first.
+
+    Consecutive candidates differ in azimuth (around the tag's normal) before they differ
+    in roll: views from different sides average out the tag's orientation error, which
+    dominates a side tag's vessel-centre error (radius x yaw error).
+    """
     T_tag = (vessel.pose if vessel_pose is None else vessel_pose) @ tag_pose_in_vessel(vessel)
     centre, normal = T_tag[:3, 3], T_tag[:3, 2]
     horizontal = normal - normal[2] * np.array([0.0, 0.0, 1.0])
@@ -58,14 +64,18 @@ def tag_views(
         toward_robot = -np.array([centre[0], centre[1], 0.0])
         horizontal = toward_robot / max(np.linalg.norm(toward_robot), 1e-9)
         elevations_deg = tuple(90.0 - 0.5 * (90.0 - e) for e in elevations_deg)
-    h = horizontal / np.linalg.norm(horizontal)
+    h0 = horizontal / np.linalg.norm(horizontal)
+    up = np.array([0.0, 0.0, 1.0])
     views = []
-    for d in distances:
-        for elevation in elevations_deg:
-            e = math.radians(elevation)
-            direction = math.cos(e) * h + math.sin(e) * np.array([0.0, 0.0, 1.0])
-            for roll in rolls_deg:
-                views.append(look_at(centre + d * direction, centre, math.radians(roll)))
+    for roll in rolls_deg:
+        for d in distances:
+            for elevation in elevations_deg:
+                e = math.radians(elevation)
+                for azimuth in azimuths_deg:
+                    a = math.radians(azimuth)
+                    h = math.cos(a) * h0 + math.sin(a) * np.cross(up, h0)
+                    direction = math.cos(e) * h + math.sin(e) * up
+                    views.append(look_at(centre + d * direction, centre, math.radians(roll)))
     return views
 
 
@@ -78,6 +88,8 @@ def tcp_for_camera(T_world_camera: np.ndarray, camera: CameraSpec) -> np.ndarray
 class Look:
     """Visit views one after another and feed what the camera sees to a SceneEstimator.
 
+    ``views`` are (vessel id, camera pose) pairs: a view meant for a vessel that has
+    already been seen ``min_views`` times (often from another vessel's view) is skipped.
     ``move_to(T_world_camera) -> trajectory or None`` plans a motion (the caller owns
     the planner); each tick advances one small step, so a behaviour tree stays live.
     Succeeds when every vessel in ``wanted`` has been seen at least ``min_views`` times
@@ -86,7 +98,7 @@ class Look:
 
     backend: object
     estimator: SceneEstimator
-    views: list[np.ndarray]
+    views: list[tuple[str | None, np.ndarray]]
     move_to: object
     wanted: tuple[str, ...] = ()
     min_views: int = 1
@@ -97,8 +109,11 @@ class Look:
     _settle_until: float = 0.0
     failures: int = 0
 
+    def _seen_enough(self, vessel_id: str) -> bool:
+        return len(self.estimator.observations.get(vessel_id, [])) >= self.min_views
+
     def satisfied(self) -> bool:
-        return bool(self.wanted) and all(len(self.estimator.observations.get(v, [])) >= self.min_views for v in self.wanted)
+        return bool(self.wanted) and all(self._seen_enough(v) for v in self.wanted)
 
     @property
     def missing(self) -> list[str]:
@@ -112,7 +127,11 @@ class Look:
         if self._index >= len(self.views):
             return "failure" if self.wanted else "success"
         if self._state == "plan":
-            trajectory = self.move_to(self.views[self._index])
+            target, T_view = self.views[self._index]
+            if target is not None and self._seen_enough(target):
+                self._index += 1
+                return "running"
+            trajectory = self.move_to(T_view)
             if trajectory is None:
                 self.failures += 1
                 self._index += 1
