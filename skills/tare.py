@@ -20,6 +20,7 @@ class Tare(Skill):
         description="tare a scale and wait for a stable zero",
         parameters={
             "device": Param("device", "the scale (default: the balance, else the hotplate's scale)", default=None),
+            "vessel": Param("vessel", "the vessel standing on the scale (for the record)", default=None),
             "settle": Param("time", "longest wait for a stable zero", default=15.0, minimum=0.5),
             "resolution": Param("mass", "how close to zero counts as zero", default=None, minimum=0.0),
         },
@@ -38,7 +39,7 @@ class Tare(Skill):
         if self.resolution is None:
             self.resolution = 0.02 if self.is_balance else 1.0
         self.device.tare()
-        self.event("tare", device=self.device.device_id)
+        self.event("tare", device=self.device.device_id, vessel=self.args["vessel"])
         self._read_at = self.now() + READ_PERIOD_S
         self.feedback_message = f"taring {self.device.device_id}"
 
