@@ -155,6 +155,7 @@ class Panda8Arm(Arm):
         arm_part = Trajectory(list(self.joint_names[:7]), trajectory.dt, trajectory.positions[:, :7],
                               trajectory.velocities[:, :7], dict(trajectory.meta))
         times = np.arange(len(trajectory.positions)) * trajectory.dt
+        self.servo.prepare_follow(trajectory.positions[:, 7])  # any mode change before the arm moves
         self.arm7.follow(arm_part)
         try:
             self.servo.follow(times, trajectory.positions[:, 7], start=self._clock.now())

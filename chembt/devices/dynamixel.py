@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from chembt.backends.base import _Emitter
-from chembt.devices.serial_link import _LINK_ERRORS, SerialDriver, SerialLink
+from chembt.devices.serial_link import SerialDriver, SerialLink
 from chembt.errors import DeviceError
 from chembt.world.layout import SerialSettings
 
@@ -241,37 +241,11 @@ def register_at(address: int) -> Register | None:
 class PacketLink(SerialLink):
     """A SerialLink for binary packets: replies framed by their length field, traffic as hex."""
 
-    def send(self, payload: bytes, command: str) -> None:
-        with self.lock:
-            try:
-                self._serial.reset_input_buffer()
-                self._serial.write(payload)
-                self._serial.flush()
-            except _LINK_ERRORS as exc:
-                raise self._lost(command, exc) from None
-        self._emit("device_command", port=self.port, command=command, raw=payload.hex(" "))
+    def render(self, raw: bytes) -> str:
+        return raw.hex(" ")
 
-    def receive(self, command: str, terminator: bytes = b"", timeout_s: float | None = None) -> bytes | None:
-        """One whole packet (by its length field), or None when none came in time."""
-        deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
-        buffer, heard = bytearray(), bytearray()
-        while True:
-            try:
-                chunk = self._serial.read(max(1, self._serial.in_waiting))
-            except _LINK_ERRORS as exc:
-                raise self._lost(command, exc) from None
-            if chunk:
-                buffer += chunk
-                heard += chunk
-                raw, _ = split_packet(buffer)
-                if raw is not None:
-                    self._emit("device_reply", port=self.port, command=command, raw=raw.hex(" "))
-                    return raw
-            elif time.monotonic() >= deadline:
-                if heard:
-                    self._emit("device_reply", port=self.port, command=command, raw=bytes(heard).hex(" "),
-                               complete=False)
-                return None
+    def frame(self, buffer: bytearray, terminator: bytes) -> bytes | None:
+        return split_packet(bytearray(buffer))[0]  # on a copy: the trail keeps every byte heard
 
 
 class Dynamixel(SerialDriver, _Emitter):
@@ -559,12 +533,7 @@ class WristServo(_Emitter):
         """Stream ``positions`` (rad) at ``times`` (s from ``start``, the run clock) as goal
         positions every ``stream_dt_s``, on a thread; returns at once."""
         positions = np.asarray(positions, float)
-        if positions.size and not (positions.min() >= self.lower - 1e-6 and positions.max() <= self.upper + 1e-6):
-            raise DeviceError(f"{self.servo.label} on {self.port}: the trajectory takes servo_joint to "
-                              f"{positions.min():.3f}..{positions.max():.3f} rad, outside "
-                              f"{self.lower:g}..{self.upper:g} rad")
-        self.stop_stream()
-        self._configure(POSITION_MODE)
+        self.prepare_follow(positions)
         self.stream_error = None
         self._stop_stream.clear()
         start = self._now() if start is None else start
@@ -577,6 +546,17 @@ class WristServo(_Emitter):
         if units != self._profile_acceleration:
             self.servo.write("profile_acceleration", units)
             self._profile_acceleration = units
+
+    def prepare_follow(self, positions) -> None:
+        """Check a trajectory's servo positions against the limits and put the servo in
+        position mode (which may wait for it to stand still), before anything else moves."""
+        positions = np.asarray(positions, float)
+        if positions.size and not (positions.min() >= self.lower - 1e-6 and positions.max() <= self.upper + 1e-6):
+            raise DeviceError(f"{self.servo.label} on {self.port}: the trajectory takes servo_joint to "
+                              f"{positions.min():.3f}..{positions.max():.3f} rad, outside "
+                              f"{self.lower:g}..{self.upper:g} rad")
+        self.stop_stream()
+        self._configure(POSITION_MODE)
 
     def _run_stream(self, times: np.ndarray, positions: np.ndarray, start: float) -> None:
         """Each goal is the sample one period ahead, so the servo's profile (which brakes

@@ -60,6 +60,15 @@ class SerialLink:
 
     # --- low level -------------------------------------------------------------------
 
+    def render(self, raw: bytes) -> str:
+        """How the event trail shows bytes on the wire (text protocols: as text)."""
+        return raw.decode("ascii", "replace")
+
+    def frame(self, buffer: bytearray, terminator: bytes) -> bytes | None:
+        """The first complete reply in ``buffer`` (up to and including ``terminator``), or None."""
+        end = buffer.find(terminator)
+        return bytes(buffer[: end + len(terminator)]) if end >= 0 else None
+
     def _lost(self, command: str, exc: Exception) -> DeviceError:
         self._emit("device_fault", port=self.port, command=command, fault="disconnected", message=str(exc))
         return DeviceError(f"{self.device} on {self.port}: connection lost while sending {command!r} ({exc})")
@@ -73,7 +82,7 @@ class SerialLink:
                 self._serial.flush()
             except _LINK_ERRORS as exc:
                 raise self._lost(command, exc) from None
-        self._emit("device_command", port=self.port, command=command, raw=payload.decode("ascii", "replace"))
+        self._emit("device_command", port=self.port, command=command, raw=self.render(payload))
 
     def receive(self, command: str, terminator: bytes = b"\n", timeout_s: float | None = None) -> bytes | None:
         """Bytes up to and including ``terminator``, or None when nothing complete came in time."""
@@ -86,15 +95,14 @@ class SerialLink:
                 raise self._lost(command, exc) from None
             if chunk:
                 buffer += chunk
-                end = buffer.find(terminator)
-                if end >= 0:
-                    raw = bytes(buffer[: end + len(terminator)])
-                    self._emit("device_reply", port=self.port, command=command, raw=raw.decode("ascii", "replace"))
+                raw = self.frame(buffer, terminator)
+                if raw is not None:
+                    self._emit("device_reply", port=self.port, command=command, raw=self.render(raw))
                     return raw
             elif time.monotonic() >= deadline:
                 if buffer:
                     self._emit("device_reply", port=self.port, command=command,
-                               raw=bytes(buffer).decode("ascii", "replace"), complete=False)
+                               raw=self.render(bytes(buffer)), complete=False)
                 return None
 
     def transact(self, payload: bytes, command: str, parse: Callable[[bytes], object],
