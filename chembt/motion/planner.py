@@ -1,0 +1,512 @@
+"""Constrained and free motion planning for the arm with OMPL.
+
+A query goes: check the start and the goal candidates (limits, collisions, tilt) -> plan
+with OMPL (on a ProjectedStateSpace when the vessel must stay upright) -> shortcut and
+smooth with OMPL's PathSimplifier (on the constrained space its interpolation is geodesic,
+so shortcuts stay on the constraint) -> interpolate densely -> check the path at a fine
+resolution -> time it with Ruckig along its arc length -> check the timed trajectory at the
+control rate. Every failure is an answer (:class:`MotionResult` with a :class:`Reason`),
+never an exception, because the task planner chooses what to try next from the reason.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.motion.checks import check_path, check_trajectory, max_tilt
+from chembt.motion.constraint import VESSEL_AXIS_IN_TCP, VESSEL_FRAME, UprightAxis, UprightConstraint
+from chembt.motion.timing import TimingError, time_path
+from chembt.motion.trajectory import Trajectory
+
+BAND_FRACTION = 0.5
+"""OMPL's constraint tolerance as a fraction of the user's tilt tolerance: planned states
+stay within half of it, which leaves the other half for the spline through them and the
+short joint-space links to the exact start and goal (all re-checked afterwards)."""
+
+PROJECTION_DELTA = 0.05
+"""Step (rad) of the projected space's geodesic interpolation: each step is projected back
+onto the constraint and checked, so this is the constrained planner's check resolution."""
+
+FREE_RESOLUTION = 0.005
+"""Unconstrained motion check resolution, as a fraction of the joint space's extent
+(about 0.05 rad for the Panda)."""
+
+
+class Reason(str, enum.Enum):
+    """Why a motion query failed (or OK). The task planner branches on these."""
+
+    OK = "ok"
+    INVALID_INPUT = "invalid_input"
+    START_OUT_OF_LIMITS = "start_out_of_limits"
+    START_IN_COLLISION = "start_in_collision"
+    START_VIOLATES_CONSTRAINT = "start_violates_constraint"
+    NO_IK = "no_ik"
+    GOAL_OUT_OF_LIMITS = "goal_out_of_limits"
+    GOAL_IN_COLLISION = "goal_in_collision"
+    GOAL_VIOLATES_CONSTRAINT = "goal_violates_constraint"
+    NO_PATH = "no_path"
+    PATH_INVALID = "path_invalid"
+    TIMING_INFEASIBLE = "timing_infeasible"
+    TRAJECTORY_INVALID = "trajectory_invalid"
+
+
+@dataclass
+class MotionResult:
+    """The answer to a motion query; ``path`` is (N, n) joint states, ``trajectory`` timed."""
+
+    ok: bool
+    reason: Reason
+    message: str
+    path: np.ndarray | None = None
+    trajectory: Trajectory | None = None
+    stats: dict = field(default_factory=dict)
+
+    @classmethod
+    def failure(cls, reason: Reason, message: str, **stats) -> "MotionResult":
+        return cls(False, reason, message, None, None, dict(stats))
+
+
+class _Space:
+    """One OMPL space (free, or upright with a given tolerance) with its roadmap."""
+
+    def __init__(self, planner: "MotionPlanner", constrained: bool, tolerance: float):
+        from ompl import base as ob
+
+        robot = planner.robot
+        self.n = len(robot.joint_names)
+        self.constrained = constrained
+        self.tolerance = tolerance
+        self.lower = np.asarray(robot.lower, dtype=float)
+        self.upper = np.asarray(robot.upper, dtype=float)
+        self.ambient = ob.RealVectorStateSpace(self.n)
+        bounds = ob.RealVectorBounds(self.n)
+        for i in range(self.n):
+            bounds.setLow(i, float(self.lower[i]))
+            bounds.setHigh(i, float(self.upper[i]))
+        self.ambient.setBounds(bounds)
+        self.world = planner.world
+        self.upright = UprightAxis(robot, planner.frame, planner.vessel_axis)
+        if constrained:
+            self.band = BAND_FRACTION * tolerance
+            self.constraint = UprightConstraint(self.upright, self.n, self.band)
+            self.space = ob.ProjectedStateSpace(self.ambient, self.constraint)
+            self.space.setDelta(PROJECTION_DELTA)
+            self.si = ob.ConstrainedSpaceInformation(self.space)
+        else:
+            self.band = None
+            self.constraint = None
+            self.space = self.ambient
+            self.si = ob.SpaceInformation(self.space)
+            self.si.setStateValidityCheckingResolution(FREE_RESOLUTION)
+        self._checker = self.is_valid_state  # keep the bound method alive while OMPL holds it
+        self.si.setStateValidityChecker(self._checker)
+        self.si.setup()
+        self.roadmap = None  # a PRM* kept across queries in one scene
+        self.roadmap_scene = None
+        self.roadmap_queries = 0
+
+    def to_array(self, state) -> np.ndarray:
+        return np.fromiter((state[i] for i in range(self.n)), dtype=float, count=self.n)
+
+    def to_state(self, q):
+        state = self.si.allocState()
+        values = [float(x) for x in q]
+        if self.constrained:  # projected states are filled with copy(), plain real vectors by index
+            state.copy(values)
+        else:
+            for i, x in enumerate(values):
+                state[i] = x
+        return state
+
+    def is_valid_state(self, state) -> bool:
+        """OMPL's validity checker. It MUST return a Python bool (library-notes.md)."""
+        q = self.to_array(state)
+        return self.is_valid(q)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        if np.any(q < self.lower) or np.any(q > self.upper):
+            return False
+        if self.constrained and self.upright.axis_in_world(q)[2] <= 0.0:
+            return False  # F = (z_x, z_y) also vanishes upside down
+        return not bool(self.world.in_collision(q))
+
+
+class MotionPlanner:
+    """Plans arm motions in one collision world; see chembt.motion for the API.
+
+    ``planner``: "auto" (default), "rrtconnect" or "prmstar", the default for every query.
+    ``frame`` and ``vessel_axis``: the robot frame holding the carried vessel and the
+    vessel's up axis in it (default: the TCP and a side grasp's axis, the TCP's x).
+    """
+
+    def __init__(self, robot, collision_world, rng=None, *, planner: str = "auto", frame: str = VESSEL_FRAME,
+                 vessel_axis=VESSEL_AXIS_IN_TCP):
+        if planner not in ("auto", "rrtconnect", "prmstar"):
+            raise ValueError(f"planner must be 'auto', 'rrtconnect' or 'prmstar', got {planner!r}")
+        self.robot = robot
+        self.world = collision_world
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.default_planner = planner
+        self.frame = frame
+        self.vessel_axis = np.asarray(vessel_axis, dtype=float)
+        self._spaces: dict[tuple, _Space] = {}
+        self._scene_serial = 0
+        _quiet_ompl()
+        if rng is not None:
+            _seed_ompl(int(self.rng.integers(1, 2**31 - 1)))
+
+    # ---- scene bookkeeping -------------------------------------------------------------
+    def scene_changed(self) -> None:
+        """Forget roadmaps: call after moving, adding or removing objects, or attaching or
+        detaching a vessel, unless the collision world counts its own ``version``."""
+        self._scene_serial += 1
+        for space in self._spaces.values():
+            space.roadmap = None
+
+    def _scene_key(self):
+        return (self._scene_serial, getattr(self.world, "version", None))
+
+    def _space(self, constrained: bool, tolerance: float) -> _Space:
+        key = (constrained, round(float(tolerance), 6) if constrained else None)
+        if key not in self._spaces:
+            self._spaces[key] = _Space(self, constrained, tolerance)
+        return self._spaces[key]
+
+    # ---- queries -----------------------------------------------------------------------
+    def plan_to_config(self, q_start, q_goals, *, constrained: bool = False, tolerance: float = 0.1,
+                       time_budget: float = 2.0, carrying_liquid: bool | None = None,
+                       planner: str | None = None, simplify: bool = True) -> MotionResult:
+        """A timed, checked motion from q_start to any of q_goals (one (n,) or a list)."""
+        t0 = time.perf_counter()
+        carrying_liquid = constrained if carrying_liquid is None else carrying_liquid
+        n = len(self.robot.joint_names)
+        try:
+            q_start = np.asarray(q_start, dtype=float).reshape(n)
+            goals = np.asarray(q_goals, dtype=float)
+            goals = goals.reshape(-1, n)
+        except ValueError:
+            return MotionResult.failure(Reason.INVALID_INPUT, f"start and goals must be configurations of {n} joints")
+        if len(goals) == 0:
+            return MotionResult.failure(Reason.INVALID_INPUT, "no goal configuration given")
+        if not (tolerance > 0):
+            return MotionResult.failure(Reason.INVALID_INPUT, f"tolerance must be positive, got {tolerance}")
+        space = self._space(constrained, tolerance)
+        upright = space.upright
+
+        # the start
+        if not self._within_limits(q_start):
+            return MotionResult.failure(Reason.START_OUT_OF_LIMITS, f"start {np.round(q_start, 4).tolist()} is outside the joint limits")
+        if constrained and upright.tilt(q_start) > tolerance:
+            return MotionResult.failure(Reason.START_VIOLATES_CONSTRAINT,
+                                        f"the vessel is tilted {upright.tilt(q_start):.3f} rad at the start (tolerance {tolerance} rad)")
+        if self.world.in_collision(q_start):
+            return MotionResult.failure(Reason.START_IN_COLLISION, "the start configuration is in collision")
+
+        # the goals: keep those that are valid
+        counts = {"limits": 0, "tilt": 0, "collision": 0}
+        kept = []
+        for g in goals:
+            if not self._within_limits(g):
+                counts["limits"] += 1
+            elif constrained and upright.tilt(g) > tolerance:
+                counts["tilt"] += 1
+            elif self.world.in_collision(g):
+                counts["collision"] += 1
+            else:
+                kept.append(g)
+        if not kept:
+            worst = max(counts, key=counts.get)
+            reason = {"limits": Reason.GOAL_OUT_OF_LIMITS, "tilt": Reason.GOAL_VIOLATES_CONSTRAINT,
+                      "collision": Reason.GOAL_IN_COLLISION}[worst]
+            return MotionResult.failure(reason, f"no valid goal among {len(goals)}: {counts['limits']} outside the limits, "
+                                        f"{counts['tilt']} tilted beyond {tolerance} rad, {counts['collision']} in collision")
+
+        # OMPL works on the constraint band: project the ends onto it, link them afterwards
+        start_ompl = self._onto_band(space, q_start)
+        goals_ompl = [(g, self._onto_band(space, g)) for g in kept]
+        goals_ompl = [(g, p) for g, p in goals_ompl if p is not None]
+        if start_ompl is None or not goals_ompl:
+            what = "start" if start_ompl is None else "goal"
+            return MotionResult.failure(Reason.START_VIOLATES_CONSTRAINT if what == "start" else Reason.GOAL_VIOLATES_CONSTRAINT,
+                                        f"the {what} could not be projected onto the upright constraint within the joint limits and free space")
+
+        which = self._choose_planner(space, planner or self.default_planner)
+        info: dict = {}
+        solved = self._solve(space, which, start_ompl, [p for _, p in goals_ompl], time_budget, simplify, info)
+        plan_time = time.perf_counter() - t0
+        stats = {"planner": which, "constrained": constrained, "tolerance_rad": tolerance,
+                 "goal_candidates": len(kept), "plan_time_s": plan_time, **info}
+        if solved is None:
+            return MotionResult.failure(Reason.NO_PATH, f"{which} found no {'upright ' if constrained else ''}path "
+                                        f"in {time_budget:.2f} s", **stats)
+        states = solved
+        # which goal was reached: link the exact original goal (and start) to the path
+        reached = min(range(len(goals_ompl)), key=lambda k: float(np.linalg.norm(goals_ompl[k][1] - states[-1])))
+        q_goal = goals_ompl[reached][0]
+        path = np.vstack([q_start[None, :], states, q_goal[None, :]])
+        stats["goal_index"] = int(next(i for i, g in enumerate(goals) if np.array_equal(g, q_goal)))
+        stats["path_states"] = len(path)
+        stats["path_length_rad"] = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+
+        violations = check_path(self.robot, self.world, path, constrained, tolerance, frame=self.frame, axis=self.vessel_axis)
+        if violations:
+            return MotionResult(False, Reason.PATH_INVALID, "planned path failed its check: " + "; ".join(map(str, violations)),
+                                path, None, stats)
+        t1 = time.perf_counter()
+        meta = {"constrained": constrained, "tolerance_rad": tolerance, "link": self.frame,
+                "upright_axis_in_link": self.vessel_axis.tolist(),
+                "carrying_liquid": carrying_liquid, "planner": which}
+        try:
+            traj = time_path(self.robot, path, carrying_liquid=carrying_liquid, meta=meta)
+        except TimingError as exc:
+            return MotionResult(False, Reason.TIMING_INFEASIBLE, f"could not time the path: {exc}", path, None, stats)
+        stats["timing_time_s"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        violations = check_trajectory(self.robot, self.world, traj, constrained, tolerance, frame=self.frame, axis=self.vessel_axis)
+        stats["check_time_s"] = time.perf_counter() - t2
+        stats["duration_s"] = traj.duration
+        if constrained:
+            stats["max_tilt_rad"] = max_tilt(self.robot, traj, self.frame, self.vessel_axis)
+        if violations:
+            return MotionResult(False, Reason.TRAJECTORY_INVALID, "timed trajectory failed its check: " + "; ".join(map(str, violations)),
+                                path, traj, stats)
+        stats["total_time_s"] = time.perf_counter() - t0
+        return MotionResult(True, Reason.OK, f"{which}: {len(path)} states, {traj.duration:.2f} s", path, traj, stats)
+
+    def plan_to_pose(self, q_start, target, *, frame: str = "grasped", constrained: bool = True,
+                     objective: str | None = None, upright: bool | None = None, tolerance: float = 0.1,
+                     n_candidates: int = 3, attempts: int = 3, time_budget: float = 2.0,
+                     carrying_liquid: bool | None = None, planner: str | None = None, **ik_options) -> MotionResult:
+        """Plan to a pose of ``frame`` ("grasped" or "tcp"): a 4x4 target, or a position.
+
+        The paper's algorithm 2: IK with random restarts gives several goal candidates
+        (maximising manipulability for transport moves: ``objective`` defaults to
+        "manipulability" when constrained, "pose" otherwise); all of them are goals of one
+        query; if no path is found, new candidates are drawn, up to ``attempts`` times.
+        ``upright`` (default: True for a position or a constrained move) frees the yaw and
+        asks only that the frame's z axis be vertical. ``frame="grasped"`` is the TCP with a
+        side grasp's tool transform (``tool=`` overrides it, e.g. with a grasp depth); other
+        frames are the robot's. Extra keywords go to robot.ik.
+        """
+        t0 = time.perf_counter()
+        if frame == "grasped":
+            frame = "tcp"
+            ik_options.setdefault("tool", _side_grasp_tool())
+        objective = objective or ("manipulability" if constrained else "pose")
+        target = np.asarray(target, dtype=float)
+        if target.shape == (3,):
+            T = np.eye(4)
+            T[:3, 3] = target
+            upright = True if upright is None else upright
+        elif target.shape == (4, 4):
+            T = target
+            upright = constrained if upright is None else upright
+        else:
+            return MotionResult.failure(Reason.INVALID_INPUT, f"target must be a 4x4 pose or a position, got shape {target.shape}")
+        upright_tolerance = BAND_FRACTION * tolerance if upright else None
+        last = None
+        ik_found = 0
+        for attempt in range(max(1, attempts)):
+            remaining = time_budget - (time.perf_counter() - t0)
+            if attempt > 0 and remaining <= 0.05:
+                break
+            t_ik = time.perf_counter()
+            # the solution IK reaches from the start itself is the one most likely on the same
+            # connected piece of the constraint manifold; the others (best manipulability
+            # first for transport) widen the choice when it is not
+            candidates = self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=1, objective="pose",
+                                       upright_tolerance=upright_tolerance, rng=self.rng, max_restarts=0, **ik_options)
+            for q in self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=n_candidates, objective=objective,
+                                   upright_tolerance=upright_tolerance, rng=self.rng, **ik_options):
+                if all(np.linalg.norm(q - c) > 1e-3 for c in candidates):
+                    candidates.append(q)
+            ik_time = time.perf_counter() - t_ik
+            ik_found += len(candidates)
+            if not candidates:
+                last = MotionResult.failure(Reason.NO_IK, f"no IK solution for the {frame} frame at "
+                                            f"{np.round(T[:3, 3], 3).tolist()}", ik_time_s=ik_time)
+                continue
+            remaining = max(0.05, time_budget - (time.perf_counter() - t0))
+            last = self.plan_to_config(q_start, candidates, constrained=constrained, tolerance=tolerance,
+                                       time_budget=remaining, carrying_liquid=carrying_liquid, planner=planner)
+            last.stats["ik_time_s"] = ik_time
+            if last.ok or last.reason not in (Reason.NO_PATH, Reason.GOAL_IN_COLLISION, Reason.GOAL_VIOLATES_CONSTRAINT):
+                break
+        last.stats["attempts"] = attempt + 1
+        last.stats["ik_candidates"] = ik_found
+        last.stats["total_time_s"] = time.perf_counter() - t0
+        return last
+
+    # ---- internals ---------------------------------------------------------------------
+    def _within_limits(self, q) -> bool:
+        return bool(np.all(q >= self.robot.lower - 1e-9) and np.all(q <= self.robot.upper + 1e-9))
+
+    def _onto_band(self, space: _Space, q: np.ndarray) -> np.ndarray | None:
+        """q itself if free, or its Newton projection into the OMPL constraint band."""
+        if not space.constrained:
+            return q
+        projected = space.constraint.project_config(q)
+        if projected is None or not space.is_valid(projected):
+            return None
+        return projected
+
+    def _choose_planner(self, space: _Space, requested: str) -> str:
+        """Which OMPL planner answers this query.
+
+        PRM* when this scene already has a roadmap (or when asked): its graph survives the
+        query, so the next query in the same scene only connects its start and goal to it.
+        That is the multi-query case the paper uses PRM* for (many moves among the same
+        beakers while the task planner searches). RRTConnect otherwise: for one query in a
+        fresh scene, two trees grown towards each other answer in tens of milliseconds,
+        while a roadmap would first have to cover the space.
+        """
+        if requested != "auto":
+            return requested
+        if space.roadmap is not None and space.roadmap_scene == self._scene_key():
+            return "prmstar"
+        return "rrtconnect"
+
+    def _solve(self, space: _Space, which: str, q_start, q_goals, time_budget: float, simplify: bool, info: dict):
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        si = space.si
+
+        def problem(goals):
+            pdef = ob.ProblemDefinition(si)
+            pdef.addStartState(space.to_state(q_start))
+            goal = ob.GoalStates(si)
+            for g in goals:
+                goal.addState(space.to_state(g))
+            pdef.setGoal(goal)
+            return pdef
+
+        if which == "prmstar":
+            pdef = self._solve_on_roadmap(space, problem, q_goals, time_budget, info)
+        else:
+            # RRTConnect samples among all goal candidates itself
+            pdef = problem(q_goals)
+            planner = og.RRTConnect(si)
+            planner.setProblemDefinition(pdef)
+            planner.setup()
+            status = planner.solve(float(time_budget))
+            if "Exact" not in str(status):
+                pdef = None
+        if pdef is None or not pdef.hasExactSolution():
+            return None
+        path = pdef.getSolutionPath()
+        if simplify:
+            # only moves that interpolate through the state space: on the projected space
+            # that interpolation is geodesic, so shortcuts and smoothing keep the vessel
+            # upright (partialShortcutPath edits single joints and would leave it)
+            simplifier = og.PathSimplifier(si)
+            simplifier.reduceVertices(path)
+            if space.constrained:
+                simplifier.ropeShortcutPath(path)
+            else:
+                simplifier.partialShortcutPath(path)
+            simplifier.reduceVertices(path)
+            simplifier.smoothBSpline(path, 3)
+        path.interpolate()
+        states = np.array([space.to_array(path.getState(i)) for i in range(path.getStateCount())])
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(states, axis=0), axis=1) > 1e-9])
+        return states[keep]
+
+    def _solve_on_roadmap(self, space: _Space, problem, q_goals, time_budget: float, info: dict):
+        """One PRM* query per goal candidate on the scene's persistent roadmap.
+
+        One goal at a time because PRM* adds further goal states from its solution-checking
+        thread, and that thread would then call the Python validity checker while solve()
+        holds the GIL and joins it: a deadlock. With a single goal state it never does.
+        """
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        si = space.si
+        planner = self._roadmap(space)
+        space.roadmap_queries += 1
+        info["roadmap_milestones_before"] = int(planner.milestoneCount())
+        info["roadmap_query"] = space.roadmap_queries
+        deadline = time.perf_counter() + time_budget
+        found = None
+        for k, g in enumerate(q_goals):
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                break
+            pdef = problem([g])
+            pdef.setOptimizationObjective(space.roadmap_objective)
+            planner.clearQuery()
+            planner.setProblemDefinition(pdef)
+            status = planner.solve(float(remaining / (len(q_goals) - k)))
+            if "Exact" in str(status) and pdef.hasExactSolution():
+                found = pdef
+                break
+        info["roadmap_milestones_after"] = int(planner.milestoneCount())
+        return found
+
+    def warm_up(self, constrained: bool = True, tolerance: float = 0.1, duration: float = 1.0) -> int:
+        """Grow this scene's PRM* roadmap for ``duration`` seconds; returns its size."""
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        space = self._space(constrained, tolerance)
+        roadmap = self._roadmap(space)
+        roadmap.growRoadmap(float(duration))
+        return int(roadmap.milestoneCount())
+
+    def _roadmap(self, space: _Space):
+        """This scene's PRM* on ``space``, made anew when the scene changed."""
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        if space.roadmap is None or space.roadmap_scene != self._scene_key():
+            # PRM* is anytime and takes its objective once, in setup(): with a cost
+            # threshold of infinity every query stops at its first path
+            space.roadmap_objective = ob.PathLengthOptimizationObjective(space.si)
+            space.roadmap_objective.setCostThreshold(ob.Cost(math.inf))
+            pdef = ob.ProblemDefinition(space.si)
+            pdef.setOptimizationObjective(space.roadmap_objective)
+            space.roadmap = og.PRMstar(space.si)
+            space.roadmap.setProblemDefinition(pdef)
+            space.roadmap.setup()
+            space.roadmap_scene = self._scene_key()
+            space.roadmap_queries = 0
+        return space.roadmap
+
+
+def _side_grasp_tool() -> np.ndarray:
+    from chembt.robots.grasp import R_TCP_GRASPED
+
+    T = np.eye(4)
+    T[:3, :3] = R_TCP_GRASPED
+    return T
+
+
+_QUIETED = False
+_SEEDED = False
+
+
+def _seed_ompl(seed: int) -> None:
+    """OMPL has one process-wide seed, settable only before its first random number: the
+    first seeded planner of a process fixes it (a later one would only get OMPL's error)."""
+    global _SEEDED
+    if not _SEEDED:
+        from ompl import util as ou
+
+        ou.RNG.setSeed(seed)
+        _SEEDED = True
+
+
+def _quiet_ompl() -> None:
+    """OMPL logs every query at INFO: keep user-facing output to warnings and errors."""
+    global _QUIETED
+    if not _QUIETED:
+        from ompl import util as ou
+
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+        _QUIETED = True
