@@ -1,5 +1,3 @@
-import sys
+from chembt.cli import console_main
 
-from chembt.cli import main
-
-sys.exit(main())
+console_main()

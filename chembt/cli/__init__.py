@@ -63,5 +63,20 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def console_main() -> None:
+    """The ``chembt`` console script: main(), then exit without interpreter teardown.
+
+    OMPL's nanobind bindings report "leaked instances" while the interpreter tears its
+    modules down; that is noise to a user. Everything chembt writes is flushed and closed
+    by then, so we leave with os._exit and the exit code.
+    """
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()
