@@ -383,6 +383,7 @@ class WristServo(_Emitter):
         self._t0 = time.monotonic()
         self.servo = Dynamixel(port, servo_id, settings, device_id="servo", clock=clock, on_event=self._deliver,
                                serial_factory=serial_factory)
+        self.servo._t0 = self._t0  # without a clock, both stamp from the same origin
         self.port = port
         self.mode: int | None = None  # the operating mode chembt set (None: not yet configured)
         self._events: queue.Queue = queue.Queue()
