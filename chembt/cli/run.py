@@ -157,6 +157,7 @@ def run(args) -> int:
     from chembt.bt.executive import Executive
     from chembt.bt.live import make_view
     from chembt.bt.record import RunRecord, default_record_dir
+    from chembt.bt.registry import discover
     from chembt.bt.skill import SkillContext
     from chembt.errors import AbortedError, InputError
     from chembt.plan import Plan
@@ -188,7 +189,11 @@ def run(args) -> int:
         options = {"attempts": args.attempts} if args.attempts else {}
         context = SkillContext(backend=backend, robot=robot, planner=planner, lab=lab, record=record, options=options,
                                perception=perception)
-        root = compile_plan(plan, context, source=source)
+        registry = discover()
+        for problem in registry.problems:  # a broken plugin is named; the others still load
+            print(f"warning: {problem}", file=sys.stderr)
+            record.event("plugin_problem", message=problem)
+        root = compile_plan(plan, context, registry, source=source)
         view = make_view(root, live=args.live, stream=sys.stdout)
         record.event("plan", experiment=plan.experiment, lab=lab.name, robot=robot_name, seed=args.seed,
                      backend=args.backend, goals=len(plan.goals), actions=len(plan.actions()), stats=plan.stats,
