@@ -38,10 +38,20 @@ def chembt(args, target: Path, cwd: Path, timeout=240):
     return subprocess.run([sys.executable, "-m", "chembt", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def install_broken(target: Path) -> None:
+    """A second plugin whose module does not import (a missing dependency)."""
+    (target / "broken_lab_skills.py").write_text("import a_module_nobody_has\n")
+    dist = target / "broken_lab_skills-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-lab-skills\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[chembt.skills]\nshake = broken_lab_skills:Shake\n")
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     target = tmp_path_factory.mktemp("site")
     install(target)
+    install_broken(target)
     return target
 
 
@@ -52,6 +62,9 @@ def test_the_plugin_is_listed_with_its_package(installed, tmp_path):
     assert skills["weigh_sample"]["package"] == "chembt-demo-skills"
     assert skills["weigh_sample"]["requires"] == ["balance"]
     assert {"pick", "place", "wait"} <= set(skills)  # the built-ins still load beside it
+    done = chembt(["skills", "list"], installed, tmp_path)
+    assert done.returncode == 0 and "weigh_sample" in done.stdout
+    assert "package broken-lab-skills" in done.stderr and "a_module_nobody_has" in done.stderr
 
 
 def test_a_tree_using_the_plugin_runs_on_the_simulated_lab(installed, tmp_path):
@@ -62,6 +75,7 @@ def test_a_tree_using_the_plugin_runs_on_the_simulated_lab(installed, tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     done = chembt(["run", "plan.json", "--seed", "3", "--record", "rec"], installed, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
+    assert "warning: package broken-lab-skills" in done.stderr  # named, and the run went on
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
     assert summary["outcome"] == "done"
     assert summary["results"]["sample_g"] == pytest.approx(0.0, abs=0.05)  # tared just before
