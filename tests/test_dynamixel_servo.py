@@ -199,3 +199,24 @@ def test_velocity_mode_stops_inside_the_limit_and_stop_keeps_the_torque_on(emula
     finally:
         servo.close()
     assert server.emulator.device.torque  # closing the port does not let go either
+
+
+def test_eeprom_is_written_once_and_a_new_session_does_not_let_go(emulated):
+    server = emulated()
+
+    def session():
+        events = []
+        servo = WristServo(server.path, on_event=events.append)
+        try:
+            servo.move_to(0.3)
+        finally:
+            servo.close()
+        return [e["command"] for e in events if e["kind"] == "device_command" and e["command"].startswith("WRITE")]
+
+    first = session()
+    assert {"WRITE torque_enable (64) = 0", "WRITE min_position_limit (52) = 744",
+            "WRITE max_position_limit (48) = 3352"} <= set(first)
+    second = session()  # the limits are already there and the torque on: no EEPROM write, no torque off
+    assert not [c for c in second if c.startswith(("WRITE torque_enable (64) = 0", "WRITE min_", "WRITE max_",
+                                                   "WRITE drive_mode", "WRITE operating_mode"))]
+    assert server.emulator.device.torque

@@ -474,20 +474,25 @@ class WristServo(_Emitter):
 
     # -- configuration ----------------------------------------------------------------------
     def _configure(self, mode: int) -> None:
-        """Operating mode, limits and profiles, then the torque on holding where it is.
+        """Drive and operating mode, limits and profiles, then the torque on, holding where it is.
 
-        Operating Mode and the limits are EEPROM entries the servo takes only with its torque
-        off, so a change of mode switches the torque off for two short writes (milliseconds;
-        the 152:1 gear train holds a held vessel's 0.2 N m meanwhile) and only while the
-        servo stands still; nothing is written that already has the wanted value.
+        Drive Mode, Operating Mode and the position limits are EEPROM entries the servo takes
+        only with its torque off. So a change of mode switches the torque off, but only
+        while the servo stands still and only for the few writes (milliseconds): nothing
+        drives the horn meanwhile, and the gear train's friction (152:1) is what holds the
+        hand. A follow afterwards checks that the joint is where the trajectory starts.
+        Nothing is written that already has the wanted value (EEPROM wears).
         """
         if self.mode == mode:
             return
         s = self.servo
-        current = s.read_block("operating_mode", "operating_mode")["operating_mode"]
-        wanted = {"operating_mode": mode, "min_position_limit": self.ticks(self.lower if self.direction > 0 else self.upper),
-                  "max_position_limit": self.ticks(self.upper if self.direction > 0 else self.lower)}
-        eeprom = {name: value for name, value in wanted.items() if s.read(name) != value}
+        present = s.read_block("drive_mode", "min_position_limit")  # one READ of addresses 10..55
+        # Drive Mode 0: the normal direction (counter-clockwise positive) and velocity-based
+        # profiles, which is what the units here and the profile registers assume
+        low, high = sorted((self.ticks(self.lower), self.ticks(self.upper)))
+        wanted = {"drive_mode": 0, "operating_mode": mode, "min_position_limit": low, "max_position_limit": high}
+        eeprom = {name: value for name, value in wanted.items() if present[name] != value}
+        current = present["operating_mode"]
         if eeprom:
             self._wait_still(current, mode)
             s.write("torque_enable", 0)
