@@ -106,6 +106,13 @@ class MotionSkill(Skill):
         if new_status == Status.INVALID and self.follower is not None and self.backend.arm.is_following():
             self.backend.arm.stop()  # interrupted (timeout, halt): do not leave the arm moving
 
+    def time_limit(self) -> float | None:
+        """Twice the motions' durations, plus time for the gripper and for settling."""
+        motions = [t for t in (self.trajectory, self.second) if t is not None]
+        if not motions:
+            return None
+        return 2.0 * sum(t.duration for t in motions) + 15.0
+
     def replan_goal(self, attribute: str):
         """The configuration to reach when replanning (None: the trajectory's own end)."""
         return None

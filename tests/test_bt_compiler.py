@@ -48,8 +48,8 @@ def test_one_sequence_per_goal_with_decorated_leaves(lab, registry):
     root = compile_plan(make_plan(), SkillContext(lab=lab), registry)
     assert [g.name for g in root.children] == ["step 0: Add water", "step 1: Dissolve", "step 2: Heat"]
     pick = root.children[0].children[0]
-    assert isinstance(pick, Retry) and isinstance(pick.decorated, Timeout) and isinstance(pick.decorated.decorated, RefineBeforeGrasp)
-    assert pick.decorated.decorated.vessel == "water_beaker"
+    assert isinstance(pick, Retry) and isinstance(pick.decorated, RefineBeforeGrasp) and isinstance(pick.decorated.decorated, Timeout)
+    assert pick.decorated.vessel == "water_beaker"
     assert pick.decorated.decorated.decorated.args["vessel"] == "water_beaker"
     loop = root.children[1].children[0]
     assert isinstance(loop, RepeatUntil) and loop.max_iterations == 7 and loop.until.manifest.name == "scripted"
@@ -92,7 +92,7 @@ def test_btcpp_xml_is_version_4_with_a_nodes_model(lab, registry):
     assert xml.tag == "root" and xml.get("BTCPP_format") == "4" and xml.get("main_tree_to_execute") == "solubility"
     tree = xml.find("BehaviorTree")
     assert tree.get("ID") == "solubility"
-    pick = tree.find(".//RetryUntilSuccessful/Timeout/RefineBeforeGrasp/pick")
+    pick = tree.find(".//RetryUntilSuccessful/RefineBeforeGrasp/Timeout/pick")
     assert pick.get("vessel") == "water_beaker" and "samples" in pick.get("trajectory")
     assert tree.find(".//RepeatUntil").get("max_iterations") == "7"
     assert tree.find(".//stir").get("speed_rpm") == "300" and tree.find(".//stir").get("duration_s") == "60"

@@ -5,7 +5,8 @@ becomes an instance of the skill that implements it, bound to the plan's argumen
 Decorators carry what only execution can refine: a skill that declares ``attempts > 1``
 is wrapped in :class:`Retry`, one that ``grasps`` a vessel in :class:`RefineBeforeGrasp`
 (inside the Retry, so each attempt looks again), one with a ``time_limit`` in
-:class:`Timeout`; a plan Loop becomes :class:`RepeatUntil`.
+:class:`Timeout` (innermost: it bounds the skill, not the look before it); a plan Loop
+becomes :class:`RepeatUntil`.
 
 Every argument is checked against its skill's manifest before the tree is built, and all
 the problems are reported together, each naming the step, the action and the parameter.
@@ -95,12 +96,12 @@ class Compiler:
         if not decorate:
             return skill
         node: py_trees.behaviour.Behaviour = skill
+        limit = skill.time_limit()
+        if limit is not None:  # inside the refinement: a look takes what it takes, the grasp is bounded
+            node = Timeout(f"timeout {limit:.0f} s", node, self.context, duration_s=limit, refresh=skill.time_limit)
         vessel_param = cls.grasps
         if vessel_param and args.get(vessel_param):
             node = RefineBeforeGrasp(f"refine {args[vessel_param]}", node, self.context, vessel=args[vessel_param])
-        limit = skill.time_limit()
-        if limit is not None:
-            node = Timeout(f"timeout {limit:.0f} s", node, self.context, duration_s=limit)
         attempts = int(self.context.options.get("attempts", cls.attempts)) if cls.attempts > 1 else 1
         if attempts > 1:
             node = Retry(f"retry x{attempts}", node, self.context, attempts=attempts)

@@ -231,18 +231,27 @@ class RepeatUntil(_RunDecorator):
 
 
 class Timeout(_RunDecorator):
-    """Fail the child when it runs longer than ``duration_s`` on the run clock."""
+    """Fail the child when it runs longer than ``duration_s`` on the run clock.
 
-    def __init__(self, name: str, child, context: SkillContext, duration_s: float):
+    ``refresh`` (the skill's ``time_limit``) is asked again at each start, so an attempt
+    whose motion was replanned longer gets the time it needs.
+    """
+
+    def __init__(self, name: str, child, context: SkillContext, duration_s: float, refresh=None):
         if not duration_s > 0:
             raise ValueError("Timeout needs a positive duration")
         super().__init__(name, child, context)
         self.duration_s = float(duration_s)
+        self.refresh = refresh  # () -> seconds: a replanned motion may need longer than the planned one
         self.started_at = 0.0
 
     def initialise(self) -> None:
         self.started_at = self.context.now()
         self.feedback_message = ""
+        if self.refresh is not None:
+            limit = self.refresh()
+            if limit is not None and limit > self.duration_s:
+                self.duration_s = float(limit)
 
     def update(self) -> Status:
         status = self.decorated.status
