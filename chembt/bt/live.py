@@ -164,6 +164,7 @@ class LiveView:
         return grid
 
     def close(self, outcome) -> None:
+        self.sim_time = outcome.sim_time_s
         self.live.update(self.render(), refresh=True)
         self.live.stop()
         style = "green" if outcome.outcome == "done" else "bold red"
