@@ -143,3 +143,32 @@ def test_bench_tool_json_and_dump(tmp_path):
         assert set(data) >= {"robot", "urdf", "joint_names", "dt", "positions", "link", "upright_axis_in_link", "tolerance_rad"}
         assert Path(data["urdf"]).is_absolute() and Path(data["urdf"]).is_file()
         assert len(data["positions"][0]) == len(data["joint_names"]) == 8
+        assert recheck_tilt_with_pybullet(data) <= data["tolerance_rad"]
+
+
+def recheck_tilt_with_pybullet(data, stride=50):
+    """The largest tilt of a dumped trajectory by pybullet's kinematics (not pinocchio's)."""
+    import pybullet as pb
+
+    client = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(data["urdf"], useFixedBase=True, physicsClientId=client)
+        joints, link = {}, None
+        for i in range(pb.getNumJoints(body, physicsClientId=client)):
+            info = pb.getJointInfo(body, i, physicsClientId=client)
+            joints[info[1].decode()] = i
+            if info[12].decode() == data["link"]:
+                link = i
+        assert link is not None, f"no link {data['link']} in {data['urdf']}"
+        axis = np.asarray(data["upright_axis_in_link"])
+        worst = 0.0
+        positions = data["positions"]
+        for q in positions[::stride] + [positions[-1]]:
+            for name, value in zip(data["joint_names"], q):
+                pb.resetJointState(body, joints[name], value, physicsClientId=client)
+            orientation = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)[5]
+            up = np.asarray(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3) @ axis
+            worst = max(worst, float(np.arccos(np.clip(up[2], -1.0, 1.0))))
+        return worst
+    finally:
+        pb.disconnect(client)

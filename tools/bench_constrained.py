@@ -164,9 +164,10 @@ def main(argv=None) -> int:
                 dump_trajectory(args.dump, f"{args.robot}_s{args.scenario}_trial{trial:03d}_step{k}", robot, traj, TOLERANCE_RAD)
         records.append(record)
         print(f"trial {trial:3d}: {record['reason']:<20s} " +
-              " ".join(f"{q['time_s']:.2f}s" for q in record["queries"]), file=sys.stderr, flush=True)
+              " ".join(f"{q['time_s']:.2f}s" + ("" if q["ok"] else f"({q['reason']})") for q in record["queries"]), file=sys.stderr, flush=True)
 
     times = np.array([q["time_s"] for r in records for q in r["queries"]])
+    durations = np.array([q["duration_s"] for r in records for q in r["queries"] if q["ok"]])
     planning = np.array([q["plan_time_s"] for r in records for q in r["queries"] if q["plan_time_s"] is not None])
     figures = {
         "robot": args.robot,
@@ -179,6 +180,7 @@ def main(argv=None) -> int:
         "max_tilt_rad": float(max(tilts)) if tilts else None,
         # beyond the keys: the OMPL part alone, restarts, and the settings used
         "median_ompl_time_s": float(np.median(planning)) if len(planning) else None,
+        "median_trajectory_duration_s": float(np.median(durations)) if len(durations) else None,
         "restarts": int(sum(r["restarts"] for r in records)),
         "seed": args.seed,
         "planner": args.planner,
@@ -190,6 +192,7 @@ def main(argv=None) -> int:
             ("95th pct planning time", f"{figures['p95_plan_time_s']:.3f} s" if len(times) else "-"),
             ("largest tilt on trajectories", f"{figures['max_tilt_rad']:.4f} rad" if tilts else "-"),
             ("median OMPL time", f"{figures['median_ompl_time_s']:.3f} s" if len(planning) else "-"),
+            ("median trajectory duration", f"{figures['median_trajectory_duration_s']:.2f} s" if len(durations) else "-"),
             ("restarts (scenario 2)", figures["restarts"]), ("failures", figures["failures"] or "none")]
     width = max(len(k) for k, _ in rows)
     for key, value in rows:

@@ -106,13 +106,15 @@ def resample_path(path: np.ndarray, resolution: float = PATH_RESOLUTION_RAD) -> 
 
 
 def check_path(robot, world, path, constrained: bool, tolerance: float = 0.1, *,
-               frame: str = VESSEL_FRAME, axis=VESSEL_AXIS_IN_TCP, resolution: float = PATH_RESOLUTION_RAD) -> list[Violation]:
+               frame: str = VESSEL_FRAME, axis=VESSEL_AXIS_IN_TCP, resolution: float = PATH_RESOLUTION_RAD,
+               collisions: bool = True) -> list[Violation]:
     """Limits, tilt (if constrained) and collisions along a path at ``resolution``."""
     q = resample_path(np.asarray(path, dtype=float), resolution)
     out = _limit_violations(robot, q, None)
     if constrained:
         out += _tilt_violations(UprightAxis(robot, frame, axis), q, tolerance, None)[0]
-    out += _collision_violations(world, q, None, resolution)
+    if collisions:
+        out += _collision_violations(world, q, None, resolution)
     return out
 
 

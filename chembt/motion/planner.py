@@ -253,7 +253,10 @@ class MotionPlanner:
         stats["path_states"] = len(path)
         stats["path_length_rad"] = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
 
-        violations = check_path(self.robot, self.world, path, constrained, tolerance, frame=self.frame, axis=self.vessel_axis)
+        # collisions are checked once, on the timed trajectory: that is the motion the arm
+        # makes (OMPL already checked its states and geodesic steps)
+        violations = check_path(self.robot, self.world, path, constrained, tolerance, frame=self.frame,
+                                axis=self.vessel_axis, collisions=False)
         if violations:
             return MotionResult(False, Reason.PATH_INVALID, "planned path failed its check: " + "; ".join(map(str, violations)),
                                 path, None, stats)
@@ -331,9 +334,11 @@ class MotionPlanner:
                 last = MotionResult.failure(Reason.NO_IK, f"no IK solution for the {frame} frame at "
                                             f"{np.round(T[:3, 3], 3).tolist()}", ik_time_s=ik_time)
                 continue
-            remaining = max(0.05, time_budget - (time.perf_counter() - t0))
+            # an even share of what is left: when RRTConnect is stuck, the goals are usually on
+            # another piece of the constraint manifold, and fresh IK candidates help more than time
+            share = max(0.05, (time_budget - (time.perf_counter() - t0)) / (max(1, attempts) - attempt))
             last = self.plan_to_config(q_start, candidates, constrained=constrained, tolerance=tolerance,
-                                       time_budget=remaining, carrying_liquid=carrying_liquid, planner=planner)
+                                       time_budget=share, carrying_liquid=carrying_liquid, planner=planner)
             last.stats["ik_time_s"] = ik_time
             if last.ok or last.reason not in (Reason.NO_PATH, Reason.GOAL_IN_COLLISION, Reason.GOAL_VIOLATES_CONSTRAINT):
                 break
