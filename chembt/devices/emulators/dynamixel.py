@@ -7,6 +7,11 @@ over a model of its physics (:class:`ServoModel`), served by
 :class:`chembt.devices.emulators.pty.PtyServer` with the same fault injection. Command
 names for fault rules: ``PING``, ``REBOOT``, ``READ_<address>``, ``WRITE_<address>``
 (``drop:WRITE_116:after=3`` loses the fourth goal position's status).
+
+Not modelled: Drive Mode's reverse and time-based-profile bits (stored, no effect; the
+driver always sets Drive Mode 0), Status Return Level and Return Delay Time (every
+instruction to this ID is answered at once), current, PWM and extended-position modes, and
+a load on the horn (with the torque off it stands still).
 """
 
 from __future__ import annotations
