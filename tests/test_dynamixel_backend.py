@@ -12,7 +12,7 @@ import pytest
 
 from chembt.backends.base import Arm, JointState
 from chembt.backends.real import Panda8Arm, RealBackend, WallClock, dry_run
-from chembt.devices.dynamixel import WristServo
+from chembt.devices.dynamixel import SETTINGS, WristServo
 from chembt.devices.emulators import Fault, FaultInjector, start_emulator
 from chembt.errors import DeviceError, InputError
 from chembt.motion.trajectory import Trajectory
@@ -20,6 +20,7 @@ from chembt.resources import tree_file
 from chembt.world.layout import ServoPort, load_lab
 
 PAPER_LAB = tree_file("labs/paper_lab.yaml")
+SLOW_TEST_LINK = dataclasses.replace(SETTINGS, timeout_s=0.5)  # an emulator thread on a busy 2-core machine
 
 
 def layout_with(tmp_path, robot_block: str):
@@ -33,9 +34,10 @@ def layout_with(tmp_path, robot_block: str):
 
 def test_layout_reads_robot_servo_with_defaults(tmp_path):
     lab = load_lab(layout_with(tmp_path, "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1}\n"))
-    assert lab.robot.servo == ServoPort("/dev/ttyUSB1", 57600, 1, lab.robot.servo.line)
-    lab = load_lab(layout_with(tmp_path, "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 1000000, id: 3}\n"))
-    assert (lab.robot.servo.baudrate, lab.robot.servo.id) == (1000000, 3)
+    assert lab.robot.servo == ServoPort("/dev/ttyUSB1", 57600, 1, 0.1, lab.robot.servo.line)
+    lab = load_lab(layout_with(tmp_path, "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 1000000, "
+                                         "id: 3, timeout: 0.02 s}\n"))
+    assert (lab.robot.servo.baudrate, lab.robot.servo.id, lab.robot.servo.timeout_s) == (1000000, 3, 0.02)
     assert load_lab(PAPER_LAB).robot.servo is None  # the simulated lab needs none
 
 
@@ -44,6 +46,7 @@ def test_layout_reads_robot_servo_with_defaults(tmp_path):
     ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, id: 253}\n", "robot.servo.id: expected a Dynamixel ID from 0 to 252"),
     ("robot:\n  model: panda8\n  servo: {baudrate: 57600}\n", "robot.servo.port: missing"),
     ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, speed: 1}\n", "robot.servo.speed: unknown key"),
+    ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, timeout: 0 s}\n", "robot.servo.timeout: must be positive"),
     ("robot:\n  model: panda7\n  servo: {port: /dev/ttyUSB1}\n", "robot.servo: only panda8 has a wrist servo"),
 ])
 def test_layout_errors_name_the_key_and_line(tmp_path, block, message):
@@ -61,7 +64,7 @@ def bench(tmp_path):
                "servo": start_emulator("dynamixel")}
     lab = load_lab(PAPER_LAB)
     lab.devices = {k: dataclasses.replace(d, port=servers[k].path) for k, d in lab.devices.items()}
-    lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(servers["servo"].path))
+    lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(servers["servo"].path, timeout_s=0.5))
     yield lab, servers
     for server in servers.values():
         server.stop()
@@ -91,11 +94,11 @@ def test_a_wrong_or_silent_servo_fails_the_preflight_and_the_dry_run(bench, tmp_
     lab, servers = bench
     other = start_emulator("dynamixel", model_number=1020)
     try:
-        lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(other.path))
+        lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(other.path, timeout_s=0.5))
         with pytest.raises(DeviceError) as caught:
             dry_run(lab, camera_source=str(tmp_path / "none.avi"))
         assert f"servo: Dynamixel servo id 1 on {other.path}: model number 1020" in str(caught.value)
-        lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(servers["servo"].path, id=9))
+        lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(servers["servo"].path, id=9, timeout_s=0.1))
         with RealBackend(lab, camera_source=str(tmp_path / "none.avi")) as backend:
             with pytest.raises(DeviceError, match=r"servo: Dynamixel servo id 9 on .*no reply .* to 'PING'"):
                 backend.preflight(require_arm=False)
@@ -144,7 +147,7 @@ def panda8(request):
     faults = getattr(request, "param", [])
     server = start_emulator("dynamixel", faults=FaultInjector(faults))
     clock = WallClock()
-    servo = WristServo(server.path, clock=clock)
+    servo = WristServo(server.path, settings=SLOW_TEST_LINK, clock=clock)
     arm = Panda8Arm(KinematicArm(clock), servo, clock, [f"panda_joint{i}" for i in range(1, 8)] + ["servo_joint"])
     yield arm, server
     servo.close()

@@ -344,7 +344,8 @@ def open_servo(lab, clock: Clock):
 
     spec = lab.robot.servo
     try:
-        return WristServo(spec.port, spec.id, replace(SETTINGS, baudrate=spec.baudrate), clock=clock), None
+        settings = replace(SETTINGS, baudrate=spec.baudrate, timeout_s=spec.timeout_s)
+        return WristServo(spec.port, spec.id, settings, clock=clock), None
     except DeviceError as exc:
         return None, str(exc)
 

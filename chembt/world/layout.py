@@ -111,11 +111,12 @@ class Table:
 
 @dataclass
 class ServoPort:
-    """panda8's wrist servo (a Dynamixel on its own serial bus): port, speed and ID."""
+    """panda8's wrist servo (a Dynamixel on its own serial bus): port, speed, ID, reply timeout."""
 
     port: str
     baudrate: int = 57600
     id: int = 1
+    timeout_s: float = 0.1  # a servo answers within a millisecond; one retry follows a timeout
     line: int | None = None
 
 
@@ -396,7 +397,7 @@ DYNAMIXEL_BAUD_RATES = (9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000,
 
 def _servo(r: _Reader, data, model: str | None) -> ServoPort | None:
     kp = "robot.servo"
-    data = r.mapping(data, kp, {"port", "baudrate", "id"}, {"port"})
+    data = r.mapping(data, kp, {"port", "baudrate", "id", "timeout"}, {"port"})
     if model is not None and model != "panda8":
         r.error(kp, f"only panda8 has a wrist servo; robot.model is {model}")
     port = r.text(data, "port", kp)
@@ -406,9 +407,10 @@ def _servo(r: _Reader, data, model: str | None) -> ServoPort | None:
     servo_id = r.number(data, "id", kp, default=1, integer=True)
     if not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
         r.error(f"{kp}.id", f"expected a Dynamixel ID from 0 to 252, got {servo_id!r}")
+    timeout = r.quantity(data, "timeout", kp, "time", default=0.1, positive=True)
     if port is None:
         return None
-    return ServoPort(port, baud, servo_id, r._line_of(kp))
+    return ServoPort(port, baud, servo_id, timeout, r._line_of(kp))
 
 
 def _camera(r: _Reader, data) -> CameraSpec:
