@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, joint_line, reversed_trajectory
+from chembt.bt.following import (Follower, TrackingError, attach_held, concatenate, joint_line, reversed_trajectory,
+                                 set_vessel_pose)
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
 
@@ -152,13 +153,7 @@ class Pick(MotionSkill):
                     return False, f"no IK for the grasp of {vessel} where it is now"
                 moved_qs.append(np.asarray(solutions[0], dtype=float))
             q_pre, q_grasp, q_lift = moved_qs
-            world = getattr(planner, "world", None)
-            if world is not None and vessel in world.names:
-                lab_vessel = self.context.lab.vessels[vessel]
-                centre = believed.copy()
-                centre[:3, 3] = believed[:3, :3] @ np.array([0.0, 0.0, lab_vessel.height_m / 2]) + believed[:3, 3]
-                world.set_pose(vessel, centre)
-                planner.scene_changed()
+            set_vessel_pose(planner, self.context.lab, vessel, believed)
         q_now = np.asarray(self.backend.arm.joint_state().positions, dtype=float)
         meta = dict(self.trajectory.meta, replanned=True)
         try:

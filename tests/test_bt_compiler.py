@@ -117,3 +117,25 @@ def test_plan_json_round_trip_compiles_the_same(lab, registry):
     a = to_unicode(compile_plan(plan, SkillContext(lab=lab), registry))
     b = to_unicode(compile_plan(again, SkillContext(lab=lab), registry))
     assert a == b
+
+
+def test_a_loop_condition_used_alone_is_an_observation(tmp_path, lab, registry):
+    """A reference observation before the loop: its "not yet" must not fail the step."""
+    from chembt.bt.clock import SimClock
+    from chembt.bt.executive import Executive
+    from chembt.bt.record import RunRecord
+    from chembt.testing.fakes import FakeBackend
+
+    clear_blackboard()
+    plan = Plan("x", "paper_lab", "panda7", 0, [
+        Goal(0, "reference", [Action("scripted", {"script": "F S"})]),
+        Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("scripted", {"script": "F S"}), 3)]),
+    ])
+    backend = FakeBackend()
+    context = SkillContext(backend=backend, lab=lab)
+    root = compile_plan(plan, context, registry)
+    reference = root.children[0].children[0]
+    assert type(reference).__name__ == "FailureIsSuccess"
+    outcome = Executive(root, context, SimClock(backend), RunRecord(tmp_path)).run()
+    assert outcome.outcome == "done"
+    assert "<ForceSuccess" in to_btcpp_xml(root)

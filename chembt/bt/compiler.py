@@ -6,7 +6,9 @@ Decorators carry what only execution can refine: a skill that declares ``attempt
 is wrapped in :class:`Retry`, one that ``grasps`` a vessel in :class:`RefineBeforeGrasp`
 (inside the Retry, so each attempt looks again), one with a ``time_limit`` in
 :class:`Timeout` (innermost: it bounds the skill, not the look before it); a plan Loop
-becomes :class:`RepeatUntil`.
+becomes :class:`RepeatUntil`. A condition skill (``manifest.condition``, or the skill of
+some loop's ``until`` in the same plan) used on its own, as a reference observation, is
+an observation: its FAILURE ("does not hold yet") does not fail the step.
 
 Every argument is checked against its skill's manifest before the tree is built, and all
 the problems are reported together, each naming the step, the action and the parameter.
@@ -39,6 +41,7 @@ class Compiler:
 
     def compile(self, plan: Plan) -> py_trees.behaviour.Behaviour:
         self._problems = []
+        self._conditions = {item.until.name for goal in plan.goals for item in goal.items if isinstance(item, Loop)}
         goals = []
         for goal in plan.goals:
             where = f"step {goal.step} ({goal.description})"
@@ -74,7 +77,15 @@ class Compiler:
             except ValueError as exc:
                 self._problem(where, str(exc))
                 return None
-        return self._action(item, where)
+        node = self._action(item, where)
+        if node is not None and self._is_condition(item.name):
+            # a loop's condition used on its own (a reference observation): "not yet" is an outcome, not a fault
+            node = py_trees.decorators.FailureIsSuccess(name=f"observe ({item.name})", child=node)
+        return node
+
+    def _is_condition(self, action_name: str) -> bool:
+        entry = self.registry.find(action_name)
+        return entry is not None and (entry.cls.manifest.condition or action_name in getattr(self, "_conditions", ()))
 
     def _action(self, action: Action, where: str, decorate: bool = True):
         entry = self.registry.find(action.name)
@@ -159,6 +170,7 @@ def to_dot(root) -> str:
 BTCPP_DECORATORS = {
     Retry: ("RetryUntilSuccessful", lambda n: {"num_attempts": str(n.attempts)}),
     Timeout: ("Timeout", lambda n: {"msec": str(int(round(n.duration_s * 1000)))}),
+    py_trees.decorators.FailureIsSuccess: ("ForceSuccess", lambda n: {}),
     RepeatUntil: ("RepeatUntil", lambda n: {"max_iterations": str(n.max_iterations)}),
     RefineBeforeGrasp: ("RefineBeforeGrasp", lambda n: {"vessel": n.vessel, "bound_m": f"{n.bound_m:g}"}),
 }

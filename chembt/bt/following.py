@@ -134,3 +134,15 @@ def detach_held(context) -> None:
         return
     world.detach(np.asarray(context.backend.arm.joint_state().positions, dtype=float))
     context.planner.scene_changed()
+
+
+def set_vessel_pose(planner, lab, vessel_id: str, bottom_pose) -> None:
+    """Move a vessel in the planner's collision world to where it was seen (its bottom-centre pose)."""
+    world = getattr(planner, "world", None)
+    if world is None or lab is None or vessel_id not in lab.vessels or vessel_id not in world.names:
+        return
+    bottom = np.asarray(bottom_pose, dtype=float)
+    centre = bottom.copy()
+    centre[:3, 3] = bottom[:3, :3] @ np.array([0.0, 0.0, lab.vessels[vessel_id].height_m / 2]) + bottom[:3, 3]
+    world.set_pose(vessel_id, centre)
+    planner.scene_changed()

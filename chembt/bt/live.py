@@ -74,6 +74,8 @@ class PlainProgress:
         if isinstance(node, Skill) and status in (Status.SUCCESS, Status.FAILURE):
             message = f" — {node.feedback_message}" if node.feedback_message else ""
             word = "done" if status == Status.SUCCESS else "FAILED"
+            if status == Status.FAILURE and type(node.parent).__name__ == "FailureIsSuccess":
+                word = "observed (condition not met yet)"
             loop = getattr(node.parent, "parent", None)
             if getattr(loop, "until", None) is node:
                 word = "condition met" if status == Status.SUCCESS else "condition not met yet"

@@ -95,6 +95,7 @@ class SkillManifest:
     reads: tuple[str, ...] = ()
     writes: tuple[str, ...] = ()
     pddl_action: str | None = None
+    condition: bool = False  # a sensing skill whose FAILURE means "does not hold yet", never a fault
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.requires if c not in CAPABILITIES]

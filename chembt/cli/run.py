@@ -219,7 +219,7 @@ def look_around(backend, lab, planner, hook, record):
     are reported; RefineBeforeGrasp looks again before each grasp).
     """
     from chembt.perception import perceived_lab
-    from chembt.bt.following import Follower
+    from chembt.bt.following import Follower, set_vessel_pose
 
     perception = getattr(hook, "perception", None)
     if perception is None:
@@ -238,6 +238,8 @@ def look_around(backend, lab, planner, hook, record):
         follower.start()
         while not follower.poll():
             backend.step(backend.control_period)
+    for vid, estimate in report.estimates.items():  # replans and looks see the bench as the camera did
+        set_vessel_pose(planner, lab, vid, estimate.pose)
     return perceived_lab(lab, report.estimates)
 
 
