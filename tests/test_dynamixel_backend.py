@@ -233,3 +233,31 @@ def test_cli_emulate_dynamixel_and_probe(tmp_path):
     finally:
         proc.terminate()
         assert proc.wait(5) == 0
+
+
+def test_chembt_run_dry_run_checks_panda8s_servo(bench, tmp_path):
+    """The user's path: a panda8 layout with robot.servo, the emulators as the bench."""
+    import cv2
+
+    lab, servers = bench
+    camera = str(tmp_path / "camera.avi")
+    writer = cv2.VideoWriter(camera, cv2.VideoWriter_fourcc(*"MJPG"), 10, (640, 480))
+    for i in range(5):
+        writer.write(np.full((480, 640, 3), 20 * i, np.uint8))
+    writer.release()
+    text = PAPER_LAB.read_text(encoding="utf-8")
+    text = text.replace("port: sim", f"port: {servers['hotplate'].path}", 1)
+    text = text.replace("port: sim", f"port: {servers['balance'].path}", 1)
+    text = text.replace("  model: panda8\n", f"  model: panda8\n  servo: {{port: {servers['servo'].path}, timeout: 0.5 s}}\n")
+    layout = tmp_path / "bench.yaml"
+    layout.write_text(text, encoding="utf-8")
+    from chembt.plan import Action, Goal, Plan
+
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps(Plan("e.xdl", "paper_lab", "panda8", goals=[
+        Goal(1, "heat", [Action("heat", {"vessel": "dish", "temperature_c": 80.0})])]).to_json()), encoding="utf-8")
+    dry = subprocess.run([sys.executable, "-m", "chembt", "run", str(plan), "--lab", str(layout), "--backend", "real",
+                          "--camera", camera, "--dry-run"], capture_output=True, text=True, timeout=120)
+    assert dry.returncode == 0, dry.stderr
+    assert f"ok   servo: XM540-W150 (model 1120) firmware 46 id 1 on {servers['servo'].path}" in dry.stdout
+    assert not servers["servo"].emulator.device.torque  # a dry run only reads
