@@ -9,7 +9,10 @@ optimisations on, and then with each one switched off in turn:
 * ``no-reuse``: grasps, IK, motions and collision tests forgotten after every goal;
 * ``no-cheap-first``: the stream plan evaluated in plan order (motions may be planned
   before the IK that would have failed);
-* ``no-skip``: Fast Downward is called even for goals that already hold;
+* ``no-one-step``: Fast Downward is called even for goals that hold already or need
+  one action (stir, heat, observe from where the arm is);
+* ``no-prune``: configurations and motions of vessels a goal does not touch are kept
+  in its problem (every sampled configuration joined to every other by a motion);
 * ``incremental``: PDDLStream's incremental baseline (every stream instance evaluated up
   to the complexity limit before planning on real facts only).
 
@@ -38,7 +41,8 @@ CONFIGS = {
     "all": {},
     "no-reuse": {"reuse_streams": False},
     "no-cheap-first": {"cheap_streams_first": False},
-    "no-skip": {"skip_satisfied": False},
+    "no-one-step": {"one_step": False},
+    "no-prune": {"prune_confs": False},
     "incremental": {"algorithm": "incremental"},
 }
 LABS = ("paper_lab", "paper_lab_clutter")

@@ -24,6 +24,7 @@ from chembt.motion.trajectory import Trajectory
 from chembt.tamp.streams import StreamFailure
 
 APPROACH_M = 0.10  # pre-grasp stand-off along the approach
+MIN_GRASP_HEIGHT_M = 0.04  # the hand's lower edge stays above the vessel's support
 LIFT_M = 0.04  # lift after closing, before a carried move
 POUR_CLEARANCE_M = 0.04  # the held vessel's bottom above the target's rim
 VIEW_HEIGHT_M = 0.32  # camera above the observed vessel's rim
@@ -143,13 +144,30 @@ def _check_subset(path: np.ndarray, max_step: float = 0.03) -> np.ndarray:
     path = np.asarray(path)
     if len(path) <= 2:
         return path
+    # a timed trajectory is sampled at 1 kHz: thin it first (10 ms moves well under max_step)
+    stride = max(1, len(path) // 2000)
+    thin = np.vstack([path[::stride], path[-1:]])
     keep = [0]
-    for i in range(1, len(path)):
-        if np.max(np.abs(path[i] - path[keep[-1]])) >= max_step:
+    last = thin[0]
+    for i in range(1, len(thin)):
+        if np.abs(thin[i] - last).max() >= max_step:
             keep.append(i)
-    if keep[-1] != len(path) - 1:
-        keep.append(len(path) - 1)
-    return path[keep]
+            last = thin[i]
+    if keep[-1] != len(thin) - 1:
+        keep.append(len(thin) - 1)
+    return thin[keep]
+
+
+def reversed_trajectory(traj: Trajectory) -> Trajectory:
+    """The same path run backwards: positions reversed, velocities negated."""
+    return Trajectory(traj.joint_names, traj.dt, traj.positions[::-1].copy(), -traj.velocities[::-1].copy(),
+                      dict(traj.meta, reversed=not traj.meta.get("reversed", False)))
+
+
+def _both_ways(motion: Motion) -> tuple[Motion, Motion]:
+    back = Motion(reversed_trajectory(motion.trajectory), motion.holding, motion.grasp, motion.constrained,
+                  None if motion.check_states is None else motion.check_states[::-1].copy())
+    return motion, back
 
 
 def _put(world, vessel, T_bottom: np.ndarray) -> None:
@@ -228,8 +246,12 @@ class ChemlabStreams:
 
         vessel = self.lab.vessels[vessel_id]
         made = False
-        for fraction in (0.5, 0.65, 0.35):
-            height = min(max(fraction * vessel.height_m, 0.045), vessel.height_m - 0.01)
+        heights = []
+        for fraction in (0.5, 0.65, 0.35, 0.8):
+            height = min(max(fraction * vessel.height_m, MIN_GRASP_HEIGHT_M), vessel.height_m - 0.01)
+            if any(abs(height - h) < 0.008 for h in heights):
+                continue
+            heights.append(height)
             try:
                 grasp = side_grasp(vessel.radius_m, height)
             except ValueError as exc:
@@ -278,6 +300,16 @@ class ChemlabStreams:
     def _ik(self, T_world_tcp: np.ndarray, seed: np.ndarray, n: int = 1) -> list[np.ndarray]:
         return self.robot.ik(T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05)
 
+    def _first_contact(self, states, world=None) -> str:
+        """The first collision along ``states`` as 'a-b' text, or '' when they are all clear."""
+        world = world or self.static_world
+        for q in states:
+            if not self.robot.within_limits(q):
+                return "joint limits"
+            if world.in_collision(q):
+                return ", ".join("-".join(pair) for pair in world.contacts(q, first=True)) or "collision"
+        return ""
+
     def _valid(self, q: np.ndarray, world=None) -> bool:
         world = world or self.static_world
         return bool(self.robot.within_limits(q)) and not world.in_collision(q)
@@ -289,6 +321,7 @@ class ChemlabStreams:
         base_yaw = math.atan2(bottom[1], bottom[0])
         T_tcp_grasped = grasp.side.T_tcp_grasped
         failures = []
+        crowded = []
         for offset in YAW_OFFSETS:
             yaw = base_yaw + offset
             T_grasped = _frame(bottom + np.array([0.0, 0.0, grasp.side.height_m]), yaw)
@@ -311,11 +344,15 @@ class ChemlabStreams:
                     continue
                 approach_path = _line(q_pre, q_grasp)
                 lift_path = _line(q_grasp, q_lift)
-                if not all(self._valid(q) for q in _check_subset(approach_path, 0.02)):
-                    failures.append("approach collides with the fixed scene")
+                hit = self._first_contact(_check_subset(approach_path, 0.02))
+                if hit:
+                    failures.append(f"approach at yaw {math.degrees(yaw):.0f} deg collides ({hit})")
                     continue
-                if not self._holding_clear(lift_path, vessel, grasp):
-                    failures.append("lift collides with the fixed scene")
+                # the vessel leaves its support during the first centimetre of the lift:
+                # check it clear of everything from there on
+                airborne = lift_path[int(len(lift_path) * 0.4):]
+                if not self._holding_clear(airborne, vessel, grasp):
+                    failures.append(f"lift at yaw {math.degrees(yaw):.0f} deg collides with the fixed scene")
                     continue
                 from chembt.motion.timing import time_path
 
@@ -326,12 +363,34 @@ class ChemlabStreams:
                 except Exception as exc:  # TimingError: report, try the next candidate
                     failures.append(f"timing: {exc}")
                     continue
-                checks = [(q, False) for q in _check_subset(approach_path)] + [(q, True) for q in _check_subset(lift_path)]
+                checks = [(q, False) for q in _check_subset(approach_path)] + [(q, True) for q in _check_subset(airborne)]
                 path = PickPath(vessel_id, grasp, q_pre, q_grasp, q_lift, approach_traj, lift_traj, T_tcp, checks)
-                yield (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
+                sample = (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
+                if self._clear_of_scene(checks, vessel_id, grasp):
+                    yield sample
+                else:
+                    crowded.append(sample)  # the hand meets another vessel: offered after the clear ones
             if not grasps:
                 failures.append(f"no IK for the grasp at yaw {math.degrees(yaw):.0f} deg")
+        yield from crowded
         yield StreamFailure(f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK"))
+
+    def _clear_of_scene(self, checks, vessel_id: str, grasp: Grasp) -> bool:
+        """Whether an approach-and-lift misses every other vessel where it stands now."""
+        world = self.scene_world
+        vessel = self.lab.vessels[vessel_id]
+        world.remove(vessel_id)  # the hand closes around it: not an obstacle to its own approach
+        try:
+            for q, holding in checks:
+                if holding and world.attached is None:
+                    world.attach_vessel(vessel, grasp.side)
+                if world.in_collision(q):
+                    return False
+            return True
+        finally:
+            if world.attached is not None:
+                world.detach()
+            _put(world, vessel, self.scene.poses[vessel_id])
 
     def _holding_clear(self, path, vessel, grasp, world=None) -> bool:
         world = world or self.static_world
@@ -408,13 +467,31 @@ class ChemlabStreams:
         """An empty-handed motion: among the vessels as they stand, else against the fixed scene only."""
         if np.allclose(q1.q, q2.q):
             return
-        for planner in (self.scene_planner, self.static_planner):
-            result = planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=self.motion_budget_s)
-            self._record(result)
+        for attempt in self._attempts():
+            result = attempt(lambda planner, budget: planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=budget))
             if result.ok:
-                yield (Motion(result.trajectory, None, None, False, _check_subset(result.trajectory.positions)),)
+                yield _both_ways(Motion(result.trajectory, None, None, False, _check_subset(result.trajectory.positions)))
             else:
                 yield StreamFailure(f"free motion: {result.reason.value}: {result.message}")
+
+    def _attempts(self):
+        """How a motion is sought, one stream call each: among the vessels as they stand
+        (a short try, then a longer one: sampling-based planners fail at random), then
+        against the fixed scene only (a path the collision tests may find blocked)."""
+        def among_vessels(plan):
+            result = plan(self.scene_planner, self.motion_budget_s / 3)
+            self._record(result)
+            if not result.ok and result.reason.value == "no_path":
+                result = plan(self.scene_planner, self.motion_budget_s)
+                self._record(result)
+            return result
+
+        def fixed_only(plan):
+            result = plan(self.static_planner, self.motion_budget_s)
+            self._record(result)
+            return result
+
+        return (among_vessels, fixed_only)
 
     def plan_holding_motion(self, q1: Conf, q2: Conf, vessel_id: str, grasp: Grasp):
         """Carrying a vessel: upright within 0.1 rad when it holds anything (the paper's constraint)."""
@@ -423,21 +500,24 @@ class ChemlabStreams:
         vessel = self.lab.vessels[vessel_id]
         filled = self.scene.filled(vessel_id)
         liquid = self.scene.liquid(vessel_id)
-        for planner, world in ((self.scene_planner, self.scene_world), (self.static_planner, self.static_world)):
+        def plan(planner, budget):
+            world = planner.world
             had = vessel_id in world.names
             world.attach_vessel(vessel, grasp.side)
             planner.scene_changed()
             try:
-                result = planner.plan_to_config(q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD,
-                                                time_budget=self.motion_budget_s, carrying_liquid=liquid)
+                return planner.plan_to_config(q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD,
+                                              time_budget=budget, carrying_liquid=liquid)
             finally:
                 world.detach()
                 if had:
                     _put(world, vessel, self.scene.poses[vessel_id])
                 planner.scene_changed()
-            self._record(result)
+
+        for attempt in self._attempts():
+            result = attempt(plan)
             if result.ok:
-                yield (Motion(result.trajectory, vessel_id, grasp, filled, _check_subset(result.trajectory.positions)),)
+                yield _both_ways(Motion(result.trajectory, vessel_id, grasp, filled, _check_subset(result.trajectory.positions)))
             else:
                 yield StreamFailure(f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}")
 
@@ -462,7 +542,7 @@ class ChemlabStreams:
             states = [(q, path.holding is not None) for q in path.check_states]
             held, grasp = path.holding, path.grasp
         _put(world, self.lab.vessels[other_id], pose.T)
-        clear = True
+        hit = None
         attached = False
         try:
             for q, holding in states:
@@ -470,15 +550,17 @@ class ChemlabStreams:
                     world.attach_vessel(self.lab.vessels[held], grasp.side)
                     attached = True
                 if world.in_collision(q):
-                    clear = False
+                    hit = world.contacts(q, first=True)
                     break
         finally:
             if attached:
                 world.detach()
-        if clear:
+        if hit is None:
             yield ()
-        else:
-            self.blockers.add(other_id)
+            return
+        self.blockers.add(other_id)
+        what = "approach to " + path.vessel if isinstance(path, PickPath) else ("carrying " + path.holding if path.holding else "free motion")
+        yield StreamFailure(f"{what} hits {other_id} at {np.round(pose.T[:2, 3], 3).tolist()} ({', '.join('-'.join(c) for c in hit)})")
 
     def test_cfree_pose(self, vessel_id: str, pose: Pose, other_id: str, other_pose: Pose):
         """Two upright cylinders overlap when their axes are closer than their radii (plus 1 cm)."""

@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterator
 
 from chembt.errors import NoPlanError
 from chembt.tamp import fd
-from chembt.tamp.pddl import Atom, Domain, Formula, Problem, State, is_valid_name, replay
+from chembt.tamp.pddl import Atom, Domain, Formula, Problem, State, _conjuncts, holds, is_valid_name, replay
 from chembt.tamp.streams import Stream, StreamFailure
 
 PLACEHOLDER = "opt-"
@@ -45,6 +45,9 @@ class FocusedOptions:
     # instance up to the complexity limit, then plan on real facts only (the baseline).
     algorithm: str = "focused"
     fd_search: tuple[str, ...] = fd.DEFAULT_SEARCH
+    # Before calling Fast Downward, look for a single action on known facts that reaches
+    # the goal (stir, heat, observe from where the arm is): no planner call for those.
+    one_step: bool = True
 
 
 @dataclass
@@ -67,6 +70,7 @@ class OptimisticInstance:
     domain: tuple[Atom, ...]
     certified: tuple[Atom, ...]
     complexity: int
+    fresh: bool = True  # not the "next sample" of an instance already called
 
 
 @dataclass
@@ -84,7 +88,8 @@ class FocusedPlanner:
     """
 
     def __init__(self, domain: Domain, streams: list[Stream], objects: dict[str, Any], options: FocusedOptions | None = None,
-                 planner: Callable[..., fd.FDResult] = fd.solve, discover: Callable[[], set[Atom]] | None = None):
+                 planner: Callable[..., fd.FDResult] = fd.solve, discover: Callable[[], set[Atom]] | None = None,
+                 relevant: Callable[[set[Atom], Formula], set[Atom]] | None = None):
         bad = [n for n in objects if not is_valid_name(n) or is_placeholder(n)]
         if bad:
             raise ValueError(f"object names must be PDDL names (lower case, letters, digits, _ and -): {bad}")
@@ -95,6 +100,10 @@ class FocusedPlanner:
         # Facts the samplers learnt while sampling (e.g. "this vessel is in the way"),
         # added to the state before every planning round.
         self.discover = discover
+        # A domain's own pruning of known facts that cannot matter for this goal (e.g.
+        # configurations near vessels the goal does not touch); fewer facts, fewer
+        # optimistic instances, a smaller problem for Fast Downward.
+        self.relevant = relevant
         self.values: dict[str, Any] = dict(objects)
         self.evaluated: set[Atom] = set()  # facts certified by real stream evaluations
         self.instances: dict[tuple[str, tuple[str, ...]], Instance] = {}
@@ -121,6 +130,13 @@ class FocusedPlanner:
             if self.discover is not None:
                 state = set(state) | self.discover()
             facts = set(state) | self.evaluated
+            if self.relevant is not None:
+                facts = self.relevant(facts, goal)
+            if opts.one_step:
+                step = self._one_step(facts, goal)
+                if step is not None:
+                    self.stats["one_step_goals"] += 1
+                    return self._finish(step, before, start, complexity)
             if opts.algorithm == "incremental":
                 solution = self._incremental_step(facts, goal, complexity)
                 if solution is None:
@@ -214,6 +230,34 @@ class FocusedPlanner:
         error.reasons = reasons
         return error
 
+    def _one_step(self, facts: set[Atom], goal: Formula) -> Solution | None:
+        """A plan of at most one action on real facts, found by matching the goal to effects."""
+        state = State(facts)
+        objects = self._objects(facts)
+        if holds(goal, state, objects)[0]:
+            return Solution([], set(facts), {})
+        wanted = [a for a in _conjuncts(goal) if isinstance(a, Atom)]
+        for action in self.domain.actions.values():
+            for effect in action.add:
+                for target in wanted:
+                    if effect.predicate != target.predicate:
+                        continue
+                    binding = {}
+                    if not all(binding.setdefault(v, x) == x for v, x in zip(effect.args, target.args) if v.startswith("?")):
+                        continue
+                    positives = tuple(a.substitute(binding) for a in _conjuncts(action.precondition) if isinstance(a, Atom) and a.predicate != "=")
+                    for full in _join(positives, {p: state.by_predicate(p) for p in {a.predicate for a in positives}}, binding):
+                        if any(p not in full for p in action.parameters):
+                            continue
+                        args = tuple(full[p] for p in action.parameters)
+                        try:
+                            _, final = replay(self.domain, state, [(action.name, args)], objects)
+                        except ValueError:
+                            continue
+                        if holds(goal, final, objects)[0]:
+                            return Solution([(action.name, args)], final.atoms, {})
+        return None
+
     # -------------------------------------------------------------- optimistic instantiation
 
     def _instantiate(self, facts: set[Atom], complexity: int) -> tuple[dict, bool]:
@@ -252,7 +296,7 @@ class FocusedPlanner:
                     certified = tuple(a.substitute(full) for a in stream.certified)
                     if stream.is_test and all(a in facts for a in certified):
                         continue
-                    optimistic[key] = OptimisticInstance(stream, inputs, outputs, domain, certified, cost)
+                    optimistic[key] = OptimisticInstance(stream, inputs, outputs, domain, certified, cost, calls == 0)
                     for atom in certified:
                         if atom not in level:
                             index.setdefault(atom.predicate, []).append(atom)
@@ -311,6 +355,11 @@ class FocusedPlanner:
             if any(is_placeholder(x) for x in inputs):
                 return None  # an input's producer was not in the plan (cannot happen for a closed stream plan)
             key = (opt.stream.name, inputs)
+            outputs = self._known_outputs(opt, inputs) if opt.fresh else None
+            if outputs is not None:
+                self.stats["reused_outputs"] += 1
+                binding.update(zip(opt.outputs, outputs))
+                continue
             inst = self.instances.get(key)
             if inst is None:
                 inst = self.instances[key] = Instance(opt.stream, inputs)
@@ -319,6 +368,21 @@ class FocusedPlanner:
                 return None
             binding.update(zip(opt.outputs, outputs))
         return binding
+
+    def _known_outputs(self, opt: OptimisticInstance, inputs: tuple[str, ...]) -> tuple[str, ...] | None:
+        """Objects already known to satisfy what this instance would certify (e.g. a motion
+        planned the other way round): bind to them instead of sampling again."""
+        stream = opt.stream
+        if stream.is_test or not self.evaluated:
+            return None
+        pattern = tuple(a.substitute(dict(zip(stream.inputs, inputs))) for a in stream.certified)
+        index: dict[str, list[Atom]] = {}
+        for atom in self.evaluated:
+            if atom.predicate in {p.predicate for p in pattern}:
+                index.setdefault(atom.predicate, []).append(atom)
+        for binding in _join(pattern, index, {}):
+            return tuple(binding[v] for v in stream.outputs)
+        return None
 
     def _call(self, inst: Instance) -> tuple[str, ...] | None:
         """One sample from an instance: its output names, or None (failure recorded)."""

@@ -38,7 +38,8 @@ class PlannerOptions:
     reuse_streams: bool = True  # keep grasps, IK, motions and tests from earlier goals
     cheap_streams_first: bool = True  # evaluate grasps and IK before motions
     algorithm: str = "focused"  # or "incremental" (every stream instance evaluated up front)
-    skip_satisfied: bool = True  # no Fast Downward call for a goal that already holds
+    one_step: bool = True  # no Fast Downward call for a goal that holds or needs one action (stir, observe)
+    prune_confs: bool = True  # hide configurations and motions of vessels the goal does not touch
     initial_complexity: int = 4
     motion_budget_s: float = chemlab.MOTION_BUDGET_S
 
@@ -145,8 +146,48 @@ def _initial_problem(ctx: _Context, binding) -> tuple[dict, set[Atom]]:
 def _new_planner(ctx: _Context, objects: dict) -> FocusedPlanner:
     opts = ctx.options
     focused = FocusedOptions(time_budget_s=max(1.0, ctx.deadline - time.perf_counter()), initial_complexity=opts.initial_complexity,
-                             cheap_streams_first=opts.cheap_streams_first, algorithm=opts.algorithm)
-    return FocusedPlanner(ctx.domain, ctx.streams, objects, focused, discover=lambda: _blocker_facts(ctx))
+                             cheap_streams_first=opts.cheap_streams_first, algorithm=opts.algorithm, one_step=opts.one_step)
+    return FocusedPlanner(ctx.domain, ctx.streams, objects, focused, discover=lambda: _blocker_facts(ctx),
+                          relevant=_relevant_facts if opts.prune_confs else None)
+
+
+def _relevant_facts(facts: set[Atom], goal) -> set[Atom]:
+    """Drop configurations (and the motions between them) that this goal cannot need.
+
+    Vessels that are not active in this goal do not move, so their grasp configurations
+    are no use; nor are pour poses of pours the goal does not make, or views of vessels
+    it does not look at. What is kept: the arm's configuration now, the goal's own
+    objects, and the configurations of the active, pourable and observable vessels.
+    Without this, every configuration ever sampled would be connected to every other by
+    an optimistic motion, and the problem grows quadratically goal after goal.
+    """
+    by: dict[str, list[Atom]] = {}
+    for atom in facts:
+        by.setdefault(atom.predicate, []).append(atom)
+    active = {a.args[0] for a in by.get("active", ())}
+    pourable = {a.args for a in by.get("pourable", ())}
+    observable = {a.args[0] for a in by.get("observable", ())}
+    keep = {a.args[0] for a in by.get("atconf", ())}
+    keep |= {x for a in _goal_atoms(goal) for x in a.args}
+    keep |= {x for a in by.get("kin", ()) if a.args[0] in active for x in a.args[3:5]}
+    keep |= {a.args[4] for a in by.get("pourconf", ()) if (a.args[0], a.args[2]) in pourable}
+    keep |= {a.args[2] for a in by.get("viewconf", ()) if a.args[0] in observable}
+    confs = {a.args[0] for a in by.get("conf", ())}
+    dropped = confs - keep
+    trajs = {a.args[1] for p in ("freemotion", "holdingmotion") for a in by.get(p, ())}
+    trajs |= {a.args[5] for a in by.get("kin", ())}
+    kept_trajs = {a.args[1] for p in ("freemotion", "holdingmotion") for a in by.get(p, ()) if a.args[0] in keep and a.args[2] in keep}
+    kept_trajs |= {a.args[5] for a in by.get("kin", ()) if a.args[3] in keep and a.args[4] in keep}
+    dropped |= trajs - kept_trajs
+    if not dropped:
+        return facts
+    return {a for a in facts if not dropped.intersection(a.args)}
+
+
+def _goal_atoms(goal) -> list[Atom]:
+    if isinstance(goal, Atom):
+        return [goal]
+    return [a for part in getattr(goal, "parts", ()) for a in _goal_atoms(part)]
 
 
 def _blocker_facts(ctx: _Context) -> set[Atom]:
@@ -181,9 +222,6 @@ def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str) 
         state |= kept
         planner = ctx.planner = _new_planner(ctx, values)
     planner.options.time_budget_s = remaining
-    if ctx.options.skip_satisfied and holds(formula, State(state | planner.evaluated), [])[0]:
-        ctx.state = state
-        return []
     solution = planner.solve(state, formula, label)
     for key, value in solution.stats.items():
         if isinstance(value, (int, float)) and not key.startswith("complexity"):
@@ -235,7 +273,7 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
         if name == "pick":  # follow the approach, close, follow the lift
             return Action("pick", common | {"lift_trajectory": path.lift.to_json()}, path.approach)
         # follow the descent (the lift reversed), open, follow the retreat (the approach reversed)
-        return Action("place", common | {"retreat_trajectory": _reversed(path.approach).to_json()}, _reversed(path.lift))
+        return Action("place", common | {"retreat_trajectory": chemlab.reversed_trajectory(path.approach).to_json()}, chemlab.reversed_trajectory(path.lift))
     if name == "tare":
         return Action("tare", {"device": ident(args[0]), "vessel": ident(args[1])})
     if name == "pour":
@@ -251,13 +289,6 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     if name == "wait":
         return Action("wait", params)
     raise ValueError(f"no plan action for PDDL action {name}")
-
-
-def _reversed(traj):
-    from chembt.motion.trajectory import Trajectory
-
-    return Trajectory(traj.joint_names, traj.dt, traj.positions[::-1].copy(), -traj.velocities[::-1].copy(),
-                      dict(traj.meta, reversed=True))
 
 
 def _update_scene(ctx: _Context, plan, goal: StepGoal | None) -> None:
