@@ -153,3 +153,15 @@ def test_decorators_compose_in_a_run(context, tmp_path):
 
     kinds = [e["kind"] for e in read_events(tmp_path)]
     assert kinds.count("timeout") == 2 and kinds.count("retry") == 2
+
+
+def test_the_reason_follows_the_failing_path(context, tmp_path):
+    """A stale failure elsewhere (an accepted observation) is not the reason; an exhausted loop says so."""
+    import py_trees
+
+    observation = py_trees.decorators.FailureIsSuccess(name="observe", child=scripted(context, "F", "reference"))
+    loop = RepeatUntil("until clear", [scripted(context, "S", "body")], scripted(context, "F", "until"), context, max_iterations=2)
+    root = py_trees.composites.Sequence("run", memory=True, children=[observation, loop])
+    outcome = Executive(root, context, SimClock(context.backend), RunRecord(tmp_path)).run()
+    assert outcome.outcome == "aborted"
+    assert outcome.reason.startswith("until clear: condition not met after 2 rounds") and "(last: step 2: F)" in outcome.reason

@@ -266,18 +266,41 @@ class Timeout(_RunDecorator):
 
 
 def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
-    """The message of the deepest node that failed (what a user needs to read)."""
-    failed = [n for n in node.iterate() if n.status == Status.FAILURE and n.feedback_message]
-    if failed:
-        deepest = failed[0]  # iterate() yields children before parents
+    """The message of the deepest node on the path that failed (what a user needs to read).
+
+    The path is followed down from ``node``: through a decorator to its child, through a
+    composite to the child it was on (stale failures elsewhere, such as an observation
+    whose "not yet" was accepted, are not the reason).
+    """
+    path = [node]
+    current = node
+    while True:
+        child = _failed_child(current)
+        if child is None:
+            break
+        path.append(child)
+        current = child
+    text = f"{node.name} failed"
+    deepest = next((n for n in reversed(path) if n.feedback_message), None)
+    if deepest is not None:
         text = f"{deepest.name}: {deepest.feedback_message}"
-        parent = deepest.parent
-        while parent is not None and parent is not node.parent:
+        for parent in reversed(path[: path.index(deepest)]):
+            if isinstance(parent, RepeatUntil) and parent.until is deepest:
+                return f"{parent.name}: {parent.feedback_message} (last: {deepest.feedback_message})"
             if isinstance(parent, Retry) and parent.status == Status.FAILURE:
                 return f"{text} (failed {parent.failures} of {parent.attempts} attempts)"
-            parent = parent.parent
-        return text
-    return f"{node.name} failed"
+    return text
+
+
+def _failed_child(node):
+    decorated = getattr(node, "decorated", None)
+    if decorated is not None:
+        return decorated if decorated.status == Status.FAILURE else None
+    current = getattr(node, "current_child", None)
+    if current is not None and current.status == Status.FAILURE:
+        return current
+    failed = [c for c in getattr(node, "children", []) if c.status == Status.FAILURE]
+    return failed[-1] if failed else None
 
 
 def _key(name: str) -> str:
