@@ -140,7 +140,7 @@ class Pick(MotionSkill):
         q_pre, q_grasp = self.trajectory.positions[0].copy(), self.trajectory.positions[-1].copy()
         q_lift = None if self.second is None else self.second.positions[-1].copy()
         believed = _believed(self.context, vessel)
-        moved = believed is not None and self.planned_pose is not None and not np.allclose(believed, self.planned_pose, atol=1e-6)
+        moved = believed is not None and self.planned_pose is not None and _shifted(believed, self.planned_pose)
         if moved:
             shift = believed @ np.linalg.inv(self.planned_pose)
             moved_qs = []
@@ -176,6 +176,14 @@ class Pick(MotionSkill):
             self.planned_pose = believed
         self.follower = None
         return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
+
+
+def _shifted(a, b, position_m: float = 0.002, angle_rad: float = 0.02) -> bool:
+    """Whether two poses differ by more than perception's noise."""
+    if np.linalg.norm(a[:3, 3] - b[:3, 3]) > position_m:
+        return True
+    cos = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
+    return bool(np.arccos(np.clip(cos, -1.0, 1.0)) > angle_rad)
 
 
 def _pose_of(data):
