@@ -82,14 +82,18 @@ def pose_of(position: np.ndarray) -> np.ndarray:
 
 def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_budget: float):
     """One trial: IK for the first position, then one constrained query per further position."""
-    from chembt.motion.planner import BAND_FRACTION
+    from chembt.motion.planner import BAND_FRACTION, clear_of_limits_first
 
     record = {"positions": [p.tolist() for p in positions], "queries": [], "restarts": 0}
     for attempt in range(restarts + 1):
         record["restarts"] = attempt
-        starts = robot.ik(pose_of(positions[0]), "tcp", n_solutions=1, objective="manipulability",
-                          upright_tolerance=BAND_FRACTION * TOLERANCE_RAD, tool=grasp.T_tcp_grasped, rng=rng)
-        starts = [q for q in starts if not world.in_collision(q)]
+        starts = [q for objective in ("manipulability", "pose")
+                  for q in robot.ik(pose_of(positions[0]), "tcp", n_solutions=3, objective=objective,
+                                    upright_tolerance=BAND_FRACTION * TOLERANCE_RAD, tool=grasp.T_tcp_grasped,
+                                    rng=rng, timeout=0.5)]
+        # the arm would stand at the start after a grasp planned the same way: the best
+        # manipulability that is not pinned at a joint limit
+        starts = clear_of_limits_first(robot, [q for q in starts if not world.in_collision(q)])
         if not starts:
             record.update(ik_ok=False, plan_ok=False, reason="no_ik")
             if attempt == restarts:
@@ -136,8 +140,9 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--planner", choices=["auto", "rrtconnect", "prmstar"], default="auto")
-    parser.add_argument("--time-budget", type=float, default=2.0, help="seconds per query (IK retries included)")
+    parser.add_argument("--time-budget", type=float, default=4.0, help="seconds per query (IK retries included)")
     parser.add_argument("--restarts", type=int, default=2, help="scenario 2: restarts from step 1 after a failed step")
+    parser.add_argument("--only", type=int, nargs="*", help="run only these trial numbers (debugging)")
     parser.add_argument("--json", type=Path, help="write the figures as JSON here")
     parser.add_argument("--dump", type=Path, help="write every timed trajectory as JSON into this folder")
     args = parser.parse_args(argv)
@@ -155,6 +160,10 @@ def main(argv=None) -> int:
     records, tilts = [], []
     n_points = 2 if args.scenario == 1 else 3
     for trial in range(args.trials):
+        if args.only and trial not in args.only:
+            continue
+        rng = np.random.default_rng([args.seed, trial])  # each trial reproducible on its own
+        planner.rng = rng
         positions = sample_positions(rng, n_points)
         record, trajectories = run_trial(planner, robot, world, grasp, positions, rng,
                                          0 if args.scenario == 1 else args.restarts, args.time_budget)
@@ -172,7 +181,7 @@ def main(argv=None) -> int:
     figures = {
         "robot": args.robot,
         "scenario": args.scenario,
-        "trials": args.trials,
+        "trials": len(records),
         "ik_success": float(np.mean([r["ik_ok"] for r in records])),
         "plan_success": float(np.mean([r["plan_ok"] for r in records])),
         "median_plan_time_s": float(np.median(times)) if len(times) else None,
@@ -186,7 +195,7 @@ def main(argv=None) -> int:
         "planner": args.planner,
         "failures": {reason: sum(r["reason"] == reason for r in records) for reason in sorted({r["reason"] for r in records}) if reason != "ok"},
     }
-    rows = [("robot", args.robot), ("scenario", args.scenario), ("trials", args.trials),
+    rows = [("robot", args.robot), ("scenario", args.scenario), ("trials", len(records)),
             ("IK success", f"{100 * figures['ik_success']:.0f} %"), ("plan success", f"{100 * figures['plan_success']:.0f} %"),
             ("median planning time", f"{figures['median_plan_time_s']:.3f} s" if len(times) else "-"),
             ("95th pct planning time", f"{figures['p95_plan_time_s']:.3f} s" if len(times) else "-"),

@@ -37,6 +37,23 @@ FREE_RESOLUTION = 0.005
 (about 0.05 rad for the Panda)."""
 
 
+LIMIT_MARGIN_RAD = 0.05
+"""IK candidates closer than this to a joint limit go last: a configuration pinned at its
+limits (manipulability ascent clips there) has little room to move upright, and the goal of
+one move is the start of the next."""
+
+
+def clear_of_limits_first(robot, candidates) -> list[np.ndarray]:
+    """The candidates, those at least LIMIT_MARGIN_RAD from every joint limit first
+    (otherwise in their given order, e.g. best manipulability first)."""
+    lower, upper = np.asarray(robot.lower), np.asarray(robot.upper)
+
+    def pinned(q):
+        return bool(np.min(np.minimum(q - lower, upper - q)) < LIMIT_MARGIN_RAD)
+
+    return sorted(candidates, key=pinned)
+
+
 class Reason(str, enum.Enum):
     """Why a motion query failed (or OK). The task planner branches on these."""
 
@@ -283,7 +300,7 @@ class MotionPlanner:
 
     def plan_to_pose(self, q_start, target, *, frame: str = "grasped", constrained: bool = True,
                      objective: str | None = None, upright: bool | None = None, tolerance: float = 0.1,
-                     n_candidates: int = 3, attempts: int = 3, time_budget: float = 2.0,
+                     n_candidates: int = 3, attempts: int = 4, time_budget: float = 2.0,
                      carrying_liquid: bool | None = None, planner: str | None = None, **ik_options) -> MotionResult:
         """Plan to a pose of ``frame`` ("grasped" or "tcp"): a 4x4 target, or a position.
 
@@ -324,10 +341,15 @@ class MotionPlanner:
             # first for transport) widen the choice when it is not
             candidates = self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=1, objective="pose",
                                        upright_tolerance=upright_tolerance, rng=self.rng, max_restarts=0, **ik_options)
-            for q in self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=n_candidates, objective=objective,
-                                   upright_tolerance=upright_tolerance, rng=self.rng, **ik_options):
+            more = self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=n_candidates, objective=objective,
+                                 upright_tolerance=upright_tolerance, rng=self.rng, **ik_options)
+            if objective != "pose":  # manipulability ascent often ends pinned at a limit: add plain solutions
+                more += self.robot.ik(T, frame=frame, n_solutions=n_candidates, objective="pose",
+                                      upright_tolerance=upright_tolerance, rng=self.rng, **ik_options)
+            for q in more:
                 if all(np.linalg.norm(q - c) > 1e-3 for c in candidates):
                     candidates.append(q)
+            candidates = clear_of_limits_first(self.robot, candidates)
             ik_time = time.perf_counter() - t_ik
             ik_found += len(candidates)
             if not candidates:
