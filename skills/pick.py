@@ -29,6 +29,9 @@ GRASP_PARAMETERS = {
 }
 
 
+SETTLE_S = 0.05  # the fingers must be still this long before a grasp is judged missed
+
+
 class Pick(MotionSkill):
     grasps = "vessel"
     second_trajectory_param = "lift_trajectory"
@@ -71,6 +74,11 @@ class Pick(MotionSkill):
             self.feedback_message = f"closing on {vessel}"
             return Status.RUNNING
         if gripper.is_moving():
+            self._still_since = None
+            return Status.RUNNING
+        if self._still_since is None:  # judge the grasp only once the fingers have settled
+            self._still_since = self.now()
+        if self.now() - self._still_since < SETTLE_S and not gripper.holding():
             return Status.RUNNING
         if gripper.holding():
             self.write("/holding", vessel)
@@ -107,6 +115,7 @@ class Pick(MotionSkill):
         self._closing = False
         self._backing_off = None
         self._miss = ""
+        self._still_since = None
 
     def resume_phase(self) -> str:
         """Holding the vessel already (the lift failed): only the lift is tried again."""
