@@ -9,50 +9,24 @@ import pytest
 from chembt.errors import DeviceError
 from chembt.motion.trajectory import Trajectory
 from chembt.resources import tree_file
-from chembt.robots import side_grasp
 from chembt.sim import SimBackend
+from chembt.sim.scripted import approach_and_close, joint_move, side_grasp_tcp, solve_ik
 from chembt.world.markers import tag_corners_in_tag, tag_pose_in_vessel
 
 LAB = tree_file("labs/paper_lab.yaml")
 
 
 def go(backend, q_goal, speed=0.6):
-    """A smooth joint-space move to q_goal, followed to the end."""
-    q0 = backend.arm.q.copy()
-    n = max(2, int(np.abs(q_goal - q0).max() / speed / 0.01) + 1)
-    s = (1 - np.cos(np.linspace(0, np.pi, n))) / 2
-    backend.arm.follow(Trajectory(list(backend.robot.joint_names), 0.01, q0 + np.outer(s, q_goal - q0)))
-    while backend.arm.is_following():
-        backend.step(0.01)
+    joint_move(backend, q_goal, speed)
 
 
 def ik(backend, T):
-    solutions = backend.robot.ik(T, "tcp", q_seed=backend.arm.q, n_solutions=1, timeout=1.0, rng=0)
-    assert solutions, "no IK solution for the test pose"
-    return solutions[0]
+    return solve_ik(backend, T)
 
 
-def side_grasp_pose(backend, vessel_id, height=0.05, lateral=0.0):
-    """TCP pose for a horizontal side grasp of the vessel's true pose, approaching from the robot."""
-    Tv = backend.truth.vessel_pose(vessel_id)
-    v = backend.lab.vessels[vessel_id]
-    approach = Tv[:2, 3] / np.linalg.norm(Tv[:2, 3])
-    Tg = np.eye(4)
-    Tg[:3, 0] = [approach[0], approach[1], 0.0]
-    Tg[:3, 1] = np.cross([0.0, 0.0, 1.0], Tg[:3, 0])
-    Tg[:3, 3] = Tv[:3, 3] + [0.0, 0.0, height] + lateral * Tg[:3, 0]
-    return Tg @ np.linalg.inv(side_grasp(v.radius_m, height).T_tcp_grasped)
-
-
-def grasp(backend, vessel_id, **kw):
-    T = side_grasp_pose(backend, vessel_id, **kw)
-    pre = T.copy()
-    pre[:3, 3] -= 0.1 * T[:3, 2]
-    go(backend, ik(backend, pre))
-    go(backend, ik(backend, T))
-    backend.gripper.close()
-    for _ in range(100):
-        backend.step(0.01)
+def grasp(backend, vessel_id, height=0.05, lateral=0.0):
+    T = side_grasp_tcp(backend.truth.vessel_pose(vessel_id), backend.lab.vessels[vessel_id].radius_m, height, lateral)
+    approach_and_close(backend, T)
     return T
 
 

@@ -30,6 +30,7 @@ VELOCITY_TOLERANCE = 1.05
 MAX_SUBSTEP_S = 0.01
 IDLE_SUBSTEP_S = 0.05  # while nothing moves; every model is exact or stable at this step
 COLLISION_CHECK_EVERY = 10
+CONTACT_DEPTH_M = 0.001  # touching is not a collision; a millimetre into something is
 SETTLE_MAX_DROP_M = 0.03
 SETTLE_MAX_TILT_RAD = math.radians(15.0)
 
@@ -369,7 +370,10 @@ class SimBackend(Backend):
                 twin.medium_c = vp.contents.temperature_c if vp is not None and vp.contents.liquid_ml() > 0 else None
         self._steps += 1
         if moved and self._steps % COLLISION_CHECK_EVERY == 0:
-            for hit in self._world.robot_contacts(ignore={held} if held else set()):
+            hits = [h for h in self._world.robot_contacts(ignore={held} if held else set()) if h["distance_m"] < -CONTACT_DEPTH_M]
+            if held is not None:
+                hits += self._world.vessel_contacts(held, margin=-CONTACT_DEPTH_M)
+            for hit in hits:
                 self._collision_events.append({"t": t, **hit})
         self.arm.moved = False
 

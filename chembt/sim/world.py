@@ -12,11 +12,35 @@ process (tests do).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """pybullet's C code prints banners ("pybullet build time", "argv[0]=") on stdout: keep them off the CLI's output."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+with _quiet_stdout():
+    import pybullet
+    from pybullet_utils import bullet_client
 
 from chembt.sim import meshes
 from chembt.world.markers import printed_size_m, tag_pose_in_vessel
@@ -62,7 +86,8 @@ class SimWorld:
         self.lab = lab
         self.robot = robot
         self.gui = gui
-        self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        with _quiet_stdout():
+            self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.cid = self.p._client
         self.p.setGravity(0, 0, -9.81)
         if gui:
@@ -201,6 +226,19 @@ class SimWorld:
                 if name == "table" and link_name == "panda_link0":
                     continue  # the robot is bolted to the table
                 hits.append({"link": link_name, "object": name, "distance_m": float(point[8])})
+        return hits
+
+    def vessel_contacts(self, vid: str, margin: float = 0.0) -> list[dict]:
+        """A (carried) vessel touching the table, a device or another vessel."""
+        hits = []
+        named = {**{k: v for k, v in self.bodies.items() if "/" not in k}, **self.vessel_ids}
+        for name, body in named.items():
+            if name == vid:
+                continue
+            for point in self.p.getClosestPoints(self.vessel_ids[vid], body, distance=margin):
+                if point[8] < margin:
+                    hits.append({"link": vid, "object": name, "distance_m": float(point[8])})
+                    break
         return hits
 
     def render(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
