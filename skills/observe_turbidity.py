@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, Skill, SkillManifest  # noqa: I001
 from chembt.chemistry import solubility_g_per_100g, substance
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
@@ -36,6 +36,19 @@ from skills.weigh import read_stable
 
 FRAME_PERIOD_S = 0.2
 PROCEDURES = ("solubility", "recrystallisation", "none")
+
+
+def start_solubility(solute: str, solute_g: float, temperature_c: float | None, threshold: float,
+                     prior: bool) -> SolubilityProcedure:
+    """A solubility procedure for ``solute_g`` of ``solute``; with ``prior``, started near the handbook's figure."""
+    expected = None
+    if prior:
+        try:  # the handbook's figure at the bench's temperature: where the fine search starts
+            expected = solubility_g_per_100g(solute, temperature_c if temperature_c is not None else 20.0)
+        except InputError:
+            expected = None
+    return SolubilityProcedure(substance(solute).name, solute_g, IncrementPolicy(threshold=threshold),
+                               expected_g_per_100g=expected)
 
 
 class ObserveTurbidity(Skill):
@@ -58,6 +71,11 @@ class ObserveTurbidity(Skill):
             "water_source": Param("vessel", "the water beaker weighed by difference", default=None),
             "balance": Param("device", "the balance under the water beaker (default: the lab's)", default=None),
             "settle_weight_s": Param("time", "longest wait for a stable balance reading", default=10.0, minimum=0.2),
+            "restir_s": Param("time", "solubility: stir this much more while the turbidity still falls", default=60.0,
+                              minimum=0.0),
+            "restir_rpm": Param("speed", "solubility: speed of that stirring", default=600.0, minimum=50.0, maximum=1700.0),
+            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=6,
+                                 minimum=0, maximum=100),
             "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
         },
         requires=("camera",),
@@ -74,6 +92,14 @@ class ObserveTurbidity(Skill):
         self.stage_at = self.now()
         self.values: list[float] = []
         self._frame_at = -1.0
+        self._previous: float | None = None
+        self.restirs = 0
+        self.stirrer = None
+        if self.args["procedure"] == "solubility" and self.args["max_restirs"] > 0:
+            try:
+                self.stirrer = self.backend.hotplate()
+            except Exception:  # no stirrer in this lab: observe as it is
+                self.stirrer = None
         self.feedback_message = f"waiting {self.args['settle_s']:g} s for the bubbles to go"
 
     def update(self) -> Status:
@@ -92,13 +118,48 @@ class ObserveTurbidity(Skill):
             self._save(image.rgb, len(self.values))
             if len(self.values) < self.args["frames"]:
                 return Status.RUNNING
-            self.turbidity = float(np.mean(self.values))
+            value = float(np.mean(self.values))
+            self.values = []
+            if self._still_dissolving(value):
+                # the same water, still clearing: stir on rather than add water (not at equilibrium yet)
+                self.restirs += 1
+                self.stirrer.set_stir_speed(self.args["restir_rpm"])
+                self.stirrer.start_stirrer()
+                self.event("restir", value=value, restirs=self.restirs, seconds=self.args["restir_s"])
+                self.feedback_message = f"turbidity {value:.1f} still falling: stirring {self.args['restir_s']:g} s more"
+                self.stage, self.stage_at = "restir", now
+                return Status.RUNNING
+            self.turbidity = value
             self.stage, self.stage_at = "weigh", now
+        if self.stage == "restir":
+            if now - self.stage_at < self.args["restir_s"]:
+                return Status.RUNNING
+            self.stirrer.stop_stirrer()
+            self.stage, self.stage_at = "settle", now
+            return Status.RUNNING
         if self.args["procedure"] == "solubility":
             return self._solubility()
         if self.args["procedure"] == "recrystallisation":
             return self._recrystallisation()
         return self._plain()
+
+    def _still_dissolving(self, value: float) -> bool:
+        """Stir on instead of adding water? Yes while the turbidity at the same water still falls.
+
+        Dissolving slows as the solution nears saturation: a look too early sees the last
+        solid and would ask for water that is not needed. Only worth it where the turbidity
+        says little solid is left (in a milky slurry more water is needed anyway).
+        """
+        if self.stirrer is None or self.restirs >= self.args["max_restirs"]:
+            return False
+        previous, self._previous = self._previous, value
+        if previous is None:
+            proc = self.read("/procedure/solubility")
+            if proc is None or not proc.observations:
+                return False
+            peak = max(proc.peak_turbidity, value)
+            return (peak - value) / max(abs(peak), 1e-9) > proc.policy.near_drop
+        return (previous - value) / max(abs(previous), 1e-9) > self.args["threshold"]
 
     # -- the three uses --------------------------------------------------------------------
     def _history(self) -> list[float]:
@@ -125,14 +186,7 @@ class ObserveTurbidity(Skill):
         temperature = self._temperature()
         if proc is None:
             solute, solute_g = self._solute()
-            expected = None
-            if self.args["prior"]:
-                try:  # the handbook's figure at the bench's temperature: where the fine search starts
-                    expected = solubility_g_per_100g(solute, temperature if temperature is not None else 20.0)
-                except InputError:
-                    expected = None
-            proc = SolubilityProcedure(solute, solute_g, IncrementPolicy(threshold=self.args["threshold"]),
-                                       expected_g_per_100g=expected)
+            proc = start_solubility(solute, solute_g, temperature, self.args["threshold"], self.args["prior"])
         dissolved = proc.observe(water, self.turbidity, temperature)
         self.write("/procedure/solubility", proc)
         self._history()

@@ -62,8 +62,12 @@ def lab_for(scale: str, material: str, workdir: Path):
     return load_lab(path)
 
 
-def hold_over(backend, source: str, target: str, clearance: float = 0.05):
-    """Scripted set-up: grasp ``source`` from the side, lift it, hold it with its lip over ``target``."""
+def hold_over(backend, source: str, target: str, tilt: float | None = None, clearance: float = 0.05):
+    """Scripted set-up: grasp ``source`` from the side, lift it, hold it upright where its lip,
+    once tilted by about ``tilt`` (the wrist turning negative), is over ``target``'s centre.
+
+    Returns the pour direction (the sign of the wrist velocity that tilts the lip down).
+    """
     from chembt.sim.scripted import approach_and_close, joint_move, side_grasp_tcp, solve_ik
 
     v = backend.lab.vessels[source]
@@ -74,17 +78,25 @@ def hold_over(backend, source: str, target: str, clearance: float = 0.05):
     lift = T.copy()
     lift[2, 3] += 0.15
     joint_move(backend, solve_ik(backend, lift), 0.4)
-    q = backend.arm.joint_state().positions.copy()
-    q[-1] -= 0.5  # which way the lip goes when the wrist turns negative
-    axis = (backend.lab.robot.base @ backend.robot.fk(q, "tcp"))[:3, :3] @ _axis_in_tcp(backend)
-    d = axis[:2] / np.linalg.norm(axis[:2])
+    base = backend.lab.robot.base
+    T_tcp_vessel = np.linalg.inv(base @ backend.robot.fk(backend.arm.joint_state().positions, "tcp")) @ backend.truth.vessel_pose(source)
+    if tilt is None:
+        tilt = 1.0 if v.contents.liquids else 1.5
     t = backend.truth.vessel_pose(target)[:3, 3]
     tv = backend.lab.vessels[target]
     over = lift.copy()
-    over[:3, 3] = [t[0] - (v.radius_m + 0.4 * tv.radius_m) * d[0], t[1] - (v.radius_m + 0.4 * tv.radius_m) * d[1],
-                   t[2] + tv.height_m + clearance + 0.5 * v.height_m]
+    over[:3, 3] = [t[0], t[1], t[2] + tv.height_m + clearance + 0.5 * v.height_m]
+    rim = np.array([[v.radius_m * np.cos(a), v.radius_m * np.sin(a), v.height_m, 1.0] for a in np.linspace(0, 2 * np.pi, 72, endpoint=False)])
+    for _ in range(3):  # move the upright pose until the tilted lip is over the target's centre
+        q = solve_ik(backend, over)
+        q_tilted = q.copy()
+        q_tilted[-1] -= tilt
+        T_vessel = base @ backend.robot.fk(q_tilted, "tcp") @ T_tcp_vessel
+        points = (T_vessel @ rim.T).T
+        lip = points[int(np.argmin(points[:, 2]))]
+        over[:2, 3] += (t[:2] - lip[:2])
     joint_move(backend, solve_ik(backend, over), 0.4)
-    return -1.0  # the pour direction: the wrist turns negative
+    return -1.0
 
 
 def _axis_in_tcp(backend) -> np.ndarray:

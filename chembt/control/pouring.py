@@ -411,7 +411,7 @@ class ShapingPourController(PourController):
             self.predictor.anchor(self.reading_g, self.reading_stamp)
             self.calibrated = self.calibrated or measured > 1.5 * self.scale.resolution_g
         remaining = self.target_g - measured
-        if remaining <= p.tolerance_g:
+        if remaining <= min(p.tolerance_g, 0.3 * self.target_g):
             return self._returning(tilt, p.max_rate)
         self.top_ups += 1
         return self._new_burst(t, tilt, remaining, self.calibrated)

@@ -28,7 +28,7 @@ _G = 9.81
 SPOUT_WIDTH_M = 0.012  # a typical beaker's pouring spout: width
 SPOUT_DEPTH_M = 0.0015  # ... and depth below the rim
 WEIR_CD = 0.61  # facts.md: 0.60-0.62
-GAIN_GRID = (0.4, 0.55, 0.75, 1.0, 1.35, 1.8, 2.5)  # flow gains tried against the prior
+GAIN_GRID = (0.45, 0.67, 1.0, 1.5, 2.2)  # flow gains tried against the prior
 
 
 def weir_ml_per_s(excess_ml: float, tilt: float, radius_m: float) -> float:
@@ -69,7 +69,7 @@ class FlowPredictor:
         self.offset_rad = 0.0
         self.history: deque[tuple[float, float]] = deque()  # (time, tilt) of every control step
         self.full_history: list[tuple[float, float]] = []  # decimated, for fitting
-        self.fit_step_s = 0.04
+        self.fit_step_s = 0.05
         self.fits = 0
         self.anchor_time = -math.inf  # the moment the last reading shows
         self.anchor_g = 0.0
@@ -81,12 +81,21 @@ class FlowPredictor:
 
     # -- the flow law -------------------------------------------------------------
     def flow_ml_per_s(self, volume_ml: float, tilt: float) -> float:
-        excess = volume_ml - self.model.kept_ml(tilt + self.offset_rad)
+        return self._flow(volume_ml - self.model.kept_ml(tilt + self.offset_rad), tilt)
+
+    def _flow(self, excess: float, tilt: float) -> float:
         if excess <= 0.0:
             return 0.0
         if self.law == "liquid":
             return self.gain * weir_ml_per_s(excess, tilt, self.model.radius_m)
         return min(self.gain * self._k0, excess / 0.15)
+
+    def _drain(self, volume: float, tilt: float, dt: float) -> float:
+        """Volume (mL) the law lets out in ``dt`` from ``volume`` at ``tilt``."""
+        excess = volume - self.model.kept_ml(tilt + self.offset_rad)
+        if excess <= 0.0:
+            return 0.0
+        return min(self._flow(excess, tilt) * dt, excess)
 
     def _integrate(self, volume: float, poured: float, samples, start: float):
         """Integrate the law over (time, tilt) samples after ``start``; returns (volume, poured)."""
@@ -95,8 +104,7 @@ class FlowPredictor:
         for t, tilt in samples:
             if t <= prev:
                 continue
-            dt = t - prev
-            dv = min(self.flow_ml_per_s(volume, tilt) * dt, max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+            dv = self._drain(volume, tilt, t - prev)
             volume -= dv
             poured += dv * rho
             prev = t
@@ -122,7 +130,7 @@ class FlowPredictor:
         observed = max(reading_g, 0.0)
         self.anchor_time, self.anchor_g = t0, observed
         volume = self.model.fill_ml - observed / self.model.density
-        samples = [s for s in self.history if s[0] > t0]
+        samples = [s for i, s in enumerate(self.history) if s[0] > t0 and i % 2 == 0]  # 20 ms steps are plenty
         self.now_volume, self.now_g = self._integrate(volume, observed, samples, t0)
         self.now_time = samples[-1][0] if samples else t0
 
@@ -138,9 +146,7 @@ class FlowPredictor:
             if i >= len(until):
                 break
             if prev is not None:
-                dt = t - prev
-                dv = min(self.flow_ml_per_s(volume, tilt) * dt,
-                         max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+                dv = self._drain(volume, tilt, t - prev)
                 volume -= dv
                 poured += dv * rho
             prev = t
@@ -165,7 +171,7 @@ class FlowPredictor:
             # nothing seen yet: put the lip where the law would just have started to pour
             goal = max(latest_g, self.resolution_g * 0.5 if latest_g <= self.resolution_g else latest_g)
             lo, hi = -0.4, 0.4
-            for _ in range(14):
+            for _ in range(11):
                 self.offset_rad = 0.5 * (lo + hi)
                 if self._simulate_history([latest_t])[0] < goal:
                     lo = self.offset_rad
@@ -200,7 +206,7 @@ class FlowPredictor:
         if seq:
             seq.extend([seq[-1]] * int(extra_s / dt))
         for tilt in seq:
-            dv = min(self.flow_ml_per_s(volume, tilt) * dt, max(volume - self.model.kept_ml(tilt + self.offset_rad), 0.0))
+            dv = self._drain(volume, tilt, dt)
             volume -= dv
             poured += dv * rho
         return poured

@@ -45,7 +45,7 @@ class IncrementPolicy:
     near_drop: float = 0.04  # relative drop from the most turbid observation that says "close"
     fine_fraction: float = 0.03  # once close: this fraction of the water so far
     very_near_drop: float = 0.25  # ... and half of it once the drop is this large
-    min_increment_g: float = 0.3  # what the pour can still deliver reliably
+    min_increment_g: float = 1.0  # what a pour on the 1 g scale can still deliver reliably
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
