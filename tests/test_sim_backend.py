@@ -112,7 +112,7 @@ def test_pour_into_the_dish_lands_there_and_the_ika_scale_shows_it_late():
         # where the lip goes when the servo rolls: put the beaker beside the dish on that side
         q = b.arm.q.copy()
         q[7] -= 0.5
-        axis = (b.robot.fk(q, "tcp") @ b.gripper._T_tcp_vessel)[:3, 2]
+        axis = (b.robot.fk(q, "tcp") @ b.truth.T_tcp_vessel())[:3, 2]
         d = axis[:2] / np.linalg.norm(axis[:2])
         dish = b.truth.vessel_pose("dish")[:3, 3]
         over = lift.copy()

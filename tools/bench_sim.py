@@ -63,7 +63,7 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
     for _ in range(3):
         q = solve_ik(backend, over)
         q[-1] -= pour_angle
-        T_vessel_tilted = backend.lab.robot.base @ backend.robot.fk(q, "tcp") @ backend.gripper._T_tcp_vessel
+        T_vessel_tilted = backend.lab.robot.base @ backend.robot.fk(q, "tcp") @ backend.truth.T_tcp_vessel()
         axis = T_vessel_tilted[:3, 2]
         side = axis[:2] / max(np.linalg.norm(axis[:2]), 1e-9)
         lip_local[:2] = (vessel.radius_m - vessel.wall_m) * (T_vessel_tilted[:3, :3].T @ np.r_[side, 0.0])[:2]

@@ -22,6 +22,18 @@ CRYSTALLISATION_K = 0.004  # 1 / s
 STIR_REFERENCE_RPM = 250.0
 
 
+_PROPS: dict[str, tuple[float, float]] = {}
+
+
+def _props(name: str) -> tuple[float, float]:
+    """(density g/mL, heat capacity J/(g K)) of a substance, looked up once (this runs every step)."""
+    props = _PROPS.get(name)
+    if props is None:
+        s = substance(name)
+        props = _PROPS[name] = (s.density_g_per_ml, s.heat_capacity_j_per_g_k)
+    return props
+
+
 @dataclass
 class Portion:
     """Material in transit (poured, spilled): the same fields as contents, no vessel."""
@@ -32,13 +44,25 @@ class Portion:
     temperature_c: float = 20.0
 
     def mass_g(self) -> float:
-        return (sum(substance(n).density_g_per_ml * ml for n, ml in self.liquids.items())
-                + sum(self.solids.values()) + sum(self.dissolved.values()))
+        total = 0.0
+        for n, ml in self.liquids.items():
+            total += _props(n)[0] * ml
+        for g in self.solids.values():
+            total += g
+        for g in self.dissolved.values():
+            total += g
+        return total
 
     def heat_capacity(self) -> float:
-        return (sum(substance(n).density_g_per_ml * ml * substance(n).heat_capacity_j_per_g_k for n, ml in self.liquids.items())
-                + sum(g * substance(n).heat_capacity_j_per_g_k for n, g in {**self.solids}.items())
-                + sum(g * substance(n).heat_capacity_j_per_g_k for n, g in self.dissolved.items()))
+        """J/K of everything in it."""
+        total = 0.0
+        for n, ml in self.liquids.items():
+            density, c = _props(n)
+            total += density * ml * c
+        for group in (self.solids, self.dissolved):
+            for n, g in group.items():
+                total += g * _props(n)[1]
+        return total
 
     def is_empty(self) -> bool:
         return self.mass_g() <= 1e-12

@@ -10,7 +10,8 @@ plane): z(x) = z0 + t x along d. The volume under it inside the cylinder is
              = F(r) - F(a),  F(x) = z0 (x w + r^2 asin(x/r)) - (2/3) t w^3,  w = sqrt(r^2 - x^2),
 
 with a = max(-r, -z0/t) where the surface meets the bottom. :func:`surface_height` inverts
-it (closed form while the whole bottom is covered, bisection otherwise).
+it (closed form while the whole bottom is covered, safeguarded Newton otherwise: dV/dz0 is
+the wetted area of the bottom).
 """
 
 from __future__ import annotations
@@ -47,14 +48,25 @@ def surface_height(volume: float, t: float, r: float) -> float:
     full = volume / (math.pi * r * r)
     if full >= t * r:
         return full
+    # safeguarded Newton: dV/dz0 is the wetted part of the bottom, the disk beyond x = -z0/t
     lo, hi = -t * r, t * r
-    for _ in range(48):
-        mid = 0.5 * (lo + hi)
-        if volume_below(mid, t, r) < volume:
-            lo = mid
+    z = 0.0
+    tolerance = 1e-12 * max(volume, 1e-9)
+    for _ in range(60):
+        f = volume_below(z, t, r) - volume
+        if abs(f) <= tolerance:
+            return z
+        if f < 0:
+            lo = z
         else:
-            hi = mid
-    return 0.5 * (lo + hi)
+            hi = z
+        a = max(-r, min(r, -z / t))
+        area = r * r * math.acos(a / r) - a * math.sqrt(max(r * r - a * a, 0.0))
+        step = z - f / area if area > 1e-15 else 0.5 * (lo + hi)
+        z = step if lo < step < hi else 0.5 * (lo + hi)
+        if hi - lo < 1e-13:
+            break
+    return z
 
 
 def tilt_of(normal_in_vessel: np.ndarray) -> tuple[float, np.ndarray]:

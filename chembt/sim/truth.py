@@ -30,6 +30,11 @@ class SimTruth:
     def held_vessel(self) -> str | None:
         return self._b.gripper._held
 
+    def T_tcp_vessel(self) -> np.ndarray | None:
+        """Where the held vessel (its bottom centre) sits in the TCP frame, as the fingers hold it."""
+        T = self._b.gripper._T_tcp_vessel
+        return None if T is None or self._b.gripper._held is None else T.copy()
+
     def last_grasp(self) -> str:
         """Why the last close held what it held (or nothing)."""
         return self._b.gripper._reason
