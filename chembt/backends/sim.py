@@ -349,9 +349,12 @@ class SimBackend(Backend):
         held = self.gripper._held
         poses = self._world.vessel_poses
         if held is not None:
-            T = self._T_world_tcp() @ self.gripper._T_tcp_vessel
-            self._world.set_vessel_pose(held, T)
-            self._physics.track_motion(held, T, t, dt)
+            if moved:
+                T = self._T_world_tcp() @ self.gripper._T_tcp_vessel
+                self._world.set_vessel_pose(held, T)
+                self._physics.track_motion(held, T, t, dt)
+            else:
+                self._physics.settle_motion(held, dt)
         self._physics.pour_step(t, dt, poses, held)
         self._physics.land_parcels(t)
         stirring, hotplates = {}, {}

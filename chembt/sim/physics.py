@@ -79,6 +79,7 @@ class VesselPhysics:
     history: list = field(default_factory=list)
     poured_out_g: float = 0.0
     maybe_overfull: bool = True  # checked again whenever material arrives
+    quiet_pose: object = None  # the pose array of the last step in which nothing could leave
 
 
 class LabPhysics:
@@ -144,11 +145,22 @@ class LabPhysics:
         vp.history.clear()
         vp.accel = np.zeros(3)
 
+    def settle_motion(self, vid: str, dt: float) -> None:
+        """A carried vessel held still: its surface's tilt from the last acceleration dies away."""
+        vp = self.vessels[vid]
+        if vp.accel.any():
+            vp.accel = vp.accel * math.exp(-dt / ACCEL_FILTER_S)
+            if np.abs(vp.accel).max() < 1e-4:
+                vp.accel = np.zeros(3)
+            vp.history.clear()
+
     def pour_step(self, t: float, dt: float, poses: dict[str, np.ndarray], held: str | None) -> None:
         for vid, vp in self.vessels.items():
             T = poses[vid]
             if vid != held and T[2, 2] > 0.9998 and not vp.maybe_overfull:
                 continue  # upright and at rest with room to spare: nothing can leave
+            if vp.quiet_pose is T and not vp.maybe_overfull:
+                continue  # not moved since a step in which nothing could leave
             c = vp.contents
             vp.maybe_overfull = self._overfull(vp)
             if c.liquid_ml() <= 0 and c.solid_g() <= 0:
@@ -174,7 +186,10 @@ class LabPhysics:
                 if leaving_m3 > 0:
                     out = c.take_solid(leaving_m3 * 1e6 * density)
             if out.is_empty():
+                still = not vp.liquid.flowing and not vp.granular.sliding and not vp.accel.any()
+                vp.quiet_pose = T if still else None
                 continue
+            vp.quiet_pose = None
             vp.poured_out_g += out.mass_g()
             self._emit_stream(t, vid, T, up, out, speed, held == vid, poses)
 

@@ -86,8 +86,18 @@ class SimWorld:
         self.lab = lab
         self.robot = robot
         self.gui = gui
-        with _quiet_stdout():
-            self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            from chembt.errors import InputError
+
+            raise InputError("simulator: the pybullet GUI (--gui) needs a display and DISPLAY is not set; run without --gui")
+        try:
+            with _quiet_stdout():
+                self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        except pybullet.error as exc:
+            from chembt.errors import InputError
+
+            where = "the pybullet GUI (--gui) needs a display" if gui else "pybullet could not start"
+            raise InputError(f"simulator: {where}: {exc}") from None
         self.cid = self.p._client
         self.p.setGravity(0, 0, -9.81)
         if gui:
