@@ -100,7 +100,7 @@ def test_granular_bed_holds_below_repose_then_flows_in_bursts():
 
 
 def test_dissolution_is_faster_with_stirring_and_stops_at_saturation():
-    def run(rpm, seconds=60.0):
+    def run(rpm, seconds=10.0):
         c = VesselContents(liquids={"water": 20.0}, solids={"nacl": 5.0}, temperature_c=20.0)
         for _ in range(int(seconds / 0.1)):
             c.dissolve(0.1, rpm)
@@ -108,7 +108,7 @@ def test_dissolution_is_faster_with_stirring_and_stops_at_saturation():
 
     slow, fast = run(0.0), run(600.0)
     assert fast.dissolved_g() > 1.5 * slow.dissolved_g()
-    saturated = run(600.0, 1200.0)  # 5 g in 20 g water: 7.2 g would saturate, so all of it goes
+    saturated = run(600.0, 600.0)  # 5 g in 20 g water: 7.2 g would saturate, so all of it goes
     assert saturated.solid_g() == pytest.approx(0.0, abs=1e-3)
     over = VesselContents(liquids={"water": 10.0}, solids={"nacl": 5.0}, temperature_c=20.0)
     for _ in range(20000):

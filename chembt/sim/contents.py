@@ -4,7 +4,7 @@ Liquids are kept by volume (mL), undissolved solid and dissolved solute by mass 
 handled: alum as its 12-hydrate), plus one temperature. Pouring a solution carries its
 dissolved solute in proportion to the liquid taken. Heat is mixed by heat capacity.
 
-Dissolution (Noyes-Whitney form): dm/dt = k (1 + rpm / 250) m_s^(2/3) (1 - m_d / m_sat),
+Dissolution (Noyes-Whitney form): dm/dt = k_s (1 + rpm / 250) m_s^(2/3) (1 - m_d / m_sat),
 the undissolved mass' surface (m_s^(2/3)) times the distance from saturation, faster with
 stirring. Above saturation (after cooling) the excess crystallises back at
 dm/dt = -k_c (m_d - m_sat) (1 + m_s^(2/3)), seeded by crystals already there.
@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 
 from chembt.chemistry import saturation_mass_g, substance
 
-DISSOLUTION_K = 0.010  # g^(1/3) / s, unstirred; about a minute to dissolve a few grams at 400 rpm
+DISSOLUTION_K = 0.06  # g^(1/3) / s, unstirred: 10 g of salt in 40 g of water stirred at 400 rpm, 90 % in about 40 s
+# how fast each solute dissolves relative to salt (sugar and alum crystals are slower)
+RELATIVE_RATE = {"nacl": 1.0, "sucrose": 0.6, "alum": 0.4}
 CRYSTALLISATION_K = 0.004  # 1 / s
 STIR_REFERENCE_RPM = 250.0
 
@@ -134,7 +136,7 @@ class VesselContents(Portion):
             temperature = min(max(self.temperature_c, s.solubility_table[0][0]), s.solubility_table[-1][0])
             m_sat = saturation_mass_g(name, water, temperature)
             if dissolved < m_sat and solid > 0:
-                rate = DISSOLUTION_K * rate_scale * (1.0 + max(stir_rpm, 0.0) / STIR_REFERENCE_RPM)
+                rate = DISSOLUTION_K * RELATIVE_RATE.get(name, 1.0) * rate_scale * (1.0 + max(stir_rpm, 0.0) / STIR_REFERENCE_RPM)
                 dm = rate * solid ** (2.0 / 3.0) * (1.0 - dissolved / m_sat) * dt
                 dm = min(dm, solid, m_sat - dissolved)
             elif dissolved > m_sat:
