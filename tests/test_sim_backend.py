@@ -10,7 +10,7 @@ from chembt.errors import DeviceError
 from chembt.motion.trajectory import Trajectory
 from chembt.resources import tree_file
 from chembt.sim import SimBackend
-from chembt.sim.scripted import approach_and_close, joint_move, side_grasp_tcp, solve_ik
+from chembt.sim.scripted import approach_and_close, joint_move, moved, side_grasp_tcp, solve_ik
 from chembt.world.markers import tag_corners_in_tag, tag_pose_in_vessel
 
 LAB = tree_file("labs/paper_lab.yaml")
@@ -283,3 +283,38 @@ def test_hotplate_heats_the_dish_and_reads_through_its_probe():
         assert not b._twins["hotplate"].heating
         with pytest.raises(DeviceError, match="hotplate: stir speed 5000 rpm"):
             hotplate.set_stir_speed(5000)
+
+
+def test_letting_go_high_above_the_table_drops_the_vessel_and_spills_it():
+    with SimBackend(LAB, seed=6) as b:
+        T = grasp(b, "water_beaker")
+        go(b, ik(b, moved(T, [0, 0, 0.12])), 0.3)
+        water = b.truth.contents("water_beaker")["mass_g"]
+        b.gripper.open()
+        b.step(0.5)
+        assert b.truth.held_vessel() is None
+        assert b.truth.vessel_pose("water_beaker")[2, 2] < 0.1  # on its side
+        assert b.truth.spilled()["water"] == pytest.approx(water)
+
+
+def test_same_seed_same_run_other_seed_other_bench():
+    def readings(seed):
+        with SimBackend(LAB, seed=seed) as b:
+            hotplate, balance = b.hotplate(), b.balance()
+            hotplate.set_stir_speed(300)
+            hotplate.start_stirrer()
+            b.step(3.0)
+            return [balance.read().value, hotplate.read_weight().value, hotplate.read_stir_speed().value,
+                    *b.truth.vessel_pose("nacl_beaker")[:2, 3]]
+
+    assert readings(11) == readings(11)
+    assert readings(11) != readings(12)
+
+
+def test_gui_without_a_display_is_a_clear_error(monkeypatch):
+    from chembt.errors import InputError
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(InputError, match="needs a display"):
+        SimBackend(LAB, gui=True)
