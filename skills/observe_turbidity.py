@@ -60,7 +60,7 @@ class ObserveTurbidity(Skill):
             "q": Param("json", "the view configuration (planner data)", default=None),
             "threshold": Param("number", "relative change between observations that means dissolved", default=0.02,
                                minimum=1e-4, maximum=0.5),
-            "frames": Param("integer", "images averaged per observation", default=3, minimum=1, maximum=50),
+            "frames": Param("integer", "images averaged per observation", default=5, minimum=1, maximum=50),
             "settle_s": Param("time", "wait for the stirring bubbles to go", default=3.0, minimum=0.0),
             "procedure": Param("text", "what the observation is for", default="solubility", choices=PROCEDURES),
             "phase": Param("text", "recrystallisation: heating, hot or cooling", default="hot"),
@@ -113,7 +113,8 @@ class ObserveTurbidity(Skill):
                 return Status.RUNNING
             self._frame_at = now + FRAME_PERIOD_S
             image = self.backend.camera.capture()
-            m = measure_turbidity(image.rgb, stamp=image.stamp)
+            lo, hi = self._radius_bounds()
+            m = measure_turbidity(image.rgb, stamp=image.stamp, min_radius_px=lo, max_radius_px=hi)
             self.values.append(m.value)
             self._save(image.rgb, len(self.values))
             if len(self.values) < self.args["frames"]:
@@ -142,6 +143,34 @@ class ObserveTurbidity(Skill):
         if self.args["procedure"] == "recrystallisation":
             return self._recrystallisation()
         return self._plain()
+
+    def _radius_bounds(self) -> tuple[int | None, int | None]:
+        """The dish's radius in pixels, +-15 %, from the camera's pose and intrinsics (None, None if unknown).
+
+        Bounding the Hough transform to the dish's own size keeps it from locking onto the
+        hotplate's rim or the plate around it from one frame to the next.
+        """
+        lab = self.context.lab
+        if lab is None:
+            return None, None
+        try:
+            camera = self.backend.camera
+            K = camera.intrinsics().K
+            T_cam = camera.pose()
+        except Exception:
+            return None, None
+        vessel = lab.vessels[self.args["vessel"]]
+        centre = vessel.pose[:3, 3].copy()
+        scene = getattr(self.context, "scene", None)
+        poses = getattr(scene, "poses", None) if scene is not None else None
+        if poses and self.args["vessel"] in poses:
+            centre = np.asarray(poses[self.args["vessel"]])[:3, 3].copy()
+        centre[2] += vessel.height_m
+        distance = float((np.linalg.inv(T_cam) @ np.r_[centre, 1.0])[2])
+        if distance <= 0.05:
+            return None, None
+        expected = K[0, 0] * vessel.radius_m / distance
+        return int(0.85 * expected), int(1.15 * expected) + 1
 
     def _still_dissolving(self, value: float) -> bool:
         """Stir on instead of adding water? Yes while the turbidity at the same water still falls.

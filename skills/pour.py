@@ -60,7 +60,7 @@ class Pour(Skill):
             "tolerance_g": Param("mass", "done when the settled reading is this close below the target",
                                  default=DEFAULTS.tolerance_g, minimum=0.0),
             "max_rate": Param("number", "wrist speed limit (rad/s)", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
-            "pd_kp": Param("number", "PD baseline: (rad/s) per g of error", default=0.02, minimum=0.0),
+            "pd_kp": Param("number", "PD baseline: (rad/s) per g of error", default=0.004, minimum=0.0),
             "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
         },
         requires=("arm",),
@@ -96,7 +96,8 @@ class Pour(Skill):
                                               kp=self.args["kp"], kd=self.args["kd"], tolerance_g=self.args["tolerance_g"],
                                               max_rate=self.args["max_rate"])
         else:
-            self.controller = make_controller("pd", self.mass_g, profile, kp=self.args["pd_kp"], max_rate=self.args["max_rate"])
+            self.controller = make_controller("pd", self.mass_g, profile, self._lip_model(), kp=self.args["pd_kp"],
+                                              max_rate=self.args["max_rate"])
         arm = self.backend.arm
         state = arm.joint_state()
         self.wrist = len(state.positions) - 1

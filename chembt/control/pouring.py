@@ -101,7 +101,7 @@ class ShapingParams:
 class PDParams:
     """Tuning of the PD baseline."""
 
-    kp: float = 0.02  # (rad/s) per g of error
+    kp: float = 0.004  # (rad/s) per g of error
     kd: float = 0.0  # (rad/s) per (g/s)
     max_rate: float = 0.6
     max_tilt: float = 2.3
@@ -182,9 +182,11 @@ class PDPourController(PourController):
 
     name = "pd"
 
-    def __init__(self, target_g: float, scale: ScaleProfile, params: PDParams | None = None):
+    def __init__(self, target_g: float, scale: ScaleProfile, params: PDParams | None = None,
+                 approach_tilt: float = 0.0):
         super().__init__(target_g, scale)
         self.params = params or PDParams()
+        self.approach_tilt = approach_tilt  # tilt to reach fast first (just before the lip), as the shaping controller does
 
     def update(self, t, reading_value, reading_stamp, tilt):
         p = self.params
@@ -196,11 +198,14 @@ class PDPourController(PourController):
         error = self.target_g - self.reading_g
         if error <= 0.0:
             return self._returning(tilt, p.return_rate)
+        if self.phase in ("start", "approach") and tilt < self.approach_tilt - 1e-3:
+            self.phase = "approach"
+            return self._command(min(p.return_rate, max(4.0 * (self.approach_tilt - tilt), 0.05)), tilt)
         self.phase = "pour"
         rate = p.kp * error - p.kd * self.reading_rate()
         rate = min(max(rate, 0.0), p.max_rate)
-        if tilt >= p.max_tilt:
-            rate = 0.0
+        if tilt >= p.max_tilt:  # the vessel is as far over as it goes: nothing more to gain
+            return self._returning(tilt, p.return_rate)
         return self._command(rate, tilt)
 
 
@@ -428,5 +433,8 @@ def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika
         law = params.pop("law", "liquid")
         return ShapingPourController(target_g, scale, model, replace(ShapingParams(), **params), law=law)
     if kind == "pd":
-        return PDPourController(target_g, scale, replace(PDParams(), **params))
+        approach = params.pop("approach_tilt", None)
+        if approach is None:
+            approach = 0.0 if model is None else max(model.onset_tilt() - ShapingParams().approach_margin_rad, 0.0)
+        return PDPourController(target_g, scale, replace(PDParams(), **params), approach_tilt=approach)
     raise ValueError(f"unknown pouring controller {kind!r} (expected one of {', '.join(CONTROLLERS)})")

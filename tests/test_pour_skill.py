@@ -1,0 +1,71 @@
+"""The pour skill on the simulated lab: it reads only the scale, lands near the target, returns the wrist."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import py_trees
+import pytest
+
+from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.errors import DeviceError, InputError
+from chembt.resources import tree_file
+from chembt.sim import SimBackend
+from skills.pour import Pour
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from tools.eval_pouring import hold_over  # noqa: E402
+
+LAB = tree_file("labs/paper_lab.yaml")
+
+
+def tick(backend, skill, limit=160.0):
+    skill.setup()
+    start = backend.clock.now()
+    while True:
+        skill.tick_once()
+        if skill.status != py_trees.common.Status.RUNNING:
+            return skill.status
+        backend.step(0.01)
+        assert backend.clock.now() - start < limit
+
+
+@pytest.mark.parametrize("controller", ["shaping", "pd"])
+def test_pour_water_into_the_dish_on_the_late_ika_scale(controller):
+    clear_blackboard()
+    target = 15.0
+    with SimBackend(LAB, seed=1) as b:
+        direction = hold_over(b, "water_beaker", "dish")
+        b.devices["hotplate"].tare()
+        b.step(4.0)
+        q_start = b.arm.joint_state().positions.copy()
+        before = b.truth.contents("dish")["mass_g"]
+        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": target, "controller": controller,
+                              "pour_direction": direction}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        assert tick(b, skill) == py_trees.common.Status.SUCCESS
+        b.step(3.0)
+        poured = b.truth.contents("dish")["mass_g"] - before
+        assert np.allclose(b.arm.joint_state().positions, q_start, atol=3e-3)  # the wrist is back
+        spilled = b.truth.spilled_total_g()
+        storage = py_trees.blackboard.Blackboard.storage
+        last = storage["/pours/last"]
+        assert last["target"] == "dish" and last["reagent"] == "water"
+        assert storage["/fill"]["water_beaker"] == pytest.approx(150.0 - last["reading_g"] / 0.9982, abs=1e-6)
+    if controller == "shaping":
+        assert abs(poured - target) < 1.0, poured
+        assert spilled < 0.2
+    else:
+        assert poured + spilled - target > 2.0, poured  # the late scale lets the baseline run on (and overflow)
+
+
+def test_pour_arguments_and_context_errors_name_the_skill_and_parameter():
+    clear_blackboard()
+    with pytest.raises(InputError, match="skill pour.*controller"):
+        Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 5.0, "controller": "bang"})
+    with pytest.raises(InputError, match="target_g"):
+        Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": -3.0})
+    skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 5.0}, SkillContext())
+    with pytest.raises(DeviceError, match="lab layout and the robot"):
+        skill.initialise()
