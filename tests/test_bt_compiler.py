@@ -8,25 +8,20 @@ import pytest
 
 from chembt.bt.compiler import compile_plan, count_nodes, to_btcpp_xml, to_dot, to_unicode
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
-from chembt.bt.registry import discover
 from chembt.bt.skill import SkillContext, clear_blackboard
 from chembt.errors import InputError
 from chembt.plan import Action, Goal, Loop, Plan
-from chembt.resources import tree_file
-from chembt.testing.fakes import ScriptedSkill, line_trajectory
-from chembt.world.layout import load_lab
-
-
-@pytest.fixture(scope="module")
-def lab():
-    return load_lab(tree_file("labs/paper_lab.yaml"))
+from chembt.testing.fakes import line_trajectory
 
 
 @pytest.fixture
-def registry():
-    registry = discover()
-    registry.add(ScriptedSkill, package="tests")
-    return registry
+def lab(chembt_lab):
+    return chembt_lab
+
+
+@pytest.fixture
+def registry(chembt_registry):
+    return chembt_registry
 
 
 def make_plan():

@@ -9,24 +9,19 @@ from chembt.bt.clock import SimClock, WallClock, clock_for
 from chembt.bt.compiler import compile_plan
 from chembt.bt.executive import Executive
 from chembt.bt.record import RunRecord, read_events
-from chembt.bt.registry import discover
 from chembt.bt.skill import SkillContext, clear_blackboard
-from chembt.plan import Action, Goal, Loop, Plan
-from chembt.resources import tree_file
+from chembt.plan import Action, Goal, Plan
 from chembt.testing.fakes import FakeBackend, ScriptedSkill, line_trajectory
-from chembt.world.layout import load_lab
-
-
-@pytest.fixture(scope="module")
-def lab():
-    return load_lab(tree_file("labs/paper_lab.yaml"))
 
 
 @pytest.fixture
-def registry():
-    registry = discover()
-    registry.add(ScriptedSkill, package="tests")
-    return registry
+def lab(chembt_lab):
+    return chembt_lab
+
+
+@pytest.fixture
+def registry(chembt_registry):
+    return chembt_registry
 
 
 def run_plan(plan, lab, registry, tmp_path, backend=None, **kwargs):

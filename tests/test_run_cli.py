@@ -1,7 +1,6 @@
 """``chembt run`` / ``chembt tree`` / ``chembt skills``: exit codes, messages without tracebacks, records kept."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

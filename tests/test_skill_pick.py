@@ -40,7 +40,7 @@ def test_pick_carry_place_on_the_simulator(skill_context, skill_runner, sim_back
     from chembt.bt.compiler import compile_plan
     from chembt.bt.executive import Executive
     from chembt.bt.clock import SimClock
-    from chembt.bt.record import RunRecord, read_events
+    from chembt.bt.record import RunRecord
 
     plan = Plan("pick and place", "paper_lab", "panda8", 0, [Goal(0, "move the salt", [
         Action("move", {}, m["to_pre"]),

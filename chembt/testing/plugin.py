@@ -45,6 +45,17 @@ def sim_backend(request, chembt_lab):
 
 
 @pytest.fixture
+def chembt_registry():
+    """The discovered skills plus the ScriptedSkill test double (``scripted``)."""
+    from chembt.bt.registry import discover
+    from chembt.testing.fakes import ScriptedSkill
+
+    registry = discover()
+    registry.add(ScriptedSkill, package="chembt.testing")
+    return registry
+
+
+@pytest.fixture
 def fake_backend():
     """An in-memory backend for tree-logic tests (no physics); see chembt.testing.fakes."""
     from chembt.testing.fakes import FakeBackend
