@@ -111,3 +111,28 @@ def test_ctrl_c_halts_a_run_safely(tmp_path):
     assert summary["outcome"] == "aborted" and summary["reason"] == "interrupted (Ctrl-C)"
     lines = [json.loads(line) for line in events.read_text().splitlines()]
     assert [e for e in lines if e.get("command") == "stop_heater"]  # the heater was switched off on the way out
+
+
+def test_no_plan_exits_3_and_leaves_the_lab_safe(tmp_path, capsys, monkeypatch):
+    import chembt.cli.run as run_module
+    from chembt.errors import NoPlanError
+
+    stops = []
+
+    def no_plan(experiment, lab, robot_name, seed, source):
+        raise NoPlanError(f"no plan for step 1 at {source}:33: the salt is out of reach")
+
+    real_backend = run_module.make_backend
+
+    def watched_backend(args, lab, robot_name):
+        backend = real_backend(args, lab, robot_name)
+        original = backend.safe_stop
+        backend.safe_stop = lambda: (stops.append(True), original())
+        return backend
+
+    monkeypatch.setattr(run_module, "plan_for", no_plan)
+    monkeypatch.setattr(run_module, "make_backend", watched_backend)
+    assert main(["run", "--no-perception", "--record", str(tmp_path / "rec")]) == 3
+    err = capsys.readouterr().err
+    assert "solubility_nacl.xdl:33: the salt is out of reach" in err and "Traceback" not in err
+    assert stops
