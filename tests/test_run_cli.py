@@ -72,6 +72,8 @@ def test_bad_experiment_and_lab_exit_2(tmp_path, capsys):
     assert main(["run", str(tmp_path / "missing.xdl")]) == 2
     assert main(["tree", write_plan(tmp_path / "p.json", ("x", [])), "--lab", str(tmp_path / "nolab.yaml")]) == 2
     assert main(["run", write_plan(tmp_path / "p.json", ("x", [])), "--backend", "real", "--gui"]) == 2
+    assert main(["run", write_plan(tmp_path / "p.json", ("x", [])), "--attempts", "0"]) == 2
+    assert main(["run", write_plan(tmp_path / "p.json", ("x", [])), "--max-sim-time", "-5"]) == 2
     assert "Traceback" not in capsys.readouterr().err
 
 

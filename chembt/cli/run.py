@@ -165,6 +165,10 @@ def run(args) -> int:
 
     if args.gui and args.backend != "sim":
         raise InputError("--gui: only the simulated lab has a window (use --backend sim)")
+    if args.attempts is not None and args.attempts < 1:
+        raise InputError(f"--attempts: at least 1 attempt, got {args.attempts}")
+    if not args.max_sim_time > 0:
+        raise InputError(f"--max-sim-time: a positive number of seconds, got {args.max_sim_time}")
     loaded, lab, source = load_inputs(args, plan_now=False)
     plan = loaded if isinstance(loaded, Plan) else None
     robot_name = args.robot or (plan.robot if plan else None) or lab.robot.model
