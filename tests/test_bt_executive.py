@@ -44,7 +44,7 @@ def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_p
                    Action("scripted", {"script": "S"}))
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "done" and outcome.exit_code == 0
-    assert set(summary) >= {"experiment", "outcome", "reason", "results", "sim_time_s", "wall_time_s"}
+    assert set(summary) == {"experiment", "outcome", "reason", "results", "sim_time_s", "wall_time_s"}
     assert summary["experiment"] == "test" and summary["outcome"] == "done" and summary["results"] == {"scripted_ticks": 1}
     assert summary["sim_time_s"] > 30 and summary["wall_time_s"] < summary["sim_time_s"]
     assert backend.steps == outcome.ticks - 1  # one control period per tick, none after the last

@@ -174,12 +174,12 @@ class Executive:
         found = results()
         sim_time = self.clock.now()
         wall = self.record.wall_time_s()
-        summary = self.record.write_summary(self.experiment, outcome, reason, found, sim_time, wall, ticks=self.ticks)
+        summary = self.record.write_summary(self.experiment, outcome, reason, found, sim_time, wall)
         try:
             self.record.write_plots()
         except Exception as exc:  # a plot must never lose the summary
             self.record.event("plot_failed", reason=f"{type(exc).__name__}: {exc}")
-        self.record.event("run_end", outcome=outcome, reason=reason)
+        self.record.event("run_end", outcome=outcome, reason=reason, ticks=self.ticks, sim_time_s=sim_time, wall_time_s=wall)
         self.record.close()
         result = RunOutcome(outcome, reason, found, sim_time, wall, self.ticks, self.record.directory, summary)
         if self.view is not None:
