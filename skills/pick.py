@@ -163,6 +163,10 @@ class Pick(MotionSkill):
                 moved_qs.append(np.asarray(solutions[0], dtype=float))
             q_pre, q_grasp, q_lift = moved_qs
             set_vessel_pose(planner, self.context.lab, vessel, believed)
+        if moved:
+            blocked = _blocked(planner, joint_line(q_pre, q_grasp, step_rad=0.02), vessel)
+            if blocked:
+                return False, f"the approach to {vessel} where it is now meets {blocked}"
         q_now = np.asarray(self.backend.arm.joint_state().positions, dtype=float)
         meta = dict(self.trajectory.meta, replanned=True)
         try:
@@ -185,6 +189,18 @@ class Pick(MotionSkill):
             self.planned_pose = believed
         self.follower = None
         return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
+
+
+def _blocked(planner, states, vessel_id: str) -> str | None:
+    """What the hand meets along ``states`` other than the vessel it closes on (None: nothing)."""
+    world = getattr(planner, "world", None)
+    if world is None:
+        return None
+    for q in states:
+        for pair in world.contacts(q):
+            if vessel_id not in pair:
+                return " and ".join(pair)
+    return None
 
 
 def _shifted(a, b, position_m: float = 0.002, angle_rad: float = 0.02) -> bool:

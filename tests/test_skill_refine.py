@@ -7,6 +7,7 @@ from chembt.plan import Action, Goal, Plan
 from test_skill_pick import grasp_motions
 
 
+@pytest.mark.slow
 @pytest.mark.chembt_seed(0)
 def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context, sim_backend, chembt_lab, tmp_path):
     """The plan believes the layout's nominal pose; the simulator put the beaker elsewhere (by seed)."""
@@ -14,15 +15,17 @@ def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context,
     from chembt.bt.compiler import compile_plan
     from chembt.bt.executive import Executive
     from chembt.bt.record import RunRecord, read_events
-    from chembt.cli.run import make_perception, make_planner
+    from chembt.cli.run import look_around, make_perception, make_planner
 
     nominal = np.array(chembt_lab.vessels["nacl_beaker"].pose, dtype=float)
     true = sim_backend.truth.vessel_pose("nacl_beaker")
     offset = np.linalg.norm(true[:3, 3] - nominal[:3, 3])
     assert 0.01 < offset < 0.05
-    m = grasp_motions(sim_backend, skill_context.robot, chembt_lab, "nacl_beaker", nominal)
     skill_context.planner = make_planner(skill_context.robot, chembt_lab, seed=0)
     skill_context.perception = make_perception(sim_backend, chembt_lab, skill_context.robot, skill_context.planner)
+    # the neighbours as the camera sees them (chembt run's look-around); the plan still believes the layout
+    look_around(sim_backend, chembt_lab, skill_context.planner, skill_context.perception, RunRecord(None))
+    m = grasp_motions(sim_backend, skill_context.robot, chembt_lab, "nacl_beaker", nominal)
     plan = Plan("refine", "paper_lab", "panda8", 0, [Goal(0, "pick the salt", [
         Action("move", {}, m["to_pre"]),
         Action("pick", {"vessel": "nacl_beaker", "pose": nominal.tolist(), "lift_trajectory": m["lift"].to_json()}, m["approach"]),
