@@ -1,0 +1,27 @@
+"""End to end: ``chembt run`` with no options measures the solubility of salt on the simulated lab."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.mark.slow
+def test_chembt_run_with_no_options(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "chembt", "run", "--record", str(tmp_path / "rec")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
+    assert summary["outcome"] == "done" and summary["experiment"]
+    results = summary["results"]
+    from chembt.chemistry import solubility_g_per_100g
+
+    literature = solubility_g_per_100g("nacl", results["temperature_c"])
+    assert results["solubility_g_per_100g"] == pytest.approx(literature, rel=0.10)
+    assert summary["sim_time_s"] > summary["wall_time_s"]  # faster than real time
+    events = [json.loads(line) for line in (tmp_path / "rec" / "events.jsonl").read_text().splitlines()]
+    kinds = {e["kind"] for e in events}
+    assert {"look_around", "plan", "status", "reading", "command", "turbidity", "progress", "safe_stop"} <= kinds
+    assert (tmp_path / "rec" / "pour_curves.png").stat().st_size > 1000
+    assert (tmp_path / "rec" / "turbidity.png").stat().st_size > 1000
