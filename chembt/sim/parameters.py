@@ -75,8 +75,9 @@ def draw_parameters(lab, seed: int) -> dict:
     params["ika_scale"] = {
         "delay_s": float(rng.uniform(2.6, 3.4)),
         "filter_s": float(rng.uniform(0.3, 0.8)),
-        "noise_g": float(rng.uniform(0.15, 0.45)),
-        "stir_noise_g_per_krpm": float(rng.uniform(0.1, 0.4)),
+        # sensor noise before the scale's filter (about a tenth of it shows after it)
+        "noise_g": float(rng.uniform(0.5, 1.5)),
+        "stir_noise_g_per_krpm": float(rng.uniform(2.0, 6.0)),
     }
     params["balance"] = {
         "delay_s": float(rng.uniform(0.05, 0.2)),

@@ -4,8 +4,8 @@ Both models are fed the true load every simulation step (``push``) and answer a 
 at any time (``read``); neither ever sees anything but the load history.
 
 * :class:`DelayedScale` (the IKA's built-in scale): the load ``delay_s`` late (about 3 s,
-  the paper), through a first-order filter (time constant ``filter_s``), plus noise that
-  grows with stirring, quantised to 1 g. Stable while the filtered value moved less than
+  the paper) plus sensor noise that grows with stirring (vibration), through a first-order
+  filter (time constant ``filter_s``), quantised to 1 g. Stable while the filtered value moved less than
   one digit over the last second. Tare (START_90) zeroes on what the scale shows now —
   which, being late, is not yet what is on it.
 * :class:`SettlingBalance` (the Sartorius): a short delay and a critically damped
@@ -67,9 +67,9 @@ class DelayedScale:
     def push(self, t: float, load_g: float, dt: float) -> None:
         self._t = t
         self.history.push(t, load_g)
-        delayed = self.history.at(t)
+        sensed = self.history.at(t) + self.rng.normal(0.0, self.noise_g + self.stir_noise * self.stir_rpm / 1000.0)
         a = 1.0 - math.exp(-dt / self.filter_s) if self.filter_s > 0 else 1.0
-        self.filtered += a * (delayed - self.filtered)
+        self.filtered += a * (sensed - self.filtered)
         self._trail.append((t, self.filtered))
         while self._trail and self._trail[0][0] < t - 1.0:
             self._trail.popleft()
@@ -82,7 +82,7 @@ class DelayedScale:
 
     def read(self) -> tuple[float, bool, str]:
         """(value g, stable, status) as the display would show it now."""
-        gross = self.filtered + self.rng.normal(0.0, self.noise_g + self.stir_noise * self.stir_rpm / 1000.0)
+        gross = self.filtered
         if gross > self.capacity_g:
             return float(round(self.capacity_g / self.resolution_g) * self.resolution_g), False, "overload"
         value = gross - self.offset
