@@ -196,3 +196,37 @@ def test_balance_settles_in_about_a_second_and_flags_unstable():
     bal.tare()
     bal.push(6.01, 12.34, 0.01)
     assert abs(bal.read()[0]) <= 0.02
+
+
+def _carry(accel, seconds=0.6, fill_ml=235.0):
+    """Carry the paper lab's water beaker upright with a constant horizontal acceleration."""
+    from chembt.resources import tree_file
+    from chembt.sim.parameters import draw_parameters
+    from chembt.sim.physics import LabPhysics
+    from chembt.world.layout import load_lab
+
+    lab = load_lab(tree_file("labs/paper_lab.yaml"))
+    physics = LabPhysics(lab, draw_parameters(lab, 0))
+    physics.vessels["water_beaker"].contents.liquids["water"] = fill_ml
+    poses = {vid: v.pose.copy() for vid, v in lab.vessels.items()}
+    T = poses["water_beaker"].copy()
+    T[2, 3] += 0.2  # lifted
+    dt, x0 = 0.01, T[0, 3]
+    for k in range(int(seconds / dt)):
+        t = k * dt
+        T = T.copy()
+        T[0, 3] = x0 - 0.5 * accel * t * t
+        poses["water_beaker"] = T
+        physics.track_motion("water_beaker", T, t, dt)
+        physics.pour_step(t, dt, poses, "water_beaker")
+        physics.land_parcels(t)
+    physics.land_parcels(1e9)
+    return physics
+
+
+def test_a_carried_vessel_spills_when_jerked_not_when_carried_gently():
+    gentle = _carry(1.0)
+    assert gentle.spilled == {}
+    violent = _carry(15.0)
+    assert violent.spilled.get("water", 0.0) > 1.0
+    assert violent.spills[0].while_held
