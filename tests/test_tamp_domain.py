@@ -61,8 +61,8 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
         "inverse-kinematics": kin,
         "sample-pour": one("conf"),
         "sample-view": one("conf"),
-        "plan-free-motion": one("traj,traj"),
-        "plan-holding-motion": one("traj,traj"),
+        "plan-free-motion": one("traj"),
+        "plan-holding-motion": one("traj"),
         "test-cfree-traj": cfree_traj,
         "test-cfree-pose": cfree_pose,
     }

@@ -27,12 +27,15 @@ def test_solubility_is_a_pour_then_a_loop(lab):
     assert [type(g) for g in goals] == [StepGoal, LoopGoal]
     solid, loop = goals
     assert solid.atoms == [Atom("added", ("r_sodium_chloride", "dish")), Atom("handempty")]
-    assert solid.params["target_g"] == 5.0 and solid.params["source"] == "nacl_beaker"
+    assert solid.params == {"reagent": "sodium chloride", "target_g": 5.0}
     assert Atom("pourable", ("nacl_beaker", "dish")) in solid.focus
     water, stir = loop.body
     assert water.params["target_ml"] == 4.0 and water.params["target_g"] == pytest.approx(4 * 0.998)
     assert stir.action == "stir" and stir.params == {"speed_rpm": 300.0, "duration_s": 60.0}
     assert loop.until.action == "observe_turbidity" and loop.until.params["threshold"] == pytest.approx(0.02)
+    # the observation carries what the solubility procedure needs to compute its result
+    assert loop.until.params["solute"] == "sodium chloride" and loop.until.params["solute_g"] == 5.0
+    assert loop.until.params["water_source"] == "water_beaker"
     assert loop.max_iterations == 40
 
 

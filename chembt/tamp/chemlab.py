@@ -25,6 +25,9 @@ from chembt.tamp.streams import StreamFailure
 
 APPROACH_M = 0.10  # pre-grasp stand-off along the approach
 MIN_GRASP_HEIGHT_M = 0.04  # the hand's lower edge stays above the vessel's support
+HAND_HALF_WIDTH_M = 0.11  # the Franka Hand is 0.2 m across the fingers' closing direction
+HAND_CLEARANCE_M = 0.06  # free space kept around a vessel when another is set down
+APPROACH_CORRIDOR_M = 0.22  # how far in front of a vessel (towards the robot) its approach reaches
 LIFT_M = 0.04  # lift after closing, before a carried move
 POUR_CLEARANCE_M = 0.04  # the held vessel's bottom above the target's rim
 VIEW_HEIGHT_M = 0.32  # camera above the observed vessel's rim
@@ -32,7 +35,9 @@ TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 POUR_ROOM_RAD = 1.6  # the pouring joint needs this much travel on one side
 MOTION_BUDGET_S = 1.5
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
-PLACEMENT_AREA = ((0.30, 0.75), (-0.55, 0.55))  # x, y on the table a beaker may be put (reachable)
+PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
+PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
+PLACEMENT_STEP_M = 0.03
 STREAM_COSTS = {
     "sample-grasp": 0.1, "sample-placement": 0.1, "test-cfree-pose": 0.05, "sample-view": 0.5,
     "inverse-kinematics": 0.5, "sample-pour": 0.5, "test-cfree-traj": 0.2,
@@ -87,6 +92,8 @@ class PickPath:
     lift: Trajectory
     T_world_tcp: np.ndarray
     check_states: list = field(default_factory=list)  # (q, holding?) pairs for the collision tests
+    clear: bool = True  # misses every other vessel where it stands now
+    blockers: frozenset = frozenset()  # when not clear: the vessels in the way
 
 
 @dataclass(eq=False)
@@ -164,10 +171,9 @@ def reversed_trajectory(traj: Trajectory) -> Trajectory:
                       dict(traj.meta, reversed=not traj.meta.get("reversed", False)))
 
 
-def _both_ways(motion: Motion) -> tuple[Motion, Motion]:
-    back = Motion(reversed_trajectory(motion.trajectory), motion.holding, motion.grasp, motion.constrained,
+def _backwards(motion: Motion) -> Motion:
+    return Motion(reversed_trajectory(motion.trajectory), motion.holding, motion.grasp, motion.constrained,
                   None if motion.check_states is None else motion.check_states[::-1].copy())
-    return motion, back
 
 
 def _put(world, vessel, T_bottom: np.ndarray) -> None:
@@ -218,6 +224,8 @@ class ChemlabStreams:
             self.probe_worlds[vid] = world
         self.stats = {"motion_plans": 0, "motion_time_s": 0.0}
         self.blockers: set[str] = set()  # movable vessels some trajectory was found to hit
+        self.keep_clear: set[str] = set()  # vessels whose reach placements must stay out of
+        self._motions: dict[tuple, list] = {}  # (id q1, id q2, id grasp) -> motions planned
 
     def scene_updated(self) -> None:
         """Move the scene world's vessels to where the scene now says they are."""
@@ -247,7 +255,7 @@ class ChemlabStreams:
         vessel = self.lab.vessels[vessel_id]
         made = False
         heights = []
-        for fraction in (0.5, 0.65, 0.35, 0.8):
+        for fraction in (0.5, 0.7):
             height = min(max(fraction * vessel.height_m, MIN_GRASP_HEIGHT_M), vessel.height_m - 0.01)
             if any(abs(height - h) < 0.008 for h in heights):
                 continue
@@ -263,32 +271,63 @@ class ChemlabStreams:
             yield StreamFailure(f"{vessel_id}: no side grasp")
 
     def sample_placement(self, vessel_id: str, surface: str):
-        """Free spots on the table within reach, clear of devices and of vessels where they stand now."""
+        """Free spots on the table within reach, clear of devices and of vessels where they stand
+        now, from which the vessel can be picked up again; spots on a 3 cm grid, in random order."""
         vessel = self.lab.vessels[vessel_id]
         (x0, x1), (y0, y1) = PLACEMENT_AREA
         table = self.lab.table
         tx0, tx1 = table.center_xy[0] - table.size_m[0] / 2, table.center_xy[0] + table.size_m[0] / 2
         ty0, ty1 = table.center_xy[1] - table.size_m[1] / 2, table.center_xy[1] + table.size_m[1] / 2
-        for _ in range(40):
-            found = None
-            for _ in range(200):
-                x, y = self.rng.uniform(x0, x1), self.rng.uniform(y0, y1)
-                r = vessel.radius_m + 0.02
-                if not (tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r):
-                    continue
-                if math.hypot(x, y) < 0.35:
-                    continue
-                if any(self._near_device(d, x, y, r) for d in self.lab.devices.values()):
-                    continue
-                if any(math.hypot(x - T[0, 3], y - T[1, 3]) < r + self.lab.vessels[o].radius_m + 0.02
-                       for o, T in self.scene.poses.items() if o != vessel_id):
-                    continue
-                found = (x, y)
-                break
-            if found is None:
-                yield StreamFailure(f"no free spot on the {surface} for {vessel_id}")
+        r = vessel.radius_m + 0.02
+        spots = [(x, y) for x in np.arange(x0, x1 + 1e-9, PLACEMENT_STEP_M) for y in np.arange(y0, y1 + 1e-9, PLACEMENT_STEP_M)
+                 if tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r
+                 and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
+                 and not any(self._near_device(d, x, y, r) for d in self.lab.devices.values())]
+        self.rng.shuffle(spots)
+        tried = 0
+        for x, y in spots:
+            if any(self._in_the_way(x, y, r, T[:3, 3], self.lab.vessels[o].radius_m, o in self.movable, o in self.keep_clear)
+                   for o, T in self.scene.poses.items() if o != vessel_id):
                 continue
-            yield (Pose(vessel_id, _frame((found[0], found[1], 0.0), 0.0)),)
+            pose = Pose(vessel_id, _frame((float(x), float(y), 0.0), 0.0))
+            tried += 1
+            if self._graspable_at(vessel_id, pose):
+                yield (pose,)
+            elif tried % 4 == 0:
+                yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
+        yield StreamFailure(f"no free spot on the {surface} for {vessel_id} ({tried} tried)")
+
+    def _graspable_at(self, vessel_id: str, pose: Pose) -> bool:
+        """Some side grasp reaches the vessel there without meeting another vessel: a spot
+        to put it down is worth offering only if it can be picked up from there again."""
+        for item in self.sample_grasp(vessel_id):
+            if isinstance(item, StreamFailure):
+                continue
+            for sample in self.inverse_kinematics(vessel_id, pose, item[0]):
+                if not isinstance(sample, StreamFailure) and sample[2].clear:
+                    return True
+            return False  # the first grasp tells; trying every height costs too much here
+        return False
+
+    @staticmethod
+    def _in_the_way(x, y, r, other, other_r, movable: bool = True, wide: bool = False) -> bool:
+        """Too close to another vessel, or in the corridor a hand takes to reach it from the
+        robot's side (the hand is 0.2 m wide): a vessel set down there would block it."""
+        if math.hypot(x - other[0], y - other[1]) < r + other_r + HAND_CLEARANCE_M:
+            return True
+        if not movable:
+            return False
+        reach = math.hypot(other[0], other[1])
+        if reach < 1e-6:
+            return False
+        ux, uy = other[0] / reach, other[1] / reach
+        along = (other[0] - x) * ux + (other[1] - y) * uy  # how far towards the robot from the vessel
+        across = abs((x - other[0]) * uy - (y - other[1]) * ux)
+        if wide:  # the vessel the way is being cleared to: keep the hand's and the wrist's way free
+            if -0.05 <= along <= 0.18:
+                return across < r + other_r + HAND_HALF_WIDTH_M
+            return 0.18 < along <= 2 * APPROACH_CORRIDOR_M and across < r + 0.08
+        return 0.0 <= along <= APPROACH_CORRIDOR_M and across < r + HAND_HALF_WIDTH_M * 0.7
 
     @staticmethod
     def _near_device(device, x, y, r) -> bool:
@@ -366,20 +405,52 @@ class ChemlabStreams:
                 checks = [(q, False) for q in _check_subset(approach_path)] + [(q, True) for q in _check_subset(airborne)]
                 path = PickPath(vessel_id, grasp, q_pre, q_grasp, q_lift, approach_traj, lift_traj, T_tcp, checks)
                 sample = (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
-                if self._clear_of_scene(checks, vessel_id, grasp):
+                path.clear = self._clear_of_scene(checks, vessel_id, grasp)
+                if path.clear:
                     yield sample
                 else:
                     crowded.append(sample)  # the hand meets another vessel: offered after the clear ones
             if not grasps:
                 failures.append(f"no IK for the grasp at yaw {math.degrees(yaw):.0f} deg")
-        yield from crowded
+        # Of the approaches that run into vessels, offer one per set of vessels in the way
+        # (fewest first): the task planner moves those, and more samples blocked by the
+        # same vessels would only cost it planning rounds.
+        offered = set()
+        for blockers, sample in sorted(((self._blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])):
+            if blockers not in offered:
+                offered.add(blockers)
+                sample[2].blockers = blockers
+                yield sample
         yield StreamFailure(f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK"))
+
+    def obstruction(self, vessel_id: str) -> frozenset:
+        """The vessels that stand in the way of every grasp of ``vessel_id`` now (the fewest
+        found), or an empty set when some grasp reaches it. The planner moves these first:
+        the paper's "reposition obstacles if necessary", as a goal of its own."""
+        pose = Pose(vessel_id, self.scene.poses[vessel_id])
+        best = None
+        for item in self.sample_grasp(vessel_id):
+            if isinstance(item, StreamFailure):
+                continue
+            for sample in self.inverse_kinematics(vessel_id, pose, item[0]):
+                if isinstance(sample, StreamFailure):
+                    continue
+                path = sample[2]
+                if path.clear:
+                    return frozenset()
+                if best is None or len(path.blockers) < len(best):
+                    best = path.blockers
+        found = best or frozenset()
+        self.blockers |= found
+        return found
 
     def _clear_of_scene(self, checks, vessel_id: str, grasp: Grasp) -> bool:
         """Whether an approach-and-lift misses every other vessel where it stands now."""
         world = self.scene_world
         vessel = self.lab.vessels[vessel_id]
-        world.remove(vessel_id)  # the hand closes around it: not an obstacle to its own approach
+        had = vessel_id in world.names
+        if had:
+            world.remove(vessel_id)  # the hand closes around it: not an obstacle to its own approach
         try:
             for q, holding in checks:
                 if holding and world.attached is None:
@@ -390,7 +461,8 @@ class ChemlabStreams:
         finally:
             if world.attached is not None:
                 world.detach()
-            _put(world, vessel, self.scene.poses[vessel_id])
+            if had:
+                _put(world, vessel, self.scene.poses[vessel_id])
 
     def _holding_clear(self, path, vessel, grasp, world=None) -> bool:
         world = world or self.static_world
@@ -467,12 +539,23 @@ class ChemlabStreams:
         """An empty-handed motion: among the vessels as they stand, else against the fixed scene only."""
         if np.allclose(q1.q, q2.q):
             return
+        yield from self._planned_backwards(q1, q2, None)
         for attempt in self._attempts():
             result = attempt(lambda planner, budget: planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=budget))
             if result.ok:
-                yield _both_ways(Motion(result.trajectory, None, None, False, _check_subset(result.trajectory.positions)))
+                yield (self._remember(q1, q2, None, Motion(result.trajectory, None, None, False, _check_subset(result.trajectory.positions))),)
             else:
                 yield StreamFailure(f"free motion: {result.reason.value}: {result.message}")
+
+    def _remember(self, q1: Conf, q2: Conf, grasp, motion: Motion) -> Motion:
+        self._motions.setdefault((id(q1), id(q2), id(grasp)), []).append(motion)
+        return motion
+
+    def _planned_backwards(self, q1: Conf, q2: Conf, grasp):
+        """Motions already planned from q2 to q1 (same grasp), run backwards: no new planning."""
+        for motion in list(self._motions.get((id(q2), id(q1), id(grasp)), ())):
+            self.stats["motions_reversed"] = self.stats.get("motions_reversed", 0) + 1
+            yield (self._remember(q1, q2, grasp, _backwards(motion)),)
 
     def _attempts(self):
         """How a motion is sought, one stream call each: among the vessels as they stand
@@ -484,6 +567,8 @@ class ChemlabStreams:
             if not result.ok and result.reason.value == "no_path":
                 result = plan(self.scene_planner, self.motion_budget_s)
                 self._record(result)
+            elif not result.ok and result.reason.value in ("start_in_collision", "goal_in_collision"):
+                result = fixed_only(plan)  # an end is meant to be where a vessel stands now
             return result
 
         def fixed_only(plan):
@@ -500,6 +585,7 @@ class ChemlabStreams:
         vessel = self.lab.vessels[vessel_id]
         filled = self.scene.filled(vessel_id)
         liquid = self.scene.liquid(vessel_id)
+        yield from self._planned_backwards(q1, q2, grasp)
         def plan(planner, budget):
             world = planner.world
             had = vessel_id in world.names
@@ -517,7 +603,7 @@ class ChemlabStreams:
         for attempt in self._attempts():
             result = attempt(plan)
             if result.ok:
-                yield _both_ways(Motion(result.trajectory, vessel_id, grasp, filled, _check_subset(result.trajectory.positions)))
+                yield (self._remember(q1, q2, grasp, Motion(result.trajectory, vessel_id, grasp, filled, _check_subset(result.trajectory.positions))),)
             else:
                 yield StreamFailure(f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}")
 
@@ -525,24 +611,30 @@ class ChemlabStreams:
 
     def test_cfree_traj(self, path, other_id: str, pose: Pose):
         """The arm (and what it holds) along ``path`` stays clear of ``other_id`` standing at ``pose``."""
-        world = self.probe_worlds.get(other_id)
-        if world is None:  # a fixed vessel: already in every planning world
+        hit = self._hit(path, other_id, pose.T)
+        if hit is None:
             yield ()
             return
+        self.blockers.add(other_id)
+        what = "approach to " + path.vessel if isinstance(path, PickPath) else ("carrying " + path.holding if path.holding else "free motion")
+        yield StreamFailure(f"{what} hits {other_id} at {np.round(pose.T[:2, 3], 3).tolist()} ({', '.join('-'.join(c) for c in hit)})")
+
+    def _hit(self, path, other_id: str, T_other: np.ndarray) -> list | None:
+        """The contacts where ``path`` first meets movable vessel ``other_id`` at ``T_other``; None when clear."""
+        world = self.probe_worlds.get(other_id)
+        if world is None:  # a fixed vessel: already in every planning world
+            return None
         if isinstance(path, PickPath):
             if path.vessel == other_id:
-                yield ()  # the vessel being grasped is meant to be touched
-                return
+                return None  # the vessel being grasped is meant to be touched
             states = path.check_states
             held, grasp = path.vessel, path.grasp
         else:
             if path.holding == other_id:
-                yield ()
-                return
+                return None
             states = [(q, path.holding is not None) for q in path.check_states]
             held, grasp = path.holding, path.grasp
-        _put(world, self.lab.vessels[other_id], pose.T)
-        hit = None
+        _put(world, self.lab.vessels[other_id], T_other)
         attached = False
         try:
             for q, holding in states:
@@ -550,17 +642,15 @@ class ChemlabStreams:
                     world.attach_vessel(self.lab.vessels[held], grasp.side)
                     attached = True
                 if world.in_collision(q):
-                    hit = world.contacts(q, first=True)
-                    break
+                    return world.contacts(q, first=True) or [("robot", other_id)]
         finally:
             if attached:
                 world.detach()
-        if hit is None:
-            yield ()
-            return
-        self.blockers.add(other_id)
-        what = "approach to " + path.vessel if isinstance(path, PickPath) else ("carrying " + path.holding if path.holding else "free motion")
-        yield StreamFailure(f"{what} hits {other_id} at {np.round(pose.T[:2, 3], 3).tolist()} ({', '.join('-'.join(c) for c in hit)})")
+        return None
+
+    def _blocked_by(self, path) -> frozenset:
+        """The movable vessels, where they stand now, that ``path`` runs into."""
+        return frozenset(vid for vid in self.movable if self._hit(path, vid, self.scene.poses[vid]) is not None)
 
     def test_cfree_pose(self, vessel_id: str, pose: Pose, other_id: str, other_pose: Pose):
         """Two upright cylinders overlap when their axes are closer than their radii (plus 1 cm)."""

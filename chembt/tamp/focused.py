@@ -70,7 +70,6 @@ class OptimisticInstance:
     domain: tuple[Atom, ...]
     certified: tuple[Atom, ...]
     complexity: int
-    fresh: bool = True  # not the "next sample" of an instance already called
 
 
 @dataclass
@@ -110,6 +109,10 @@ class FocusedPlanner:
         self.reasons: dict[str, Counter] = {}
         self.stats = Counter()
         self._placeholders: dict[tuple, str] = {}
+        # failures of optimistic instances (keyed by their possibly placeholder inputs):
+        # an instance whose evaluation failed costs more next time even when the real
+        # instance it was bound to could not be called again (so every failure is progress)
+        self._opt_failures: Counter = Counter()
         self._counter = Counter()
 
     # -------------------------------------------------------------- public
@@ -284,7 +287,7 @@ class FocusedPlanner:
                         continue
                     domain = tuple(a.substitute(binding) for a in stream.domain)
                     calls = real.num_calls if real is not None else 0
-                    cost = 1 + max((level[a] for a in domain), default=0) + calls
+                    cost = 1 + max((level[a] for a in domain), default=0) + calls + self._opt_failures[key]
                     if cost > complexity:
                         pruned = True
                         continue
@@ -296,7 +299,7 @@ class FocusedPlanner:
                     certified = tuple(a.substitute(full) for a in stream.certified)
                     if stream.is_test and all(a in facts for a in certified):
                         continue
-                    optimistic[key] = OptimisticInstance(stream, inputs, outputs, domain, certified, cost, calls == 0)
+                    optimistic[key] = OptimisticInstance(stream, inputs, outputs, domain, certified, cost)
                     for atom in certified:
                         if atom not in level:
                             index.setdefault(atom.predicate, []).append(atom)
@@ -355,34 +358,17 @@ class FocusedPlanner:
             if any(is_placeholder(x) for x in inputs):
                 return None  # an input's producer was not in the plan (cannot happen for a closed stream plan)
             key = (opt.stream.name, inputs)
-            outputs = self._known_outputs(opt, inputs) if opt.fresh else None
-            if outputs is not None:
-                self.stats["reused_outputs"] += 1
-                binding.update(zip(opt.outputs, outputs))
-                continue
             inst = self.instances.get(key)
             if inst is None:
                 inst = self.instances[key] = Instance(opt.stream, inputs)
+            if opt.stream.is_test and inst.results:
+                continue  # a test that passed before (its placeholder inputs just bound to it)
             outputs = self._call(inst)
             if outputs is None:
+                self._opt_failures[(opt.stream.name, opt.inputs)] += 1
                 return None
             binding.update(zip(opt.outputs, outputs))
         return binding
-
-    def _known_outputs(self, opt: OptimisticInstance, inputs: tuple[str, ...]) -> tuple[str, ...] | None:
-        """Objects already known to satisfy what this instance would certify (e.g. a motion
-        planned the other way round): bind to them instead of sampling again."""
-        stream = opt.stream
-        if stream.is_test or not self.evaluated:
-            return None
-        pattern = tuple(a.substitute(dict(zip(stream.inputs, inputs))) for a in stream.certified)
-        index: dict[str, list[Atom]] = {}
-        for atom in self.evaluated:
-            if atom.predicate in {p.predicate for p in pattern}:
-                index.setdefault(atom.predicate, []).append(atom)
-        for binding in _join(pattern, index, {}):
-            return tuple(binding[v] for v in stream.outputs)
-        return None
 
     def _call(self, inst: Instance) -> tuple[str, ...] | None:
         """One sample from an instance: its output names, or None (failure recorded)."""

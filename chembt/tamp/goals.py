@@ -107,6 +107,7 @@ def goals_from_experiment(experiment, binding, names: Names) -> list[Goal]:
 
 class _Builder:
     def __init__(self, experiment, binding, names: Names):
+        self.last_solid: tuple[str, float] | None = None  # (reagent, g) of the latest AddSolid
         self.experiment = experiment
         self.binding = binding
         self.names = names
@@ -141,16 +142,18 @@ class _Builder:
                 self.error(step, f'{step.name}: no container in lab {self.binding.lab.name} holds reagent "{step.reagent}"')
                 return None
             reagent = self.names.name("reagent", step.reagent)
-            params = {"reagent": step.reagent, "source": self.binding.reagents[step.reagent]}
+            # Only the pour skill's own parameters (its manifest is the contract): the source
+            # vessel is the PDDL binding, a volume becomes a mass with the reagent's density.
+            params = {"reagent": step.reagent}
             mass = getattr(step, "mass", None)
             volume = getattr(step, "volume", None)
             if mass is not None:
                 params["target_g"] = round(float(mass), 6)
+                if isinstance(step, S.AddSolid):
+                    self.last_solid = (step.reagent, float(mass))
             elif volume is not None:
-                density = self.density(step.reagent)
                 params["target_ml"] = round(float(volume), 6)
-                params["target_g"] = round(float(volume) * density, 6)
-                params["density_g_per_ml"] = density
+                params["target_g"] = round(float(volume) * self.density(step.reagent), 6)
             else:
                 self.error(step, f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)")
                 return None
@@ -183,13 +186,32 @@ class _Builder:
             if step.quantity and step.quantity.lower() != "turbidity":
                 self.error(step, f'Monitor: this bench observes "turbidity" only, not "{step.quantity}"')
                 return None
-            params = {"quantity": "turbidity", "threshold": step.threshold, "min": step.min, "max": step.max}
+            params = {"threshold": step.threshold}
             return vessel and StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
                                        {k: v for k, v in params.items() if v is not None}, step.line,
                                        [Atom("observable", (vessel,))])
         self.error(step, f"{step.name} cannot be planned on this bench (it plans Add, AddSolid, Stir, StartStir, StopStir, "
                          "HeatChill, HeatChillToTemp, StartHeatChill, StopHeatChill, Wait, Monitor and Repeat)")
         return None
+
+    def link_solubility_loop(self, body: list, until: StepGoal) -> None:
+        """Tie "add until dissolved" to the solubility procedure the skills run.
+
+        A loop that adds a liquid to the vessel it watches is a solubility search: the
+        observation knows the solute (the last solid added to that vessel) and the
+        liquid's source to weigh by difference, and sets the next increment, which the
+        pour skill takes in place of the XDL's first one (``/procedure/next_increment``).
+        """
+        adds = [g for g in body if g.action == "pour" and "target_g" in g.params]
+        if not adds:
+            until.params.setdefault("procedure", "none")
+            return
+        add = adds[0]
+        until.params.setdefault("procedure", "solubility")
+        until.params.setdefault("water_source", self.binding.reagents.get(add.params["reagent"]))
+        if self.last_solid is not None:
+            until.params.setdefault("solute", self.last_solid[0])
+            until.params.setdefault("solute_g", self.last_solid[1])
 
     def density(self, reagent: str) -> float:
         declared = self.experiment.reagents.get(reagent)
@@ -211,6 +233,7 @@ class _Builder:
             body = [g for g in (self.simple(s, index) for s in body_steps) if g is not None]
             if until is None:
                 return []
+            self.link_solubility_loop(body, until)
             return [LoopGoal(index, step.describe(), body, until, int(step.max_iterations or 20), step.line)]
         if step.count is None:
             self.error(step, "Repeat: give a count, or a Monitor child that says when to stop")

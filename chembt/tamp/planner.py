@@ -21,7 +21,7 @@ from chembt.resources import domain_file
 from chembt.tamp import chemlab
 from chembt.tamp.focused import FocusedOptions, FocusedPlanner
 from chembt.tamp.goals import EVENT_PREDICATES, FOCUS_PREDICATES, LoopGoal, Names, StepGoal, goals_from_experiment
-from chembt.tamp.pddl import And, Atom, State, holds, load_domain
+from chembt.tamp.pddl import And, Atom, Not, load_domain
 from chembt.tamp.streams import load_streams
 
 DOMAIN = "chemlab/domain.pddl"
@@ -40,6 +40,7 @@ class PlannerOptions:
     algorithm: str = "focused"  # or "incremental" (every stream instance evaluated up front)
     one_step: bool = True  # no Fast Downward call for a goal that holds or needs one action (stir, observe)
     prune_confs: bool = True  # hide configurations and motions of vessels the goal does not touch
+    clear_blockers: bool = True  # move vessels in the way of a grasp first, as goals of their own
     initial_complexity: int = 4
     motion_budget_s: float = chemlab.MOTION_BUDGET_S
 
@@ -93,6 +94,8 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
         if isinstance(goal, LoopGoal):
             plan.goals.extend(_plan_loop(ctx, goal))
         else:
+            for clearing in _clearing_goals(ctx, goal):
+                plan.goals.append(Goal(goal.step, clearing.description, _solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))))
             plan.goals.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, _label(ctx, goal))))
         goal_times.append(round(time.perf_counter() - t0, 3))
     stats = dict(ctx.stats)
@@ -188,6 +191,33 @@ def _goal_atoms(goal) -> list[Atom]:
     if isinstance(goal, Atom):
         return [goal]
     return [a for part in getattr(goal, "parts", ()) for a in _goal_atoms(part)]
+
+
+def _clearing_goals(ctx: _Context, goal: StepGoal) -> list[StepGoal]:
+    """Goals that move vessels out of the way of the vessel this goal must pick up.
+
+    When every grasp of the stock vessel runs into other vessels, the planner would find
+    out only after many rounds of failed samples; asking first (a few IK queries) and
+    making "that vessel stands elsewhere, hand empty" a goal of its own keeps each problem
+    small. The focused planner still finds blockers by itself (collision tests) when this
+    check misses one.
+    """
+    if not ctx.options.clear_blockers:
+        return []
+    out = []
+    for atom in goal.focus:
+        if atom.predicate != "active":
+            continue
+        stock = ctx.names.ident(atom.args[0])
+        blockers = ctx.samplers.obstruction(stock)
+        if blockers:
+            ctx.samplers.keep_clear.add(stock)
+        for blocker in sorted(blockers):
+            n = ctx.names.name("vessel", blocker)
+            here = next(a for a in ctx.state if a.predicate == "atpose" and a.args[0] == n)
+            out.append(StepGoal(goal.step, f"move {blocker} out of the way of {stock}", [Atom("handempty"), Not(here)],
+                                "place", {"clears_the_way_to": stock}, goal.line, [Atom("active", (n,)), Atom("blocker", (n,))]))
+    return out
 
 
 def _blocker_facts(ctx: _Context) -> set[Atom]:

@@ -38,18 +38,19 @@
     :outputs (?q)
     :certified (and (viewconf ?v ?p ?q) (conf ?q) (freeconf ?q)))
 
-  ; A motion, and the same path run backwards (?tr): one plan serves both ways.
+  ; A motion between two configurations (the sampler offers a motion already planned
+  ; the other way round, run backwards, before planning a new one).
   (:stream plan-free-motion
     :inputs (?q1 ?q2)
     :domain (and (freeconf ?q1) (freeconf ?q2))
-    :outputs (?t ?tr)
-    :certified (and (freemotion ?q1 ?t ?q2) (traj ?t) (freemotion ?q2 ?tr ?q1) (traj ?tr)))
+    :outputs (?t)
+    :certified (and (freemotion ?q1 ?t ?q2) (traj ?t)))
 
   (:stream plan-holding-motion
     :inputs (?q1 ?q2 ?v ?g)
     :domain (and (graspconf ?v ?g ?q1) (graspconf ?v ?g ?q2))
-    :outputs (?t ?tr)
-    :certified (and (holdingmotion ?q1 ?t ?q2 ?v ?g) (traj ?t) (holdingmotion ?q2 ?tr ?q1 ?v ?g) (traj ?tr)))
+    :outputs (?t)
+    :certified (and (holdingmotion ?q1 ?t ?q2 ?v ?g) (traj ?t)))
 
   ; The arm (and what it holds) along ?t stays clear of ?v2 standing at ?p2.
   (:stream test-cfree-traj
