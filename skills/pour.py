@@ -207,6 +207,14 @@ class Pour(Skill):
             return self._settle(q)
         velocity = np.zeros(len(q))
         velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
+        robot = self.context.robot
+        if velocity[self.wrist] < 0 and q[self.wrist] <= robot.lower[self.wrist] + 0.01 or \
+                velocity[self.wrist] > 0 and q[self.wrist] >= robot.upper[self.wrist] - 0.01:
+            self.feedback_message = (f"pour: the wrist ({self.context.robot.joint_names[self.wrist]}) is at its limit "
+                                     f"at {tilt:.2f} rad of tilt with {cmd.reading_g:.2f} of {self.mass_g:.2f} g read")
+            self._timed_out = True
+            self._returning_home = True
+            return self._settle(q)
         arm.set_joint_velocities(velocity)
         self.feedback_message = f"{cmd.phase}: {cmd.reading_g:.2f} of {self.mass_g:.2f} g read, {cmd.predicted_g:.2f} g predicted"
         return Status.RUNNING

@@ -54,8 +54,8 @@ def lab_for(scale: str, material: str, workdir: Path):
         water = by_id["water_beaker"]
         water.pop("stands_on", None)
         water["pose"] = {"xy": [0.40, 0.12]}  # on the table beside the balance
-        vessels.append({"id": RECEIVER, "kind": "beaker", "radius": "40 mm", "height": "80 mm", "wall": "2 mm",
-                        "capacity": "350 mL", "max_carry": "0 mL", "tag": {"id": 9, "size": "25 mm"},
+        vessels.append({"id": RECEIVER, "kind": "beaker", "radius": "55 mm", "height": "80 mm", "wall": "2 mm",
+                        "capacity": "700 mL", "max_carry": "0 mL", "tag": {"id": 9, "size": "25 mm"},
                         "stands_on": "balance"})
     path = workdir / f"eval_pouring_{scale}_{material}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
@@ -72,6 +72,10 @@ def hold_over(backend, source: str, target: str, tilt: float | None = None, clea
 
     v = backend.lab.vessels[source]
     T = side_grasp_tcp(backend.truth.vessel_pose(source), v.radius_m, 0.5 * v.height_m)
+    # turn the wrist up first, empty-handed, so that the grasp keeps room to turn it down for the pour
+    q = backend.arm.joint_state().positions.copy()
+    q[-1] = backend.robot.upper[-1] - 0.3
+    joint_move(backend, q, 0.8)
     approach_and_close(backend, T)
     if not backend.gripper.holding():
         raise RuntimeError(f"set-up: the grasp of {source} failed ({backend.truth.last_grasp()})")
@@ -81,22 +85,40 @@ def hold_over(backend, source: str, target: str, tilt: float | None = None, clea
     base = backend.lab.robot.base
     T_tcp_vessel = np.linalg.inv(base @ backend.robot.fk(backend.arm.joint_state().positions, "tcp")) @ backend.truth.vessel_pose(source)
     if tilt is None:
-        tilt = 1.0 if v.contents.liquids else 1.5
+        tilt = 1.05 if v.contents.liquids else 1.5
     t = backend.truth.vessel_pose(target)[:3, 3]
     tv = backend.lab.vessels[target]
     over = lift.copy()
     over[:3, 3] = [t[0], t[1], t[2] + tv.height_m + clearance + 0.5 * v.height_m]
     rim = np.array([[v.radius_m * np.cos(a), v.radius_m * np.sin(a), v.height_m, 1.0] for a in np.linspace(0, 2 * np.pi, 72, endpoint=False)])
     for _ in range(3):  # move the upright pose until the tilted lip is over the target's centre
-        q = solve_ik(backend, over)
+        q = _with_room(backend, over, tilt)
         q_tilted = q.copy()
         q_tilted[-1] -= tilt
         T_vessel = base @ backend.robot.fk(q_tilted, "tcp") @ T_tcp_vessel
         points = (T_vessel @ rim.T).T
         lip = points[int(np.argmin(points[:, 2]))]
         over[:2, 3] += (t[:2] - lip[:2])
-    joint_move(backend, solve_ik(backend, over), 0.4)
+    joint_move(backend, _with_room(backend, over, tilt), 0.4)
     return -1.0
+
+
+def _with_room(backend, T_world_tcp: np.ndarray, tilt: float) -> np.ndarray:
+    """An IK solution for the hold pose whose wrist can still turn ``tilt`` + margin negative."""
+    robot = backend.robot
+    target = np.linalg.inv(backend.lab.robot.base) @ T_world_tcp
+    seed = backend.arm.joint_state().positions.copy()
+    best = None
+    for q in robot.ik(target, "tcp", q_seed=seed, n_solutions=6, timeout=1.0, rng=0):
+        # a joint-space move far from here would swing (and tip) the held vessel on the way
+        swing = float(np.abs(q[1:] - seed[1:]).sum())
+        room = q[-1] - robot.lower[-1]
+        score = swing + (10.0 if room < tilt + 0.3 else 0.0)
+        if best is None or score < best[0]:
+            best = (score, q)
+    if best is None:
+        raise RuntimeError(f"set-up: no IK for the hold pose at {np.round(T_world_tcp[:3, 3], 3).tolist()}")
+    return best[1]
 
 
 def _axis_in_tcp(backend) -> np.ndarray:
