@@ -110,7 +110,8 @@ def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_
             record["queries"].append({"ok": result.ok, "reason": result.reason.value, "time_s": elapsed,
                                       "plan_time_s": result.stats.get("plan_time_s"),
                                       "max_tilt_rad": result.stats.get("max_tilt_rad"),
-                                      "duration_s": result.stats.get("duration_s"), "message": result.message})
+                                      "duration_s": result.stats.get("duration_s"), "message": result.message,
+                                      "roadmap_milestones": result.stats.get("roadmap_milestones_after")})
             if not result.ok:
                 ok = False
                 record["reason"] = result.reason.value
@@ -173,7 +174,9 @@ def main(argv=None) -> int:
                 dump_trajectory(args.dump, f"{args.robot}_s{args.scenario}_trial{trial:03d}_step{k}", robot, traj, TOLERANCE_RAD)
         records.append(record)
         print(f"trial {trial:3d}: {record['reason']:<20s} " +
-              " ".join(f"{q['time_s']:.2f}s" + ("" if q["ok"] else f"({q['reason']})") for q in record["queries"]), file=sys.stderr, flush=True)
+              " ".join(f"{q['time_s']:.2f}s" + ("" if q["ok"] else f"({q['reason']})")
+                 + (f"[{q['roadmap_milestones']} milestones]" if q["roadmap_milestones"] is not None else "")
+                 for q in record["queries"]), file=sys.stderr, flush=True)
 
     times = np.array([q["time_s"] for r in records for q in r["queries"]])
     durations = np.array([q["duration_s"] for r in records for q in r["queries"] if q["ok"]])

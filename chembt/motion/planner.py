@@ -54,6 +54,11 @@ def clear_of_limits_first(robot, candidates) -> list[np.ndarray]:
     return sorted(candidates, key=pinned)
 
 
+ROADMAP_REUSE_LIMIT = 100
+"""Milestones beyond which "auto" stops reusing a scene's PRM* roadmap (see
+MotionPlanner._choose_planner for the measurement behind it)."""
+
+
 class Reason(str, enum.Enum):
     """Why a motion query failed (or OK). The task planner branches on these."""
 
@@ -385,16 +390,23 @@ class MotionPlanner:
     def _choose_planner(self, space: _Space, requested: str) -> str:
         """Which OMPL planner answers this query.
 
-        PRM* when this scene already has a roadmap (or when asked): its graph survives the
-        query, so the next query in the same scene only connects its start and goal to it.
-        That is the multi-query case the paper uses PRM* for (many moves among the same
-        beakers while the task planner searches). RRTConnect otherwise: for one query in a
-        fresh scene, two trees grown towards each other answer in tens of milliseconds,
-        while a roadmap would first have to cover the space.
+        PRM* when this scene already has a roadmap (grown by ``warm_up`` or an explicit
+        "prmstar" query) that is still small: its graph survives the query, so the next
+        query in the same scene only connects its start and goal to it; that is the
+        multi-query case the paper uses PRM* for. RRTConnect otherwise: for one query, two
+        trees grown towards each other answer in tens of milliseconds, while a roadmap would
+        first have to cover the space. Measured on tools/bench_constrained.py (panda8,
+        scenario 1, seed 0): every roadmap edge on the projected space is a chain of
+        projected, Python-checked states, so a roadmap that keeps growing makes each new
+        start and goal dearer to connect (16 milestones a query; past ~150 milestones
+        queries took seconds and 18 % failed in 4 s) while RRTConnect stayed at a 0.36 s
+        median with none failed. Hence the cap: past ROADMAP_REUSE_LIMIT milestones
+        "auto" returns to RRTConnect.
         """
         if requested != "auto":
             return requested
-        if space.roadmap is not None and space.roadmap_scene == self._scene_key():
+        if (space.roadmap is not None and space.roadmap_scene == self._scene_key()
+                and space.roadmap.milestoneCount() <= ROADMAP_REUSE_LIMIT):
             return "prmstar"
         return "rrtconnect"
 
