@@ -172,3 +172,32 @@ def recheck_tilt_with_pybullet(data, stride=50):
         return worst
     finally:
         pb.disconnect(client)
+
+
+def test_timing_and_trajectory_failures_are_answers(scene, monkeypatch):
+    """A path that cannot be timed, or a timed trajectory that fails its check, is reported
+    with its reason, and the planned path is still handed back for diagnosis."""
+    import chembt.motion.planner as planner_module
+    from chembt.motion import TimingError, Violation
+
+    robot, world, grasp = scene
+    planner = MotionPlanner(robot, world, rng=4)
+    q0 = upright_config(robot, grasp, [0.45, -0.1, 0.25], 8)
+    q1 = upright_config(robot, grasp, [0.50, 0.05, 0.28], 9, near=q0)
+
+    def untimeable(*args, **kwargs):
+        raise TimingError("Ruckig: ErrorInvalidInput")
+
+    monkeypatch.setattr(planner_module, "time_path", untimeable)
+    result = planner.plan_to_config(q0, [q1], constrained=True)
+    assert result.reason is Reason.TIMING_INFEASIBLE and "ErrorInvalidInput" in result.message
+    assert result.path is not None and result.trajectory is None
+    monkeypatch.undo()
+
+    def one_violation(*args, **kwargs):
+        return [Violation("collision", 7, 0.007, 1.0, 0.0, "arm or carried vessel in collision")]
+
+    monkeypatch.setattr(planner_module, "check_trajectory", one_violation)
+    result = planner.plan_to_config(q0, [q1], constrained=True)
+    assert result.reason is Reason.TRAJECTORY_INVALID and "t=0.007 s" in result.message
+    assert result.trajectory is not None and not result.ok
