@@ -1,0 +1,123 @@
+"""The chemlab samplers on the real robot model, collision world and motion planner."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from chembt.resources import tree_file
+from chembt.tamp import chemlab
+from chembt.tamp.streams import StreamFailure
+from chembt.world.layout import load_lab
+
+
+def streams_for(lab_name: str, robot_name: str = "panda8"):
+    from chembt.robots import load_robot
+
+    lab = load_lab(tree_file(f"labs/{lab_name}.yaml"))
+    robot = load_robot(robot_name)
+    scene = chemlab.Scene.from_lab(lab, robot.home)
+    return chemlab.ChemlabStreams(robot, lab, scene, rng=0), lab, robot, scene
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return streams_for("paper_lab")
+
+
+def samples(generator, n=10):
+    out = []
+    for item in generator:
+        if not isinstance(item, StreamFailure):
+            out.append(item)
+        if len(out) >= n:
+            break
+    return out
+
+
+def test_grasps_are_side_grasps_within_the_vessel(bench):
+    cs, lab, _, _ = bench
+    grasps = [g for (g,) in samples(cs.sample_grasp("water_beaker"))]
+    heights = [g.side.height_m for g in grasps]
+    assert len(heights) == len(set(heights)) >= 2
+    assert all(chemlab.MIN_GRASP_HEIGHT_M <= h < lab.vessels["water_beaker"].height_m for h in heights)
+
+
+def test_grasp_ik_puts_the_vessel_frame_on_its_axis_upright(bench):
+    cs, lab, robot, scene = bench
+    (grasp,) = samples(cs.sample_grasp("nacl_beaker"), 1)[0]
+    pose = chemlab.Pose("nacl_beaker", scene.poses["nacl_beaker"])
+    q_pre, q_lift, path = samples(cs.inverse_kinematics("nacl_beaker", pose, grasp), 1)[0]
+    assert path.clear  # on the paper's bench some grasp misses the sucrose beaker beside it
+    T = robot.fk(path.q_grasp, "tcp") @ grasp.side.T_tcp_grasped
+    expected = scene.poses["nacl_beaker"][:3, 3] + [0.0, 0.0, grasp.side.height_m]
+    assert np.linalg.norm(T[:3, 3] - expected) < 2e-3
+    assert T[2, 2] > math.cos(0.01)  # the vessel's axis is vertical
+    lifted = robot.fk(q_lift.q, "tcp")[:3, 3] - robot.fk(path.q_grasp, "tcp")[:3, 3]
+    assert lifted[2] == pytest.approx(chemlab.LIFT_M, abs=2e-3)
+    assert not cs.static_world.in_collision(q_pre.q)
+    assert path.approach.positions[0] == pytest.approx(q_pre.q) and path.approach.positions[-1] == pytest.approx(path.q_grasp)
+
+
+def test_pour_pose_holds_the_lip_over_the_dish_with_room_to_tilt(bench):
+    cs, lab, robot, scene = bench
+    (grasp,) = samples(cs.sample_grasp("nacl_beaker"), 1)[0]
+    (q,) = samples(cs.sample_pour("nacl_beaker", grasp, "dish", chemlab.Pose("dish", scene.poses["dish"])), 1)[0]
+    T = robot.fk(q.q, "tcp") @ grasp.side.T_tcp_grasped
+    dish = scene.poses["dish"][:3, 3]
+    assert T[2, 2] > math.cos(0.01)
+    bottom_z = T[2, 3] - grasp.side.height_m
+    assert bottom_z == pytest.approx(dish[2] + lab.vessels["dish"].height_m + chemlab.POUR_CLEARANCE_M, abs=3e-3)
+    assert np.hypot(*(T[:2, 3] - dish[:2])) < lab.vessels["dish"].radius_m
+    room = robot.upper[-1] - q.q[-1] if q.pour_direction > 0 else q.q[-1] - robot.lower[-1]
+    assert room >= chemlab.POUR_ROOM_RAD
+
+
+def test_view_looks_down_at_the_dish(bench):
+    cs, lab, robot, scene = bench
+    (q,) = samples(cs.sample_view("dish", chemlab.Pose("dish", scene.poses["dish"])), 1)[0]
+    T_camera = robot.fk(q.q, "tcp") @ lab.camera.T_link_camera
+    assert T_camera[:3, 2] @ np.array([0.0, 0.0, -1.0]) > math.cos(0.05)
+    assert np.hypot(*(T_camera[:2, 3] - scene.poses["dish"][:2, 3])) < 0.01
+
+
+def test_placements_are_free_and_graspable(bench):
+    cs, lab, _, scene = bench
+    for (pose,) in samples(cs.sample_placement("nacl_beaker", "table"), 2):
+        x, y = pose.T[:2, 3]
+        for other, T in scene.poses.items():
+            if other != "nacl_beaker":
+                gap = np.hypot(x - T[0, 3], y - T[1, 3]) - lab.vessels[other].radius_m - lab.vessels["nacl_beaker"].radius_m
+                assert gap > 0.05
+        assert not any(cs._near_device(d, x, y, lab.vessels["nacl_beaker"].radius_m) for d in lab.devices.values())
+
+
+def test_holding_motion_is_upright_and_reused_backwards(bench):
+    cs, lab, robot, scene = bench
+    (grasp,) = samples(cs.sample_grasp("nacl_beaker"), 1)[0]
+    _, q_lift, _ = samples(cs.inverse_kinematics("nacl_beaker", chemlab.Pose("nacl_beaker", scene.poses["nacl_beaker"]), grasp), 1)[0]
+    (q_pour,) = samples(cs.sample_pour("nacl_beaker", grasp, "dish", chemlab.Pose("dish", scene.poses["dish"])), 1)[0]
+    (there,) = samples(cs.plan_holding_motion(q_lift, q_pour, "nacl_beaker", grasp), 1)[0]
+    assert there.constrained and there.holding == "nacl_beaker"
+    tilts = [robot.tilt(q, "tcp", grasp.side.T_tcp_grasped) for q in there.trajectory.positions[::20]]
+    assert max(tilts) <= chemlab.TOLERANCE_RAD + 1e-6
+    planned = cs.stats["motion_plans"]
+    (back,) = samples(cs.plan_holding_motion(q_pour, q_lift, "nacl_beaker", grasp), 1)[0]
+    assert cs.stats["motion_plans"] == planned  # the way back is the same path reversed
+    assert back.trajectory.positions[0] == pytest.approx(there.trajectory.positions[-1])
+
+
+def test_the_jar_blocks_the_salt_on_the_cluttered_bench():
+    cs, lab, _, scene = streams_for("paper_lab_clutter")
+    assert cs.obstruction("nacl_beaker") == {"ethanol_jar"}
+    assert cs.obstruction("water_beaker") == frozenset()
+    (grasp,) = samples(cs.sample_grasp("nacl_beaker"), 1)[0]
+    pose = chemlab.Pose("nacl_beaker", scene.poses["nacl_beaker"])
+    _, _, path = samples(cs.inverse_kinematics("nacl_beaker", pose, grasp), 1)[0]
+    jar = chemlab.Pose("ethanol_jar", scene.poses["ethanol_jar"])
+    (verdict,) = list(cs.test_cfree_traj(path, "ethanol_jar", jar))
+    assert isinstance(verdict, StreamFailure) and "hits ethanol_jar" in verdict.reason
+    far = chemlab.Pose("ethanol_jar", chemlab._frame((0.3, 0.4, 0.0), 0.0))
+    assert list(cs.test_cfree_traj(path, "ethanol_jar", far)) == [()]
