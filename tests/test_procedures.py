@@ -79,6 +79,15 @@ def test_a_flat_milky_slurry_is_not_dissolved():
     assert not proc.dissolved
 
 
+def test_a_solution_that_was_never_milky_ends_on_a_long_plateau():
+    proc = SolubilityProcedure("nacl", 0.3)
+    for water, value in [(1.0, 86.0), (2.0, 55.7), (3.0, 55.2), (4.0, 55.4)]:
+        done = proc.observe(water, value)
+    assert not done  # two flat changes so far
+    assert proc.observe(5.0, 55.1)
+    assert proc.interval_g() == (1.0, 2.0)
+
+
 def test_result_arithmetic_and_bad_input():
     assert solubility_g_per_100g(5.0, 13.9) == pytest.approx(35.97, abs=0.01)
     assert error_pct(33.2, 35.8) == pytest.approx(7.26, abs=0.01)

@@ -146,8 +146,11 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
         backend.step(4.0)
         if verbose:
             print(f"    weighed {weights_so_far():.2f} g; pouring the solute", file=sys.stderr, flush=True)
-        run_skill(backend, Pour("pour solute", {"vessel": beaker, "target": "dish", "target_g": solute_target,
-                                                "pour_direction": direction}, ctx))
+        for attempt in range(3):  # a solid leaves in lumps or not at all: top up until the dish has most of it
+            run_skill(backend, Pour(f"pour solute {attempt + 1}", {"vessel": beaker, "target": "dish",
+                                                                  "target_g": solute_target, "pour_direction": direction}, ctx))
+            if hotplate.read_weight().value >= 0.7 * solute_target:
+                break
         put_back(backend, beaker, T)
         run_skill(backend, Weigh("weigh solute stock again", {"key": "solute_after"}, ctx))
         run_skill(backend, Weigh("weigh before the water", {"key": "start"}, ctx))

@@ -47,6 +47,7 @@ class IncrementPolicy:
     very_near_drop: float = 0.25  # ... and half of it once the drop is this large
     min_increment_g: float = 1.0  # what a pour on the 1 g scale can still deliver reliably
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
+    long_plateau: int = 3  # ... or flat this many rounds running, below the most turbid reading (a solution never milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
 
@@ -110,6 +111,14 @@ class SolubilityProcedure:
         peak = self.peak_turbidity
         return (peak - self.observations[-1].turbidity) / max(abs(peak), 1e-9)
 
+    def _flat_for(self, n: int) -> bool:
+        """The last ``n`` changes between successive observations were all below the threshold."""
+        obs = self.observations
+        if len(obs) < n + 1:
+            return False
+        return all(abs(b.turbidity - a.turbidity) / max(abs(a.turbidity), 1e-9) < self.policy.threshold
+                   for a, b in zip(obs[-n - 1:-1], obs[-n:]))
+
     def relative_change(self) -> float | None:
         if len(self.observations) < 2:
             return None
@@ -120,7 +129,8 @@ class SolubilityProcedure:
         p = self.policy
         drop = self.drop()
         change = self.relative_change()
-        if change is not None and change < p.threshold and drop >= p.clear_drop and self.water_added_g > 0:
+        if change is not None and change < p.threshold and self.water_added_g > 0 and (
+                drop >= p.clear_drop or (drop >= p.near_drop and self._flat_for(p.long_plateau))):
             self.dissolved = True
             self.phase = "done"
             self.next_increment_g = 0.0
