@@ -93,17 +93,18 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
     servo_to(servo0 - first_tilt, 0.6)
     poured = 0.0
     tilt = servo0 - first_tilt
+    deepest = max(low, servo0 - pour_angle - 0.15)  # beyond this the stream would miss the dish
     for _ in range(60):
-        if poured >= target_g - 1.0 or tilt <= low:
+        if poured >= target_g - 1.0:
             break
-        tilt -= creep
+        tilt = max(tilt - creep, deepest)
         servo_to(tilt, 0.3)
         run_for(backend, 0.6)
         servo_to(tilt + 0.25, 0.6)  # back off: stop the flow, wait for the scale to catch up
         run_for(backend, 3.6)
         before, poured = poured, hotplate.read_weight().value - start
-        if poured - before > 0.15 * target_g:
-            tilt += creep  # flowing well: stay at this tilt for the next pulse
+        if poured - before >= 1.0:
+            tilt += creep  # flowing: stay at this tilt for the next pulse
     servo_to(servo0, 0.8)
     poured = stable_weight(hotplate, backend) - start
     T_back = moved(grasp, [0, 0, 0.002])
@@ -112,6 +113,23 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
     release_and_retreat(backend)
     joint_move(backend, backend.robot.home, 0.6)
     return poured
+
+
+def onset_tilt(vessel, volume_ml: float) -> float:
+    """The tilt (rad) at which a nominal vessel holding ``volume_ml`` starts to pour (from the layout's geometry)."""
+    from chembt.sim.geometry import surface_height
+
+    r = vessel.radius_m - vessel.wall_m
+    rim = vessel.height_m - vessel.wall_m
+    lo, hi = 0.0, 1.55
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        t = math.tan(mid)
+        if surface_height(volume_ml * 1e-6, t, r) + t * r < rim:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def scripted_solubility(seed: int, solute: str) -> dict:
@@ -125,7 +143,9 @@ def scripted_solubility(seed: int, solute: str) -> dict:
     increments = 0
     while increments < 12:
         increments += 1
-        water += pour_into_dish(backend, "water_beaker", 10.0, first_tilt=0.45 + 0.03 * increments, pour_angle=0.9)
+        beaker = backend.lab.vessels["water_beaker"]
+        onset = onset_tilt(beaker, beaker.contents.liquids["water"] - water / 0.9982)
+        water += pour_into_dish(backend, "water_beaker", 10.0, first_tilt=onset - 0.12, pour_angle=onset + 0.1)
         hotplate.set_stir_speed(400)
         hotplate.start_stirrer()
         run_for(backend, 60.0)
