@@ -21,6 +21,13 @@ Layers, each usable on its own:
 * :mod:`chembt.tamp.goals`: XDL steps -> intermediate goals and loops;
 * :mod:`chembt.tamp.planner`: algorithm 1 (goal after goal, scene updated in between).
 
+Options (:class:`PlannerOptions`, each switched off in turn by tools/bench_planning.py):
+``reuse_streams`` (keep stream results across goals), ``cheap_streams_first`` (IK before
+motions), ``one_step`` (no Fast Downward call for goals one action reaches), ``prune_confs``
+(hide configurations of vessels a goal does not touch), ``clear_blockers`` (a vessel in
+the way of every grasp is moved first, as a goal of its own), ``algorithm`` ("focused" or
+the "incremental" baseline).
+
 The domain and stream declarations are ``domains/chemlab/domain.pddl`` and
 ``domains/chemlab/streams.pddl``. Plan actions (``Action.name`` is the skill and the PDDL
 action): ``move`` (trajectory; args from, to, constrained, holding), ``pick`` / ``place``

@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterator
 
 from chembt.errors import NoPlanError
 from chembt.tamp import fd
-from chembt.tamp.pddl import Atom, Domain, Formula, Problem, State, _conjuncts, holds, is_valid_name, replay
+from chembt.tamp.pddl import Atom, Domain, Formula, Problem, State, conjuncts, holds, is_valid_name, replay
 from chembt.tamp.streams import Stream, StreamFailure
 
 PLACEHOLDER = "opt-"
@@ -239,7 +239,7 @@ class FocusedPlanner:
         objects = self._objects(facts)
         if holds(goal, state, objects)[0]:
             return Solution([], set(facts), {})
-        wanted = [a for a in _conjuncts(goal) if isinstance(a, Atom)]
+        wanted = [a for a in conjuncts(goal) if isinstance(a, Atom)]
         for action in self.domain.actions.values():
             for effect in action.add:
                 for target in wanted:
@@ -248,7 +248,7 @@ class FocusedPlanner:
                     binding = {}
                     if not all(binding.setdefault(v, x) == x for v, x in zip(effect.args, target.args) if v.startswith("?")):
                         continue
-                    positives = tuple(a.substitute(binding) for a in _conjuncts(action.precondition) if isinstance(a, Atom) and a.predicate != "=")
+                    positives = tuple(a.substitute(binding) for a in conjuncts(action.precondition) if isinstance(a, Atom) and a.predicate != "=")
                     for full in _join(positives, {p: state.by_predicate(p) for p in {a.predicate for a in positives}}, binding):
                         if any(p not in full for p in action.parameters):
                             continue

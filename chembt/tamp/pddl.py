@@ -44,26 +44,27 @@ def parse_sexprs(text: str, source: str = "<pddl>") -> list[SExpr]:
                 opened.append(lineno)
             elif tok == ")":
                 if len(stack) == 1:
-                    raise _error(source, lineno, "unbalanced ')'")
+                    raise pddl_error(source, lineno, "unbalanced ')'")
                 done = stack.pop()
                 opened.pop()
                 stack[-1].append(done)
             else:
                 stack[-1].append(Token(tok.lower(), lineno))
     if len(stack) != 1:
-        raise _error(source, opened[-1], "'(' is never closed")
+        raise pddl_error(source, opened[-1], "'(' is never closed")
     return stack[0]
 
 
-def _error(source: str, line: int | None, message: str) -> InputError:
+def pddl_error(source: str, line: int | None, message: str) -> InputError:
+    """An InputError at ``source:line`` (the domain or stream file)."""
     return InputError(Diagnostic(Location(file=source, line=line), message))
 
 
-def _line(expr: SExpr) -> int | None:
+def line_of(expr: SExpr) -> int | None:
     if isinstance(expr, Token):
         return expr.line
     for item in expr:
-        found = _line(item)
+        found = line_of(item)
         if found is not None:
             return found
     return None
@@ -122,10 +123,10 @@ Formula = Union[Atom, Not, And, Or, Imply, Quantified]
 
 def parse_formula(expr: SExpr, source: str = "<pddl>") -> Formula:
     if isinstance(expr, Token) or not expr:
-        raise _error(source, _line(expr) if expr else None, "expected a formula in parentheses")
+        raise pddl_error(source, line_of(expr) if expr else None, "expected a formula in parentheses")
     head = expr[0]
     if not isinstance(head, Token):
-        raise _error(source, _line(expr), "a formula starts with a predicate or connective")
+        raise pddl_error(source, line_of(expr), "a formula starts with a predicate or connective")
     name = head.text
     if name == "and":
         return And(tuple(parse_formula(e, source) for e in expr[1:]))
@@ -133,23 +134,23 @@ def parse_formula(expr: SExpr, source: str = "<pddl>") -> Formula:
         return Or(tuple(parse_formula(e, source) for e in expr[1:]))
     if name == "not":
         if len(expr) != 2:
-            raise _error(source, head.line, "'not' takes exactly one formula")
+            raise pddl_error(source, head.line, "'not' takes exactly one formula")
         return Not(parse_formula(expr[1], source))
     if name == "imply":
         if len(expr) != 3:
-            raise _error(source, head.line, "'imply' takes a condition and a consequence")
+            raise pddl_error(source, head.line, "'imply' takes a condition and a consequence")
         return Imply(parse_formula(expr[1], source), parse_formula(expr[2], source))
     if name in ("forall", "exists"):
         if len(expr) != 3 or isinstance(expr[1], Token):
-            raise _error(source, head.line, f"'{name}' takes a variable list and a formula")
+            raise pddl_error(source, head.line, f"'{name}' takes a variable list and a formula")
         variables = tuple(t.text for t in expr[1])
         if any(not v.startswith("?") for v in variables) or "-" in variables:
-            raise _error(source, head.line, f"'{name}' variables must be untyped ?names")
+            raise pddl_error(source, head.line, f"'{name}' variables must be untyped ?names")
         return Quantified(name, variables, parse_formula(expr[2], source))
     args = []
     for item in expr[1:]:
         if not isinstance(item, Token):
-            raise _error(source, _line(item), f"argument of ({name} ...) must be a name or ?variable")
+            raise pddl_error(source, line_of(item), f"argument of ({name} ...) must be a name or ?variable")
         args.append(item.text)
     return Atom(name, tuple(args))
 
@@ -268,9 +269,9 @@ def _candidate_values(formula: Quantified, state: State, objects: list[str]) -> 
     body = formula.body
     guards: list[Formula] = []
     if formula.kind == "forall" and isinstance(body, Imply):
-        guards = _conjuncts(body.condition)
+        guards = conjuncts(body.condition)
     elif formula.kind == "exists":
-        guards = _conjuncts(body)
+        guards = conjuncts(body)
     for guard in guards:
         if isinstance(guard, Atom) and guard.predicate != "=" and set(formula.variables) <= set(guard.args):
             seen = set()
@@ -361,26 +362,26 @@ def load_domain(path: str | Path) -> Domain:
 
 def parse_domain(text: str, source: str = "<domain>") -> Domain:
     exprs = parse_sexprs(text, source)
-    if len(exprs) != 1 or isinstance(exprs[0], Token) or len(exprs[0]) < 2 or _head(exprs[0]) != "define":
-        raise _error(source, 1, "a domain file holds one (define (domain NAME) ...)")
+    if len(exprs) != 1 or isinstance(exprs[0], Token) or len(exprs[0]) < 2 or head_of(exprs[0]) != "define":
+        raise pddl_error(source, 1, "a domain file holds one (define (domain NAME) ...)")
     define = exprs[0]
     header = define[1]
-    if isinstance(header, Token) or len(header) != 2 or _head(header) != "domain":
-        raise _error(source, _line(define), "expected (domain NAME) after define")
+    if isinstance(header, Token) or len(header) != 2 or head_of(header) != "domain":
+        raise pddl_error(source, line_of(define), "expected (domain NAME) after define")
     name = header[1].text
     predicates: dict[str, int] = {}
     actions: dict[str, ActionSchema] = {}
     constants: list[str] = []
     for section in define[2:]:
-        key = _head(section)
+        key = head_of(section)
         if key == ":requirements":
             continue
         if key == ":predicates":
             for pred in section[1:]:
                 if isinstance(pred, Token) or not pred:
-                    raise _error(source, _line(section), "predicates are written (name ?arg ...)")
+                    raise pddl_error(source, line_of(section), "predicates are written (name ?arg ...)")
                 if any(t.text == "-" for t in pred[1:] if isinstance(t, Token)):
-                    raise _error(source, pred[0].line, "typed predicates are not supported: use type predicates")
+                    raise pddl_error(source, pred[0].line, "typed predicates are not supported: use type predicates")
                 predicates[pred[0].text] = len(pred) - 1
         elif key == ":constants":
             constants.extend(t.text for t in section[1:])
@@ -388,15 +389,15 @@ def parse_domain(text: str, source: str = "<domain>") -> Domain:
             action = _parse_action(section, source)
             actions[action.name] = action
         elif key in (":types", ":derived", ":functions"):
-            raise _error(source, _line(section), f"{key} is not supported by chembt's PDDL model")
+            raise pddl_error(source, line_of(section), f"{key} is not supported by chembt's PDDL model")
         else:
-            raise _error(source, _line(section), f"unknown domain section {key!r}")
+            raise pddl_error(source, line_of(section), f"unknown domain section {key!r}")
     domain = Domain(name, text, predicates, actions, tuple(constants), source)
     _check_domain(domain)
     return domain
 
 
-def _head(expr: SExpr) -> str | None:
+def head_of(expr: SExpr) -> str | None:
     if isinstance(expr, list) and expr and isinstance(expr[0], Token):
         return expr[0].text
     return None
@@ -404,37 +405,37 @@ def _head(expr: SExpr) -> str | None:
 
 def _parse_action(section: list, source: str) -> ActionSchema:
     if len(section) < 2 or not isinstance(section[1], Token):
-        raise _error(source, _line(section), "(:action NAME ...) needs a name")
+        raise pddl_error(source, line_of(section), "(:action NAME ...) needs a name")
     name = section[1].text
     fields = {}
     items = section[2:]
     for key, value in zip(items[0::2], items[1::2]):
         if not isinstance(key, Token):
-            raise _error(source, _line(key), f"action {name}: expected :parameters, :precondition or :effect")
+            raise pddl_error(source, line_of(key), f"action {name}: expected :parameters, :precondition or :effect")
         fields[key.text] = value
     params = fields.get(":parameters", [])
     if isinstance(params, Token):
-        raise _error(source, params.line, f"action {name}: :parameters takes a list")
+        raise pddl_error(source, params.line, f"action {name}: :parameters takes a list")
     parameters = tuple(t.text for t in params)
     if "-" in parameters:
-        raise _error(source, section[1].line, f"action {name}: typed parameters are not supported")
+        raise pddl_error(source, section[1].line, f"action {name}: typed parameters are not supported")
     pre = parse_formula(fields[":precondition"], source) if ":precondition" in fields and fields[":precondition"] else And(())
     add, delete = [], []
     effect = fields.get(":effect")
     if effect:
-        for part in _conjuncts(parse_formula(effect, source)):
+        for part in conjuncts(parse_formula(effect, source)):
             if isinstance(part, Atom):
                 add.append(part)
             elif isinstance(part, Not) and isinstance(part.formula, Atom):
                 delete.append(part.formula)
             else:
-                raise _error(source, _line(effect), f"action {name}: effects must be atoms or (not atom)")
+                raise pddl_error(source, line_of(effect), f"action {name}: effects must be atoms or (not atom)")
     return ActionSchema(name, parameters, pre, tuple(add), tuple(delete), section[1].line)
 
 
-def _conjuncts(formula: Formula) -> list[Formula]:
+def conjuncts(formula: Formula) -> list[Formula]:
     if isinstance(formula, And):
-        return [c for p in formula.parts for c in _conjuncts(p)]
+        return [c for p in formula.parts for c in conjuncts(p)]
     return [formula]
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from chembt.errors import Diagnostic, InputError, Location
-from chembt.tamp.pddl import Atom, Token, _error, _head, _line, atoms_of, parse_formula, parse_sexprs
+from chembt.tamp.pddl import Atom, Token, atoms_of, head_of, line_of, parse_formula, parse_sexprs, pddl_error
 
 
 @dataclass(frozen=True)
@@ -65,24 +65,24 @@ class StreamDeclaration:
 
 def parse_stream_declarations(text: str, source: str = "<streams>") -> list[StreamDeclaration]:
     exprs = parse_sexprs(text, source)
-    if len(exprs) != 1 or _head(exprs[0]) != "define":
-        raise _error(source, 1, "a stream file holds one (define (stream NAME) ...)")
+    if len(exprs) != 1 or head_of(exprs[0]) != "define":
+        raise pddl_error(source, 1, "a stream file holds one (define (stream NAME) ...)")
     out = []
     for section in exprs[0][2:]:
-        if _head(section) != ":stream" or len(section) < 2 or not isinstance(section[1], Token):
-            raise _error(source, _line(section), "expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...)")
+        if head_of(section) != ":stream" or len(section) < 2 or not isinstance(section[1], Token):
+            raise pddl_error(source, line_of(section), "expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...)")
         name = section[1].text
         fields: dict[str, Any] = {}
         items = section[2:]
         for key, value in zip(items[0::2], items[1::2]):
             if not isinstance(key, Token) or not key.text.startswith(":"):
-                raise _error(source, _line(key), f"stream {name}: expected a :keyword")
+                raise pddl_error(source, line_of(key), f"stream {name}: expected a :keyword")
             fields[key.text] = value
 
         def var_list(key: str) -> tuple[str, ...]:
             value = fields.get(key, [])
             if isinstance(value, Token) or any(not isinstance(t, Token) or not t.text.startswith("?") for t in value):
-                raise _error(source, section[1].line, f"stream {name}: {key} takes a list of ?variables")
+                raise pddl_error(source, section[1].line, f"stream {name}: {key} takes a list of ?variables")
             return tuple(t.text for t in value)
 
         def conj(key: str) -> tuple[Atom, ...]:
@@ -92,15 +92,15 @@ def parse_stream_declarations(text: str, source: str = "<streams>") -> list[Stre
             try:
                 return tuple(atoms_of(parse_formula(value, source)))
             except ValueError:
-                raise _error(source, _line(value), f"stream {name}: {key} must be a conjunction of atoms") from None
+                raise pddl_error(source, line_of(value), f"stream {name}: {key} must be a conjunction of atoms") from None
 
         decl = StreamDeclaration(name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), section[1].line)
         unknown = {a for atom in decl.domain for a in atom.args if a.startswith("?")} - set(decl.inputs)
         if unknown:
-            raise _error(source, decl.line, f"stream {name}: domain uses {sorted(unknown)} that are not inputs")
+            raise pddl_error(source, decl.line, f"stream {name}: domain uses {sorted(unknown)} that are not inputs")
         unknown = {a for atom in decl.certified for a in atom.args if a.startswith("?")} - set(decl.inputs) - set(decl.outputs)
         if unknown:
-            raise _error(source, decl.line, f"stream {name}: certified facts use {sorted(unknown)} that are neither inputs nor outputs")
+            raise pddl_error(source, decl.line, f"stream {name}: certified facts use {sorted(unknown)} that are neither inputs nor outputs")
         out.append(decl)
     return out
 
