@@ -291,9 +291,11 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     params = dict(goal.params) if goal is not None and goal.action == name else {}
     if name == "move":
         motion = value(args[2])
-        return Action("move", {"from": value(args[0]).to_json(), "to": value(args[1]).to_json(),
-                               "constrained": motion.constrained, "holding": motion.holding,
-                               "tolerance_rad": chemlab.TOLERANCE_RAD if motion.constrained else None}, motion.trajectory)
+        move = {"from": value(args[0]).to_json(), "to": value(args[1]).to_json(),
+                "constrained": motion.constrained, "holding": motion.holding}
+        if motion.constrained:
+            move["tolerance_rad"] = chemlab.TOLERANCE_RAD
+        return Action("move", move, motion.trajectory)
     if name in ("pick", "place"):
         v, p, g, _, _, t = args
         path = value(t)
