@@ -28,6 +28,7 @@ _G = 9.81
 SPOUT_WIDTH_M = 0.012  # a typical beaker's pouring spout: width
 SPOUT_DEPTH_M = 0.0015  # ... and depth below the rim
 WEIR_CD = 0.61  # facts.md: 0.60-0.62
+NOTHING_SEEN_MARGIN_RAD = 0.01
 GAIN_GRID = (0.45, 0.67, 1.0, 1.5, 2.2)  # flow gains tried against the prior
 
 
@@ -164,6 +165,13 @@ class FlowPredictor:
             return
         times = [t for t, _ in observations]
         latest_t, latest_g = observations[-1]
+        if latest_g <= 0.5 * self.resolution_g:
+            # nothing has reached the scale: the lip lies beyond the largest tilt so far (a meniscus
+            # holds the liquid a little past the geometric lip): put it just past there
+            peak = max((tilt for t, tilt in self.full_history if t <= latest_t), default=0.0)
+            self.offset_rad = min(self.offset_rad, self.model.onset_tilt() - peak - NOTHING_SEEN_MARGIN_RAD)
+            self.fits += 1
+            return
         gains = [self.prior_gain] if len(observations) < 2 else [self.prior_gain * f for f in GAIN_GRID]
         best = None
         for gain in gains:
