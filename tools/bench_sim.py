@@ -58,6 +58,7 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
     joint_move(backend, solve_ik(backend, lift), 0.4)
     # stand the vessel so that its lip is over the dish's centre at the expected pour angle
     dish = backend.truth.vessel_pose("dish")[:3, 3]
+    dish_height = lab.vessels["dish"].height_m
     over = moved(lift, [dish[0] - lift[0, 3], dish[1] - lift[1, 3], dish[2] + vessel.height_m + 0.06 - lift[2, 3]])
     lip_local = np.array([0.0, 0.0, vessel.height_m, 1.0])
     for _ in range(3):
@@ -68,7 +69,7 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
         side = axis[:2] / max(np.linalg.norm(axis[:2]), 1e-9)
         lip_local[:2] = (vessel.radius_m - vessel.wall_m) * (T_vessel_tilted[:3, :3].T @ np.r_[side, 0.0])[:2]
         lip = (T_vessel_tilted @ lip_local)[:3]
-        over = moved(over, [dish[0] - lip[0], dish[1] - lip[1], dish[2] + vessel.height_m + 0.03 - lip[2]])
+        over = moved(over, [dish[0] - lip[0], dish[1] - lip[1], dish[2] + dish_height + 0.025 - lip[2]])
     joint_move(backend, solve_ik(backend, over), 0.4)
     hotplate = backend.hotplate()
     start = stable_weight(hotplate, backend)

@@ -176,7 +176,7 @@ class LabPhysics:
                 leaving_m3, head = vp.liquid.step(volume_m3, up, vp.lip, dt)
                 if leaving_m3 > 0:
                     out = c.take_liquid(min(leaving_m3 * 1e6, c.liquid_ml()))
-                    speed = math.sqrt(2 * G * max(head, 0.0))
+                    speed = vp.liquid.c_d * math.sqrt(2 * G * max(head, 0.0))  # mean velocity over the crest
                 if up[2] < 0.02 and c.solid_g() > 0:  # upside down: the wet solid goes too
                     out.solids.update(c.take_solid(c.solid_g()).solids)
             elif c.solid_g() > 0:
