@@ -132,14 +132,14 @@ class FocusedPlanner:
                 raise self._no_plan(description, f"the time budget of {opts.time_budget_s:.0f} s ran out")
             if self.discover is not None:
                 state = set(state) | self.discover()
-            facts = set(state) | self.evaluated
-            if self.relevant is not None:
-                facts = self.relevant(facts, goal)
+            known = set(state) | self.evaluated
+            facts = self.relevant(known, goal) if self.relevant is not None else known
             if opts.one_step:
                 step = self._one_step(facts, goal)
                 if step is not None:
                     self.stats["one_step_goals"] += 1
-                    return self._finish(step, before, start, complexity)
+                    # the final state from every known fact: the pruned ones hold still
+                    return self._finish(self._bind(step.plan, {}, known), before, start, complexity)
             if opts.algorithm == "incremental":
                 solution = self._incremental_step(facts, goal, complexity)
                 if solution is None:
@@ -150,7 +150,7 @@ class FocusedPlanner:
                         if complexity > opts.max_complexity:
                             raise self._no_plan(description, f"complexity limit {opts.max_complexity} reached")
                     continue
-                return self._finish(solution, before, start, complexity)
+                return self._finish(self._bind(solution.plan, {}, known), before, start, complexity)
             optimistic, pruned = self._instantiate(facts, complexity)
             producers: dict[Atom, OptimisticInstance] = {}
             for inst in sorted(optimistic.values(), key=lambda i: i.complexity):
@@ -171,7 +171,7 @@ class FocusedPlanner:
             steps, _ = replay(self.domain, State(all_facts), result, objects)
             stream_plan = self._stream_plan(steps, facts, producers)
             if not stream_plan:
-                return self._finish(self._bind(result, {}, facts), before, start, complexity)
+                return self._finish(self._bind(result, {}, known), before, start, complexity)
             binding = self._evaluate(stream_plan)
             if binding is None:
                 continue  # a stream failed: its instance now costs more; plan again

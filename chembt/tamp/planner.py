@@ -246,11 +246,10 @@ def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str) 
     state |= set(goal.focus) if goal is not None else set()
     formula = And(tuple(atoms))
     planner = ctx.planner
-    if not ctx.options.reuse_streams:
-        values = dict(planner.values)
-        kept = {a for a in planner.evaluated if a.predicate in SCENE_PREDICATES}
-        state |= kept
-        planner = ctx.planner = _new_planner(ctx, values)
+    if not ctx.options.reuse_streams:  # forget what the streams found, but not what the scene is
+        fluents = ctx.domain.fluents() | set(EVENT_PREDICATES) | set(FOCUS_PREDICATES)
+        state = {a for a in state | planner.evaluated if a.predicate in SCENE_PREDICATES or a.predicate in fluents}
+        planner = ctx.planner = _new_planner(ctx, dict(planner.values))
     planner.options.time_budget_s = remaining
     solution = planner.solve(state, formula, label)
     for key, value in solution.stats.items():
