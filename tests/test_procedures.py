@@ -88,6 +88,15 @@ def test_a_solution_that_was_never_milky_ends_on_a_long_plateau():
     assert proc.interval_g() == (1.0, 2.0)
 
 
+def test_the_clear_plateau_starts_where_the_readings_reach_the_clear_level():
+    proc = SolubilityProcedure("nacl", 6.21)
+    for water, value in [(14.27, 107.7), (15.01, 105.7), (15.80, 98.7), (16.62, 87.3), (17.47, 50.5), (18.34, 51.6),
+                         (19.23, 51.9)]:
+        proc.observe(water, value)
+    assert proc.dissolved
+    assert proc.interval_g() == (16.62, 17.47)  # 50.5 -> 51.6 is 2.2 %, noise of a clear dish, not dissolving
+
+
 def test_result_arithmetic_and_bad_input():
     assert solubility_g_per_100g(5.0, 13.9) == pytest.approx(35.97, abs=0.01)
     assert error_pct(33.2, 35.8) == pytest.approx(7.26, abs=0.01)

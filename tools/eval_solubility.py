@@ -37,7 +37,7 @@ from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 from tools.eval_pouring import hold_over  # noqa: E402
 
 SOLUTES = {  # solute: (its beaker, stock g, g poured into the dish)
-    "nacl": ("nacl_beaker", 30.0, 5.0),
+    "nacl": ("nacl_beaker", 40.0, 10.0),
     "sucrose": ("sucrose_beaker", 60.0, 40.0),
     "alum": ("alum_beaker", 20.0, 2.5),
 }

@@ -47,6 +47,7 @@ class IncrementPolicy:
     very_near_drop: float = 0.25  # ... and half of it once the drop is this large
     min_increment_g: float = 1.0  # what a pour on the 1 g scale can still deliver reliably
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
+    clear_band: float = 2.0  # the clear plateau reaches back to readings within this many thresholds of the last
     long_plateau: int = 3  # ... or flat this many rounds running, below the most turbid reading (a solution never milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
@@ -162,8 +163,10 @@ class SolubilityProcedure:
         """The first observation of the final clear plateau."""
         p = self.policy
         obs = self.observations
+        final = obs[-1].turbidity
+        band = p.clear_band * p.threshold  # a clear solution's readings scatter a little more than the rule's step
         i = len(obs) - 1
-        while i > 0 and abs(obs[i - 1].turbidity - obs[i].turbidity) / max(abs(obs[i - 1].turbidity), 1e-9) < p.threshold:
+        while i > 0 and abs(obs[i - 1].turbidity - final) / max(abs(final), 1e-9) < band:
             i -= 1
         return i
 
