@@ -221,6 +221,10 @@ class LabPhysics:
             rim = T[:3, 3] + T[:3, 2] * vp.vessel.height_m
             drop = start[2] - rim[2]
             if drop <= 0:
+                # released below the rim: it lands in this vessel if it leaves inside its opening
+                inside = np.linalg.norm(start[:2] - rim[:2]) <= vp.lip.radius_m - TARGET_MARGIN_M and start[2] > T[2, 3]
+                if inside and (best is None or rim[2] > best[1][2]):
+                    best = (vid, np.array([start[0], start[1], T[2, 3]]), math.sqrt(2 * (start[2] - T[2, 3]) / G))
                 continue
             fall = math.sqrt(2 * drop / G)
             point = start + velocity * fall
