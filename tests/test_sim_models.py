@@ -230,3 +230,25 @@ def test_a_carried_vessel_spills_when_jerked_not_when_carried_gently():
     violent = _carry(15.0)
     assert violent.spilled.get("water", 0.0) > 1.0
     assert violent.spills[0].while_held
+
+
+def test_streams_land_in_the_vessel_under_them_or_are_spilled():
+    from chembt.resources import tree_file
+    from chembt.sim.parameters import draw_parameters
+    from chembt.sim.physics import LabPhysics
+    from chembt.world.layout import load_lab
+
+    lab = load_lab(tree_file("labs/paper_lab.yaml"))
+    physics = LabPhysics(lab, draw_parameters(lab, 0))
+    poses = {vid: v.pose.copy() for vid, v in lab.vessels.items()}
+    dish = poses["dish"][:3, 3]
+    above = dish + [0.01, 0.0, 0.05]
+    target, landing, fall = physics._landing("water_beaker", above, np.zeros(3), poses)
+    assert target == "dish" and fall == pytest.approx(math.sqrt(2 * (0.05 - 0.016) / G))
+    target, _, _ = physics._landing("water_beaker", above, np.array([0.6, 0.0, 0.0]), poses)  # the jet overshoots
+    assert target is None
+    inside = dish + [0.0, 0.02, 0.01]  # a lip already below the dish's rim, inside its opening
+    assert physics._landing("nacl_beaker", inside, np.zeros(3), poses)[0] == "dish"
+    beside = dish + [0.0, 0.06, 0.01]
+    target, landing, _ = physics._landing("nacl_beaker", beside, np.zeros(3), poses)
+    assert target is None and landing[2] == pytest.approx(lab.devices["hotplate"].top_height_m)
