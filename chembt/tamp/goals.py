@@ -209,9 +209,8 @@ class _Builder:
         add = adds[0]
         until.params.setdefault("procedure", "solubility")
         until.params.setdefault("water_source", self.binding.reagents.get(add.params["reagent"]))
-        if self.last_solid is not None:
+        if self.last_solid is not None:  # its mass is what the pour measured, not the XDL's figure
             until.params.setdefault("solute", self.last_solid[0])
-            until.params.setdefault("solute_g", self.last_solid[1])
 
     def density(self, reagent: str) -> float:
         declared = self.experiment.reagents.get(reagent)
