@@ -18,7 +18,8 @@ Modules: world (pybullet scene), physics (pouring, spilling, dissolving, heating
 flow (weir and Beverloo flow with avalanches), geometry (tilted free surfaces), contents
 (dissolution and crystallisation), thermal (hotplate), scales (delayed IKA scale, settling
 balance), devices (the simulated hotplate and balance twins), grasping, camera (rendering
-and appearance), parameters (per-seed randomisation), truth, meshes.
+and appearance), parameters (per-seed randomisation), truth, meshes, and scripted (plain
+joint-space moves and side grasps for the simulator's tests and tools/bench_sim.py).
 
 Skills and chembt.bt must never import this package: they get a Backend.
 """
