@@ -34,7 +34,8 @@ def test_solubility_is_a_pour_then_a_loop(lab):
     assert stir.action == "stir" and stir.params == {"speed_rpm": 300.0, "duration_s": 60.0}
     assert loop.until.action == "observe_turbidity" and loop.until.params["threshold"] == pytest.approx(0.02)
     # the observation carries what the solubility procedure needs to compute its result
-    assert loop.until.params["solute"] == "sodium chloride" and loop.until.params["solute_g"] == 5.0
+    # (the solute's mass is what the pour measured, not the XDL's figure: the skill reads it from /pours/total)
+    assert loop.until.params["solute"] == "sodium chloride" and "solute_g" not in loop.until.params
     assert loop.until.params["water_source"] == "water_beaker"
     assert loop.max_iterations == 40
 
@@ -47,6 +48,27 @@ def test_recrystallisation_heats_stops_and_waits(lab):
     assert goals[4].params == {"off": True}
     assert goals[5].params["active"] is False and goals[5].params["temperature_c"] == 30.0
     assert goals[6].body[0].action == "wait" and goals[6].body[0].params["duration_s"] == 120.0
+
+
+def test_recrystallisation_loops_observe_hot_then_cooling(lab):
+    """The phase and the stop condition of each observation follow the heat steps around it."""
+    goals = goals_of(parse_file(tree_file("recrystallization_alum.xdl")), lab)
+    dissolve, crystals = goals[3].until.params, goals[6].until.params
+    assert (dissolve["procedure"], dissolve["phase"], dissolve["until"]) == ("recrystallisation", "hot", "dissolved")
+    assert (crystals["procedure"], crystals["phase"], crystals["until"]) == ("recrystallisation", "cooling", "crystals")
+
+
+def test_a_lower_setpoint_cools_and_an_unheated_loop_is_plain(lab):
+    xdl = """<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>
+    <Reagents><Reagent name="water"/></Reagents><Procedure>
+    <Repeat><Stir vessel="dish" time="10 s"/><Monitor vessel="dish" quantity="turbidity"/></Repeat>
+    <HeatChillToTemp vessel="dish" temp="50 °C"/>
+    <HeatChillToTemp vessel="dish" temp="25 °C"/>
+    <Repeat><Wait time="10 s"/><Monitor vessel="dish" quantity="turbidity"/></Repeat>
+    </Procedure></Synthesis>"""
+    goals = goals_of(parse_string(xdl, source="cool.xdl"), lab)
+    assert goals[0].until.params["procedure"] == "none" and "phase" not in goals[0].until.params
+    assert goals[3].until.params["phase"] == "cooling" and goals[3].until.params["until"] == "crystals"
 
 
 def test_repeat_with_count_is_unrolled(lab):

@@ -108,6 +108,8 @@ def goals_from_experiment(experiment, binding, names: Names) -> list[Goal]:
 class _Builder:
     def __init__(self, experiment, binding, names: Names):
         self.last_solid: tuple[str, float] | None = None  # (reagent, g) of the latest AddSolid
+        self.heat_phase: dict[str, str] = {}  # vessel -> "hot" / "cooling", from the heat steps so far
+        self.setpoint: dict[str, float] = {}  # vessel -> the latest heating setpoint (°C)
         self.experiment = experiment
         self.binding = binding
         self.names = names
@@ -175,9 +177,13 @@ class _Builder:
                 params["stir_speed_rpm"] = getattr(step, "stir_speed", None)
             if isinstance(step, S.HeatChill):
                 params["duration_s"] = step.time
+            if vessel is not None and step.temp is not None:
+                self.follow_heat(vessel, float(step.temp))
             return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line)
         if isinstance(step, S.StopHeatChill):
             vessel = self.vessel(step, step.vessel)
+            if vessel in self.heat_phase:
+                self.heat_phase[vessel] = "cooling"
             return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line)
         if isinstance(step, S.Wait):
             return StepGoal(index, text, [Atom("waited")], "wait", {"duration_s": step.time}, step.line)
@@ -194,6 +200,27 @@ class _Builder:
                          "HeatChill, HeatChillToTemp, StartHeatChill, StopHeatChill, Wait, Monitor and Repeat)")
         return None
 
+    def follow_heat(self, vessel: str, setpoint_c: float) -> None:
+        """A setpoint above the last one heats the vessel; one below it lets it cool."""
+        previous = self.setpoint.get(vessel)
+        self.heat_phase[vessel] = "cooling" if previous is not None and setpoint_c < previous else "hot"
+        self.setpoint[vessel] = setpoint_c
+
+    def link_recrystallisation_loop(self, until: StepGoal) -> bool:
+        """Tie "stir/wait until" on a heated vessel to the recrystallisation monitor.
+
+        While the vessel is hot the loop waits for the solute to dissolve; once the heater
+        is off (or set lower) it waits for crystals. False when the vessel was never heated.
+        """
+        vessel = until.atoms[0].args[0]
+        phase = self.heat_phase.get(vessel)
+        if phase is None:
+            return False
+        until.params.setdefault("procedure", "recrystallisation")
+        until.params.setdefault("phase", phase)
+        until.params.setdefault("until", "dissolved" if phase == "hot" else "crystals")
+        return True
+
     def link_solubility_loop(self, body: list, until: StepGoal) -> None:
         """Tie "add until dissolved" to the solubility procedure the skills run.
 
@@ -204,7 +231,8 @@ class _Builder:
         """
         adds = [g for g in body if g.action == "pour" and "target_g" in g.params]
         if not adds:
-            until.params.setdefault("procedure", "none")
+            if not self.link_recrystallisation_loop(until):
+                until.params.setdefault("procedure", "none")
             return
         add = adds[0]
         until.params.setdefault("procedure", "solubility")
