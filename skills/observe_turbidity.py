@@ -31,7 +31,7 @@ from chembt.bt.skill import Param, Skill, SkillManifest  # noqa: I001
 from chembt.chemistry import solubility_g_per_100g, substance
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
-from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure
+from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct
 from skills.weigh import read_stable
 
 FRAME_PERIOD_S = 0.2
@@ -49,6 +49,19 @@ def start_solubility(solute: str, solute_g: float, temperature_c: float | None, 
             expected = None
     return SolubilityProcedure(substance(solute).name, solute_g, IncrementPolicy(threshold=threshold),
                                expected_g_per_100g=expected)
+
+
+def with_literature(result: dict) -> dict:
+    """The solubility result with the handbook's figure at its temperature and the error against it (None where unknown)."""
+    literature = error = None
+    try:
+        temperature = result["temperature_c"] if result.get("temperature_c") is not None else 20.0
+        literature = solubility_g_per_100g(result["solute"], temperature)
+        error = round(error_pct(result["solubility_g_per_100g"], literature), 3)
+        literature = round(literature, 3)
+    except InputError:  # no table for this solute, or a temperature outside it
+        pass
+    return {**result, "literature_g_per_100g": literature, "error_pct": error}
 
 
 class ObserveTurbidity(Skill):
@@ -83,7 +96,8 @@ class ObserveTurbidity(Skill):
                "/pours/last", "/turbidity/history"),
         writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment",
                 "/procedure/weights", "/turbidity/history", "/results/turbidity", "/results/solubility_g_per_100g",
-                "/results/temperature_c", "/results/solubility", "/results/recrystallisation", "/results/dissolved"),
+                "/results/temperature_c", "/results/solubility", "/results/literature_g_per_100g", "/results/error_pct",
+                "/results/recrystallisation", "/results/dissolved"),
         pddl_action="observe_turbidity",
     )
 
@@ -223,9 +237,11 @@ class ObserveTurbidity(Skill):
                    temperature_c=temperature, dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
         self.result("turbidity", round(self.turbidity, 3))
         if dissolved:
-            result = proc.result()
+            result = with_literature(proc.result())
             self.write("/procedure/next_increment", None)
             self.result("solubility_g_per_100g", result["solubility_g_per_100g"])
+            for key in ("literature_g_per_100g", "error_pct"):
+                self.result(key, result[key])
             self.result("temperature_c", result["temperature_c"])
             self.result("solubility", result)
             self.result("dissolved", True)
@@ -303,8 +319,8 @@ class ObserveTurbidity(Skill):
         if name is None:
             raise DeviceError(f"observe_turbidity: which solute is in {self.args['vessel']}? (none poured, none in the layout)")
         name = substance(name).name
-        if mass is None:
-            mass = solids.get(name)
+        if mass is None:  # poured under the XDL's reagent name ("potassium alum"), looked up by the substance's ("alum")
+            mass = {substance(r).name: g for r, g in solids.items()}.get(name)
         if mass is None and lab is not None:
             mass = {substance(k).name: v for k, v in lab.vessels[self.args["vessel"]].contents.solids.items()}.get(name)
         if not mass:

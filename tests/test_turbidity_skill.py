@@ -10,6 +10,7 @@ import pytest
 
 from chembt.backends import base
 from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.chemistry import solubility_g_per_100g
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
@@ -83,6 +84,20 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved():
     assert low <= 100 * 5.0 / SOLUBILITY <= high
     assert result["solubility_g_per_100g"] == pytest.approx(SOLUBILITY, rel=0.03)
     assert storage["/results/solubility_g_per_100g"] == result["solubility_g_per_100g"]
+    # next to it the handbook's figure at the measured temperature, and the error against it
+    literature = solubility_g_per_100g("nacl", result["temperature_c"])
+    assert storage["/results/literature_g_per_100g"] == result["literature_g_per_100g"] == pytest.approx(literature, abs=1e-3)
+    assert result["error_pct"] == pytest.approx(100 * abs(result["solubility_g_per_100g"] - literature) / literature, abs=1e-3)
+
+
+def test_the_solute_poured_under_its_xdl_name_is_found_by_its_substance_name():
+    """The pour records "potassium alum"; the substance is called "alum": its mass is still what was poured."""
+    clear_blackboard()
+    backend = FakeBackend()
+    context = SkillContext(backend=backend, lab=load_lab(tree_file("labs/paper_lab.yaml")))
+    py_trees.blackboard.Blackboard.storage["/pours/total"] = {("dish", "potassium alum"): 2.013, ("dish", "water"): 4.0}
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
+    assert skill._solute() == ("alum", pytest.approx(2.013))
 
 
 def test_plain_rule_compares_successive_observations():
