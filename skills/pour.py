@@ -253,6 +253,10 @@ class Pour(Skill):
         self.event("pour_done", **record)
         if getattr(self, "_timed_out", False):
             return Status.FAILURE
+        if poured < self.mass_g - self.args["tolerance_g"]:  # the controller ran out of bursts or time short of the target
+            self.feedback_message = (f"pour: the controller stopped at {poured:.2f} of {self.mass_g:.2f} g read "
+                                     f"({self.reagent.name} from {self.source.id})")
+            return Status.FAILURE
         self.feedback_message = f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g)"
         return Status.SUCCESS
 

@@ -69,3 +69,19 @@ def test_pour_arguments_and_context_errors_name_the_skill_and_parameter():
     skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 5.0}, SkillContext())
     with pytest.raises(DeviceError, match="lab layout and the robot"):
         skill.initialise()
+
+
+@pytest.mark.slow
+def test_a_pour_the_controller_gives_up_on_fails_naming_what_was_read():
+    """2 g of alum on the 1 g scale: no reading moves before the bursts run out; the pour fails, it does not pass with 0 g."""
+    clear_blackboard()
+    with SimBackend(LAB, seed=0) as b:
+        direction = hold_over(b, "alum_beaker", "dish")
+        b.devices["hotplate"].tare()
+        b.step(4.0)
+        skill = Pour("pour", {"vessel": "alum_beaker", "target": "dish", "target_g": 2.0, "pour_direction": direction},
+                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        status = tick(b, skill)
+        read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
+    assert read < 2.0 - 0.3 and status == py_trees.common.Status.FAILURE
+    assert "stopped at 0.00 of 2.00 g" in skill.feedback_message and "alum from alum_beaker" in skill.feedback_message
