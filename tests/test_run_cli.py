@@ -32,6 +32,19 @@ def test_run_a_plan_to_done(tmp_path, capsys):
     assert summary["outcome"] == "done" and summary["experiment"] == "cli test"
 
 
+def test_the_result_line_names_the_solubility_against_the_handbook_or_the_crystals():
+    from chembt.cli.run import result_line
+
+    solubility = {"solute": "sucrose", "solubility_g_per_100g": 192.484, "temperature_c": 22.05,
+                  "literature_g_per_100g": 207.167, "error_pct": 7.087}
+    assert result_line({"solubility": solubility}) == \
+        "192.48 g sucrose per 100 g water at 22.1 °C (literature 207.17, error 7.1 %)"
+    report = {"dissolved_hot": True, "dissolved_at_c": 61.3, "crystals_observed": False, "crystals_at_c": None,
+              "turbidity_rise_pct": None}
+    assert result_line({"recrystallisation": report}) == "recrystallisation: dissolved hot at 61.3 °C, no crystals observed"
+    assert result_line({"turbidity": 60.1}) is None  # nothing measured to report
+
+
 def test_an_aborted_run_exits_4_and_keeps_its_record(tmp_path, capsys):
     plan = write_plan(tmp_path / "plan.json", ("heat the empty dish", [action("heat", temperature_c=40, probe_check=20)]))
     assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 4

@@ -211,9 +211,34 @@ def run(args) -> int:
     finally:
         backend.close()
     print(f"record: {outcome.record_dir}")
+    line = result_line(outcome.results)
+    if line:
+        print(f"result: {line}")
     if outcome.outcome != "done":
         raise AbortedError(f"run aborted safely (heaters and stirrers off, arm stopped): {outcome.reason}; record kept in {outcome.record_dir}")
     return 0
+
+
+def result_line(results: dict) -> str | None:
+    """The run's result in one line: the solubility against the handbook, or the recrystallisation's outcome."""
+    solubility = results.get("solubility")
+    if solubility:
+        line = f"{solubility['solubility_g_per_100g']:.2f} g {solubility['solute']} per 100 g water"
+        if solubility.get("temperature_c") is not None:
+            line += f" at {solubility['temperature_c']:.1f} °C"
+        if solubility.get("literature_g_per_100g") is not None:
+            line += f" (literature {solubility['literature_g_per_100g']:.2f}, error {solubility['error_pct']:.1f} %)"
+        return line
+    recrystallisation = results.get("recrystallisation")
+    if recrystallisation:
+        def at(key):
+            return "" if recrystallisation.get(key) is None else f" at {recrystallisation[key]:.1f} °C"
+
+        hot = "dissolved hot" + at("dissolved_at_c") if recrystallisation.get("dissolved_hot") else "not dissolved hot"
+        cold = "crystals observed" + at("crystals_at_c") if recrystallisation.get("crystals_observed") else "no crystals observed"
+        rise = recrystallisation.get("turbidity_rise_pct")
+        return f"recrystallisation: {hot}, {cold}" + ("" if rise is None else f" (turbidity +{rise:.0f} %)")
+    return None
 
 
 def look_around(backend, lab, planner, hook, record):
