@@ -11,7 +11,7 @@ from chembt.motion.trajectory import Trajectory
 from chembt.resources import tree_file
 from chembt.sim import SimBackend
 from chembt.sim.scripted import approach_and_close, joint_move, moved, side_grasp_tcp, solve_ik
-from chembt.world.markers import tag_corners_in_tag, tag_pose_in_vessel
+from chembt.world.markers import tag_pose_in_vessel
 
 LAB = tree_file("labs/paper_lab.yaml")
 
@@ -222,11 +222,10 @@ def test_rendered_tags_are_detected_where_the_vessels_truly_are(panda7):
     assert 0 in found
     v = panda7.lab.vessels["dish"]
     K = panda7.camera.intrinsics().K
-    ok, rvec, tvec = cv2.solvePnP(tag_corners_in_tag(v.tag_size_m), found[0], K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
-    R, _ = cv2.Rodrigues(rvec)
-    T_cam_tag = np.eye(4)
-    T_cam_tag[:3, :3], T_cam_tag[:3, 3] = R, tvec.ravel()
-    measured = panda7.camera.pose() @ T_cam_tag
+    from chembt.perception.apriltag import detect_tags  # the pose as perception computes it
+
+    (det,) = [d for d in detect_tags(image.rgb, K, tag_sizes={v.tag_id: v.tag_size_m}) if d.tag_id == v.tag_id]
+    measured = panda7.camera.pose() @ det.T_camera_tag
     truth = panda7.truth.vessel_pose("dish") @ tag_pose_in_vessel(v)
     assert np.linalg.norm(measured[:3, 3] - truth[:3, 3]) < 0.008
     assert np.degrees(np.arccos(np.clip((np.trace(measured[:3, :3].T @ truth[:3, :3]) - 1) / 2, -1, 1))) < 3.0

@@ -3,9 +3,10 @@
 
 Part 1 (pose error): for each seed, the simulated lab places the vessels up to 3 cm from
 their nominal poses; the camera is moved (IK + the motion planner, as in a run) to views
-of each vessel's tag at each working distance, one image is taken, and the vessel pose
-from that one detection is compared with the simulator's truth (position of the vessel's
-bottom centre; angle of the tag's full rotation).
+of each vessel's tag at each working distance, one image is taken, and what perception
+makes of that one image (chembt.perception.scene) is compared with the simulator's truth:
+the position of the vessel's bottom centre, the angle of the tag's full rotation as seen,
+and the vessel's yaw.
 
 Part 2 (whole experiments, ``--runs N``, 0 to skip): ``chembt run`` of the solubility
 experiment with the perceived initial poses and RefineBeforeGrasp on, and again with
@@ -43,7 +44,7 @@ def pose_errors(seed: int, lab_path: str) -> list[dict]:
     """One image per vessel and working distance; the errors of the single-view pose."""
     from chembt.collision import CollisionWorld
     from chembt.motion.planner import MotionPlanner
-    from chembt.perception.apriltag import detect_tags
+    from chembt.perception.scene import SceneEstimator
     from chembt.perception.service import Perception
     from chembt.perception.views import tag_views
     from chembt.sim import SimBackend
@@ -72,19 +73,22 @@ def pose_errors(seed: int, lab_path: str) -> list[dict]:
                     backend.step(0.2)
                     image = backend.camera.capture()
                     intr = backend.camera.intrinsics()
-                    dets = [d for d in detect_tags(image.rgb, intr.K, intr.dist, tag_sizes={vessel.tag_id: vessel.tag_size_m})]
-                    if not dets:
+                    single = SceneEstimator(lab)  # what perception makes of this one image
+                    dets = single.add_image(image.rgb, intr.K, intr.dist, backend.camera.pose(), image.stamp)
+                    obs = single.observations.get(vid)
+                    if not obs:
                         continue
-                    T_world_tag = backend.camera.pose() @ dets[0].T_camera_tag
-                    T_world_vessel = T_world_tag @ np.linalg.inv(tag_pose_in_vessel(vessel))
                     truth = backend.truth.vessel_pose(vid)
                     truth_tag = truth @ tag_pose_in_vessel(vessel)
+                    est = obs[0].T_world_vessel
+                    yaw_err = math.degrees(abs(math.remainder(math.atan2(est[1, 0], est[0, 0]) - math.atan2(truth[1, 0], truth[0, 0]), 2 * math.pi)))
                     row.update(
                         detected=True,
-                        measured_distance_m=dets[0].distance_m,
-                        position_error_mm=1000.0 * float(np.linalg.norm(T_world_vessel[:3, 3] - truth[:3, 3])),
-                        angle_error_deg=_angle_deg(T_world_tag[:3, :3], truth_tag[:3, :3]),
-                        reprojection_px=dets[0].reprojection_error_px,
+                        measured_distance_m=obs[0].distance_m,
+                        position_error_mm=1000.0 * float(np.linalg.norm(est[:3, 3] - truth[:3, 3])),
+                        angle_error_deg=_angle_deg(obs[0].T_world_tag[:3, :3], truth_tag[:3, :3]),
+                        yaw_error_deg=yaw_err,
+                        reprojection_px=obs[0].reprojection_error_px,
                     )
                     break
                 rows.append(row)

@@ -35,6 +35,8 @@ SETTLE_MAX_DROP_M = 0.03
 SETTLE_MAX_TILT_RAD = math.radians(15.0)
 
 
+SUPERSAMPLE = 2  # rendered pixels per image pixel along each axis (see SimCamera)
+
 class SimClock(Clock):
     """Simulated time: advances only when the backend steps."""
 
@@ -211,7 +213,15 @@ class SimCamera(Camera):
         self._K = spec.K
         from chembt.sim.camera import projection_matrix
 
-        self._projection = projection_matrix(self._K, spec.width, spec.height, spec.near_m, spec.far_m)
+        # Render SUPERSAMPLE times larger and average down: a real sensor integrates light
+        # over each pixel, the TinyRenderer samples its centre (aliased edges would put
+        # AprilTag corners off by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
+        s = SUPERSAMPLE
+        K_big = self._K.copy()
+        K_big[:2, :] *= s
+        K_big[0, 2] += (s - 1) / 2.0
+        K_big[1, 2] += (s - 1) / 2.0
+        self._projection = projection_matrix(K_big, spec.width * s, spec.height * s, spec.near_m, spec.far_m)
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.spec.width, self.spec.height, self._K.copy())
@@ -439,7 +449,11 @@ class SimBackend(Backend):
         world.show_bubbles(bubbles)
         light = dict(self.parameters["lighting"])
         spec = self.lab.camera
-        rgb = world.render(spec.width, spec.height, cam.view_matrix(T_world_camera), projection, light)
+        rgb = world.render(spec.width * SUPERSAMPLE, spec.height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light)
+        if SUPERSAMPLE > 1:
+            import cv2
+
+            rgb = cv2.resize(rgb, (spec.width, spec.height), interpolation=cv2.INTER_AREA)
         return cam.add_sensor_noise(rgb, self._rng, light["flicker"], light["noise_dn"])
 
     # -- bookkeeping -----------------------------------------------------------------------

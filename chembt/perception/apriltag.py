@@ -40,6 +40,11 @@ class TagDetection:
     T_camera_tag: np.ndarray  # 4x4
     reprojection_error_px: float
     ambiguity: float  # error of the rejected solution / error of the kept one (>1; large is unambiguous)
+    candidates: tuple = ()  # every (T_camera_tag, reprojection error) IPPE found, best first
+
+    def alternatives(self) -> list:
+        """The other candidates than the kept pose: the planar ambiguity's flip, if any."""
+        return [T for T, _ in self.candidates[1:]]
 
     @property
     def distance_m(self) -> float:
@@ -156,5 +161,5 @@ def detect_tags(
         best, best_err = candidates[0]
         other_err = candidates[1][1] if len(candidates) > 1 else np.inf
         ambiguity = other_err / max(best_err, 1e-9)
-        out.append(TagDetection(tag_id, image_points, best, best_err, float(ambiguity)))
+        out.append(TagDetection(tag_id, image_points, best, best_err, float(ambiguity), tuple(candidates)))
     return out

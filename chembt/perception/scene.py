@@ -7,9 +7,12 @@ function the simulator uses to stick the tag on). Observations are fused robustl
 median position, observations further than ``outlier_m`` from it dropped, the rest
 averaged with weights that favour close views (corner noise grows with distance squared).
 
-Vessels stand on level surfaces, so the fused pose is made upright (yaw kept); the raw
-tilt is kept for diagnostics. A vessel that no view has seen is reported missing, never
-guessed from the layout.
+Vessels stand on level surfaces, and that prior is used twice: of the two poses a planar
+tag admits (IPPE's ambiguity), the one that leaves the vessel upright is kept, and the
+vessel's pose is rebuilt upright around the tag's centre (only the yaw is taken from the
+tag's orientation), so an orientation error does not swing the vessel's origin on the
+lever arm between tag and bottom centre. The raw tilt is kept for diagnostics. A vessel
+that no view has seen is reported missing, never guessed from the layout.
 """
 
 from __future__ import annotations
@@ -24,6 +27,20 @@ from chembt.world.layout import Lab, pose_matrix
 from chembt.world.markers import tag_pose_in_vessel
 
 
+def _upright_about_tag(T_world_vessel: np.ndarray, T_tag_vessel: np.ndarray) -> np.ndarray:
+    """The upright vessel pose closest to ``T_world_vessel`` that keeps the tag's centre where it was seen.
+
+    The yaw is the least-squares rotation about the vertical of the observed orientation.
+    """
+    R = T_world_vessel[:3, :3]
+    yaw = math.atan2(R[1, 0] - R[0, 1], R[0, 0] + R[1, 1])
+    upright = pose_matrix((0.0, 0.0, 0.0), yaw)
+    tag_centre = (T_world_vessel @ np.linalg.inv(T_tag_vessel))[:3, 3]
+    T_vessel_tag_offset = np.linalg.inv(T_tag_vessel)[:3, 3]  # the tag's centre in the vessel frame
+    upright[:3, 3] = tag_centre - upright[:3, :3] @ T_vessel_tag_offset
+    return upright
+
+
 @dataclass(frozen=True)
 class Observation:
     vessel_id: str
@@ -31,6 +48,8 @@ class Observation:
     distance_m: float
     reprojection_error_px: float
     stamp: float
+    tilt_rad: float = 0.0  # how far from upright the tag said the vessel was
+    T_world_tag: np.ndarray | None = None  # the tag's pose as seen (the candidate kept)
 
 
 @dataclass(frozen=True)
@@ -62,8 +81,15 @@ class SceneEstimator:
             if det.reprojection_error_px > self.max_reprojection_px:
                 continue
             vessel = self._by_tag[det.tag_id]
-            T = T_world_camera @ det.T_camera_tag @ self._T_tag_vessel[det.tag_id]
-            self.observations.setdefault(vessel.id, []).append(Observation(vessel.id, T, det.distance_m, det.reprojection_error_px, stamp))
+            T_tag_vessel = self._T_tag_vessel[det.tag_id]
+            # of the candidate poses, the one that leaves the vessel most nearly upright
+            seen = max((T_world_camera @ T_c for T_c, _ in det.candidates or [(det.T_camera_tag, 0.0)]),
+                       key=lambda T_tag: (T_tag @ T_tag_vessel)[2, 2])
+            raw = seen @ T_tag_vessel
+            T = _upright_about_tag(raw, T_tag_vessel)
+            self.observations.setdefault(vessel.id, []).append(
+                Observation(vessel.id, T, det.distance_m, det.reprojection_error_px, stamp,
+                            math.acos(np.clip(raw[2, 2], -1, 1)), seen))
             used.append(det)
         return used
 
@@ -86,7 +112,7 @@ class SceneEstimator:
         position = weights @ positions[keep]
         yaws = np.array([math.atan2(o.T_world_vessel[1, 0], o.T_world_vessel[0, 0]) for o in kept])
         yaw = math.atan2(weights @ np.sin(yaws), weights @ np.cos(yaws))
-        tilts = [math.acos(np.clip(o.T_world_vessel[2, 2], -1.0, 1.0)) for o in kept]
+        tilts = [o.tilt_rad for o in kept]
         spread = float(np.sqrt(np.mean(np.sum((positions[keep] - position) ** 2, axis=1))))
         return VesselEstimate(vessel_id, pose_matrix(position, yaw), len(kept), int((~keep).sum()), spread, float(np.mean(tilts)))
 
