@@ -138,3 +138,12 @@ def test_recrystallisation_report_sees_dissolving_hot_and_crystals_cooling():
     assert not never.report()["dissolved_hot"]
     with pytest.raises(InputError, match="phase"):
         never.observe("boiling", 100, 100, 2.0)
+
+
+def test_a_milky_slurry_drifting_a_few_percent_lower_is_not_dissolved():
+    """Alum dissolves slowly: its slurry drifts from 157 to 140 and stays flat there, far above the clear level (~60)."""
+    proc = SolubilityProcedure("alum", 8.0, expected_g_per_100g=12.7)
+    readings = [(0.0, 156.6), (1.9, 154.3), (3.9, 151.5), (5.9, 151.5), (7.9, 152.7), (9.8, 148.8), (12.0, 154.0),
+                (14.1, 152.2), (16.1, 145.9), (18.3, 144.4), (20.4, 146.3), (22.5, 140.3), (24.6, 140.8), (26.8, 141.4),
+                (28.9, 139.9)]
+    assert not any(proc.observe(water, value, 22.0) for water, value in readings)

@@ -48,7 +48,8 @@ class IncrementPolicy:
     min_increment_g: float = 1.0  # what a pour on the 1 g scale can still deliver reliably
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
     clear_band: float = 2.0  # the clear plateau reaches back to readings within this many thresholds of the last
-    long_plateau: int = 3  # ... or flat this many rounds running, below the most turbid reading (a solution never milky)
+    long_plateau: int = 3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
+    # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
 
@@ -131,7 +132,7 @@ class SolubilityProcedure:
         drop = self.drop()
         change = self.relative_change()
         if change is not None and change < p.threshold and self.water_added_g > 0 and (
-                drop >= p.clear_drop or (drop >= p.near_drop and self._flat_for(p.long_plateau))):
+                drop >= p.clear_drop or (drop >= p.very_near_drop and self._flat_for(p.long_plateau))):
             self.dissolved = True
             self.phase = "done"
             self.next_increment_g = 0.0
