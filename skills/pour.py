@@ -32,6 +32,8 @@ from chembt.errors import DeviceError
 READ_PERIOD_S = 0.1  # how often the scale is polled (a NAMUR device answers about 10 times a second)
 SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
 RETURN_GAIN = 4.0  # 1/s, the last few milliradians back to the start angle
+SHORT_FAIL_FRACTION = 0.5  # a pour that stops below this share of its target failed (the step did not happen);
+# above it the step goes on with what was weighed (the solubility uses the measured mass)
 DEFAULTS = ShapingParams()
 
 
@@ -253,11 +255,13 @@ class Pour(Skill):
         self.event("pour_done", **record)
         if getattr(self, "_timed_out", False):
             return Status.FAILURE
-        if poured < self.mass_g - self.args["tolerance_g"]:  # the controller ran out of bursts or time short of the target
+        short = poured < self.mass_g - self.args["tolerance_g"]  # the controller ran out of bursts or time
+        if short and poured < SHORT_FAIL_FRACTION * self.mass_g:
             self.feedback_message = (f"pour: the controller stopped at {poured:.2f} of {self.mass_g:.2f} g read "
                                      f"({self.reagent.name} from {self.source.id})")
             return Status.FAILURE
-        self.feedback_message = f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g)"
+        self.feedback_message = (f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g"
+                                 + (": the controller stopped short)" if short else ")"))
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
