@@ -37,6 +37,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--dry-run", action="store_true", help="real backend: check devices, camera and the plan, move nothing")
     parser.add_argument("--no-perception", action="store_true",
                         help="plan on the layout's nominal poses and grasp without looking again (no AprilTag look-around)")
+    parser.add_argument("--no-refine", action="store_true",
+                        help="look around before planning, but grasp without looking again (RefineBeforeGrasp off)")
     parser.set_defaults(func=run)
 
 
@@ -192,7 +194,7 @@ def run(args) -> int:
             plan = plan_for(loaded, planning_lab, robot_name, args.seed, source)
         options = {"attempts": args.attempts} if args.attempts else {}
         context = SkillContext(backend=backend, robot=robot, planner=planner, lab=lab, record=record, options=options,
-                               perception=perception)
+                               perception=None if args.no_refine else perception)
         registry = discover()
         for problem in registry.problems:  # a broken plugin is named; the others still load
             print(f"warning: {problem}", file=sys.stderr)
