@@ -50,17 +50,6 @@ def test_adaptive_increments_measure_within_two_percent(solute_g, solubility, pr
     assert np.mean(errors) <= 2.0, errors
 
 
-def test_a_look_at_the_dry_solute_keeps_the_priors_first_increment():
-    """The loop may observe before its first pour (0 g of water): the handbook's first increment still comes next."""
-    for expected in (207.0, None):
-        proc = SolubilityProcedure("sucrose", 21.0, IncrementPolicy(), expected_g_per_100g=expected)
-        planned = proc.next_increment_g
-        assert proc.observe(0.0, turbidity(21.0, 0.0, 207.0), 22.0) is False
-        assert proc.next_increment_g == pytest.approx(planned)
-    assert planned == pytest.approx(2.1) and SolubilityProcedure("sucrose", 21.0, expected_g_per_100g=207.0).next_increment_g \
-        == pytest.approx(0.8 * 100 * 21.0 / 207.0)
-
-
 def test_fixed_ten_gram_increments_are_what_the_adaptive_policy_beats():
     rng = np.random.default_rng(1)
     paper = IncrementPolicy(first_fraction=10.0, first_max_g=10.0, growth=1.0, near_drop=2.0, min_increment_g=10.0)

@@ -138,8 +138,6 @@ class SolubilityProcedure:
             self.next_increment_g = 0.0
             return
         water = self.observations[-1].water_g
-        if water <= 0.0:  # a look at the dry solute before any water: the planned first increment stands
-            return
         if self.phase == "coarse" and drop < p.near_drop:
             if len(self.observations) > 1:
                 self.next_increment_g = min(self.next_increment_g * p.growth, p.max_increment_g)
