@@ -142,7 +142,7 @@ def main(argv=None) -> int:
             for refine in (True, False):
                 runs += list(pool.map(whole_run, run_seeds, [args.experiment] * len(run_seeds), [refine] * len(run_seeds), [args.robot] * len(run_seeds)))
 
-    print(f"pose error from one image (seeds {seeds[0]}..{seeds[-1]}, {len(rows)} views)")
+    print(f"pose error from one image (seeds {args.seed}..{args.seed + args.seeds - 1}, {len(rows)} views)")
     print(f"{'distance':>9} {'detected':>9} {'median mm':>10} {'p95 mm':>8} {'median deg':>11} {'p95 deg':>8}")
     by_distance = {}
     for d in DISTANCES:
