@@ -317,3 +317,28 @@ def test_gui_without_a_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(InputError, match="needs a display"):
         SimBackend(LAB, gui=True)
+
+
+def test_an_unchanged_scene_is_rendered_once_and_a_change_is_seen(panda7, monkeypatch):
+    dish = panda7.truth.vessel_pose("dish")[:3, 3]
+    go(panda7, look_down_at(panda7, dish, 0.30))
+    world = panda7._world
+    world._render_cache = None  # an earlier test may have left this very view in it
+    renders = []
+    real = world._render_uncached
+    monkeypatch.setattr(world, "_render_uncached", lambda *a: renders.append(1) or real(*a))
+    first, second = panda7.camera.capture().rgb, panda7.camera.capture().rgb
+    assert len(renders) == 1
+    assert not np.array_equal(first, second)  # the sensor's noise is per frame
+    assert np.corrcoef(first.ravel().astype(float), second.ravel().astype(float))[0, 1] > 0.9  # same scene, other flicker
+    contents = panda7._physics.vessels["dish"].contents  # something visible changes (test only)
+    contents.solids["nacl"] = contents.solids.get("nacl", 0.0) + 3.0
+    contents.liquids["water"] = contents.liquids.get("water", 0.0) + 20.0
+    panda7.step(0.5)
+    panda7.camera.capture()
+    assert len(renders) == 2
+    q = panda7.arm.joint_state().positions.copy()
+    q[0] += 0.02
+    go(panda7, q)
+    panda7.camera.capture()
+    assert len(renders) == 3

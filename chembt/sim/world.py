@@ -13,6 +13,7 @@ process (tests do).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import os
 import sys
@@ -52,6 +53,7 @@ PLATE_TOP_RGBA = [0.20, 0.20, 0.22, 1.0]  # the hotplate's dark ceramic top: con
 BALANCE_RGBA = [0.55, 0.57, 0.60, 1.0]
 PAN_RGBA = [0.78, 0.78, 0.80, 1.0]
 BUBBLES = 14
+COLOUR_KEY_STEPS = 1024  # contents colours are compared at this resolution (render's cache)
 HIDDEN = [0.0, 0.0, -5.0]
 
 
@@ -132,6 +134,11 @@ class SimWorld:
             self._build_vessel(vessel, vessel_poses[vid])
         bubble_shape = self.p.createVisualShape(pybullet.GEOM_SPHERE, radius=0.0016, rgbaColor=[0.97, 0.97, 0.97, 1.0])
         self.bubble_ids = [self.p.createMultiBody(0, -1, bubble_shape, basePosition=HIDDEN) for _ in range(BUBBLES)]
+        # what the visible scene depends on, by value (see render's cache)
+        self._arm_look: bytes = b""
+        self._contents_looks: dict[str, tuple] = {}
+        self._bubbles_look: bytes = b""
+        self._render_cache: tuple[bytes, np.ndarray] | None = None
 
     # -- construction ----------------------------------------------------------------
     def _box(self, name: str, half, position, quaternion, rgba, collide: bool = True) -> int:
@@ -182,6 +189,7 @@ class SimWorld:
     def set_arm(self, q: np.ndarray, finger_width: float) -> None:
         half = 0.5 * float(finger_width)
         values = [[float(x)] for x in q] + [[half]] * len(self.finger_joints)
+        self._arm_look = np.asarray(q, dtype=float).tobytes() + np.float64(half).tobytes()
         pybullet.resetJointStatesMultiDof(self.robot_id, self._all_joints, values, physicsClientId=self.cid)
 
     def link_pose(self, link: str) -> np.ndarray:
@@ -202,6 +210,7 @@ class SimWorld:
     def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
         """Show the contents' top surface ``surface_height`` above the bottom (negative: empty)."""
         self.surface_heights[vid] = surface_height
+        self._contents_looks[vid] = (round(float(surface_height), 6), tuple(round(float(c) * COLOUR_KEY_STEPS) for c in rgba))
         self.p.changeVisualShape(self.content_ids[vid], -1, rgbaColor=list(rgba))
         self._place_contents(vid)
 
@@ -218,6 +227,7 @@ class SimWorld:
         self.p.resetBasePositionAndOrientation(self.content_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
 
     def show_bubbles(self, points: np.ndarray | None) -> None:
+        self._bubbles_look = b"" if points is None else np.asarray(points, dtype=float).tobytes()
         for k, body in enumerate(self.bubble_ids):
             where = HIDDEN if points is None or k >= len(points) else list(points[k])
             self.p.resetBasePositionAndOrientation(body, where, [0, 0, 0, 1])
@@ -251,8 +261,31 @@ class SimWorld:
                     break
         return hits
 
+    def _scene_key(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> bytes:
+        """Everything a rendered image depends on, by value: camera, light, arm, vessels, contents, bubbles."""
+        parts = [np.array([width, height], dtype=np.int64).tobytes(), np.asarray(view, dtype=float).tobytes(),
+                 np.asarray(projection, dtype=float).tobytes(), repr(sorted(light.items())).encode(), self._arm_look,
+                 self._bubbles_look, repr(sorted(self._contents_looks.items())).encode()]
+        parts += [T.tobytes() for _, T in sorted(self.vessel_poses.items())]
+        return hashlib.blake2b(b"|".join(parts), digest_size=16).digest()
+
     def render(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
-        """An RGB uint8 image from the TinyRenderer (view and projection as 4x4 OpenGL matrices)."""
+        """An RGB uint8 image from the TinyRenderer (view and projection as 4x4 OpenGL matrices).
+
+        The clean image of an unchanged scene is the same every time, and the TinyRenderer
+        takes up to half a second for a close view: the last image is kept and given again
+        while nothing visible has changed (the camera's noise is added afterwards, per frame).
+        Contents colours count as changed in steps of 1/COLOUR_KEY_STEPS, finer than the
+        image's 8 bits, so a solution clearing by less than that between frames is not re-rendered.
+        """
+        key = self._scene_key(width, height, view, projection, light)
+        if self._render_cache is not None and self._render_cache[0] == key:
+            return self._render_cache[1].copy()
+        rgb = self._render_uncached(width, height, view, projection, light)
+        self._render_cache = (key, rgb)
+        return rgb.copy()
+
+    def _render_uncached(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
         _, _, rgba, _, _ = self.p.getCameraImage(
             width, height, viewMatrix=view.T.flatten().tolist(), projectionMatrix=projection.T.flatten().tolist(),
             renderer=pybullet.ER_TINY_RENDERER, shadow=0, lightDirection=list(light["direction"]),
