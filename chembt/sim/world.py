@@ -53,7 +53,9 @@ PLATE_TOP_RGBA = [0.20, 0.20, 0.22, 1.0]  # the hotplate's dark ceramic top: con
 BALANCE_RGBA = [0.55, 0.57, 0.60, 1.0]
 PAN_RGBA = [0.78, 0.78, 0.80, 1.0]
 BUBBLES = 14
-COLOUR_KEY_STEPS = 1024  # contents colours are compared at this resolution (render's cache)
+# render's cache: contents that changed less than this since the kept image look the same
+LOOK_COLOUR_TOLERANCE = 1.0 / 255.0  # one step of the 8-bit image, below the sensor noise
+LOOK_HEIGHT_TOLERANCE_M = 5e-5  # a tenth of a pixel at the working distances
 HIDDEN = [0.0, 0.0, -5.0]
 
 
@@ -136,9 +138,9 @@ class SimWorld:
         self.bubble_ids = [self.p.createMultiBody(0, -1, bubble_shape, basePosition=HIDDEN) for _ in range(BUBBLES)]
         # what the visible scene depends on, by value (see render's cache)
         self._arm_look: bytes = b""
-        self._contents_looks: dict[str, tuple] = {}
+        self._contents_looks: dict[str, np.ndarray] = {}  # vid -> (surface height, r, g, b, a)
         self._bubbles_look: bytes = b""
-        self._render_cache: tuple[bytes, np.ndarray] | None = None
+        self._render_cache: tuple[bytes, dict[str, np.ndarray], np.ndarray] | None = None
 
     # -- construction ----------------------------------------------------------------
     def _box(self, name: str, half, position, quaternion, rgba, collide: bool = True) -> int:
@@ -210,7 +212,7 @@ class SimWorld:
     def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
         """Show the contents' top surface ``surface_height`` above the bottom (negative: empty)."""
         self.surface_heights[vid] = surface_height
-        self._contents_looks[vid] = (round(float(surface_height), 6), tuple(round(float(c) * COLOUR_KEY_STEPS) for c in rgba))
+        self._contents_looks[vid] = np.array([surface_height, *rgba], dtype=float)
         self.p.changeVisualShape(self.content_ids[vid], -1, rgbaColor=list(rgba))
         self._place_contents(vid)
 
@@ -262,12 +264,22 @@ class SimWorld:
         return hits
 
     def _scene_key(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> bytes:
-        """Everything a rendered image depends on, by value: camera, light, arm, vessels, contents, bubbles."""
+        """What a rendered image depends on exactly: camera, light, arm, vessel poses, bubbles (contents: _looks_alike)."""
         parts = [np.array([width, height], dtype=np.int64).tobytes(), np.asarray(view, dtype=float).tobytes(),
                  np.asarray(projection, dtype=float).tobytes(), repr(sorted(light.items())).encode(), self._arm_look,
-                 self._bubbles_look, repr(sorted(self._contents_looks.items())).encode()]
-        parts += [T.tobytes() for _, T in sorted(self.vessel_poses.items())]
+                 self._bubbles_look]
+        parts += [vid.encode() + T.tobytes() for vid, T in sorted(self.vessel_poses.items())]
         return hashlib.blake2b(b"|".join(parts), digest_size=16).digest()
+
+    def _looks_alike(self, kept: dict[str, np.ndarray]) -> bool:
+        """The contents look as they did when the kept image was rendered (within the tolerances)."""
+        if kept.keys() != self._contents_looks.keys():
+            return False
+        for vid, now in self._contents_looks.items():
+            then = kept[vid]
+            if abs(now[0] - then[0]) > LOOK_HEIGHT_TOLERANCE_M or np.max(np.abs(now[1:] - then[1:])) > LOOK_COLOUR_TOLERANCE:
+                return False
+        return True
 
     def render(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
         """An RGB uint8 image from the TinyRenderer (view and projection as 4x4 OpenGL matrices).
@@ -275,14 +287,16 @@ class SimWorld:
         The clean image of an unchanged scene is the same every time, and the TinyRenderer
         takes up to half a second for a close view: the last image is kept and given again
         while nothing visible has changed (the camera's noise is added afterwards, per frame).
-        Contents colours count as changed in steps of 1/COLOUR_KEY_STEPS, finer than the
-        image's 8 bits, so a solution clearing by less than that between frames is not re-rendered.
+        Contents that change while the camera looks (a solution clearing as it dissolves)
+        count as changed once their colour has moved a step of the 8-bit image (the sensor's
+        noise is several) or their surface a tenth of a pixel from the kept image's.
         """
         key = self._scene_key(width, height, view, projection, light)
-        if self._render_cache is not None and self._render_cache[0] == key:
-            return self._render_cache[1].copy()
+        cache = self._render_cache
+        if cache is not None and cache[0] == key and self._looks_alike(cache[1]):
+            return cache[2].copy()
         rgb = self._render_uncached(width, height, view, projection, light)
-        self._render_cache = (key, rgb)
+        self._render_cache = (key, {vid: look.copy() for vid, look in self._contents_looks.items()}, rgb)
         return rgb.copy()
 
     def _render_uncached(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
