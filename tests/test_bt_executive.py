@@ -87,6 +87,33 @@ def test_a_device_fault_mid_run_halts_safely_and_keeps_the_record(lab, registry,
     assert [e for e in events if e["kind"] == "status" and e["node"].startswith("heat") and e["status"] == "INVALID"]
 
 
+class QuiescentWhenStill(FakeBackend):
+    """A backend that lets the executive tick slowly while its arm follows nothing."""
+
+    idle_period = 0.1
+
+    def __init__(self):
+        super().__init__()
+        self.periods = []
+
+    def quiescent(self) -> bool:
+        return not self.arm.is_following()
+
+    def step(self, dt: float) -> None:
+        self.periods.append((round(dt, 6), self.arm.is_following()))
+        super().step(dt)
+
+
+def test_a_quiescent_backend_is_ticked_at_its_idle_period_and_a_motion_at_the_control_period(lab, registry, tmp_path):
+    q0 = np.zeros(7)
+    plan = plan_of(Action("wait", {"duration_s": "30 s"}), Action("move", {}, line_trajectory(q0, q0 + 0.1, duration=1.0)))
+    outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path, backend=QuiescentWhenStill())
+    assert outcome.outcome == "done" and summary["sim_time_s"] >= 31.0
+    assert {dt for dt, following in backend.periods if following} == {0.01}  # a motion is followed closely
+    idle = [dt for dt, following in backend.periods if not following]
+    assert idle.count(0.1) >= 290 and outcome.ticks < 500  # 30 s of waiting in ~300 ticks, not 3000
+
+
 def test_ctrl_c_halts_safely(lab, registry, tmp_path):
     plan = plan_of(Action("stir", {"speed_rpm": "300 rpm", "continuous": True}),
                    Action("heat", {"temperature_c": "30 °C"}), Action("scripted", {"script": "R R ^C"}))

@@ -224,10 +224,16 @@ class Backend(abc.ABC):
     devices: dict  # device id -> Hotplate | Balance
     clock: Clock
     control_period: float = 0.01  # seconds between ticks
+    idle_period: float | None = None  # seconds between ticks while quiescent (None: always control_period)
 
     @abc.abstractmethod
     def step(self, dt: float) -> None:
         """Advance by ``dt``: the simulator integrates, real hardware paces the loop."""
+
+    def quiescent(self) -> bool:
+        """Nothing the control loop must follow closely is under way: no arm motion, no
+        gripper motion, nothing held or in flight. The executive may then tick at ``idle_period``."""
+        return False
 
     def hotplate(self) -> Hotplate:
         return self._one(Hotplate)

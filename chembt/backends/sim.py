@@ -29,6 +29,7 @@ LIMIT_TOLERANCE_RAD = 1e-3
 VELOCITY_TOLERANCE = 1.05
 MAX_SUBSTEP_S = 0.01
 IDLE_SUBSTEP_S = 0.05  # while nothing moves; every model is exact or stable at this step
+IDLE_TICK_S = 0.1  # the executive's period while nothing moves, is held or is in flight (see Backend.quiescent)
 COLLISION_CHECK_EVERY = 10
 CONTACT_DEPTH_M = 0.001  # touching is not a collision; a millimetre into something is
 SETTLE_MAX_DROP_M = 0.03
@@ -241,7 +242,7 @@ class SimBackend(Backend):
     """The simulated lab built from ``lab`` (a Lab or a layout path), randomised by ``seed``."""
 
     def __init__(self, lab, robot=None, seed: int = 0, gui: bool = False, devices_over_serial: bool = False,
-                 control_period: float = 0.01):
+                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S):
         from chembt.robots import load_robot
         from chembt.sim.parameters import draw_parameters
         from chembt.sim.physics import LabPhysics
@@ -257,6 +258,7 @@ class SimBackend(Backend):
         self.robot = load_robot(robot) if isinstance(robot, str) else robot
         self.seed = int(seed)
         self.control_period = control_period
+        self.idle_period = idle_period
         self.parameters = draw_parameters(lab, self.seed)
         self._rng = np.random.default_rng(np.random.SeedSequence([self.seed, 11]))
         self._lock = threading.RLock()
@@ -341,6 +343,9 @@ class SimBackend(Backend):
                 self._substep(h)
                 remaining -= h
         self._wall_s += time.perf_counter() - start
+
+    def quiescent(self) -> bool:
+        return self._idle()
 
     def _idle(self) -> bool:
         """Nothing moves and nothing is in flight: the slow models (heat, dissolution, scales) take longer steps."""

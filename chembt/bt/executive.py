@@ -2,7 +2,9 @@
 
 One control period: tick the tree once (skills start motions and device changes and
 return at once), record every status change and progress, refresh the view, then let
-the clock advance the backend by the period. The run ends when the root succeeds (done)
+the clock advance the backend by the period. While the backend is quiescent (nothing
+moving, held or in flight: stirring, heating, waiting, looking) the period may be the
+backend's longer ``idle_period``: a stir of minutes then costs a tenth of the ticks. The run ends when the root succeeds (done)
 or fails, or on Ctrl-C or any fault (aborted). Whatever ends it, the running skills are
 interrupted (their ``terminate`` runs), the backend is made safe (heaters and stirrers
 off, the arm stopped) and the record keeps every event up to that moment, then the
@@ -73,6 +75,8 @@ class Executive:
         self.view = view
         backend = context.backend
         self.control_period = float(control_period or getattr(backend, "control_period", 0.01))
+        idle = getattr(backend, "idle_period", None)
+        self.idle_period = max(float(idle), self.control_period) if idle else self.control_period
         self.max_sim_time_s = max_sim_time_s
         self.ticks = 0
         self._status: dict = {}
@@ -159,7 +163,7 @@ class Executive:
                     reason = f"run exceeded its time limit of {self.max_sim_time_s:g} s on the run clock"
                     self.record.event("fault", reason=reason, source="executive")
                     break
-                self.clock.advance(self.control_period)
+                self.clock.advance(self._period(backend))
         except KeyboardInterrupt:
             reason = "interrupted (Ctrl-C)"
             self.record.event("fault", reason=reason, source="user")
@@ -185,6 +189,14 @@ class Executive:
         if self.view is not None:
             self.view.close(result)
         return result
+
+    def _period(self, backend) -> float:
+        """The next period: the control period, or the idle period while the backend is quiescent
+        (asked after the tick, so a motion a skill has just started is followed closely)."""
+        quiescent = getattr(backend, "quiescent", None)
+        if self.idle_period > self.control_period and quiescent is not None and quiescent():
+            return self.idle_period
+        return self.control_period
 
     def _halt(self, outcome: str) -> None:
         """Interrupt what runs, make the lab safe, keep the record. Never raises."""
