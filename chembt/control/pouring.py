@@ -34,6 +34,8 @@ from chembt.control.geometry import TiltVolumeModel
 from chembt.control.predictor import FlowPredictor
 
 CONTROLLERS = ("shaping", "pd")
+DONE_FRACTION = 0.01  # a pour is done within this share of its target below it ...
+DONE_DIGITS = 0.3  # ... or this many of the scale's digits, whichever is more (and at most the tolerance)
 
 
 @dataclass(frozen=True)
@@ -72,9 +74,11 @@ class ShapingParams:
     kp: float = 0.85  # fraction of the predicted error a burst aims to pour
     kd: float = 0.2  # s: damping on the reading's rate of change (g/s)
     kp_first: float = 0.6  # before any flow was seen the lip and the flow gain are guesses
+    kp_first_large: float = 0.85  # ... a large target's first burst may aim higher (the static cap still bounds it)
     lobe_s: float = 0.4  # forward lobe of s(t)
     hold_s: float = 0.6  # at the peak, for the big bursts only
     max_hold_s: float = 4.0  # a burst that must pour much holds its peak up to this long
+    first_hold_s: float = 3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
     hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds
     back_s: float = 0.3  # backward lobe of s(t)
     back_off_rad: float = 0.05  # the backward lobe returns this far below the lip: the flow stops
@@ -93,6 +97,13 @@ class ShapingParams:
     tolerance_g: float = 0.3  # done when the settled reading is within this of the target
     average_s: float = 0.6  # average the settled readings this long (a 1 g scale dithers with its noise)
     pipeline_fraction: float = 0.6  # burst again without waiting while the predicted error is above this fraction
+    early_fit_digits: float = 3.0  # the first flow shows on the late scale this many digits up: fit the lip to it ...
+    early_fraction: float = 0.3  # ... while the predicted error is above this fraction of the target
+    early_wait_s: float = 0.5  # ... once the scale's delay and this much of its filter have passed since the burst
+    early_min_digits: float = 20.0  # (only for targets of at least this many digits: a small one is poured in probes)
+    kp_early: float = 0.9  # ... and pour this fraction of the predicted error at once, without waiting for it to settle
+    stall_digits: float = 2.0  # a top-up that moved the settled reading less than this many digits stalled ...
+    stall_growth: float = 0.5  # ... and the next one aims this much more per stall (surface tension holds small ones)
     max_bursts: int = 40
     max_time_s: float = 120.0
 
@@ -289,6 +300,7 @@ class ShapingPourController(PourController):
         self.predictor.offset_rad = self.params.lip_offset_rad
         self.bursts: list[_Burst] = []
         self.top_ups = 0
+        self.stalls = 0  # top-ups in a row that poured nothing
         self.calibrated = False  # flow has been seen and the law fitted to it
         self.peak_tilt = 0.0
         self.observations: list[tuple[float, float]] = []
@@ -349,7 +361,8 @@ class ShapingPourController(PourController):
             hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         if pours(make(hi)) < want_g:
             # the largest allowed tilt is not enough in one short burst: hold it longer
-            short, long_ = 0.0, p.max_hold_s if self.calibrated else p.hold_s
+            large = self.target_g >= p.early_min_digits * self.scale.resolution_g
+            short, long_ = 0.0, p.max_hold_s if self.calibrated else (p.first_hold_s if large else p.hold_s)
             if pours(make(hi, long_)) < want_g:
                 return make(hi, long_)
             for _ in range(10):
@@ -369,7 +382,8 @@ class ShapingPourController(PourController):
 
     def _new_burst(self, t: float, tilt: float, error_g: float, calibrated: bool) -> PourCommand:
         p = self.params
-        gain = p.kp if calibrated else p.kp_first
+        large = self.target_g >= p.early_min_digits * self.scale.resolution_g
+        gain = p.kp if calibrated else (p.kp_first_large if large else p.kp_first)
         want = max(gain * error_g - p.kd * self.reading_rate(), p.min_burst_g)
         burst = self._plan_burst(t, tilt, want)
         self.bursts.append(burst)
@@ -405,6 +419,20 @@ class ShapingPourController(PourController):
         error = self.target_g - self.predictor.estimate_g()
         if len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
             return self._new_burst(t, tilt, error, self.calibrated)
+        if (not self.observations and len(self.bursts) == 1 and error > p.early_fraction * self.target_g
+                and self.target_g >= p.early_min_digits * self.scale.resolution_g
+                and self.reading_g >= p.early_fit_digits * self.scale.resolution_g
+                and t >= last.end + self.scale.delay_s + p.early_wait_s):
+            # the first burst's flow has (mostly) shown, late, before the scale has settled: what it shows
+            # had poured ``delay`` ago; fit the lip to that (the gain keeps its prior) and pour on
+            self.predictor.fit([(self.reading_stamp - self.scale.delay_s, self.reading_g)])
+            self.predictor.anchor(self.reading_g, self.reading_stamp)
+            self.calibrated = True
+            want = p.kp_early * error
+            burst = self._plan_burst(t, tilt, want)
+            self.bursts.append(burst)
+            self.phase = "burst"
+            return self._command(burst.velocity(t), tilt)
         measured = self.settled_reading(t)
         if measured is None:
             self.phase = "wait"
@@ -416,10 +444,23 @@ class ShapingPourController(PourController):
             self.predictor.anchor(self.reading_g, self.reading_stamp)
             self.calibrated = self.calibrated or measured > 1.5 * self.scale.resolution_g
         remaining = self.target_g - measured
-        if remaining <= min(p.tolerance_g, 0.3 * self.target_g):
+        if remaining <= done_tolerance(p.tolerance_g, self.target_g, self.scale):
             return self._returning(tilt, p.max_rate)
+        if len(self.observations) >= 2 and measured - self.observations[-2][1] < p.stall_digits * self.scale.resolution_g:
+            self.stalls += 1  # the last top-up poured nothing the scale could tell (a meniscus holds a small one)
+        else:
+            self.stalls = 0
         self.top_ups += 1
-        return self._new_burst(t, tilt, remaining, self.calibrated)
+        return self._new_burst(t, tilt, remaining * (1.0 + p.stall_growth * self.stalls), self.calibrated)
+
+
+def done_tolerance(tolerance_g: float, target_g: float, scale: ScaleProfile) -> float:
+    """How far below the target a settled reading may stop: ``tolerance_g``, tighter where the scale can tell.
+
+    A fine balance is held to a percent of the target (but never to less than a third of
+    its digit); a 1 g scale to the tolerance (its averaged readings tell no better).
+    """
+    return min(tolerance_g, 0.3 * target_g, max(DONE_FRACTION * target_g, DONE_DIGITS * scale.resolution_g))
 
 
 def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika",
@@ -431,6 +472,11 @@ def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika
         if model is None:
             raise ValueError("the shaping controller needs the source vessel's TiltVolumeModel")
         law = params.pop("law", "liquid")
+        if law == "granular":
+            from chembt.control.granular import GranularParams, GranularPourController
+
+            known = {k: v for k, v in params.items() if k in GranularParams.__dataclass_fields__}
+            return GranularPourController(target_g, scale, model, replace(GranularParams(), **known))
         return ShapingPourController(target_g, scale, model, replace(ShapingParams(), **params), law=law)
     if kind == "pd":
         approach = params.pop("approach_tilt", None)

@@ -30,6 +30,7 @@ SPOUT_DEPTH_M = 0.0015  # ... and depth below the rim
 WEIR_CD = 0.61  # facts.md: 0.60-0.62
 NOTHING_SEEN_MARGIN_RAD = 0.01
 GAIN_GRID = (0.45, 0.67, 1.0, 1.5, 2.2)  # flow gains tried against the prior
+GAIN_FIT_DIGITS = 4.0  # an observation tells the flow gain once it is this many scale digits
 
 
 def weir_ml_per_s(excess_ml: float, tilt: float, radius_m: float) -> float:
@@ -172,7 +173,10 @@ class FlowPredictor:
             self.offset_rad = min(self.offset_rad, self.model.onset_tilt() - peak - NOTHING_SEEN_MARGIN_RAD)
             self.fits += 1
             return
-        gains = [self.prior_gain] if len(observations) < 2 else [self.prior_gain * f for f in GAIN_GRID]
+        # the gain is only told by observations well above the last digit (a 1 g scale reading
+        # 1 g or 3 g says little about how fast 0.6 g or 3.1 g came)
+        telling = [o for o in observations[:-1] if o[1] >= GAIN_FIT_DIGITS * self.resolution_g]
+        gains = [self.prior_gain] if not telling else [self.prior_gain * f for f in GAIN_GRID]
         best = None
         for gain in gains:
             self.gain = gain
@@ -187,7 +191,8 @@ class FlowPredictor:
                     hi = self.offset_rad
             self.offset_rad = 0.5 * (lo + hi)
             predicted = self._simulate_history(times)
-            cost = sum((p - g) ** 2 for p, (_, g) in zip(predicted, observations))
+            cost = sum((p - g) ** 2 for p, (_, g) in zip(predicted, observations)
+                       if g >= GAIN_FIT_DIGITS * self.resolution_g)
             if best is None or cost < best[0]:
                 best = (cost, gain, self.offset_rad)
         _, self.gain, self.offset_rad = best
