@@ -48,6 +48,14 @@ class DelayedScalePour:
 
     def step(self, tilt_rate: float, dt: float) -> None:
         self.tilt = max(0.0, self.tilt + tilt_rate * dt)
+        self.outflow(dt)
+        self.t += dt
+        self.history.append((self.t, self.poured))
+        while self.history and self.history[0][0] < self.t - self.delay:
+            late = self.history.popleft()[1]
+            self.filtered += (late - self.filtered) * min(dt / self.tau, 1.0)
+
+    def outflow(self, dt: float) -> None:
         excess = self.volume - self.geometry.kept_ml(self.tilt)
         if excess > 0 and self.granular_rate is not None:
             dv = min(self.granular_rate * dt, excess)
@@ -60,11 +68,6 @@ class DelayedScalePour:
             dv = min(q * dt, excess)
             self.volume -= dv
             self.poured += dv * self.density
-        self.t += dt
-        self.history.append((self.t, self.poured))
-        while self.history and self.history[0][0] < self.t - self.delay:
-            late = self.history.popleft()[1]
-            self.filtered += (late - self.filtered) * min(dt / self.tau, 1.0)
 
     def read(self) -> float:
         noisy = self.filtered + self.rng.normal(0.0, self.noise)
@@ -184,3 +187,86 @@ def test_tilt_volume_model_is_monotonic_and_inverts():
     tilt = 0.3
     expected = math.pi * 0.035**2 * (0.095 - 0.035 * math.tan(tilt)) * 1e6
     assert full.kept_ml(tilt) == pytest.approx(expected, rel=2e-3)
+
+
+class LumpyBed(DelayedScalePour):
+    """A granular bed that avalanches, of this test's own: the lumps the granular mode must meter.
+
+    The surface sticks to the vessel until its slope to the horizontal passes ``static``; then
+    it turns back to ``static - drop`` and what now stands above the lip leaves at
+    ``rate_g_s``. Its geometry (a liquid's plane through the lip at the surface's angle) is
+    the controller's model, but the angle of repose differs from the one it was told.
+    """
+
+    def __init__(self, rng, static, drop, fill_g=90.0, radius=0.024, height=0.066, density=1.2, rate_g_s=40.0, **scale):
+        super().__init__(rng, fill_ml=fill_g / density, radius=radius, height=height, density=density, **scale)
+        self.static, self.drop, self.rate = static, drop, rate_g_s
+        self.surface = 0.0  # the bed surface's angle to the vessel's cross-section
+        self.avalanches = 0
+
+    def outflow(self, dt: float) -> None:
+        if self.tilt - self.surface > self.static:
+            self.surface = self.tilt - (self.static - self.drop)
+            self.avalanches += 1
+        excess = self.volume - self.geometry.kept_ml(self.surface)
+        if excess > 0:
+            dv = min(self.rate / self.density * dt, excess)
+            self.volume -= dv
+            self.poured += dv * self.density
+
+
+def granular_model(told_repose=math.radians(29.0), fill_g=90.0):
+    return TiltVolumeModel(0.024, 0.066, fill_g / 1.2, repose_rad=told_repose, density_g_per_ml=1.2)
+
+
+@pytest.mark.parametrize("drop_deg", [2.5, 4.0])
+@pytest.mark.parametrize("scale", ["ika", "balance"])
+def test_granular_mode_lands_within_half_a_lump(drop_deg, scale):
+    """It cannot pour less than a lump, so it must stop at the lump closest to the target, not past it."""
+    rng = np.random.default_rng(int(drop_deg * 10) + len(scale))
+    kw = {"delay": 3.0, "resolution": 1.0, "noise": 0.3, "tau": 0.4} if scale == "ika" else \
+         {"delay": 0.3, "resolution": 0.01, "noise": 0.003, "tau": 0.2}
+    for target, static_deg in ((12.0, 33.0), (40.0, 26.0)):  # the bed is 4 deg stiffer / 3 deg looser than told
+        bed = LumpyBed(rng, math.radians(static_deg), math.radians(drop_deg), **kw)
+        ctrl = make_controller("shaping", target, scale, granular_model(), law="granular")
+        poured, elapsed, cmd = run_pour(ctrl, bed)
+        assert cmd.done and cmd.phase == "done"
+        lump = bed.geometry.grams_per_rad(bed.surface) * bed.drop
+        assert abs(poured - target) <= 0.5 * lump + 1.5 * bed.resolution + 0.3, (target, poured, lump)
+        assert ctrl.reading_g == pytest.approx(poured, abs=1.0 if scale == "ika" else 0.05)  # it weighed what it poured
+        assert elapsed < 60.0
+
+
+def test_granular_mode_learns_the_lump_size_and_pulses_below_the_smallest():
+    rng = np.random.default_rng(5)
+    drop = math.radians(4.0)
+    bed = LumpyBed(rng, math.radians(30.0), drop, delay=0.3, resolution=0.01, noise=0.003, tau=0.2)
+    ctrl = make_controller("shaping", 45.0, "balance", granular_model(), law="granular")
+    run_pour(ctrl, bed)
+    assert ctrl.lumps, "no whole lump was weighed"
+    assert ctrl.drop() == pytest.approx(drop, rel=0.3)
+    # before a lump told it where the next avalanche lies, no pulse advanced by more than the smallest drop
+    for k, (kind, burst) in enumerate(zip(ctrl.kinds, ctrl.bursts)):
+        if kind == "pulse" and k > 0 and not (ctrl.kinds[k - 1] == "pulse" and ctrl.drop_rad is not None):
+            assert burst.amplitude <= ctrl.params.drop_min_rad + 1e-6
+
+
+def test_granular_mode_pours_a_target_smaller_than_a_lump_and_reports_it():
+    """2 g from a bed whose lumps are 5 g: it never stops before the scale showed flow (a 0 g pour is no pour)."""
+    rng = np.random.default_rng(9)
+    bed = LumpyBed(rng, math.radians(31.0), math.radians(3.5), delay=3.0, resolution=1.0, noise=0.3, tau=0.4)
+    ctrl = make_controller("shaping", 2.0, "ika", granular_model(), law="granular")
+    poured, _, cmd = run_pour(ctrl, bed)
+    assert cmd.done and poured > 1.0 and cmd.reading_g >= 1.0
+
+
+def test_pd_runs_through_lumps_the_granular_mode_meters():
+    rng = np.random.default_rng(2)
+    target = 20.0
+    static, drop = math.radians(31.0), math.radians(3.0)
+    model = granular_model()
+    pd = make_controller("pd", target, "ika", model)
+    pd_poured, _, _ = run_pour(pd, LumpyBed(rng, static, drop))
+    sh_poured, _, _ = run_pour(make_controller("shaping", target, "ika", model, law="granular"), LumpyBed(rng, static, drop))
+    assert pd_poured - target > 5.0  # it tilts on for the 3 s the scale is late
+    assert abs(sh_poured - target) < pd_poured - target

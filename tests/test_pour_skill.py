@@ -71,17 +71,39 @@ def test_pour_arguments_and_context_errors_name_the_skill_and_parameter():
         skill.initialise()
 
 
-@pytest.mark.slow
-def test_a_pour_the_controller_gives_up_on_fails_naming_what_was_read():
-    """2 g of alum on the 1 g scale: no reading moves before the bursts run out; the pour fails, it does not pass with 0 g."""
+def test_a_pour_that_runs_out_of_time_fails_naming_what_was_read():
+    """2 g of alum with 3 s to do it: the 1 g scale, 3 s late, has shown nothing; the pour fails, it does not pass with 0 g."""
     clear_blackboard()
     with SimBackend(LAB, seed=0) as b:
         direction = hold_over(b, "alum_beaker", "dish")
         b.devices["hotplate"].tare()
         b.step(4.0)
-        skill = Pour("pour", {"vessel": "alum_beaker", "target": "dish", "target_g": 2.0, "pour_direction": direction},
-                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        skill = Pour("pour", {"vessel": "alum_beaker", "target": "dish", "target_g": 2.0, "pour_direction": direction,
+                              "time_limit_s": 3.0}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
         status = tick(b, skill)
         read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
     assert read < 2.0 - 0.3 and status == py_trees.common.Status.FAILURE
-    assert "stopped at 0.00 of 2.00 g" in skill.feedback_message and "alum from alum_beaker" in skill.feedback_message
+    assert "gave up after 3 s at 0.00 g" in skill.feedback_message
+
+
+def test_salt_pours_in_lumps_and_stops_at_the_one_nearest_the_target():
+    """Salt avalanches out in lumps of several grams: the skill lands within about half a lump and reports what it weighed."""
+    clear_blackboard()
+    target = 15.0
+    with SimBackend(LAB, seed=1) as b:
+        direction = hold_over(b, "nacl_beaker", "dish")
+        b.devices["hotplate"].tare()
+        b.step(4.0)
+        before = b.truth.contents("dish")["mass_g"]
+        skill = Pour("pour", {"vessel": "nacl_beaker", "target": "dish", "target_g": target, "pour_direction": direction},
+                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        assert tick(b, skill) == py_trees.common.Status.SUCCESS
+        b.step(3.0)
+        poured = b.truth.contents("dish")["mass_g"] - before
+        avalanches = b.truth.avalanches("nacl_beaker")
+    ctrl = skill.controller
+    assert ctrl.params.__class__.__name__ == "GranularParams" and ctrl.kinds.count("pulse") >= 1
+    assert avalanches >= 2  # it flowed in avalanches, not as a stream
+    assert abs(poured - target) <= 0.5 * ctrl.lump_g() + 1.5, (poured, ctrl.lump_g())
+    read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
+    assert read == pytest.approx(poured, abs=1.5)  # the 1 g scale's reading is what the procedure goes on with

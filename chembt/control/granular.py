@@ -51,8 +51,8 @@ class GranularParams:
     drop_min_rad: float = math.radians(2.0)
     drop_max_rad: float = math.radians(5.0)
     pulse_rad: float = 0.03  # a pulse's advance while the lattice of avalanches is unknown (< the smallest drop)
-    bulk_lumps: float = 1.2  # a bulk burst leaves this many lumps to the pulses
-    bulk_above_lumps: float = 2.5  # bulk bursts only while the error is above this many lumps
+    bulk_lumps: float = 1.0  # a bulk burst leaves this many lumps to the pulses
+    bulk_above_lumps: float = 1.8  # bulk bursts only while the error is above this many lumps
     lobe_s: float = 0.35  # forward lobe of a pulse (the shaping function's raised cosine)
     max_rate: float = 1.5  # rad/s
     max_accel: float = 8.0  # rad/s^2, for the approach
@@ -62,6 +62,8 @@ class GranularParams:
     average_s: float = 0.6  # average the settled readings this long
     landing_s: float = 0.6  # the last lump is still falling and draining this long after the wrist stops
     quiet_s: float = 0.3  # ... and a burst that released nothing is known as such this long after it would show
+    steady_s: float = 0.8  # settled early once the readings have stood within ``steady_digits`` for this long
+    steady_digits: float = 1.0
     quiet_band: float = 1.0  # "nothing": every reading within this many digits (+ quiet_g) of the last settled one
     quiet_g: float = 0.05
     lump_min_share: float = 0.5  # a weighed release below this share of the smallest possible lump is no avalanche
@@ -133,6 +135,12 @@ class GranularPourController(PourController):
             later = [v - self.tare_g for s, v in self.raw_readings if s > end]
             if later and all(abs(v - self.weighed_g) <= p.quiet_band * self.scale.resolution_g + p.quiet_g for v in later):
                 return self.weighed_g
+        if t >= quiet_since + p.steady_s:
+            # a lump lands at once: the reading has settled when it has stood still for ``steady_s``
+            recent = [v - self.tare_g for s, v in self.raw_readings if s >= t - p.steady_s]
+            if len(recent) >= 3 and max(recent) - min(recent) <= p.steady_digits * self.scale.resolution_g + p.quiet_g:
+                tail = recent[len(recent) // 2:]
+                return sum(tail) / len(tail)
         since = quiet_since + self.scale.settle_s
         values = [v - self.tare_g for s, v in self.raw_readings if s >= since]
         if not values or t - since < p.average_s:
