@@ -32,6 +32,7 @@ from chembt.chemistry import solubility_g_per_100g, substance
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
 from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct
+from chembt.procedures.weighing import solid_by_difference
 from skills.weigh import read_stable
 
 FRAME_PERIOD_S = 0.2
@@ -93,8 +94,8 @@ class ObserveTurbidity(Skill):
         },
         requires=("camera",),
         reads=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/weights", "/pours/total",
-               "/pours/last", "/turbidity/history"),
-        writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment",
+               "/pours/last", "/turbidity/history", "/procedure/solute_source"),
+        writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment", "/procedure/solute_source",
                 "/procedure/weights", "/turbidity/history", "/results/turbidity", "/results/solubility_g_per_100g",
                 "/results/temperature_c", "/results/solubility", "/results/literature_g_per_100g", "/results/error_pct",
                 "/results/recrystallisation", "/results/dissolved"),
@@ -228,8 +229,10 @@ class ObserveTurbidity(Skill):
         proc = self.read("/procedure/solubility")
         temperature = self._temperature()
         if proc is None:
-            solute, solute_g = self._solute()
+            solute, solute_g, source = self._solute_measured()
             proc = start_solubility(solute, solute_g, temperature, self.args["threshold"], self.args["prior"])
+            self.write("/procedure/solute_source", source)
+            self.event("solute", solute=solute, solute_g=solute_g, **source)
         dissolved = proc.observe(water, self.turbidity, temperature)
         self.write("/procedure/solubility", proc)
         self._history()
@@ -237,7 +240,7 @@ class ObserveTurbidity(Skill):
                    temperature_c=temperature, dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
         self.result("turbidity", round(self.turbidity, 3))
         if dissolved:
-            result = with_literature(proc.result())
+            result = with_literature(proc.result()) | (self.read("/procedure/solute_source") or {})
             self.write("/procedure/next_increment", None)
             self.result("solubility_g_per_100g", result["solubility_g_per_100g"])
             for key in ("literature_g_per_100g", "error_pct"):
@@ -305,9 +308,14 @@ class ObserveTurbidity(Skill):
         return float(sum(g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"))
 
     def _solute(self) -> tuple[str, float]:
+        return self._solute_measured()[:2]
+
+    def _solute_measured(self) -> tuple[str, float, dict]:
+        """The solute, its mass (g) and where that mass came from, most precise first: the
+        ``solute_g`` argument, the stock weighed by difference on the balance (0.01 g),
+        the pours' own readings on the scale under the dish (the IKA's 1 g), the layout."""
         lab = self.context.lab
         name = self.args["solute"]
-        mass = self.args["solute_g"]
         totals = self.read("/pours/total") or {}
         solids = {r: g for (t, r), g in totals.items() if t == self.args["vessel"] and r != "water"}
         if name is None and solids:
@@ -319,13 +327,21 @@ class ObserveTurbidity(Skill):
         if name is None:
             raise DeviceError(f"observe_turbidity: which solute is in {self.args['vessel']}? (none poured, none in the layout)")
         name = substance(name).name
-        if mass is None:  # poured under the XDL's reagent name ("potassium alum"), looked up by the substance's ("alum")
-            mass = {substance(r).name: g for r, g in solids.items()}.get(name)
-        if mass is None and lab is not None:
-            mass = {substance(k).name: v for k, v in lab.vessels[self.args["vessel"]].contents.solids.items()}.get(name)
-        if not mass:
-            raise DeviceError(f"observe_turbidity: how much {name} is in {self.args['vessel']}? (give solute_g)")
-        return name, float(mass)
+        # poured under the XDL's reagent name ("potassium alum"), looked up by the substance's ("alum")
+        poured = {substance(r).name: g for r, g in solids.items()}.get(name)
+        weighed = {substance(r).name: w for r, w in solid_by_difference(self.read("/procedure/weights") or {}).items()}.get(name)
+        if self.args["solute_g"] is not None:
+            return name, float(self.args["solute_g"]), {"solute_source": "the solute_g argument"}
+        if weighed is not None and weighed.mass_g > 0:
+            return name, weighed.mass_g, {"solute_source": "balance, by difference (0.01 g)", "solute_before_g": weighed.before_g,
+                                          "solute_after_g": weighed.after_g,
+                                          "solute_pour_reading_g": None if poured is None else round(poured, 3)}
+        if poured:
+            return name, float(poured), {"solute_source": "pour reading (the scale under the dish)"}
+        layout = {substance(k).name: v for k, v in lab.vessels[self.args["vessel"]].contents.solids.items()}.get(name) if lab else None
+        if layout:
+            return name, float(layout), {"solute_source": "lab layout"}
+        raise DeviceError(f"observe_turbidity: how much {name} is in {self.args['vessel']}? (give solute_g)")
 
     def _temperature(self) -> float | None:
         try:

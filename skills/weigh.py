@@ -1,9 +1,11 @@
 """weigh: read a stable value from the balance and keep it on the blackboard.
 
-The solubility procedure weighs the water it adds by difference: the water beaker stands
-on the precision balance between pours, so what it lost is what went into the dish (to
-0.01 g, where the hotplate's own scale resolves 1 g). This skill takes one such reading
-(``/procedure/weights/<key>``); observe_turbidity takes the later ones itself.
+The solubility procedure weighs by difference on the precision balance (to 0.01 g, where
+the hotplate's own scale resolves 1 g): the solid's beaker is set on the balance and
+read before its pour and after it (the planner names the readings with
+:func:`chembt.procedures.weighing.solid_weight_key`), and the water beaker stands on it
+between pours, so what each lost is what went into the dish. This skill takes one such
+reading (``/procedure/weights/<key>``); observe_turbidity takes the water's later ones itself.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ class Weigh(Skill):
         parameters={
             "device": Param("device", "the balance (default: the lab's balance)", default=None),
             "key": Param("text", "name of the weight on the blackboard", default="start"),
+            "vessel": Param("vessel", "the vessel read on the balance (for the record)", default=None),
             "settle": Param("time", "longest wait for a stable reading", default=10.0, minimum=0.2),
         },
         requires=("balance",),
@@ -47,7 +50,8 @@ class Weigh(Skill):
         weights = dict(self.read("/procedure/weights") or {})
         weights[self.args["key"]] = reading.value
         self.write("/procedure/weights", weights)
-        self.event("weight", device=self.device.device_id, key=self.args["key"], value=reading.value, unit=reading.unit)
+        self.event("weight", device=self.device.device_id, key=self.args["key"], vessel=self.args["vessel"],
+                   value=reading.value, unit=reading.unit)
         self.feedback_message = f"{self.args['key']}: {reading.value:.2f} {reading.unit}"
         return Status.SUCCESS
 

@@ -49,9 +49,14 @@ def test_solubility_on_the_paper_bench():
     experiment = parse_file(tree_file("solubility_nacl.xdl"))
     lab = load_lab(tree_file("labs/paper_lab.yaml"))
     plan = plan_experiment(experiment, lab, "panda8", seed=0, time_budget=180)
-    first = plan.goals[0]
-    assert [a.name for a in first.items] == ["move", "pick", "move", "tare", "pour", "move", "place"]
-    pour = first.items[4]
+    before, first, after = plan.goals[:3]  # the salt's beaker is weighed on the balance before and after its pour
+    assert [a.name for a in before.items] == ["move", "pick", "move", "place", "weigh"]
+    assert [a.name for a in first.items] == ["pick", "move", "tare", "pour", "move", "place"]
+    assert [a.name for a in after.items] == ["weigh"]
+    spot = before.items[3].args["pose"]
+    assert first.items[0].args["pose"] == spot == first.items[-1].args["pose"]  # picked from and put back on its spot
+    assert plan.stats["solute_weighing"]["sodium chloride"]["by"] == "difference on the balance"
+    pour = first.items[3]
     assert pour.args["vessel"] == "nacl_beaker" and pour.args["target"] == "dish" and pour.args["target_g"] == 5.0
     carried = [a for a in first.items if a.name == "move" and a.args["holding"]]
     assert carried and all(a.args["constrained"] and a.trajectory.meta["constrained"] for a in carried)

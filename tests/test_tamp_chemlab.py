@@ -121,3 +121,28 @@ def test_the_jar_blocks_the_salt_on_the_cluttered_bench():
     assert isinstance(verdict, StreamFailure) and "hits ethanol_jar" in verdict.reason
     far = chemlab.Pose("ethanol_jar", chemlab._frame((0.3, 0.4, 0.0), 0.0))
     assert list(cs.test_cfree_traj(path, "ethanol_jar", far)) == [()]
+
+
+def test_spots_on_the_balance_leave_the_beaker_and_the_water_graspable(bench):
+    cs, lab, _, scene = bench
+    balance = lab.devices["balance"]
+    (pose,) = samples(cs.sample_placement("nacl_beaker", "balance"), 1)[0]
+    r = lab.vessels["nacl_beaker"].radius_m
+    local = np.linalg.inv(balance.pose) @ np.r_[pose.T[:2, 3], 0.0, 1.0]
+    assert abs(local[0]) + r <= balance.size_m[0] / 2 and abs(local[1]) + r <= balance.size_m[1] / 2  # all of it on the top
+    assert pose.T[2, 3] == pytest.approx(balance.top_height_m)
+    water = scene.poses["water_beaker"]
+    gap = np.hypot(*(pose.T[:2, 3] - water[:2, 3])) - r - lab.vessels["water_beaker"].radius_m
+    assert gap >= chemlab.DEVICE_CLEARANCE_M
+    assert cs._graspable_at("nacl_beaker", pose) and cs._still_graspable("water_beaker", "nacl_beaker", pose)
+    assert np.allclose(scene.poses["nacl_beaker"], lab.vessels["nacl_beaker"].pose)  # the scene is left as it was
+
+
+def test_a_balance_with_no_room_says_so():
+    import dataclasses
+
+    cs, lab, _, _ = streams_for("paper_lab")
+    lab.devices["balance"] = dataclasses.replace(lab.devices["balance"], size_m=(0.12, 0.12, 0.08))
+    items = list(cs.sample_placement("nacl_beaker", "balance"))
+    assert items and all(isinstance(i, StreamFailure) for i in items)
+    assert "no room on the top of balance for nacl_beaker" in items[-1].reason

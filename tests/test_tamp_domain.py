@@ -58,6 +58,7 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
     return {
         "sample-grasp": lambda v: iter([(Token("grasp", vessel=v),)]),
         "sample-placement": placement,
+        "sample-placement-on": placement,
         "inverse-kinematics": kin,
         "sample-pour": one("conf"),
         "sample-view": one("conf"),
@@ -68,7 +69,7 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
     }
 
 
-def bench(samplers, blocker=False):
+def bench(samplers, blocker=False, balance=False):
     domain = load_domain(domain_file("chemlab/domain.pddl"))
     streams = load_streams(domain_file("chemlab/streams.pddl"), samplers)
     objects = {"dish": "dish", "salt": "salt", "hotplate": "hotplate", "table": "table", "r_salt": "salt",
@@ -80,6 +81,9 @@ def bench(samplers, blocker=False):
     if blocker:
         objects["jar"], objects["p_jar"] = "jar", Token("pose", start=True)
         vessels["jar"] = ("p_jar", "table", True)
+    if balance:
+        objects["balance"] = "balance"
+        facts |= {Atom("device", ("balance",)), Atom("scale", ("balance",)), Atom("balance", ("balance",))}
     for v, (p, support, movable) in vessels.items():
         facts |= {Atom("vessel", (v,)), Atom("pose", (v, p)), Atom("atpose", (v, p)), Atom("supported", (v, p, support))}
         if movable:
@@ -135,3 +139,34 @@ def test_stir_needs_no_arm():
     solution = planner.solve(facts, Atom("stirred", ("dish",)))
     assert solution.plan == [("stir", ("dish", "p_dish", "hotplate"))]
     assert "stream_calls" not in solution.stats
+
+
+WEIGH_GOAL = And((Atom("weighed", ("salt",)), Atom("handempty")))
+
+
+def test_weighing_sets_the_stock_on_the_balance_and_reads_it_hand_empty():
+    domain, streams, objects, facts = bench(symbolic_samplers(), balance=True)
+    planner = FocusedPlanner(domain, streams, objects)
+    focus = {Atom("active", ("salt",)), Atom("puton", ("salt", "balance"))}
+    solution = planner.solve(facts | focus, WEIGH_GOAL)
+    names = [n for n, _ in solution.plan]
+    assert names[-3:] == ["move", "place", "weigh"] and "pick" in names
+    spot = next(args[1] for n, args in solution.plan if n == "place")
+    assert Atom("supported", ("salt", spot, "balance")) in planner.evaluated
+    assert solution.plan[-1] == ("weigh", ("balance", "salt", spot))
+    # read again where it stands: one action, no stream
+    again = planner.solve(solution.final_state - {Atom("weighed", ("salt",))}, WEIGH_GOAL)
+    assert again.plan == [("weigh", ("balance", "salt", spot))]
+
+
+def test_weighing_needs_a_balance_and_the_focus_to_put_the_stock_on_it():
+    domain, streams, objects, facts = bench(symbolic_samplers(), balance=True)
+    planner = FocusedPlanner(domain, streams, objects)
+    planner.options.time_budget_s = 10
+    with pytest.raises(NoPlanError):  # the table is no balance, and nothing allows a spot on the balance
+        planner.solve(facts | {Atom("active", ("salt",))}, WEIGH_GOAL)
+    domain, streams, objects, facts = bench(symbolic_samplers())
+    planner = FocusedPlanner(domain, streams, objects)
+    planner.options.time_budget_s = 10
+    with pytest.raises(NoPlanError):  # a scale under the dish is not a balance to weigh the stock on
+        planner.solve(facts | {Atom("active", ("salt",)), Atom("puton", ("salt", "hotplate"))}, WEIGH_GOAL)

@@ -24,9 +24,16 @@ def goals_of(experiment, lab):
 
 def test_solubility_is_a_pour_then_a_loop(lab):
     goals = goals_of(parse_file(tree_file("solubility_nacl.xdl")), lab)
-    assert [type(g) for g in goals] == [StepGoal, LoopGoal]
-    solid, loop = goals
+    assert [type(g) for g in goals] == [StepGoal, StepGoal, StepGoal, LoopGoal]
+    before, solid, after, loop = goals
     assert solid.atoms == [Atom("added", ("r_sodium_chloride", "dish")), Atom("handempty")]
+    # the solid's stock is weighed on the balance before and after its pour
+    assert [g.action for g in (before, after)] == ["weigh", "weigh"]
+    assert before.atoms == after.atoms == [Atom("weighed", ("nacl_beaker",)), Atom("handempty")]
+    assert before.params == {"key": "solid:sodium chloride:before"} and after.params == {"key": "solid:sodium chloride:after"}
+    assert Atom("puton", ("nacl_beaker", "balance")) in before.focus and not after.focus  # read where the pour left it
+    assert before.weighing is solid.weighing is after.weighing
+    assert solid.weighing.balance == "balance" and solid.weighing.stock == "nacl_beaker"
     assert solid.params == {"reagent": "sodium chloride", "target_g": 5.0}
     assert Atom("pourable", ("nacl_beaker", "dish")) in solid.focus
     water, stir = loop.body
@@ -43,17 +50,19 @@ def test_solubility_is_a_pour_then_a_loop(lab):
 def test_recrystallisation_heats_stops_and_waits(lab):
     goals = goals_of(parse_file(tree_file("recrystallization_alum.xdl")), lab)
     kinds = [g.action if isinstance(g, StepGoal) else "loop" for g in goals]
-    assert kinds == ["pour", "heat", "pour", "loop", "heat", "heat", "loop"]
+    # the water is poured by the dish's scale; the alum (AddSolid) weighed by difference around its pour
+    assert kinds == ["pour", "heat", "weigh", "pour", "weigh", "loop", "heat", "heat", "loop"]
+    assert goals[0].weighing is None and goals[3].weighing.reagent == "potassium alum"
     assert goals[1].params["temperature_c"] == 60.0 and goals[1].params["active"] is True
-    assert goals[4].params == {"off": True}
-    assert goals[5].params["active"] is False and goals[5].params["temperature_c"] == 30.0
-    assert goals[6].body[0].action == "wait" and goals[6].body[0].params["duration_s"] == 120.0
+    assert goals[6].params == {"off": True}
+    assert goals[7].params["active"] is False and goals[7].params["temperature_c"] == 30.0
+    assert goals[8].body[0].action == "wait" and goals[8].body[0].params["duration_s"] == 120.0
 
 
 def test_recrystallisation_loops_observe_hot_then_cooling(lab):
     """The phase and the stop condition of each observation follow the heat steps around it."""
     goals = goals_of(parse_file(tree_file("recrystallization_alum.xdl")), lab)
-    dissolve, crystals = goals[3].until.params, goals[6].until.params
+    dissolve, crystals = goals[5].until.params, goals[8].until.params
     assert (dissolve["procedure"], dissolve["phase"], dissolve["until"]) == ("recrystallisation", "hot", "dissolved")
     assert (crystals["procedure"], crystals["phase"], crystals["until"]) == ("recrystallisation", "cooling", "crystals")
 
@@ -97,3 +106,23 @@ def test_names_are_pddl_names():
     assert names.name("vessel", "2nd Beaker") == "v_2nd_beaker"
     assert names.name("vessel", "2nd-beaker") == "v_2nd_beaker_2"
     assert names.ident("v_2nd_beaker_2") == "2nd-beaker"
+
+
+def test_a_lab_without_a_balance_weighs_the_solid_by_its_pour(lab):
+    import copy
+
+    bare = copy.copy(lab)
+    bare.devices = {k: d for k, d in lab.devices.items() if "balance" not in d.roles}
+    goals = goals_of(parse_file(tree_file("solubility_nacl.xdl")), bare)
+    assert [type(g) for g in goals] == [StepGoal, LoopGoal] and goals[0].action == "pour"
+    weighing = goals[0].weighing
+    assert weighing.balance is None and "has no balance" in weighing.why
+    assert weighing.summary(Names())["by"].startswith("pour reading")
+
+
+def test_a_solid_added_inside_a_loop_is_not_weighed_by_difference(lab):
+    xdl = """<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>
+    <Reagents><Reagent name="sodium chloride" solid="true"/><Reagent name="water"/></Reagents><Procedure>
+    <Repeat repeats="2"><AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/></Repeat></Procedure></Synthesis>"""
+    goals = goals_of(parse_string(xdl, source="loop.xdl"), lab)
+    assert [g.action for g in goals] == ["pour", "pour"]

@@ -38,13 +38,17 @@ YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
 PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
 PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
 PLACEMENT_STEP_M = 0.03
+DEVICE_PLACEMENT_STEP_M = 0.02  # a device's top is small: a finer grid
+DEVICE_EDGE_M = 0.005  # a vessel set on a device's top stands this far inside its edge
+DEVICE_CLEARANCE_M = 0.025  # gap kept to vessels on the same top (the hand's clearance is checked by IK)
+DEVICE_ROOMY_M = 0.05  # a gap this wide to every other vessel makes a spot on a device's top roomy
 STREAM_COSTS = {
-    "sample-grasp": 0.1, "sample-placement": 0.1, "test-cfree-pose": 0.05, "sample-view": 0.5,
+    "sample-grasp": 0.1, "sample-placement": 0.1, "sample-placement-on": 0.1, "test-cfree-pose": 0.05, "sample-view": 0.5,
     "inverse-kinematics": 0.5, "sample-pour": 0.5, "test-cfree-traj": 0.2,
     "plan-free-motion": 5.0, "plan-holding-motion": 6.0,
 }
 PREFIXES = {
-    "sample-grasp": "g", "sample-placement": "p", "inverse-kinematics": "q", "sample-pour": "q",
+    "sample-grasp": "g", "sample-placement": "p", "sample-placement-on": "p", "inverse-kinematics": "q", "sample-pour": "q",
     "sample-view": "q", "plan-free-motion": "t", "plan-holding-motion": "t",
 }
 
@@ -237,6 +241,7 @@ class ChemlabStreams:
         return {
             "sample-grasp": self.sample_grasp,
             "sample-placement": self.sample_placement,
+            "sample-placement-on": self.sample_placement,
             "inverse-kinematics": self.inverse_kinematics,
             "sample-pour": self.sample_pour,
             "sample-view": self.sample_view,
@@ -272,7 +277,11 @@ class ChemlabStreams:
 
     def sample_placement(self, vessel_id: str, surface: str):
         """Free spots on the table within reach, clear of devices and of vessels where they stand
-        now, from which the vessel can be picked up again; spots on a 3 cm grid, in random order."""
+        now, from which the vessel can be picked up again; spots on a 3 cm grid, in random order.
+        ``surface`` a device id: spots on that device's top (see :meth:`_device_placements`)."""
+        if surface in self.lab.devices:
+            yield from self._device_placements(vessel_id, self.lab.devices[surface])
+            return
         vessel = self.lab.vessels[vessel_id]
         (x0, x1), (y0, y1) = PLACEMENT_AREA
         table = self.lab.table
@@ -296,6 +305,68 @@ class ChemlabStreams:
             elif tried % 4 == 0:
                 yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
         yield StreamFailure(f"no free spot on the {surface} for {vessel_id} ({tried} tried)")
+
+    def _device_placements(self, vessel_id: str, device):
+        """Spots on ``device``'s top (a beaker set on the balance to be weighed), roomy and near first.
+
+        The whole footprint stands on the top, clear of the vessels already there; the
+        vessel can be picked up from the spot, and every movable vessel on the same top can
+        still be picked up with it standing there (IK and collision checks, not the table's
+        corridor rule: a balance's top is too small for that rule to leave any room).
+        """
+        vessel = self.lab.vessels[vessel_id]
+        r = vessel.radius_m
+        hx, hy = device.size_m[0] / 2 - r - DEVICE_EDGE_M, device.size_m[1] / 2 - r - DEVICE_EDGE_M
+        if hx < 0 or hy < 0:
+            yield StreamFailure(f"{vessel_id} (radius {r * 1000:.0f} mm) does not fit on the top of {device.id}")
+            return
+        top = device.top_height_m
+        others = [(o, T) for o, T in self.scene.poses.items() if o != vessel_id]
+        sharing = {o for o, T in others if self._stands_on(device, T)}
+        spots = []
+        for lx in np.arange(-hx, hx + 1e-9, DEVICE_PLACEMENT_STEP_M):
+            for ly in np.arange(-hy, hy + 1e-9, DEVICE_PLACEMENT_STEP_M):
+                x, y = (device.pose @ np.array([lx, ly, 0.0, 1.0]))[:2]
+                if not PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]:
+                    continue
+                room = min((math.hypot(x - T[0, 3], y - T[1, 3]) - r - self.lab.vessels[o].radius_m for o, T in others),
+                           default=1.0)
+                if room < DEVICE_CLEARANCE_M:
+                    continue
+                if any(self._in_the_way(x, y, r + 0.02, T[:3, 3], self.lab.vessels[o].radius_m, o in self.movable, o in self.keep_clear)
+                       for o, T in others if o not in sharing):
+                    continue
+                spots.append((room, float(x), float(y)))
+        # roomy spots first, the nearest to where the vessel stands first among them (a short
+        # carry); then the rest, roomiest first
+        here = self.scene.poses[vessel_id][:2, 3]
+        spots.sort(key=lambda s: (s[0] < DEVICE_ROOMY_M, math.hypot(s[1] - here[0], s[2] - here[1]) if s[0] >= DEVICE_ROOMY_M else -s[0]))
+        tried = 0
+        for _, x, y in spots:
+            pose = Pose(vessel_id, _frame((x, y, top), 0.0))
+            tried += 1
+            if self._graspable_at(vessel_id, pose) and all(self._still_graspable(o, vessel_id, pose) for o in sorted(sharing & self.movable)):
+                yield (pose,)
+            elif tried % 4 == 0:
+                yield StreamFailure(f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
+                                    f"({tried} tried)")
+        yield StreamFailure(f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {tried} tried)")
+
+    @staticmethod
+    def _stands_on(device, T: np.ndarray) -> bool:
+        local = np.linalg.inv(device.pose) @ np.array([T[0, 3], T[1, 3], 0.0, 1.0])
+        return (abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2
+                and abs(T[2, 3] - device.top_height_m) < 0.01)
+
+    def _still_graspable(self, other_id: str, vessel_id: str, pose: Pose) -> bool:
+        """Whether ``other_id`` can still be picked up where it stands with ``vessel_id`` set down at ``pose``."""
+        world = self.scene_world
+        vessel = self.lab.vessels[vessel_id]
+        _put(world, vessel, pose.T)
+        try:
+            return self._graspable_at(other_id, Pose(other_id, self.scene.poses[other_id]))
+        finally:
+            _put(world, vessel, self.scene.poses[vessel_id])
 
     def _graspable_at(self, vessel_id: str, pose: Pose) -> bool:
         """Some side grasp reaches the vessel there without meeting another vessel: a spot

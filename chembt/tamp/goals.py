@@ -12,6 +12,9 @@ Step -> goal:
 XDL step               goal facts                                 parameters (action)
 =====================  =========================================  ==========================
 AddSolid, Add          (added R V) (handempty)                    target_g, target_ml (pour)
+AddSolid, with a       (weighed S) (handempty), then the pour     key (weigh), before and
+balance in the lab     with S back on its balance spot, then      after the pour
+                       (weighed S) again
 Stir                   (stirred V)                                speed_rpm, duration_s (stir)
 StartStir / StopStir   (stirred V)                                continuous / stop (stir)
 HeatChillToTemp,       (heated V)                                 temperature_c, active,
@@ -23,6 +26,12 @@ Monitor                (observed V)                               quantity, thre
 Repeat count=N         the body's goals, N times
 Repeat + Monitor       LoopGoal(body goals, until: observed)      max_iterations
 =====================  =========================================  ==========================
+
+A solid is weighed by difference, as a chemist does: its stock S is set on the precision
+balance and read, poured from, set back on the same spot and read again; what it lost is
+the solute (0.01 g, where the hotplate's scale under the dish resolves 1 g). The three
+goals share one :class:`Weighing`; where the lab has no balance (or, the planner finds,
+no room on it) the pour alone remains and the mass is the pour's own reading.
 """
 
 from __future__ import annotations
@@ -30,17 +39,34 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from chembt.errors import Diagnostic, InputError, Location
+from chembt.procedures.weighing import solid_weight_key
 from chembt.tamp.pddl import Atom
 from chembt.xdl import steps as S
 
-EVENT_PREDICATES = ("added", "stirred", "heated", "observed", "waited")
+EVENT_PREDICATES = ("added", "stirred", "heated", "observed", "weighed", "waited")
 """Facts that say a step happened; cleared before each goal so that a step can recur."""
 
-FOCUS_PREDICATES = ("active", "pourable", "observable")
+FOCUS_PREDICATES = ("active", "pourable", "observable", "puton")
 """Facts that say what one goal may handle (the stock to pour from, the dish to look at);
 they keep each goal's optimistic problem small and are replaced for every goal."""
 
 DEFAULT_DENSITY_G_PER_ML = {"water": 0.998}
+
+
+@dataclass
+class Weighing:
+    """How one AddSolid's mass is measured: by difference on ``balance``, or (``balance`` None) by the pour's scale."""
+
+    reagent: str  # the XDL reagent poured
+    stock: str  # PDDL name of the vessel it is poured from
+    balance: str | None  # PDDL name of the balance; None: no weighing by difference
+    why: str = ""  # when not by difference: why
+
+    def summary(self, names: "Names") -> dict:
+        """What the plan's stats say about it."""
+        if self.balance is None:
+            return {"by": "pour reading (the scale under the target)", "why": self.why}
+        return {"by": "difference on the balance", "stock": names.ident(self.stock), "balance": names.ident(self.balance)}
 
 
 @dataclass
@@ -52,6 +78,7 @@ class StepGoal:
     params: dict = field(default_factory=dict)
     line: int | None = None
     focus: list[Atom] = field(default_factory=list)  # what the goal may handle (see FOCUS_PREDICATES)
+    weighing: Weighing | None = None  # an AddSolid's weighing by difference (its weigh goals and its pour)
 
 
 @dataclass
@@ -132,7 +159,34 @@ class _Builder:
         if isinstance(step, S.Repeat):
             return self.repeat(step, index)
         goal = self.simple(step, index)
+        if goal is not None and isinstance(step, S.AddSolid):
+            return self.weighed(goal)
         return [goal] if goal is not None else []
+
+    def weighed(self, pour: StepGoal) -> list[StepGoal]:
+        """The pour of a solid between two readings of its stock on the balance (see the module's docstring).
+
+        Only for steps of their own: in a loop's body the stock would have to be back on
+        the table each round, so there the pour's own reading is the mass.
+        """
+        reagent = pour.params["reagent"]
+        stock = next(a.args[0] for a in pour.focus if a.predicate == "active")
+        balances = [did for did, d in self.binding.lab.devices.items() if "balance" in d.roles]
+        if not balances:
+            pour.weighing = Weighing(reagent, stock, None, f"lab {self.binding.lab.name} has no balance")
+            return [pour]
+        balance = self.names.name("device", balances[0])
+        weighing = pour.weighing = Weighing(reagent, stock, balance)
+        lab_stock = self.names.ident(stock)
+
+        def weigh(when: str) -> StepGoal:
+            # before: the stock may be carried onto the balance; after: it is read where the pour left it
+            focus = [Atom("active", (stock,)), Atom("puton", (stock, balance))] if when == "before" else []
+            return StepGoal(pour.step, f"weigh {lab_stock} on {balances[0]} {when} pouring {reagent}",
+                            [Atom("weighed", (stock,)), Atom("handempty")], "weigh",
+                            {"key": solid_weight_key(reagent, when)}, pour.line, focus, weighing)
+
+        return [weigh("before"), pour, weigh("after")]
 
     def simple(self, step, index: int) -> StepGoal | None:
         text = step.describe()

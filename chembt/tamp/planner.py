@@ -26,9 +26,12 @@ from chembt.tamp.streams import load_streams
 
 DOMAIN = "chemlab/domain.pddl"
 STREAMS = "chemlab/streams.pddl"
-SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "stirrer", "heater", "reagent", "surface",
+SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "balance", "stirrer", "heater", "reagent", "surface",
                     "pose", "supported", "conf", "freeconf", "graspconf", "grasp", "viewconf"}
 """Facts kept when stream results are *not* reused across goals: types, and what the scene's objects are."""
+WEIGH_BUDGET_S = 30.0
+"""The most planning time the stock's trip onto the balance may take before the solid is
+weighed by its pour's reading instead (a balance with no room fails much sooner)."""
 
 
 @dataclass
@@ -89,16 +92,23 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     ctx.planner = _new_planner(ctx, objects)
     plan = Plan(experiment=str(experiment.path), lab=lab.name, robot=robot_name, seed=seed)
     goal_times = []
+    weighings = {}
     for goal in goals:
         t0 = time.perf_counter()
         if isinstance(goal, LoopGoal):
             plan.goals.extend(_plan_loop(ctx, goal))
+        elif goal.action == "weigh" and goal.weighing is not None:
+            plan.goals.extend(_plan_weighing(ctx, goal))
         else:
             for clearing in _clearing_goals(ctx, goal):
                 plan.goals.append(Goal(goal.step, clearing.description, _solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))))
-            plan.goals.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, _label(ctx, goal))))
+            plan.goals.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms + _staying(ctx, goal), goal, _label(ctx, goal))))
+        if isinstance(goal, StepGoal) and goal.weighing is not None:
+            weighings[goal.weighing.reagent] = goal.weighing.summary(names)
         goal_times.append(round(time.perf_counter() - t0, 3))
     stats = dict(ctx.stats)
+    if weighings:
+        stats["solute_weighing"] = weighings
     stats.update({k: round(v, 4) if isinstance(v, float) else v for k, v in samplers.stats.items()})
     stats["goal_times_s"] = goal_times
     picked = {a.args["vessel"] for a in plan.actions() if a.name == "pick"}
@@ -127,6 +137,8 @@ def _initial_problem(ctx: _Context, binding) -> tuple[dict, set[Atom]]:
         for role in device.roles:
             if role in roles:
                 facts.add(Atom(roles[role], (n,)))
+        if "balance" in device.roles:  # a scale too, and the one solids are weighed by difference on
+            facts.add(Atom("balance", (n,)))
     for vid, vessel in lab.vessels.items():
         n = names.name("vessel", vid)
         objects[n] = vid
@@ -220,6 +232,49 @@ def _clearing_goals(ctx: _Context, goal: StepGoal) -> list[StepGoal]:
     return out
 
 
+def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
+    """A reading of a solid's stock on the balance, before or after its pour.
+
+    Before: the stock is carried onto a free spot of the balance and read. When that
+    cannot be planned (no room on the balance, nothing reaches it) the solid is weighed by
+    its pour's reading instead, as before there was a balance: the plan's stats say so.
+    After: read where the pour left it (back on its spot), unless the first was given up.
+    """
+    weighing = goal.weighing
+    if weighing.balance is None:
+        return []
+    label = _label(ctx, goal)
+    if goal.params["key"].endswith(":after"):
+        return [Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label))]
+    state, scene_poses, q = set(ctx.state), {k: v.copy() for k, v in ctx.scene.poses.items()}, ctx.scene.q.copy()
+    out = []
+    try:
+        for clearing in _clearing_goals(ctx, goal):
+            out.append(Goal(goal.step, clearing.description, _solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))))
+        out.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S)))
+    except NoPlanError as exc:
+        if ctx.deadline - time.perf_counter() <= 0:
+            raise
+        ctx.state = state  # as if never tried: the pour plans from where things were
+        ctx.scene.poses.update(scene_poses)
+        ctx.scene.q = q
+        ctx.samplers.scene_updated()
+        weighing.balance = None
+        reasons = getattr(exc, "reasons", None) or {}
+        why = reasons.get("sample-placement-on") or "; ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) or str(exc).splitlines()[0]
+        weighing.why = f"no plan to set {ctx.names.ident(weighing.stock)} on the balance: {why}"
+        return []
+    return out
+
+
+def _staying(ctx: _Context, goal: StepGoal) -> list[Atom]:
+    """A pour weighed by difference puts its stock back where it was read (its spot on the balance)."""
+    if goal.action != "pour" or goal.weighing is None or goal.weighing.balance is None:
+        return []
+    stock = goal.weighing.stock
+    return [a for a in sorted(ctx.state, key=str) if a.predicate == "atpose" and a.args[0] == stock]
+
+
 def _blocker_facts(ctx: _Context) -> set[Atom]:
     """Vessels a collision test found in the way: the robot may now move them aside."""
     facts = set()
@@ -237,8 +292,8 @@ def _label(ctx: _Context, goal) -> str:
 # ------------------------------------------------------------------ planning one goal
 
 
-def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str) -> list[Action]:
-    """Plan from the current state to ``atoms``; update the state and the scene; return actions."""
+def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str, budget_s: float | None = None) -> list[Action]:
+    """Plan from the current state to ``atoms`` (within ``budget_s`` when given); update the state and the scene; return actions."""
     remaining = ctx.deadline - time.perf_counter()
     if remaining <= 0:
         raise NoPlanError(f"no plan for {label}: the planning time budget ran out before this goal")
@@ -250,7 +305,7 @@ def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str) 
         fluents = ctx.domain.fluents() | set(EVENT_PREDICATES) | set(FOCUS_PREDICATES)
         state = {a for a in state | planner.evaluated if a.predicate in SCENE_PREDICATES or a.predicate in fluents}
         planner = ctx.planner = _new_planner(ctx, dict(planner.values))
-    planner.options.time_budget_s = remaining
+    planner.options.time_budget_s = remaining if budget_s is None else min(remaining, budget_s)
     solution = planner.solve(state, formula, label)
     for key, value in solution.stats.items():
         if isinstance(value, (int, float)) and not key.startswith("complexity"):
@@ -305,6 +360,8 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
             return Action("pick", common | {"lift_trajectory": path.lift.to_json()}, path.approach)
         # follow the descent (the lift reversed), open, follow the retreat (the approach reversed)
         return Action("place", common | {"retreat_trajectory": chemlab.reversed_trajectory(path.approach).to_json()}, chemlab.reversed_trajectory(path.lift))
+    if name == "weigh":
+        return Action("weigh", {"device": ident(args[0]), "vessel": ident(args[1])} | params)
     if name == "tare":
         return Action("tare", {"device": ident(args[0]), "vessel": ident(args[1])})
     if name == "pour":

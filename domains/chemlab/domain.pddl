@@ -6,11 +6,12 @@
 ; (kin, motion, pourconf, viewconf, cfree, cfreepose, ...) are certified by the streams
 ; in streams.pddl; the planner never invents them.
 ;
-; Static type facts: (vessel ?v) (movable ?v) (device ?d) (scale ?d) (stirrer ?d)
+; Static type facts: (vessel ?v) (movable ?v) (device ?d) (scale ?d) (balance ?d) (stirrer ?d)
 ; (heater ?d) (reagent ?r) (surface ?s).
 ; Focus facts, set by the goal being planned, keep the problem small: (active ?v) vessels
 ; the robot may handle, (blocker ?v) vessels found in the way (they get placements),
-; (pourable ?v ?d) pours the goal needs, (observable ?v) vessels the goal looks at.
+; (pourable ?v ?d) pours the goal needs, (observable ?v) vessels the goal looks at, (puton ?v ?d)
+; a device whose top the goal may set ?v down on (a solid's beaker on the balance, to weigh it).
 ; (canmove) stops the planner from chaining two moves: only pick, place, pour and
 ; observe_turbidity (the actions a move leads to) allow the next one.
 ; The collision conditions are written (forall (?v2 ?p2) (imply (and (traj ?t) (atpose ..))
@@ -20,7 +21,7 @@
   (:requirements :strips :negative-preconditions :equality :disjunctive-preconditions
                  :existential-preconditions :universal-preconditions)
   (:predicates
-    (vessel ?v) (movable ?v) (active ?v) (blocker ?v) (pourable ?v ?d) (observable ?v) (device ?d) (scale ?d) (stirrer ?d) (heater ?d) (reagent ?r) (surface ?s)
+    (vessel ?v) (movable ?v) (active ?v) (blocker ?v) (pourable ?v ?d) (observable ?v) (puton ?v ?d) (device ?d) (scale ?d) (balance ?d) (stirrer ?d) (heater ?d) (reagent ?r) (surface ?s)
     (pose ?v ?p) (supported ?v ?p ?s) (grasp ?v ?g) (conf ?q) (freeconf ?q) (graspconf ?v ?g ?q) (traj ?t)
     (kin ?v ?p ?g ?qpre ?qlift ?t)
     (freemotion ?q1 ?t ?q2) (holdingmotion ?q1 ?t ?q2 ?v ?g)
@@ -28,7 +29,7 @@
     (cfree ?t ?v2 ?p2) (cfreepose ?v ?p ?v2 ?p2)
     (atpose ?v ?p) (atconf ?q) (holding ?v ?g) (handempty) (canmove)
     (contains ?v ?r) (tared ?d)
-    (added ?r ?v) (stirred ?v) (heated ?v) (observed ?v) (waited))
+    (added ?r ?v) (stirred ?v) (heated ?v) (observed ?v) (weighed ?v) (waited))
 
   ; A collision-free motion: free with an empty hand, constrained (upright) while holding.
   (:action move
@@ -68,6 +69,13 @@
     :precondition (and (holding ?v ?g) (atconf ?q) (pourconf ?v ?g ?d ?pd ?q) (atpose ?d ?pd)
                        (supported ?d ?pd ?s) (scale ?s) (tared ?s) (contains ?v ?r) (reagent ?r) (not (= ?v ?d)))
     :effect (and (contains ?d ?r) (added ?r ?d) (canmove) (not (tared ?s))))
+
+  ; Read the balance ?s under ?v with the hand off it: a solid's stock is weighed before and
+  ; after its pour, and the difference is what went into the dish (to the balance's 0.01 g).
+  (:action weigh
+    :parameters (?s ?v ?p)
+    :precondition (and (balance ?s) (atpose ?v ?p) (supported ?v ?p ?s) (handempty))
+    :effect (weighed ?v))
 
   (:action stir
     :parameters (?v ?p ?s)

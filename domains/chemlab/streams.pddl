@@ -1,5 +1,5 @@
 ; Streams of the chemlab domain (PDDLStream style). Each is bound by name to a sampler in
-; chembt.tamp.chemlab: grasps from the vessel's geometry, placements on the table, IK
+; chembt.tamp.chemlab: grasps from the vessel's geometry, placements on the table or a device's top, IK
 ; (pinocchio), motions (OMPL through chembt.motion, constrained upright while holding),
 ; pour and view configurations, and collision tests (python-fcl through chembt.collision).
 (define (stream chemlab)
@@ -12,6 +12,14 @@
   (:stream sample-placement
     :inputs (?v ?s)
     :domain (and (movable ?v) (blocker ?v) (surface ?s))
+    :outputs (?p)
+    :certified (and (pose ?v ?p) (supported ?v ?p ?s)))
+
+  ; A spot on a device's top (the balance) for a vessel the goal puts there: the same
+  ; sampler, on the device's top instead of the table.
+  (:stream sample-placement-on
+    :inputs (?v ?s)
+    :domain (and (movable ?v) (puton ?v ?s))
     :outputs (?p)
     :certified (and (pose ?v ?p) (supported ?v ?p ?s)))
 
