@@ -6,9 +6,13 @@ Public API::
     ctrl = make_controller("shaping" | "pd", target_g, "ika" | "balance", model)
     cmd = ctrl.update(t, reading_value_g, reading_stamp, tilt_rad)  # -> PourCommand
     cmd.tilt_rate (rad/s), cmd.done, cmd.phase, cmd.predicted_g, cmd.reading_g
+
+``make_controller("shaping", ..., law="granular")`` gives the shaping controller's mode for
+powders (:class:`GranularPourController`: bulk bursts, then avalanche-sized pulses).
 """
 
 from chembt.control.geometry import TiltVolumeModel
+from chembt.control.granular import GranularParams, GranularPourController
 from chembt.control.pouring import (
     CONTROLLERS,
     PDParams,
@@ -24,6 +28,8 @@ from chembt.control.pouring import (
 
 __all__ = [
     "CONTROLLERS",
+    "GranularParams",
+    "GranularPourController",
     "PDParams",
     "PDPourController",
     "PourCommand",

@@ -14,6 +14,9 @@ Two controllers share one interface, so the pour skill and the evaluation can sw
   by an angle offset). The stop rule uses the same prediction: stop pouring when the
   reading plus what is still in flight reaches the target, then wait for the reading
   to settle and top up only when it says so.
+  A powder leaves in avalanches, not as a stream: for ``law="granular"`` the shaping
+  controller runs :class:`~chembt.control.granular.GranularPourController` (bulk bursts
+  past the learnt onset, then pulses of one avalanche each).
 * :class:`PDPourController`, the paper's baseline: angular velocity proportional to the
   error on the raw (late) reading, and back upright once the reading reaches the target.
   It overshoots by whatever flows during the scale's delay.
@@ -80,7 +83,7 @@ class ShapingParams:
     max_hold_s: float = 4.0  # a burst that must pour much holds its peak up to this long
     first_hold_s: float = 3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
     hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds
-    back_s: float = 0.3  # backward lobe of s(t)
+    back_s: float = 0.15  # backward lobe of s(t)
     back_off_rad: float = 0.05  # the backward lobe returns this far below the lip: the flow stops
     back_fraction: float = 1.0  # ... plus this fraction of how far past the lip the burst went
     approach_margin_rad: float = 0.08  # approach fast to this far before the modelled lip
@@ -100,7 +103,8 @@ class ShapingParams:
     early_fit_digits: float = 3.0  # the first flow shows on the late scale this many digits up: fit the lip to it ...
     early_fraction: float = 0.3  # ... while the predicted error is above this fraction of the target
     early_wait_s: float = 0.5  # ... once the scale's delay and this much of its filter have passed since the burst
-    early_min_digits: float = 20.0  # (only for targets of at least this many digits: a small one is poured in probes)
+    early_min_digits: float = 20.0  # (only for targets of at least this many digits and ``early_min_g``:
+    early_min_g: float = 20.0  # a small one is poured in careful probes)
     kp_early: float = 0.9  # ... and pour this fraction of the predicted error at once, without waiting for it to settle
     stall_digits: float = 2.0  # a top-up that moved the settled reading less than this many digits stalled ...
     stall_growth: float = 0.5  # ... and the next one aims this much more per stall (surface tension holds small ones)
@@ -326,6 +330,11 @@ class ShapingPourController(PourController):
             return None
         return sum(values) / len(values)
 
+    def _large(self) -> bool:
+        """A target large enough for a bold first burst and a main burst before the scale settles."""
+        p = self.params
+        return self.target_g >= max(p.early_min_digits * self.scale.resolution_g, p.early_min_g)
+
     def _plan_burst(self, t: float, tilt: float, want_g: float) -> _Burst:
         """The smallest shaped burst the flow law says pours ``want_g``."""
         p = self.params
@@ -361,7 +370,7 @@ class ShapingPourController(PourController):
             hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         if pours(make(hi)) < want_g:
             # the largest allowed tilt is not enough in one short burst: hold it longer
-            large = self.target_g >= p.early_min_digits * self.scale.resolution_g
+            large = self._large()
             short, long_ = 0.0, p.max_hold_s if self.calibrated else (p.first_hold_s if large else p.hold_s)
             if pours(make(hi, long_)) < want_g:
                 return make(hi, long_)
@@ -382,7 +391,7 @@ class ShapingPourController(PourController):
 
     def _new_burst(self, t: float, tilt: float, error_g: float, calibrated: bool) -> PourCommand:
         p = self.params
-        large = self.target_g >= p.early_min_digits * self.scale.resolution_g
+        large = self._large()
         gain = p.kp if calibrated else (p.kp_first_large if large else p.kp_first)
         want = max(gain * error_g - p.kd * self.reading_rate(), p.min_burst_g)
         burst = self._plan_burst(t, tilt, want)
@@ -420,7 +429,7 @@ class ShapingPourController(PourController):
         if len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
             return self._new_burst(t, tilt, error, self.calibrated)
         if (not self.observations and len(self.bursts) == 1 and error > p.early_fraction * self.target_g
-                and self.target_g >= p.early_min_digits * self.scale.resolution_g
+                and self._large()
                 and self.reading_g >= p.early_fit_digits * self.scale.resolution_g
                 and t >= last.end + self.scale.delay_s + p.early_wait_s):
             # the first burst's flow has (mostly) shown, late, before the scale has settled: what it shows
@@ -458,9 +467,12 @@ def done_tolerance(tolerance_g: float, target_g: float, scale: ScaleProfile) -> 
     """How far below the target a settled reading may stop: ``tolerance_g``, tighter where the scale can tell.
 
     A fine balance is held to a percent of the target (but never to less than a third of
-    its digit); a 1 g scale to the tolerance (its averaged readings tell no better).
+    its digit); a 1 g scale to half its digit.
     """
-    return min(tolerance_g, 0.3 * target_g, max(DONE_FRACTION * target_g, DONE_DIGITS * scale.resolution_g))
+    tolerance = min(tolerance_g, max(DONE_FRACTION * target_g, DONE_DIGITS * scale.resolution_g))
+    # a coarse scale cannot tell better than half its digit: a top-up on a reading that may be right
+    # pours at least what a meniscus lets go once the flow starts (a gram or more)
+    return min(max(tolerance, 0.5 * scale.resolution_g), 0.3 * target_g)
 
 
 def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika",
