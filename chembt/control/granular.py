@@ -176,8 +176,9 @@ class GranularPourController(PourController):
         remaining = self.target_g - measured
         lump = self.lump_g()
         flowed = measured > max(self.scale.resolution_g, 0.05)
-        if remaining <= done_tolerance(p.tolerance_g, self.target_g, self.scale) or (flowed and measured >= p.min_fraction * self.target_g
-                                          and remaining <= 0.5 * lump):
+        close = remaining <= done_tolerance(p.tolerance_g, self.target_g, self.scale)
+        one_lump_too_many = flowed and measured >= p.min_fraction * self.target_g and remaining <= 0.5 * lump
+        if close or one_lump_too_many:
             return self._returning(tilt, p.max_rate)
         want = None
         if remaining > p.bulk_above_lumps * lump:
