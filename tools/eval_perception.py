@@ -136,14 +136,39 @@ def main(argv=None) -> int:
     seeds = list(range(args.seed, args.seed + args.seeds))
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         rows = [r for part in pool.map(pose_errors, seeds, [args.lab] * len(seeds)) for r in part]
-        runs = []
-        if args.runs > 0:
-            run_seeds = list(range(args.seed, args.seed + args.runs))
-            for refine in (True, False):
-                runs += list(pool.map(whole_run, run_seeds, [args.experiment] * len(run_seeds), [refine] * len(run_seeds), [args.robot] * len(run_seeds)))
+        runs = _whole_runs(pool, args, lambda done: _write(args.json, _figures(rows, done, args)))
+    out = _figures(rows, runs, args)
+    _print(out, rows, runs, args)
+    _write(args.json, out)
+    return 0
 
-    print(f"pose error from one image (seeds {args.seed}..{args.seed + args.seeds - 1}, {len(rows)} views)")
-    print(f"{'distance':>9} {'detected':>9} {'median mm':>10} {'p95 mm':>8} {'median deg':>11} {'p95 deg':>8}")
+
+def _whole_runs(pool, args, progress) -> list[dict]:
+    """Each seed with and then without refinement, interleaved, so that a batch stopped early
+    still compares the two on the same seeds; every finished run is printed and saved at once."""
+    jobs = [(seed, refine) for seed in range(args.seed, args.seed + args.runs) for refine in (True, False)] if args.runs > 0 else []
+    futures = [pool.submit(whole_run, seed, args.experiment, refine, args.robot) for seed, refine in jobs]
+    runs = []
+    for future in futures:
+        r = future.result()
+        runs.append(r)
+        print(f"run seed {r['seed']} {'with' if r['refinement'] else 'without'} refinement: "
+              f"{'ok' if r['success'] else 'FAILED ' + r['reason'][:100]} ({r['wall_time_s']:.0f} s wall)", file=sys.stderr, flush=True)
+        progress(runs)
+    return runs
+
+
+def _write(path, out) -> None:
+    if path:
+        Path(path).write_text(json.dumps(out, indent=1))
+
+
+def _rate(runs, refine):
+    sel = [r for r in runs if r["refinement"] == refine]
+    return (sum(r["success"] for r in sel) / len(sel)) if sel else None
+
+
+def _by_distance(rows) -> dict:
     by_distance = {}
     for d in DISTANCES:
         sel = [r for r in rows if r["distance_m"] == d]
@@ -157,15 +182,33 @@ def main(argv=None) -> int:
             "median_angle_error_deg": float(np.median(ang)) if ang else None,
             "p95_angle_error_deg": float(np.percentile(ang, 95)) if ang else None,
         }
-        b = by_distance[d]
-        fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    return by_distance
+
+
+def _figures(rows, runs, args) -> dict:
+    by_distance = _by_distance(rows)
+    at = by_distance[0.4]
+    return {
+        "median_position_error_mm": at["median_position_error_mm"],
+        "median_angle_error_deg": at["median_angle_error_deg"],
+        "success_with_refinement": _rate(runs, True),
+        "success_without_refinement": _rate(runs, False),
+        "runs_done": len(runs),
+        "runs_asked": 2 * max(args.runs, 0),
+        "by_distance": {f"{d:.2f}": v for d, v in by_distance.items()},
+        "views": rows,
+        "runs": runs,
+    }
+
+
+def _print(out, rows, runs, args) -> None:
+    print(f"pose error from one image (seeds {args.seed}..{args.seed + args.seeds - 1}, {len(rows)} views)")
+    print(f"{'distance':>9} {'detected':>9} {'median mm':>10} {'p95 mm':>8} {'median deg':>11} {'p95 deg':>8}")
+    fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    for d in DISTANCES:
+        b = out["by_distance"][f"{d:.2f}"]
         print(f"{d:>8.2f}m {b['detected']:>9.0%} {fmt(b['median_position_error_mm']):>10} {fmt(b['p95_position_error_mm']):>8} "
               f"{fmt(b['median_angle_error_deg']):>11} {fmt(b['p95_angle_error_deg']):>8}")
-
-    def rate(refine):
-        sel = [r for r in runs if r["refinement"] == refine]
-        return (sum(r["success"] for r in sel) / len(sel)) if sel else None
-
     if runs:
         print(f"\nwhole runs of {Path(args.experiment).name}, poses perturbed up to 3 cm ({args.runs} seeds each)")
         for refine in (True, False):
@@ -174,19 +217,6 @@ def main(argv=None) -> int:
             for r in sel:
                 if not r["success"]:
                     print(f"    seed {r['seed']}: {r['reason'][:120]}")
-    at = by_distance[0.4]
-    out = {
-        "median_position_error_mm": at["median_position_error_mm"],
-        "median_angle_error_deg": at["median_angle_error_deg"],
-        "success_with_refinement": rate(True),
-        "success_without_refinement": rate(False),
-        "by_distance": {f"{d:.2f}": v for d, v in by_distance.items()},
-        "views": rows,
-        "runs": runs,
-    }
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1))
-    return 0
 
 
 if __name__ == "__main__":
