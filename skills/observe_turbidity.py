@@ -331,7 +331,7 @@ class ObserveTurbidity(Skill):
         poured = {substance(r).name: g for r, g in solids.items()}.get(name)
         weighed = {substance(r).name: w for r, w in solid_by_difference(self.read("/procedure/weights") or {}).items()}.get(name)
         if self.args["solute_g"] is not None:
-            return name, float(self.args["solute_g"]), {"solute_source": "the solute_g argument"}
+            return name, float(self.args["solute_g"]), {"solute_source": "solute_g argument"}
         if weighed is not None and weighed.mass_g > 0:
             return name, weighed.mass_g, {"solute_source": "balance, by difference (0.01 g)", "solute_before_g": weighed.before_g,
                                           "solute_after_g": weighed.after_g,

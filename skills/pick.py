@@ -82,6 +82,7 @@ class Pick(MotionSkill):
             return Status.RUNNING
         if gripper.holding():
             self.write("/holding", vessel)
+            remember_hold(self.context, vessel, self.backend.arm.joint_state().positions, self.planned_pose)
             attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
             self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
             self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
@@ -149,9 +150,11 @@ class Pick(MotionSkill):
         q_pre, q_grasp = self.trajectory.positions[0].copy(), self.trajectory.positions[-1].copy()
         q_lift = None if self.second is None else self.second.positions[-1].copy()
         believed = _believed(self.context, vessel)
-        moved = believed is not None and self.planned_pose is not None and _shifted(believed, self.planned_pose)
+        # a side grasp of a cylinder holds at any turn about its axis: only where it stands (and whether it
+        # tilted) moves the grasp, not how its tag is turned (a vessel the robot set down, seen again)
+        moved = believed is not None and self.planned_pose is not None and _shifted(_untwisted(believed), _untwisted(self.planned_pose))
         if moved:
-            shift = believed @ np.linalg.inv(self.planned_pose)
+            shift = _untwisted(believed) @ np.linalg.inv(_untwisted(self.planned_pose))
             moved_qs = []
             for q in (q_pre, q_grasp, q_lift):
                 if q is None:
@@ -191,6 +194,42 @@ class Pick(MotionSkill):
         return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
 
 
+def _T_world_tcp(context, q) -> np.ndarray | None:
+    """The hand's pose at ``q`` (None without a robot model that fits the arm's joints)."""
+    robot, q = context.robot, np.asarray(q, dtype=float)
+    if robot is None or q.shape != (robot.dof,):
+        return None
+    lab = context.lab
+    base = lab.robot.base if lab is not None and getattr(lab, "robot", None) is not None else np.eye(4)
+    return base @ robot.fk(q, "tcp")
+
+
+def remember_hold(context, vessel_id: str, q, planned_pose) -> None:
+    """Where the vessel sits in the closed hand (from where it was believed to stand), for :func:`placed_pose`."""
+    believed = _believed(context, vessel_id) if vessel_id in context.options.get("vessel_poses", {}) else planned_pose
+    T_tcp = _T_world_tcp(context, q)
+    if believed is None or T_tcp is None:
+        return
+    context.options.setdefault("held_in_tcp", {})[vessel_id] = np.linalg.inv(T_tcp) @ np.asarray(believed, dtype=float)
+
+
+def placed_pose(context, vessel_id: str, q, planned_pose) -> np.ndarray | None:
+    """Where a vessel stands once the hand let go at ``q``: the planned spot, turned as the hand turned it
+    (its tag faces where it faces now, for the next look at it)."""
+    held = context.options.get("held_in_tcp", {}).pop(vessel_id, None)
+    if planned_pose is None:
+        return None
+    pose = np.asarray(planned_pose, dtype=float).copy()
+    T_tcp = _T_world_tcp(context, q)
+    if held is None or T_tcp is None:
+        return pose
+    R = (T_tcp @ held)[:3, :3]
+    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
+    c, s = np.cos(yaw), np.sin(yaw)
+    pose[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    return pose
+
+
 def _blocked(planner, states, vessel_id: str) -> str | None:
     """What the hand meets along ``states`` other than the vessel it closes on (None: nothing)."""
     world = getattr(planner, "world", None)
@@ -201,6 +240,18 @@ def _blocked(planner, states, vessel_id: str) -> str | None:
             if vessel_id not in pair:
                 return " and ".join(pair)
     return None
+
+
+def _untwisted(pose) -> np.ndarray:
+    """The pose without its turn about its own axis (the axis kept): what a side grasp of a cylinder depends on."""
+    pose = np.asarray(pose, dtype=float)
+    z = pose[:3, 2] / np.linalg.norm(pose[:3, 2])
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[0]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    out = np.eye(4)
+    out[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    out[:3, 3] = pose[:3, 3]
+    return out
 
 
 def _shifted(a, b, position_m: float = 0.002, angle_rad: float = 0.02) -> bool:

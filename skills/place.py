@@ -11,7 +11,7 @@ from py_trees.common import Status
 from chembt.bt.following import detach_held
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
-from skills.pick import GRASP_PARAMETERS
+from skills.pick import GRASP_PARAMETERS, _pose_of, placed_pose
 
 
 class Place(MotionSkill):
@@ -60,6 +60,20 @@ class Place(MotionSkill):
             return Status.FAILURE
         self.write("/holding", None)
         detach_held(self.context)
+        self._believe_placed()
         self.event("released", vessel=self.args["vessel"])
         self.feedback_message = f"placed {self.args['vessel']}"
         return Status.SUCCESS
+
+    def _believe_placed(self) -> None:
+        """The vessel now stands where it was put: the next grasp and look at it start from there, not
+        from where it was first seen (a beaker set on the balance and picked up again)."""
+        vessel = self.args["vessel"]
+        planned = _pose_of(self.args["pose"]) if self.args.get("pose") is not None else None
+        pose = placed_pose(self.context, vessel, self.backend.arm.joint_state().positions, planned)
+        if pose is None:
+            return
+        self.context.options.setdefault("vessel_poses", {})[vessel] = pose
+        perception = getattr(getattr(self.context, "perception", None), "perception", None)
+        if perception is not None and hasattr(perception, "moved"):
+            perception.moved(vessel, pose)

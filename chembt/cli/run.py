@@ -230,6 +230,8 @@ def result_line(results: dict) -> str | None:
             line += f" at {solubility['temperature_c']:.1f} °C"
         if solubility.get("literature_g_per_100g") is not None:
             line += f" (literature {solubility['literature_g_per_100g']:.2f}, error {solubility['error_pct']:.1f} %)"
+        if solubility.get("solute_source"):
+            line += f"; solute {solubility['solute_g']:.2f} g from the {solubility['solute_source']}"
         return line
     recrystallisation = results.get("recrystallisation")
     if recrystallisation:

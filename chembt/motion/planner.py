@@ -58,6 +58,9 @@ ROADMAP_REUSE_LIMIT = 100
 """Milestones beyond which "auto" stops reusing a scene's PRM* roadmap (see
 MotionPlanner._choose_planner for the measurement behind it)."""
 
+SIMPLIFY_MIN_S, SIMPLIFY_FRACTION = 0.3, 1.0
+"""Path simplification may take this long: at least SIMPLIFY_MIN_S seconds, or this share of the planning budget."""
+
 
 class Reason(str, enum.Enum):
     """Why a motion query failed (or OK). The task planner branches on these."""
@@ -113,6 +116,7 @@ class _Space:
         self.ambient.setBounds(bounds)
         self.world = planner.world
         self.upright = UprightAxis(robot, planner.frame, planner.vessel_axis)
+        self.valid_until: float | None = None  # past this perf_counter() time every state is invalid (see _solve)
         if constrained:
             self.band = BAND_FRACTION * tolerance
             self.constraint = UprightConstraint(self.upright, self.n, self.band)
@@ -151,6 +155,8 @@ class _Space:
         return self.is_valid(q)
 
     def is_valid(self, q: np.ndarray) -> bool:
+        if self.valid_until is not None and time.perf_counter() > self.valid_until:
+            return False
         if np.any(q < self.lower) or np.any(q > self.upper):
             return False
         if self.constrained and self.upright.axis_in_world(q)[2] <= 0.0:
@@ -444,13 +450,21 @@ class MotionPlanner:
             # that interpolation is geodesic, so shortcuts and smoothing keep the vessel
             # upright (partialShortcutPath edits single joints and would leave it)
             simplifier = og.PathSimplifier(si)
-            simplifier.reduceVertices(path)
-            if space.constrained:
-                simplifier.ropeShortcutPath(path)
-            else:
-                simplifier.partialShortcutPath(path)
-            simplifier.reduceVertices(path)
-            simplifier.smoothBSpline(path, 3)
+            # OMPL's shortcuts take no time limit, and on the projected space a rope shortcut
+            # was seen to run for minutes (geodesic checks along an upright carry onto the
+            # balance): past the deadline every state reads invalid, so no shortcut is taken
+            # and the simplifier returns with the path it has
+            space.valid_until = time.perf_counter() + max(SIMPLIFY_MIN_S, SIMPLIFY_FRACTION * time_budget)
+            try:
+                simplifier.reduceVertices(path)
+                if space.constrained:
+                    simplifier.ropeShortcutPath(path)
+                else:
+                    simplifier.partialShortcutPath(path)
+                simplifier.reduceVertices(path)
+                simplifier.smoothBSpline(path, 3)
+            finally:
+                space.valid_until = None
         path.interpolate()
         states = np.array([space.to_array(path.getState(i)) for i in range(path.getStateCount())])
         keep = np.concatenate([[True], np.linalg.norm(np.diff(states, axis=0), axis=1) > 1e-9])

@@ -44,6 +44,12 @@ class Perception:
         self.ik_candidates = ik_candidates
         self.time_budget_s = time_budget_s
         self._T_base_world = np.linalg.inv(lab.robot.base)
+        self.priors: dict[str, np.ndarray] = {}  # where the robot set a vessel down: where to look for it next
+
+    def moved(self, vessel_id: str, pose) -> None:
+        """The robot set the vessel down at ``pose``: what was seen of it is stale, and the next look aims there."""
+        self.estimator.forget(vessel_id)
+        self.priors[vessel_id] = np.asarray(pose, dtype=float)
 
     def move_camera(self, T_world_camera: np.ndarray):
         """A timed trajectory that puts the camera at ``T_world_camera``, or None when none is found."""
@@ -68,6 +74,8 @@ class Perception:
             pose = None
             if close and (est := self.estimator.estimate(vid)) is not None:
                 pose = est.pose
+            elif vid in self.priors:
+                pose = self.priors[vid]
             distances = (0.28, 0.33) if close else (0.35, 0.42, 0.3)
             candidates = tag_views(vessel, pose, distances=distances)
             per_vessel.append([(vid, T) for T in candidates[: max_views_per_vessel * 3]])

@@ -30,8 +30,9 @@ Repeat + Monitor       LoopGoal(body goals, until: observed)      max_iterations
 A solid is weighed by difference, as a chemist does: its stock S is set on the precision
 balance and read, poured from, set back on the same spot and read again; what it lost is
 the solute (0.01 g, where the hotplate's scale under the dish resolves 1 g). The three
-goals share one :class:`Weighing`; where the lab has no balance (or, the planner finds,
-no room on it) the pour alone remains and the mass is the pour's own reading.
+goals share one :class:`Weighing`; the planner then puts S back where it stood (out of
+the way of the water beaker beside it). Where the lab has no balance (or, the planner
+finds, no room on it) the pour alone remains and the mass is the pour's own reading.
 """
 
 from __future__ import annotations
@@ -61,12 +62,17 @@ class Weighing:
     stock: str  # PDDL name of the vessel it is poured from
     balance: str | None  # PDDL name of the balance; None: no weighing by difference
     why: str = ""  # when not by difference: why
+    home: Atom | None = None  # the planner's: where the stock stood before it was set on the balance
+    left_on_balance: str = ""  # the planner's: why it was not put back there
 
     def summary(self, names: "Names") -> dict:
         """What the plan's stats say about it."""
         if self.balance is None:
             return {"by": "pour reading (the scale under the target)", "why": self.why}
-        return {"by": "difference on the balance", "stock": names.ident(self.stock), "balance": names.ident(self.balance)}
+        out = {"by": "difference on the balance", "stock": names.ident(self.stock), "balance": names.ident(self.balance)}
+        if self.left_on_balance:
+            out["left_on_balance"] = self.left_on_balance
+        return out
 
 
 @dataclass

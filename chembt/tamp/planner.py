@@ -245,8 +245,9 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
         return []
     label = _label(ctx, goal)
     if goal.params["key"].endswith(":after"):
-        return [Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label))]
+        return [Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label))] + _put_back(ctx, goal)
     state, scene_poses, q = set(ctx.state), {k: v.copy() for k, v in ctx.scene.poses.items()}, ctx.scene.q.copy()
+    weighing.home = next((a for a in sorted(state, key=str) if a.predicate == "atpose" and a.args[0] == weighing.stock), None)
     out = []
     try:
         for clearing in _clearing_goals(ctx, goal):
@@ -265,6 +266,26 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
         weighing.why = f"no plan to set {ctx.names.ident(weighing.stock)} on the balance: {why}"
         return []
     return out
+
+
+def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
+    """The weighed stock goes back where it stood before, out of the way of what the balance weighs next
+    (the water beaker beside it is carried to the dish in every round of a solubility loop).
+    Where that cannot be planned it stays on the balance (a standing load: the water is weighed by difference too)."""
+    weighing = goal.weighing
+    home = getattr(weighing, "home", None)
+    if home is None or home in ctx.state:
+        return []
+    stock = ctx.names.ident(weighing.stock)
+    back = StepGoal(goal.step, f"put {stock} back where it stood", [home, Atom("handempty")], "place", {}, goal.line,
+                    [Atom("active", (weighing.stock,))])
+    try:
+        return [Goal(goal.step, back.description, _solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S))]
+    except NoPlanError as exc:
+        if ctx.deadline - time.perf_counter() <= 0:
+            raise
+        weighing.left_on_balance = str(exc).splitlines()[0]
+        return []
 
 
 def _staying(ctx: _Context, goal: StepGoal) -> list[Atom]:

@@ -1,0 +1,92 @@
+"""The solid's stock weighed before and after its pour: the weigh skill's readings and the mass observe_turbidity takes."""
+
+from __future__ import annotations
+
+import py_trees
+import pytest
+
+from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.procedures.weighing import solid_by_difference, solid_weight_key
+from chembt.resources import tree_file
+from chembt.testing.fakes import FakeBackend
+from chembt.world.layout import load_lab
+from skills.observe_turbidity import ObserveTurbidity
+from skills.weigh import Weigh
+
+Status = py_trees.common.Status
+
+
+def run(backend, skill, limit=30.0):
+    skill.setup()
+    while True:
+        skill.tick_once()
+        if skill.status != Status.RUNNING:
+            return skill.status
+        backend.step(0.05)
+        assert backend.clock.now() < limit
+
+
+@pytest.fixture()
+def bench():
+    clear_blackboard()
+    backend = FakeBackend()
+    context = SkillContext(backend=backend, lab=load_lab(tree_file("labs/paper_lab.yaml")))
+    return backend, context, py_trees.blackboard.Blackboard.storage
+
+
+def weigh(backend, context, key, grams, settle_s=0.6):
+    balance = backend.devices["balance"]
+    balance.weight = grams
+    balance.settle_until = backend.clock.now() + settle_s  # a load just set down: unstable for a while
+    return run(backend, Weigh("weigh", {"key": key, "vessel": "nacl_beaker"}, context))
+
+
+def test_the_weigh_skill_waits_for_a_stable_reading_and_keeps_it_under_its_key(bench):
+    backend, context, storage = bench
+    storage["/procedure/weights"] = {"start": 300.0}
+    t0 = backend.clock.now()
+    assert weigh(backend, context, solid_weight_key("sodium chloride", "before"), 412.347) == Status.SUCCESS
+    assert backend.clock.now() - t0 >= 0.6  # not before the balance said stable
+    weights = storage["/procedure/weights"]
+    assert weights == {"start": 300.0, "solid:sodium chloride:before": pytest.approx(412.35)}  # the water's reading is kept
+
+
+def test_a_balance_that_never_settles_fails_the_weighing(bench):
+    backend, context, _ = bench
+    balance = backend.devices["balance"]
+    balance.settle_until = 1e9
+    skill = Weigh("weigh", {"key": "x", "settle": 1.0}, context)
+    assert run(backend, skill) == Status.FAILURE
+    assert "did not settle within 1 s" in skill.feedback_message
+
+
+def test_the_solute_is_what_the_stock_lost_to_the_hundredth_of_a_gram(bench):
+    backend, context, storage = bench
+    weigh(backend, context, solid_weight_key("sodium chloride", "before"), 412.35)
+    weigh(backend, context, solid_weight_key("sodium chloride", "after"), 407.12)
+    # the IKA under the dish read the same pour as 6 g (1 g steps, late)
+    storage["/pours/total"] = {("dish", "sodium chloride"): 6.0}
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
+    name, mass, source = skill._solute_measured()
+    assert (name, mass) == ("nacl", pytest.approx(5.23))
+    assert source["solute_source"] == "balance, by difference (0.01 g)"
+    assert source["solute_pour_reading_g"] == 6.0 and source["solute_before_g"] == pytest.approx(412.35)
+
+
+def test_without_both_readings_the_pours_reading_is_the_mass(bench):
+    backend, context, storage = bench
+    weigh(backend, context, solid_weight_key("potassium alum", "before"), 100.0)  # the second reading never came
+    storage["/pours/total"] = {("dish", "potassium alum"): 3.0, ("dish", "water"): 4.0}
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
+    name, mass, source = skill._solute_measured()
+    assert (name, mass) == ("alum", 3.0) and source["solute_source"].startswith("pour reading")
+    assert skill._solute() == ("alum", 3.0)
+
+
+def test_weight_keys_pair_up_by_reagent():
+    weights = {"start": 300.0, solid_weight_key("sucrose", "before"): 80.0, solid_weight_key("sucrose", "after"): 75.5,
+               solid_weight_key("potassium alum", "before"): 60.0, "solid:odd": 1.0}
+    found = solid_by_difference(weights)
+    assert list(found) == ["sucrose"] and found["sucrose"].mass_g == pytest.approx(4.5)
+    with pytest.raises(ValueError):
+        solid_weight_key("sucrose", "during")
