@@ -57,7 +57,7 @@ def test_upright_transport_between_positions(scene):
     assert max_tilt(robot, traj) <= 0.1
     assert traj.meta["limit_scale"] == [0.25, 0.05, 0.05]  # carrying liquid by default when constrained
     assert traj.meta["link"] == "tcp" and traj.meta["upright_axis_in_link"] == [1.0, 0.0, 0.0]
-    assert result.stats["planner"] == "rrtconnect" and result.stats["ik_candidates"] >= 1
+    assert result.stats["planner"] in ("projected-line", "rrtconnect") and result.stats["ik_candidates"] >= 1
 
 
 def test_free_motion_to_configurations(scene):
@@ -120,7 +120,7 @@ def test_prm_roadmap_is_reused_until_the_scene_changes(scene):
     assert second.stats["roadmap_milestones_before"] >= first.stats["roadmap_milestones_after"] > 0
     planner.scene_changed()
     third = planner.plan_to_config(q2, [q0], constrained=True, time_budget=3.0)
-    assert third.stats["planner"] == "rrtconnect"
+    assert third.stats["planner"] in ("projected-line", "rrtconnect")  # no roadmap to reuse any more
 
 
 def test_bench_tool_json_and_dump(tmp_path):

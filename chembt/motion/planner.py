@@ -32,6 +32,10 @@ PROJECTION_DELTA = 0.05
 """Step (rad) of the projected space's geodesic interpolation: each step is projected back
 onto the constraint and checked, so this is the constrained planner's check resolution."""
 
+LINE_JUMP = 2.0
+"""A projected straight line is refused where consecutive projected states lie further
+apart than this many line steps (the projection jumped to another part of the manifold)."""
+
 FREE_RESOLUTION = 0.005
 """Unconstrained motion check resolution, as a fraction of the joint space's extent
 (about 0.05 rad for the Panda)."""
@@ -265,7 +269,20 @@ class MotionPlanner:
 
         which = self._choose_planner(space, planner or self.default_planner)
         info: dict = {}
-        solved = self._solve(space, which, start_ompl, [p for _, p in goals_ompl], time_budget, simplify, info)
+        solved = None
+        if constrained and planner is None and which != "prmstar":
+            # unless the query names its planner or reuses a roadmap (whose growth is the
+            # point), the nearest goal first: a straight joint-space line projected onto the constraint
+            deadline = t0 + time_budget
+            for _, goal in sorted(goals_ompl, key=lambda gp: float(np.linalg.norm(gp[1] - start_ompl))):
+                solved = self._projected_line(space, start_ompl, goal, deadline)
+                if solved is not None:
+                    which = "projected-line"
+                    break
+            info["line_time_s"] = time.perf_counter() - t0
+        if solved is None:
+            remaining = max(0.0, time_budget - (time.perf_counter() - t0))
+            solved = self._solve(space, which, start_ompl, [p for _, p in goals_ompl], remaining, simplify, info)
         plan_time = time.perf_counter() - t0
         stats = {"planner": which, "constrained": constrained, "tolerance_rad": tolerance,
                  "goal_candidates": len(kept), "plan_time_s": plan_time, **info}
@@ -392,6 +409,34 @@ class MotionPlanner:
         if projected is None or not space.is_valid(projected):
             return None
         return projected
+
+    def _projected_line(self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray,
+                        deadline: float = math.inf) -> np.ndarray | None:
+        """The straight joint-space line from q_start to q_goal, each PROJECTION_DELTA step
+        projected onto the constraint band, or None where a projection fails, leaves the
+        limits or free space, or jumps (the projected curve must stay a continuous path).
+
+        Why: the task planner's carries (pick -> pour) on the 7-DoF arm often start and end
+        pinned near joint limits (the wrist joint 5 at +-2.9 rad), where the upright
+        manifold is a thin sheet along the limit. RRTConnect's random samples rarely land
+        in it (measured: such queries failed 1.5 + 0.5 s budgets, and 8 s), while the
+        projected line between the two ends, when it exists, lies in it and costs a few
+        dozen projections. None too once perf_counter() passes ``deadline``.
+        """
+        step_count = max(2, int(math.ceil(float(np.linalg.norm(q_goal - q_start)) / PROJECTION_DELTA)))
+        step = float(np.linalg.norm(q_goal - q_start)) / step_count
+        states = [q_start]
+        for k in range(1, step_count):
+            if time.perf_counter() > deadline:
+                return None
+            q = space.constraint.project_config(q_start + (q_goal - q_start) * (k / step_count))
+            if q is None or not space.is_valid(q) or np.linalg.norm(q - states[-1]) > LINE_JUMP * step:
+                return None
+            states.append(q)
+        if np.linalg.norm(q_goal - states[-1]) > LINE_JUMP * step:
+            return None
+        states.append(q_goal)
+        return np.array(states)
 
     def _choose_planner(self, space: _Space, requested: str) -> str:
         """Which OMPL planner answers this query.

@@ -1,0 +1,56 @@
+"""The projected straight line tried before OMPL on upright queries (panda7's pinned carries)."""
+
+import numpy as np
+
+from chembt.collision import CollisionWorld
+from chembt.motion import MotionPlanner, check_trajectory
+from chembt.robots import load_robot, side_grasp
+
+# a carry the task planner asked for on solubility_nacl (seed 0): to a pour configuration
+# with the wrist (joint 5) within 3 mrad of its limit; RRTConnect failed it in 0.5 + 1.5 s
+START = [1.05, 1.57, -1.30, -2.44, -2.80, 2.21, -1.00]
+GOAL = [1.49, 1.70, -1.26, -2.23, -2.897, 1.29, -0.95]
+
+
+def _scene():
+    robot = load_robot("panda7")
+    world = CollisionWorld(robot)
+    grasp = side_grasp(0.035, 0.045)
+    centre = grasp.T_grasped_bottom.copy()
+    centre[2, 3] += 0.095 / 2
+    world.attach("beaker", centre, ("cylinder", (0.035, 0.095)), T_tcp_grasped=grasp.T_tcp_grasped)
+    return robot, world
+
+
+def _upright(planner, q):
+    return planner._space(True, 0.1).constraint.project_config(np.asarray(q, dtype=float))
+
+
+def test_pinned_carry_is_the_projected_line():
+    robot, world = _scene()
+    planner = MotionPlanner(robot, world, rng=0)
+    q0, q1 = _upright(planner, START), _upright(planner, GOAL)
+    assert q0 is not None and q1 is not None and robot.within_limits(q1)
+    result = planner.plan_to_config(q0, q1, constrained=True, tolerance=0.1, time_budget=1.0)
+    assert result.ok, result.message
+    assert result.stats["planner"] == "projected-line"
+    assert check_trajectory(robot, world, result.trajectory, True, 0.1) == []
+    assert np.allclose(result.trajectory.positions[-1], q1, atol=1e-6)
+
+
+def test_line_refused_through_an_obstacle_falls_back_to_ompl():
+    robot, world = _scene()
+    planner = MotionPlanner(robot, world, rng=0)
+    q0, q1 = _upright(planner, START), _upright(planner, GOAL)
+    space = planner._space(True, 0.1)
+    line = planner._projected_line(space, q0, q1)
+    assert line is not None
+    # a box around the line's middle: the line is refused
+    mid = robot.fk(line[len(line) // 2], "tcp")
+    world.add_box("block", mid, (0.05, 0.05, 0.05))
+    try:
+        assert planner._projected_line(space, q0, q1) is None
+        result = planner.plan_to_config(q0, q1, constrained=True, tolerance=0.1, time_budget=0.5)
+        assert result.stats.get("planner") != "projected-line"
+    finally:
+        world.remove("block")
