@@ -112,7 +112,8 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     stats.update({k: round(v, 4) if isinstance(v, float) else v for k, v in samplers.stats.items()})
     stats["goal_times_s"] = goal_times
     picked = {a.args["vessel"] for a in plan.actions() if a.name == "pick"}
-    stats["blockers_moved"] = sorted(picked & samplers.blockers)
+    stocks = {a.args["vessel"] for a in plan.actions() if a.name in ("pour", "weigh")}  # moved for their own sake
+    stats["blockers_moved"] = sorted((picked & samplers.blockers) - stocks)
     stats["planning_time_s"] = round(time.perf_counter() - start, 3)
     stats["options"] = {k: v for k, v in options.__dict__.items()}
     plan.stats = stats
