@@ -10,7 +10,9 @@ them, then:
   :class:`~chembt.procedures.SolubilityProcedure` on the blackboard, sets the next water
   increment for the pour skill (``/procedure/next_increment``) and succeeds once the
   solute has dissolved, writing the solubility to the results; otherwise it fails (one
-  more round of the loop);
+  more round of the loop). The solute's mass is what its stock lost on the balance
+  (weighed before and after its pour, 0.01 g) where the plan weighed it, else the pour's
+  own reading (the IKA's 1 g); the result says which (``solute_source``);
 * ``procedure="recrystallisation"``: feeds the observation to the recrystallisation
   monitor (``phase`` says heating, hot or cooling) and succeeds (with ``until`` set, only
   once dissolved hot or crystals were seen while cooling);
