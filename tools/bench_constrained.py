@@ -111,7 +111,8 @@ def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_
                                       "plan_time_s": result.stats.get("plan_time_s"),
                                       "max_tilt_rad": result.stats.get("max_tilt_rad"),
                                       "duration_s": result.stats.get("duration_s"), "message": result.message,
-                                      "roadmap_milestones": result.stats.get("roadmap_milestones_after")})
+                                      "roadmap_milestones": result.stats.get("roadmap_milestones_after"),
+                                      "planner": result.stats.get("planner")})
             if not result.ok:
                 ok = False
                 record["reason"] = result.reason.value
@@ -196,6 +197,9 @@ def main(argv=None) -> int:
         "restarts": int(sum(r["restarts"] for r in records)),
         "seed": args.seed,
         "planner": args.planner,
+        # which answered: the projected straight line (tried first) or the OMPL planner
+        "answered_by": {name: sum(q.get("planner") == name for r in records for q in r["queries"] if q["ok"])
+                        for name in sorted({q.get("planner") for r in records for q in r["queries"] if q["ok"]} - {None})},
         "failures": {reason: sum(r["reason"] == reason for r in records) for reason in sorted({r["reason"] for r in records}) if reason != "ok"},
     }
     rows = [("robot", args.robot), ("scenario", args.scenario), ("trials", len(records)),
@@ -203,9 +207,10 @@ def main(argv=None) -> int:
             ("median planning time", f"{figures['median_plan_time_s']:.3f} s" if len(times) else "-"),
             ("95th pct planning time", f"{figures['p95_plan_time_s']:.3f} s" if len(times) else "-"),
             ("largest tilt on trajectories", f"{figures['max_tilt_rad']:.4f} rad" if tilts else "-"),
-            ("median OMPL time", f"{figures['median_ompl_time_s']:.3f} s" if len(planning) else "-"),
+            ("median line + OMPL time", f"{figures['median_ompl_time_s']:.3f} s" if len(planning) else "-"),
             ("median trajectory duration", f"{figures['median_trajectory_duration_s']:.2f} s" if len(durations) else "-"),
-            ("restarts (scenario 2)", figures["restarts"]), ("failures", figures["failures"] or "none")]
+            ("restarts (scenario 2)", figures["restarts"]),
+            ("answered by", ", ".join(f"{k} {v}" for k, v in figures["answered_by"].items()) or "-"), ("failures", figures["failures"] or "none")]
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
