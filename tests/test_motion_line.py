@@ -54,3 +54,11 @@ def test_line_refused_through_an_obstacle_falls_back_to_ompl():
         assert result.stats.get("planner") != "projected-line"
     finally:
         world.remove("block")
+
+
+def test_line_first_off_leaves_it_to_ompl():
+    robot, world = _scene()
+    planner = MotionPlanner(robot, world, rng=0, line_first=False)
+    q0, q1 = _upright(planner, START), _upright(planner, GOAL)
+    result = planner.plan_to_config(q0, q1, constrained=True, tolerance=0.1, time_budget=0.3)
+    assert result.stats.get("planner") == "rrtconnect" and "line_time_s" not in result.stats

@@ -1,7 +1,7 @@
 """The paper's Table I: constrained motion planning with the 7- and the 8-DoF arm.
 
     python3 tools/bench_constrained.py --robot panda8 --scenario 1 --trials 50 --seed 0 \
-        [--json OUT] [--dump DIR] [--planner auto|rrtconnect|prmstar]
+        [--json OUT] [--dump DIR] [--planner auto|rrtconnect|prmstar] [--no-line]
 
 The scene: paper_lab's table (top at z = 0) and the robot holding paper_lab's 250 mL
 water beaker (radius 35 mm, height 95 mm) in a side grasp 45 mm above its bottom, the
@@ -142,6 +142,8 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--planner", choices=["auto", "rrtconnect", "prmstar"], default="auto")
+    parser.add_argument("--no-line", action="store_true",
+                        help="OMPL only: skip the projected straight line tried first (it answers most bench queries)")
     parser.add_argument("--time-budget", type=float, default=4.0, help="seconds per query (IK retries included)")
     parser.add_argument("--restarts", type=int, default=2, help="scenario 2: restarts from step 1 after a failed step")
     parser.add_argument("--only", type=int, nargs="*", help="run only these trial numbers (debugging)")
@@ -156,7 +158,7 @@ def main(argv=None) -> int:
 
     rng = np.random.default_rng(args.seed)
     robot, world, grasp = build_scene(args.robot)
-    planner = MotionPlanner(robot, world, rng=rng, planner=args.planner)
+    planner = MotionPlanner(robot, world, rng=rng, planner=args.planner, line_first=not args.no_line)
     if args.dump:
         args.dump.mkdir(parents=True, exist_ok=True)
     records, tilts = [], []
@@ -197,6 +199,7 @@ def main(argv=None) -> int:
         "restarts": int(sum(r["restarts"] for r in records)),
         "seed": args.seed,
         "planner": args.planner,
+        "line_first": not args.no_line,
         # which answered: the projected straight line (tried first) or the OMPL planner
         "answered_by": {name: sum(q.get("planner") == name for r in records for q in r["queries"] if q["ok"])
                         for name in sorted({q.get("planner") for r in records for q in r["queries"] if q["ok"]} - {None})},

@@ -174,16 +174,19 @@ class MotionPlanner:
     ``planner``: "auto" (default), "rrtconnect" or "prmstar", the default for every query.
     ``frame`` and ``vessel_axis``: the robot frame holding the carried vessel and the
     vessel's up axis in it (default: the TCP and a side grasp's axis, the TCP's x).
+    ``line_first``: upright queries first try the straight joint-space line projected onto
+    the constraint (see ``_projected_line``), unless a query names its planner.
     """
 
     def __init__(self, robot, collision_world, rng=None, *, planner: str = "auto", frame: str = VESSEL_FRAME,
-                 vessel_axis=VESSEL_AXIS_IN_TCP):
+                 vessel_axis=VESSEL_AXIS_IN_TCP, line_first: bool = True):
         if planner not in ("auto", "rrtconnect", "prmstar"):
             raise ValueError(f"planner must be 'auto', 'rrtconnect' or 'prmstar', got {planner!r}")
         self.robot = robot
         self.world = collision_world
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.default_planner = planner
+        self.line_first = line_first  # upright queries try the projected straight line before OMPL
         self.frame = frame
         self.vessel_axis = np.asarray(vessel_axis, dtype=float)
         self._spaces: dict[tuple, _Space] = {}
@@ -270,7 +273,7 @@ class MotionPlanner:
         which = self._choose_planner(space, planner or self.default_planner)
         info: dict = {}
         solved = None
-        if constrained and planner is None and which != "prmstar":
+        if constrained and self.line_first and planner is None and which != "prmstar":
             # unless the query names its planner or reuses a roadmap (whose growth is the
             # point), the nearest goal first: a straight joint-space line projected onto the constraint
             deadline = t0 + time_budget
