@@ -34,10 +34,13 @@ from chembt.chemistry import solubility_g_per_100g, substance
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
 from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct
+from chembt.procedures.solubility import StirOn
 from chembt.procedures.weighing import solid_by_difference
 from skills.weigh import read_stable
 
 FRAME_PERIOD_S = 0.2
+SPIN_DOWN_RPM = 50.0  # the stirrer's reading below which the bar has stopped
+SPIN_DOWN_MAX_S = 15.0
 PROCEDURES = ("solubility", "recrystallisation", "none")
 
 
@@ -89,8 +92,9 @@ class ObserveTurbidity(Skill):
             "settle_weight_s": Param("time", "longest wait for a stable balance reading", default=10.0, minimum=0.2),
             "restir_s": Param("time", "solubility: stir this much more while the turbidity still falls", default=60.0,
                               minimum=0.0),
-            "restir_rpm": Param("speed", "solubility: speed of that stirring", default=600.0, minimum=50.0, maximum=1700.0),
-            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=6,
+            "restir_rpm": Param("speed", "solubility: speed of that stirring (fast: the last solid dissolves slowly)",
+                                default=1200.0, minimum=50.0, maximum=1700.0),
+            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=15,
                                  minimum=0, maximum=100),
             "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
         },
@@ -109,7 +113,8 @@ class ObserveTurbidity(Skill):
         self.stage_at = self.now()
         self.values: list[float] = []
         self._frame_at = -1.0
-        self._previous: float | None = None
+        self.stir_on: StirOn | None = None
+        self.spread = 0.0
         self.restirs = 0
         self.stirrer = None
         if self.args["procedure"] == "solubility" and self.args["max_restirs"] > 0:
@@ -137,8 +142,10 @@ class ObserveTurbidity(Skill):
             if len(self.values) < self.args["frames"]:
                 return Status.RUNNING
             value = float(np.mean(self.values))
+            # the frames' scatter (a flickering light, sensor noise): how far apart two looks may be and still agree
+            spread = float(np.std(self.values, ddof=1) / np.sqrt(len(self.values))) if len(self.values) > 1 else 0.0
             self.values = []
-            if self._still_dissolving(value):
+            if self._still_dissolving(value, spread, now):
                 # the same water, still clearing: stir on rather than add water (not at equilibrium yet)
                 self.restirs += 1
                 self.stirrer.set_stir_speed(self.args["restir_rpm"])
@@ -147,12 +154,17 @@ class ObserveTurbidity(Skill):
                 self.feedback_message = f"turbidity {value:.1f} still falling: stirring {self.args['restir_s']:g} s more"
                 self.stage, self.stage_at = "restir", now
                 return Status.RUNNING
-            self.turbidity = value
+            self.turbidity, self.spread = value, spread
             self.stage, self.stage_at = "weigh", now
         if self.stage == "restir":
             if now - self.stage_at < self.args["restir_s"]:
                 return Status.RUNNING
             self.stirrer.stop_stirrer()
+            self.stage, self.stage_at = "spin down", now
+        if self.stage == "spin down":
+            # the bubbles go once the bar has stopped: wait for the stirrer's own reading (a fast stir takes seconds)
+            if now - self.stage_at < SPIN_DOWN_MAX_S and self.stirrer.read_stir_speed().value > SPIN_DOWN_RPM:
+                return Status.RUNNING
             self.stage, self.stage_at = "settle", now
             return Status.RUNNING
         if self.args["procedure"] == "solubility":
@@ -189,23 +201,19 @@ class ObserveTurbidity(Skill):
         expected = K[0, 0] * vessel.radius_m / distance
         return int(0.85 * expected), int(1.15 * expected) + 1
 
-    def _still_dissolving(self, value: float) -> bool:
-        """Stir on instead of adding water? Yes while the turbidity at the same water still falls.
-
-        Dissolving slows as the solution nears saturation: a look too early sees the last
-        solid and would ask for water that is not needed. Only worth it where the turbidity
-        says little solid is left (in a milky slurry more water is needed anyway).
-        """
+    def _still_dissolving(self, value: float, spread: float, now: float) -> bool:
+        """Stir on instead of adding water? Yes while the turbidity at the same water still falls
+        (:class:`~chembt.procedures.solubility.StirOn`: a look too early near saturation sees the
+        last solid of a solution that would clear, and would ask for water that is not needed)."""
         if self.stirrer is None or self.restirs >= self.args["max_restirs"]:
             return False
-        previous, self._previous = self._previous, value
-        if previous is None:
+        if self.stir_on is None:
             proc = self.read("/procedure/solubility")
-            if proc is None or not proc.observations:
+            if proc is None:
                 return False
-            peak = max(proc.peak_turbidity, value)
-            return (peak - value) / max(abs(peak), 1e-9) > proc.policy.near_drop
-        return (previous - value) / max(abs(previous), 1e-9) > self.args["threshold"]
+            self.stir_on = StirOn(proc, step_s=self.args["restir_s"],
+                                  max_total_s=self.args["restir_s"] * self.args["max_restirs"])
+        return self.stir_on.more_stirring(value, now, spread) > 0
 
     # -- the three uses --------------------------------------------------------------------
     def _history(self) -> list[float]:
@@ -235,7 +243,7 @@ class ObserveTurbidity(Skill):
             proc = start_solubility(solute, solute_g, temperature, self.args["threshold"], self.args["prior"])
             self.write("/procedure/solute_source", source)
             self.event("solute", solute=solute, solute_g=solute_g, **source)
-        dissolved = proc.observe(water, self.turbidity, temperature)
+        dissolved = proc.observe(water, self.turbidity, temperature, self.spread)
         self.write("/procedure/solubility", proc)
         self._history()
         self.event("turbidity", value=self.turbidity, water_added_g=water, vessel=self.args["vessel"],

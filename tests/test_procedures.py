@@ -136,3 +136,92 @@ def test_a_milky_slurry_drifting_a_few_percent_lower_is_not_dissolved():
                 (14.1, 152.2), (16.1, 145.9), (18.3, 144.4), (20.4, 146.3), (22.5, 140.3), (24.6, 140.8), (26.8, 141.4),
                 (28.9, 139.9)]
     assert not any(proc.observe(water, value, 22.0) for water, value in readings)
+
+
+# -- stirring on near saturation ---------------------------------------------------------------
+from chembt.procedures.solubility import StirOn  # noqa: E402
+
+
+class SlowSlurry:
+    """This test's own dissolution model: dm/dt = -k m^(2/3) (m - m_excess) / m_sat (the last solid dissolves
+    ever more slowly near saturation), turbidity as in ``turbidity`` above, with a flickering light."""
+
+    def __init__(self, solute_g, solubility, rng, k=0.3, flicker=0.02):
+        self.solute_g, self.solubility, self.rng, self.k, self.flicker = solute_g, solubility, rng, k, flicker
+        self.solid, self.water = solute_g, 0.0
+
+    def add_water(self, g):
+        self.water += g
+
+    def stir(self, seconds, dt=0.5):
+        m_sat = self.solubility * self.water / 100.0
+        for _ in range(int(seconds / dt)):
+            excess = self.solute_g - m_sat
+            self.solid = max(self.solid - self.k * self.solid ** (2 / 3) * (self.solid - excess) / m_sat * dt, max(excess, 0.0))
+
+    def look(self, frames=5):
+        opacity = 1.0 - math.exp(-5.0 * math.sqrt(self.solid / max(self.water, 1e-6)))
+        values = (60.0 + 170.0 * opacity) * (1.0 + self.rng.normal(0, self.flicker, frames))
+        return float(np.mean(values)), float(np.std(values, ddof=1) / math.sqrt(frames))
+
+
+def measure_slowly(solute_g, solubility, seed, stir_on: bool):
+    rng = np.random.default_rng(seed)
+    dish = SlowSlurry(solute_g, solubility, rng)
+    proc = SolubilityProcedure("x", solute_g, expected_g_per_100g=solubility * 0.97)
+    t = 0.0
+    for _ in range(40):
+        dish.add_water(max(proc.next_increment_g + rng.normal(0, 0.1), 0.3))
+        dish.stir(120.0)
+        t += 160.0
+        rule = StirOn(proc)
+        while True:
+            value, spread = dish.look()
+            extra = rule.more_stirring(value, t, spread) if stir_on else 0.0
+            if not extra:
+                break
+            dish.stir(extra)
+            t += extra + 5.0
+        if proc.observe(round(dish.water, 2), value, 21.0, spread):
+            return proc
+    raise AssertionError("never dissolved")
+
+
+def test_stirring_on_while_the_turbidity_falls_removes_the_slow_solutes_low_bias():
+    """A slowly dissolving solute still shows its last solid after a fixed stir: without stirring on, more water is
+    counted than dissolves it (low); stirring on while the liquid still clears measures it."""
+    errors = {True: [], False: []}
+    for seed in range(6):
+        for stir_on in (True, False):
+            result = measure_slowly(40.0, 204.0, seed, stir_on).result()
+            errors[stir_on].append(100.0 * (result["solubility_g_per_100g"] / 204.0 - 1.0))
+    assert np.mean(errors[False]) < -3.0, errors  # the bias this rule is for
+    assert np.mean(np.abs(errors[True])) <= 2.0, errors
+
+
+def test_stir_on_rule_stirs_while_clearing_and_stops_on_a_plateau_or_at_its_limit():
+    proc = SolubilityProcedure("x", 10.0)
+    assert StirOn(proc).more_stirring(200.0, 0.0) == 0.0  # nothing observed yet: nothing to compare with
+    proc.observe(20.0, 230.0)
+    assert StirOn(proc).more_stirring(229.0, 0.0) == 0.0  # still as milky as ever: it needs water, not time
+    rule = StirOn(proc, step_s=60.0, max_total_s=150.0)
+    assert rule.more_stirring(200.0, 0.0, 0.5) == 60.0  # has begun to clear
+    assert rule.more_stirring(180.0, 65.0, 0.5) == 60.0  # 10 % a minute: stir on
+    assert rule.more_stirring(160.0, 130.0, 0.5) == pytest.approx(30.0)  # only what is left of the limit
+    assert rule.more_stirring(140.0, 165.0, 0.5) == 0.0  # the limit
+    flat = StirOn(proc)
+    flat.more_stirring(150.0, 0.0, 0.5)
+    assert flat.more_stirring(149.5, 65.0, 0.5) == 0.0  # a slurry at equilibrium below saturation
+    noisy = StirOn(proc)
+    noisy.more_stirring(150.0, 0.0, 2.0)
+    assert noisy.more_stirring(146.0, 65.0, 2.0) == 0.0  # a fall within the looks' own scatter
+
+
+def test_flickering_clear_readings_are_a_plateau_within_their_standard_error():
+    readings = [(17.0, 150.0), (18.0, 120.0), (19.0, 58.0), (20.0, 55.5), (21.0, 57.8)]  # +-2.5 % per look
+    noisy = SolubilityProcedure("nacl", 6.8)
+    assert not any(noisy.observe(w, v, spread=0.0) for w, v in readings)
+    known = SolubilityProcedure("nacl", 6.8)
+    done = [known.observe(w, v, spread=1.2) for w, v in readings]
+    assert done[-2] or done[-1]
+    assert known.interval_g() == (18.0, 19.0)

@@ -52,6 +52,7 @@ class IncrementPolicy:
     # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
+    noise_sigmas: float = 2.5  # ... or within this many standard errors of the two readings (a flickering light)
 
     def __post_init__(self) -> None:
         if not 0 < self.threshold < 1:
@@ -65,6 +66,7 @@ class Observation:
     water_g: float
     turbidity: float
     temperature_c: float | None = None
+    spread: float = 0.0  # standard error of the turbidity (the frames' scatter / sqrt(n)); 0 when unknown
 
 
 @dataclass
@@ -91,8 +93,9 @@ class SolubilityProcedure:
             self.next_increment_g = min(max(p.first_fraction * self.solute_g, p.first_min_g), p.first_max_g)
 
     # -- feeding it -------------------------------------------------------------------
-    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None) -> bool:
-        """One observation after stirring: total water added so far (g) and the turbidity. True once dissolved."""
+    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None, spread: float = 0.0) -> bool:
+        """One observation after stirring: total water added so far (g) and the turbidity (with its standard
+        error ``spread`` where known). True once dissolved."""
         if not (math.isfinite(water_g) and water_g >= 0):
             raise InputError(f"solubility: water added must be a mass >= 0, got {water_g!r}")
         if not math.isfinite(turbidity):
@@ -100,7 +103,8 @@ class SolubilityProcedure:
         if self.observations and water_g < self.observations[-1].water_g - 0.05:
             raise InputError(f"solubility: water went down from {self.observations[-1].water_g:.2f} g to {water_g:.2f} g "
                              "(weighing by difference needs the beaker back on the balance)")
-        self.observations.append(Observation(float(water_g), float(turbidity), temperature_c))
+        spread = float(spread) if spread is not None and math.isfinite(spread) and spread > 0 else 0.0
+        self.observations.append(Observation(float(water_g), float(turbidity), temperature_c, spread))
         self._decide()
         return self.dissolved
 
@@ -118,8 +122,14 @@ class SolubilityProcedure:
         obs = self.observations
         if len(obs) < n + 1:
             return False
-        return all(abs(b.turbidity - a.turbidity) / max(abs(a.turbidity), 1e-9) < self.policy.threshold
-                   for a, b in zip(obs[-n - 1:-1], obs[-n:]))
+        return all(self._unchanged(a, b) for a, b in zip(obs[-n - 1:-1], obs[-n:]))
+
+    def _tolerance(self, a: Observation, b: Observation, base: float) -> float:
+        """Relative change that two readings may differ by and still be "the same": ``base``, or their noise."""
+        return max(base, self.policy.noise_sigmas * math.hypot(a.spread, b.spread) / max(abs(a.turbidity), 1e-9))
+
+    def _unchanged(self, a: Observation, b: Observation) -> bool:
+        return abs(b.turbidity - a.turbidity) / max(abs(a.turbidity), 1e-9) < self._tolerance(a, b, self.policy.threshold)
 
     def relative_change(self) -> float | None:
         if len(self.observations) < 2:
@@ -130,8 +140,8 @@ class SolubilityProcedure:
     def _decide(self) -> None:
         p = self.policy
         drop = self.drop()
-        change = self.relative_change()
-        if change is not None and change < p.threshold and self.water_added_g > 0 and (
+        flat = len(self.observations) >= 2 and self._unchanged(self.observations[-2], self.observations[-1])
+        if flat and self.water_added_g > 0 and (
                 drop >= p.clear_drop or (drop >= p.very_near_drop and self._flat_for(p.long_plateau))):
             self.dissolved = True
             self.phase = "done"
@@ -164,10 +174,11 @@ class SolubilityProcedure:
         """The first observation of the final clear plateau."""
         p = self.policy
         obs = self.observations
-        final = obs[-1].turbidity
-        band = p.clear_band * p.threshold  # a clear solution's readings scatter a little more than the rule's step
+        final = obs[-1]
         i = len(obs) - 1
-        while i > 0 and abs(obs[i - 1].turbidity - final) / max(abs(final), 1e-9) < band:
+        # a clear solution's readings scatter a little more than the rule's step (and than their noise)
+        while i > 0 and abs(obs[i - 1].turbidity - final.turbidity) / max(abs(final.turbidity), 1e-9) < self._tolerance(
+                final, obs[i - 1], p.clear_band * p.threshold):
             i -= 1
         return i
 
@@ -193,6 +204,53 @@ class SolubilityProcedure:
             "temperature_c": None if self.temperature_c() is None else round(self.temperature_c(), 2),
             "increments": len(self.observations),
         }
+
+
+@dataclass
+class StirOn:
+    """Whether to stir on at the same water before the observation counts: while the turbidity still falls.
+
+    Dissolving slows near saturation (less solid left, less room below saturation), so a
+    look after a fixed stir may still see the last solid of a solution that would clear,
+    and the procedure would count that water as "not enough" (sucrose came out 4-9 % low).
+    A chemist stirs on while the liquid is still clearing: here, while the turbidity falls
+    faster than ``min_fall_per_min`` (relative) and by more than the looks' own scatter,
+    for at most ``max_total_s`` at this water. Below saturation the fall dies away as the
+    slurry nears equilibrium; above it the liquid keeps clearing. The first look at a new
+    water stirs on only once the turbidity has begun to drop below the most turbid
+    observation (a milky slurry needs water, not time).
+    """
+
+    procedure: SolubilityProcedure
+    step_s: float = 60.0
+    min_fall_per_min: float = 0.012
+    noise_sigmas: float = 2.0
+    max_total_s: float = 900.0
+    looks: list[tuple[float, float, float]] = field(default_factory=list)  # (time s, turbidity, standard error)
+    stirred_s: float = 0.0
+
+    def more_stirring(self, turbidity: float, time_s: float, standard_error: float = 0.0) -> float:
+        """Seconds to stir on before looking again (0: the look counts, as it is)."""
+        self.looks.append((float(time_s), float(turbidity), max(float(standard_error), 0.0)))
+        if self.stirred_s + 1e-9 >= self.max_total_s:
+            return 0.0
+        if len(self.looks) == 1:
+            proc = self.procedure
+            if not proc.observations:
+                return 0.0
+            peak = max(proc.peak_turbidity, turbidity)
+            clearing = (peak - turbidity) / max(abs(peak), 1e-9) > proc.policy.near_drop
+        else:
+            (t0, v0, e0), (t1, v1, e1) = self.looks[-2], self.looks[-1]
+            fall = v0 - v1
+            minutes = max(t1 - t0, 1e-6) / 60.0
+            clearing = (fall / max(abs(v0), 1e-9) / minutes > self.min_fall_per_min
+                        and fall > self.noise_sigmas * math.hypot(e0, e1))
+        if not clearing:
+            return 0.0
+        step = min(self.step_s, self.max_total_s - self.stirred_s)
+        self.stirred_s += step
+        return step
 
 
 def solubility_g_per_100g(solute_g: float, water_g: float) -> float:
