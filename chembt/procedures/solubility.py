@@ -45,7 +45,7 @@ class IncrementPolicy:
     near_drop: float = 0.04  # relative drop from the most turbid observation that says "close"
     fine_fraction: float = 0.03  # once close: this fraction of the water so far
     very_near_drop: float = 0.25  # ... and half of it once the drop is this large
-    min_increment_g: float = 1.0  # what a pour on the 1 g scale can still deliver reliably
+    min_increment_g: float = 1.0  # what a pour on the 1 g scale can still see: asked 0.4 g, it delivered 0.9-4.9 g
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
     clear_band: float = 2.0  # the clear plateau reaches back to readings within this many thresholds of the last
     long_plateau: int = 3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
