@@ -12,7 +12,11 @@ them, then:
   solute has dissolved, writing the solubility to the results; otherwise it fails (one
   more round of the loop). The solute's mass is what its stock lost on the balance
   (weighed before and after its pour, 0.01 g) where the plan weighed it, else the pour's
-  own reading (the IKA's 1 g); the result says which (``solute_source``);
+  own reading (the IKA's 1 g); the result says which (``solute_source``). While the
+  turbidity at the same water still falls it first stirs on (``restir_s`` at a time, at
+  ``restir_rpm``, waiting for the bar to stop before looking again;
+  :class:`~chembt.procedures.solubility.StirOn` decides), so that a solution still
+  clearing near saturation is not counted as needing more water;
 * ``procedure="recrystallisation"``: feeds the observation to the recrystallisation
   monitor (``phase`` says heating, hot or cooling) and succeeds (with ``until`` set, only
   once dissolved hot or crystals were seen while cooling);

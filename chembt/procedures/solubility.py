@@ -16,6 +16,11 @@ increment after dissolution is counted too). This policy does better on three co
 * Dissolution is decided the paper's way (successive observations after stirring change
   by less than a threshold), but only on a plateau well below the turbid level, so that
   the flat readings of a saturated, milky slurry are not mistaken for a clear solution.
+* An observation counts only once the liquid has stopped clearing (:class:`StirOn`):
+  near saturation the last solid dissolves ever more slowly, and a look after a fixed
+  stir that still sees it would ask for water the solute does not need (sucrose came out
+  4-9 % low). Readings are compared within their own scatter (the frames' standard error:
+  a flickering light moves a clear dish's reading by a few %).
 * The water is what the balance under the water beaker says left it (weighed by
   difference, 0.01 g), and the answer lies between the water of the last turbid
   observation and that of the first clear one: the midpoint halves the resolution error,
