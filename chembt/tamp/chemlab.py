@@ -563,6 +563,10 @@ class ChemlabStreams:
                 T_grasped = _frame((axis_xy[0], axis_xy[1], z), yaw)
                 T_tcp = T_grasped @ np.linalg.inv(grasp.side.T_tcp_grasped)
                 for q in self._ik(T_tcp, self.robot.home, n=2):
+                    q = self._lip_over(q, T_grasped, vessel, grasp, side, self._pour_tilt(vessel_id), centre)
+                    if q is None:
+                        failures.append("no IK with the tilted lip over the target")
+                        continue
                     last = len(q) - 1
                     room = (self.robot.upper[last] - q[last]) if side > 0 else (q[last] - self.robot.lower[last])
                     if room < POUR_ROOM_RAD:
@@ -576,6 +580,51 @@ class ChemlabStreams:
                     yield (conf,)
                 failures.append(f"no IK at yaw {math.degrees(yaw):.0f} deg")
         yield StreamFailure(f"pour {vessel_id} into {target_id}: {failures[-1] if failures else 'no IK'}")
+
+    def _pour_tilt(self, vessel_id: str) -> float:
+        """The tilt at which the vessel's contents, as the scene has them, start to leave (geometry only)."""
+        from chembt.chemistry import substance
+        from chembt.control.geometry import TiltVolumeModel
+
+        vessel = self.lab.vessels[vessel_id]
+        liquid_ml = sum(self.scene.liquids.get(vessel_id, {}).values())
+        inner_r, inner_h = vessel.radius_m - vessel.wall_m, vessel.height_m - vessel.wall_m
+        if liquid_ml > 0:
+            return TiltVolumeModel(inner_r, inner_h, liquid_ml).onset_tilt()
+        solids = {k: g for k, g in self.scene.solids.get(vessel_id, {}).items() if g > 0}
+        if not solids:
+            return 0.0
+        s = substance(max(solids, key=solids.get))
+        bulk = s.bulk_density_g_per_ml or 1.0
+        repose = math.radians(s.angle_of_repose_deg or 35.0)
+        return TiltVolumeModel(inner_r, inner_h, sum(solids.values()) / bulk, repose, bulk).onset_tilt()
+
+    def _lip_over(self, q, T_grasped, vessel, grasp: Grasp, side: float, tilt: float, centre):
+        """Shift the upright pour pose until the lip, once the pouring joint has turned by ``tilt``
+        (where the flow starts), is over the target's centre: a tall vessel's lip swings several
+        centimetres outwards as it tilts, and a stream from there lands on the target's rim."""
+        if tilt <= 0.0:
+            return q
+        last = len(q) - 1
+        T_tcp_grasped = grasp.side.T_tcp_grasped
+        rim_h = vessel.height_m - grasp.side.height_m  # the rim above the grasped frame
+        rim = np.array([[vessel.radius_m * math.cos(a), vessel.radius_m * math.sin(a), rim_h, 1.0]
+                        for a in np.linspace(0.0, 2.0 * math.pi, 48, endpoint=False)])
+        T_target = T_grasped.copy()
+        for _ in range(3):
+            q_tilted = np.array(q, dtype=float)
+            q_tilted[last] += side * tilt
+            points = (self.robot.fk(q_tilted, "tcp") @ T_tcp_grasped @ rim.T).T
+            lip = points[int(np.argmin(points[:, 2]))]
+            shift = centre[:2] - lip[:2]
+            if np.linalg.norm(shift) < 0.003:
+                return q
+            T_target[:2, 3] += shift
+            found = self._ik(T_target @ np.linalg.inv(T_tcp_grasped), q, n=1)
+            if not found:
+                return None
+            q = found[0]
+        return q
 
     def sample_view(self, vessel_id: str, pose: Pose):
         """The in-hand camera above the vessel, looking straight down at it."""
