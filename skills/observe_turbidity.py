@@ -209,7 +209,7 @@ class ObserveTurbidity(Skill):
         """Stir on instead of adding water? Yes while the turbidity at the same water still falls
         (:class:`~chembt.procedures.solubility.StirOn`: a look too early near saturation sees the
         last solid of a solution that would clear, and would ask for water that is not needed)."""
-        if self.stirrer is None or self.restirs >= self.args["max_restirs"]:
+        if self.stirrer is None:
             return False
         if self.stir_on is None:
             proc = self.read("/procedure/solubility")
@@ -247,7 +247,8 @@ class ObserveTurbidity(Skill):
             proc = start_solubility(solute, solute_g, temperature, self.args["threshold"], self.args["prior"])
             self.write("/procedure/solute_source", source)
             self.event("solute", solute=solute, solute_g=solute_g, **source)
-        dissolved = proc.observe(water, self.turbidity, temperature, self.spread)
+        dissolved = proc.observe(water, self.turbidity, temperature, self.spread,
+                                 clearing=self.stir_on is not None and self.stir_on.cut_short)
         self.write("/procedure/solubility", proc)
         self._history()
         self.event("turbidity", value=self.turbidity, water_added_g=water, vessel=self.args["vessel"],

@@ -53,6 +53,8 @@ class IncrementPolicy:
     min_increment_g: float = 1.0  # what a pour on the 1 g scale can still see: asked 0.4 g, it delivered 0.9-4.9 g
     clear_drop: float = 0.5  # a plateau counts as clear only this far below the most turbid reading
     clear_band: float = 2.0  # the clear plateau reaches back to readings within this many thresholds of the last
+    clear_fraction: float = 0.1  # ... or this close to it, as a share of the way up to the most turbid reading (the
+    # last milligrams of a solution about to clear; a slurry short of water keeps far more solid than that)
     long_plateau: int = 3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
     # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
@@ -72,6 +74,7 @@ class Observation:
     turbidity: float
     temperature_c: float | None = None
     spread: float = 0.0  # standard error of the turbidity (the frames' scatter / sqrt(n)); 0 when unknown
+    clearing: bool = False  # still clearing when the stirring on reached its limit: water enough, given time
 
 
 @dataclass
@@ -98,9 +101,11 @@ class SolubilityProcedure:
             self.next_increment_g = min(max(p.first_fraction * self.solute_g, p.first_min_g), p.first_max_g)
 
     # -- feeding it -------------------------------------------------------------------
-    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None, spread: float = 0.0) -> bool:
+    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None, spread: float = 0.0,
+                clearing: bool = False) -> bool:
         """One observation after stirring: total water added so far (g) and the turbidity (with its standard
-        error ``spread`` where known). True once dissolved."""
+        error ``spread`` where known; ``clearing``: it was still falling when the stirring on ran out of time).
+        True once dissolved."""
         if not (math.isfinite(water_g) and water_g >= 0):
             raise InputError(f"solubility: water added must be a mass >= 0, got {water_g!r}")
         if not math.isfinite(turbidity):
@@ -109,7 +114,7 @@ class SolubilityProcedure:
             raise InputError(f"solubility: water went down from {self.observations[-1].water_g:.2f} g to {water_g:.2f} g "
                              "(weighing by difference needs the beaker back on the balance)")
         spread = float(spread) if spread is not None and math.isfinite(spread) and spread > 0 else 0.0
-        self.observations.append(Observation(float(water_g), float(turbidity), temperature_c, spread))
+        self.observations.append(Observation(float(water_g), float(turbidity), temperature_c, spread, bool(clearing)))
         self._decide()
         return self.dissolved
 
@@ -182,8 +187,12 @@ class SolubilityProcedure:
         final = obs[-1]
         i = len(obs) - 1
         # a clear solution's readings scatter a little more than the rule's step (and than their noise)
-        while i > 0 and abs(obs[i - 1].turbidity - final.turbidity) / max(abs(final.turbidity), 1e-9) < self._tolerance(
-                final, obs[i - 1], p.clear_band * p.threshold):
+        contrast = max(self.peak_turbidity - final.turbidity, 1e-9)
+        while i > 0 and (abs(obs[i - 1].turbidity - final.turbidity) / max(abs(final.turbidity), 1e-9) < self._tolerance(
+                final, obs[i - 1], p.clear_band * p.threshold)
+                or (obs[i - 1].turbidity - final.turbidity) / contrast < p.clear_fraction):
+            i -= 1
+        while i > 0 and obs[i - 1].clearing:  # still clearing at its limit: it would have cleared, given time
             i -= 1
         return i
 
@@ -233,12 +242,11 @@ class StirOn:
     max_total_s: float = 900.0
     looks: list[tuple[float, float, float]] = field(default_factory=list)  # (time s, turbidity, standard error)
     stirred_s: float = 0.0
+    cut_short: bool = False  # the limit came while it was still clearing
 
     def more_stirring(self, turbidity: float, time_s: float, standard_error: float = 0.0) -> float:
         """Seconds to stir on before looking again (0: the look counts, as it is)."""
         self.looks.append((float(time_s), float(turbidity), max(float(standard_error), 0.0)))
-        if self.stirred_s + 1e-9 >= self.max_total_s:
-            return 0.0
         if len(self.looks) == 1:
             proc = self.procedure
             if not proc.observations:
@@ -246,16 +254,25 @@ class StirOn:
             peak = max(proc.peak_turbidity, turbidity)
             clearing = (peak - turbidity) / max(abs(peak), 1e-9) > proc.policy.near_drop
         else:
-            (t0, v0, e0), (t1, v1, e1) = self.looks[-2], self.looks[-1]
-            fall = v0 - v1
-            minutes = max(t1 - t0, 1e-6) / 60.0
-            clearing = (fall / max(abs(v0), 1e-9) / minutes > self.min_fall_per_min
-                        and fall > self.noise_sigmas * math.hypot(e0, e1))
-        if not clearing:
+            # the fall since the last look, or since the one before it (two steps see a slow fall through the scatter)
+            clearing = any(self._falling(self.looks[-1 - back], self.looks[-1]) for back in (1, 2) if len(self.looks) > back)
+        at_limit = self.stirred_s + 1e-9 >= self.max_total_s
+        if at_limit and len(self.looks) > 1:
+            # the whole limit spent clearing: still falling, or fallen to near the clear level (a slurry's fall dies away)
+            proc = self.procedure
+            peak = max(proc.peak_turbidity, turbidity) if proc.observations else turbidity
+            self.cut_short = clearing or (peak - turbidity) / max(abs(peak), 1e-9) >= proc.policy.clear_drop
+        if not clearing or at_limit:
             return 0.0
         step = min(self.step_s, self.max_total_s - self.stirred_s)
         self.stirred_s += step
         return step
+
+    def _falling(self, earlier: tuple[float, float, float], later: tuple[float, float, float]) -> bool:
+        (t0, v0, e0), (t1, v1, e1) = earlier, later
+        fall = v0 - v1
+        minutes = max(t1 - t0, 1e-6) / 60.0
+        return fall / max(abs(v0), 1e-9) / minutes > self.min_fall_per_min and fall > self.noise_sigmas * math.hypot(e0, e1)
 
 
 def solubility_g_per_100g(solute_g: float, water_g: float) -> float:
