@@ -225,3 +225,28 @@ def test_flickering_clear_readings_are_a_plateau_within_their_standard_error():
     done = [known.observe(w, v, spread=1.2) for w, v in readings]
     assert done[-2] or done[-1]
     assert known.interval_g() == (18.0, 19.0)
+
+
+def test_the_last_milligrams_of_a_solution_about_to_clear_count_as_clear():
+    """Sucrose seed 2: 2 mg left read 56.1 against a clear 52.8 (6 % above it, a twentieth of the way to milky)."""
+    proc = SolubilityProcedure("sucrose", 38.49, expected_g_per_100g=206.0)
+    for water, value in [(15.31, 121.6), (16.51, 122.2), (17.68, 121.0), (18.82, 56.1), (19.95, 51.7), (21.06, 52.8)]:
+        proc.observe(water, value, 21.5, spread=0.4)
+    assert proc.dissolved
+    assert proc.interval_g() == (17.68, 18.82)
+    short = SolubilityProcedure("sucrose", 38.49, expected_g_per_100g=206.0)  # a slurry short of water stays milky
+    for water, value in [(15.31, 121.6), (16.51, 122.2), (17.68, 121.0), (18.82, 70.0), (19.95, 51.7), (21.06, 52.8)]:
+        short.observe(water, value, 21.5, spread=0.4)
+    assert short.interval_g() == (18.82, 19.95)
+
+
+def test_an_observation_still_clearing_at_the_stirring_limit_counts_as_clear():
+    proc = SolubilityProcedure("nacl", 6.5, expected_g_per_100g=36.0)
+    for water, value, clearing in [(14.1, 115.0, False), (16.3, 103.0, False), (18.5, 80.0, True), (20.8, 55.3, False),
+                                   (23.0, 55.0, False)]:
+        proc.observe(water, value, 21.0, spread=0.4, clearing=clearing)
+    assert proc.dissolved
+    assert proc.interval_g() == (16.3, 18.5)
+    rule = StirOn(proc, step_s=60.0, max_total_s=60.0)
+    rule.more_stirring(100.0, 0.0, 0.3)
+    assert rule.more_stirring(90.0, 65.0, 0.3) == 0.0 and rule.cut_short  # at its limit, still falling
