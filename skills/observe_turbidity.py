@@ -98,7 +98,7 @@ class ObserveTurbidity(Skill):
                               minimum=0.0),
             "restir_rpm": Param("speed", "solubility: speed of that stirring (fast: the last solid dissolves slowly)",
                                 default=1200.0, minimum=50.0, maximum=1700.0),
-            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=15,
+            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=12,
                                  minimum=0, maximum=100),
             "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
         },

@@ -178,7 +178,7 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
             put_back(backend, "water_beaker", T)
             run_skill(backend, Stir(f"stir {rounds}", {"vessel": "dish", "speed_rpm": 600.0, "duration_s": stir_s}, ctx))
             view_dish(backend)
-            outcome = run_skill(backend, ObserveTurbidity(f"observe {rounds}", observe_args, ctx))
+            outcome = run_skill(backend, ObserveTurbidity(f"observe {rounds}", observe_args, ctx), limit_s=1800.0)
             dissolved = outcome == py_trees.common.Status.SUCCESS
             if verbose:
                 obs = proc.observations[-1] if proc.observations else None
