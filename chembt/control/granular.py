@@ -200,9 +200,7 @@ class GranularPourController(PourController):
     # -- the control step -------------------------------------------------------------------
     def update(self, t, reading_value, reading_stamp, tilt):
         p = self.params
-        self.observe(reading_value, reading_stamp)
-        if self.start_time is None:
-            self.start_time = t
+        self._begin_step(t, reading_value, reading_stamp)
         if self.phase in ("return", "done"):
             return self._returning(tilt, p.max_rate)
         if self.phase not in ("start", "approach"):

@@ -166,6 +166,12 @@ class PourController(abc.ABC):
         self.reading_stamp = float(stamp)
         return True
 
+    def _begin_step(self, t: float, reading_value: float | None, reading_stamp: float | None) -> None:
+        """What every controller's step starts with: take the reading, start the pour's clock."""
+        self.observe(reading_value, reading_stamp)
+        if self.start_time is None:
+            self.start_time = t
+
     def reading_rate(self) -> float:
         """g/s between the last two readings (0 when unknown)."""
         if self.prev_reading is None:
@@ -205,9 +211,7 @@ class PDPourController(PourController):
 
     def update(self, t, reading_value, reading_stamp, tilt):
         p = self.params
-        self.observe(reading_value, reading_stamp)
-        if self.start_time is None:
-            self.start_time = t
+        self._begin_step(t, reading_value, reading_stamp)
         if self.phase in ("return", "done"):
             return self._returning(tilt, p.return_rate)
         error = self.target_g - self.reading_g
@@ -401,11 +405,9 @@ class ShapingPourController(PourController):
 
     def update(self, t, reading_value, reading_stamp, tilt):
         p = self.params
-        self.observe(reading_value, reading_stamp)
+        self._begin_step(t, reading_value, reading_stamp)
         self.predictor.record(t, tilt)
         self.peak_tilt = max(self.peak_tilt, tilt) if self.phase not in ("start", "approach") else self.peak_tilt
-        if self.start_time is None:
-            self.start_time = t
         if self.phase in ("return", "done"):
             return self._returning(tilt, p.max_rate)
         if len(self.bursts) >= p.max_bursts or t - self.start_time > p.max_time_s:
