@@ -32,14 +32,20 @@ def tick(backend, skill, limit=160.0):
         assert backend.clock.now() - start < limit
 
 
+def held_over_the_tared_dish(backend, source: str) -> float:
+    """The source held over the dish, the hotplate's scale tared and settled; the pour direction."""
+    direction = hold_over(backend, source, "dish")
+    backend.devices["hotplate"].tare()
+    backend.step(4.0)
+    return direction
+
+
 @pytest.mark.parametrize("controller", ["shaping", "pd"])
 def test_pour_water_into_the_dish_on_the_late_ika_scale(controller):
     clear_blackboard()
     target = 15.0
     with SimBackend(LAB, seed=1) as b:
-        direction = hold_over(b, "water_beaker", "dish")
-        b.devices["hotplate"].tare()
-        b.step(4.0)
+        direction = held_over_the_tared_dish(b, "water_beaker")
         q_start = b.arm.joint_state().positions.copy()
         before = b.truth.contents("dish")["mass_g"]
         skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": target, "controller": controller,
@@ -75,9 +81,7 @@ def test_a_pour_that_runs_out_of_time_fails_naming_what_was_read():
     """2 g of alum with 3 s to do it: the 1 g scale, 3 s late, has shown nothing; the pour fails, it does not pass with 0 g."""
     clear_blackboard()
     with SimBackend(LAB, seed=0) as b:
-        direction = hold_over(b, "alum_beaker", "dish")
-        b.devices["hotplate"].tare()
-        b.step(4.0)
+        direction = held_over_the_tared_dish(b, "alum_beaker")
         skill = Pour("pour", {"vessel": "alum_beaker", "target": "dish", "target_g": 2.0, "pour_direction": direction,
                               "time_limit_s": 3.0}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
         status = tick(b, skill)
@@ -91,9 +95,7 @@ def test_salt_pours_in_lumps_and_stops_at_the_one_nearest_the_target():
     clear_blackboard()
     target = 15.0
     with SimBackend(LAB, seed=1) as b:
-        direction = hold_over(b, "nacl_beaker", "dish")
-        b.devices["hotplate"].tare()
-        b.step(4.0)
+        direction = held_over_the_tared_dish(b, "nacl_beaker")
         before = b.truth.contents("dish")["mass_g"]
         skill = Pour("pour", {"vessel": "nacl_beaker", "target": "dish", "target_g": target, "pour_direction": direction},
                      SkillContext(backend=b, robot=b.robot, lab=b.lab))

@@ -551,6 +551,7 @@ class ChemlabStreams:
         target = self.lab.vessels[target_id]
         centre = target_pose.T[:3, 3]
         base_yaw = math.atan2(centre[1], centre[0])
+        tilt = self._pour_tilt(vessel_id)  # where the flow starts: the lip is put over the centre there
         failures = []
         for offset in YAW_OFFSETS:
             yaw = base_yaw + offset
@@ -563,7 +564,7 @@ class ChemlabStreams:
                 T_grasped = _frame((axis_xy[0], axis_xy[1], z), yaw)
                 T_tcp = T_grasped @ np.linalg.inv(grasp.side.T_tcp_grasped)
                 for q in self._ik(T_tcp, self.robot.home, n=2):
-                    q = self._lip_over(q, T_grasped, vessel, grasp, side, self._pour_tilt(vessel_id), centre)
+                    q = self._lip_over(q, T_grasped, vessel, grasp, side, tilt, centre)
                     if q is None:
                         failures.append("no IK with the tilted lip over the target")
                         continue
