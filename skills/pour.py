@@ -6,7 +6,11 @@ at the angular velocity a pouring controller asks for (:mod:`chembt.control`: th
 shaping-function controller by default, or the PD baseline), fed by the scale under the
 target (the IKA's built-in scale, or the balance) and the vessel's tilt measured from the
 joint states. It never reads anything a real robot could not: readings and joint states.
-At the end the wrist is back where it started, so the next planned motion starts there.
+At the end the arm is back where it started, so the next planned motion starts there.
+
+A powder is poured shaken (the granular controller asks for it): the hand oscillates
+vertically by ``shake_amplitude_m`` at ``shake_hz`` (1.5 mm at 8 Hz is 0.39 g) through the
+joints other than the wrist, with the hand's orientation held, in whole cycles.
 
 The source's fill (what the controller's lip model needs) comes from the lab layout and
 is kept up to date on the blackboard (``/fill``: vessel id -> mL or g) as pours take from it. With
@@ -64,6 +68,9 @@ class Pour(Skill):
             "max_rate": Param("number", "wrist speed limit (rad/s)", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
             "pd_kp": Param("number", "PD baseline: (rad/s) per g of error", default=0.004, minimum=0.0),
             "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
+            "shake_amplitude_m": Param("number", "vertical amplitude of the hand's shaking while a powder is poured (m)",
+                                       default=0.0015, minimum=0.0, maximum=0.005),
+            "shake_hz": Param("number", "frequency of the shaking (Hz)", default=8.0, minimum=1.0, maximum=15.0),
         },
         requires=("arm",),
         reads=("/fill", "/procedure/next_increment", "/pours/total"),
@@ -113,6 +120,7 @@ class Pour(Skill):
         self._read_at = -math.inf
         self._command = None
         self._returning_home = False
+        self._shake_since: float | None = None  # run time at which the current shaking began
         self.feedback_message = f"pouring {self.mass_g:.2f} g of {self.reagent.name} into {self.target_vessel.id} ({kind})"
         self.event("pour_start", vessel=self.source.id, target=self.target_vessel.id, reagent=self.reagent.name,
                    target_g=self.mass_g, controller=kind, scale=self.scale_device.device_id)
@@ -207,7 +215,7 @@ class Pour(Skill):
                 self._timed_out = True
             self._returning_home = True
             return self._settle(q)
-        velocity = np.zeros(len(q))
+        velocity = self._shake_velocity(q, cmd.shake)
         velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
         robot = self.context.robot
         if velocity[self.wrist] < 0 and q[self.wrist] <= robot.lower[self.wrist] + 0.01 or \
@@ -221,14 +229,41 @@ class Pour(Skill):
         self.feedback_message = f"{cmd.phase}: {cmd.reading_g:.2f} of {self.mass_g:.2f} g read, {cmd.predicted_g:.2f} g predicted"
         return Status.RUNNING
 
+    def _shake_velocity(self, q, shake: bool) -> np.ndarray:
+        """Joint velocities of the hand's vertical shaking (zeros when not shaking).
+
+        v_z = A w sin(w tau) from tau = 0: the hand rises A (1 - cos) and is back at every
+        whole cycle, where a shaking the controller no longer asks for ends.
+        """
+        velocity = np.zeros(len(q))
+        amplitude, hz = self.args["shake_amplitude_m"], self.args["shake_hz"]
+        now = self.now()
+        if self._shake_since is None:
+            if not shake or amplitude <= 0.0:
+                return velocity
+            self._shake_since = now
+        tau = now - self._shake_since
+        if not shake and math.floor(tau * hz) > math.floor((tau - self.context_period()) * hz):
+            self._shake_since = None  # a whole cycle is complete: stop here
+            return velocity
+        omega = 2.0 * math.pi * hz
+        twist = np.array([0.0, 0.0, amplitude * omega * math.sin(omega * tau), 0.0, 0.0, 0.0])
+        others = [j for j in range(len(q)) if j != self.wrist]
+        J = self.context.robot.jacobian(q, "tcp")[:, others]
+        velocity[others] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), twist)
+        return velocity
+
+    def context_period(self) -> float:
+        """The executive's control period (the time between two ticks of this skill)."""
+        return float(getattr(self.backend, "control_period", 0.01))
+
     def _settle(self, q) -> Status:
-        """Bring the wrist back to its start angle exactly, then report."""
+        """Bring the arm back to its start configuration exactly (the shaking's leftovers too), then report."""
         arm = self.backend.arm
-        error = self.q0[self.wrist] - q[self.wrist]
-        if abs(error) > SETTLE_RAD:
-            velocity = np.zeros(len(q))
-            rate = max(min(abs(error) * RETURN_GAIN, self.args["max_rate"]), 0.02)
-            velocity[self.wrist] = math.copysign(rate, error)
+        error = self.q0 - q
+        if np.abs(error).max() > SETTLE_RAD:
+            rate = np.clip(np.abs(error) * RETURN_GAIN, 0.02, self.args["max_rate"])
+            velocity = np.where(np.abs(error) > SETTLE_RAD, np.copysign(rate, error), 0.0)
             arm.set_joint_velocities(velocity)
             return Status.RUNNING
         arm.set_joint_velocities(np.zeros(len(q)))

@@ -46,8 +46,9 @@ class DelayedScalePour:
         self.tilt = 0.0
         self.t = 0.0
 
-    def step(self, tilt_rate: float, dt: float) -> None:
+    def step(self, tilt_rate: float, dt: float, shake: bool = False) -> None:
         self.tilt = max(0.0, self.tilt + tilt_rate * dt)
+        self.shaking = shake
         self.outflow(dt)
         self.t += dt
         self.history.append((self.t, self.poured))
@@ -84,7 +85,7 @@ def run_pour(controller, bench: DelayedScalePour, dt=0.01, limit=120.0, read_per
         if cmd.done:
             break
         assert abs(cmd.tilt_rate) <= 1.5 + 1e-6, cmd
-        bench.step(cmd.tilt_rate, dt)
+        bench.step(cmd.tilt_rate, dt, cmd.shake)
         t += dt
     # let what is in flight land
     for _ in range(int(2.0 / dt)):
@@ -190,23 +191,32 @@ def test_tilt_volume_model_is_monotonic_and_inverts():
 
 
 class LumpyBed(DelayedScalePour):
-    """A granular bed that avalanches, of this test's own: the lumps the granular mode must meter.
+    """A granular bed of this test's own: it avalanches when still and trickles when shaken.
 
-    The surface sticks to the vessel until its slope to the horizontal passes ``static``; then
-    it turns back to ``static - drop`` and what now stands above the lip leaves at
-    ``rate_g_s``. Its geometry (a liquid's plane through the lip at the surface's angle) is
-    the controller's model, but the angle of repose differs from the one it was told.
+    Still, the surface sticks to the vessel until its slope to the horizontal passes
+    ``static``; then it turns back to ``static - drop`` and what now stands above the lip
+    leaves at ``rate_g_s`` (lumps of grams). Shaken (``shake=True`` in a step), the surface
+    creeps to the dynamic angle with the time constant ``creep_s``, so what leaves follows
+    the tilt. Its geometry is the controller's model, but the angle of repose differs from
+    the one it was told. ``deaf`` ignores the shaking (a bench on which it does nothing).
     """
 
-    def __init__(self, rng, static, drop, fill_g=90.0, radius=0.024, height=0.066, density=1.2, rate_g_s=40.0, **scale):
+    def __init__(self, rng, static, drop, fill_g=90.0, radius=0.024, height=0.066, density=1.2, rate_g_s=40.0,
+                 creep_s=0.15, deaf=False, **scale):
         super().__init__(rng, fill_ml=fill_g / density, radius=radius, height=height, density=density, **scale)
-        self.static, self.drop, self.rate = static, drop, rate_g_s
+        self.static, self.drop, self.rate, self.creep_s, self.deaf = static, drop, rate_g_s, creep_s, deaf
         self.surface = 0.0  # the bed surface's angle to the vessel's cross-section
         self.avalanches = 0
+        self.shaken_steps = 0
 
     def outflow(self, dt: float) -> None:
-        if self.tilt - self.surface > self.static:
-            self.surface = self.tilt - (self.static - self.drop)
+        dynamic = self.static - self.drop
+        if self.shaking and not self.deaf:
+            self.shaken_steps += 1
+            if self.tilt - self.surface > dynamic:
+                self.surface += (self.tilt - self.surface - dynamic) * (1.0 - math.exp(-dt / self.creep_s))
+        elif self.tilt - self.surface > self.static:
+            self.surface = self.tilt - dynamic
             self.avalanches += 1
         excess = self.volume - self.geometry.kept_ml(self.surface)
         if excess > 0:
@@ -219,45 +229,63 @@ def granular_model(told_repose=math.radians(29.0), fill_g=90.0):
     return TiltVolumeModel(0.024, 0.066, fill_g / 1.2, repose_rad=told_repose, density_g_per_ml=1.2)
 
 
+IKA = {"delay": 3.0, "resolution": 1.0, "noise": 0.3, "tau": 0.4}
+BALANCE = {"delay": 0.3, "resolution": 0.01, "noise": 0.003, "tau": 0.2}
+
+
 @pytest.mark.parametrize("drop_deg", [2.5, 4.0])
 @pytest.mark.parametrize("scale", ["ika", "balance"])
-def test_granular_mode_lands_within_half_a_lump(drop_deg, scale):
-    """It cannot pour less than a lump, so it must stop at the lump closest to the target, not past it."""
+def test_granular_mode_shakes_the_powder_into_a_trickle_and_lands_on_the_target(drop_deg, scale):
+    """Shaken, the bed follows the tilt: within a digit on the IKA, a percent on the balance, with no avalanche."""
     rng = np.random.default_rng(int(drop_deg * 10) + len(scale))
-    kw = {"delay": 3.0, "resolution": 1.0, "noise": 0.3, "tau": 0.4} if scale == "ika" else \
-         {"delay": 0.3, "resolution": 0.01, "noise": 0.003, "tau": 0.2}
     for target, static_deg in ((12.0, 33.0), (40.0, 26.0)):  # the bed is 4 deg stiffer / 3 deg looser than told
-        bed = LumpyBed(rng, math.radians(static_deg), math.radians(drop_deg), **kw)
+        bed = LumpyBed(rng, math.radians(static_deg), math.radians(drop_deg), **(IKA if scale == "ika" else BALANCE))
         ctrl = make_controller("shaping", target, scale, granular_model(), law="granular")
         poured, elapsed, cmd = run_pour(ctrl, bed)
         assert cmd.done and cmd.phase == "done"
-        lump = bed.geometry.grams_per_rad(bed.surface) * bed.drop
-        assert abs(poured - target) <= 0.5 * lump + 1.5 * bed.resolution + 0.3, (target, poured, lump)
+        assert bed.shaken_steps > 0
+        bound = 1.0 if scale == "ika" else 0.015 * target
+        assert abs(poured - target) <= bound, (target, poured)
         assert ctrl.reading_g == pytest.approx(poured, abs=1.0 if scale == "ika" else 0.05)  # it weighed what it poured
-        assert elapsed < 60.0
+        assert elapsed < 45.0
 
 
-def test_granular_mode_learns_the_lump_size_and_pulses_below_the_smallest():
-    rng = np.random.default_rng(5)
-    drop = math.radians(4.0)
-    bed = LumpyBed(rng, math.radians(30.0), drop, delay=0.3, resolution=0.01, noise=0.003, tau=0.2)
-    ctrl = make_controller("shaping", 45.0, "balance", granular_model(), law="granular")
-    run_pour(ctrl, bed)
-    assert ctrl.lumps, "no whole lump was weighed"
-    assert ctrl.drop() == pytest.approx(drop, rel=0.3)
-    # before a lump told it where the next avalanche lies, no pulse advanced by more than the smallest drop
-    for k, (kind, burst) in enumerate(zip(ctrl.kinds, ctrl.bursts)):
-        if kind == "pulse" and k > 0 and not (ctrl.kinds[k - 1] == "pulse" and ctrl.drop_rad is not None):
-            assert burst.amplitude <= ctrl.params.drop_min_rad + 1e-6
+def test_granular_mode_shakes_only_while_it_bursts():
+    """Every burst is shaken; the waits for the late reading and the approach are not."""
+    rng = np.random.default_rng(3)
+    bed = LumpyBed(rng, math.radians(31.0), math.radians(3.5), **IKA)
+    ctrl = make_controller("shaping", 25.0, "ika", granular_model(), law="granular")
+    t, shaken_phases, before_bursts = 0.0, set(), None
+    while t < 120.0:
+        cmd = ctrl.update(t, bed.read(), t, bed.tilt)
+        if cmd.done:
+            break
+        if cmd.shake:
+            shaken_phases.add(cmd.phase)
+            before_bursts = bed.avalanches if before_bursts is None else before_bursts
+        bed.step(cmd.tilt_rate, 0.01, cmd.shake)
+        t += 0.01
+    assert shaken_phases == {"burst"}
+    # the approach slides the bed inside the vessel (unshaken, nothing reaches the lip); after it, no avalanche
+    assert len(ctrl.bursts) >= 2 and bed.avalanches == before_bursts
 
 
-def test_granular_mode_pours_a_target_smaller_than_a_lump_and_reports_it():
-    """2 g from a bed whose lumps are 5 g: it never stops before the scale showed flow (a 0 g pour is no pour)."""
+def test_without_the_shaking_the_same_pour_lands_a_lump_away():
+    """On a bench where the shaking does nothing the bed avalanches: the error is a lump, not a digit."""
+    errors = {}
+    for deaf in (False, True):
+        bed = LumpyBed(np.random.default_rng(4), math.radians(31.0), math.radians(4.0), deaf=deaf, **BALANCE)
+        poured, _, _ = run_pour(make_controller("shaping", 12.0, "balance", granular_model(), law="granular"), bed)
+        errors[deaf] = abs(poured - 12.0)
+    assert errors[False] < 0.2 and errors[True] > 1.0, errors
+
+
+def test_granular_mode_pours_a_small_target_on_the_coarse_scale():
     rng = np.random.default_rng(9)
-    bed = LumpyBed(rng, math.radians(31.0), math.radians(3.5), delay=3.0, resolution=1.0, noise=0.3, tau=0.4)
-    ctrl = make_controller("shaping", 2.0, "ika", granular_model(), law="granular")
+    bed = LumpyBed(rng, math.radians(31.0), math.radians(3.5), **IKA)
+    ctrl = make_controller("shaping", 3.0, "ika", granular_model(), law="granular")
     poured, _, cmd = run_pour(ctrl, bed)
-    assert cmd.done and poured > 1.0 and cmd.reading_g >= 1.0
+    assert cmd.done and abs(poured - 3.0) <= 1.0 and cmd.reading_g >= 2.0
 
 
 def test_pd_runs_through_lumps_the_granular_mode_meters():
@@ -269,4 +297,4 @@ def test_pd_runs_through_lumps_the_granular_mode_meters():
     pd_poured, _, _ = run_pour(pd, LumpyBed(rng, static, drop))
     sh_poured, _, _ = run_pour(make_controller("shaping", target, "ika", model, law="granular"), LumpyBed(rng, static, drop))
     assert pd_poured - target > 5.0  # it tilts on for the 3 s the scale is late
-    assert abs(sh_poured - target) < pd_poured - target
+    assert abs(sh_poured - target) <= 1.0

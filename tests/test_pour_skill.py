@@ -90,8 +90,9 @@ def test_a_pour_that_runs_out_of_time_fails_naming_what_was_read():
     assert "gave up after 3 s at 0.00 g" in skill.feedback_message
 
 
-def test_salt_pours_in_lumps_and_stops_at_the_one_nearest_the_target():
-    """Salt avalanches out in lumps of several grams: the skill lands within about half a lump and reports what it weighed."""
+def test_salt_is_poured_shaken_and_lands_within_a_digit():
+    """Salt avalanches in lumps of grams when still; the skill shakes the hand during each burst, so it trickles
+    instead, lands within the IKA's digit and reports what it weighed; the arm ends where it started."""
     clear_blackboard()
     target = 15.0
     with SimBackend(LAB, seed=1) as b:
@@ -99,13 +100,14 @@ def test_salt_pours_in_lumps_and_stops_at_the_one_nearest_the_target():
         before = b.truth.contents("dish")["mass_g"]
         skill = Pour("pour", {"vessel": "nacl_beaker", "target": "dish", "target_g": target, "pour_direction": direction},
                      SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        q0 = np.array(b.arm.joint_state().positions)
         assert tick(b, skill) == py_trees.common.Status.SUCCESS
         b.step(3.0)
         poured = b.truth.contents("dish")["mass_g"] - before
-        avalanches = b.truth.avalanches("nacl_beaker")
+        q1 = np.array(b.arm.joint_state().positions)
     ctrl = skill.controller
-    assert ctrl.params.__class__.__name__ == "GranularParams" and ctrl.kinds.count("pulse") >= 1
-    assert avalanches >= 2  # it flowed in avalanches, not as a stream
-    assert abs(poured - target) <= 0.5 * ctrl.lump_g() + 1.5, (poured, ctrl.lump_g())
+    assert ctrl.params.__class__.__name__ == "GranularParams" and len(ctrl.bursts) >= 2
+    assert abs(poured - target) <= 1.0, poured
+    assert np.abs(q1 - q0).max() <= 0.003  # the shaking's leftovers were taken back too
     read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
-    assert read == pytest.approx(poured, abs=1.5)  # the 1 g scale's reading is what the procedure goes on with
+    assert read == pytest.approx(poured, abs=1.0)  # the 1 g scale's reading is what the procedure goes on with

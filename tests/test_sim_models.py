@@ -73,6 +73,47 @@ def test_beverloo_rate_and_jamming():
     assert beverloo_rate_kg_s(0.5e-3, 1200.0, 0.4e-3, 0.58, 1.5) == 0.0
 
 
+def _step_tilt_and_hold(pour, bulk, rho, lip, agitation, step_rad=0.01, hold_s=0.5, until=2.0):
+    """Tilt in steps of ``step_rad``, holding each ``hold_s``: the mass (kg) released per step."""
+    releases, theta = [], 0.0
+    while theta < until and bulk > 1e-6:
+        released = 0.0
+        for _ in range(int(step_rad / 0.05 / 0.01)):  # 0.05 rad/s
+            theta += 0.05 * 0.01
+            out = pour.step(bulk, rho, up_tilted(theta), lip, 0.01, agitation)
+            bulk -= out
+            released += out * rho
+        for _ in range(int(hold_s / 0.01)):
+            out = pour.step(bulk, rho, up_tilted(theta), lip, 0.01, agitation)
+            bulk -= out
+            released += out * rho
+        releases.append(released)
+    return np.array(releases)
+
+
+def test_a_shaken_bed_trickles_with_the_tilt_and_a_still_one_avalanches():
+    """Shaken at 0.4 g the bed creeps at its dynamic angle: each 0.01 rad step lets out about the same small
+    amount; still (or shaken below the threshold friction absorbs) it comes in lumps several times larger."""
+    lip = Lip(0.024, 0.068, 0.01, 0.002)
+    rho = 1200.0
+
+    def bed():
+        return GranularPour(math.radians(32), math.radians(28.5), 0.58, 1.5, 0.4e-3,
+                            agitation_scale=0.15, creep_s=0.2, agitation_threshold=0.03)
+
+    shaken = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.4) * 1000.0  # g
+    still = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.0) * 1000.0
+    faint = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.02) * 1000.0
+    flowing = shaken[shaken > 0.01]
+    assert len(flowing) > 20 and flowing.max() < 2.5  # a trickle of about 1.5 g per step
+    middle = flowing[len(flowing) // 4: 3 * len(flowing) // 4]
+    assert middle.max() / middle.min() < 1.5  # steady: what leaves follows the tilt
+    lumps = still[still > 0.01]
+    assert len(lumps) < len(flowing) / 3 and lumps.max() > 3.0 * flowing.max()
+    assert np.allclose(faint, still)  # below the threshold it is as if still
+    assert shaken.sum() == pytest.approx(still.sum(), rel=0.1)  # the same bed empties either way
+
+
 def test_granular_bed_holds_below_repose_then_flows_in_bursts():
     lip = Lip(0.024, 0.068, 0.012, 0.001)
     pour = GranularPour(math.radians(34), math.radians(31), 0.58, 1.5, 0.4e-3)

@@ -12,7 +12,7 @@ Part 2 (whole experiments, ``--runs N``, 0 to skip): ``chembt run`` of the solub
 experiment with the perceived initial poses and RefineBeforeGrasp on, and again with
 refinement off (``--no-refine``), each seed in its own process (``--jobs``).
 
-    python3 tools/eval_perception.py --seeds 5 --runs 50 --jobs 2 --json perception.json
+    python3 tools/eval_perception.py --seeds 5 --runs 50 [--runs-without 10] --jobs 2 --json perception.json
 """
 
 from __future__ import annotations
@@ -125,6 +125,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=5, help="seeded labs for the pose-error part (default 5)")
     parser.add_argument("--runs", type=int, default=50, help="seeded whole runs with and without refinement (default 50; 0 skips)")
+    parser.add_argument("--runs-without", type=int, default=None, metavar="N",
+                        help="of those, the first N also without refinement (default: all of them)")
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
     parser.add_argument("--lab", default=str(REPO / "trees/labs/paper_lab.yaml"))
@@ -143,10 +145,17 @@ def main(argv=None) -> int:
     return 0
 
 
+def _runs_without(args) -> int:
+    """How many of the seeds also run without refinement."""
+    runs = max(args.runs, 0)
+    return runs if args.runs_without is None else min(max(args.runs_without, 0), runs)
+
+
 def _whole_runs(pool, args, progress) -> list[dict]:
     """Each seed with and then without refinement, interleaved, so that a batch stopped early
     still compares the two on the same seeds; every finished run is printed and saved at once."""
-    jobs = [(seed, refine) for seed in range(args.seed, args.seed + args.runs) for refine in (True, False)] if args.runs > 0 else []
+    without = _runs_without(args)
+    jobs = [(args.seed + k, refine) for k in range(max(args.runs, 0)) for refine in (True, False) if refine or k < without]
     futures = [pool.submit(whole_run, seed, args.experiment, refine, args.robot) for seed, refine in jobs]
     runs = []
     for future in futures:
@@ -194,7 +203,7 @@ def _figures(rows, runs, args) -> dict:
         "success_with_refinement": _rate(runs, True),
         "success_without_refinement": _rate(runs, False),
         "runs_done": len(runs),
-        "runs_asked": 2 * max(args.runs, 0),
+        "runs_asked": max(args.runs, 0) + _runs_without(args),
         "by_distance": {f"{d:.2f}": v for d, v in by_distance.items()},
         "views": rows,
         "runs": runs,
@@ -210,7 +219,7 @@ def _print(out, rows, runs, args) -> None:
         print(f"{d:>8.2f}m {b['detected']:>9.0%} {fmt(b['median_position_error_mm']):>10} {fmt(b['p95_position_error_mm']):>8} "
               f"{fmt(b['median_angle_error_deg']):>11} {fmt(b['p95_angle_error_deg']):>8}")
     if runs:
-        print(f"\nwhole runs of {Path(args.experiment).name}, poses perturbed up to 3 cm ({args.runs} seeds each)")
+        print(f"\nwhole runs of {Path(args.experiment).name}, poses perturbed up to 3 cm")
         for refine in (True, False):
             sel = [r for r in runs if r["refinement"] == refine]
             print(f"  {'with' if refine else 'without'} refinement: {sum(r['success'] for r in sel)}/{len(sel)} succeeded")

@@ -8,7 +8,7 @@ Public API::
     cmd.tilt_rate (rad/s), cmd.done, cmd.phase, cmd.predicted_g, cmd.reading_g
 
 ``make_controller("shaping", ..., law="granular")`` gives the shaping controller's mode for
-powders (:class:`GranularPourController`: bulk bursts, then avalanche-sized pulses).
+powders (:class:`GranularPourController`: shaken bursts, so that the powder trickles with the tilt).
 """
 
 from chembt.control.geometry import TiltVolumeModel

@@ -15,8 +15,8 @@ Two controllers share one interface, so the pour skill and the evaluation can sw
   reading plus what is still in flight reaches the target, then wait for the reading
   to settle and top up only when it says so.
   A powder leaves in avalanches, not as a stream: for ``law="granular"`` the shaping
-  controller runs :class:`~chembt.control.granular.GranularPourController` (bulk bursts
-  past the learnt onset, then pulses of one avalanche each).
+  controller runs :class:`~chembt.control.granular.GranularPourController` (shaken bursts:
+  a shaken powder trickles with the tilt).
 * :class:`PDPourController`, the paper's baseline: angular velocity proportional to the
   error on the raw (late) reading, and back upright once the reading reaches the target.
   It overshoots by whatever flows during the scale's delay.
@@ -43,13 +43,14 @@ DONE_DIGITS = 0.3  # ... or this many of the scale's digits, whichever is more (
 
 @dataclass(frozen=True)
 class PourCommand:
-    """What the controller wants now: tilt rate (rad/s, + pours more), and whether it is done."""
+    """What the controller wants now: tilt rate (rad/s, + pours more), whether to shake, whether it is done."""
 
     tilt_rate: float
     done: bool
     phase: str
     predicted_g: float  # what the controller believes has been poured
     reading_g: float  # the latest reading, relative to the pour's start
+    shake: bool = False  # shake the vessel (a powder then trickles with the tilt instead of avalanching)
 
 
 @dataclass(frozen=True)
@@ -187,8 +188,8 @@ class PourController(abc.ABC):
             return self._command(0.0, tilt, done=True)
         return self._command(-min(rate, max(tilt * 4.0, 0.05)), tilt)
 
-    def _command(self, rate: float, tilt: float, done: bool = False) -> PourCommand:
-        return PourCommand(rate, done, self.phase, self.predicted_g(tilt), self.reading_g)
+    def _command(self, rate: float, tilt: float, done: bool = False, shake: bool = False) -> PourCommand:
+        return PourCommand(rate, done, self.phase, self.predicted_g(tilt), self.reading_g, shake)
 
     def predicted_g(self, tilt: float) -> float:
         return self.reading_g

@@ -16,6 +16,15 @@ the dynamic angle (a few degrees lower) and whatever now stands above the lip fl
 at the Beverloo rate through the aperture D (the chord of rim under the surface, at least
 the spout's width) until none is left above it; then it sticks again. Tilting steadily
 gives bursts, as in a real pour of salt.
+
+Shaken, a bed no longer waits for its static angle (Jaeger, Liu & Nagel, "Relaxation at the
+angle of repose", PRL 62, 40, 1989: vibration below one g lets a pile's slope relax instead
+of avalanching). The agitation is the peak acceleration of the vessel's shaking in units of
+g (Gamma); above a threshold that friction absorbs, the hysteresis between the static and the
+dynamic angle shrinks as exp(-Gamma_e / scale) and the surface creeps down towards the
+dynamic angle with the rate Gamma_e / (scale * creep_s). What creeps above the lip leaves:
+a shaken vessel tilted slowly pours a trickle that follows its tilt, and stops when the
+tilt or the shaking stops. This is why chemists tap a vessel of powder while pouring it.
 """
 
 from __future__ import annotations
@@ -120,23 +129,34 @@ class GranularPour:
     c: float
     k: float
     grain_m: float
+    agitation_scale: float = 0.15  # Gamma (above the threshold) that shrinks the hysteresis by e
+    creep_s: float = 0.2  # the surface's creep time constant at Gamma_e == agitation_scale
+    agitation_threshold: float = 0.03  # Gamma that friction absorbs: below it the bed does not notice
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     sliding: bool = False
     avalanches: int = 0
 
-    def step(self, bulk_volume_m3: float, bulk_density_kg_m3: float, up_in_vessel: np.ndarray, lip: Lip, dt: float) -> float:
-        """Bulk volume (m^3) leaving during dt."""
+    def step(self, bulk_volume_m3: float, bulk_density_kg_m3: float, up_in_vessel: np.ndarray, lip: Lip, dt: float,
+             agitation: float = 0.0) -> float:
+        """Bulk volume (m^3) leaving during dt; ``agitation`` is the vessel's shaking (peak acceleration / g)."""
         up = np.asarray(up_in_vessel, dtype=float)
         if bulk_volume_m3 <= 0.0:
             self.normal = up.copy()
             self.sliding = False
             return 0.0
         slope = math.acos(max(-1.0, min(1.0, float(self.normal @ up))))
-        if slope > self.static_repose_rad:
+        shaken = max(agitation - self.agitation_threshold, 0.0) / self.agitation_scale
+        static = self.dynamic_repose_rad + (self.static_repose_rad - self.dynamic_repose_rad) * math.exp(-shaken)
+        if slope > static:
             # avalanche: rotate the surface normal towards up until it makes the dynamic angle
             self.normal = _rotate_towards(self.normal, up, self.dynamic_repose_rad)
             if not self.sliding:
                 self.avalanches += 1
+            self.sliding = True
+        elif shaken > 0.0 and slope > self.dynamic_repose_rad:
+            # creep: the shaken surface relaxes towards the dynamic angle; what rises above the lip flows
+            relaxed = self.dynamic_repose_rad + (slope - self.dynamic_repose_rad) * math.exp(-shaken * dt / self.creep_s)
+            self.normal = _rotate_towards(self.normal, up, relaxed)
             self.sliding = True
         if self.normal[2] < INVERTED_COS:
             # the bed's surface stands along the vessel's axis: grains leave through the whole mouth

@@ -3,7 +3,8 @@
 A controller tuned on one simulated bench must work on the next real one, so every run
 draws its physics from plausible ranges (the issue's list and facts.md): flow coefficients
 +-25 %, lip geometry, angle of repose +-5 degrees, initial fill, vessel poses up to 3 cm
-from the layout's nominal ones, lighting, scale delays and noise, thermal coupling. The
+from the layout's nominal ones, lighting, scale delays and noise, thermal coupling, how a
+shaken powder creeps. The
 whole draw is a plain dict (``SimBackend.parameters``) for the run record.
 """
 
@@ -90,6 +91,12 @@ def draw_parameters(lab, seed: int) -> dict:
         "plate_to_medium_w_per_k": spread(1.2, 0.25),
         "medium_loss_w_per_k": spread(0.25, 0.25),
         "probe_offset_c": float(rng.uniform(-0.3, 0.3)),
+    }
+    # drawn last, so that adding it left every earlier draw of a seed as it was
+    params["agitation"] = {
+        "agitation_scale": float(rng.uniform(0.1, 0.2)),
+        "creep_s": float(rng.uniform(0.1, 0.3)),
+        "agitation_threshold": float(rng.uniform(0.02, 0.05)),
     }
     return params
 

@@ -24,6 +24,7 @@ from chembt.sim.thermal import relax_to_room
 GLASS_DENSITY_G_PER_CM3 = 2.23
 STIR_BAR_G = 3.0
 ACCEL_FILTER_S = 0.12  # the free surface follows the carried vessel's acceleration with a lag (sloshing)
+SHAKE_WINDOW_S = 0.2  # the bed's agitation is the mean square acceleration over about this long
 MAX_ACCEL = 20.0
 STREAM_SPEED_SOLID_M_S = 0.25
 TARGET_MARGIN_M = 0.002
@@ -76,6 +77,7 @@ class VesselPhysics:
     support: str | None  # "table", a device id, None while held, "floor" when it fell
     suspension: float = 0.45  # share of undissolved solid in suspension (stirring raises it)
     accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    shake_ms: float = 0.0  # running mean square of the raw acceleration (m^2/s^4): how hard it is shaken
     history: list = field(default_factory=list)
     poured_out_g: float = 0.0
     maybe_overfull: bool = True  # checked again whenever material arrives
@@ -101,8 +103,10 @@ class LabPhysics:
             solid = next(iter(contents.solids), None)
             s = substance(solid) if solid else None
             repose = params["repose_deg"].get(s.name, 35.0) if s else 35.0
+            shaking = params.get("agitation", {})
             granular = GranularPour(math.radians(repose), math.radians(repose - params["avalanche_drop_deg"]),
-                                    flow["beverloo_c"], flow["beverloo_k"], (s.grain_diameter_m if s else 0.5e-3))
+                                    flow["beverloo_c"], flow["beverloo_k"], (s.grain_diameter_m if s else 0.5e-3),
+                                    **{k: shaking[k] for k in ("agitation_scale", "creep_s", "agitation_threshold") if k in shaking})
             self.vessels[vid] = VesselPhysics(v, contents, lip, LiquidPour(flow["weir_cd"], lp["wetting_head_m"]),
                                               granular, glass_mass_g(v), v.support)
         self.parcels: list[Parcel] = []
@@ -139,15 +143,21 @@ class LabPhysics:
                     a *= MAX_ACCEL / norm
                 k = 1.0 - math.exp(-dt / ACCEL_FILTER_S)
                 vp.accel = vp.accel + k * (a - vp.accel)
+                w = 1.0 - math.exp(-dt / SHAKE_WINDOW_S)
+                vp.shake_ms += w * (float(a @ a) - vp.shake_ms)
 
     def release_motion(self, vid: str) -> None:
         vp = self.vessels[vid]
         vp.history.clear()
         vp.accel = np.zeros(3)
+        vp.shake_ms = 0.0
 
     def settle_motion(self, vid: str, dt: float) -> None:
         """A carried vessel held still: its surface's tilt from the last acceleration dies away."""
         vp = self.vessels[vid]
+        vp.shake_ms *= math.exp(-dt / SHAKE_WINDOW_S)
+        if vp.shake_ms < 1e-6:
+            vp.shake_ms = 0.0
         if vp.accel.any():
             vp.accel = vp.accel * math.exp(-dt / ACCEL_FILTER_S)
             if np.abs(vp.accel).max() < 1e-4:
@@ -182,16 +192,21 @@ class LabPhysics:
             elif c.solid_g() > 0:
                 bulk = sum(g / substance(n).bulk_density_g_per_ml for n, g in c.solids.items())  # mL
                 density = c.solid_g() / bulk  # g/mL == 1000 kg/m^3
-                leaving_m3 = vp.granular.step(bulk * 1e-6, density * 1000.0, up, vp.lip, dt)
+                leaving_m3 = vp.granular.step(bulk * 1e-6, density * 1000.0, up, vp.lip, dt, self.agitation(vp))
                 if leaving_m3 > 0:
                     out = c.take_solid(leaving_m3 * 1e6 * density)
             if out.is_empty():
-                still = not vp.liquid.flowing and not vp.granular.sliding and not vp.accel.any()
+                still = not vp.liquid.flowing and not vp.granular.sliding and not vp.accel.any() and not vp.shake_ms
                 vp.quiet_pose = T if still else None
                 continue
             vp.quiet_pose = None
             vp.poured_out_g += out.mass_g()
             self._emit_stream(t, vid, T, up, out, speed, held == vid, poses)
+
+    @staticmethod
+    def agitation(vp: VesselPhysics) -> float:
+        """How hard a vessel is shaken: the peak acceleration of its shaking in g (sqrt 2 x rms)."""
+        return math.sqrt(2.0 * vp.shake_ms) / G
 
     def _overfull(self, vp: VesselPhysics) -> bool:
         volume = vp.contents.liquid_ml() * 1e-6
