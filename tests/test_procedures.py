@@ -250,3 +250,15 @@ def test_an_observation_still_clearing_at_the_stirring_limit_counts_as_clear():
     rule = StirOn(proc, step_s=60.0, max_total_s=60.0)
     rule.more_stirring(100.0, 0.0, 0.3)
     assert rule.more_stirring(90.0, 65.0, 0.3) == 0.0 and rule.cut_short  # at its limit, still falling
+
+
+def test_a_look_at_the_dry_solute_keeps_the_priors_first_increment():
+    """The run looks at the dish before any water (the turbid reference): that must not reset the plan to the
+    smallest step (a whole run then crept up in 1 g steps from zero, ten rounds instead of three)."""
+    proc = SolubilityProcedure("nacl", 10.0, IncrementPolicy(), expected_g_per_100g=36.0)
+    planned = proc.next_increment_g
+    assert planned == pytest.approx(0.8 * 100.0 * 10.0 / 36.0)
+    assert not proc.observe(0.0, 229.0, 21.0)
+    assert proc.next_increment_g == pytest.approx(planned)
+    assert not proc.observe(planned, 228.0, 21.0)
+    assert proc.next_increment_g < planned  # then the fine steps

@@ -158,6 +158,8 @@ class SolubilityProcedure:
             self.next_increment_g = 0.0
             return
         water = self.observations[-1].water_g
+        if water <= 0.0:
+            return  # a look at the dry solute (the turbid reference): the first increment stays as planned
         if self.phase == "coarse" and drop < p.near_drop:
             if len(self.observations) > 1:
                 self.next_increment_g = min(self.next_increment_g * p.growth, p.max_increment_g)
