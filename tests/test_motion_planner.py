@@ -64,9 +64,13 @@ def test_free_motion_to_configurations(scene):
     robot, world, grasp = scene
     planner = MotionPlanner(robot, world, rng=1)
     q0 = upright_config(robot, grasp, [0.45, 0.0, 0.30], 2)
-    goal = q0.copy()
-    goal[0] += 0.8
-    goal[5] -= 0.4  # tilts the vessel: fine for an unconstrained move
+    for joint in (5, 4, 3):  # a wrist joint whose turn tilts the vessel here (not one about its axis)
+        goal = q0.copy()
+        goal[0] += 0.8
+        goal[joint] -= 0.4  # tilts the vessel: fine for an unconstrained move
+        if max_tilt(robot, np.array([goal])) > 0.2:
+            break
+    assert max_tilt(robot, np.array([goal])) > 0.2
     result = planner.plan_to_config(q0, [goal], constrained=False, time_budget=2.0)
     assert result.ok, result.message
     assert np.allclose(result.trajectory.positions[-1], goal)
