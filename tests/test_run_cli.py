@@ -73,6 +73,21 @@ def test_bad_plan_files_exit_2_naming_the_file(tmp_path, capsys, content, words)
     assert all(w in err for w in words) and "Traceback" not in err
 
 
+def test_a_record_directory_holds_one_run(tmp_path, capsys):
+    """A second run into a directory that holds a record exits 2 at once and leaves the first record as it was."""
+    plan = write_plan(tmp_path / "plan.json", ("stir", [action("stir", speed_rpm=250, duration_s=2)]))
+    record = tmp_path / "rec"
+    assert main(["run", plan, "--record", str(record)]) == 0
+    events = (record / "events.jsonl").read_text()
+    capsys.readouterr()
+    assert main(["run", plan, "--record", str(record)]) == 2
+    err = capsys.readouterr().err
+    assert f"--record {record}: it already holds a run's record" in err and "Traceback" not in err
+    assert (record / "events.jsonl").read_text() == events
+    (tmp_path / "file").write_text("x")
+    assert main(["run", plan, "--record", str(tmp_path / "file")]) == 2
+
+
 def test_bad_actions_exit_2_before_anything_runs(tmp_path, capsys):
     plan = write_plan(tmp_path / "plan.json", ("bad", [action("stir", speed_rpm="fast"), action("levitate")]))
     assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 2

@@ -63,8 +63,20 @@ def jsonable(value):
     return str(value)
 
 
+def check_record_dir(directory: str | Path) -> Path:
+    """A directory for one run's record: new, or without a record in it (two runs' events must never mix)."""
+    from chembt.errors import InputError
+
+    path = Path(directory)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"--record {path}: not a directory")
+    if (path / "events.jsonl").exists():
+        raise InputError(f"--record {path}: it already holds a run's record (events.jsonl); give a new directory or remove it")
+    return path
+
+
 class RunRecord:
-    """Writes a run's events as they happen, then its summary and plots."""
+    """Writes a run's events as they happen, then its summary and plots; one run per directory."""
 
     def __init__(self, directory: str | Path | None, clock=None):
         self.directory = Path(directory) if directory is not None else None
@@ -75,8 +87,9 @@ class RunRecord:
         self.turbidity: list[dict] = []
         self._wall_start = time.monotonic()
         if self.directory is not None:
+            check_record_dir(self.directory)
             self.directory.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.directory / "events.jsonl", "a", encoding="utf-8", buffering=1)
+            self._file = open(self.directory / "events.jsonl", "x", encoding="utf-8", buffering=1)
 
     def now(self) -> float:
         return self.clock.now() if self.clock is not None else 0.0

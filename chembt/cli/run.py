@@ -158,7 +158,7 @@ def run(args) -> int:
     from chembt.bt.compiler import compile_plan
     from chembt.bt.executive import Executive
     from chembt.bt.live import make_view
-    from chembt.bt.record import RunRecord, default_record_dir
+    from chembt.bt.record import RunRecord, check_record_dir, default_record_dir
     from chembt.bt.registry import discover
     from chembt.bt.skill import SkillContext
     from chembt.errors import AbortedError, InputError
@@ -171,6 +171,8 @@ def run(args) -> int:
         raise InputError(f"--attempts: at least 1 attempt, got {args.attempts}")
     if not args.max_sim_time > 0:
         raise InputError(f"--max-sim-time: a positive number of seconds, got {args.max_sim_time}")
+    if args.record:
+        check_record_dir(args.record)  # before minutes of work, not after
     loaded, lab, source = load_inputs(args, plan_now=False)
     plan = loaded if isinstance(loaded, Plan) else None
     robot_name = args.robot or (plan.robot if plan else None) or lab.robot.model
