@@ -6,7 +6,9 @@ bubbles have gone (``settle_s``) the skill takes ``frames`` images, measures eac
 them, then:
 
 * ``procedure="solubility"`` (the loop's condition): weighs the water added so far by
-  difference on the balance under the water beaker, feeds the observation to the
+  difference on the balance under the water beaker (cross-checked against the pours' own
+  readings: when the two disagree, the beaker is not on the balance any more and the
+  pours' readings are used from then on, as the result's ``water_source`` says), feeds the observation to the
   :class:`~chembt.procedures.SolubilityProcedure` on the blackboard, sets the next water
   increment for the pour skill (``/procedure/next_increment``) and succeeds once the
   solute has dissolved, writing the solubility to the results; otherwise it fails (one
@@ -46,6 +48,8 @@ FRAME_PERIOD_S = 0.2
 SPIN_DOWN_RPM = 50.0  # the stirrer's reading below which the bar has stopped
 SPIN_DOWN_MAX_S = 15.0
 PROCEDURES = ("solubility", "recrystallisation", "none")
+WATER_AGREEMENT_G = 3.0  # the balance's difference and the pours' 1 g readings agree within this (a few digits) ...
+WATER_AGREEMENT_SHARE = 0.25  # ... or this share of what was poured (a small spill, a drop on the lip)
 
 
 def start_solubility(solute: str, solute_g: float, temperature_c: float | None, threshold: float,
@@ -104,8 +108,9 @@ class ObserveTurbidity(Skill):
         },
         requires=("camera",),
         reads=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/weights", "/pours/total",
-               "/pours/last", "/turbidity/history", "/procedure/solute_source"),
+               "/pours/last", "/turbidity/history", "/procedure/solute_source", "/procedure/water_source"),
         writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment", "/procedure/solute_source",
+                "/procedure/water_source",
                 "/procedure/weights", "/turbidity/history", "/results/turbidity", "/results/solubility_g_per_100g",
                 "/results/temperature_c", "/results/solubility", "/results/literature_g_per_100g", "/results/error_pct",
                 "/results/recrystallisation", "/results/dissolved"),
@@ -255,7 +260,8 @@ class ObserveTurbidity(Skill):
                    temperature_c=temperature, dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
         self.result("turbidity", round(self.turbidity, 3))
         if dissolved:
-            result = with_literature(proc.result()) | (self.read("/procedure/solute_source") or {})
+            water_source = self.read("/procedure/water_source") or {"water_source": "balance, by difference (0.01 g)"}
+            result = with_literature(proc.result()) | (self.read("/procedure/solute_source") or {}) | water_source
             self.write("/procedure/next_increment", None)
             self.result("solubility_g_per_100g", result["solubility_g_per_100g"])
             for key in ("literature_g_per_100g", "error_pct"):
@@ -302,7 +308,7 @@ class ObserveTurbidity(Skill):
         elif self.args["balance"] is not None:
             balance = self.context.device(self.args["balance"], "balance")
         poured = self._poured_water()
-        if balance is None:
+        if balance is None or self.read("/procedure/water_source") is not None:
             return poured  # only the pours' own (coarser) readings
         outcome = read_stable(self, balance, self.args["settle_weight_s"], since=self.stage_at)
         if outcome is None:
@@ -316,7 +322,16 @@ class ObserveTurbidity(Skill):
             weights["start"] = reading.value + poured
             weights["start_from"] = "first pour's reading"
             self.write("/procedure/weights", weights)
-        return max(weights["start"] - reading.value, 0.0)
+        by_difference = max(weights["start"] - reading.value, 0.0)
+        if abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
+            # the balance no longer sees what the pours poured (the plan set the water beaker down elsewhere, to free
+            # the balance): from now on the pours' own readings, and the result says so
+            why = (f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
+                   f"the water beaker is not on {balance.device_id}")
+            self.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)", "water_source_why": why})
+            self.event("water_weighing", by_difference_g=by_difference, poured_g=poured, used="pours' readings", reason=why)
+            return poured
+        return by_difference
 
     def _poured_water(self) -> float:
         totals = self.read("/pours/total") or {}

@@ -39,6 +39,8 @@ def test_the_result_line_names_the_solubility_against_the_handbook_or_the_crysta
                   "literature_g_per_100g": 207.167, "error_pct": 7.087}
     assert result_line({"solubility": solubility}) == \
         "192.48 g sucrose per 100 g water at 22.1 °C (literature 207.17, error 7.1 %)"
+    coarse = solubility | {"water_g": 15.0, "water_source": "the pours' readings (the dish's scale)"}
+    assert result_line({"solubility": coarse}).endswith("; water 15.00 g from the pours' readings (the dish's scale)")
     report = {"dissolved_hot": True, "dissolved_at_c": 61.3, "crystals_observed": False, "crystals_at_c": None,
               "turbidity_rise_pct": None}
     assert result_line({"recrystallisation": report}) == "recrystallisation: dissolved hot at 61.3 °C, no crystals observed"

@@ -90,3 +90,39 @@ def test_weight_keys_pair_up_by_reagent():
     assert list(found) == ["sucrose"] and found["sucrose"].mass_g == pytest.approx(4.5)
     with pytest.raises(ValueError):
         solid_weight_key("sucrose", "during")
+
+
+def _water_added(backend, skill, limit=10.0):
+    skill.setup()
+    skill.initialise()
+    while (water := skill._water_added()) is None:
+        backend.step(0.05)
+        assert backend.clock.now() < limit
+    return water
+
+
+def test_water_is_weighed_by_difference_while_the_balance_sees_the_beaker(bench):
+    backend, context, storage = bench
+    backend.devices["balance"].weight = 284.37
+    storage["/procedure/weights"] = {"start": 300.0}
+    storage["/pours/total"] = {("dish", "water"): 16.0}  # the dish's 1 g scale, late
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
+    assert _water_added(backend, skill) == pytest.approx(15.63)
+    assert "/procedure/water_source" not in storage
+
+
+def test_water_falls_back_to_the_pours_readings_when_the_balance_disagrees(bench):
+    """The plan set the water beaker down on the table to free the balance: the balance's difference says
+    nothing was poured while the pours read 23 g. The pours' readings are the water from then on, and the
+    result says so (a run kept pouring the first increment again and again, to the wrist's limit)."""
+    backend, context, storage = bench
+    backend.devices["balance"].weight = 0.0  # nothing on it
+    storage["/procedure/weights"] = {"start": 0.0}
+    storage["/pours/total"] = {("dish", "water"): 23.0}
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
+    assert _water_added(backend, skill) == 23.0
+    source = storage["/procedure/water_source"]
+    assert source["water_source"].startswith("the pours' readings") and "disagrees" in source["water_source_why"]
+    backend.devices["balance"].weight = -2.0  # whatever the balance says now, the source stays the pours
+    storage["/pours/total"] = {("dish", "water"): 25.0}
+    assert _water_added(backend, ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)) == 25.0

@@ -234,6 +234,8 @@ def result_line(results: dict) -> str | None:
             line += f" (literature {solubility['literature_g_per_100g']:.2f}, error {solubility['error_pct']:.1f} %)"
         if solubility.get("solute_source"):
             line += f"; solute {solubility['solute_g']:.2f} g from the {solubility['solute_source']}"
+        if solubility.get("water_source") and not solubility["water_source"].startswith("balance"):
+            line += f"; water {solubility['water_g']:.2f} g from {solubility['water_source']}"
         return line
     recrystallisation = results.get("recrystallisation")
     if recrystallisation:
