@@ -31,7 +31,7 @@ def test_paper_experiments_bind_to_paper_lab(lab, name):
 
 def test_solubility_shape_and_quantities():
     """Each solubility file: solute weighed into the dish, then water in a Monitor-ended Repeat."""
-    expected = {"solubility_nacl": ("sodium chloride", 10.0, 35.94), "solubility_sucrose": ("sucrose", 30.0, 203.9), "solubility_alum": ("potassium alum", 3.0, 11.63)}
+    expected = {"solubility_nacl": ("sodium chloride", 12.0, 35.94), "solubility_sucrose": ("sucrose", 40.0, 203.9), "solubility_alum": ("potassium alum", 4.0, 11.63)}
     for name, (solute, mass, solubility) in expected.items():
         add_solid, repeat = parse_file(tree_file(f"{name}.xdl")).steps
         assert (add_solid.name, add_solid.reagent, add_solid.mass, add_solid.vessel) == ("AddSolid", solute, mass, "dish")

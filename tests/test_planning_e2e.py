@@ -57,7 +57,7 @@ def test_solubility_on_the_paper_bench():
     assert first.items[0].args["pose"] == spot == first.items[-1].args["pose"]  # picked from and put back on its spot
     assert plan.stats["solute_weighing"]["sodium chloride"]["by"] == "difference on the balance"
     pour = first.items[3]
-    assert pour.args["vessel"] == "nacl_beaker" and pour.args["target"] == "dish" and pour.args["target_g"] == 10.0
+    assert pour.args["vessel"] == "nacl_beaker" and pour.args["target"] == "dish" and pour.args["target_g"] == 12.0
     carried = [a for a in first.items if a.name == "move" and a.args["holding"]]
     assert carried and all(a.args["constrained"] and a.trajectory.meta["constrained"] for a in carried)
     loop = plan.goals[-1].items[0]

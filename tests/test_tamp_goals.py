@@ -34,7 +34,7 @@ def test_solubility_is_a_pour_then_a_loop(lab):
     assert Atom("puton", ("nacl_beaker", "balance")) in before.focus and not after.focus  # read where the pour left it
     assert before.weighing is solid.weighing is after.weighing
     assert solid.weighing.balance == "balance" and solid.weighing.stock == "nacl_beaker"
-    assert solid.params == {"reagent": "sodium chloride", "target_g": 10.0}
+    assert solid.params == {"reagent": "sodium chloride", "target_g": 12.0}
     assert Atom("pourable", ("nacl_beaker", "dish")) in solid.focus
     water, stir = loop.body
     assert water.params["target_ml"] == 4.0 and water.params["target_g"] == pytest.approx(4 * 0.998)

@@ -35,7 +35,7 @@ def test_the_paper_experiments_validate_against_paper_lab(capsys, name):
 def test_without_a_lab_prints_normalised_steps(capsys):
     code, out, _ = validate(capsys, tree_file("solubility_nacl.xdl"))
     assert code == 0
-    assert '  AddSolid vessel=dish reagent="sodium chloride" mass=10 g' in out
+    assert '  AddSolid vessel=dish reagent="sodium chloride" mass=12 g' in out
     assert "Stir vessel=dish time=60 s stir_speed=300 rpm" in out and "=>" not in out
 
 

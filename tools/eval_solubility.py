@@ -37,9 +37,9 @@ from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 from tools.eval_pouring import hold_over  # noqa: E402
 
 SOLUTES = {  # solute: (its beaker, stock g, g poured into the dish)
-    "nacl": ("nacl_beaker", 40.0, 10.0),
-    "sucrose": ("sucrose_beaker", 60.0, 40.0),
-    "alum": ("alum_beaker", 20.0, 2.5),
+    "nacl": ("nacl_beaker", 40.0, 12.0),  # ~33 g of water: the last ~2 g water step is a few % of it
+    "sucrose": ("sucrose_beaker", 60.0, 40.0),  # ~20 g of water (the syrup fills the dish to ~45 mL)
+    "alum": ("alum_beaker", 30.0, 4.0),  # ~34 g of water
 }
 DT = 0.01
 MAX_ROUNDS = 40
