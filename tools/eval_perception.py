@@ -118,6 +118,7 @@ def whole_run(seed: int, experiment: str, refine: bool, robot: str | None) -> di
         "reason": summary.get("reason") or (proc.stderr.strip().splitlines() or [""])[-1],
         "wall_time_s": wall,
         "sim_time_s": summary.get("sim_time_s"),
+        "error_pct": (summary.get("results") or {}).get("error_pct"),
     }
 
 
