@@ -64,6 +64,8 @@ class Weighing:
     why: str = ""  # when not by difference: why
     home: Atom | None = None  # the planner's: where the stock stood before it was set on the balance
     left_on_balance: str = ""  # the planner's: why it was not put back there
+    standing: tuple = ()  # the planner's: where the other vessels on the balance stood before (their atpose atoms)
+    left_off_balance: str = ""  # the planner's: which of those could not be put back, and why
 
     def summary(self, names: "Names") -> dict:
         """What the plan's stats say about it."""
@@ -72,6 +74,8 @@ class Weighing:
         out = {"by": "difference on the balance", "stock": names.ident(self.stock), "balance": names.ident(self.balance)}
         if self.left_on_balance:
             out["left_on_balance"] = self.left_on_balance
+        if self.left_off_balance:
+            out["left_off_balance"] = self.left_off_balance
         return out
 
 

@@ -249,6 +249,7 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
         return [Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label))] + _put_back(ctx, goal)
     state, scene_poses, q = set(ctx.state), {k: v.copy() for k, v in ctx.scene.poses.items()}, ctx.scene.q.copy()
     weighing.home = next((a for a in sorted(state, key=str) if a.predicate == "atpose" and a.args[0] == weighing.stock), None)
+    weighing.standing = tuple(a for a in _standing_on(state, weighing.balance) if a.args[0] != weighing.stock)
     out = []
     try:
         for clearing in _clearing_goals(ctx, goal):
@@ -269,24 +270,52 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
     return out
 
 
+def _standing_on(state, device: str) -> list[Atom]:
+    """The atpose atoms of the vessels standing on ``device`` (a PDDL name) in ``state``."""
+    on = {(a.args[0], a.args[1]) for a in state if a.predicate == "supported" and a.args[2] == device}
+    return [a for a in sorted(state, key=str) if a.predicate == "atpose" and (a.args[0], a.args[1]) in on]
+
+
 def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
     """The weighed stock goes back where it stood before, out of the way of what the balance weighs next
-    (the water beaker beside it is carried to the dish in every round of a solubility loop).
-    Where that cannot be planned it stays on the balance (a standing load: the water is weighed by difference too)."""
+    (the water beaker beside it is carried to the dish in every round of a solubility loop), and a vessel
+    that had to leave the balance to make room goes back onto it (the water is weighed by difference there).
+    Where that cannot be planned it stays where it is (the stock on the balance is a standing load; a water
+    beaker off the balance is weighed by the pours' readings); the plan's stats say why."""
     weighing = goal.weighing
     home = getattr(weighing, "home", None)
-    if home is None or home in ctx.state:
-        return []
-    stock = ctx.names.ident(weighing.stock)
-    back = StepGoal(goal.step, f"put {stock} back where it stood", [home, Atom("handempty")], "place", {}, goal.line,
-                    [Atom("active", (weighing.stock,))])
+    out = []
+    if home is not None and home not in ctx.state:
+        stock = ctx.names.ident(weighing.stock)
+        back = StepGoal(goal.step, f"put {stock} back where it stood", [home, Atom("handempty")], "place", {}, goal.line,
+                        [Atom("active", (weighing.stock,))])
+        planned, why = _try_put_back(ctx, back)
+        if planned is None:
+            weighing.left_on_balance = why
+            return out
+        out.append(planned)
+    for there in weighing.standing:
+        if there in ctx.state:
+            continue
+        vessel = ctx.names.ident(there.args[0])
+        back = StepGoal(goal.step, f"put {vessel} back on {ctx.names.ident(weighing.balance)}", [there, Atom("handempty")],
+                        "place", {}, goal.line, [Atom("active", (there.args[0],))])
+        planned, why = _try_put_back(ctx, back)
+        if planned is None:
+            weighing.left_off_balance = f"{vessel}: {why}"
+        else:
+            out.append(planned)
+    return out
+
+
+def _try_put_back(ctx: _Context, back: StepGoal) -> tuple[Goal | None, str]:
+    """The plan of one put-back goal, or None and the reason when it cannot be planned within its budget."""
     try:
-        return [Goal(goal.step, back.description, _solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S))]
+        return Goal(back.step, back.description, _solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S)), ""
     except NoPlanError as exc:
         if ctx.deadline - time.perf_counter() <= 0:
             raise
-        weighing.left_on_balance = str(exc).splitlines()[0]
-        return []
+        return None, str(exc).splitlines()[0]
 
 
 def _staying(ctx: _Context, goal: StepGoal) -> list[Atom]:
