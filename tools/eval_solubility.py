@@ -167,6 +167,9 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
         storage = py_trees.blackboard.Blackboard.storage
         storage["/procedure/solubility"] = proc
         storage["/procedure/next_increment"] = {"vessel": "dish", "reagent": "water", "g": proc.next_increment_g}
+        # the reference look at the dry solute (the milky end of the scale), as a whole run's plan makes it
+        view_dish(backend)
+        run_skill(backend, ObserveTurbidity("observe the dry solute", observe_args, ctx), limit_s=1800.0)
         while not dissolved and rounds < MAX_ROUNDS:
             rounds += 1
             T = grasp_pose("water_beaker")
