@@ -37,7 +37,8 @@ READ_PERIOD_S = 0.1  # how often the scale is polled (a NAMUR device answers abo
 SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
 RETURN_GAIN = 4.0  # 1/s, the last few milliradians back to the start angle
 SHORT_FAIL_FRACTION = 0.5  # a pour that stops below this share of its target failed (the step did not happen);
-# above it the step goes on with what was weighed (the solubility uses the measured mass)
+# above it the step goes on with what was weighed (the solubility uses the measured mass). A procedure's increment
+# never fails short: the next look weighs what it poured (by difference), and asks again if it was nothing
 DEFAULTS = ShapingParams()
 
 
@@ -126,14 +127,18 @@ class Pour(Skill):
                    target_g=self.mass_g, controller=kind, scale=self.scale_device.device_id)
 
     def _mass_to_pour(self) -> float:
+        """The target: a procedure's increment (then ``self.increment`` is True) or the step's own mass."""
+        self.increment = False
         key = self.increment_key
         if key:
             value = self.read(key)
             if value is not None:
+                self.increment = True
                 return float(value)
         planned = self.read("/procedure/next_increment")
         if (planned and planned.get("vessel") == self.target_vessel.id and planned.get("reagent")
                 and substance(planned["reagent"]).name == self.reagent.name):
+            self.increment = True
             return float(planned["g"])
         if self.args["target_g"] is not None:
             return float(self.args["target_g"])
@@ -291,7 +296,7 @@ class Pour(Skill):
         if getattr(self, "_timed_out", False):
             return Status.FAILURE
         short = poured < self.mass_g - self.args["tolerance_g"]  # the controller ran out of bursts or time
-        if short and poured < SHORT_FAIL_FRACTION * self.mass_g:
+        if short and poured < SHORT_FAIL_FRACTION * self.mass_g and not self.increment:
             self.feedback_message = (f"pour: the controller stopped at {poured:.2f} of {self.mass_g:.2f} g read "
                                      f"({self.reagent.name} from {self.source.id})")
             return Status.FAILURE

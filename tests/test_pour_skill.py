@@ -111,3 +111,35 @@ def test_salt_is_poured_shaken_and_lands_within_a_digit():
     assert np.abs(q1 - q0).max() <= 0.003  # the shaking's leftovers were taken back too
     read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
     assert read == pytest.approx(poured, abs=1.0)  # the 1 g scale's reading is what the procedure goes on with
+
+
+class _StopsAtOnce:
+    """A controller double that declares itself done at once, having read nothing."""
+
+    def update(self, t, value, stamp, tilt):
+        from chembt.control.pouring import PourCommand
+
+        return PourCommand(0.0, True, "done", 0.0, 0.0)
+
+
+@pytest.mark.parametrize("increment", [False, True])
+def test_a_pour_the_controller_stops_short_fails_unless_it_is_a_procedures_increment(increment, monkeypatch):
+    """A step's own mass not poured is a failed step; an increment that poured too little is not (the next look
+    weighs the water by difference and asks again): one short 1 g increment used to abort a whole run."""
+    import skills.pour as pour_module
+
+    clear_blackboard()
+    monkeypatch.setattr(pour_module, "make_controller", lambda *a, **k: _StopsAtOnce())
+    with SimBackend(LAB, seed=0) as b:
+        direction = held_over_the_tared_dish(b, "water_beaker")
+        if increment:
+            py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {"vessel": "dish", "reagent": "water", "g": 1.0}
+        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 4.0, "pour_direction": direction},
+                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        status = tick(b, skill)
+    if increment:
+        assert status == py_trees.common.Status.SUCCESS and "the controller stopped short" in skill.feedback_message
+        assert skill.mass_g == 1.0
+    else:
+        assert status == py_trees.common.Status.FAILURE
+        assert "the controller stopped at 0.00 of 4.00 g read" in skill.feedback_message
