@@ -323,7 +323,7 @@ class ObserveTurbidity(Skill):
             weights["start_from"] = "first pour's reading"
             self.write("/procedure/weights", weights)
         by_difference = max(weights["start"] - reading.value, 0.0)
-        if abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
+        if self._water_pours_recorded() and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
             # the balance no longer sees what the pours poured (the plan set the water beaker down elsewhere, to free
             # the balance): from now on the pours' own readings, and the result says so
             why = (f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
@@ -336,6 +336,11 @@ class ObserveTurbidity(Skill):
     def _poured_water(self) -> float:
         totals = self.read("/pours/total") or {}
         return float(sum(g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"))
+
+    def _water_pours_recorded(self) -> bool:
+        """Whether any pour of water into the vessel left its reading (else there is nothing to cross-check with)."""
+        totals = self.read("/pours/total") or {}
+        return any(target == self.args["vessel"] and reagent == "water" for target, reagent in totals)
 
     def _solute(self) -> tuple[str, float]:
         return self._solute_measured()[:2]
