@@ -248,7 +248,7 @@ class Pour(Skill):
                 return velocity
             self._shake_since = now
         tau = now - self._shake_since
-        if not shake and math.floor(tau * hz) > math.floor((tau - self.context_period()) * hz):
+        if not shake and math.floor(tau * hz) > math.floor((tau - self._tick_period()) * hz):
             self._shake_since = None  # a whole cycle is complete: stop here
             return velocity
         omega = 2.0 * math.pi * hz
@@ -258,7 +258,7 @@ class Pour(Skill):
         velocity[others] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), twist)
         return velocity
 
-    def context_period(self) -> float:
+    def _tick_period(self) -> float:
         """The executive's control period (the time between two ticks of this skill)."""
         return float(getattr(self.backend, "control_period", 0.01))
 
