@@ -20,7 +20,7 @@ import sys
 import tempfile
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -105,8 +105,19 @@ def main(argv=None) -> int:
     robots = args.robot or ["panda8", "panda7"]
     experiments = args.experiment or list(EXPERIMENTS)
     jobs = [(e, r, s) for e in experiments for r in robots for s in range(args.seed, args.seed + args.runs)]
+    rows = []
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rows = list(pool.map(lambda j: one_run(*j, args.timeout), jobs))
+        # each run is printed and saved as it finishes: a batch stopped early still reports what it ran
+        for future in as_completed([pool.submit(one_run, *job, args.timeout) for job in jobs]):
+            row = future.result()
+            rows.append(row)
+            err = "" if row["error_pct"] is None else f", error {row['error_pct']:.2f} %"
+            print(f"{row['experiment']} {row['robot']} seed {row['seed']}: "
+                  f"{'ok' if row['success'] else 'FAILED ' + row['reason'][:100]}{err} ({row['wall_time_s']:.0f} s wall)",
+                  file=sys.stderr, flush=True)
+            if args.json:
+                Path(args.json).write_text(json.dumps({"results": rows}, indent=1))
+    rows.sort(key=lambda row: (jobs.index((row["experiment"], row["robot"], row["seed"]))))
 
     print(f"{'experiment':<24} {'robot':<7} {'runs':>4} {'success':>8} {'mean err %':>10} {'max err %':>9} "
           f"{'plan s':>7} {'wall s':>7} {'x real':>7} {'peak MiB':>9}")
