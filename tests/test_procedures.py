@@ -262,3 +262,13 @@ def test_a_look_at_the_dry_solute_keeps_the_priors_first_increment():
     assert proc.next_increment_g == pytest.approx(planned)
     assert not proc.observe(planned, 228.0, 21.0)
     assert proc.next_increment_g < planned  # then the fine steps
+
+
+def test_a_bright_dry_reference_does_not_make_a_milky_plateau_look_clear():
+    """The dry solute looked at 130, the wet slurry stays milky near 90: three flat slurry readings are not a
+    solution (measured from the dry look they were 30 % "clearer", and a long plateau ended the run 17 % high)."""
+    proc = SolubilityProcedure("alum", 4.3, IncrementPolicy(), expected_g_per_100g=12.3)
+    assert not proc.observe(0.0, 130.0, 21.0)
+    for water, turbidity in ((27.9, 99.7), (29.2, 90.7), (30.5, 90.9), (31.8, 90.5), (33.1, 90.8)):
+        assert not proc.observe(water, turbidity, 21.0), (water, turbidity)
+    assert proc.peak_turbidity == 99.7

@@ -120,7 +120,15 @@ class SolubilityProcedure:
 
     @property
     def peak_turbidity(self) -> float:
-        return max(o.turbidity for o in self.observations)
+        """The most turbid wet observation: the slurry's milky end of the scale.
+
+        A look at the dry solute before any water (the run's reference) is another state (crystals in
+        air, not a slurry) and often brighter: measured from it, a milky slurry's flat readings
+        already looked a quarter clearer and a long plateau of them was taken for a solution (alum
+        seed 2: 17 % high). It counts only while nothing wet was seen.
+        """
+        wet = [o.turbidity for o in self.observations if o.water_g > 0.0]
+        return max(wet) if wet else max(o.turbidity for o in self.observations)
 
     def drop(self) -> float:
         """Relative drop of the latest turbidity below the most turbid one."""
