@@ -307,7 +307,8 @@ class ObserveTurbidity(Skill):
             balance = devices[source.support]
         elif self.args["balance"] is not None:
             balance = self.context.device(self.args["balance"], "balance")
-        poured = self._poured_water()
+        recorded = self._poured_water()
+        poured = recorded or 0.0
         if balance is None or self.read("/procedure/water_source") is not None:
             return poured  # only the pours' own (coarser) readings
         outcome = read_stable(self, balance, self.args["settle_weight_s"], since=self.stage_at)
@@ -323,7 +324,7 @@ class ObserveTurbidity(Skill):
             weights["start_from"] = "first pour's reading"
             self.write("/procedure/weights", weights)
         by_difference = max(weights["start"] - reading.value, 0.0)
-        if self._water_pours_recorded() and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
+        if recorded is not None and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
             # the balance no longer sees what the pours poured (the plan set the water beaker down elsewhere, to free
             # the balance): from now on the pours' own readings, and the result says so
             why = (f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
@@ -333,14 +334,11 @@ class ObserveTurbidity(Skill):
             return poured
         return by_difference
 
-    def _poured_water(self) -> float:
+    def _poured_water(self) -> float | None:
+        """What the pours of water into the vessel read in all (None: no such pour left its reading)."""
         totals = self.read("/pours/total") or {}
-        return float(sum(g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"))
-
-    def _water_pours_recorded(self) -> bool:
-        """Whether any pour of water into the vessel left its reading (else there is nothing to cross-check with)."""
-        totals = self.read("/pours/total") or {}
-        return any(target == self.args["vessel"] and reagent == "water" for target, reagent in totals)
+        readings = [g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"]
+        return float(sum(readings)) if readings else None
 
     def _solute(self) -> tuple[str, float]:
         return self._solute_measured()[:2]

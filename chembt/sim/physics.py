@@ -83,6 +83,11 @@ class VesselPhysics:
     maybe_overfull: bool = True  # checked again whenever material arrives
     quiet_pose: object = None  # the pose array of the last step in which nothing could leave
 
+    @property
+    def agitation(self) -> float:
+        """How hard the vessel is shaken: the peak acceleration of its shaking in g (sqrt 2 x rms)."""
+        return math.sqrt(2.0 * self.shake_ms) / G
+
 
 class LabPhysics:
     def __init__(self, lab, params: dict):
@@ -192,7 +197,7 @@ class LabPhysics:
             elif c.solid_g() > 0:
                 bulk = sum(g / substance(n).bulk_density_g_per_ml for n, g in c.solids.items())  # mL
                 density = c.solid_g() / bulk  # g/mL == 1000 kg/m^3
-                leaving_m3 = vp.granular.step(bulk * 1e-6, density * 1000.0, up, vp.lip, dt, self.agitation(vp))
+                leaving_m3 = vp.granular.step(bulk * 1e-6, density * 1000.0, up, vp.lip, dt, vp.agitation)
                 if leaving_m3 > 0:
                     out = c.take_solid(leaving_m3 * 1e6 * density)
             if out.is_empty():
@@ -202,11 +207,6 @@ class LabPhysics:
             vp.quiet_pose = None
             vp.poured_out_g += out.mass_g()
             self._emit_stream(t, vid, T, up, out, speed, held == vid, poses)
-
-    @staticmethod
-    def agitation(vp: VesselPhysics) -> float:
-        """How hard a vessel is shaken: the peak acceleration of its shaking in g (sqrt 2 x rms)."""
-        return math.sqrt(2.0 * vp.shake_ms) / G
 
     def _overfull(self, vp: VesselPhysics) -> bool:
         volume = vp.contents.liquid_ml() * 1e-6
