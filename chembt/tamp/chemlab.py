@@ -34,6 +34,7 @@ VIEW_HEIGHT_M = 0.32  # camera above the observed vessel's rim
 TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 POUR_ROOM_RAD = 1.6  # the pouring joint needs this much travel on one side
 MOTION_BUDGET_S = 1.5
+SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted: some are off the branch or near a limit
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
 PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
 PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
@@ -377,7 +378,6 @@ class ChemlabStreams:
             for sample in self.inverse_kinematics(vessel_id, pose, item[0]):
                 if not isinstance(sample, StreamFailure) and sample[2].clear:
                     return True
-            return False  # the first grasp tells; trying every height costs too much here
         return False
 
     @staticmethod
@@ -410,6 +410,16 @@ class ChemlabStreams:
     def _ik(self, T_world_tcp: np.ndarray, seed: np.ndarray, n: int = 1) -> list[np.ndarray]:
         return self.robot.ik(T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05)
 
+    def _side_grasp_ik(self, T_world_tcp: np.ndarray, n: int = 1) -> list[np.ndarray]:
+        """Configurations holding a side grasp at ``T_world_tcp``, all on the robot's side-grasp
+        branch (an upright carry cannot join two branches), farthest from the joint limits
+        first: the pouring joint aside (its room is checked where it pours), a joint near its
+        limit leaves an upright carry little room."""
+        candidates = self.robot.ik(T_world_tcp, "tcp", q_seed=self.robot.side_grasp_seed(T_world_tcp),
+                                   n_solutions=n + SPARE_IK_SOLUTIONS, objective="pose", rng=self.rng, timeout=0.08)
+        on_branch = [q for q in candidates if self.robot.on_side_grasp_branch(q)]
+        return on_branch[:n]
+
     def _first_contact(self, states, world=None) -> str:
         """The first collision along ``states`` as 'a-b' text, or '' when they are all clear."""
         world = world or self.static_world
@@ -437,7 +447,7 @@ class ChemlabStreams:
             T_grasped = _frame(bottom + np.array([0.0, 0.0, grasp.side.height_m]), yaw)
             T_tcp = T_grasped @ np.linalg.inv(T_tcp_grasped)
             approach = T_tcp[:3, 2]
-            grasps = self._ik(T_tcp, self.robot.home, n=2)
+            grasps = self._side_grasp_ik(T_tcp, n=2)
             for q_grasp in grasps:
                 T_pre = T_tcp.copy()
                 T_pre[:3, 3] -= APPROACH_M * approach
@@ -563,7 +573,7 @@ class ChemlabStreams:
                 z = centre[2] + target.height_m + POUR_CLEARANCE_M + grasp.side.height_m
                 T_grasped = _frame((axis_xy[0], axis_xy[1], z), yaw)
                 T_tcp = T_grasped @ np.linalg.inv(grasp.side.T_tcp_grasped)
-                for q in self._ik(T_tcp, self.robot.home, n=2):
+                for q in self._side_grasp_ik(T_tcp, n=2):
                     q = self._lip_over(q, T_grasped, vessel, grasp, side, tilt, centre)
                     if q is None:
                         failures.append("no IK with the tilted lip over the target")
