@@ -1,4 +1,4 @@
-"""The projected straight line tried before OMPL on upright queries (panda7's pinned carries)."""
+"""The projected straight line, and the raised carry (lift, across, lower), tried before OMPL on upright queries (panda7)."""
 
 import numpy as np
 
@@ -62,3 +62,33 @@ def test_line_first_off_leaves_it_to_ompl():
     q0, q1 = _upright(planner, START), _upright(planner, GOAL)
     result = planner.plan_to_config(q0, q1, constrained=True, tolerance=0.1, time_budget=0.3)
     assert result.stats.get("planner") == "rrtconnect" and "line_time_s" not in result.stats
+
+
+# a carry the task planner asked for on solubility_alum (seed 0): the alum beaker lifted off
+# the table beside the hotplate, to its pour over the dish on the hotplate; the line runs
+# through the hotplate and RRTConnect failed it in 5 s
+ALUM_LIFTED = [0.36, 1.469, -0.962, -2.517, -2.693, 1.551, -1.213]
+ALUM_POUR = [1.102, 1.471, -1.308, -2.428, -2.789, 2.278, -1.113]
+
+
+def test_a_carry_over_the_hotplate_lifts_first():
+    robot = load_robot("panda7")
+    world = CollisionWorld(robot)
+    grasp = side_grasp(0.026, 0.049)
+    centre = grasp.T_grasped_bottom.copy()
+    centre[2, 3] += 0.07 / 2
+    world.attach("beaker", centre, ("cylinder", (0.026, 0.07)), T_tcp_grasped=grasp.T_tcp_grasped)
+    hotplate = np.eye(4)
+    hotplate[:3, 3] = (0.52, -0.28, 0.0525)
+    world.add_box("hotplate", hotplate, (0.27, 0.16, 0.105))
+    planner = MotionPlanner(robot, world, rng=0)
+    q0, q1 = _upright(planner, ALUM_LIFTED), _upright(planner, ALUM_POUR)
+    assert planner._projected_line(planner._space(True, 0.1), q0, q1) is None  # through the hotplate
+    result = planner.plan_to_config(q0, q1, constrained=True, tolerance=0.1, time_budget=1.0)
+    assert result.ok, result.message
+    assert result.stats["planner"] == "raised-carry"
+    traj = result.trajectory
+    assert check_trajectory(robot, world, traj, True, 0.1) == []
+    heights = [robot.fk(q, "tcp")[2, 3] for q in traj.positions]
+    assert max(heights) >= robot.fk(q1, "tcp")[2, 3] - 0.01  # the beaker went up to the pour's height ...
+    assert np.allclose(traj.positions[-1], q1, atol=1e-6)  # ... and ended at the pour

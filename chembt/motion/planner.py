@@ -36,6 +36,15 @@ LINE_JUMP = 2.0
 """A projected straight line is refused where consecutive projected states lie further
 apart than this many line steps (the projection jumped to another part of the manifold)."""
 
+RAISES_M = (0.0, 0.04, 0.12, 0.20)
+"""How far above the higher of its two ends a raised carry (lift, across, lower) takes the
+held vessel, tried in turn: first at that end's height (the 7-DoF arm's turned-over wrist
+reaches its joint 5 limit a few centimetres above a pour over the hotplate)."""
+
+PINNED_RAD = 0.01
+"""A raised end this close to a joint limit was pinned there by the IK's clipping: the
+spline through it would overshoot the limit."""
+
 FREE_RESOLUTION = 0.005
 """Unconstrained motion check resolution, as a fraction of the joint space's extent
 (about 0.05 rad for the Panda)."""
@@ -282,6 +291,10 @@ class MotionPlanner:
                 if solved is not None:
                     which = "projected-line"
                     break
+                solved = self._raised_carry(space, start_ompl, goal, deadline)
+                if solved is not None:
+                    which = "raised-carry"
+                    break
             info["line_time_s"] = time.perf_counter() - t0
         if solved is None:
             remaining = max(0.0, time_budget - (time.perf_counter() - t0))
@@ -440,6 +453,42 @@ class MotionPlanner:
             return None
         states.append(q_goal)
         return np.array(states)
+
+    def _raised_carry(self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray,
+                      deadline: float = math.inf) -> np.ndarray | None:
+        """Lift the held vessel straight up, carry it across, lower it: three projected lines
+        through the ends raised by one of ``RAISES_M`` (IK seeded at each end), or None.
+
+        Why: the direct line from a beaker on the table to a pour over the hotplate's dish
+        runs through the hotplate, and the 7-DoF arm's turned-over wrist leaves RRTConnect
+        too thin a band to find the way over it (measured: 5 s failed where this takes a
+        few milliseconds). What a chemist does: lift first, then carry.
+        """
+        T_start, T_goal = self.robot.fk(q_start, self.frame), self.robot.fk(q_goal, self.frame)
+        top = max(T_start[2, 3], T_goal[2, 3])
+        for raise_m in RAISES_M:
+            ends = []
+            for q, T in ((q_start, T_start), (q_goal, T_goal)):
+                T_up = T.copy()
+                T_up[2, 3] = top + raise_m
+                found = self.robot.ik(T_up, self.frame, q_seed=q, n_solutions=1, timeout=0.02, max_restarts=0)
+                q_up = self._onto_band(space, found[0]) if found else None
+                if q_up is None or self.robot.limit_margin(q_up) < PINNED_RAD:
+                    break
+                ends.append(q_up)
+            if len(ends) < 2:
+                continue
+            pieces = []
+            for a, b in ((q_start, ends[0]), (ends[0], ends[1]), (ends[1], q_goal)):
+                piece = self._projected_line(space, a, b, deadline)
+                if piece is None:
+                    break
+                pieces.append(piece if not pieces else piece[1:])
+            if len(pieces) == 3:
+                return np.vstack(pieces)
+            if time.perf_counter() > deadline:
+                return None
+        return None
 
     def _choose_planner(self, space: _Space, requested: str) -> str:
         """Which OMPL planner answers this query.

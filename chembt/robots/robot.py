@@ -25,6 +25,7 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 # the flange forward to horizontal with joint 5 at 0): joint 5 near -2.5 rad, joint 2
 # forward, joint 1 ahead of the vessel's bearing. The mirror branches (joint 5 > 0, or
 # joint 2 back) are not joined to this one by any upright path within the joint limits.
+PANDA7_WRIST_TURNED_RAD = 1.5  # joint 5 beyond a quarter turn: the straight-wrist branches are others
 PANDA7_SIDE_GRASP_SEED = np.array([1.794, 1.432, -1.233, -2.707, -2.693, 2.192, -1.116])  # at (0.5, 0, 0.2) m, yaw 0
 
 FRAME_ALIASES = {"hand": "panda_hand"}
@@ -170,7 +171,7 @@ class Robot:
         if self.dof != 7:
             return True
         q = self._q(q)
-        return bool(q[4] < 0.0 and q[1] > 0.0)
+        return bool(q[4] < -PANDA7_WRIST_TURNED_RAD and q[1] > 0.0)
 
     def limit_margin(self, q, joints: slice = slice(None)) -> float:
         """The least distance (rad) of ``joints`` of ``q`` to their limits."""

@@ -39,6 +39,7 @@ YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
 PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
 PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
 PLACEMENT_STEP_M = 0.03
+PLACEMENT_BAND_M = 0.25  # spots are offered nearest band first, shuffled within a band
 DEVICE_PLACEMENT_STEP_M = 0.02  # a device's top is small: a finer grid
 DEVICE_EDGE_M = 0.005  # a vessel set on a device's top stands this far inside its edge
 DEVICE_CLEARANCE_M = 0.025  # gap kept to vessels on the same top (the hand's clearance is checked by IK)
@@ -278,7 +279,8 @@ class ChemlabStreams:
 
     def sample_placement(self, vessel_id: str, surface: str):
         """Free spots on the table within reach, clear of devices and of vessels where they stand
-        now, from which the vessel can be picked up again; spots on a 3 cm grid, in random order.
+        now, from which the vessel can be picked up again; spots on a 3 cm grid, the nearest first
+        (a short carry), in random order within each band.
         ``surface`` a device id: spots on that device's top (see :meth:`_device_placements`)."""
         if surface in self.lab.devices:
             yield from self._device_placements(vessel_id, self.lab.devices[surface])
@@ -293,7 +295,10 @@ class ChemlabStreams:
                  if tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r
                  and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
                  and not any(self._near_device(d, x, y, r) for d in self.lab.devices.values())]
+        # near spots first (a short upright carry), in random order within each band
+        here = self.scene.poses[vessel_id][:2, 3]
         self.rng.shuffle(spots)
+        spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
         tried = 0
         for x, y in spots:
             if any(self._in_the_way(x, y, r, T[:3, 3], self.lab.vessels[o].radius_m, o in self.movable, o in self.keep_clear)
