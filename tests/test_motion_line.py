@@ -12,13 +12,14 @@ START = [1.05, 1.57, -1.30, -2.44, -2.80, 2.21, -1.00]
 GOAL = [1.49, 1.70, -1.26, -2.23, -2.897, 1.29, -0.95]
 
 
-def _scene():
+def _scene(radius=0.035, height=0.095, grasp_height=0.045):
+    """panda7 holding a beaker in a side grasp, in an empty world."""
     robot = load_robot("panda7")
     world = CollisionWorld(robot)
-    grasp = side_grasp(0.035, 0.045)
+    grasp = side_grasp(radius, grasp_height)
     centre = grasp.T_grasped_bottom.copy()
-    centre[2, 3] += 0.095 / 2
-    world.attach("beaker", centre, ("cylinder", (0.035, 0.095)), T_tcp_grasped=grasp.T_tcp_grasped)
+    centre[2, 3] += height / 2
+    world.attach("beaker", centre, ("cylinder", (radius, height)), T_tcp_grasped=grasp.T_tcp_grasped)
     return robot, world
 
 
@@ -72,12 +73,7 @@ ALUM_POUR = [1.102, 1.471, -1.308, -2.428, -2.789, 2.278, -1.113]
 
 
 def test_a_carry_over_the_hotplate_lifts_first():
-    robot = load_robot("panda7")
-    world = CollisionWorld(robot)
-    grasp = side_grasp(0.026, 0.049)
-    centre = grasp.T_grasped_bottom.copy()
-    centre[2, 3] += 0.07 / 2
-    world.attach("beaker", centre, ("cylinder", (0.026, 0.07)), T_tcp_grasped=grasp.T_tcp_grasped)
+    robot, world = _scene(radius=0.026, height=0.07, grasp_height=0.049)  # the alum beaker
     hotplate = np.eye(4)
     hotplate[:3, 3] = (0.52, -0.28, 0.0525)
     world.add_box("hotplate", hotplate, (0.27, 0.16, 0.105))
