@@ -59,12 +59,7 @@ one move is the start of the next."""
 def clear_of_limits_first(robot, candidates) -> list[np.ndarray]:
     """The candidates, those at least LIMIT_MARGIN_RAD from every joint limit first
     (otherwise in their given order, e.g. best manipulability first)."""
-    lower, upper = np.asarray(robot.lower), np.asarray(robot.upper)
-
-    def pinned(q):
-        return bool(np.min(np.minimum(q - lower, upper - q)) < LIMIT_MARGIN_RAD)
-
-    return sorted(candidates, key=pinned)
+    return sorted(candidates, key=lambda q: robot.limit_margin(q) < LIMIT_MARGIN_RAD)
 
 
 ROADMAP_REUSE_LIMIT = 100

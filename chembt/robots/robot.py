@@ -21,10 +21,11 @@ from chembt.robots import ik as _ik
 from chembt.robots import urdf as _urdf
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-# panda7 side-grasps a vessel upright only with its wrist turned over (joint 6 cannot bend
-# the flange forward to horizontal with joint 5 at 0): joint 5 near -2.5 rad, joint 2
-# forward, joint 1 ahead of the vessel's bearing. The mirror branches (joint 5 > 0, or
-# joint 2 back) are not joined to this one by any upright path within the joint limits.
+# panda7 side-grasps a vessel upright on the table only with its wrist turned over (with
+# joint 5 at 0, joint 6's limits let the flange reach horizontal pointing back at the base
+# only): joint 5 near -2.5 rad, joint 2 forward, joint 1 ahead of the vessel's bearing.
+# The other branches (joint 5 > 0, joint 5 near 0, joint 2 back) are not joined to this
+# one by any upright path within the joint limits.
 PANDA7_WRIST_TURNED_RAD = 1.5  # joint 5 beyond a quarter turn: the straight-wrist branches are others
 PANDA7_SIDE_GRASP_SEED = np.array([1.794, 1.432, -1.233, -2.707, -2.693, 2.192, -1.116])  # at (0.5, 0, 0.2) m, yaw 0
 
@@ -154,11 +155,17 @@ class Robot:
                          rotation_tolerance=rotation_tolerance)
 
     # -- side grasps ----------------------------------------------------------------------
+    @property
+    def side_grasp_branch_matters(self) -> bool:
+        """Whether some side-grasp IK solutions are off the branch an upright carry can use
+        (panda7); panda8's servo holds every side grasp with its wrist straight."""
+        return self.dof == 7
+
     def side_grasp_seed(self, T_world_tcp: np.ndarray) -> np.ndarray:
         """An IK seed on the branch every side-grasp configuration is kept on (see
         :meth:`on_side_grasp_branch`): home for panda8 (its servo turns the hand
         horizontal), the turned-over wrist, swung to the target's bearing, for panda7."""
-        if self.dof != 7:
+        if not self.side_grasp_branch_matters:
             return self.home.copy()
         seed = PANDA7_SIDE_GRASP_SEED.copy()
         seed[0] += float(np.arctan2(T_world_tcp[1, 3], T_world_tcp[0, 3]))
@@ -168,15 +175,15 @@ class Robot:
         """Whether ``q`` is on the IK branch side grasps are kept on: a vessel carried upright
         can only move between configurations of one branch, so its lift, pour and placement
         configurations must all be on it. Every configuration is, for panda8."""
-        if self.dof != 7:
+        if not self.side_grasp_branch_matters:
             return True
         q = self._q(q)
         return bool(q[4] < -PANDA7_WRIST_TURNED_RAD and q[1] > 0.0)
 
-    def limit_margin(self, q, joints: slice = slice(None)) -> float:
-        """The least distance (rad) of ``joints`` of ``q`` to their limits."""
-        q = self._q(q)[joints]
-        return float(np.min(np.minimum(q - self.lower[joints], self.upper[joints] - q)))
+    def limit_margin(self, q) -> float:
+        """The least distance (rad) of any joint of ``q`` to its limits."""
+        q = self._q(q)
+        return float(np.min(np.minimum(q - self.lower, self.upper - q)))
 
     def tilt(self, q, frame: str = "tcp", tool: np.ndarray | None = None) -> float:
         """Angle (rad) between the frame's z axis and the world's vertical."""

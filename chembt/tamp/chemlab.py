@@ -34,7 +34,7 @@ VIEW_HEIGHT_M = 0.32  # camera above the observed vessel's rim
 TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 POUR_ROOM_RAD = 1.6  # the pouring joint needs this much travel on one side
 MOTION_BUDGET_S = 1.5
-SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted: some are off the branch or near a limit
+SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted where some are off the robot's branch
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)
 PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
 PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
@@ -417,13 +417,13 @@ class ChemlabStreams:
 
     def _side_grasp_ik(self, T_world_tcp: np.ndarray, n: int = 1) -> list[np.ndarray]:
         """Configurations holding a side grasp at ``T_world_tcp``, all on the robot's side-grasp
-        branch (an upright carry cannot join two branches), farthest from the joint limits
-        first: the pouring joint aside (its room is checked where it pours), a joint near its
-        limit leaves an upright carry little room."""
-        candidates = self.robot.ik(T_world_tcp, "tcp", q_seed=self.robot.side_grasp_seed(T_world_tcp),
-                                   n_solutions=n + SPARE_IK_SOLUTIONS, objective="pose", rng=self.rng, timeout=0.08)
-        on_branch = [q for q in candidates if self.robot.on_side_grasp_branch(q)]
-        return on_branch[:n]
+        branch (an upright carry cannot join two branches), nearest the branch's seed first."""
+        robot = self.robot
+        if not robot.side_grasp_branch_matters:
+            return self._ik(T_world_tcp, robot.home, n)
+        candidates = robot.ik(T_world_tcp, "tcp", q_seed=robot.side_grasp_seed(T_world_tcp), n_solutions=n + SPARE_IK_SOLUTIONS,
+                              objective="pose", rng=self.rng, timeout=0.08)
+        return [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
 
     def _first_contact(self, states, world=None) -> str:
         """The first collision along ``states`` as 'a-b' text, or '' when they are all clear."""
