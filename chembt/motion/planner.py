@@ -456,8 +456,9 @@ class MotionPlanner:
 
         Why: the direct line from a beaker on the table to a pour over the hotplate's dish
         runs through the hotplate, and the 7-DoF arm's turned-over wrist leaves RRTConnect
-        too thin a band to find the way over it (measured: 5 s failed where this takes a
-        few milliseconds). What a chemist does: lift first, then carry.
+        too thin a band to find the way over it (solubility_alum seed 0's carries: RRTConnect
+        alone answered 3 of 22 in 5 s each; with this first, 16 of 22, mostly in 0.1-0.3 s
+        whole queries). What a chemist does: lift first, then carry.
         """
         T_start, T_goal = self.robot.fk(q_start, self.frame), self.robot.fk(q_goal, self.frame)
         top = max(T_start[2, 3], T_goal[2, 3])
