@@ -17,7 +17,7 @@ import pytest
 from chembt.robots import side_grasp
 from chembt.tamp import chemlab
 from chembt.tamp.streams import StreamFailure
-from tests.test_tamp_chemlab import samples, streams_for
+from test_tamp_chemlab import samples, streams_for  # tests/ is on sys.path (rootdir-relative test modules)
 
 
 @pytest.fixture(scope="module")
