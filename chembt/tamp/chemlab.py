@@ -295,7 +295,6 @@ class ChemlabStreams:
                  if tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r
                  and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
                  and not any(self._near_device(d, x, y, r) for d in self.lab.devices.values())]
-        # near spots first (a short upright carry), in random order within each band
         here = self.scene.poses[vessel_id][:2, 3]
         self.rng.shuffle(spots)
         spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
