@@ -28,7 +28,7 @@ class DelayedScalePour:
     """A cylinder of liquid poured by tilting it, over a late, coarse scale."""
 
     def __init__(self, rng, fill_ml=150.0, radius=0.035, height=0.095, delay=3.0, resolution=1.0,
-                 noise=0.3, tau=0.4, repose=0.0, density=1.0, flow_gain=1.0, granular_rate=None):
+                 noise=0.3, tau=0.4, repose=0.0, density=1.0, flow_gain=1.0, granular_rate=None, wetting_head=0.0):
         self.geometry = TiltVolumeModel(radius, height, fill_ml, repose_rad=repose, density_g_per_ml=density)
         self.volume = fill_ml
         self.radius = radius
@@ -41,6 +41,8 @@ class DelayedScalePour:
         self.rng = rng
         self.flow_gain = flow_gain
         self.granular_rate = granular_rate  # mL/s while the surface is past the repose angle (Beverloo: head-free)
+        self.wetting_head = wetting_head  # m: a meniscus holds the liquid until its head is this high, then lets go
+        self.flowing = False
         self.filtered = 0.0
         self.history: deque = deque()
         self.tilt = 0.0
@@ -65,10 +67,15 @@ class DelayedScalePour:
         elif excess > 0:
             area = math.pi * self.radius**2 / max(math.cos(min(self.tilt, 1.45)), 0.1)
             head = excess * 1e-6 / area
+            if not self.flowing and head < self.wetting_head:
+                return
+            self.flowing = True
             q = self.flow_gain * 0.61 * (2 / 3) * (1.2 * self.radius) * math.sqrt(2 * 9.81) * head**1.5 * 1e6
             dv = min(q * dt, excess)
             self.volume -= dv
             self.poured += dv * self.density
+        else:
+            self.flowing = False
 
     def read(self) -> float:
         noisy = self.filtered + self.rng.normal(0.0, self.noise)
@@ -119,6 +126,22 @@ def test_shaping_lands_within_a_few_percent_on_a_late_coarse_scale(target):
         assert elapsed < 60.0
     # this bench is harsher than the simulator (fill off by up to 5 mL, a wide weir, no spout)
     assert np.mean(np.abs(errors)) <= max(1.5, 0.04 * target), errors
+
+
+def test_a_gram_past_a_meniscus_comes_out_near_a_gram():
+    """The solubility's last water steps: 1 g asked on the 1 g scale, from a beaker whose meniscus holds until its
+    head is 1-2 mm and then lets go at grams a second. A burst that held its peak, or went on bursting blind after
+    one that showed nothing, poured 2-3 g (the simulated sucrose runs' 2 g steps)."""
+    rng = np.random.default_rng(3)
+    poured = []
+    for trial in range(6):
+        bench = DelayedScalePour(rng, fill_ml=130.0 + rng.uniform(-3, 3), flow_gain=rng.uniform(0.8, 1.2),
+                                 wetting_head=rng.uniform(0.001, 0.002))
+        ctrl = ShapingPourController(1.0, ScaleProfile.for_device("ika"), TiltVolumeModel(0.035, 0.095, 130.0))
+        grams, _, cmd = run_pour(ctrl, bench)
+        assert cmd.done, cmd
+        poured.append(grams)
+    assert np.mean(poured) <= 1.6 and max(poured) <= 2.5, poured
 
 
 def test_pd_baseline_overshoots_on_a_late_scale_and_shaping_does_not():

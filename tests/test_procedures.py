@@ -217,6 +217,20 @@ def test_stir_on_rule_stirs_while_clearing_and_stops_on_a_plateau_or_at_its_limi
     assert noisy.more_stirring(146.0, 65.0, 2.0) == 0.0  # a fall within the looks' own scatter
 
 
+def test_a_first_look_clearer_than_the_last_water_stirs_on():
+    """Sucrose seed 0: 5 % more water than it needed read 144.2 after one stir against 147.0 before (2 % below it,
+    less than the "close" drop from the most turbid 148.4), and counted as turbid: the answer came out 9 % low."""
+    proc = SolubilityProcedure("sucrose", 40.4, expected_g_per_100g=207.0)
+    for water, value in [(0.0, 150.3), (16.16, 148.35), (18.31, 147.04)]:
+        proc.observe(water, value, 22.0, spread=0.3)
+    assert StirOn(proc).more_stirring(144.2, 0.0, 0.3) == 60.0
+    assert StirOn(proc).more_stirring(146.4, 0.0, 0.3) == 0.0  # a slurry short of water: a little dissolved, flat
+    assert StirOn(proc).more_stirring(144.2, 0.0, 1.5) == 0.0  # a fall within the looks' scatter
+    dry = SolubilityProcedure("sucrose", 40.4, expected_g_per_100g=207.0)
+    dry.observe(0.0, 150.3, 22.0, spread=0.3)
+    assert StirOn(dry).more_stirring(146.0, 0.0, 0.3) == 0.0  # the first water against the dry solute: another state
+
+
 def test_flickering_clear_readings_are_a_plateau_within_their_standard_error():
     readings = [(17.0, 150.0), (18.0, 120.0), (19.0, 58.0), (20.0, 55.5), (21.0, 57.8)]  # +-2.5 % per look
     noisy = SolubilityProcedure("nacl", 6.8)

@@ -83,7 +83,9 @@ class ShapingParams:
     hold_s: float = 0.6  # at the peak, for the big bursts only
     max_hold_s: float = 4.0  # a burst that must pour much holds its peak up to this long
     first_hold_s: float = 3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
-    hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds
+    hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds ...
+    hold_min_digits: float = 3.0  # ... unless it pours less than this many scale digits before any flow was seen: it
+    # never holds (a meniscus lets go at grams a second once it breaks, where the law said a trickle: held, 1 g poured 2-3 g)
     back_s: float = 0.15  # backward lobe of s(t)
     back_off_rad: float = 0.05  # the backward lobe returns this far below the lip: the flow stops
     back_fraction: float = 1.0  # ... plus this fraction of how far past the lip the burst went
@@ -96,6 +98,7 @@ class ShapingParams:
     static_cap: float = 1.5  # once calibrated: the peak never passes where a still vessel pours this many wants
     lip_uncertainty_rad: float = 0.04  # how much earlier than modelled the lip may be (fill +-3 %, spout depth)
     probe_step_rad: float = 0.03  # before any flow was seen: the largest advance past the previous peak
+    small_probe_step_rad: float = 0.015  # ... for a burst of a few digits (past a meniscus' break a few mrad pour grams)
     min_step_rad: float = 0.002
     min_burst_g: float = 0.05
     tolerance_g: float = 0.3  # done when the settled reading is within this of the target
@@ -353,7 +356,7 @@ class ShapingPourController(PourController):
             back = max(peak - lip, 0.0) * p.back_fraction + p.back_off_rad
             back = min(back, peak)
             if hold is None:
-                hold = p.hold_s if want_g > p.hold_above_fraction * self.target_g else 0.0
+                hold = p.hold_s if want_g > p.hold_above_fraction * self.target_g and not small else 0.0
             back_s = max(p.back_s, 2.0 * back / p.max_rate)
             return _Burst(t, amplitude, back, lobe, hold, back_s, tilt)
 
@@ -361,19 +364,23 @@ class ShapingPourController(PourController):
             n = (burst.end - burst.start) / dt
             return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
 
+        small = want_g < p.hold_min_digits * self.scale.resolution_g and not self.calibrated
+        probe = p.small_probe_step_rad if small else p.probe_step_rad
         lo = max(lip - tilt, 0.0)
         hi = max(p.max_tilt - tilt, lo)
         if not self.calibrated:
             # the lip is a guess until flow has been seen: even if it is as early as the fill and
             # the spout allow, a still vessel at the peak must not pour more than the want
             early = self.model.tilt_for_poured(want_g) - self.predictor.offset_rad - p.lip_uncertainty_rad
-            hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
+            hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + probe))
         else:
             # a wrong flow gain must not pour much in one burst: a still vessel at the peak
             # would not pour more than ``static_cap`` wants
             static = self.model.tilt_for_poured(self.predictor.estimate_g() + p.static_cap * want_g) - self.predictor.offset_rad
-            hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
+            hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + probe))
         if pours(make(hi)) < want_g:
+            if small:
+                return make(hi)  # to the cap and straight back; the next top-up goes further if it poured nothing
             # the largest allowed tilt is not enough in one short burst: hold it longer
             large = self._large()
             short, long_ = 0.0, p.max_hold_s if self.calibrated else (p.first_hold_s if large else p.hold_s)
@@ -429,7 +436,8 @@ class ShapingPourController(PourController):
             return self._command(last.velocity(t), tilt)
 
         error = self.target_g - self.predictor.estimate_g()
-        if len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
+        if self.calibrated and len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
+            # (only once flow has been seen: blind bursts after a stall would pass a meniscus' break unseen)
             return self._new_burst(t, tilt, error, self.calibrated)
         if (not self.observations and len(self.bursts) == 1 and error > p.early_fraction * self.target_g
                 and self._large()

@@ -242,7 +242,8 @@ class StirOn:
     for at most ``max_total_s`` at this water. Below saturation the fall dies away as the
     slurry nears equilibrium; above it the liquid keeps clearing. The first look at a new
     water stirs on only once the turbidity has begun to drop below the most turbid
-    observation (a milky slurry needs water, not time).
+    observation, or below the last observation beyond the scatter (a milky slurry needs
+    water, not time; one just past saturation clears only a little per stir at first).
     """
 
     procedure: SolubilityProcedure
@@ -250,6 +251,7 @@ class StirOn:
     min_fall_per_min: float = 0.012
     noise_sigmas: float = 2.0
     max_total_s: float = 900.0
+    first_fall: float = 0.01  # the first look at a new water stirs on when it is this much clearer than the last one
     looks: list[tuple[float, float, float]] = field(default_factory=list)  # (time s, turbidity, standard error)
     stirred_s: float = 0.0
     cut_short: bool = False  # the limit came while it was still clearing
@@ -262,7 +264,8 @@ class StirOn:
             if not proc.observations:
                 return 0.0
             peak = max(proc.peak_turbidity, turbidity)
-            clearing = (peak - turbidity) / max(abs(peak), 1e-9) > proc.policy.near_drop
+            clearing = (peak - turbidity) / max(abs(peak), 1e-9) > proc.policy.near_drop or self._fell_since_last_water(
+                proc.observations[-1], turbidity, standard_error)
         else:
             # the fall since the last look, or since the one before it (two steps see a slow fall through the scatter)
             clearing = any(self._falling(self.looks[-1 - back], self.looks[-1]) for back in (1, 2) if len(self.looks) > back)
@@ -277,6 +280,21 @@ class StirOn:
         step = min(self.step_s, self.max_total_s - self.stirred_s)
         self.stirred_s += step
         return step
+
+    def _fell_since_last_water(self, last: Observation, turbidity: float, standard_error: float) -> bool:
+        """The first look at this water is clearer than the last observation, beyond the looks' scatter.
+
+        A slurry whose turbidity saturates keeps looking milky until most of its solid has gone:
+        just past saturation one stir clears it by a percent or two (sucrose seed 0: 147.0 to 144.2
+        with 5 % more water than it needed, then 130, 92, 59 on stirring on), far less than the
+        drop from the most turbid reading that says "close". A look against the dry solute does
+        not count (another state, crystals in air).
+        """
+        if last.water_g <= 0.0:
+            return False
+        fall = last.turbidity - turbidity
+        return (fall / max(abs(last.turbidity), 1e-9) > self.first_fall
+                and fall > self.noise_sigmas * math.hypot(last.spread, max(float(standard_error), 0.0)))
 
     def _falling(self, earlier: tuple[float, float, float], later: tuple[float, float, float]) -> bool:
         (t0, v0, e0), (t1, v1, e1) = earlier, later
