@@ -82,6 +82,8 @@ def one_run(experiment: str, robot: str, seed: int, timeout_s: float) -> dict:
         literature = solubility_g_per_100g(SOLUTES[experiment], temperature)
         row.update(solubility_g_per_100g=measured, literature_g_per_100g=round(literature, 3), temperature_c=temperature,
                    error_pct=round(100.0 * abs(measured - literature) / literature, 3))
+        detail = results.get("solubility") or {}  # how it was measured: where an error comes from
+        row.update({key: detail[key] for key in ("solute_g", "water_g", "water_interval_g", "increments") if key in detail})
     elif experiment in SOLUTES and row["success"]:
         row.update(success=False, reason="done but no solubility in the results")
     if experiment == "recrystallization_alum" and row["success"]:

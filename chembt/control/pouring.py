@@ -364,7 +364,9 @@ class ShapingPourController(PourController):
             n = (burst.end - burst.start) / dt
             return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
 
-        small = want_g < p.hold_min_digits * self.scale.resolution_g and not self.calibrated
+        # what is still to pour, not the want (a stall grows the want; a meniscus is no smaller for it)
+        small = (min(want_g, self.target_g - self.predictor.estimate_g()) < p.hold_min_digits * self.scale.resolution_g
+                 and not self.calibrated)
         probe = p.small_probe_step_rad if small else p.probe_step_rad
         lo = max(lip - tilt, 0.0)
         hi = max(p.max_tilt - tilt, lo)
@@ -372,7 +374,10 @@ class ShapingPourController(PourController):
             # the lip is a guess until flow has been seen: even if it is as early as the fill and
             # the spout allow, a still vessel at the peak must not pour more than the want
             early = self.model.tilt_for_poured(want_g) - self.predictor.offset_rad - p.lip_uncertainty_rad
-            hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + probe))
+            if small:  # a few digits: to the modelled lip first, then ``probe`` past the last peak at a time
+                hi = min(hi, max(self.peak_tilt, lip - probe) + probe - tilt)
+            else:
+                hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + probe))
         else:
             # a wrong flow gain must not pour much in one burst: a still vessel at the peak
             # would not pour more than ``static_cap`` wants
