@@ -74,3 +74,19 @@ def test_panda7_seed_turns_to_the_target_bearing():
     left[:3, 3], right[:3, 3] = (0.4, 0.4, 0.1), (0.4, -0.4, 0.1)
     assert robot.side_grasp_seed(left)[0] - robot.side_grasp_seed(right)[0] == pytest.approx(math.pi / 2)
     assert robot.on_side_grasp_branch(robot.side_grasp_seed(left))
+
+
+def test_panda7_weighs_the_salt_by_difference():
+    """The balance's spots come nearest to the stock first: with the roomiest first, panda7 tried the spots beyond
+    the water beaker, found no upright carry there within the weighing's budget (30 s), and weighed the salt by the
+    dish's 1 g pour reading instead (12 g to +-0.5 g: 4 %)."""
+    from chembt.resources import tree_file
+    from chembt.tamp import plan_experiment
+    from chembt.world.layout import load_lab
+    from chembt.xdl import parse_file
+
+    plan = plan_experiment(parse_file(tree_file("solubility_nacl.xdl")), load_lab(tree_file("labs/paper_lab.yaml")),
+                           "panda7", seed=1, time_budget=120)
+    weighing = plan.stats["solute_weighing"]["sodium chloride"]
+    assert weighing["by"] == "difference on the balance", weighing
+    assert "weigh" in [a.name for a in plan.actions()]

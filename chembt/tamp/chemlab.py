@@ -43,7 +43,6 @@ PLACEMENT_BAND_M = 0.25  # spots are offered nearest band first, shuffled within
 DEVICE_PLACEMENT_STEP_M = 0.02  # a device's top is small: a finer grid
 DEVICE_EDGE_M = 0.005  # a vessel set on a device's top stands this far inside its edge
 DEVICE_CLEARANCE_M = 0.025  # gap kept to vessels on the same top (the hand's clearance is checked by IK)
-DEVICE_ROOMY_M = 0.05  # a gap this wide to every other vessel makes a spot on a device's top roomy
 STREAM_COSTS = {
     "sample-grasp": 0.1, "sample-placement": 0.1, "sample-placement-on": 0.1, "test-cfree-pose": 0.05, "sample-view": 0.5,
     "inverse-kinematics": 0.5, "sample-pour": 0.5, "test-cfree-traj": 0.2,
@@ -312,7 +311,7 @@ class ChemlabStreams:
         yield StreamFailure(f"no free spot on the {surface} for {vessel_id} ({tried} tried)")
 
     def _device_placements(self, vessel_id: str, device):
-        """Spots on ``device``'s top (a beaker set on the balance to be weighed), roomy and near first.
+        """Spots on ``device``'s top (a beaker set on the balance to be weighed), the nearest first.
 
         The whole footprint stands on the top, clear of the vessels already there; the
         vessel can be picked up from the spot, and every movable vessel on the same top can
@@ -342,10 +341,10 @@ class ChemlabStreams:
                        for o, T in others if o not in sharing):
                     continue
                 spots.append((room, float(x), float(y)))
-        # roomy spots first, the nearest to where the vessel stands first among them (a short
-        # carry); then the rest, roomiest first
+        # the nearest to where the vessel stands first (a short carry: panda7 found no upright carry to
+        # the roomier spots beyond the water beaker, and gave up weighing the salt by difference)
         here = self.scene.poses[vessel_id][:2, 3]
-        spots.sort(key=lambda s: (s[0] < DEVICE_ROOMY_M, math.hypot(s[1] - here[0], s[2] - here[1]) if s[0] >= DEVICE_ROOMY_M else -s[0]))
+        spots.sort(key=lambda s: math.hypot(s[1] - here[0], s[2] - here[1]))
         tried = 0
         for _, x, y in spots:
             pose = Pose(vessel_id, _frame((x, y, top), 0.0))
