@@ -128,12 +128,14 @@ def test_skills_list(capsys):
 
 def test_ctrl_c_halts_a_run_safely(tmp_path):
     plan = write_plan(tmp_path / "plan.json", ("heat and wait", [action("heat", temperature_c=50, active=False),
-                                                                   action("wait", duration_s=36000)]))
-    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec")],
+                                                                   action("wait", duration_s=360000)]))
+    # the run clock passes the wait's 100 h in about 14 minutes of wall time: the Ctrl-C comes first
+    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec"),
+                             "--max-sim-time", "400000"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     events = tmp_path / "rec" / "events.jsonl"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (events.exists() and '"wait 36000 s"' in events.read_text()):
+    while time.monotonic() < deadline and not (events.exists() and '"wait 360000 s"' in events.read_text()):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
