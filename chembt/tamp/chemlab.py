@@ -340,13 +340,13 @@ class ChemlabStreams:
                 if any(self._in_the_way(x, y, r + 0.02, T[:3, 3], self.lab.vessels[o].radius_m, o in self.movable, o in self.keep_clear)
                        for o, T in others if o not in sharing):
                     continue
-                spots.append((room, float(x), float(y)))
+                spots.append((float(x), float(y)))
         # the nearest to where the vessel stands first (a short carry: panda7 found no upright carry to
         # the roomier spots beyond the water beaker, and gave up weighing the salt by difference)
         here = self.scene.poses[vessel_id][:2, 3]
-        spots.sort(key=lambda s: math.hypot(s[1] - here[0], s[2] - here[1]))
+        spots.sort(key=lambda s: math.hypot(s[0] - here[0], s[1] - here[1]))
         tried = 0
-        for _, x, y in spots:
+        for x, y in spots:
             pose = Pose(vessel_id, _frame((x, y, top), 0.0))
             tried += 1
             if self._graspable_at(vessel_id, pose) and all(self._still_graspable(o, vessel_id, pose) for o in sorted(sharing & self.movable)):
