@@ -128,14 +128,15 @@ def test_skills_list(capsys):
 
 def test_ctrl_c_halts_a_run_safely(tmp_path):
     plan = write_plan(tmp_path / "plan.json", ("heat and wait", [action("heat", temperature_c=50, active=False),
-                                                                   action("wait", duration_s=360000)]))
-    # the run clock passes the wait's 100 h in about 14 minutes of wall time: the Ctrl-C comes first
-    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec"),
-                             "--max-sim-time", "400000"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                                                   action("wait", duration_s=36000)]))
+    # the run must hear Ctrl-C even where pytest itself was started in the background (a shell's `&` makes its
+    # children ignore SIGINT, and Python then installs no handler: the run went on to its 6 h limit)
+    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     events = tmp_path / "rec" / "events.jsonl"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (events.exists() and '"wait 360000 s"' in events.read_text()):
+    while time.monotonic() < deadline and not (events.exists() and '"wait 36000 s"' in events.read_text()):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
