@@ -367,7 +367,6 @@ class ShapingPourController(PourController):
         # what is still to pour, not the want (a stall grows the want; a meniscus is no smaller for it)
         small = (min(want_g, self.target_g - self.predictor.estimate_g()) < p.hold_min_digits * self.scale.resolution_g
                  and not self.calibrated)
-        probe = p.small_probe_step_rad if small else p.probe_step_rad
         lo = max(lip - tilt, 0.0)
         hi = max(p.max_tilt - tilt, lo)
         if not self.calibrated:
@@ -375,14 +374,15 @@ class ShapingPourController(PourController):
             # the spout allow, a still vessel at the peak must not pour more than the want
             early = self.model.tilt_for_poured(want_g) - self.predictor.offset_rad - p.lip_uncertainty_rad
             if small:  # a few digits: to the modelled lip first, then ``probe`` past the last peak at a time
+                probe = p.small_probe_step_rad
                 hi = min(hi, max(self.peak_tilt, lip - probe) + probe - tilt)
             else:
-                hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + probe))
+                hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         else:
             # a wrong flow gain must not pour much in one burst: a still vessel at the peak
             # would not pour more than ``static_cap`` wants
             static = self.model.tilt_for_poured(self.predictor.estimate_g() + p.static_cap * want_g) - self.predictor.offset_rad
-            hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + probe))
+            hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         if pours(make(hi)) < want_g:
             if small:
                 return make(hi)  # to the cap and straight back; the next top-up goes further if it poured nothing
