@@ -3,7 +3,8 @@
 The camera is above the dish (the planner's view configuration). After the stirring
 bubbles have gone (``settle_s``) the skill takes ``frames`` images, measures each
 (:mod:`chembt.perception.turbidity`: Hough dish, square region, mean HSV V) and averages
-them, then:
+them (the first image is a whole frame, the others only the region around the dish it
+found there, as a camera's ROI readout gives it), then:
 
 * ``procedure="solubility"`` (the loop's condition): weighs the water added so far by
   difference on the balance under the water beaker (cross-checked against the pours' own
@@ -45,6 +46,7 @@ from chembt.procedures.weighing import solid_by_difference
 from skills.weigh import read_stable
 
 FRAME_PERIOD_S = 0.2
+DISH_REGION_MARGIN = 0.25  # of the dish's radius, around its square, in the frames after a look's first
 SPIN_DOWN_RPM = 50.0  # the stirrer's reading below which the bar has stopped
 SPIN_DOWN_MAX_S = 15.0
 PROCEDURES = ("solubility", "recrystallisation", "none")
@@ -122,6 +124,7 @@ class ObserveTurbidity(Skill):
         self.stage_at = self.now()
         self.values: list[float] = []
         self._frame_at = -1.0
+        self._dish_region: tuple[int, int, int, int] | None = None
         self.stir_on: StirOn | None = None
         self.spread = 0.0
         self.restirs = 0
@@ -143,13 +146,17 @@ class ObserveTurbidity(Skill):
             if now < self._frame_at:
                 return Status.RUNNING
             self._frame_at = now + FRAME_PERIOD_S
-            image = self.backend.camera.capture()
+            camera = self.backend.camera
+            image = camera.capture() if self._dish_region is None else camera.capture_region(*self._dish_region)
             lo, hi = self._radius_bounds()
             m = measure_turbidity(image.rgb, stamp=image.stamp, min_radius_px=lo, max_radius_px=hi)
             self.values.append(m.value)
-            self._save(image.rgb, len(self.values))
+            self._save(image, len(self.values))
+            if self._dish_region is None:
+                self._dish_region = dish_region(m.circle, image.origin)
             if len(self.values) < self.args["frames"]:
                 return Status.RUNNING
+            self._dish_region = None  # the next look finds the dish in a whole frame again
             value = float(np.mean(self.values))
             # the frames' scatter (a flickering light, sensor noise): how far apart two looks may be and still agree
             spread = float(np.std(self.values, ddof=1) / np.sqrt(len(self.values))) if len(self.values) > 1 else 0.0
@@ -382,7 +389,7 @@ class ObserveTurbidity(Skill):
         except Exception:  # a lab without a probe: the result says so (None)
             return None
 
-    def _save(self, rgb, k: int) -> None:
+    def _save(self, image, k: int) -> None:
         directory = getattr(self.context.record, "directory", None)
         if directory is None:
             return
@@ -391,5 +398,14 @@ class ObserveTurbidity(Skill):
         folder = Path(directory) / "images"
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"turbidity_{self.now():09.2f}_{k}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-        self.event("image", path=str(path), vessel=self.args["vessel"])
+        cv2.imwrite(str(path), cv2.cvtColor(image.rgb, cv2.COLOR_RGB2BGR))
+        self.event("image", path=str(path), vessel=self.args["vessel"], origin=list(image.origin))
+
+
+def dish_region(circle, origin: tuple[int, int]) -> tuple[int, int, int, int]:
+    """The full-frame pixels the next frames of a look need: the dish's square and a margin for
+    the Hough transform to see its rim (the camera stands still while it looks)."""
+    margin = DISH_REGION_MARGIN * circle.radius + 8
+    x, y = circle.x + origin[0], circle.y + origin[1]
+    return (int(x - circle.radius - margin), int(y - circle.radius - margin),
+            int(x + circle.radius + margin) + 2, int(y + circle.radius + margin) + 2)

@@ -342,3 +342,25 @@ def test_an_unchanged_scene_is_rendered_once_and_a_change_is_seen(panda7, monkey
     go(panda7, q)
     panda7.camera.capture()
     assert len(renders) == 3
+
+
+def test_a_region_of_interest_is_those_pixels_of_the_frame_rendered_alone(panda7, monkeypatch):
+    dish = panda7.truth.vessel_pose("dish")[:3, 3]
+    go(panda7, look_down_at(panda7, dish, 0.30))
+    for key in ("noise_dn", "flicker"):  # compare the clean images (the noise is drawn per frame)
+        monkeypatch.setitem(panda7.parameters["lighting"], key, 0.0)
+    world = panda7._world
+    world._render_cache = None  # an earlier test may have left this very view in it
+    sizes = []
+    real = world._render_uncached
+    monkeypatch.setattr(world, "_render_uncached", lambda w, h, *a: sizes.append((w, h)) or real(w, h, *a))
+    frame = panda7.camera.capture()
+    region = panda7.camera.capture_region(200, 120, 431, 341)
+    assert region.origin == (200, 120) and region.rgb.shape == (221, 231, 3)
+    differ = np.any(region.rgb != frame.rgb[120:341, 200:431], axis=2)
+    assert differ.mean() < 0.01  # the same pixels, but for a rasterised edge rounded the other way here and there
+    assert sizes[-1][0] * sizes[-1][1] < sizes[0][0] * sizes[0][1] / 5  # only the region's pixels were rendered
+    edge = panda7.camera.capture_region(600, -20, 700, 40)  # clipped to the frame
+    assert edge.origin == (600, 0) and np.any(edge.rgb != frame.rgb[0:40, 600:640], axis=2).mean() < 0.01
+    with pytest.raises(ValueError, match="outside the 640x480 frame"):
+        panda7.camera.capture_region(700, 0, 800, 40)

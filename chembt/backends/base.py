@@ -50,10 +50,15 @@ class JointState:
 
 @dataclass(frozen=True)
 class Image:
-    """A camera frame: RGB uint8 (H, W, 3) and when it was taken."""
+    """A camera frame: RGB uint8 (H, W, 3) and when it was taken.
+
+    A frame of a region of interest (:meth:`Camera.capture_region`) says where its
+    top-left pixel lies in the full frame (``origin``, x then y).
+    """
 
     rgb: np.ndarray
     stamp: float
+    origin: tuple[int, int] = (0, 0)
 
 
 @dataclass(frozen=True)
@@ -207,12 +212,31 @@ class Camera(_Emitter, abc.ABC):
     @abc.abstractmethod
     def capture(self) -> Image: ...
 
+    def capture_region(self, x0: int, y0: int, x1: int, y1: int) -> Image:
+        """The pixels [y0, y1) x [x0, x1) of a frame (clipped to it), as a camera's ROI readout gives them.
+
+        This crops a full frame; a camera that can read out (or render) only the region overrides it.
+        """
+        image = self.capture()
+        h, w = image.rgb.shape[:2]
+        x0, y0, x1, y1 = clip_region(x0, y0, x1, y1, w, h)
+        return Image(image.rgb[y0:y1, x0:x1].copy(), image.stamp, (image.origin[0] + x0, image.origin[1] + y0))
+
     @abc.abstractmethod
     def intrinsics(self) -> CameraIntrinsics: ...
 
     @abc.abstractmethod
     def pose(self) -> np.ndarray:
         """The camera's pose in the world (4x4), from the arm's joint states and the hand-eye transform."""
+
+
+def clip_region(x0: int, y0: int, x1: int, y1: int, width: int, height: int) -> tuple[int, int, int, int]:
+    """A pixel region clipped to a width x height frame; an empty one is an error (the caller asked outside it)."""
+    x0, y0 = max(int(x0), 0), max(int(y0), 0)
+    x1, y1 = min(int(x1), width), min(int(y1), height)
+    if x1 <= x0 or y1 <= y0:
+        raise ValueError(f"camera: the region ({x0}, {y0})-({x1}, {y1}) lies outside the {width}x{height} frame")
+    return x0, y0, x1, y1
 
 
 class Backend(abc.ABC):

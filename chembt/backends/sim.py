@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from chembt.backends.base import Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState
+from chembt.backends.base import Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState, clip_region
 from chembt.errors import DeviceError
 from chembt.motion.trajectory import Trajectory
 
@@ -212,17 +212,23 @@ class SimCamera(Camera):
         spec = backend.lab.camera
         self.spec = spec
         self._K = spec.K
-        from chembt.sim.camera import projection_matrix
-
         # Render SUPERSAMPLE times larger and average down: a real sensor integrates light
         # over each pixel, the TinyRenderer samples its centre (aliased edges would put
         # AprilTag corners off by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
+        self._projection = self._projection_of(0, 0, spec.width, spec.height)
+
+    def _projection_of(self, x0: int, y0: int, width: int, height: int) -> np.ndarray:
+        """The OpenGL projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of a frame, supersampled."""
+        from chembt.sim.camera import projection_matrix
+
         s = SUPERSAMPLE
         K_big = self._K.copy()
+        K_big[0, 2] -= x0
+        K_big[1, 2] -= y0
         K_big[:2, :] *= s
         K_big[0, 2] += (s - 1) / 2.0
         K_big[1, 2] += (s - 1) / 2.0
-        self._projection = projection_matrix(K_big, spec.width * s, spec.height * s, spec.near_m, spec.far_m)
+        return projection_matrix(K_big, width * s, height * s, self.spec.near_m, self.spec.far_m)
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.spec.width, self.spec.height, self._K.copy())
@@ -232,10 +238,20 @@ class SimCamera(Camera):
         return b.lab.robot.base @ b.robot.fk(b.arm.q, self.spec.link) @ self.spec.T_link_camera
 
     def capture(self) -> Image:
-        rgb = self._b._render(self.pose(), self._projection)
+        spec = self.spec
+        rgb = self._b._render(self.pose(), self._projection, spec.width, spec.height)
         stamp = self._b.clock.now()
         self._emit("image", shape=list(rgb.shape), stamp=stamp)
         return Image(rgb, stamp)
+
+    def capture_region(self, x0: int, y0: int, x1: int, y1: int) -> Image:
+        """Only the region is rendered (the TinyRenderer's time goes with the pixels it fills:
+        a dish's square takes a sixth of a close view's), exactly as those pixels of a full frame."""
+        x0, y0, x1, y1 = clip_region(x0, y0, x1, y1, self.spec.width, self.spec.height)
+        rgb = self._b._render(self.pose(), self._projection_of(x0, y0, x1 - x0, y1 - y0), x1 - x0, y1 - y0)
+        stamp = self._b.clock.now()
+        self._emit("image", shape=list(rgb.shape), origin=[x0, y0], stamp=stamp)
+        return Image(rgb, stamp, (x0, y0))
 
 
 class SimBackend(Backend):
@@ -439,7 +455,7 @@ class SimBackend(Backend):
         return best
 
     # -- rendering -------------------------------------------------------------------------
-    def _render(self, T_world_camera: np.ndarray, projection: np.ndarray) -> np.ndarray:
+    def _render(self, T_world_camera: np.ndarray, projection: np.ndarray, width: int, height: int) -> np.ndarray:
         from chembt.sim import camera as cam
         from chembt.sim.world import BUBBLES
 
@@ -453,12 +469,11 @@ class SimBackend(Backend):
                     bubbles = cam.bubble_points(self._rng, world.vessel_poses[vid], physics.surface_height(vid), vp.lip.radius_m, twin.stir_rpm, BUBBLES)
         world.show_bubbles(bubbles)
         light = dict(self.parameters["lighting"])
-        spec = self.lab.camera
-        rgb = world.render(spec.width * SUPERSAMPLE, spec.height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light)
+        rgb = world.render(width * SUPERSAMPLE, height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light)
         if SUPERSAMPLE > 1:
             import cv2
 
-            rgb = cv2.resize(rgb, (spec.width, spec.height), interpolation=cv2.INTER_AREA)
+            rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
         return cam.add_sensor_noise(rgb, self._rng, light["flicker"], light["noise_dn"])
 
     # -- bookkeeping -----------------------------------------------------------------------

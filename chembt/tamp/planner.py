@@ -29,9 +29,11 @@ STREAMS = "chemlab/streams.pddl"
 SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "balance", "stirrer", "heater", "reagent", "surface",
                     "pose", "supported", "conf", "freeconf", "graspconf", "grasp", "viewconf"}
 """Facts kept when stream results are *not* reused across goals: types, and what the scene's objects are."""
-WEIGH_BUDGET_S = 30.0
+WEIGH_BUDGET_S = 60.0
 """The most planning time the stock's trip onto the balance may take before the solid is
-weighed by its pour's reading instead (a balance with no room fails much sooner)."""
+weighed by its pour's reading instead (a balance with no room fails much sooner). panda7
+carrying the alum beaker upright from 0.8 m away took 39-45 s (seeds 0 and 4); the 1 g
+reading it falls back on is 5-23 % of 4 g."""
 
 
 @dataclass
