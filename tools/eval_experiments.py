@@ -106,7 +106,8 @@ def main(argv=None) -> int:
 
     robots = args.robot or ["panda8", "panda7"]
     experiments = args.experiment or list(EXPERIMENTS)
-    jobs = [(e, r, s) for e in experiments for r in robots for s in range(args.seed, args.seed + args.runs)]
+    # seed by seed: a batch stopped early has every experiment and robot for the seeds it ran
+    jobs = [(e, r, s) for s in range(args.seed, args.seed + args.runs) for e in experiments for r in robots]
     rows = []
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         # each run is printed and saved as it finishes: a batch stopped early still reports what it ran
@@ -119,7 +120,7 @@ def main(argv=None) -> int:
                   file=sys.stderr, flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps({"results": rows}, indent=1))
-    rows.sort(key=lambda row: (jobs.index((row["experiment"], row["robot"], row["seed"]))))
+    rows.sort(key=lambda row: (experiments.index(row["experiment"]), robots.index(row["robot"]), row["seed"]))
 
     print(f"{'experiment':<24} {'robot':<7} {'runs':>4} {'success':>8} {'mean err %':>10} {'max err %':>9} "
           f"{'plan s':>7} {'wall s':>7} {'x real':>7} {'peak MiB':>9}")
