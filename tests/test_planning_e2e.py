@@ -55,7 +55,12 @@ def test_solubility_on_the_paper_bench():
     assert [a.name for a in after.items] == ["weigh"]
     spot = before.items[3].args["pose"]
     assert first.items[0].args["pose"] == spot == first.items[-1].args["pose"]  # picked from and put back on its spot
-    assert plan.stats["solute_weighing"]["sodium chloride"]["by"] == "difference on the balance"
+    weighing = plan.stats["solute_weighing"]["sodium chloride"]
+    assert weighing["by"] == "difference on the balance" and "left_on_balance" not in weighing
+    back = plan.goals[3]  # then it goes home, out of the way of the water beaker's trips to the dish
+    assert back.description == "put nacl_beaker back where it stood"
+    assert [a.name for a in back.items] == ["pick", "move", "place"] and back.items[0].args["pose"] == spot
+    assert np.allclose(np.array(back.items[-1].args["pose"]), lab.vessels["nacl_beaker"].pose, atol=1e-9)
     pour = first.items[3]
     assert pour.args["vessel"] == "nacl_beaker" and pour.args["target"] == "dish" and pour.args["target_g"] == 12.0
     carried = [a for a in first.items if a.name == "move" and a.args["holding"]]
