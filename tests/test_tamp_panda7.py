@@ -78,7 +78,7 @@ def test_panda7_seed_turns_to_the_target_bearing():
 
 def test_panda7_weighs_the_salt_by_difference():
     """The balance's spots come nearest to the stock first: with the roomiest first, panda7 tried the spots beyond
-    the water beaker, found no upright carry there within the weighing's budget (then 30 s), and weighed the salt by the
+    the water beaker, found no upright carry there within the weighing's budget (30 s), and weighed the salt by the
     dish's 1 g pour reading instead (12 g to +-0.5 g: 4 %)."""
     from chembt.resources import tree_file
     from chembt.tamp import plan_experiment
@@ -91,16 +91,3 @@ def test_panda7_weighs_the_salt_by_difference():
     assert weighing["by"] == "difference on the balance", weighing
     assert "weigh" in [a.name for a in plan.actions()]
 
-
-def test_panda7_carries_the_far_alum_onto_the_balance():
-    """The alum beaker stands 0.8 m from the balance: its upright carry took panda7 39 s to plan (seed 0), more than
-    the weighing's old budget of 30 s, and the 4 g were weighed by the dish's 1 g pour reading (5 % off)."""
-    from chembt.resources import tree_file
-    from chembt.tamp import plan_experiment
-    from chembt.world.layout import load_lab
-    from chembt.xdl import parse_file
-
-    plan = plan_experiment(parse_file(tree_file("solubility_alum.xdl")), load_lab(tree_file("labs/paper_lab.yaml")),
-                           "panda7", seed=0, time_budget=200)
-    weighing = plan.stats["solute_weighing"]["potassium alum"]
-    assert weighing["by"] == "difference on the balance", weighing

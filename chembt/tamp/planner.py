@@ -29,11 +29,13 @@ STREAMS = "chemlab/streams.pddl"
 SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "balance", "stirrer", "heater", "reagent", "surface",
                     "pose", "supported", "conf", "freeconf", "graspconf", "grasp", "viewconf"}
 """Facts kept when stream results are *not* reused across goals: types, and what the scene's objects are."""
-WEIGH_BUDGET_S = 60.0
+WEIGH_BUDGET_S = 30.0
 """The most planning time the stock's trip onto the balance may take before the solid is
-weighed by its pour's reading instead (a balance with no room fails much sooner). panda7
-carrying the alum beaker upright from 0.8 m away took 39-45 s (seeds 0 and 4); the 1 g
-reading it falls back on is 5-23 % of 4 g."""
+weighed by its pour's reading instead (a balance with no room fails much sooner). Twice
+that (60 s) let panda7 carry the alum beaker upright from 0.8 m away when alone on the
+machine (39-45 s, seeds 0 and 4), but not with two runs sharing the 2 cores (seed 0 still
+fell back, after 65 s of planning): the upright carry must rise over the hotplate, where
+the goal's turned-over wrist is pinned at its joint 5 limit."""
 
 
 @dataclass
