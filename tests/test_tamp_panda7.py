@@ -90,4 +90,3 @@ def test_panda7_weighs_the_salt_by_difference():
     weighing = plan.stats["solute_weighing"]["sodium chloride"]
     assert weighing["by"] == "difference on the balance", weighing
     assert "weigh" in [a.name for a in plan.actions()]
-

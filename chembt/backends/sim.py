@@ -212,13 +212,15 @@ class SimCamera(Camera):
         spec = backend.lab.camera
         self.spec = spec
         self._K = spec.K
-        # Render SUPERSAMPLE times larger and average down: a real sensor integrates light
-        # over each pixel, the TinyRenderer samples its centre (aliased edges would put
-        # AprilTag corners off by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
         self._projection = self._projection_of(0, 0, spec.width, spec.height)
 
     def _projection_of(self, x0: int, y0: int, width: int, height: int) -> np.ndarray:
-        """The OpenGL projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of a frame, supersampled."""
+        """The OpenGL projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of a frame, supersampled.
+
+        SUPERSAMPLE times larger, to be averaged down: a real sensor integrates light over each
+        pixel, the TinyRenderer samples its centre (aliased edges would put AprilTag corners off
+        by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
+        """
         from chembt.sim.camera import projection_matrix
 
         s = SUPERSAMPLE
@@ -245,8 +247,9 @@ class SimCamera(Camera):
         return Image(rgb, stamp)
 
     def capture_region(self, x0: int, y0: int, x1: int, y1: int) -> Image:
-        """Only the region is rendered (the TinyRenderer's time goes with the pixels it fills:
-        a dish's square takes a sixth of a close view's), exactly as those pixels of a full frame."""
+        """Only the region is rendered (the TinyRenderer's time goes with the pixels it fills: a close
+        view took 0.53 s at full size, 0.14 s at a quarter of the pixels; a dish's square is a sixth of
+        them), as those pixels of a full frame but for rasterised edges rounded the other way here and there."""
         x0, y0, x1, y1 = clip_region(x0, y0, x1, y1, self.spec.width, self.spec.height)
         rgb = self._b._render(self.pose(), self._projection_of(x0, y0, x1 - x0, y1 - y0), x1 - x0, y1 - y0)
         stamp = self._b.clock.now()
