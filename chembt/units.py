@@ -3,7 +3,7 @@
 One grammar serves XDL attributes and lab layouts: a number, at most one space, a unit
 (``10 mL``, ``10mL``, ``60°C``, ``2h``, ``1.5 eq.``); a bare number is taken in the
 standard unit of its kind. Standard units: mL, g, °C, s, mbar, rpm, mmol, m (lengths),
-rad (angles).
+rad (angles), rad/s, Hz, fractions (``2 %`` is 0.02) and rad/s/g (a pouring controller's gain).
 """
 
 from __future__ import annotations
@@ -24,6 +24,10 @@ STANDARD_UNITS = {
     "equivalents": "eq",
     "length": "m",
     "angle": "rad",
+    "angular_velocity": "rad/s",
+    "frequency": "Hz",
+    "fraction": "",  # dimensionless: a bare number is a fraction, "2 %" is 0.02
+    "angular_velocity_per_mass": "rad/s/g",  # a controller's gain: wrist speed per gram of error
 }
 
 # unit text -> (kind, factor to standard, offset added after the factor)
@@ -66,6 +70,11 @@ _add("length", "mm", 1e-3)
 _add("length", "cm", 1e-2)
 _add("angle", "rad", 1.0)
 _add("angle", "deg °", math.pi / 180.0)
+_add("angular_velocity", "rad/s", 1.0)
+_add("angular_velocity", "deg/s °/s", math.pi / 180.0)
+_add("frequency", "Hz hz", 1.0)
+_add("fraction", "%", 0.01)
+_add("angular_velocity_per_mass", "rad/s/g", 1.0)
 
 # Fahrenheit needs its own affine map: (F - 32) * 5/9
 _FAHRENHEIT = ("F", "°F", "degF")
@@ -109,6 +118,10 @@ def example(kind: str) -> str:
         "equivalents": '"1.5 eq"',
         "length": '"35 mm"',
         "angle": '"5 deg"',
+        "angular_velocity": '"0.5 rad/s"',
+        "frequency": '"8 Hz"',
+        "fraction": '"2 %" or 0.02',
+        "angular_velocity_per_mass": '"0.004 rad/s/g"',
     }[kind]
 
 

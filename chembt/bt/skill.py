@@ -2,34 +2,46 @@
 
 A skill says up front what it takes and what it touches (BehaviorTree.CPP's
 ``providedPorts``): its parameters with units and ranges, the capabilities it needs
-("arm", "gripper", "hotplate", "balance", "camera", "planner"), the blackboard keys it
-reads and writes, and the PDDL action it implements. The compiler checks a plan's
-arguments against the manifest before anything moves, so a bad argument is an error
-naming the skill and the parameter, not a fault half-way through a run.
+("arm", "gripper", "hotplate", "balance", "camera", "planner"), its blackboard inputs and
+outputs as typed :class:`Port` s with default keys (the compiler may remap a port per node,
+so two pours in one tree share no key by accident), and how the PDDL action it implements
+binds onto its parameters (:class:`PddlBinding`). The compiler checks a plan's arguments
+against the manifest, and each skill's :meth:`Skill.check` against the lab, before anything
+moves, so a bad argument is an error naming the skill and the parameter, not a fault
+half-way through a run.
 
-Lifecycle (py_trees): ``initialise`` when the skill starts, ``update`` on every tick at
-the control rate on the run's clock (it must never block: start a motion or a device
-change and return RUNNING; look again next tick), ``terminate`` when it finishes or is
-interrupted. A sensing skill used as a loop's condition (``Loop.until``) returns SUCCESS
-when its condition holds and FAILURE when it does not yet hold; a fault (a device that
-stopped answering) is raised as a :class:`chembt.errors.ChembtError` and halts the run
-safely.
+Lifecycle (py_trees, driven by the executive): ``setup`` once before the first tick (the
+checks that need the context: :meth:`Skill.check`), ``initialise`` each time the skill
+starts (reset *every* piece of per-run state here: a loop or a retry starts the same node
+again), ``update`` on every tick at the control rate on the run's clock (it must never
+block: start a motion or a device change and return RUNNING; look again next tick),
+``terminate`` when it finishes or is interrupted. A sensing skill used as a loop's
+condition (``Loop.until``) returns SUCCESS when its condition holds and FAILURE when it does
+not yet hold; a fault (a device that stopped answering) is raised as a
+:class:`chembt.errors.ChembtError` and halts the run safely.
 
-Results go to the blackboard under ``/results/<key>`` (``self.result(key, value)``) and
-end up in the run's summary.json.
+Results go to the blackboard under ``/results/<key>`` (``self.result(key, value)``, with an
+output port ``result_port(key, type)``) and end up in the run's summary.json.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import py_trees
 
+from chembt.bt.protocols import BackendLike, EventRecorder, MotionPlanning, PerceptionHook, RobotModel
 from chembt.errors import Diagnostic, InputError, Location
+from chembt.motion.trajectory import Trajectory
 from chembt.units import STANDARD_UNITS, UnitError, parse_quantity
+
+if TYPE_CHECKING:  # the layout's types, for annotations only (chembt.world imports nothing of chembt.bt)
+    from chembt.world.layout import Lab
 
 CAPABILITIES = ("arm", "gripper", "hotplate", "balance", "camera", "planner")
 # kinds that are not physical quantities
@@ -85,8 +97,64 @@ class Param:
 
 
 @dataclass(frozen=True)
+class Port:
+    """One blackboard input or output of a skill (BehaviorTree.CPP's InputPort/OutputPort).
+
+    ``key`` is the default blackboard key (absolute, "/fill"); the compiler may bind the
+    port to another key per node (an action's ``remap``, BT.CPP's ``port="{key}"``).
+    ``type`` is what the value must be (checked on every write; None is always allowed:
+    "nothing yet").
+    """
+
+    key: str
+    type: type | tuple[type, ...] = object
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "key", absolute_key(self.key))
+
+    def accepts(self, value) -> bool:
+        return value is None or isinstance(value, self.type)
+
+    def type_name(self) -> str:
+        types = self.type if isinstance(self.type, tuple) else (self.type,)
+        return " | ".join(t.__name__ for t in types)
+
+
+def result_port(name: str, type: type | tuple[type, ...] = object, doc: str = "") -> Port:
+    """The output port of a result (``self.result(name, value)``): key ``/results/<name>``."""
+    return Port(f"{RESULTS}/{name}", type, doc or f"result {name} (summary.json)")
+
+
+@dataclass(frozen=True)
+class PddlBinding:
+    """How a PDDL action's arguments become the skill's parameters (the planner reads this).
+
+    ``args`` maps a skill parameter to an expression over the action's PDDL parameters:
+    ``"?v"`` (an object: a vessel or device id; a stream value: its JSON), ``"?t.q_pre"``
+    (an attribute of a stream value), or a callable ``(bound) -> value`` where ``bound``
+    maps each PDDL parameter ("?t") to its object id or stream value. ``trajectory`` (same
+    forms) is the timed trajectory the action follows, if any. ``fragment`` is a PDDL domain
+    fragment (a file beside the skill's module, or an absolute path) holding the action and
+    any predicates it adds; the planner merges it into the base domain. The step's own
+    parameters (the pour's target mass, the stir's speed) are added by the planner.
+    """
+
+    args: Mapping[str, str | Callable[[dict], Any]] = field(default_factory=dict)
+    trajectory: str | Callable[[dict], Any] | None = None
+    fragment: str | None = None
+
+
+@dataclass(frozen=True)
 class SkillManifest:
-    """What a skill takes, needs and touches; checked before a run starts."""
+    """What a skill takes, needs and touches; checked before a run starts.
+
+    ``inputs``/``outputs``: port name -> :class:`Port` (a port in both is read and written).
+    ``pddl_action``: the PDDL action this skill runs; ``pddl``: how its arguments bind.
+    ``reads``/``writes`` (tuples of keys) are the old form: still accepted, with a
+    DeprecationWarning, as ports of type ``object`` named after their keys; afterwards they
+    list the default keys of the inputs and outputs.
+    """
 
     name: str
     description: str
@@ -96,11 +164,70 @@ class SkillManifest:
     writes: tuple[str, ...] = ()
     pddl_action: str | None = None
     condition: bool = False  # a sensing skill whose FAILURE means "does not hold yet", never a fault
+    inputs: Mapping[str, Port] = field(default_factory=dict)
+    outputs: Mapping[str, Port] = field(default_factory=dict)
+    pddl: PddlBinding | None = None
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.requires if c not in CAPABILITIES]
         if unknown:
             raise ValueError(f"skill {self.name}: unknown capabilities {unknown} (known: {', '.join(CAPABILITIES)})")
+        inputs, outputs = dict(self.inputs), dict(self.outputs)
+        if self.reads or self.writes:
+            warnings.warn(
+                f"skill {self.name}: SkillManifest(reads=..., writes=...) is deprecated; declare typed ports instead: "
+                f"inputs={{'fill': Port('/fill', dict)}}, outputs={{'poured_g': result_port('poured_g', float)}} "
+                "(from chembt.bt import Port, result_port), read with self.get(port), write with self.set(port, value)",
+                DeprecationWarning, stacklevel=3)
+            for key in self.reads:
+                inputs.setdefault(port_name(key), Port(key))
+            for key in self.writes:
+                outputs.setdefault(port_name(key), Port(key))
+        for direction, ports in (("input", inputs), ("output", outputs)):
+            for pname, port in ports.items():
+                if not isinstance(port, Port):
+                    raise ValueError(f"skill {self.name}: {direction} {pname!r} is not a chembt.bt.Port")
+        for pname in set(inputs) & set(outputs):
+            if inputs[pname].key != outputs[pname].key or inputs[pname].type != outputs[pname].type:
+                raise ValueError(f"skill {self.name}: port {pname!r} is declared twice with different keys or types")
+        object.__setattr__(self, "inputs", inputs)
+        object.__setattr__(self, "outputs", outputs)
+        object.__setattr__(self, "reads", tuple(p.key for p in inputs.values()))
+        object.__setattr__(self, "writes", tuple(p.key for p in outputs.values()))
+        if self.pddl is not None:
+            unknown_args = sorted(set(self.pddl.args) - set(self.parameters))
+            if unknown_args:
+                raise ValueError(f"skill {self.name}: the PDDL binding names parameters it does not have: {unknown_args}")
+
+    @property
+    def ports(self) -> dict[str, Port]:
+        """Every port, inputs and outputs, by name."""
+        return {**self.inputs, **self.outputs}
+
+    def bind_ports(self, remap: Mapping[str, str] | None = None, where: str | None = None) -> dict[str, str]:
+        """Port name -> blackboard key for one node: the defaults, with ``remap`` applied.
+
+        A remapped key may be written BT.CPP's way (``"{pour1_last}"``); relative keys are
+        made absolute. An unknown port is an InputError naming the skill and the port.
+        """
+        ports = self.ports
+        bound = {pname: port.key for pname, port in ports.items()}
+        problems = []
+        for pname, key in (remap or {}).items():
+            if pname not in ports:
+                problems.append(f"remaps unknown port {pname!r} (ports: {', '.join(sorted(ports)) or 'none'})")
+                continue
+            text = str(key).strip()
+            if text.startswith("{") and text.endswith("}"):
+                text = text[1:-1]
+            if not text.strip("/"):
+                problems.append(f"port {pname!r}: empty blackboard key")
+                continue
+            bound[pname] = absolute_key(text)
+        if problems:
+            place = f"skill {self.name}" + (f" ({where})" if where and where != self.name else "")
+            raise InputError([Diagnostic(Location(file=place), p) for p in problems])
+        return bound
 
     def validate(self, args: dict, lab=None, where: str | None = None) -> dict:
         """Check and normalise ``args``; raise InputError naming the skill and each bad parameter.
@@ -182,8 +309,6 @@ def _convert(param: Param, value, lab):
     if kind == "json":  # structured planner data (a configuration, a grasp) passed through as is
         return value
     if kind == "trajectory":
-        from chembt.motion.trajectory import Trajectory
-
         if isinstance(value, Trajectory):
             return value
         if not isinstance(value, dict):
@@ -203,12 +328,6 @@ def _check_range(param: Param, number: float) -> None:
         raise ValueError(f"{number:g}{unit} is above the maximum {param.maximum:g}{unit}")
 
 
-class EventRecorder(Protocol):
-    """What a skill needs of the run record (chembt.bt.record.RunRecord implements it)."""
-
-    def event(self, kind: str, **fields) -> None: ...
-
-
 class NullRecord:
     """A record that keeps nothing (for trees built only to be shown)."""
 
@@ -220,18 +339,20 @@ class NullRecord:
 class SkillContext:
     """Everything a skill may use; nothing else (no simulator truth).
 
-    ``perception`` is a hook ``(vessel_id) -> updated 4x4 pose or None`` that the
-    perception module fills in; ``refine`` is what RefineBeforeGrasp and Retry call.
+    Each field is typed by the protocol it must meet (chembt.bt.protocols). The scene as
+    the run believes it is not here: it is the blackboard's :class:`chembt.bt.belief.SceneBelief`
+    (a skill's ``scene`` port). ``perception`` is a hook ``(vessel_id) -> updated 4x4 pose,
+    a look in progress, or None`` that the perception module fills in (RefineBeforeGrasp
+    calls it); ``options`` are run options (``attempts``), never data skills pass each other.
     """
 
-    backend: Any = None  # chembt.backends.base.Backend
-    robot: Any = None  # chembt.robots model (kinematics)
-    planner: Any = None  # chembt.motion.MotionPlanner or None
-    lab: Any = None  # chembt.world.layout.Lab
+    backend: BackendLike | None = None  # chembt.backends.base.Backend
+    robot: RobotModel | None = None  # chembt.robots model (kinematics)
+    planner: MotionPlanning | None = None  # chembt.motion.MotionPlanner or None
+    lab: Lab | None = None  # chembt.world.layout.Lab
     record: EventRecorder = field(default_factory=NullRecord)
     blackboard: Any = None  # a py_trees blackboard Client for the executive's own keys
-    perception: Callable[[str], Any] | None = None
-    scene: Any = None  # the executive's belief of the workspace (poses of vessels), may be None
+    perception: PerceptionHook | None = None
     options: dict = field(default_factory=dict)
 
     @property
@@ -290,11 +411,13 @@ class Skill(py_trees.behaviour.Behaviour):
     """Base class of every skill plugin.
 
     Subclasses set ``manifest`` and implement ``initialise``/``update`` (and
-    ``terminate`` to leave hardware safe when interrupted). ``self.args`` holds the
+    ``terminate`` to leave hardware safe when interrupted; ``check`` for the checks against
+    the lab that must fail before the run, not half-way through it). ``self.args`` holds the
     validated arguments (quantities in standard units), ``self.context`` the
     :class:`SkillContext`, ``self.trajectory`` the plan's timed trajectory when the
-    action has one. Set ``self.progress = (done, total, unit)`` for the live view's
-    progress bar and ``self.feedback_message`` for its text.
+    action has one, ``self.ports`` each port's blackboard key in this node. Set
+    ``self.progress = (done, total, unit)`` for the live view's progress bar and
+    ``self.feedback_message`` for its text.
     """
 
     manifest: ClassVar[SkillManifest]
@@ -302,7 +425,8 @@ class Skill(py_trees.behaviour.Behaviour):
     attempts: ClassVar[int] = 1  # > 1: the compiler wraps the skill in Retry (replan, try again)
     grasps: ClassVar[str | None] = None  # the parameter naming the vessel grasped: RefineBeforeGrasp
 
-    def __init__(self, name: str, args: dict | None = None, context: SkillContext | None = None, trajectory=None):
+    def __init__(self, name: str, args: dict | None = None, context: SkillContext | None = None, trajectory=None,
+                 remap: Mapping[str, str] | None = None):
         super().__init__(name=name)
         self.context = context if context is not None else SkillContext()
         self.args = self.manifest.validate(args or {}, lab=self.context.lab, where=name)
@@ -310,11 +434,12 @@ class Skill(py_trees.behaviour.Behaviour):
         self.progress: tuple[float, float, str] | None = None
         self.started_at: float | None = None
         self.runs = 0  # how many times this node has started (loops run it again)
+        self.ports = self.manifest.bind_ports(remap, where=name)
         self._bb = self.attach_blackboard_client(name=name)
-        for key in self.manifest.reads:
-            self._bb.register_key(key=_absolute(key), access=py_trees.common.Access.READ)
-        for key in self.manifest.writes:
-            self._bb.register_key(key=_absolute(key), access=py_trees.common.Access.WRITE)
+        for pname in self.manifest.inputs:
+            self._bb.register_key(key=self.ports[pname], access=py_trees.common.Access.READ)
+        for pname in self.manifest.outputs:
+            self._bb.register_key(key=self.ports[pname], access=py_trees.common.Access.WRITE)
 
     # -- helpers for subclasses -------------------------------------------------
     @property
@@ -331,22 +456,77 @@ class Skill(py_trees.behaviour.Behaviour):
     def event(self, kind: str, **fields) -> None:
         self.context.record.event(kind, skill=self.manifest.name, node=self.name, **fields)
 
-    def read(self, key: str, default=None):
-        """A blackboard value this skill declared in ``reads``; ``default`` when unset."""
-        key = _absolute(key)
-        storage = py_trees.blackboard.Blackboard.storage
-        if key not in storage:
+    # -- ports ----------------------------------------------------------------------------
+    def key(self, port: str) -> str:
+        """The blackboard key ``port`` is bound to in this node."""
+        try:
+            return self.ports[port]
+        except KeyError:
+            raise KeyError(f"skill {self.manifest.name} declares no port {port!r} (ports: {', '.join(self.ports) or 'none'})") from None
+
+    def get(self, port: str, default=None):
+        """The value on input ``port``; ``default`` when nothing is there yet."""
+        if port not in self.manifest.inputs:
+            raise KeyError(f"skill {self.manifest.name} declares no input port {port!r} (inputs: {', '.join(self.manifest.inputs) or 'none'})")
+        return self._value(self.ports[port], default)
+
+    def set(self, port: str, value) -> None:
+        """Write ``value`` to output ``port`` (a TypeError names the port when the type is wrong)."""
+        declared = self.manifest.outputs.get(port)
+        if declared is None:
+            raise KeyError(f"skill {self.manifest.name} declares no output port {port!r} (outputs: {', '.join(self.manifest.outputs) or 'none'})")
+        if not declared.accepts(value):
+            raise TypeError(f"skill {self.manifest.name} ({self.name}): port {port!r} takes {declared.type_name()}, "
+                            f"got {type(value).__name__}")
+        self._bb.set(self.ports[port], value, overwrite=True)
+
+    def _value(self, key: str, default):
+        if key not in py_trees.blackboard.Blackboard.storage:
             return default
         return self._bb.get(key)
 
+    def _port_of(self, key: str, ports: Mapping[str, Port]) -> str | None:
+        key = absolute_key(key)
+        for pname, port in ports.items():
+            if port.key == key or self.ports[pname] == key:
+                return pname
+        return None
+
+    def read(self, key: str, default=None):
+        """The value at a declared input's default ``key`` (remapped as the node binds it); ``default`` when unset.
+
+        Keys not declared as ports (registered by the skill itself) are read as they are.
+        """
+        pname = self._port_of(key, self.manifest.inputs)
+        return self._value(self.ports[pname] if pname else absolute_key(key), default)
+
     def write(self, key: str, value) -> None:
-        """Set a blackboard key this skill declared in ``writes``."""
-        self._bb.set(_absolute(key), value, overwrite=True)
+        """Set the output whose default key is ``key`` (remapped as the node binds it)."""
+        pname = self._port_of(key, self.manifest.outputs)
+        if pname is None:
+            self._bb.set(absolute_key(key), value, overwrite=True)
+        else:
+            self.set(pname, value)
 
     def result(self, key: str, value) -> None:
-        """Report a result (goes to summary.json); ``/results/<key>`` must be in ``writes``."""
+        """Report a result (goes to summary.json) through the output port ``result_port(key)``."""
         self.write(f"{RESULTS}/{key}", value)
         self.event("result", key=key, value=value)
+
+    def check(self) -> list[str]:
+        """Problems with this node's arguments in this lab, found before the run (override; default none).
+
+        Runs at compile time and again in ``setup`` (before the first tick); what it finds
+        is an InputError naming the node (exit 2), never a device fault half-way through a
+        run. Use ``self.context.lab`` and the backend's devices, never a device reading.
+        """
+        return []
+
+    def setup(self, **kwargs) -> None:
+        """py_trees' setup, called by the executive once before the first tick: the context checks."""
+        problems = self.check()
+        if problems:
+            raise InputError([Diagnostic(Location(file=f"skill {self.manifest.name}", key=self.name), p) for p in problems])
 
     def replan(self, reason: str = "") -> bool:
         """Called by Retry and RefineBeforeGrasp before another attempt: plan the motion again.
@@ -375,8 +555,13 @@ class Skill(py_trees.behaviour.Behaviour):
         return f"{m.description} ({params})" if params else m.description
 
 
-def _absolute(key: str) -> str:
+def absolute_key(key: str) -> str:
     return key if key.startswith("/") else "/" + key
+
+
+def port_name(key: str) -> str:
+    """A port name for a bare key (the old ``reads``/``writes`` form): "/pours/last" -> "pours_last"."""
+    return absolute_key(key).strip("/").replace("/", "_") or "root"
 
 
 def results() -> dict:

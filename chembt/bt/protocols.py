@@ -1,0 +1,102 @@
+"""What a skill may use of the run, as small typed protocols (the types of SkillContext's fields).
+
+A skill sees these and nothing else: no simulator, no driver class. The simulated and the
+real backends, the motion planner, the run record and the perception hook implement them
+structurally (nothing has to inherit from them), so a test double that offers the same
+methods is as good as the real thing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class RunClockLike(Protocol):
+    """The run's clock: simulated seconds in simulation, wall seconds on hardware."""
+
+    def now(self) -> float: ...
+
+
+@runtime_checkable
+class ArmControl(Protocol):
+    """Joint-level control of the arm (chembt.backends.base.Arm)."""
+
+    def joint_state(self) -> Any: ...  # .positions, .velocities
+    def follow(self, trajectory: Any) -> None: ...
+    def is_following(self) -> bool: ...
+    def set_joint_velocities(self, velocities: np.ndarray) -> None: ...
+    def stop(self) -> None: ...
+
+
+@runtime_checkable
+class GripperControl(Protocol):
+    def open(self) -> None: ...
+    def close(self) -> None: ...
+    def is_moving(self) -> bool: ...
+    def holding(self) -> bool: ...
+
+
+@runtime_checkable
+class CameraControl(Protocol):
+    def capture(self) -> Any: ...
+    def pose(self) -> np.ndarray: ...
+
+
+@runtime_checkable
+class BackendLike(Protocol):
+    """A lab a skill runs on (chembt.backends.base.Backend: simulated or real)."""
+
+    arm: ArmControl
+    gripper: GripperControl
+    camera: CameraControl
+    devices: Mapping[str, Any]  # device id -> the device (its capabilities: chembt.devices)
+    clock: RunClockLike
+    control_period: float
+
+    def hotplate(self) -> Any: ...
+    def balance(self) -> Any: ...
+    def step(self, dt: float) -> None: ...
+    def safe_stop(self) -> None: ...
+
+
+@runtime_checkable
+class RobotModel(Protocol):
+    """The arm's kinematics (chembt.robots): forward kinematics, Jacobian, IK, limits."""
+
+    dof: int
+    lower: np.ndarray
+    upper: np.ndarray
+    joint_names: Sequence[str]
+
+    def fk(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray: ...
+    def jacobian(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray: ...
+
+
+@runtime_checkable
+class MotionPlanning(Protocol):
+    """Run-time motion planning (chembt.motion.MotionPlanner)."""
+
+    def plan_to_config(self, q_start: np.ndarray, q_goals: Any, **options: Any) -> Any: ...
+
+
+@runtime_checkable
+class EventRecorder(Protocol):
+    """What a skill needs of the run record (chembt.bt.record.RunRecord implements it)."""
+
+    def event(self, kind: str, **fields: Any) -> None: ...
+
+
+@runtime_checkable
+class PerceptionHook(Protocol):
+    """``hook(vessel_id)``: the pose seen (4x4), None when not seen, or a look in progress
+    (an object with ``tick() -> "running" | "success" | "failure"`` and, once it succeeded, ``pose``)."""
+
+    def __call__(self, vessel_id: str) -> Any: ...
+
+
+__all__ = ["RunClockLike", "ArmControl", "GripperControl", "CameraControl", "BackendLike", "RobotModel",
+           "MotionPlanning", "EventRecorder", "PerceptionHook"]
