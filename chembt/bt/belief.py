@@ -21,6 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import py_trees
+
+from chembt.bt.skill import Port
 
 SCENE_KEY = "/scene"
 SOURCES = ("layout", "perception", "placed", "grasp", "planned", "user")
@@ -121,3 +124,20 @@ class SceneBelief:
         if self.held is not None:
             out["held"] = {"vessel": self.held.vessel, "time_s": round(self.held.time_s, 3), "source": self.held.source}
         return out
+
+
+SCENE_PORT = Port(SCENE_KEY, SceneBelief, "the scene as the run believes it (vessel poses, what the hand holds)")
+"""The port a skill declares to read or write the belief: ``inputs={"scene": SCENE_PORT}``
+(and in ``outputs`` too when it changes it: a pick, a place, a look)."""
+
+
+def current(key: str = SCENE_KEY) -> SceneBelief | None:
+    """The belief on the blackboard at ``key`` (for code that is not a skill: a device look-up, a test)."""
+    value = py_trees.blackboard.Blackboard.storage.get(key)
+    return value if isinstance(value, SceneBelief) else None
+
+
+def install(belief: SceneBelief, key: str = SCENE_KEY) -> SceneBelief:
+    """Put ``belief`` on the blackboard at ``key`` (the executive does this at every run's start)."""
+    py_trees.blackboard.Blackboard.storage[key] = belief
+    return belief
