@@ -29,8 +29,8 @@ class MotionSkill(Skill):
     attempts = 3
     second_trajectory_param: str | None = None  # the argument holding the second motion
 
-    def __init__(self, name, args=None, context=None, trajectory=None):
-        super().__init__(name, args, context, trajectory)
+    def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
+        super().__init__(name, args, context, trajectory, remap=remap)
         self.second = self.args.get(self.second_trajectory_param) if self.second_trajectory_param else None
         self.reached = "before"  # the furthest phase finished, kept across attempts
         self._retrying = False

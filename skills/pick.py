@@ -15,7 +15,8 @@ from py_trees.common import Status
 
 from chembt.bt.following import (Follower, TrackingError, attach_held, concatenate, joint_line, reversed_trajectory,
                                  set_vessel_pose)
-from chembt.bt.skill import Param, SkillManifest
+from chembt.bt.belief import SCENE_PORT, SceneBelief, current
+from chembt.bt.skill import Param, Port, SkillManifest
 from skills.constrained_move import MotionSkill
 
 
@@ -28,6 +29,8 @@ GRASP_PARAMETERS = {
     "T_world_tcp": Param("pose", "the TCP pose at the grasp", default=None),
 }
 
+
+HOLDING_PORT = Port("/holding", str, "the vessel in the hand (None: empty)")
 
 SETTLE_S = 0.05  # the fingers must be still this long before a grasp is judged missed
 
@@ -44,14 +47,15 @@ class Pick(MotionSkill):
             **GRASP_PARAMETERS,
         ),
         requires=("arm", "gripper"),
-        writes=("/holding",),
+        inputs={"scene": SCENE_PORT},
+        outputs={"holding": HOLDING_PORT, "scene": SCENE_PORT},
         pddl_action="pick",
     )
 
-    def __init__(self, name, args=None, context=None, trajectory=None):
-        super().__init__(name, args, context, trajectory)
+    def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
+        super().__init__(name, args, context, trajectory, remap=remap)
         planned = self.args.get("pose")
-        self.planned_pose = _pose_of(planned) if planned is not None else _believed(self.context, self.args["vessel"])
+        self.planned_pose = _pose_of(planned) if planned is not None else _believed(current(self.key("scene")), self.context, self.args["vessel"])
 
     def before_motion(self) -> Status:
         gripper = self.backend.gripper
@@ -81,8 +85,8 @@ class Pick(MotionSkill):
         if self.now() - self._still_since < SETTLE_S and not gripper.holding():
             return Status.RUNNING
         if gripper.holding():
-            self.write("/holding", vessel)
-            remember_hold(self.context, vessel, self.backend.arm.joint_state().positions, self.planned_pose)
+            self.set("holding", vessel)
+            remember_hold(self.context, self.get("scene"), vessel, self.backend.arm.joint_state().positions, self.planned_pose)
             attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
             self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
             self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
@@ -149,7 +153,7 @@ class Pick(MotionSkill):
             return False, "no motion planner in this run"
         q_pre, q_grasp = self.trajectory.positions[0].copy(), self.trajectory.positions[-1].copy()
         q_lift = None if self.second is None else self.second.positions[-1].copy()
-        believed = _believed(self.context, vessel)
+        believed = _believed(self.get("scene"), self.context, vessel)
         # a side grasp of a cylinder holds at any turn about its axis: only where it stands (and whether it
         # tilted) moves the grasp, not how its tag is turned (a vessel the robot set down, seen again)
         moved = believed is not None and self.planned_pose is not None and _shifted(_untwisted(believed), _untwisted(self.planned_pose))
@@ -204,26 +208,30 @@ def _T_world_tcp(context, q) -> np.ndarray | None:
     return base @ robot.fk(q, "tcp")
 
 
-def remember_hold(context, vessel_id: str, q, planned_pose) -> None:
-    """Where the vessel sits in the closed hand (from where it was believed to stand), for :func:`placed_pose`."""
-    believed = _believed(context, vessel_id) if vessel_id in context.options.get("vessel_poses", {}) else planned_pose
+def remember_hold(context, belief: SceneBelief | None, vessel_id: str, q, planned_pose) -> None:
+    """The belief that the hand holds the vessel, where it sits in the TCP frame (from where it was believed
+    to stand: seen or placed, else where the grasp was planned), for :func:`placed_pose`."""
+    if belief is None:
+        return
+    seen = belief.source(vessel_id) not in (None, "layout")
+    believed = belief.pose(vessel_id) if seen else planned_pose
     T_tcp = _T_world_tcp(context, q)
     if believed is None or T_tcp is None:
         return
-    context.options.setdefault("held_in_tcp", {})[vessel_id] = np.linalg.inv(T_tcp) @ np.asarray(believed, dtype=float)
+    belief.hold(vessel_id, np.linalg.inv(T_tcp) @ np.asarray(believed, dtype=float), context.now(), "grasp")
 
 
-def placed_pose(context, vessel_id: str, q, planned_pose) -> np.ndarray | None:
+def placed_pose(context, belief: SceneBelief | None, vessel_id: str, q, planned_pose) -> np.ndarray | None:
     """Where a vessel stands once the hand let go at ``q``: the planned spot, turned as the hand turned it
-    (its tag faces where it faces now, for the next look at it)."""
-    held = context.options.get("held_in_tcp", {}).pop(vessel_id, None)
+    (its tag faces where it faces now, for the next look at it). The hand's belief is released."""
+    held = belief.release(vessel_id) if belief is not None else None
     if planned_pose is None:
         return None
     pose = np.asarray(planned_pose, dtype=float).copy()
     T_tcp = _T_world_tcp(context, q)
     if held is None or T_tcp is None:
         return pose
-    R = (T_tcp @ held)[:3, :3]
+    R = (T_tcp @ held.in_tcp)[:3, :3]
     yaw = float(np.arctan2(R[1, 0], R[0, 0]))
     c, s = np.cos(yaw), np.sin(yaw)
     pose[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
@@ -273,10 +281,11 @@ def _pose_of(data):
     return pose
 
 
-def _believed(context, vessel_id):
-    poses = context.options.get("vessel_poses", {})
-    if vessel_id in poses:
-        return np.asarray(poses[vessel_id], dtype=float)
+def _believed(belief: SceneBelief | None, context, vessel_id):
+    """Where the vessel is believed to stand: the run's belief, else the layout."""
+    pose = belief.pose(vessel_id) if belief is not None else None
+    if pose is not None:
+        return pose
     lab = context.lab
     if lab is not None and vessel_id in lab.vessels:
         return np.asarray(lab.vessels[vessel_id].pose, dtype=float)

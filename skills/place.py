@@ -9,9 +9,10 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from chembt.bt.following import detach_held
+from chembt.bt.belief import SCENE_PORT
 from chembt.bt.skill import Param, SkillManifest
 from skills.constrained_move import MotionSkill
-from skills.pick import GRASP_PARAMETERS, _pose_of, placed_pose
+from skills.pick import GRASP_PARAMETERS, HOLDING_PORT, _pose_of, placed_pose
 
 
 class Place(MotionSkill):
@@ -25,7 +26,8 @@ class Place(MotionSkill):
             **GRASP_PARAMETERS,
         ),
         requires=("arm", "gripper"),
-        writes=("/holding",),
+        inputs={"scene": SCENE_PORT},
+        outputs={"holding": HOLDING_PORT, "scene": SCENE_PORT},
         pddl_action="place",
     )
 
@@ -58,7 +60,7 @@ class Place(MotionSkill):
         if gripper.holding():
             self.feedback_message = f"{self.args['vessel']} still held after opening"
             return Status.FAILURE
-        self.write("/holding", None)
+        self.set("holding", None)
         detach_held(self.context)
         self._believe_placed()
         self.event("released", vessel=self.args["vessel"])
@@ -70,10 +72,11 @@ class Place(MotionSkill):
         from where it was first seen (a beaker set on the balance and picked up again)."""
         vessel = self.args["vessel"]
         planned = _pose_of(self.args["pose"]) if self.args.get("pose") is not None else None
-        pose = placed_pose(self.context, vessel, self.backend.arm.joint_state().positions, planned)
-        if pose is None:
+        belief = self.get("scene")
+        pose = placed_pose(self.context, belief, vessel, self.backend.arm.joint_state().positions, planned)
+        if pose is None or belief is None:
             return
-        self.context.options.setdefault("vessel_poses", {})[vessel] = pose
+        belief.believe(vessel, pose, self.now(), "placed")
         perception = getattr(getattr(self.context, "perception", None), "perception", None)
         if perception is not None and hasattr(perception, "moved"):
             perception.moved(vessel, pose)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
+from chembt.bt.belief import current
 from chembt.bt.clock import SimClock
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
 from chembt.bt.executive import Executive
@@ -122,7 +123,8 @@ def test_refine_before_grasp_replans_within_bounds_and_refuses_beyond(context, l
     (refine,) = [f for k, f in events if k == "refine"]
     assert refine["outcome"] == outcome and refine["shift_m"] == pytest.approx(dx)
     if status == Status.SUCCESS:
-        assert np.allclose(context.options["vessel_poses"]["dish"], _shifted(lab, "dish", dx))
+        belief = current()
+        assert np.allclose(belief.pose("dish"), _shifted(lab, "dish", dx)) and belief.source("dish") == "perception"
     else:
         assert grasp.position == 0  # never grasped at a guess
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from chembt.bt.belief import SceneBelief
 from chembt.bt.skill import SkillContext
 from chembt.perception.service import Perception
 from chembt.resources import tree_file
@@ -28,27 +29,28 @@ def yaw_of(T) -> float:
 
 
 def test_the_placed_vessel_is_turned_as_the_hand_turned_it(context):
-    context.options.clear()
     robot = context.robot
     q_pick = robot.home.copy()
     seen = pose_matrix((0.62, -0.02, 0.0), 0.4)  # the look saw its tag turned by 0.4 rad
-    context.options["vessel_poses"] = {"nacl_beaker": seen}
-    remember_hold(context, "nacl_beaker", q_pick, planned_pose=pose_matrix((0.62, -0.02, 0.0), 0.0))
+    belief = SceneBelief.from_lab(context.lab)
+    belief.believe("nacl_beaker", seen, 1.0, "perception")
+    remember_hold(context, belief, "nacl_beaker", q_pick, planned_pose=pose_matrix((0.62, -0.02, 0.0), 0.0))
+    assert belief.holding("nacl_beaker") is not None and belief.held.source == "grasp"
     q_place = q_pick.copy()
     q_place[0] += 0.3  # the base joint turns the hand (and what it holds) about the vertical
     spot = pose_matrix((0.60, 0.24, 0.08), 0.0)  # the planner's spot on the balance (a cylinder: no yaw)
-    pose = placed_pose(context, "nacl_beaker", q_place, spot)
+    pose = placed_pose(context, belief, "nacl_beaker", q_place, spot)
     assert np.allclose(pose[:3, 3], spot[:3, 3])
     assert yaw_of(pose) == pytest.approx(0.4 + 0.3, abs=1e-6)
     assert np.allclose(pose[:3, 2], [0.0, 0.0, 1.0])
-    assert "nacl_beaker" not in context.options["held_in_tcp"]  # used once, for this placing
+    assert belief.held is None  # used once, for this placing
 
 
 def test_without_a_remembered_hold_the_planned_spot_is_believed(context):
-    context.options.clear()
+    belief = SceneBelief.from_lab(context.lab)
     spot = pose_matrix((0.60, 0.24, 0.08), 0.0)
-    assert np.allclose(placed_pose(context, "nacl_beaker", context.robot.home, spot), spot)
-    assert placed_pose(context, "nacl_beaker", context.robot.home, None) is None
+    assert np.allclose(placed_pose(context, belief, "nacl_beaker", context.robot.home, spot), spot)
+    assert placed_pose(context, belief, "nacl_beaker", context.robot.home, None) is None
 
 
 def test_the_next_close_look_aims_where_the_vessel_was_put(context):

@@ -23,6 +23,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from chembt.bt.belief import SCENE_KEY, SceneBelief
 from chembt.bt.skill import Skill, SkillContext
 
 
@@ -79,7 +80,8 @@ class RefineBeforeGrasp(_RunDecorator):
     ``tolerance_m``: a shift below this keeps the planned approach; up to ``bound_m``
     the approach is replanned for the new pose; beyond it the grasp fails (the object is
     not where the plan thinks it is). Without a perception hook the grasp runs as
-    planned and the record says so.
+    planned and the record says so. What is seen goes into the run's :class:`SceneBelief`
+    (at ``belief_key``: the grasp's ``scene`` port) with source "perception".
 
     The hook ``context.perceive(vessel)`` returns the pose seen (4x4) or None, or a look
     in progress: an object with ``tick() -> "running"|"success"|"failure"`` and, once it
@@ -87,11 +89,15 @@ class RefineBeforeGrasp(_RunDecorator):
     periods); the grasp starts when it is done.
     """
 
-    def __init__(self, name: str, child, context: SkillContext, vessel: str, tolerance_m: float = 0.002, bound_m: float = 0.05):
+    def __init__(self, name: str, child, context: SkillContext, vessel: str, tolerance_m: float = 0.002, bound_m: float = 0.05,
+                 belief_key: str = SCENE_KEY):
         super().__init__(name, child, context)
         self.vessel = vessel
         self.tolerance_m = float(tolerance_m)
         self.bound_m = float(bound_m)
+        self.belief_key = belief_key
+        self._bb = self.attach_blackboard_client(name=name)
+        self._bb.register_key(key=belief_key, access=py_trees.common.Access.WRITE)
         self._verdict: Status | None = None
         self.shift_m: float | None = None
         self._look = None
@@ -168,16 +174,19 @@ class RefineBeforeGrasp(_RunDecorator):
             planned = getattr(skill, "planned_pose", None)
             if planned is not None:
                 return np.asarray(planned, dtype=float)
-        poses = self.context.options.setdefault("vessel_poses", {})
-        if self.vessel in poses:
-            return poses[self.vessel]
-        lab = self.context.lab
-        if lab is not None and self.vessel in lab.vessels:
-            return lab.vessels[self.vessel].pose
-        return None
+        return self.belief().pose(self.vessel)
+
+    def belief(self) -> SceneBelief:
+        """The run's belief (one from the layout when nothing put one on the blackboard yet)."""
+        storage = py_trees.blackboard.Blackboard.storage
+        found = storage.get(self.belief_key)
+        if not isinstance(found, SceneBelief):
+            found = SceneBelief.from_lab(self.context.lab, self.context.now())
+            self._bb.set(self.belief_key, found, overwrite=True)
+        return found
 
     def _store_pose(self, pose) -> None:
-        self.context.options.setdefault("vessel_poses", {})[self.vessel] = pose
+        self.belief().believe(self.vessel, pose, self.context.now(), "perception")
 
 
 class RepeatUntil(_RunDecorator):
