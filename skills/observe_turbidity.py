@@ -26,6 +26,15 @@ found there, as a camera's ROI readout gives it), then:
 * ``procedure="none"``: the paper's rule alone, succeeding when the relative change from
   the previous observation is below ``threshold``.
 
+The skill is a subtree of phases (:class:`chembt.bt.phases.PhasedSkill`), each a status
+change of its own in the live view, the record and the BT.CPP export: ``settle`` (the
+bubbles go), ``capture`` (the frames), ``stir on`` (solubility: re-stir while the
+turbidity at the same water still falls), ``weigh water`` (solubility: the water added so
+far, by difference) and ``judge`` (the procedure's decision). The phases pass the
+observation on through the skill's ports (``turbidity``, ``spread``, ``cut_short``,
+``water_g``, ``restirs``); the chemistry (what the readings mean) is
+:mod:`chembt.procedures`.
+
 Every value goes to the run record, and each image too when the record has a folder.
 """
 
@@ -33,54 +42,29 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest  # noqa: I001
-from chembt.chemistry import solubility_g_per_100g, substance
+from chembt.bt.phases import Phase, PhasedSkill
+from chembt.bt.belief import SCENE_PORT
+from chembt.bt.skill import Param, Port, SkillManifest, result_port
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
-from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct
-from chembt.procedures.solubility import StirOn
-from chembt.procedures.weighing import solid_by_difference
+from chembt.procedures import (RecrystallisationMonitor, SolubilityProcedure, StirOn, poured_into, relative_change, solute_mass,
+                               start_solubility, water_by_difference, with_literature)
 from skills.weigh import read_stable
+
+__all__ = ["ObserveTurbidity", "start_solubility", "with_literature", "dish_region"]
 
 FRAME_PERIOD_S = 0.2
 DISH_REGION_MARGIN = 0.25  # of the dish's radius, around its square, in the frames after a look's first
 SPIN_DOWN_RPM = 50.0  # the stirrer's reading below which the bar has stopped
 SPIN_DOWN_MAX_S = 15.0
 PROCEDURES = ("solubility", "recrystallisation", "none")
-WATER_AGREEMENT_G = 3.0  # the balance's difference and the pours' 1 g readings agree within this (a few digits) ...
-WATER_AGREEMENT_SHARE = 0.25  # ... or this share of what was poured (a small spill, a drop on the lip)
 
 
-def start_solubility(solute: str, solute_g: float, temperature_c: float | None, threshold: float,
-                     prior: bool) -> SolubilityProcedure:
-    """A solubility procedure for ``solute_g`` of ``solute``; with ``prior``, started near the handbook's figure."""
-    expected = None
-    if prior:
-        try:  # the handbook's figure at the bench's temperature: where the fine search starts
-            expected = solubility_g_per_100g(solute, temperature_c if temperature_c is not None else 20.0)
-        except InputError:
-            expected = None
-    return SolubilityProcedure(substance(solute).name, solute_g, IncrementPolicy(threshold=threshold),
-                               expected_g_per_100g=expected)
-
-
-def with_literature(result: dict) -> dict:
-    """The solubility result with the handbook's figure at its temperature and the error against it (None where unknown)."""
-    literature = error = None
-    try:
-        temperature = result["temperature_c"] if result.get("temperature_c") is not None else 20.0
-        literature = solubility_g_per_100g(result["solute"], temperature)
-        error = round(error_pct(result["solubility_g_per_100g"], literature), 3)
-        literature = round(literature, 3)
-    except InputError:  # no table for this solute, or a temperature outside it
-        pass
-    return {**result, "literature_g_per_100g": literature, "error_pct": error}
-
-
-class ObserveTurbidity(Skill):
+class ObserveTurbidity(PhasedSkill):
     manifest = SkillManifest(
         name="observe_turbidity",
         description="measure the dish's turbidity from the camera; succeed once dissolved",
@@ -109,70 +93,172 @@ class ObserveTurbidity(Skill):
             "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
         },
         requires=("camera",),
-        reads=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/weights", "/pours/total",
-               "/pours/last", "/turbidity/history", "/procedure/solute_source", "/procedure/water_source"),
-        writes=("/procedure/solubility", "/procedure/recrystallisation", "/procedure/next_increment", "/procedure/solute_source",
-                "/procedure/water_source",
-                "/procedure/weights", "/turbidity/history", "/results/turbidity", "/results/solubility_g_per_100g",
-                "/results/temperature_c", "/results/solubility", "/results/literature_g_per_100g", "/results/error_pct",
-                "/results/recrystallisation", "/results/dissolved"),
+        inputs={
+            "solubility": Port("/procedure/solubility", SolubilityProcedure, "the solubility search so far"),
+            "recrystallisation": Port("/procedure/recrystallisation", RecrystallisationMonitor),
+            "weights": Port("/procedure/weights", dict, "the balance's readings by name (weigh)"),
+            "pours_total": Port("/pours/total", dict, "what the pours read, by (target, reagent)"),
+            "history": Port("/turbidity/history", list),
+            "solute_source": Port("/procedure/solute_source", dict),
+            "water_source": Port("/procedure/water_source", dict),
+            "scene": SCENE_PORT,
+        },
+        outputs={
+            "solubility": Port("/procedure/solubility", SolubilityProcedure),
+            "recrystallisation": Port("/procedure/recrystallisation", RecrystallisationMonitor),
+            "next_increment": Port("/procedure/next_increment", dict, "the water the next pour adds"),
+            "solute_source": Port("/procedure/solute_source", dict),
+            "water_source": Port("/procedure/water_source", dict),
+            "weights": Port("/procedure/weights", dict),
+            "history": Port("/turbidity/history", list),
+            **{f"results_{name}": result_port(name, kind) for name, kind in (
+                ("turbidity", float), ("solubility_g_per_100g", float), ("temperature_c", (float, int)),
+                ("solubility", dict), ("literature_g_per_100g", (float, int)), ("error_pct", (float, int)),
+                ("recrystallisation", dict), ("dissolved", bool))},
+        },
         pddl_action="observe_turbidity",
     )
 
+    def phases(self) -> list[Phase]:
+        procedure = self.args["procedure"]
+        phases: list[Phase] = [Settle(f"settle {self.args['settle_s']:g} s", self),
+                               Capture(f"capture {self.args['frames']} frames", self)]
+        if procedure == "solubility":
+            if self.args["max_restirs"] > 0:
+                phases.append(StirOnWhileClearing("stir on while clearing", self))
+            phases.append(WeighWater("weigh water", self))
+            phases.append(JudgeSolubility("judge dissolved", self))
+        elif procedure == "recrystallisation":
+            phases.append(JudgeRecrystallisation(f"judge ({self.args['phase']})", self))
+        else:
+            phases.append(JudgeChange("judge change", self))
+        return phases
+
     def initialise(self) -> None:
-        self.stage = "settle"
-        self.stage_at = self.now()
-        self.values: list[float] = []
-        self._frame_at = -1.0
-        self._dish_region: tuple[int, int, int, int] | None = None
-        self.stir_on: StirOn | None = None
-        self.spread = 0.0
-        self.restirs = 0
-        self.stirrer = None
-        if self.args["procedure"] == "solubility" and self.args["max_restirs"] > 0:
-            try:
-                self.stirrer = self.backend.hotplate()
-            except Exception:  # no stirrer in this lab: observe as it is
-                self.stirrer = None
+        super().initialise()
+        self.feedback_message = f"waiting {self.args['settle_s']:g} s for the bubbles to go"
+
+    @property
+    def restirs(self) -> int:
+        """How many extra stirs the last run of this node made (its ``restirs`` port)."""
+        return int(self.port("restirs") or 0)
+
+    def temperature(self) -> float | None:
+        """The probe's temperature, or None in a lab without a hotplate (a failing probe raises)."""
+        hotplate = self.context.capability("hotplate")
+        if hotplate is None:
+            return None
+        return float(hotplate.read_probe_temperature().value)
+
+    def history(self, turbidity: float) -> list[float]:
+        """Every observation of this run so far, this one appended (``/turbidity/history``)."""
+        history = list(self.read("/turbidity/history") or [])
+        history.append(turbidity)
+        self.write("/turbidity/history", history)
+        return history
+
+
+# -- the phases -----------------------------------------------------------------------------
+class Settle(Phase):
+    """Wait ``settle_s`` on the run clock: the stirring bubbles go before a look."""
+
+    def initialise(self) -> None:
+        self.until = self.now() + self.args["settle_s"]
         self.feedback_message = f"waiting {self.args['settle_s']:g} s for the bubbles to go"
 
     def update(self) -> Status:
+        return Status.RUNNING if self.now() < self.until else Status.SUCCESS
+
+
+class Frames:
+    """Takes ``frames`` images one period apart and averages their turbidity (the first a whole frame,
+    the others the dish's region only, as a camera's ROI readout gives it)."""
+
+    def __init__(self, phase: Phase):
+        self.phase = phase
+        self.values: list[float] = []
+        self.next_at = -1.0
+        self.region: tuple[int, int, int, int] | None = None
+
+    def poll(self) -> tuple[float, float] | None:
+        """(mean turbidity, its standard error) once every frame is in, None meanwhile."""
+        phase = self.phase
+        now = phase.now()
+        if now < self.next_at:
+            return None
+        self.next_at = now + FRAME_PERIOD_S
+        camera = phase.backend.camera
+        image = camera.capture() if self.region is None else camera.capture_region(*self.region)
+        lo, hi = radius_bounds(phase.skill)
+        m = measure_turbidity(image.rgb, stamp=image.stamp, min_radius_px=lo, max_radius_px=hi)
+        self.values.append(m.value)
+        save_image(phase.skill, image, len(self.values))
+        if self.region is None:
+            self.region = dish_region(m.circle, image.origin)
+        if len(self.values) < phase.args["frames"]:
+            return None
+        value = float(np.mean(self.values))
+        # the frames' scatter (a flickering light, sensor noise): how far apart two looks may be and still agree
+        spread = float(np.std(self.values, ddof=1) / np.sqrt(len(self.values))) if len(self.values) > 1 else 0.0
+        return value, spread
+
+
+class Capture(Phase):
+    """The look: the frames' mean turbidity and its standard error onto the ``turbidity`` and ``spread`` ports."""
+
+    writes = ("turbidity", "spread")
+
+    def initialise(self) -> None:
+        self.frames = Frames(self)
+        self.feedback_message = f"capturing {self.args['frames']} frames"
+
+    def update(self) -> Status:
+        done = self.frames.poll()
+        if done is None:
+            return Status.RUNNING
+        self.set("turbidity", done[0])
+        self.set("spread", done[1])
+        self.feedback_message = f"turbidity {done[0]:.1f} (+-{done[1]:.1f})"
+        return Status.SUCCESS
+
+
+class StirOnWhileClearing(Phase):
+    """Solubility: while the turbidity at the same water still falls, stir ``restir_s`` more, wait for the
+    bar to stop and the bubbles to go, and look again (:class:`~chembt.procedures.StirOn` decides), so that a
+    solution still clearing near saturation is not counted as needing more water."""
+
+    reads = ("turbidity", "spread")
+    writes = ("turbidity", "spread", "restirs", "cut_short")
+
+    def initialise(self) -> None:
+        self.stirrer = self.context.capability("hotplate")
+        proc = self.skill.read("/procedure/solubility")
+        self.rule = None
+        if proc is not None and self.stirrer is not None:
+            self.rule = StirOn(proc, step_s=self.args["restir_s"], max_total_s=self.args["restir_s"] * self.args["max_restirs"])
+        self.stage = "decide"
+        self.stage_at = self.now()
+        self.frames: Frames | None = None
+        self.set("restirs", 0)
+        self.set("cut_short", False)
+
+    def update(self) -> Status:
         now = self.now()
-        if self.stage == "settle":
-            if now - self.stage_at < self.args["settle_s"]:
-                return Status.RUNNING
-            self.stage, self.stage_at = "frames", now
-        if self.stage == "frames":
-            if now < self._frame_at:
-                return Status.RUNNING
-            self._frame_at = now + FRAME_PERIOD_S
-            camera = self.backend.camera
-            image = camera.capture() if self._dish_region is None else camera.capture_region(*self._dish_region)
-            lo, hi = self._radius_bounds()
-            m = measure_turbidity(image.rgb, stamp=image.stamp, min_radius_px=lo, max_radius_px=hi)
-            self.values.append(m.value)
-            self._save(image, len(self.values))
-            if self._dish_region is None:
-                self._dish_region = dish_region(m.circle, image.origin)
-            if len(self.values) < self.args["frames"]:
-                return Status.RUNNING
-            self._dish_region = None  # the next look finds the dish in a whole frame again
-            value = float(np.mean(self.values))
-            # the frames' scatter (a flickering light, sensor noise): how far apart two looks may be and still agree
-            spread = float(np.std(self.values, ddof=1) / np.sqrt(len(self.values))) if len(self.values) > 1 else 0.0
-            self.values = []
-            if self._still_dissolving(value, spread, now):
-                # the same water, still clearing: stir on rather than add water (not at equilibrium yet)
-                self.restirs += 1
-                self.stirrer.set_stir_speed(self.args["restir_rpm"])
-                self.stirrer.start_stirrer()
-                self.event("restir", value=value, restirs=self.restirs, seconds=self.args["restir_s"])
-                self.feedback_message = f"turbidity {value:.1f} still falling: stirring {self.args['restir_s']:g} s more"
-                self.stage, self.stage_at = "restir", now
-                return Status.RUNNING
-            self.turbidity, self.spread = value, spread
-            self.stage, self.stage_at = "weigh", now
-        if self.stage == "restir":
+        if self.stage == "decide":
+            if self.rule is None:
+                return Status.SUCCESS  # the first look of a run, or no stirrer: the look counts as it is
+            value = self.get("turbidity")
+            if self.rule.more_stirring(value, now, self.get("spread")) <= 0:
+                self.set("cut_short", self.rule.cut_short)
+                return Status.SUCCESS
+            restirs = self.get("restirs") + 1
+            self.set("restirs", restirs)
+            self.stirrer.set_stir_speed(self.args["restir_rpm"])
+            self.stirrer.start_stirrer()
+            self.event("restir", value=value, restirs=restirs, seconds=self.args["restir_s"])
+            self.feedback_message = f"turbidity {value:.1f} still falling: stirring {self.args['restir_s']:g} s more"
+            self.stage, self.stage_at = "stir", now
+        if self.stage == "stir":
             if now - self.stage_at < self.args["restir_s"]:
                 return Status.RUNNING
             self.stirrer.stop_stirrer()
@@ -182,224 +268,199 @@ class ObserveTurbidity(Skill):
             if now - self.stage_at < SPIN_DOWN_MAX_S and self.stirrer.read_stir_speed().value > SPIN_DOWN_RPM:
                 return Status.RUNNING
             self.stage, self.stage_at = "settle", now
+            self.feedback_message = f"waiting {self.args['settle_s']:g} s for the bubbles to go"
             return Status.RUNNING
-        if self.args["procedure"] == "solubility":
-            return self._solubility()
-        if self.args["procedure"] == "recrystallisation":
-            return self._recrystallisation()
-        return self._plain()
-
-    def _radius_bounds(self) -> tuple[int | None, int | None]:
-        """The dish's radius in pixels, +-15 %, from the camera's pose and intrinsics (None, None if unknown).
-
-        Bounding the Hough transform to the dish's own size keeps it from locking onto the
-        hotplate's rim or the plate around it from one frame to the next.
-        """
-        lab = self.context.lab
-        if lab is None:
-            return None, None
-        try:
-            camera = self.backend.camera
-            K = camera.intrinsics().K
-            T_cam = camera.pose()
-        except Exception:
-            return None, None
-        vessel = lab.vessels[self.args["vessel"]]
-        centre = vessel.pose[:3, 3].copy()
-        scene = getattr(self.context, "scene", None)
-        poses = getattr(scene, "poses", None) if scene is not None else None
-        if poses and self.args["vessel"] in poses:
-            centre = np.asarray(poses[self.args["vessel"]])[:3, 3].copy()
-        centre[2] += vessel.height_m
-        distance = float((np.linalg.inv(T_cam) @ np.r_[centre, 1.0])[2])
-        if distance <= 0.05:
-            return None, None
-        expected = K[0, 0] * vessel.radius_m / distance
-        return int(0.85 * expected), int(1.15 * expected) + 1
-
-    def _still_dissolving(self, value: float, spread: float, now: float) -> bool:
-        """Stir on instead of adding water? Yes while the turbidity at the same water still falls
-        (:class:`~chembt.procedures.solubility.StirOn`: a look too early near saturation sees the
-        last solid of a solution that would clear, and would ask for water that is not needed)."""
-        if self.stirrer is None:
-            return False
-        if self.stir_on is None:
-            proc = self.read("/procedure/solubility")
-            if proc is None:
-                return False
-            self.stir_on = StirOn(proc, step_s=self.args["restir_s"],
-                                  max_total_s=self.args["restir_s"] * self.args["max_restirs"])
-        return self.stir_on.more_stirring(value, now, spread) > 0
-
-    # -- the three uses --------------------------------------------------------------------
-    def _history(self) -> list[float]:
-        history = list(self.read("/turbidity/history") or [])
-        history.append(self.turbidity)
-        self.write("/turbidity/history", history)
-        return history
-
-    def _plain(self) -> Status:
-        history = self._history()
-        self.event("turbidity", value=self.turbidity, vessel=self.args["vessel"])
-        self.result("turbidity", round(self.turbidity, 3))
-        if len(history) < 2:
-            return Status.FAILURE
-        change = abs(history[-1] - history[-2]) / max(abs(history[-2]), 1e-9)
-        self.feedback_message = f"turbidity {self.turbidity:.1f} (change {100 * change:.1f} %)"
-        return Status.SUCCESS if change < self.args["threshold"] else Status.FAILURE
-
-    def _solubility(self) -> Status:
-        water = self._water_added()
-        if water is None:
+        if self.stage == "settle":
+            if now - self.stage_at < self.args["settle_s"]:
+                return Status.RUNNING
+            self.stage, self.frames = "look", Frames(self)
+        done = self.frames.poll()
+        if done is None:
             return Status.RUNNING
-        proc = self.read("/procedure/solubility")
-        temperature = self._temperature()
-        if proc is None:
-            solute, solute_g, source = self._solute_measured()
-            proc = start_solubility(solute, solute_g, temperature, self.args["threshold"], self.args["prior"])
-            self.write("/procedure/solute_source", source)
-            self.event("solute", solute=solute, solute_g=solute_g, **source)
-        dissolved = proc.observe(water, self.turbidity, temperature, self.spread,
-                                 clearing=self.stir_on is not None and self.stir_on.cut_short)
-        self.write("/procedure/solubility", proc)
-        self._history()
-        self.event("turbidity", value=self.turbidity, water_added_g=water, vessel=self.args["vessel"],
-                   temperature_c=temperature, dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
-        self.result("turbidity", round(self.turbidity, 3))
-        if dissolved:
-            water_source = self.read("/procedure/water_source") or {"water_source": "balance, by difference (0.01 g)"}
-            result = with_literature(proc.result()) | (self.read("/procedure/solute_source") or {}) | water_source
-            self.write("/procedure/next_increment", None)
-            self.result("solubility_g_per_100g", result["solubility_g_per_100g"])
-            for key in ("literature_g_per_100g", "error_pct"):
-                self.result(key, result[key])
-            self.result("temperature_c", result["temperature_c"])
-            self.result("solubility", result)
-            self.result("dissolved", True)
-            self.feedback_message = (f"dissolved: {result['solute_g']:.2f} g {result['solute']} in {result['water_g']:.2f} g water "
-                                     f"-> {result['solubility_g_per_100g']:.2f} g/100 g")
-            return Status.SUCCESS
-        self.write("/procedure/next_increment", {"vessel": self.args["vessel"], "reagent": "water", "g": proc.next_increment_g})
-        self.feedback_message = (f"turbidity {self.turbidity:.1f} after {water:.2f} g water: not dissolved, "
-                                 f"next {proc.next_increment_g:.2f} g")
-        return Status.FAILURE
+        self.set("turbidity", done[0])
+        self.set("spread", done[1])
+        self.stage = "decide"
+        return Status.RUNNING
 
-    def _recrystallisation(self) -> Status:
-        monitor = self.read("/procedure/recrystallisation") or RecrystallisationMonitor(clear_threshold=self.args["threshold"])
-        temperature = self._temperature()
-        monitor.observe(self.args["phase"], self.turbidity, temperature, self.now())
-        self.write("/procedure/recrystallisation", monitor)
-        self._history()
-        self.event("turbidity", value=self.turbidity, vessel=self.args["vessel"], phase=self.args["phase"],
-                   temperature_c=temperature)
-        report = monitor.report()
-        self.result("recrystallisation", report)
-        until = self.args["until"]
-        if until == "dissolved" and not report["dissolved_hot"]:
-            return Status.FAILURE
-        if until == "crystals" and not report["crystals_observed"]:
-            return Status.FAILURE
-        self.feedback_message = f"turbidity {self.turbidity:.1f} ({self.args['phase']})"
-        return Status.SUCCESS
 
-    # -- measurements -------------------------------------------------------------------------
-    def _water_added(self) -> float | None:
-        """Water added so far (g): by difference on the balance when the water beaker stands on it."""
+class WeighWater(Phase):
+    """Solubility: the water added so far (``water_g``), by difference on the balance under the water beaker,
+    cross-checked against the pours' own readings (:func:`~chembt.procedures.water_by_difference`)."""
+
+    writes = ("water_g",)
+
+    def initialise(self) -> None:
         lab = self.context.lab
         source_id = self.args["water_source"] or (lab.reagents.get("water") if lab is not None else None)
         source = lab.vessels.get(source_id) if (lab is not None and source_id) else None
-        balance = None
         devices = getattr(self.backend, "devices", {}) or {}
+        self.balance = None
         if source is not None and source.support in devices:
-            balance = devices[source.support]
+            self.balance = devices[source.support]
         elif self.args["balance"] is not None:
-            balance = self.context.device(self.args["balance"], "balance")
-        recorded = self._poured_water()
-        poured = recorded or 0.0
-        if balance is None or self.read("/procedure/water_source") is not None:
-            return poured  # only the pours' own (coarser) readings
-        outcome = read_stable(self, balance, self.args["settle_weight_s"], since=self.stage_at)
+            self.balance = self.context.device(self.args["balance"], "balance")
+        self.started = self.now()
+        self.feedback_message = "weighing the water added"
+
+    def update(self) -> Status:
+        water = self.water_added()
+        if water is None:
+            return Status.RUNNING
+        self.set("water_g", water)
+        self.feedback_message = f"{water:.2f} g water added"
+        return Status.SUCCESS
+
+    def water_added(self) -> float | None:
+        skill = self.skill
+        poured = poured_into(skill.read("/pours/total") or {}, self.args["vessel"]).get("water")
+        if self.balance is None or skill.read("/procedure/water_source") is not None:
+            return poured or 0.0  # only the pours' own (coarser) readings
+        outcome = read_stable(self, self.balance, self.args["settle_weight_s"], since=self.started)
         if outcome is None:
             return None
         reading, why = outcome
         if reading is None:
             raise DeviceError(f"observe_turbidity: {why}")
-        weights = dict(self.read("/procedure/weights") or {})
-        if "start" not in weights:
-            # nobody weighed the beaker before the first pour: reconstruct it from that pour's reading
-            weights["start"] = reading.value + poured
+        weights = dict(skill.read("/procedure/weights") or {})
+        weighing = water_by_difference(weights.get("start"), reading.value, poured, self.balance.device_id)
+        if weighing.start_reconstructed:  # nobody weighed the beaker before the first pour: from that pour's reading
+            weights["start"] = weighing.start_g
             weights["start_from"] = "first pour's reading"
-            self.write("/procedure/weights", weights)
-        by_difference = max(weights["start"] - reading.value, 0.0)
-        if recorded is not None and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
-            # the balance no longer sees what the pours poured (the plan set the water beaker down elsewhere, to free
-            # the balance): from now on the pours' own readings, and the result says so
-            why = (f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
-                   f"the water beaker is not on {balance.device_id}")
-            self.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)", "water_source_why": why})
-            self.event("water_weighing", by_difference_g=by_difference, poured_g=poured, used="pours' readings", reason=why)
-            return poured
-        return by_difference
+            skill.write("/procedure/weights", weights)
+        if weighing.disagreement:
+            # the plan set the water beaker down elsewhere (to free the balance): from now on the pours' own readings
+            skill.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)",
+                                                    "water_source_why": weighing.disagreement})
+            self.event("water_weighing", by_difference_g=weighing.by_difference_g, poured_g=poured, used="pours' readings",
+                       reason=weighing.disagreement)
+        return weighing.water_g
 
-    def _poured_water(self) -> float | None:
-        """What the pours of water into the vessel read in all (None: no such pour left its reading)."""
-        totals = self.read("/pours/total") or {}
-        readings = [g for (target, reagent), g in totals.items() if target == self.args["vessel"] and reagent == "water"]
-        return float(sum(readings)) if readings else None
 
-    def _solute(self) -> tuple[str, float]:
-        return self._solute_measured()[:2]
+class JudgeSolubility(Phase):
+    """Feed the observation to the solubility procedure: SUCCESS once dissolved (the results written), else
+    FAILURE ("not yet": one more round) with the next water increment on ``/procedure/next_increment``."""
 
-    def _solute_measured(self) -> tuple[str, float, dict]:
-        """The solute, its mass (g) and where that mass came from, most precise first: the
-        ``solute_g`` argument, the stock weighed by difference on the balance (0.01 g),
-        the pours' own readings on the scale under the dish (the IKA's 1 g), the layout."""
-        lab = self.context.lab
-        name = self.args["solute"]
-        totals = self.read("/pours/total") or {}
-        solids = {r: g for (t, r), g in totals.items() if t == self.args["vessel"] and r != "water"}
-        if name is None and solids:
-            name = max(solids, key=solids.get)
-        if name is None and lab is not None:
-            contents = lab.vessels[self.args["vessel"]].contents.solids
-            if contents:
-                name = max(contents, key=contents.get)
-        if name is None:
-            raise DeviceError(f"observe_turbidity: which solute is in {self.args['vessel']}? (none poured, none in the layout)")
-        name = substance(name).name
-        # poured under the XDL's reagent name ("potassium alum"), looked up by the substance's ("alum")
-        poured = {substance(r).name: g for r, g in solids.items()}.get(name)
-        weighed = {substance(r).name: w for r, w in solid_by_difference(self.read("/procedure/weights") or {}).items()}.get(name)
-        if self.args["solute_g"] is not None:
-            return name, float(self.args["solute_g"]), {"solute_source": "solute_g argument"}
-        if weighed is not None and weighed.mass_g > 0:
-            return name, weighed.mass_g, {"solute_source": "balance, by difference (0.01 g)", "solute_before_g": weighed.before_g,
-                                          "solute_after_g": weighed.after_g,
-                                          "solute_pour_reading_g": None if poured is None else round(poured, 3)}
-        if poured:
-            return name, float(poured), {"solute_source": "pour reading (the scale under the dish)"}
-        layout = {substance(k).name: v for k, v in lab.vessels[self.args["vessel"]].contents.solids.items()}.get(name) if lab else None
-        if layout:
-            return name, float(layout), {"solute_source": "lab layout"}
-        raise DeviceError(f"observe_turbidity: how much {name} is in {self.args['vessel']}? (give solute_g)")
+    reads = ("turbidity", "spread", "cut_short", "water_g")
 
-    def _temperature(self) -> float | None:
+    def update(self) -> Status:
+        skill, vessel = self.skill, self.args["vessel"]
+        turbidity, water = self.get("turbidity"), self.get("water_g")
+        proc = skill.read("/procedure/solubility")
+        temperature = skill.temperature()
+        if proc is None:
+            solute = self.solute()
+            proc = start_solubility(solute.name, solute.mass_g, temperature, self.args["threshold"], self.args["prior"])
+            skill.write("/procedure/solute_source", solute.source)
+            self.event("solute", solute=solute.name, solute_g=solute.mass_g, **solute.source)
+        dissolved = proc.observe(water, turbidity, temperature, self.get("spread"), clearing=bool(self.get("cut_short")))
+        skill.write("/procedure/solubility", proc)
+        skill.history(turbidity)
+        self.event("turbidity", value=turbidity, water_added_g=water, vessel=vessel, temperature_c=temperature,
+                   dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
+        skill.result("turbidity", round(turbidity, 3))
+        if dissolved:
+            water_source = skill.read("/procedure/water_source") or {"water_source": "balance, by difference (0.01 g)"}
+            result = with_literature(proc.result()) | (skill.read("/procedure/solute_source") or {}) | water_source
+            skill.write("/procedure/next_increment", None)
+            skill.result("solubility_g_per_100g", result["solubility_g_per_100g"])
+            for key in ("literature_g_per_100g", "error_pct"):
+                skill.result(key, result[key])
+            skill.result("temperature_c", result["temperature_c"])
+            skill.result("solubility", result)
+            skill.result("dissolved", True)
+            self.feedback_message = (f"dissolved: {result['solute_g']:.2f} g {result['solute']} in {result['water_g']:.2f} g "
+                                     f"water -> {result['solubility_g_per_100g']:.2f} g/100 g")
+            return Status.SUCCESS
+        skill.write("/procedure/next_increment", {"vessel": vessel, "reagent": "water", "g": proc.next_increment_g})
+        self.feedback_message = (f"turbidity {turbidity:.1f} after {water:.2f} g water: not dissolved, "
+                                 f"next {proc.next_increment_g:.2f} g")
+        return Status.FAILURE
+
+    def solute(self):
+        """The solute and its mass, most precise measurement first (:func:`~chembt.procedures.solute_mass`)."""
+        skill, lab, vessel = self.skill, self.context.lab, self.args["vessel"]
+        layout = lab.vessels[vessel].contents.solids if lab is not None else {}
         try:
-            return float(self.backend.hotplate().read_probe_temperature().value)
-        except Exception:  # a lab without a probe: the result says so (None)
-            return None
+            return solute_mass(vessel, self.args["solute"], self.args["solute_g"], skill.read("/procedure/weights") or {},
+                               poured_into(skill.read("/pours/total") or {}, vessel), layout)
+        except InputError as exc:
+            raise DeviceError(f"observe_turbidity: {exc}") from None
 
-    def _save(self, image, k: int) -> None:
-        directory = getattr(self.context.record, "directory", None)
-        if directory is None:
-            return
-        import cv2
 
-        folder = Path(directory) / "images"
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"turbidity_{self.now():09.2f}_{k}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(image.rgb, cv2.COLOR_RGB2BGR))
-        self.event("image", path=str(path), vessel=self.args["vessel"], origin=list(image.origin))
+class JudgeRecrystallisation(Phase):
+    """Feed the observation to the recrystallisation monitor; with ``until``, succeed only once it holds."""
+
+    reads = ("turbidity",)
+
+    def update(self) -> Status:
+        skill, turbidity = self.skill, self.get("turbidity")
+        monitor = skill.read("/procedure/recrystallisation") or RecrystallisationMonitor(clear_threshold=self.args["threshold"])
+        temperature = skill.temperature()
+        monitor.observe(self.args["phase"], turbidity, temperature, self.now())
+        skill.write("/procedure/recrystallisation", monitor)
+        skill.history(turbidity)
+        self.event("turbidity", value=turbidity, vessel=self.args["vessel"], phase=self.args["phase"], temperature_c=temperature)
+        skill.result("recrystallisation", monitor.report())
+        self.feedback_message = f"turbidity {turbidity:.1f} ({self.args['phase']})"
+        return Status.SUCCESS if monitor.satisfies(self.args["until"]) else Status.FAILURE
+
+
+class JudgeChange(Phase):
+    """The paper's rule alone: SUCCESS when the change from the previous observation is below ``threshold``."""
+
+    reads = ("turbidity",)
+
+    def update(self) -> Status:
+        skill, turbidity = self.skill, self.get("turbidity")
+        history = skill.history(turbidity)
+        self.event("turbidity", value=turbidity, vessel=self.args["vessel"])
+        skill.result("turbidity", round(turbidity, 3))
+        change = relative_change(history)
+        if change is None:
+            return Status.FAILURE
+        self.feedback_message = f"turbidity {turbidity:.1f} (change {100 * change:.1f} %)"
+        return Status.SUCCESS if change < self.args["threshold"] else Status.FAILURE
+
+
+# -- measurements ---------------------------------------------------------------------------
+def radius_bounds(skill: ObserveTurbidity) -> tuple[int | None, int | None]:
+    """The dish's radius in pixels, +-15 %, from the camera's pose and intrinsics (None, None if unknown).
+
+    Bounding the Hough transform to the dish's own size keeps it from locking onto the
+    hotplate's rim or the plate around it from one frame to the next.
+    """
+    lab = skill.context.lab
+    if lab is None:
+        return None, None
+    try:
+        camera = skill.backend.camera
+        K = camera.intrinsics().K
+        T_cam = camera.pose()
+    except (RuntimeError, AttributeError, NotImplementedError):  # a camera that does not know where it is
+        return None, None
+    vessel = lab.vessels[skill.args["vessel"]]
+    centre = vessel.pose[:3, 3].copy()
+    believed = skill.get("scene").pose(skill.args["vessel"]) if skill.get("scene") is not None else None
+    if believed is not None:
+        centre = np.asarray(believed)[:3, 3].copy()
+    centre[2] += vessel.height_m
+    distance = float((np.linalg.inv(T_cam) @ np.r_[centre, 1.0])[2])
+    if distance <= 0.05:
+        return None, None
+    expected = K[0, 0] * vessel.radius_m / distance
+    return int(0.85 * expected), int(1.15 * expected) + 1
+
+
+def save_image(skill: ObserveTurbidity, image, k: int) -> None:
+    """Each frame into the record's images/ folder (when the record has a folder)."""
+    directory = getattr(skill.context.record, "directory", None)
+    if directory is None:
+        return
+    folder = Path(directory) / "images"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"turbidity_{skill.now():09.2f}_{k}.png"
+    cv2.imwrite(str(path), cv2.cvtColor(image.rgb, cv2.COLOR_RGB2BGR))
+    skill.event("image", path=str(path), vessel=skill.args["vessel"], origin=list(image.origin))
 
 
 def dish_region(circle, origin: tuple[int, int]) -> tuple[int, int, int, int]:

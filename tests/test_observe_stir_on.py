@@ -18,7 +18,8 @@ from chembt.bt.skill import SkillContext, clear_blackboard
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from skills.observe_turbidity import ObserveTurbidity, start_solubility
+from chembt.procedures import start_solubility
+from skills.observe_turbidity import ObserveTurbidity
 
 from test_turbidity import dish_image
 

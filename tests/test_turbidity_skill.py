@@ -14,7 +14,8 @@ from chembt.chemistry import solubility_g_per_100g
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from skills.observe_turbidity import ObserveTurbidity, start_solubility
+from chembt.procedures import start_solubility
+from skills.observe_turbidity import JudgeSolubility, ObserveTurbidity
 
 from test_turbidity import dish_image
 
@@ -97,7 +98,8 @@ def test_the_solute_poured_under_its_xdl_name_is_found_by_its_substance_name():
     context = SkillContext(backend=backend, lab=load_lab(tree_file("labs/paper_lab.yaml")))
     py_trees.blackboard.Blackboard.storage["/pours/total"] = {("dish", "potassium alum"): 2.013, ("dish", "water"): 4.0}
     skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
-    assert skill._solute() == ("alum", pytest.approx(2.013))
+    solute = skill.phase(JudgeSolubility).solute()
+    assert (solute.name, solute.mass_g) == ("alum", pytest.approx(2.013))
 
 
 def test_plain_rule_compares_successive_observations():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import astuple
+
 import py_trees
 import pytest
 
@@ -10,7 +12,7 @@ from chembt.procedures.weighing import solid_by_difference, solid_weight_key
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from skills.observe_turbidity import ObserveTurbidity
+from skills.observe_turbidity import JudgeSolubility, ObserveTurbidity, WeighWater
 from skills.weigh import Weigh
 
 Status = py_trees.common.Status
@@ -67,7 +69,7 @@ def test_the_solute_is_what_the_stock_lost_to_the_hundredth_of_a_gram(bench):
     # the IKA under the dish read the same pour as 6 g (1 g steps, late)
     storage["/pours/total"] = {("dish", "sodium chloride"): 6.0}
     skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
-    name, mass, source = skill._solute_measured()
+    name, mass, source = astuple(skill.phase(JudgeSolubility).solute())
     assert (name, mass) == ("nacl", pytest.approx(5.23))
     assert source["solute_source"] == "balance, by difference (0.01 g)"
     assert source["solute_pour_reading_g"] == 6.0 and source["solute_before_g"] == pytest.approx(412.35)
@@ -78,9 +80,8 @@ def test_without_both_readings_the_pours_reading_is_the_mass(bench):
     weigh(backend, context, solid_weight_key("potassium alum", "before"), 100.0)  # the second reading never came
     storage["/pours/total"] = {("dish", "potassium alum"): 3.0, ("dish", "water"): 4.0}
     skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
-    name, mass, source = skill._solute_measured()
+    name, mass, source = astuple(skill.phase(JudgeSolubility).solute())
     assert (name, mass) == ("alum", 3.0) and source["solute_source"].startswith("pour reading")
-    assert skill._solute() == ("alum", 3.0)
 
 
 def test_weight_keys_pair_up_by_reagent():
@@ -95,7 +96,9 @@ def test_weight_keys_pair_up_by_reagent():
 def _water_added(backend, skill, limit=10.0):
     skill.setup()
     skill.initialise()
-    while (water := skill._water_added()) is None:
+    phase = skill.phase(WeighWater)
+    phase.initialise()
+    while (water := phase.water_added()) is None:
         backend.step(0.05)
         assert backend.clock.now() < limit
     return water

@@ -8,12 +8,18 @@ Public API::
     proc.observe(water_g, turbidity, temp_c)    # after stirring; True once dissolved
     proc.result()  # {"solubility_g_per_100g", "water_g", "water_interval_g", "temperature_c", ...}
 
-The procedures are pure (fed measurements, no devices); the skills observe_turbidity and
-weigh feed them on the blackboard under ``/procedure/solubility``.
+The procedures are pure (fed measurements, no devices) and unit-tested without a robot;
+the skills observe_turbidity and weigh feed them on the blackboard under
+``/procedure/solubility``. Weighing by difference (the solute's stock and the water
+beaker on the balance, cross-checked against the pours' readings) is
+:mod:`chembt.procedures.weighing`.
 """
 
 from chembt.procedures.recrystallisation import RecrystallisationMonitor
-from chembt.procedures.solubility import IncrementPolicy, Observation, SolubilityProcedure, error_pct, solubility_g_per_100g
+from chembt.procedures.solubility import (IncrementPolicy, Observation, SolubilityProcedure, StirOn, error_pct,
+                                          relative_change, solubility_g_per_100g, start_solubility, with_literature)
+from chembt.procedures.weighing import SoluteMass, WaterWeighing, poured_into, solute_mass, water_by_difference
 
-__all__ = ["IncrementPolicy", "Observation", "RecrystallisationMonitor", "SolubilityProcedure", "error_pct",
-           "solubility_g_per_100g"]
+__all__ = ["IncrementPolicy", "Observation", "RecrystallisationMonitor", "SolubilityProcedure", "SoluteMass", "StirOn",
+           "WaterWeighing", "error_pct", "poured_into", "relative_change", "solubility_g_per_100g", "solute_mass",
+           "start_solubility", "water_by_difference", "with_literature"]

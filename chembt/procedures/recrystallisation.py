@@ -54,6 +54,16 @@ class RecrystallisationMonitor:
                 return o
         return None
 
+    def satisfies(self, until: str | None) -> bool:
+        """Whether the monitor's condition holds: ``"dissolved"`` (dissolved hot), ``"crystals"``, or None (always)."""
+        if until is None:
+            return True
+        if until == "dissolved":
+            return self.dissolved()
+        if until == "crystals":
+            return self.crystals() is not None
+        raise InputError(f"recrystallisation: until must be 'dissolved' or 'crystals', got {until!r}")
+
     def report(self) -> dict:
         clear = self.clear_level()
         crystals = self.crystals()

@@ -35,6 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from chembt.chemistry import solubility_g_per_100g as handbook_solubility
+from chembt.chemistry import substance
 from chembt.errors import InputError
 
 
@@ -312,3 +314,36 @@ def solubility_g_per_100g(solute_g: float, water_g: float) -> float:
 
 def error_pct(measured: float, literature: float) -> float:
     return 100.0 * abs(measured - literature) / literature
+
+
+def start_solubility(solute: str, solute_g: float, temperature_c: float | None, threshold: float,
+                     prior: bool) -> SolubilityProcedure:
+    """A solubility procedure for ``solute_g`` of ``solute``; with ``prior``, started near the handbook's figure."""
+    expected = None
+    if prior:
+        try:  # the handbook's figure at the bench's temperature: where the fine search starts
+            expected = handbook_solubility(solute, temperature_c if temperature_c is not None else 20.0)
+        except InputError:
+            expected = None
+    return SolubilityProcedure(substance(solute).name, solute_g, IncrementPolicy(threshold=threshold),
+                               expected_g_per_100g=expected)
+
+
+def with_literature(result: dict) -> dict:
+    """The solubility result with the handbook's figure at its temperature and the error against it (None where unknown)."""
+    literature = error = None
+    try:
+        temperature = result["temperature_c"] if result.get("temperature_c") is not None else 20.0
+        literature = handbook_solubility(result["solute"], temperature)
+        error = round(error_pct(result["solubility_g_per_100g"], literature), 3)
+        literature = round(literature, 3)
+    except InputError:  # no table for this solute, or a temperature outside it
+        pass
+    return {**result, "literature_g_per_100g": literature, "error_pct": error}
+
+
+def relative_change(history: list[float]) -> float | None:
+    """The paper's rule: relative change of the last observation from the one before (None: fewer than two)."""
+    if len(history) < 2:
+        return None
+    return abs(history[-1] - history[-2]) / max(abs(history[-2]), 1e-9)
