@@ -286,3 +286,65 @@ def test_a_bright_dry_reference_does_not_make_a_milky_plateau_look_clear():
     for water, turbidity in ((27.9, 99.7), (29.2, 90.7), (30.5, 90.9), (31.8, 90.5), (33.1, 90.8)):
         assert not proc.observe(water, turbidity, 21.0), (water, turbidity)
     assert proc.peak_turbidity == 99.7
+
+
+# -- weighing by difference, the handbook prior, the paper's rule (chembt.procedures, no robot) --------------
+from chembt.procedures import (poured_into, relative_change, solute_mass, start_solubility,  # noqa: E402
+                               water_by_difference, with_literature)
+from chembt.procedures.weighing import solid_weight_key  # noqa: E402
+
+
+def test_water_is_what_the_beaker_lost_while_the_pours_agree():
+    weighing = water_by_difference(300.0, 284.37, 16.0, "balance")
+    assert weighing.water_g == pytest.approx(15.63) and weighing.disagreement is None
+    assert not weighing.start_reconstructed
+
+
+def test_water_falls_back_to_the_pours_when_the_balance_no_longer_sees_the_beaker():
+    weighing = water_by_difference(0.0, 0.0, 23.0, "balance")
+    assert weighing.water_g == 23.0 and "disagrees" in weighing.disagreement and "balance" in weighing.disagreement
+    # a small disagreement (a drop on the lip, the 1 g scale's digits) keeps the balance's figure
+    assert water_by_difference(300.0, 290.0, 12.5, "balance").water_g == pytest.approx(10.0)
+
+
+def test_an_unweighed_start_is_reconstructed_from_the_first_pours_reading():
+    weighing = water_by_difference(None, 280.0, 5.0)
+    assert weighing.start_reconstructed and weighing.start_g == 285.0 and weighing.water_g == pytest.approx(5.0)
+
+
+def test_the_solute_mass_trusts_the_balance_then_the_pours_then_the_layout():
+    weights = {solid_weight_key("sodium chloride", "before"): 412.35, solid_weight_key("sodium chloride", "after"): 407.12}
+    poured = poured_into({("dish", "sodium chloride"): 6.0, ("dish", "water"): 3.0, ("other", "sucrose"): 9.0}, "dish")
+    assert poured == {"sodium chloride": 6.0, "water": 3.0}
+    by_difference = solute_mass("dish", None, None, weights, poured, {})
+    assert (by_difference.name, by_difference.mass_g) == ("nacl", pytest.approx(5.23))
+    assert by_difference.source["solute_pour_reading_g"] == 6.0
+    assert solute_mass("dish", None, None, {}, poured, {}).source["solute_source"].startswith("pour reading")
+    assert solute_mass("dish", "nacl", None, {}, {}, {"sodium chloride": 4.0}).mass_g == 4.0
+    assert solute_mass("dish", "nacl", 2.5, weights, poured, {}).source == {"solute_source": "solute_g argument"}
+    with pytest.raises(InputError, match="which solute"):
+        solute_mass("dish", None, None, {}, {"water": 3.0}, {})
+    with pytest.raises(InputError, match="how much nacl"):
+        solute_mass("dish", "nacl", None, {}, {}, {})
+
+
+def test_the_handbook_prior_and_the_literature_comparison():
+    proc = start_solubility("nacl", 5.0, 21.0, 0.02, prior=True)
+    assert proc.solute == "nacl" and proc.phase == "fine" and proc.next_increment_g == pytest.approx(0.8 * 500 / 35.98, rel=0.01)
+    assert start_solubility("nacl", 5.0, 21.0, 0.02, prior=False).phase == "coarse"
+    result = with_literature({"solute": "nacl", "temperature_c": 25.0, "solubility_g_per_100g": 36.0})
+    assert result["literature_g_per_100g"] == pytest.approx(36.0, abs=0.3) and result["error_pct"] < 1.0
+    unknown = with_literature({"solute": "unobtainium", "temperature_c": 25.0, "solubility_g_per_100g": 36.0})
+    assert unknown["literature_g_per_100g"] is None and unknown["error_pct"] is None
+
+
+def test_the_papers_rule_and_the_recrystallisation_condition():
+    assert relative_change([100.0]) is None
+    assert relative_change([100.0, 99.0]) == pytest.approx(0.01)
+    monitor = RecrystallisationMonitor()
+    assert monitor.satisfies(None) and not monitor.satisfies("dissolved") and not monitor.satisfies("crystals")
+    for t, (phase, value) in enumerate([("hot", 100.0), ("hot", 40.0), ("hot", 40.2), ("cooling", 60.0)]):
+        monitor.observe(phase, value, 60.0 - t, float(t))
+    assert monitor.satisfies("dissolved") and monitor.satisfies("crystals")
+    with pytest.raises(InputError):
+        monitor.satisfies("sometime")
