@@ -9,7 +9,9 @@ import numpy as np
 import py_trees
 import pytest
 
+from chembt.bt.decorators import Retry
 from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.control.pouring import PourCommand
 from chembt.errors import DeviceError, InputError
 from chembt.resources import tree_file
 from chembt.sim import SimBackend
@@ -117,8 +119,6 @@ class _StopsAtOnce:
     """A controller double that declares itself done at once, having read nothing."""
 
     def update(self, t, value, stamp, tilt):
-        from chembt.control.pouring import PourCommand
-
         return PourCommand(0.0, True, "done", 0.0, 0.0)
 
 
@@ -143,3 +143,31 @@ def test_a_pour_the_controller_stops_short_fails_unless_it_is_a_procedures_incre
     else:
         assert status == py_trees.common.Status.FAILURE
         assert "the controller stopped at 0.00 of 4.00 g read" in skill.feedback_message
+
+
+class _NeverDone:
+    """A controller double that holds the vessel still and never declares itself done (the pour times out)."""
+
+    def update(self, t, value, stamp, tilt):
+        return PourCommand(0.0, False, "waiting", 0.0, 0.0)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18 item 6: pour's _timed_out survives into the node's next run")
+def test_a_timed_out_pour_does_not_fail_the_next_run_of_the_same_node(monkeypatch):
+    """Per-run state is reset at every start: a pour node that gave up once (a loop round, an attempt) pours
+    again the next time it runs; the time-out of its first run used to fail every later run of that node."""
+    import skills.pour as pour_module
+
+    clear_blackboard()
+    controllers = iter([_NeverDone(), _StopsAtOnce()])
+    monkeypatch.setattr(pour_module, "make_controller", lambda *a, **k: next(controllers))
+    with SimBackend(LAB, seed=0) as b:
+        direction = held_over_the_tared_dish(b, "water_beaker")
+        py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {"vessel": "dish", "reagent": "water", "g": 1.0}
+        context = SkillContext(backend=b, robot=b.robot, lab=b.lab)
+        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 4.0, "pour_direction": direction,
+                              "time_limit_s": 2.0}, context)
+        node = Retry("retry", skill, context, attempts=2)
+        status = tick(b, node)
+    assert skill.runs == 2, "the first run should have timed out, the second poured"
+    assert status == py_trees.common.Status.SUCCESS, skill.feedback_message
