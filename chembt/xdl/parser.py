@@ -14,6 +14,7 @@ reagents and parameters (bound to the caller's values).
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import re
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,27 +26,26 @@ from chembt.xdl import values as V
 from chembt.xdl.model import Blueprint, Component, Experiment, Parameter, Reagent
 from chembt.xdl.source import Source, parse_source
 from chembt.xdl.steps import (
+    DECLARATIONS,
+    STEP_TYPES,
     Add,
     AddSolid,
     Async,
     Await,
+    Block,
     BlueprintStep,
-    Monitor,
+    Loop,
     Repeat,
-    STEP_TYPES,
     Step,
 )
 
 SECTIONS = ("Prep", "Reaction", "Workup", "Purification")
 _SYNTHESIS_PARTS = ("Metadata", "Hardware", "Reagents", "Parameters", "Procedure")
 _SYNTHESIS_ATTRIBUTES = {"id", "name", "graph_sha256", "logging_level", "version", "comment"}
-_COMPONENT_ATTRIBUTES = {"id", "type", "chemical", "comment", "max_volume", "current_volume", "role"}
-_REAGENT_ATTRIBUTES = {
-    "name", "id", "role", "solid", "density", "molecular_weight", "concentration", "comment", "inchi",
-    "cas", "smiles", "preserve", "use_for_cleaning", "clean_with", "stir", "temp", "atmosphere", "purity",
-    "last_minute_addition", "last_minute_addition_volume", "incompatible_reagents", "cleaning_solvent",
-    "amount", "mass", "volume",
-}  # fmt: skip
+_REAGENT_ATTRIBUTES = set(DECLARATIONS["Reagent"]["properties"]) | {
+    "id", "solid", "comment", "smiles", "last_minute_addition", "last_minute_addition_volume",
+    "incompatible_reagents", "cleaning_solvent", "amount", "mass", "volume",
+}  # fmt: skip  (the reference's Reagent properties, and what ChemputerXDL and older files add)
 _PARAMETER_ATTRIBUTES = {"id", "type", "value", "min", "max", "comment", "units"}
 REAGENT_ROLES = ("solvent", "reagent", "catalyst", "substrate", "acid", "base", "activating-agent")
 
@@ -57,6 +57,29 @@ _PARAMETER_KINDS = {
     "int": V.INT, "float": V.NUMBER, "number": V.NUMBER, "bool": V.BOOL, "str": V.TEXT, "string": V.TEXT,
     "reagent": V.REAGENT, "vessel": V.VESSEL,
 }  # fmt: skip
+
+
+def near_miss(word: str, known) -> str | None:
+    """The known name ``word`` most likely misspells (``stirspeed`` -> ``stir_speed``), or None."""
+    folded = {k.replace("_", "").casefold(): k for k in known}
+    key = word.replace("_", "").casefold()
+    if key in folded:
+        return folded[key]
+    close = difflib.get_close_matches(word, list(known), n=1, cutoff=0.8)
+    if not close:
+        close = [folded[m] for m in difflib.get_close_matches(key, list(folded), n=1, cutoff=0.8)]
+    return close[0] if close else None
+
+
+def _did_you_mean(word: str, known) -> str:
+    best = near_miss(word, known)
+    return f" ({word}: did you mean {best}?)" if best else ""
+
+
+def _value(element: etree._Element, name: str) -> str | None:
+    """An attribute's text; None when absent or empty (the reference reads ``solvent=""`` as unset)."""
+    text = element.get(name)
+    return text if text is not None and text.strip() else None
 
 
 def _local(element: etree._Element) -> str:
@@ -106,7 +129,7 @@ class _Parser:
     def _check_attributes(self, element: etree._Element, allowed: set[str], owner: str) -> None:
         for name in element.attrib:
             if name not in allowed:
-                self.error(element, f"{name} is not a valid attribute for {owner}.", name)
+                self.error(element, f"{name} is not a valid attribute for {owner}.{_did_you_mean(name, allowed)}", name)
 
     # -- document ---------------------------------------------------------------------
 
@@ -163,10 +186,12 @@ class _Parser:
         return parts
 
     def _synthesis(self, element: etree._Element, experiment: Experiment) -> None:
-        self._check_attributes(element, _SYNTHESIS_ATTRIBUTES, "Synthesis")
+        # Any attribute: a platform keeps its settings here (ChemputerXDL's auto_clean,
+        # filter_dead_volume_method, ...), as the reference reads them.
+        experiment.metadata.update({f"synthesis.{k}": v for k, v in element.attrib.items() if k not in _SYNTHESIS_ATTRIBUTES})
         parts = self._parts(element, "Synthesis", _SYNTHESIS_PARTS)
         if "Metadata" in parts:
-            experiment.metadata = {k: v for k, v in parts["Metadata"].attrib.items()}
+            experiment.metadata.update({k: v for k, v in parts["Metadata"].attrib.items() if v.strip()})
         experiment.hardware = self._hardware(parts.get("Hardware"))
         experiment.reagents = self._reagents(parts.get("Reagents"))
         experiment.parameters = self._parameters(parts.get("Parameters"))
@@ -195,7 +220,7 @@ class _Parser:
             if _local(child) != "Component":
                 self.error(child, f"<{_local(child)}> is not allowed in <Hardware>: expected <Component>")
                 continue
-            self._check_attributes(child, _COMPONENT_ATTRIBUTES, "Component")
+            # any other attribute is a platform's property of the component (kept, not checked)
             ident = child.get("id", "").strip()
             line = self.source.line(child)
             if not ident:
@@ -204,8 +229,8 @@ class _Parser:
             if ident in components:
                 self.error(child, f'duplicate id "{ident}" in <Hardware> (first declared at line {components[ident].line})', "id")
                 continue
-            properties = {k: v for k, v in child.attrib.items() if k not in ("id", "type", "chemical")}
-            components[ident] = Component(ident, child.get("type"), child.get("chemical"), line, properties)
+            properties = {k: v for k, v in child.attrib.items() if k not in ("id", "type", "chemical") and v.strip()}
+            components[ident] = Component(ident, child.get("type") or None, child.get("chemical") or None, line, properties)
         return components
 
     def _reagents(self, element: etree._Element | None) -> dict[str, Reagent]:
@@ -217,7 +242,7 @@ class _Parser:
                 self.error(child, f"<{_local(child)}> is not allowed in <Reagents>: expected <Reagent>")
                 continue
             self._check_attributes(child, _REAGENT_ATTRIBUTES, "Reagent")
-            name = (child.get("name") or child.get("id") or "").strip()
+            name = (_value(child, "name") or _value(child, "id") or "").strip()
             line = self.source.line(child)
             if not name:
                 self.error(child, 'Reagent has no "name" (or "id"): every reagent needs one')
@@ -225,13 +250,13 @@ class _Parser:
             if name in reagents:
                 self.error(child, f'duplicate reagent "{name}" in <Reagents> (first declared at line {reagents[name].line})')
                 continue
-            reagent = Reagent(name, line, role=child.get("role"), properties=dict(child.attrib))
+            reagent = Reagent(name, line, role=_value(child, "role"), properties={k: v for k, v in child.attrib.items() if v.strip()})
             if reagent.role is not None:
                 try:
                     reagent.role = V.convert("Reagent", "role", reagent.role, V.TEXT, REAGENT_ROLES)
                 except V.ValueProblem as exc:
                     self.error(child, str(exc), "role")
-            if child.get("solid") is not None:
+            if _value(child, "solid") is not None:
                 reagent.solid = V.parse_bool(child.get("solid"))
                 if reagent.solid is None:
                     self.error(child, f'Reagent: Value "{child.get("solid")}" does not match "solid" prop limit. Expected "true" or "false".', "solid")
@@ -243,7 +268,7 @@ class _Parser:
 
     def _ratio(self, element: etree._Element, prop: str, units: tuple[str, ...], example: str) -> float | None:
         """A number with an optional compound unit (density, molar mass, concentration)."""
-        text = element.get(prop)
+        text = _value(element, prop)
         if text is None:
             return None
         match = re.fullmatch(r"\s*((?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)\s*", text)
@@ -431,25 +456,26 @@ class _Parser:
             if tag in SECTIONS:
                 self.error(element, f"<{tag}> is a section: it goes directly inside <Procedure>, not inside a step or section")
             else:
-                self.error(element, f"{tag} is not a valid step type.")
+                known = list(STEP_TYPES) + list(self.state.blueprints)
+                self.error(element, f"{tag} is not a valid step type.{_did_you_mean(tag, known)}")
             return None
-        if tag not in ("Repeat", "Async"):
+        if not issubclass(cls, (Repeat, Block)):
             for child in _elements(element):
                 self.error(child, f"<{tag}> cannot contain other elements (found <{_local(child)}>)")
-        values, loop_variables = self._attribute_values(element, cls, scope)
+        values, loop_variables, given = self._attribute_values(element, cls, scope)
         if values is None:
             return None
         try:
-            step = cls(section=section, **self._position(element), **values)
+            step = cls(section=section, given=given, **self._position(element), **values)
         except TypeError as exc:  # pragma: no cover - a mismatch between spellings and fields is a bug
             raise AssertionError(f"{tag}: {exc}") from exc
         if isinstance(step, Repeat):
             self._repeat(element, step, loop_variables, scope, section)
-        elif isinstance(step, Async):
+        elif isinstance(step, Block):
             step.body = self._steps(element, scope, section)
-            if not step.body:
-                self.error(element, "Async: No children specified.")
-            if step.pid is not None:
+            if not step.body and not _elements(element):
+                self.error(element, f"{tag}: No children specified.")
+            if isinstance(step, Async) and step.pid is not None:
                 self.state.async_pids.setdefault(step.pid, step.line or 0)
         elif isinstance(step, Await) and step.pid not in self.state.async_pids:
             self.error(element, f'Await: no <Async pid="{step.pid}"> before this step', "pid")
@@ -457,31 +483,39 @@ class _Parser:
         return step
 
     def _attribute_values(self, element, cls: type[Step], scope: _Scope):
-        """The typed keyword arguments of a step, and a Repeat's loop variables."""
+        """The typed keyword arguments of a step, a Repeat's loop variables and the fields the file gave.
+
+        An empty attribute is unset (but its name must still be one the step has).
+        """
         tag = cls.name
         spellings = cls.spellings()
         fields = cls.attributes()
         values: dict[str, Any] = {}
         loop_variables: dict[str, list[tuple[str, str]]] = {}
-        given = {spellings.get(n[len("param."):] if n.startswith("param.") else n) for n in element.attrib}
+        present: set[str] = set()
         ok = True
         for name, text in element.attrib.items():
             attribute = name
             if name.startswith("param."):
                 name = name[len("param."):]
+                if not text.strip():
+                    continue
                 text = self._parameter_text(element, attribute, text, scope)
                 if text is None:
                     ok = False
                     continue
-            elif cls is Repeat and "." in name:
+            elif issubclass(cls, Repeat) and "." in name:
                 var, _, prop = name.partition(".")
                 loop_variables.setdefault(var, []).append((prop, text))
                 continue
             field_name = spellings.get(name)
             if field_name is None:
-                self.error(element, f"{name} is not a valid attribute for {tag}.", attribute)
+                self.error(element, f"{name} is not a valid attribute for {tag}.{_did_you_mean(name, spellings)}", attribute)
                 ok = False
                 continue
+            if not text.strip():
+                continue  # unset, as the reference reads it
+            present.add(field_name)
             if field_name in values:
                 self.error(element, f'{tag}: "{name}" and another spelling of it are both given', attribute)
                 continue
@@ -507,11 +541,13 @@ class _Parser:
             except V.ValueProblem as exc:
                 self.error(element, str(exc), attribute)
                 ok = False
-        for field_name, f in fields.items():
-            if f.metadata["required"] and field_name not in given:
-                self.error(element, f'{tag}: missing mandatory attribute "{field_name}" ({V.hint(f.metadata["kind"])})')
+        given = frozenset(values)
+        if cls.spec is not None:
+            for missing in cls.spec.missing(present):
+                kind = fields[missing].metadata["kind"] if missing in fields else V.TEXT
+                self.error(element, f'{tag}: missing mandatory attribute "{missing}" ({V.hint(kind)})')
                 ok = False
-        return (values if ok else None), loop_variables
+        return (values if ok else None), loop_variables, given
 
     def _check_quantities(self, element, step: Step) -> None:
         """Fill mass/volume from a plain ``amount`` and refuse an addition of nothing said."""
@@ -543,7 +579,7 @@ class _Parser:
         step.body = self._steps(element, inner, section)
         if not step.body and not _elements(element):
             self.error(element, "Repeat: No children specified.")
-        monitors = [s for s in step.body if isinstance(s, Monitor) or s.name == "MockMeasure"]
+        monitors = [s for s in step.body if s.name in ("Monitor", "MockMeasure")]
         if step.count is not None and loop_variables:
             self.error(element, "Repeat step cannot have both repeats and general variables.")
         if step.count is not None and monitors:
@@ -552,7 +588,7 @@ class _Parser:
             self.error(element, "Repeat step cannot have both loop variables and a measurement.")
         if len(monitors) > 1:
             self.error(element, "Repeat: more than one <Monitor> child; one Monitor decides when the Repeat ends")
-        if step.count is None and not loop_variables and not monitors and step.body:
+        if step.count is None and not loop_variables and not monitors and step.body and not isinstance(step, Loop):
             self.error(element, 'Repeat without "repeats", loop variables or a <Monitor> child would never end')
 
     def _loop_matches(self, specs: list[tuple[str, str]]) -> list[str]:

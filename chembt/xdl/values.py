@@ -81,9 +81,9 @@ ALL = "all"  # Transfer volume="all"
 
 def hint(kind: str) -> str:
     """The expected form of a kind, for error messages."""
-    if kind in STANDARD_UNITS:
-        return f"a {kind} such as {example(kind)}"
-    return _HINTS[kind]
+    if kind in _HINTS:
+        return _HINTS[kind]
+    return f"a {kind} such as {example(kind)}"
 
 
 def _limit_problem(step: str, prop: str, text: str, kind: str, extra: str = "") -> ValueProblem:
@@ -197,10 +197,10 @@ def format_value(value: Any, kind: str) -> str:
     """A normalised value as ``describe()`` prints it: standard units, no trailing zeros."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float) and kind in STANDARD_UNITS:
-        return f"{value:g} {STANDARD_UNITS[kind]}"
     if kind == FRACTION and isinstance(value, float):
         return f"{value * 100:g} %"
+    if isinstance(value, float) and kind in STANDARD_UNITS:
+        return f"{value:g} {STANDARD_UNITS[kind]}"
     if isinstance(value, float):
         return f"{value:g}"
     if isinstance(value, str) and (" " in value or not value):
