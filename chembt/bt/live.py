@@ -102,9 +102,17 @@ class PlainProgress:
 
 
 class LiveView:
-    """The tree redrawn in place (rich.live), with statuses, messages and progress bars."""
+    """The tree redrawn in place (rich.live), drawn once and folded to fit the terminal.
+
+    The running step is drawn in full (each node once: a decorator's child is its only
+    child, not also its ``decorated``); each finished step is one line with its outcome and
+    how long it took on the run's clock; each step to come is one line. Every label is cut
+    to the console's width with an ellipsis, progress bars included.
+    """
 
     refresh_hz = 8.0
+    indent = 4  # rich.tree's guide width per level
+    bar_width = 20
 
     def __init__(self, root, stream=None, console=None):
         from rich.console import Console
@@ -115,58 +123,97 @@ class LiveView:
         self.live = Live(console=self.console, auto_refresh=False, transient=False)
         self._last = 0.0
         self.sim_time = 0.0
+        self.started: dict = {}  # node id -> run-clock time it last started running
+        self.ended: dict = {}  # node id -> run-clock time it last finished
+        self._seen: dict = {}
         self.live.start()
 
+    def _track(self, node, t: float) -> None:
+        """Note when ``node`` started and finished (from status changes, on the run's clock)."""
+        status = node.status
+        if self._seen.get(node.id) == status:
+            return
+        self._seen[node.id] = status
+        if status == Status.RUNNING:
+            self.started[node.id] = t
+            self.ended.pop(node.id, None)
+        elif status in (Status.SUCCESS, Status.FAILURE):
+            self.started.setdefault(node.id, t)
+            self.ended[node.id] = t
+
     def on_status(self, node, t: float) -> None:
-        pass
+        self._track(node, t)
 
     def update(self, executive) -> None:
+        self.sim_time = executive.clock.now()
+        for node in [self.root, *getattr(self.root, "children", [])]:  # steps are timed even without on_status
+            self._track(node, self.sim_time)
         now = time.monotonic()
         if now - self._last < 1.0 / self.refresh_hz:
             return
         self._last = now
-        self.sim_time = executive.clock.now()
         self.live.update(self.render(), refresh=True)
 
     def render(self):
         from rich.tree import Tree
 
-        tree = Tree(self._label(self.root, f"  [dim]t = {self.sim_time:.1f} s[/dim]"))
+        width = self.console.width
+        tree = Tree(self._label(self.root, 0, width, suffix=f"  t = {self.sim_time:.1f} s"))
         for goal in getattr(self.root, "children", []):
-            branch = tree.add(self._label(goal))
             if goal.status == Status.RUNNING:
-                self._add_children(branch, goal)
+                self._add_branch(tree, goal, 1, width)
+            else:
+                tree.add(self._label(goal, 1, width, suffix=self._outcome(goal)))
         return tree
 
-    def _add_children(self, branch, node) -> None:
-        for child in getattr(node, "children", []):
-            sub = branch.add(self._label(child))
-            self._add_children(sub, child)
-        decorated = getattr(node, "decorated", None)
-        if decorated is not None:
-            self._add_children(branch.add(self._label(decorated)), decorated)
+    def _add_branch(self, parent, node, depth: int, width: int) -> None:
+        """``node`` and everything under it, each node once."""
+        branch = parent.add(self._label(node, depth, width))
+        for child in node.children:
+            self._add_branch(branch, child, depth + 1, width)
 
-    def _label(self, node, suffix: str = ""):
+    def _outcome(self, node) -> str:
+        """A finished step's outcome and time ("done in 12.3 s"); nothing for one to come."""
+        if node.status not in (Status.SUCCESS, Status.FAILURE):
+            return ""
+        word = "done" if node.status == Status.SUCCESS else "FAILED"
+        start, end = self.started.get(node.id), self.ended.get(node.id)
+        took = f" in {end - start:.1f} s" if start is not None and end is not None else ""
+        return f"  {word}{took}"
+
+    def _label(self, node, depth: int, width: int, suffix: str = ""):
         from rich.progress_bar import ProgressBar
         from rich.table import Table
         from rich.text import Text
 
         status = node.status
+        room = max(8, width - self.indent * depth - 1)
+        progress = getattr(node, "progress", None)
+        bar = status == Status.RUNNING and progress and progress[1] > 0
+        amount = _fmt_progress(progress) if bar else ""
+        if bar and room - self.bar_width - len(amount) - 2 >= 12:
+            room -= self.bar_width + len(amount) + 2
+        else:  # too narrow for a bar: the numbers only
+            bar = False
         text = Text(f"{MARKS[status]} {node.name}", style=STYLES[status])
+        if amount and not bar:  # the numbers before the message: the message is what gets cut
+            text.append(f"  {amount}", style="cyan")
         if node.feedback_message and status != Status.INVALID:
             text.append(f"  {node.feedback_message}", style="italic")
-        if suffix:
-            text.append_text(Text.from_markup(suffix))
-        progress = getattr(node, "progress", None)
-        if status != Status.RUNNING or not progress or progress[1] <= 0:
+        text.append(suffix, style="dim" if status == Status.RUNNING else STYLES[status])
+        text.truncate(room, overflow="ellipsis")
+        if not bar:
             return text
         grid = Table.grid(padding=(0, 1))
-        grid.add_row(text, ProgressBar(total=float(progress[1]), completed=float(min(progress[0], progress[1])), width=24),
-                     Text(_fmt_progress(progress), style="cyan"))
+        grid.add_column(width=room, no_wrap=True)
+        grid.add_row(text, ProgressBar(total=float(progress[1]), completed=float(min(progress[0], progress[1])), width=self.bar_width),
+                     Text(amount, style="cyan"))
         return grid
 
     def close(self, outcome) -> None:
         self.sim_time = outcome.sim_time_s
+        for node in [self.root, *getattr(self.root, "children", [])]:
+            self._track(node, self.sim_time)
         self.live.update(self.render(), refresh=True)
         self.live.stop()
         style = "green" if outcome.outcome == "done" else "bold red"
