@@ -18,16 +18,24 @@ from chembt.motion.trajectory import Trajectory
 
 @dataclass
 class Action:
-    """One skill invocation: ``name`` is the skill (and PDDL action), ``args`` its bound parameters."""
+    """One skill invocation: ``name`` is the skill (and PDDL action), ``args`` its bound parameters.
+
+    ``remap`` binds the skill's ports to other blackboard keys in this node (port name ->
+    key, BehaviorTree.CPP's ``port="{key}"``), so that two nodes of one skill can keep their
+    data apart.
+    """
 
     name: str
     args: dict = field(default_factory=dict)
     trajectory: Trajectory | None = None
+    remap: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         data = {"type": "action", "name": self.name, "args": self.args}
         if self.trajectory is not None:
             data["trajectory"] = self.trajectory.to_json()
+        if self.remap:
+            data["remap"] = dict(self.remap)
         return data
 
     def describe(self) -> str:
@@ -114,7 +122,8 @@ class Plan:
 
 def _action_from_json(data: dict) -> Action:
     traj = data.get("trajectory")
-    return Action(data["name"], dict(data.get("args", {})), Trajectory.from_json(traj) if traj else None)
+    return Action(data["name"], dict(data.get("args", {})), Trajectory.from_json(traj) if traj else None,
+                  {str(k): str(v) for k, v in (data.get("remap") or {}).items()})
 
 
 def _item_from_json(data: dict) -> Item:

@@ -26,12 +26,11 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from chembt.backends.base import Balance
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest, result_port
 from chembt.chemistry import substance
 from chembt.control import CONTROLLERS, ScaleProfile, ShapingParams, TiltVolumeModel, make_controller
 from chembt.control.predictor import SPOUT_DEPTH_M
-from chembt.errors import DeviceError
+from chembt.errors import ChembtError, DeviceError
 
 READ_PERIOD_S = 0.1  # how often the scale is polled (a NAMUR device answers about 10 times a second)
 SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
@@ -40,6 +39,9 @@ SHORT_FAIL_FRACTION = 0.5  # a pour that stops below this share of its target fa
 # above it the step goes on with what was weighed (the solubility uses the measured mass). A procedure's increment
 # never fails short: the next look weighs what it poured (by difference), and asks again if it was nothing
 DEFAULTS = ShapingParams()
+FILL_PORT = Port("/fill", dict, "vessel id -> what it holds now (mL of a liquid, g of a solid), as pours take from it")
+NEXT_INCREMENT_PORT = Port("/procedure/next_increment", dict, "the solubility procedure's next dose: vessel, reagent, g")
+POURS_TOTAL_PORT = Port("/pours/total", dict, "(target, reagent) -> g poured so far")
 
 
 class Pour(Skill):
@@ -58,29 +60,33 @@ class Pour(Skill):
                                     default=None),
             "scale": Param("device", "the scale under the target (default: the device the target stands on)", default=None),
             "controller": Param("text", "pouring controller", default="shaping", choices=CONTROLLERS),
-            "pour_direction": Param("number", "sign of the wrist velocity that tilts the lip down (planner data)", default=1.0),
+            "pour_direction": Param("integer", "sign of the wrist velocity that tilts the lip down (planner data)", default=1,
+                                    minimum=-1, maximum=1),
             "q": Param("json", "the pour configuration (planner data)", default=None),
             "grasp": Param("json", "the side grasp (planner data)", default=None),
-            "kp": Param("number", "shaping: fraction of the predicted error a burst pours", default=DEFAULTS.kp,
+            "kp": Param("fraction", "shaping: fraction of the predicted error a burst pours", default=DEFAULTS.kp,
                         minimum=0.05, maximum=1.0),
-            "kd": Param("number", "shaping: damping on the reading's rate (s)", default=DEFAULTS.kd, minimum=0.0, maximum=5.0),
+            "kd": Param("time", "shaping: damping on the reading's rate", default=DEFAULTS.kd, minimum=0.0, maximum=5.0),
             "tolerance_g": Param("mass", "done when the settled reading is this close below the target",
                                  default=DEFAULTS.tolerance_g, minimum=0.0),
-            "max_rate": Param("number", "wrist speed limit (rad/s)", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
-            "pd_kp": Param("number", "PD baseline: (rad/s) per g of error", default=0.004, minimum=0.0),
+            "max_rate": Param("angular_velocity", "wrist speed limit", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
+            "pd_kp": Param("angular_velocity_per_mass", "PD baseline: wrist speed per g of error", default=0.004, minimum=0.0),
             "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
-            "shake_amplitude_m": Param("number", "vertical amplitude of the hand's shaking while a powder is poured (m)",
+            "shake_amplitude_m": Param("length", "vertical amplitude of the hand's shaking while a powder is poured",
                                        default=0.0015, minimum=0.0, maximum=0.005),
-            "shake_hz": Param("number", "frequency of the shaking (Hz)", default=8.0, minimum=1.0, maximum=15.0),
+            "shake_hz": Param("frequency", "frequency of the shaking", default=8.0, minimum=1.0, maximum=15.0),
         },
         requires=("arm",),
-        reads=("/fill", "/procedure/next_increment", "/pours/total"),
-        writes=("/fill", "/pours/last", "/pours/total", "/results/poured_g"),
+        inputs={"fill": FILL_PORT, "next_increment": NEXT_INCREMENT_PORT, "pours_total": POURS_TOTAL_PORT},
+        outputs={"fill": FILL_PORT, "pours_last": Port("/pours/last", dict, "this pour: vessel, target, reagent, target_g, reading_g, ..."),
+                 "pours_total": POURS_TOTAL_PORT, "poured_g": result_port("poured_g", float)},
         pddl_action="pour",
+        pddl=PddlBinding(args={"vessel": "?v", "target": "?d", "reagent": "?r", "scale": "?s", "q": "?q",
+                               "pour_direction": lambda bound: getattr(bound["?q"], "pour_direction", 1), "grasp": "?g"}),
     )
 
-    def __init__(self, name, args=None, context=None, trajectory=None):
-        super().__init__(name, args, context, trajectory)
+    def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
+        super().__init__(name, args, context, trajectory, remap=remap)
         key = self.args["increment_from"]
         if key:
             self.increment_key = key if key.startswith("/") else f"/procedure/{key}"
@@ -89,6 +95,38 @@ class Pour(Skill):
             self.increment_key = None
 
     # -- set-up -----------------------------------------------------------------------
+    def check(self) -> list[str]:
+        """A user's mistakes, found against the layout before the run (InputError, exit 2): what to pour, from
+        what, onto which scale, and whether it fits."""
+        lab = self.context.lab
+        if lab is None:
+            return []
+        args, problems = self.args, []
+        source, target = lab.vessels[args["vessel"]], lab.vessels[args["target"]]
+        if source.id == target.id:
+            problems.append(f"pours {source.id} into itself")
+        if args["target_g"] is None and args["target_ml"] is None and not args["increment_from"]:
+            problems.append("give target_g or target_ml (or increment_from, a blackboard key holding the mass)")
+        try:
+            reagent = substance(args["reagent"] or _main_content(source))
+        except ChembtError as exc:
+            return problems + [str(exc)]
+        mass = args["target_g"] if args["target_g"] is not None else (args["target_ml"] or 0.0) * reagent.density_g_per_ml
+        held = _layout_mass_g(source, reagent)
+        if held is not None and mass > held + 1e-9:
+            problems.append(f"asks for {mass:g} g of {reagent.name} but {source.id} holds {held:g} g in the layout")
+        density = reagent.density_g_per_ml if reagent.phase == "liquid" else (reagent.bulk_density_g_per_ml or reagent.density_g_per_ml)
+        filled_ml = target.contents.liquid_ml + mass / density
+        if filled_ml > target.capacity_ml + 1e-9:
+            problems.append(f"{mass:g} g of {reagent.name} ({mass / density:.1f} mL) into {target.id} "
+                            f"(holding {target.contents.liquid_ml:g} mL) is beyond its capacity of {target.capacity_ml:g} mL")
+        scale = args["scale"] or target.support
+        scales = [d.id for d in lab.devices.values() if _is_scale(d)]
+        if scale not in lab.devices or not _is_scale(lab.devices[scale]):
+            where = f"the scale {scale!r} given" if args["scale"] else f"{target.id} stands on {scale}, which"
+            problems.append(f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})")
+        return problems
+
     def initialise(self) -> None:
         lab = self.context.lab
         if lab is None or self.context.robot is None:
@@ -97,9 +135,8 @@ class Pour(Skill):
         self.target_vessel = lab.vessels[self.args["target"]]
         self.reagent = substance(self.args["reagent"] or _main_content(self.source))
         self.mass_g = self._mass_to_pour()
-        self.scale_device = self._scale()
-        self.is_balance = isinstance(self.scale_device, Balance)
-        profile = ScaleProfile.for_device("balance" if self.is_balance else "ika")
+        self.scale_device = self.context.scale_under(self.target_vessel.id, self.args["scale"])
+        profile = ScaleProfile.for_device(self.scale_device.profile)
         kind = self.args["controller"]
         if kind == "shaping":
             self.controller = make_controller("shaping", self.mass_g, profile, self._lip_model(), law=self._law(),
@@ -122,6 +159,7 @@ class Pour(Skill):
         self._command = None
         self._returning_home = False
         self._shake_since: float | None = None  # run time at which the current shaking began
+        self._timed_out = False  # per run: a loop round or a retry starts this node again
         self.feedback_message = f"pouring {self.mass_g:.2f} g of {self.reagent.name} into {self.target_vessel.id} ({kind})"
         self.event("pour_start", vessel=self.source.id, target=self.target_vessel.id, reagent=self.reagent.name,
                    target_g=self.mass_g, controller=kind, scale=self.scale_device.device_id)
@@ -135,7 +173,7 @@ class Pour(Skill):
             if value is not None:
                 self.increment = True
                 return float(value)
-        planned = self.read("/procedure/next_increment")
+        planned = self.get("next_increment")
         if (planned and planned.get("vessel") == self.target_vessel.id and planned.get("reagent")
                 and substance(planned["reagent"]).name == self.reagent.name):
             self.increment = True
@@ -146,22 +184,13 @@ class Pour(Skill):
             return float(self.args["target_ml"]) * self.reagent.density_g_per_ml
         raise DeviceError(f"pour {self.name}: give target_g or target_ml (or set {key!r} on the blackboard)")
 
-    def _scale(self):
-        if self.args["scale"] is not None:
-            return self.context.device(self.args["scale"])
-        support = self.target_vessel.support
-        devices = self.backend.devices
-        if support in devices:
-            return devices[support]
-        return self.context.device(None, "hotplate")
-
     def _law(self) -> str:
         return "liquid" if self.reagent.phase == "liquid" else "granular"
 
     def _lip_model(self) -> TiltVolumeModel:
         """The source's inside as the controller's lip model, with what it holds now."""
         v = self.source
-        fill = (self.read("/fill") or {}).get(v.id)
+        fill = (self.get("fill") or {}).get(v.id)
         if fill is None:
             contents = v.contents
             fill = contents.liquid_ml if self.reagent.phase == "liquid" else contents.solid_g
@@ -191,7 +220,7 @@ class Pour(Skill):
         if now < self._read_at:
             return
         self._read_at = now + READ_PERIOD_S
-        reading = self.scale_device.read() if self.is_balance else self.scale_device.read_weight()
+        reading = self.scale_device.read_weight()
         if reading.status not in ("ok",):
             raise DeviceError(f"pour: {self.scale_device.device_id} reports {reading.status} ({reading.value:g} {reading.unit})")
         self._reading = reading
@@ -277,23 +306,23 @@ class Pour(Skill):
     def _finish(self) -> Status:
         cmd = self._command
         poured = cmd.reading_g if cmd is not None else 0.0
-        fills = dict(self.read("/fill") or {})
+        fills = dict(self.get("fill") or {})
         fill = fills.get(self.source.id)
         if fill is None:
             fill = self.source.contents.liquid_ml if self.reagent.phase == "liquid" else self.source.contents.solid_g
         taken = poured / self.reagent.density_g_per_ml if self.reagent.phase == "liquid" else poured
         fills[self.source.id] = max(fill - taken, 0.0)
-        self.write("/fill", fills)
+        self.set("fill", fills)
         record = {"vessel": self.source.id, "target": self.target_vessel.id, "reagent": self.reagent.name,
                   "target_g": self.mass_g, "reading_g": poured, "time_s": self.elapsed(),
                   "scale": self.scale_device.device_id, "controller": self.args["controller"]}
-        self.write("/pours/last", record)
-        totals = dict(self.read("/pours/total") or {})
+        self.set("pours_last", record)
+        totals = dict(self.get("pours_total") or {})
         totals[(self.target_vessel.id, self.reagent.name)] = totals.get((self.target_vessel.id, self.reagent.name), 0.0) + poured
-        self.write("/pours/total", totals)
+        self.set("pours_total", totals)
         self.result("poured_g", round(poured, 3))
         self.event("pour_done", **record)
-        if getattr(self, "_timed_out", False):
+        if self._timed_out:
             return Status.FAILURE
         short = poured < self.mass_g - self.args["tolerance_g"]  # the controller ran out of bursts or time
         if short and poured < SHORT_FAIL_FRACTION * self.mass_g and not self.increment:
@@ -310,6 +339,22 @@ class Pour(Skill):
                 self.backend.arm.set_joint_velocities(np.zeros(len(self.q0)))
             except Exception:
                 pass
+
+
+def _is_scale(device) -> bool:
+    return "scale" in device.roles or "balance" in device.roles
+
+
+def _layout_mass_g(vessel, reagent) -> float | None:
+    """How much of ``reagent`` the layout says ``vessel`` holds (g), or None when it lists none of it."""
+    contents = vessel.contents
+    for name, ml in contents.liquids.items():
+        if substance(name).name == reagent.name:
+            return ml * reagent.density_g_per_ml
+    for name, g in contents.solids.items():
+        if substance(name).name == reagent.name:
+            return g
+    return None
 
 
 def _main_content(vessel) -> str:

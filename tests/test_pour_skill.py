@@ -152,7 +152,6 @@ class _NeverDone:
         return PourCommand(0.0, False, "waiting", 0.0, 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18 item 6: pour's _timed_out survives into the node's next run")
 def test_a_timed_out_pour_does_not_fail_the_next_run_of_the_same_node(monkeypatch):
     """Per-run state is reset at every start: a pour node that gave up once (a loop round, an attempt) pours
     again the next time it runs; the time-out of its first run used to fail every later run of that node."""

@@ -22,6 +22,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from chembt.bt.belief import SCENE_KEY
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
 from chembt.bt.registry import Registry, discover
 from chembt.bt.skill import Skill, SkillContext
@@ -102,8 +103,20 @@ class Compiler:
         if missing:
             self._problem(where, f"skill {cls.manifest.name} needs {', '.join(missing)}, which this run does not have")
             return None
-        skill = cls(node_name(cls, {k: v for k, v in args.items() if k in action.args}), action.args, self.context, trajectory=action.trajectory)
+        name = node_name(cls, {k: v for k, v in args.items() if k in action.args})
+        try:
+            # remap only when there is one: a plugin whose __init__ predates ports keeps working
+            extra = {"remap": action.remap} if action.remap else {}
+            skill = cls(name, action.args, self.context, trajectory=action.trajectory, **extra)
+        except InputError as exc:
+            self._problems.extend(self._located(Diagnostic(Location(key=where), d.message)) for d in exc.diagnostics)
+            return None
         skill.plan_args = dict(action.args)
+        problems = skill.check()
+        if problems:
+            for problem in problems:
+                self._problem(where, f"skill {cls.manifest.name}: {problem}")
+            return None
         if not decorate:
             return skill
         node: py_trees.behaviour.Behaviour = skill
@@ -112,7 +125,9 @@ class Compiler:
             node = Timeout(f"timeout {limit:.0f} s", node, self.context, duration_s=limit, refresh=skill.time_limit)
         vessel_param = cls.grasps
         if vessel_param and args.get(vessel_param):
-            node = RefineBeforeGrasp(f"refine {args[vessel_param]}", node, self.context, vessel=args[vessel_param])
+            belief_key = skill.ports.get("scene", SCENE_KEY)  # the grasp's own belief, remapped or not
+            node = RefineBeforeGrasp(f"refine {args[vessel_param]}", node, self.context, vessel=args[vessel_param],
+                                     belief_key=belief_key)
         attempts = int(self.context.options.get("attempts", cls.attempts)) if cls.attempts > 1 else 1
         if attempts > 1:
             node = Retry(f"retry x{attempts}", node, self.context, attempts=attempts)
@@ -139,7 +154,7 @@ def compile_plan(plan: Plan, context: SkillContext | None = None, registry: Regi
 
 def until_is_sensing(node: Skill) -> bool:
     m = node.manifest
-    return bool(m.writes) or any(c in ("camera", "balance", "hotplate") for c in m.requires)
+    return bool(m.outputs) or any(c in ("camera", "balance", "hotplate") for c in m.requires)
 
 
 def node_name(cls, args: dict) -> str:
@@ -199,8 +214,13 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
                 attrs["default"] = _port_value(param.default)
             doc = param.doc + (f" [{param.unit}]" if param.unit else "")
             ET.SubElement(action, "input_port", attrs).text = doc.strip()
-        for key in cls.manifest.writes:
-            ET.SubElement(action, "output_port", {"name": key.strip("/").replace("/", "_")}).text = key
+        for pname, port in cls.manifest.outputs.items():
+            ET.SubElement(action, "output_port", {"name": pname, "default": "{" + port.key.lstrip("/") + "}",
+                                                  "type": port.type_name()}).text = port.doc or port.key
+        for pname, port in cls.manifest.inputs.items():
+            if pname not in cls.manifest.outputs:
+                ET.SubElement(action, "input_port", {"name": pname, "default": "{" + port.key.lstrip("/") + "}",
+                                                     "type": port.type_name()}).text = port.doc or port.key
     ET.indent(xml_root)
     return ET.tostring(xml_root, encoding="unicode") + "\n"
 
@@ -219,6 +239,10 @@ def _btcpp_node(node, parent, skills: dict) -> None:
                 attrs[key] = text
         if node.trajectory is not None:
             attrs["trajectory"] = f"{len(node.trajectory)} samples, {node.trajectory.duration:.2f} s"
+        ports = node.manifest.ports
+        for pname, key in node.ports.items():  # a remapped port, the BT.CPP way: port="{key}"
+            if key != ports[pname].key:
+                attrs[pname] = "{" + key.lstrip("/") + "}"
         ET.SubElement(parent, name, attrs)
         return
     for cls, (tag, attrs_of) in BTCPP_DECORATORS.items():
