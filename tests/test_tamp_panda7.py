@@ -13,11 +13,19 @@ import math
 
 import numpy as np
 import pytest
+from test_tamp_chemlab import (  # tests/ is on sys.path (rootdir-relative test modules)
+    samples,
+    streams_for,
+)
 
-from chembt.robots import side_grasp
-from chembt.tamp import chemlab
+from chembt.geometry import frame
+from chembt.resources import tree_file
+from chembt.robots import load_robot, side_grasp
+from chembt.tamp import plan_experiment
+from chembt.tamp.samplers import Pose
 from chembt.tamp.streams import StreamFailure
-from test_tamp_chemlab import samples, streams_for  # tests/ is on sys.path (rootdir-relative test modules)
+from chembt.world.layout import load_lab
+from chembt.xdl import parse_file
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +36,7 @@ def bench7():
 def test_panda7_ik_offers_side_grasps_on_both_wrist_branches(bench7):
     """The premise: unfiltered IK finds the mirror branch too, so a filter is needed."""
     _, _, robot, _ = bench7
-    T = chemlab._frame((0.5, 0.0, 0.06), 0.0) @ np.linalg.inv(side_grasp(0.026, 0.035).T_tcp_grasped)
+    T = frame((0.5, 0.0, 0.06), 0.0) @ np.linalg.inv(side_grasp(0.026, 0.035).T_tcp_grasped)
     solutions = robot.ik(T, "tcp", q_seed=robot.home, n_solutions=12, rng=0, timeout=1.0)
     assert {bool(robot.on_side_grasp_branch(q)) for q in solutions} == {True, False}
     assert all(abs(q[4]) > 1.5 for q in solutions)  # no side grasp with the wrist straight
@@ -36,13 +44,13 @@ def test_panda7_ik_offers_side_grasps_on_both_wrist_branches(bench7):
 
 def test_lift_and_pour_configurations_share_the_branch(bench7):
     cs, _, robot, scene = bench7
-    grasps = [g for (g,) in samples(cs.sample_grasp("nacl_beaker"))]
+    grasps = [g for (g,) in samples(cs.grasps.sample("nacl_beaker"))]
     configurations = []
     for grasp in grasps:
-        pose = chemlab.Pose("nacl_beaker", scene.poses["nacl_beaker"])
-        for q_pre, q_lift, path in samples(cs.inverse_kinematics("nacl_beaker", pose, grasp), 3):
+        pose = Pose("nacl_beaker", scene.poses["nacl_beaker"])
+        for q_pre, q_lift, path in samples(cs.ik.sample("nacl_beaker", pose, grasp), 3):
             configurations += [q_pre.q, path.q_grasp, q_lift.q]
-        for (q,) in samples(cs.sample_pour("nacl_beaker", grasp, "dish", chemlab.Pose("dish", scene.poses["dish"])), 3):
+        for (q,) in samples(cs.pours.sample("nacl_beaker", grasp, "dish", Pose("dish", scene.poses["dish"])), 3):
             configurations.append(q.q)
     assert len(configurations) >= 6
     assert all(robot.on_side_grasp_branch(q) for q in configurations)
@@ -50,16 +58,14 @@ def test_lift_and_pour_configurations_share_the_branch(bench7):
 
 def test_any_grasp_height_makes_a_spot_graspable(bench7):
     cs, lab, robot, _ = bench7
-    pose = chemlab.Pose("nacl_beaker", chemlab._frame((0.52, 0.0, 0.0), 0.0))
-    lowest, higher = [g for (g,) in samples(cs.sample_grasp("nacl_beaker"))][:2]
-    assert not any(not isinstance(s, StreamFailure) for s in cs.inverse_kinematics("nacl_beaker", pose, lowest))
-    assert any(not isinstance(s, StreamFailure) for s in cs.inverse_kinematics("nacl_beaker", pose, higher))
-    assert cs._graspable_at("nacl_beaker", pose)
+    pose = Pose("nacl_beaker", frame((0.52, 0.0, 0.0), 0.0))
+    lowest, higher = [g for (g,) in samples(cs.grasps.sample("nacl_beaker"))][:2]
+    assert not any(not isinstance(s, StreamFailure) for s in cs.ik.sample("nacl_beaker", pose, lowest))
+    assert any(not isinstance(s, StreamFailure) for s in cs.ik.sample("nacl_beaker", pose, higher))
+    assert cs.ik.graspable_at("nacl_beaker", pose)
 
 
 def test_panda8_configurations_are_all_on_its_branch():
-    from chembt.robots import load_robot
-
     robot = load_robot("panda8")
     rng = np.random.default_rng(0)
     assert all(robot.on_side_grasp_branch(robot.random_configuration(rng)) for _ in range(20))
@@ -67,8 +73,6 @@ def test_panda8_configurations_are_all_on_its_branch():
 
 
 def test_panda7_seed_turns_to_the_target_bearing():
-    from chembt.robots import load_robot
-
     robot = load_robot("panda7")
     left, right = np.eye(4), np.eye(4)
     left[:3, 3], right[:3, 3] = (0.4, 0.4, 0.1), (0.4, -0.4, 0.1)
@@ -80,10 +84,6 @@ def test_panda7_weighs_the_salt_by_difference():
     """The balance's spots come nearest to the stock first: with the roomiest first, panda7 tried the spots beyond
     the water beaker, found no upright carry there within the weighing's budget (30 s), and weighed the salt by the
     dish's 1 g pour reading instead (12 g to +-0.5 g: 4 %)."""
-    from chembt.resources import tree_file
-    from chembt.tamp import plan_experiment
-    from chembt.world.layout import load_lab
-    from chembt.xdl import parse_file
 
     plan = plan_experiment(parse_file(tree_file("solubility_nacl.xdl")), load_lab(tree_file("labs/paper_lab.yaml")),
                            "panda7", seed=1, time_budget=120)

@@ -16,8 +16,9 @@ Layers, each usable on its own:
 * :mod:`chembt.tamp.focused`: the adaptive/focused algorithm (optimistic instances with
   placeholder objects, stream plans, failures fed back, complexity raised) and the
   incremental baseline; robot-independent;
-* :mod:`chembt.tamp.chemlab`: the chemlab domain's samplers (grasps, placements, IK,
-  pour and view poses, OMPL motions, fcl collision tests);
+* :mod:`chembt.tamp.samplers`: the chemlab domain's samplers, one per job over a shared
+  scene model (grasps, placements, IK, pour and view poses, OMPL motions, fcl collision
+  tests), each wired to its stream by ``provides()``;
 * :mod:`chembt.tamp.goals`: XDL steps -> intermediate goals and loops;
 * :mod:`chembt.tamp.planner`: algorithm 1 (goal after goal, scene updated in between).
 

@@ -16,13 +16,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from chembt.errors import NoPlanError
+from chembt.motion.trajectory import reversed_trajectory
 from chembt.plan import Action, Goal, Loop, Plan
 from chembt.resources import domain_file
-from chembt.tamp import chemlab
+from chembt.robots import load_robot
 from chembt.tamp.focused import FocusedOptions, FocusedPlanner
 from chembt.tamp.goals import EVENT_PREDICATES, FOCUS_PREDICATES, LoopGoal, Names, StepGoal, goals_from_experiment
 from chembt.tamp.pddl import And, Atom, Not, load_domain
-from chembt.tamp.streams import load_streams
+from chembt.tamp.samplers import MOTION_BUDGET_S, TOLERANCE_RAD, ChemlabSamplers, Conf, Pose, Scene
+from chembt.tamp.streams import load_streams, wire
+from chembt.world.binding import bind
 
 DOMAIN = "chemlab/domain.pddl"
 STREAMS = "chemlab/streams.pddl"
@@ -49,7 +52,7 @@ class PlannerOptions:
     prune_confs: bool = True  # hide configurations and motions of vessels the goal does not touch
     clear_blockers: bool = True  # move vessels in the way of a grasp first, as goals of their own
     initial_complexity: int = 4
-    motion_budget_s: float = chemlab.MOTION_BUDGET_S
+    motion_budget_s: float = MOTION_BUDGET_S
 
 
 @dataclass
@@ -58,8 +61,8 @@ class _Context:
     lab: object
     robot: object
     names: Names
-    scene: chemlab.Scene
-    samplers: chemlab.ChemlabStreams
+    scene: Scene
+    samplers: ChemlabSamplers
     domain: object
     streams: list
     options: PlannerOptions
@@ -78,19 +81,16 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     NoPlanError (naming the goal and the streams' last reasons) when no plan is found
     within ``time_budget`` seconds.
     """
-    from chembt.robots import load_robot
-    from chembt.world.binding import bind
-
     start = time.perf_counter()
     options = options or PlannerOptions()
     binding = bind(experiment, lab)
     robot = load_robot(robot_name)
     names = Names()
     goals = goals_from_experiment(experiment, binding, names)
-    scene = chemlab.Scene.from_lab(lab, robot.home, poses)
-    samplers = chemlab.ChemlabStreams(robot, lab, scene, rng=seed, motion_budget_s=options.motion_budget_s)
+    scene = Scene.from_lab(lab, robot.home, poses)
+    samplers = ChemlabSamplers(robot, lab, scene, rng=seed, motion_budget_s=options.motion_budget_s)
     domain = load_domain(domain_file(DOMAIN))
-    streams = load_streams(domain_file(STREAMS), samplers.samplers(), chemlab.STREAM_COSTS, chemlab.PREFIXES)
+    streams = load_streams(domain_file(STREAMS), *wire(samplers.providers()))
     ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget)
     objects, ctx.state = _initial_problem(ctx, binding)
     ctx.planner = _new_planner(ctx, objects)
@@ -151,14 +151,14 @@ def _initial_problem(ctx: _Context, binding) -> tuple[dict, set[Atom]]:
         if vid in ctx.samplers.movable:
             facts.add(Atom("movable", (n,)))
         p = f"p0_{n}"
-        objects[p] = chemlab.Pose(vid, ctx.scene.poses[vid])
+        objects[p] = Pose(vid, ctx.scene.poses[vid])
         support = table if vessel.support == "table" else names.name("device", vessel.support)
         facts |= {Atom("pose", (n, p)), Atom("atpose", (n, p)), Atom("supported", (n, p, support))}
     for reagent, stock in binding.reagents.items():
         r = names.name("reagent", reagent)
         objects[r] = reagent
         facts |= {Atom("reagent", (r,)), Atom("contains", (names.name("vessel", stock), r))}
-    objects["q0"] = chemlab.Conf(ctx.scene.q, "start")
+    objects["q0"] = Conf(ctx.scene.q, "start")
     facts |= {Atom("conf", ("q0",)), Atom("freeconf", ("q0",)), Atom("atconf", ("q0",))}
     return objects, facts
 
@@ -403,7 +403,7 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
         move = {"from": value(args[0]).to_json(), "to": value(args[1]).to_json(),
                 "constrained": motion.constrained, "holding": motion.holding}
         if motion.constrained:
-            move["tolerance_rad"] = chemlab.TOLERANCE_RAD
+            move["tolerance_rad"] = TOLERANCE_RAD
         return Action("move", move, motion.trajectory)
     if name in ("pick", "place"):
         v, p, g, _, _, t = args
@@ -414,7 +414,7 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
         if name == "pick":  # follow the approach, close, follow the lift
             return Action("pick", common | {"lift_trajectory": path.lift.to_json()}, path.approach)
         # follow the descent (the lift reversed), open, follow the retreat (the approach reversed)
-        return Action("place", common | {"retreat_trajectory": chemlab.reversed_trajectory(path.approach).to_json()}, chemlab.reversed_trajectory(path.lift))
+        return Action("place", common | {"retreat_trajectory": reversed_trajectory(path.approach).to_json()}, reversed_trajectory(path.lift))
     if name == "weigh":
         return Action("weigh", {"device": ident(args[0]), "vessel": ident(args[1])} | params)
     if name == "tare":

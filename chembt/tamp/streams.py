@@ -10,13 +10,17 @@ A sampler is called with the *values* of its inputs and returns an iterable. Eac
 yields is either a tuple of output values (one tuple per sample; ``()`` for a test that
 passes) or a :class:`StreamFailure` with a reason: this attempt found nothing, the next
 one may. When the iterable ends, the instance is exhausted.
+
+Samplers are objects with one job each (chembt.tamp.samplers); each says which streams it
+serves with ``provides()`` (a list of :class:`Provided`), and :func:`wire` gathers them into
+what :func:`load_streams` binds to the declarations.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Protocol
 
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.tamp.pddl import Atom, Token, atoms_of, head_of, line_of, parse_formula, parse_sexprs, pddl_error
@@ -30,6 +34,38 @@ class StreamFailure:
 
 
 Sampler = Callable[..., Iterable[Any]]
+
+
+@dataclass(frozen=True)
+class Provided:
+    """One stream a sampler serves: the declaration's name, the callable, the relative cost of
+    a call (cheap ones are evaluated first) and the prefix its outputs are named with."""
+
+    name: str
+    sampler: Sampler
+    cost: float = 1.0
+    prefix: str | None = None
+
+
+class StreamProvider(Protocol):
+    def provides(self) -> Iterable[Provided]: ...
+
+
+def wire(providers: Iterable[StreamProvider]) -> tuple[dict[str, Sampler], dict[str, float], dict[str, str]]:
+    """The samplers, costs and prefixes of every stream the providers serve, by stream name
+    (what :func:`load_streams` takes); a stream served twice is an error."""
+    samplers: dict[str, Sampler] = {}
+    costs: dict[str, float] = {}
+    prefixes: dict[str, str] = {}
+    for provider in providers:
+        for item in provider.provides():
+            if item.name in samplers:
+                raise ValueError(f"stream {item.name} is served twice (second by {type(provider).__name__})")
+            samplers[item.name] = item.sampler
+            costs[item.name] = item.cost
+            if item.prefix is not None:
+                prefixes[item.name] = item.prefix
+    return samplers, costs, prefixes
 
 
 @dataclass

@@ -1,0 +1,159 @@
+"""IK for a side grasp: pre-grasp, grasp and lifted configurations and the approach and lift
+between them (``inverse-kinematics``), and what that tells about reach: whether a vessel can
+be picked up where it stands, and which vessels are in the way of every grasp."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from chembt.geometry import frame
+from chembt.motion.timing import TimingError, time_path
+from chembt.motion.trajectory import joint_line, thinned_path
+from chembt.tamp.samplers.collision import CollisionTests
+from chembt.tamp.samplers.grasp import GraspSampler
+from chembt.tamp.samplers.scene import YAW_OFFSETS, Conf, Grasp, PickPath, Pose, SceneModel
+from chembt.tamp.streams import Provided, StreamFailure
+
+APPROACH_M = 0.10  # pre-grasp stand-off along the approach
+LIFT_M = 0.04  # lift after closing, before a carried move
+MAX_PRE_JUMP_RAD = 0.6  # a pre-grasp further than this from the grasp (any joint) flips the arm
+MAX_LIFT_JUMP_RAD = 0.4
+AIRBORNE_FROM = 0.4  # the vessel leaves its support this far into the lift
+
+
+class IKSampler:
+    """Side-grasp configurations approaching from the robot's side; clear ones first, then one
+    per set of vessels in the way (the task planner moves those)."""
+
+    def __init__(self, model: SceneModel, grasps: GraspSampler, collisions: CollisionTests):
+        self.model = model
+        self.grasps = grasps
+        self.collisions = collisions
+
+    def provides(self) -> list[Provided]:
+        return [Provided("inverse-kinematics", self.sample, cost=0.5, prefix="q")]
+
+    def sample(self, vessel_id: str, pose: Pose, grasp: Grasp):
+        """Pre-grasp, grasp and lifted configurations for a side grasp, approaching from the robot's side."""
+        model = self.model
+        vessel = model.lab.vessels[vessel_id]
+        bottom = pose.T[:3, 3]
+        base_yaw = math.atan2(bottom[1], bottom[0])
+        T_tcp_grasped = grasp.side.T_tcp_grasped
+        failures = []
+        crowded = []
+        for offset in YAW_OFFSETS:
+            yaw = base_yaw + offset
+            T_grasped = frame(bottom + np.array([0.0, 0.0, grasp.side.height_m]), yaw)
+            T_tcp = T_grasped @ np.linalg.inv(T_tcp_grasped)
+            approach = T_tcp[:3, 2]
+            grasps = model.side_grasp_ik(T_tcp, n=2)
+            for q_grasp in grasps:
+                T_pre = T_tcp.copy()
+                T_pre[:3, 3] -= APPROACH_M * approach
+                T_lift = T_tcp.copy()
+                T_lift[2, 3] += LIFT_M
+                pre = model.ik(T_pre, q_grasp)
+                lift = model.ik(T_lift, q_grasp)
+                if not pre or not lift:
+                    failures.append("no IK for the pre-grasp or lift")
+                    continue
+                q_pre, q_lift = pre[0], lift[0]
+                if np.max(np.abs(q_pre - q_grasp)) > MAX_PRE_JUMP_RAD or np.max(np.abs(q_lift - q_grasp)) > MAX_LIFT_JUMP_RAD:
+                    failures.append("pre-grasp or lift flips the arm")
+                    continue
+                approach_path = joint_line(q_pre, q_grasp)
+                lift_path = joint_line(q_grasp, q_lift)
+                hit = model.first_contact(thinned_path(approach_path, 0.02))
+                if hit:
+                    failures.append(f"approach at yaw {math.degrees(yaw):.0f} deg collides ({hit})")
+                    continue
+                # the vessel leaves its support during the first centimetre of the lift:
+                # check it clear of everything from there on
+                airborne = lift_path[int(len(lift_path) * AIRBORNE_FROM):]
+                if not model.holding_clear(airborne, vessel_id, grasp):
+                    failures.append(f"lift at yaw {math.degrees(yaw):.0f} deg collides with the fixed scene")
+                    continue
+                try:
+                    approach_traj = time_path(model.robot, approach_path, meta={"kind": "approach", "vessel": vessel_id})
+                    lift_traj = time_path(model.robot, lift_path, carrying_liquid=vessel.contents.liquid_ml > 0,
+                                          meta={"kind": "lift", "vessel": vessel_id})
+                except TimingError as exc:  # report, try the next candidate
+                    failures.append(f"timing: {exc}")
+                    continue
+                checks = [(q, False) for q in thinned_path(approach_path)] + [(q, True) for q in thinned_path(airborne)]
+                path = PickPath(vessel_id, grasp, q_pre, q_grasp, q_lift, approach_traj, lift_traj, T_tcp, checks)
+                sample = (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
+                path.clear = self.clear_of_scene(checks, vessel_id, grasp)
+                if path.clear:
+                    yield sample
+                else:
+                    crowded.append(sample)  # the hand meets another vessel: offered after the clear ones
+            if not grasps:
+                failures.append(f"no IK for the grasp at yaw {math.degrees(yaw):.0f} deg")
+        # Of the approaches that run into vessels, offer one per set of vessels in the way
+        # (fewest first): the task planner moves those, and more samples blocked by the
+        # same vessels would only cost it planning rounds.
+        offered = set()
+        for blockers, sample in sorted(((self.collisions.blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])):
+            if blockers not in offered:
+                offered.add(blockers)
+                sample[2].blockers = blockers
+                yield sample
+        yield StreamFailure(f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK"))
+
+    def clear_of_scene(self, checks, vessel_id: str, grasp: Grasp) -> bool:
+        """Whether an approach-and-lift misses every other vessel where it stands now."""
+        model = self.model
+        world = model.scene_world
+        vessel = model.lab.vessels[vessel_id]
+        had = vessel_id in world.names
+        if had:
+            world.remove(vessel_id)  # the hand closes around it: not an obstacle to its own approach
+        try:
+            for q, holding in checks:
+                if holding and world.attached is None:
+                    world.attach_vessel(vessel, grasp.side)
+                if world.in_collision(q):
+                    return False
+            return True
+        finally:
+            if world.attached is not None:
+                world.detach()
+            if had:
+                model.restore(world, vessel_id)
+
+    def graspable_at(self, vessel_id: str, pose: Pose) -> bool:
+        """Some side grasp reaches the vessel there without meeting another vessel: a spot
+        to put it down is worth offering only if it can be picked up from there again."""
+        for item in self.grasps.sample(vessel_id):
+            if isinstance(item, StreamFailure):
+                continue
+            for sample in self.sample(vessel_id, pose, item[0]):
+                if not isinstance(sample, StreamFailure) and sample[2].clear:
+                    return True
+        return False
+
+    def obstruction(self, vessel_id: str) -> frozenset:
+        """The vessels that stand in the way of every grasp of ``vessel_id`` now (the fewest
+        found), or an empty set when some grasp reaches it. The planner moves these first:
+        the paper's "reposition obstacles if necessary", as a goal of its own."""
+        model = self.model
+        pose = Pose(vessel_id, model.scene.poses[vessel_id])
+        best = None
+        for item in self.grasps.sample(vessel_id):
+            if isinstance(item, StreamFailure):
+                continue
+            for sample in self.sample(vessel_id, pose, item[0]):
+                if isinstance(sample, StreamFailure):
+                    continue
+                path = sample[2]
+                if path.clear:
+                    return frozenset()
+                if best is None or len(path.blockers) < len(best):
+                    best = path.blockers
+        found = best or frozenset()
+        model.blockers |= found
+        return found

@@ -1,0 +1,117 @@
+"""Motions: empty-handed (``plan-free-motion``) and carrying a vessel, upright while it holds
+anything (``plan-holding-motion``); OMPL through chembt.motion, timed by Ruckig."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from chembt.motion.planner import MotionPlanner
+from chembt.motion.trajectory import reversed_trajectory, thinned_path
+from chembt.tamp.samplers.scene import TOLERANCE_RAD, Conf, Grasp, Motion, SceneModel
+from chembt.tamp.streams import Provided, StreamFailure
+
+MOTION_BUDGET_S = 1.5
+
+
+class MotionSampler:
+    """Motions between two configurations, planned among the vessels as they stand, else against
+    the fixed scene only; a motion already planned the other way is reused backwards."""
+
+    def __init__(self, model: SceneModel, motion_budget_s: float = MOTION_BUDGET_S):
+        self.model = model
+        self.motion_budget_s = motion_budget_s
+        rng = model.rng
+        self.static_planner = MotionPlanner(model.robot, model.static_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect")
+        self.scene_planner = MotionPlanner(model.robot, model.scene_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect")
+        self._motions: dict[tuple, list] = {}  # (id q1, id q2, id grasp) -> motions planned
+
+    def provides(self) -> list[Provided]:
+        return [Provided("plan-free-motion", self.plan_free, cost=5.0, prefix="t"),
+                Provided("plan-holding-motion", self.plan_holding, cost=6.0, prefix="t")]
+
+    def scene_changed(self) -> None:
+        """The scene world's vessels moved: its planner's roadmaps are stale."""
+        self.scene_planner.scene_changed()
+
+    def plan_free(self, q1: Conf, q2: Conf):
+        """An empty-handed motion: among the vessels as they stand, else against the fixed scene only."""
+        if np.allclose(q1.q, q2.q):
+            return
+        yield from self._planned_backwards(q1, q2, None)
+        for attempt in self._attempts():
+            result = attempt(lambda planner, budget: planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=budget))
+            if result.ok:
+                yield (self._remember(q1, q2, None, Motion(result.trajectory, None, None, False, thinned_path(result.trajectory.positions))),)
+            else:
+                yield StreamFailure(f"free motion: {result.reason.value}: {result.message}")
+
+    def plan_holding(self, q1: Conf, q2: Conf, vessel_id: str, grasp: Grasp):
+        """Carrying a vessel: upright within 0.1 rad when it holds anything (the paper's constraint)."""
+        if np.allclose(q1.q, q2.q):
+            return
+        model = self.model
+        vessel = model.lab.vessels[vessel_id]
+        filled = model.scene.filled(vessel_id)
+        liquid = model.scene.liquid(vessel_id)
+        yield from self._planned_backwards(q1, q2, grasp)
+
+        def plan(planner, budget):
+            world = planner.world
+            had = vessel_id in world.names
+            world.attach_vessel(vessel, grasp.side)
+            planner.scene_changed()
+            try:
+                return planner.plan_to_config(q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD,
+                                              time_budget=budget, carrying_liquid=liquid)
+            finally:
+                world.detach()
+                if had:
+                    model.restore(world, vessel_id)
+                planner.scene_changed()
+
+        for attempt in self._attempts():
+            result = attempt(plan)
+            if result.ok:
+                motion = Motion(result.trajectory, vessel_id, grasp, filled, thinned_path(result.trajectory.positions))
+                yield (self._remember(q1, q2, grasp, motion),)
+            else:
+                yield StreamFailure(f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}")
+
+    def _record(self, result) -> None:
+        stats = self.model.stats
+        stats["motion_plans"] += 1
+        stats["motion_time_s"] += result.stats.get("total_time_s", result.stats.get("plan_time_s", 0.0))
+
+    def _remember(self, q1: Conf, q2: Conf, grasp, motion: Motion) -> Motion:
+        self._motions.setdefault((id(q1), id(q2), id(grasp)), []).append(motion)
+        return motion
+
+    def _planned_backwards(self, q1: Conf, q2: Conf, grasp):
+        """Motions already planned from q2 to q1 (same grasp), run backwards: no new planning."""
+        stats = self.model.stats
+        for motion in list(self._motions.get((id(q2), id(q1), id(grasp)), ())):
+            stats["motions_reversed"] = stats.get("motions_reversed", 0) + 1
+            backwards = Motion(reversed_trajectory(motion.trajectory), motion.holding, motion.grasp, motion.constrained,
+                               None if motion.check_states is None else motion.check_states[::-1].copy())
+            yield (self._remember(q1, q2, grasp, backwards),)
+
+    def _attempts(self):
+        """How a motion is sought, one stream call each: among the vessels as they stand
+        (a short try, then a longer one: sampling-based planners fail at random), then
+        against the fixed scene only (a path the collision tests may find blocked)."""
+        def among_vessels(plan):
+            result = plan(self.scene_planner, self.motion_budget_s / 3)
+            self._record(result)
+            if not result.ok and result.reason.value == "no_path":
+                result = plan(self.scene_planner, self.motion_budget_s)
+                self._record(result)
+            elif not result.ok and result.reason.value in ("start_in_collision", "goal_in_collision"):
+                result = fixed_only(plan)  # an end is meant to be where a vessel stands now
+            return result
+
+        def fixed_only(plan):
+            result = plan(self.static_planner, self.motion_budget_s)
+            self._record(result)
+            return result
+
+        return (among_vessels, fixed_only)

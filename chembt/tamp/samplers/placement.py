@@ -1,0 +1,161 @@
+"""Placements: free spots on the table or on a device's top where a vessel can be set down
+and picked up again (``sample-placement``, ``sample-placement-on``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from chembt.geometry import frame
+from chembt.tamp.samplers.ik import IKSampler
+from chembt.tamp.samplers.scene import Pose, SceneModel
+from chembt.tamp.streams import Provided, StreamFailure
+
+HAND_HALF_WIDTH_M = 0.11  # the Franka Hand is 0.2 m across the fingers' closing direction
+HAND_CLEARANCE_M = 0.06  # free space kept around a vessel when another is set down
+APPROACH_CORRIDOR_M = 0.22  # how far in front of a vessel (towards the robot) its approach reaches
+PLACEMENT_AREA = ((0.22, 0.72), (-0.45, 0.45))  # x, y on the table a beaker may be put (reachable)
+PLACEMENT_REACH_M = (0.30, 0.72)  # distance from the robot's base a beaker may be put at
+PLACEMENT_STEP_M = 0.03
+PLACEMENT_BAND_M = 0.25  # spots are offered nearest band first, shuffled within a band
+DEVICE_PLACEMENT_STEP_M = 0.02  # a device's top is small: a finer grid
+DEVICE_EDGE_M = 0.005  # a vessel set on a device's top stands this far inside its edge
+DEVICE_CLEARANCE_M = 0.025  # gap kept to vessels on the same top (the hand's clearance is checked by IK)
+
+
+class PlacementSampler:
+    """Spots to set a vessel down, each one it can be picked up from again (IK and collision checks)."""
+
+    def __init__(self, model: SceneModel, ik: IKSampler):
+        self.model = model
+        self.ik = ik
+
+    def provides(self) -> list[Provided]:
+        return [Provided("sample-placement", self.sample, cost=0.1, prefix="p"),
+                Provided("sample-placement-on", self.sample, cost=0.1, prefix="p")]
+
+    def sample(self, vessel_id: str, surface: str):
+        """Free spots on the table within reach, clear of devices and of vessels where they stand
+        now, from which the vessel can be picked up again; spots on a 3 cm grid, the nearest first
+        (a short carry), in random order within each band.
+        ``surface`` a device id: spots on that device's top (see :meth:`on_device`)."""
+        model = self.model
+        lab = model.lab
+        if surface in lab.devices:
+            yield from self.on_device(vessel_id, lab.devices[surface])
+            return
+        vessel = lab.vessels[vessel_id]
+        (x0, x1), (y0, y1) = PLACEMENT_AREA
+        table = lab.table
+        tx0, tx1 = table.center_xy[0] - table.size_m[0] / 2, table.center_xy[0] + table.size_m[0] / 2
+        ty0, ty1 = table.center_xy[1] - table.size_m[1] / 2, table.center_xy[1] + table.size_m[1] / 2
+        r = vessel.radius_m + 0.02
+        spots = [(x, y) for x in np.arange(x0, x1 + 1e-9, PLACEMENT_STEP_M) for y in np.arange(y0, y1 + 1e-9, PLACEMENT_STEP_M)
+                 if tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r
+                 and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
+                 and not any(near_device(d, x, y, r) for d in lab.devices.values())]
+        here = model.scene.poses[vessel_id][:2, 3]
+        model.rng.shuffle(spots)
+        spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
+        tried = 0
+        for x, y in spots:
+            if any(in_the_way(x, y, r, T[:3, 3], lab.vessels[o].radius_m, o in model.movable, o in model.keep_clear)
+                   for o, T in model.scene.poses.items() if o != vessel_id):
+                continue
+            pose = Pose(vessel_id, frame((float(x), float(y), 0.0)))
+            tried += 1
+            if self.ik.graspable_at(vessel_id, pose):
+                yield (pose,)
+            elif tried % 4 == 0:
+                yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
+        yield StreamFailure(f"no free spot on the {surface} for {vessel_id} ({tried} tried)")
+
+    def on_device(self, vessel_id: str, device):
+        """Spots on ``device``'s top (a beaker set on the balance to be weighed), the nearest first.
+
+        The whole footprint stands on the top, clear of the vessels already there; the
+        vessel can be picked up from the spot, and every movable vessel on the same top can
+        still be picked up with it standing there (IK and collision checks, not the table's
+        corridor rule: a balance's top is too small for that rule to leave any room).
+        """
+        model = self.model
+        vessels = model.lab.vessels
+        r = vessels[vessel_id].radius_m
+        hx, hy = device.size_m[0] / 2 - r - DEVICE_EDGE_M, device.size_m[1] / 2 - r - DEVICE_EDGE_M
+        if hx < 0 or hy < 0:
+            yield StreamFailure(f"{vessel_id} (radius {r * 1000:.0f} mm) does not fit on the top of {device.id}")
+            return
+        top = device.top_height_m
+        others = [(o, T) for o, T in model.scene.poses.items() if o != vessel_id]
+        sharing = {o for o, T in others if stands_on(device, T)}
+        spots = []
+        for lx in np.arange(-hx, hx + 1e-9, DEVICE_PLACEMENT_STEP_M):
+            for ly in np.arange(-hy, hy + 1e-9, DEVICE_PLACEMENT_STEP_M):
+                x, y = (device.pose @ np.array([lx, ly, 0.0, 1.0]))[:2]
+                if not PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]:
+                    continue
+                room = min((math.hypot(x - T[0, 3], y - T[1, 3]) - r - vessels[o].radius_m for o, T in others), default=1.0)
+                if room < DEVICE_CLEARANCE_M:
+                    continue
+                if any(in_the_way(x, y, r + 0.02, T[:3, 3], vessels[o].radius_m, o in model.movable, o in model.keep_clear)
+                       for o, T in others if o not in sharing):
+                    continue
+                spots.append((float(x), float(y)))
+        # the nearest to where the vessel stands first (a short carry: panda7 found no upright carry to
+        # the roomier spots beyond the water beaker, and gave up weighing the salt by difference)
+        here = model.scene.poses[vessel_id][:2, 3]
+        spots.sort(key=lambda s: math.hypot(s[0] - here[0], s[1] - here[1]))
+        tried = 0
+        for x, y in spots:
+            pose = Pose(vessel_id, frame((x, y, top)))
+            tried += 1
+            if self.ik.graspable_at(vessel_id, pose) and all(self.still_graspable(o, vessel_id, pose) for o in sorted(sharing & model.movable)):
+                yield (pose,)
+            elif tried % 4 == 0:
+                yield StreamFailure(f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
+                                    f"({tried} tried)")
+        yield StreamFailure(f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {tried} tried)")
+
+    def still_graspable(self, other_id: str, vessel_id: str, pose: Pose) -> bool:
+        """Whether ``other_id`` can still be picked up where it stands with ``vessel_id`` set down at ``pose``."""
+        model = self.model
+        world = model.scene_world
+        model.put(world, vessel_id, pose.T)
+        try:
+            return self.ik.graspable_at(other_id, Pose(other_id, model.scene.poses[other_id]))
+        finally:
+            model.restore(world, vessel_id)
+
+
+def stands_on(device, T: np.ndarray) -> bool:
+    """Whether a vessel with bottom pose ``T`` stands on ``device``'s top."""
+    local = np.linalg.inv(device.pose) @ np.array([T[0, 3], T[1, 3], 0.0, 1.0])
+    return (abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2
+            and abs(T[2, 3] - device.top_height_m) < 0.01)
+
+
+def in_the_way(x, y, r, other, other_r, movable: bool = True, wide: bool = False) -> bool:
+    """Too close to another vessel, or in the corridor a hand takes to reach it from the
+    robot's side (the hand is 0.2 m wide): a vessel set down there would block it."""
+    if math.hypot(x - other[0], y - other[1]) < r + other_r + HAND_CLEARANCE_M:
+        return True
+    if not movable:
+        return False
+    reach = math.hypot(other[0], other[1])
+    if reach < 1e-6:
+        return False
+    ux, uy = other[0] / reach, other[1] / reach
+    along = (other[0] - x) * ux + (other[1] - y) * uy  # how far towards the robot from the vessel
+    across = abs((x - other[0]) * uy - (y - other[1]) * ux)
+    if wide:  # the vessel the way is being cleared to: keep the hand's and the wrist's way free
+        if -0.05 <= along <= 0.18:
+            return across < r + other_r + HAND_HALF_WIDTH_M
+        return 0.18 < along <= 2 * APPROACH_CORRIDOR_M and across < r + 0.08
+    return 0.0 <= along <= APPROACH_CORRIDOR_M and across < r + HAND_HALF_WIDTH_M * 0.7
+
+
+def near_device(device, x, y, r) -> bool:
+    """Whether a vessel of radius ``r`` at (x, y) would overlap ``device``'s footprint."""
+    local = np.linalg.inv(device.pose) @ np.array([x, y, 0.0, 1.0])
+    return abs(local[0]) <= device.size_m[0] / 2 + r and abs(local[1]) <= device.size_m[1] / 2 + r

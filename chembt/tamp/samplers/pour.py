@@ -1,0 +1,113 @@
+"""Pour poses: the held vessel upright, its lip over the target's centre, the pouring joint
+free to tilt (``sample-pour``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from chembt.chemistry import substance
+from chembt.control.geometry import TiltVolumeModel
+from chembt.geometry import frame, rot_z
+from chembt.tamp.samplers.scene import YAW_OFFSETS, Conf, Grasp, Pose, SceneModel
+from chembt.tamp.streams import Provided, StreamFailure
+
+POUR_CLEARANCE_M = 0.04  # the held vessel's bottom above the target's rim
+POUR_ROOM_RAD = 1.6  # the pouring joint needs this much travel on one side
+LIP_TOLERANCE_M = 0.003  # the tilted lip this close to over the target's centre is close enough
+RIM_POINTS = 48
+
+
+class PourSampler:
+    """Upright pour configurations over a target, shifted so that the stream leaves the lip
+    over the target's centre at the tilt where the contents start to flow."""
+
+    def __init__(self, model: SceneModel):
+        self.model = model
+
+    def provides(self) -> list[Provided]:
+        return [Provided("sample-pour", self.sample, cost=0.5, prefix="q")]
+
+    def sample(self, vessel_id: str, grasp: Grasp, target_id: str, target_pose: Pose):
+        """Holding the vessel upright, its lip over the target's centre, the pouring joint free to tilt."""
+        if vessel_id == target_id:
+            return
+        model = self.model
+        robot = model.robot
+        vessel = model.lab.vessels[vessel_id]
+        target = model.lab.vessels[target_id]
+        centre = target_pose.T[:3, 3]
+        base_yaw = math.atan2(centre[1], centre[0])
+        tilt = self.onset_tilt(vessel_id)  # where the flow starts: the lip is put over the centre there
+        failures = []
+        for offset in YAW_OFFSETS:
+            yaw = base_yaw + offset
+            R = rot_z(yaw)
+            for side in (1.0, -1.0):
+                # the lip that goes down when the vessel is tilted about the approach (grasped x)
+                lip_dir = -side * R[:, 1]
+                axis_xy = centre[:2] - lip_dir[:2] * vessel.radius_m * 0.9
+                z = centre[2] + target.height_m + POUR_CLEARANCE_M + grasp.side.height_m
+                T_grasped = frame((axis_xy[0], axis_xy[1], z), yaw)
+                T_tcp = T_grasped @ np.linalg.inv(grasp.side.T_tcp_grasped)
+                for q in model.side_grasp_ik(T_tcp, n=2):
+                    q = self.lip_over(q, T_grasped, vessel, grasp, side, tilt, centre)
+                    if q is None:
+                        failures.append("no IK with the tilted lip over the target")
+                        continue
+                    last = len(q) - 1
+                    room = (robot.upper[last] - q[last]) if side > 0 else (q[last] - robot.lower[last])
+                    if room < POUR_ROOM_RAD:
+                        failures.append("the pouring joint has too little travel")
+                        continue
+                    if not model.holding_clear([q], vessel_id, grasp):
+                        failures.append("collides with the fixed scene")
+                        continue
+                    yield (Conf(q, f"pour {vessel_id} into {target_id}", pour_direction=int(side)),)
+                failures.append(f"no IK at yaw {math.degrees(yaw):.0f} deg")
+        yield StreamFailure(f"pour {vessel_id} into {target_id}: {failures[-1] if failures else 'no IK'}")
+
+    def onset_tilt(self, vessel_id: str) -> float:
+        """The tilt at which the vessel's contents, as the scene has them, start to leave (geometry only)."""
+        scene = self.model.scene
+        vessel = self.model.lab.vessels[vessel_id]
+        liquid_ml = sum(scene.liquids.get(vessel_id, {}).values())
+        inner_r, inner_h = vessel.radius_m - vessel.wall_m, vessel.height_m - vessel.wall_m
+        if liquid_ml > 0:
+            return TiltVolumeModel(inner_r, inner_h, liquid_ml).onset_tilt()
+        solids = {k: g for k, g in scene.solids.get(vessel_id, {}).items() if g > 0}
+        if not solids:
+            return 0.0
+        s = substance(max(solids, key=solids.get))
+        bulk = s.bulk_density_g_per_ml or 1.0
+        repose = math.radians(s.angle_of_repose_deg or 35.0)
+        return TiltVolumeModel(inner_r, inner_h, sum(solids.values()) / bulk, repose, bulk).onset_tilt()
+
+    def lip_over(self, q, T_grasped, vessel, grasp: Grasp, side: float, tilt: float, centre):
+        """Shift the upright pour pose until the lip, once the pouring joint has turned by ``tilt``
+        (where the flow starts), is over the target's centre: a tall vessel's lip swings several
+        centimetres outwards as it tilts, and a stream from there lands on the target's rim."""
+        if tilt <= 0.0:
+            return q
+        model = self.model
+        last = len(q) - 1
+        T_tcp_grasped = grasp.side.T_tcp_grasped
+        rim_h = vessel.height_m - grasp.side.height_m  # the rim above the grasped frame
+        rim = np.array([[vessel.radius_m * math.cos(a), vessel.radius_m * math.sin(a), rim_h, 1.0]
+                        for a in np.linspace(0.0, 2.0 * math.pi, RIM_POINTS, endpoint=False)])
+        T_target = T_grasped.copy()
+        for _ in range(3):
+            q_tilted = np.array(q, dtype=float)
+            q_tilted[last] += side * tilt
+            points = (model.robot.fk(q_tilted, "tcp") @ T_tcp_grasped @ rim.T).T
+            lip = points[int(np.argmin(points[:, 2]))]
+            shift = centre[:2] - lip[:2]
+            if np.linalg.norm(shift) < LIP_TOLERANCE_M:
+                return q
+            T_target[:2, 3] += shift
+            found = model.ik(T_target @ np.linalg.inv(T_tcp_grasped), q, n=1)
+            if not found:
+                return None
+            q = found[0]
+        return q

@@ -1,0 +1,199 @@
+"""The scene model every chemlab sampler shares, and the values the samplers make.
+
+Like MoveIt Task Constructor's planning scene under its stages: one model of where things
+are (:class:`Scene`, the planner's belief between goals) and the collision worlds built
+from it, read by every sampler (grasp, placement, IK, pour, view, motion, collision test),
+each of which is a separate object with one job (chembt.tamp.samplers).
+
+Collisions are split the way PDDLStream's examples split them. A motion is planned in the
+scene as it stands when the goal is planned (every vessel where it is); if that fails, a
+second sample is planned against the fixed scene only (table, devices and the vessels that
+never move). Whether a trajectory clears one movable vessel at one pose is a separate test
+stream (``test-cfree-traj``), so the task planner can see that a beaker is in the way, and
+move it first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chembt.collision import CollisionWorld
+from chembt.motion.trajectory import Trajectory, thinned_path
+
+TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
+SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted where some are off the robot's branch
+YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the one from the robot's base
+
+
+# ------------------------------------------------------------------ values the samplers make
+
+
+@dataclass(eq=False)
+class Pose:
+    vessel: str
+    T: np.ndarray  # the vessel's bottom centre in the world
+
+    def to_json(self):
+        return np.round(self.T, 6).tolist()
+
+
+@dataclass(eq=False)
+class Grasp:
+    vessel: str
+    side: object  # chembt.robots.SideGrasp
+
+    def to_json(self):
+        return {"height_m": round(self.side.height_m, 4), "T_tcp_grasped": np.round(self.side.T_tcp_grasped, 6).tolist()}
+
+
+@dataclass(eq=False)
+class Conf:
+    q: np.ndarray
+    label: str = ""
+    pour_direction: int | None = None  # pour poses only: the way the pouring joint turns (+1 or -1)
+
+    def to_json(self):
+        return np.round(self.q, 6).tolist()
+
+
+@dataclass(eq=False)
+class PickPath:
+    """Approach from the pre-grasp, close, lift: what pick follows and place reverses."""
+
+    vessel: str
+    grasp: Grasp
+    q_pre: np.ndarray
+    q_grasp: np.ndarray
+    q_lift: np.ndarray
+    approach: Trajectory
+    lift: Trajectory
+    T_world_tcp: np.ndarray
+    check_states: list = field(default_factory=list)  # (q, holding?) pairs for the collision tests
+    clear: bool = True  # misses every other vessel where it stands now
+    blockers: frozenset = frozenset()  # when not clear: the vessels in the way
+
+
+@dataclass(eq=False)
+class Motion:
+    trajectory: Trajectory
+    holding: str | None
+    grasp: Grasp | None
+    constrained: bool
+    check_states: np.ndarray | None = None
+
+
+@dataclass
+class Scene:
+    """Where things are between goals (algorithm 1's scene representation)."""
+
+    poses: dict[str, np.ndarray]  # vessel id -> bottom-centre pose
+    q: np.ndarray  # the arm's configuration
+    liquids: dict[str, dict[str, float]]  # vessel id -> substance -> mL
+    solids: dict[str, dict[str, float]]  # vessel id -> substance -> g
+
+    @classmethod
+    def from_lab(cls, lab, q: np.ndarray, poses: dict[str, np.ndarray] | None = None) -> "Scene":
+        """The layout's scene; ``poses`` (e.g. perceived ones) override the nominal poses."""
+        chosen = {vid: np.array(v.pose, dtype=float) for vid, v in lab.vessels.items()}
+        for vid, T in (poses or {}).items():
+            chosen[vid] = np.asarray(T, dtype=float)
+        return cls(chosen, np.asarray(q, dtype=float),
+                   {vid: dict(v.contents.liquids) for vid, v in lab.vessels.items()},
+                   {vid: dict(v.contents.solids) for vid, v in lab.vessels.items()})
+
+    def filled(self, vessel_id: str) -> bool:
+        return any(v > 0 for v in self.liquids[vessel_id].values()) or any(v > 0 for v in self.solids[vessel_id].values())
+
+    def liquid(self, vessel_id: str) -> bool:
+        return any(v > 0 for v in self.liquids[vessel_id].values())
+
+
+# ------------------------------------------------------------------ the shared model
+
+
+class SceneModel:
+    """One robot in one lab, the scene's belief, and the collision worlds built from it.
+
+    ``static_world``: table, devices and the vessels that never move. ``scene_world``: that
+    and every movable vessel where the scene says it stands. ``probe_worlds``: one world per
+    movable vessel holding only it (the collision tests). ``rng`` is the one random stream
+    all samplers draw from, so that a seed plans the same way whichever sampler runs first.
+    """
+
+    def __init__(self, robot, lab, scene: Scene, rng=None):
+        self.robot = robot
+        self.lab = lab
+        self.scene = scene
+        self.rng = np.random.default_rng(rng)
+        self.movable = {vid for vid, v in lab.vessels.items() if v.max_carry_ml > 0}
+        self.static_world = CollisionWorld.from_lab(robot, lab)
+        self.scene_world = CollisionWorld.from_lab(robot, lab)
+        for vid in lab.vessels:
+            if vid in self.movable:
+                self.static_world.remove(vid)
+            else:
+                self.put(self.static_world, vid, scene.poses[vid])
+            self.put(self.scene_world, vid, scene.poses[vid])
+        self.probe_worlds = {}
+        for vid in self.movable:
+            world = CollisionWorld(robot)
+            world.add_vessel(lab.vessels[vid])
+            self.probe_worlds[vid] = world
+        self.stats = {"motion_plans": 0, "motion_time_s": 0.0}
+        self.blockers: set[str] = set()  # movable vessels some trajectory was found to hit
+        self.keep_clear: set[str] = set()  # vessels whose reach placements must stay out of
+
+    def put(self, world, vessel_id: str, T_bottom: np.ndarray) -> None:
+        """(Re)place a vessel's cylinder in a collision world, standing on ``T_bottom``."""
+        if vessel_id in world.names:
+            world.remove(vessel_id)
+        world.add_vessel(self.lab.vessels[vessel_id], T_bottom)
+
+    def restore(self, world, vessel_id: str) -> None:
+        """Put a vessel back where the scene says it stands."""
+        self.put(world, vessel_id, self.scene.poses[vessel_id])
+
+    def scene_updated(self) -> None:
+        """Move the scene world's vessels to where the scene now says they are."""
+        for vid in self.movable:
+            self.restore(self.scene_world, vid)
+
+    # -- IK and validity, for every sampler --------------------------------------------
+
+    def ik(self, T_world_tcp: np.ndarray, seed: np.ndarray, n: int = 1) -> list[np.ndarray]:
+        return self.robot.ik(T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05)
+
+    def side_grasp_ik(self, T_world_tcp: np.ndarray, n: int = 1) -> list[np.ndarray]:
+        """Configurations holding a side grasp at ``T_world_tcp``, all on the robot's side-grasp
+        branch (an upright carry cannot join two branches), nearest the branch's seed first."""
+        robot = self.robot
+        if not robot.side_grasp_branch_matters:
+            return self.ik(T_world_tcp, robot.home, n)
+        candidates = robot.ik(T_world_tcp, "tcp", q_seed=robot.side_grasp_seed(T_world_tcp), n_solutions=n + SPARE_IK_SOLUTIONS,
+                              objective="pose", rng=self.rng, timeout=0.08)
+        return [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
+
+    def valid(self, q: np.ndarray, world=None) -> bool:
+        world = world or self.static_world
+        return bool(self.robot.within_limits(q)) and not world.in_collision(q)
+
+    def first_contact(self, states, world=None) -> str:
+        """The first collision along ``states`` as 'a-b' text, or '' when they are all clear."""
+        world = world or self.static_world
+        for q in states:
+            if not self.robot.within_limits(q):
+                return "joint limits"
+            if world.in_collision(q):
+                return ", ".join("-".join(pair) for pair in world.contacts(q, first=True)) or "collision"
+        return ""
+
+    def holding_clear(self, path, vessel_id: str, grasp: Grasp, world=None) -> bool:
+        """Whether the arm holding ``vessel_id`` by ``grasp`` is clear of ``world`` (default: the fixed scene) along ``path``."""
+        world = world or self.static_world
+        world.attach_vessel(self.lab.vessels[vessel_id], grasp.side)
+        try:
+            return all(self.valid(q, world) for q in thinned_path(path, 0.02))
+        finally:
+            world.detach()
