@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.following import (Follower, TrackingError, attach_held, concatenate, joint_line, reversed_trajectory,
-                                 set_vessel_pose)
+from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, set_vessel_pose
 from chembt.bt.belief import SCENE_PORT, SceneBelief, current
 from chembt.bt.skill import Param, Port, SkillManifest
+from chembt.motion.trajectory import joint_line, reversed_trajectory
 from skills.constrained_move import MotionSkill
 
 

@@ -60,19 +60,6 @@ class Follower:
         return (min(self.elapsed(), self.trajectory.duration), self.trajectory.duration, "s")
 
 
-def reversed_trajectory(trajectory: Trajectory) -> Trajectory:
-    """The same path backwards (a retreat along the approach), same timing."""
-    return Trajectory(list(trajectory.joint_names), trajectory.dt, trajectory.positions[::-1].copy(),
-                      -trajectory.velocities[::-1].copy(), dict(trajectory.meta, reversed=True))
-
-
-def joint_line(q_a, q_b, step_rad: float = 0.01) -> np.ndarray:
-    """States on the straight joint-space segment from q_a to q_b (for short approaches and lifts)."""
-    q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
-    n = max(2, int(np.ceil(np.max(np.abs(q_b - q_a)) / step_rad)) + 1)
-    return np.linspace(q_a, q_b, n)
-
-
 def concatenate(first: Trajectory, second: Trajectory) -> Trajectory:
     """``first`` then ``second`` (which starts where ``first`` ends, both at rest there)."""
     if first.dt != second.dt or list(first.joint_names) != list(second.joint_names):
