@@ -1,14 +1,19 @@
-"""The tick loop: tick the tree, step the backend, record, and halt cleanly.
+"""The executive: py_trees' BehaviourTree drives the run; visitors and handlers record it.
 
-One control period: tick the tree once (skills start motions and device changes and
-return at once), record every status change and progress, refresh the view, then let
-the clock advance the backend by the period. While the backend is quiescent (nothing
-moving, held or in flight: stirring, heating, waiting, looking) the period may be the
-backend's longer ``idle_period``: a stir of minutes then costs a tenth of the ticks. The run ends when the root succeeds (done)
+The tree is a :class:`py_trees.trees.BehaviourTree`. Before the first tick the executive
+calls ``tree.setup()`` (each skill's checks against the lab: an InputError then, exit 2,
+before anything moves) and installs the run's :class:`SceneBelief` on the cleared
+blackboard. Each control period is one ``tree.tick()``: skills start motions and device
+changes and return at once; a visitor records every status change (and tells the live
+view); post-tick handlers record progress, note nodes a parent interrupted, refresh the
+view, decide whether the run is over and otherwise let the clock advance the backend by
+the period. While the backend is quiescent (nothing moving, held or in flight: stirring,
+heating, waiting, looking) the period may be the backend's longer ``idle_period``: a stir
+of minutes then costs a tenth of the ticks. The run ends when the root succeeds (done)
 or fails, or on Ctrl-C or any fault (aborted). Whatever ends it, the running skills are
-interrupted (their ``terminate`` runs), the backend is made safe (heaters and stirrers
-off, the arm stopped) and the record keeps every event up to that moment, then the
-summary; an aborted run's exit code is 4.
+interrupted (their ``terminate`` runs), ``tree.shutdown()`` runs, the backend is made safe
+(heaters and stirrers off, the arm stopped) and the record keeps every event up to that
+moment, then the summary; an aborted run's exit code is 4.
 """
 
 from __future__ import annotations
@@ -20,11 +25,12 @@ from pathlib import Path
 import py_trees
 from py_trees.common import Status
 
+from chembt.bt.belief import SceneBelief, install
 from chembt.bt.clock import RunClock
 from chembt.bt.decorators import _failure_reason
 from chembt.bt.record import RunRecord
 from chembt.bt.skill import Skill, SkillContext, results
-from chembt.errors import AbortedError, ChembtError
+from chembt.errors import AbortedError, ChembtError, Diagnostic, InputError
 
 EXIT_DONE = 0
 EXIT_ABORTED = AbortedError.exit_code
@@ -46,12 +52,53 @@ class RunOutcome:
         return EXIT_DONE if self.outcome == "done" else EXIT_ABORTED
 
 
+class RunTree(py_trees.trees.BehaviourTree):
+    """py_trees' BehaviourTree, ticked as py_trees ticks it; the pass of "full" visitors over every node
+    after the tick is made only when some visitor asks for it (none of the executive's does: at a
+    hundred ticks a second, walking a 150-node tree each tick cost more than the tick itself)."""
+
+    def tick(self, pre_tick_handler=None, post_tick_handler=None) -> None:
+        if any(v.full for v in self.visitors):
+            super().tick(pre_tick_handler, post_tick_handler)
+            return
+        if pre_tick_handler is not None:
+            pre_tick_handler(self)
+        for handler in self.pre_tick_handlers:
+            handler(self)
+        visitors = self.visitors
+        for visitor in visitors:
+            visitor.initialise()
+        for node in self.root.tick():
+            for visitor in visitors:
+                node.visit(visitor)
+        for visitor in visitors:
+            visitor.finalise()
+        for handler in self.post_tick_handlers:
+            handler(self)
+        if post_tick_handler is not None:
+            post_tick_handler(self)
+        self.count += 1
+
+
+class StatusVisitor(py_trees.visitors.VisitorBase):
+    """Visits each node ticked: its status changes go to the record (and the live view)."""
+
+    def __init__(self, executive: "Executive"):
+        super().__init__(full=False)
+        self.executive = executive
+
+    def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
+        self.executive._note(behaviour)
+
+
 class Executive:
     """Runs a compiled tree on a backend through a clock, into a record.
 
-    ``view`` is anything with ``update(executive)`` and ``close(outcome)`` (chembt.bt.live).
+    ``view`` is anything with ``update(executive)`` and ``close(outcome)`` (and optionally
+    ``on_status(node, t)``; chembt.bt.live): the post-tick handler and the visitor call them.
     ``max_sim_time_s`` bounds the run on its own clock (a safety net against a tree that
-    never finishes).
+    never finishes). ``belief`` is the scene as the run starts believing it (the look-around's);
+    None: every vessel where the layout puts it.
     """
 
     progress_period_s = 0.2
@@ -66,8 +113,13 @@ class Executive:
         view=None,
         control_period: float | None = None,
         max_sim_time_s: float | None = None,
+        belief: SceneBelief | None = None,
     ):
         self.root = root
+        self.tree = RunTree(root)
+        self.tree.visitors.append(StatusVisitor(self))
+        self.tree.add_post_tick_handler(self._after_tick)
+        self.belief = belief
         self.context = context
         self.clock = clock
         self.record = record
@@ -78,7 +130,7 @@ class Executive:
         idle = getattr(backend, "idle_period", None)
         self.idle_period = max(float(idle), self.control_period) if idle else self.control_period
         self.max_sim_time_s = max_sim_time_s
-        self.ticks = 0
+        self._end: tuple[str, str] | None = None
         self._status: dict = {}
         self._running: dict = {}
         self._progress_at: dict = {}
@@ -133,37 +185,58 @@ class Executive:
     def running_skills(self) -> list[Skill]:
         return [n for n in self._running.values() if isinstance(n, Skill)]
 
-    # -- the loop ----------------------------------------------------------------------
+    @property
+    def ticks(self) -> int:
+        return self.tree.count
+
+    # -- the run -------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Fresh blackboard and belief; every node's ``setup`` (the skills' checks), all problems together.
+
+        Raises InputError (nothing has moved yet) naming each node whose arguments the lab cannot serve.
+        """
+        py_trees.blackboard.Blackboard.storage.clear()
+        install(self.belief if self.belief is not None else SceneBelief.from_lab(self.context.lab, self.clock.now()))
+        problems: list[Diagnostic] = []
+        self.tree.setup(problems=problems)
+        if problems:
+            raise InputError(problems)
+
+    def _after_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """Post-tick handler: note what a parent interrupted, refresh the view, end the run or advance the clock."""
+        self._sweep_interrupted()
+        if self.view is not None:
+            self.view.update(self)
+        status = self.root.status
+        if status == Status.SUCCESS:
+            self._end = ("done", "every step finished")
+        elif status == Status.FAILURE:
+            reason = _failure_reason(self.root)
+            self.record.event("fault", reason=reason, source="tree")
+            self._end = ("aborted", reason)
+        elif self.max_sim_time_s is not None and self.clock.now() > self.max_sim_time_s:
+            reason = f"run exceeded its time limit of {self.max_sim_time_s:g} s on the run clock"
+            self.record.event("fault", reason=reason, source="executive")
+            self._end = ("aborted", reason)
+        else:
+            self.clock.advance(self._period(self.context.backend))
+
     def run(self) -> RunOutcome:
         backend = self.context.backend
-        py_trees.blackboard.Blackboard.storage.clear()
-        note = self._note
+        self._end = None
+        try:
+            self.setup()
+        except InputError as exc:
+            self.record.event("setup_failed", problems=[str(d) for d in exc.diagnostics])
+            raise
         if backend is not None:
             backend.set_event_sink(self.record.device_sink)
         self.record.event("run_start", experiment=self.experiment, control_period_s=self.control_period, simulated=self.clock.simulated)
         outcome, reason = "aborted", ""
         try:
-            for node in self.root.iterate():
-                node.setup()
-            while True:
-                for node in self.root.tick():  # what py_trees' BehaviourTree.tick does, without its overhead
-                    note(node)
-                self.ticks += 1
-                self._sweep_interrupted()
-                if self.view is not None:
-                    self.view.update(self)
-                if self.root.status == Status.SUCCESS:
-                    outcome, reason = "done", "every step finished"
-                    break
-                if self.root.status == Status.FAILURE:
-                    reason = _failure_reason(self.root)
-                    self.record.event("fault", reason=reason, source="tree")
-                    break
-                if self.max_sim_time_s is not None and self.clock.now() > self.max_sim_time_s:
-                    reason = f"run exceeded its time limit of {self.max_sim_time_s:g} s on the run clock"
-                    self.record.event("fault", reason=reason, source="executive")
-                    break
-                self.clock.advance(self._period(backend))
+            while self._end is None:
+                self.tree.tick()
+            outcome, reason = self._end
         except KeyboardInterrupt:
             reason = "interrupted (Ctrl-C)"
             self.record.event("fault", reason=reason, source="user")
@@ -207,6 +280,10 @@ class Executive:
             except Exception as exc:
                 self.record.event("fault", reason=f"while interrupting the tree: {type(exc).__name__}: {exc}", source="halt")
             self._sweep_interrupted()
+        try:
+            self.tree.shutdown()
+        except Exception as exc:
+            self.record.event("fault", reason=f"while shutting the tree down: {type(exc).__name__}: {exc}", source="halt")
         if backend is not None:
             backend.safe_stop()
             self.record.event("safe_stop", outcome=outcome, what="heaters and stirrers off, arm stopped")

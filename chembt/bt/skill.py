@@ -36,14 +36,21 @@ import numpy as np
 import py_trees
 
 from chembt.bt.protocols import BackendLike, EventRecorder, MotionPlanning, PerceptionHook, RobotModel
-from chembt.errors import Diagnostic, InputError, Location
+from chembt.capabilities import Scale, Stirrer, TemperatureController
+from chembt.errors import DeviceError, Diagnostic, InputError, Location
 from chembt.motion.trajectory import Trajectory
 from chembt.units import STANDARD_UNITS, UnitError, parse_quantity
 
 if TYPE_CHECKING:  # the layout's types, for annotations only (chembt.world imports nothing of chembt.bt)
     from chembt.world.layout import Lab
 
-CAPABILITIES = ("arm", "gripper", "hotplate", "balance", "camera", "planner")
+CAPABILITIES = ("arm", "gripper", "hotplate", "balance", "camera", "planner", "temperature_controller", "stirrer",
+                "scale")
+# what SkillContext.device(None, kind) and capability(kind) look for (chembt.capabilities)
+DEVICE_KINDS = {"hotplate": TemperatureController, "temperature_controller": TemperatureController,
+                "stirrer": Stirrer, "scale": Scale, "balance": Scale}
+SCENE_KEY = "/scene"  # where the executive keeps the SceneBelief (chembt.bt.belief, which imports this module)
+STANDS_ON_TOLERANCE_M = 0.03  # a vessel believed this close to a device's top stands on it
 # kinds that are not physical quantities
 PLAIN_KINDS = ("vessel", "device", "pose", "text", "number", "integer", "bool", "list", "json", "trajectory")
 RESULTS = "/results"
@@ -368,42 +375,105 @@ class SkillContext:
             return None
         return self.perception(vessel_id)
 
+    # -- devices by capability (chembt.capabilities) -------------------------------------
     def device(self, device_id: str | None, kind: str = "hotplate"):
         """The backend device ``device_id``, or the lab's one ``kind`` device when None.
 
-        Raises DeviceError naming the device when the backend has no such device.
+        ``kind``: "hotplate" or "temperature_controller", "stirrer", "scale", "balance" (the
+        finest scale that is not part of a hotplate). Raises DeviceError naming the device
+        when the backend has no such device.
         """
-        from chembt.errors import DeviceError
-
-        devices = getattr(self.backend, "devices", {}) or {}
+        devices = self._devices()
         if device_id is not None:
             if device_id not in devices:
                 raise DeviceError(f"no device {device_id!r} on this backend (devices: {', '.join(devices) or 'none'})")
             return devices[device_id]
-        return self.backend.hotplate() if kind == "hotplate" else self.backend.balance()
+        found = self._with(kind)
+        if not found:
+            raise DeviceError(f"this lab has no {kind.replace('_', ' ')}")
+        return found[0]
+
+    def scale_under(self, vessel_id: str, device_id: str | None = None, required: bool = True) -> Scale | None:
+        """The scale ``vessel_id`` stands on: the device whose top its believed pose (the scene
+        belief on the blackboard, else the layout) lies on. A held vessel stands on nothing.
+        ``device_id`` names the scale instead. Without one: a DeviceError saying where the
+        vessel stands, or None when not ``required``."""
+        return self._for_vessel(Scale, "scale", vessel_id, device_id, required, fallback=False)
+
+    def temperature_controller_for(self, vessel_id: str | None = None, device_id: str | None = None,
+                                   required: bool = True) -> TemperatureController | None:
+        """The temperature controller ``vessel_id`` stands on, else the lab's one (``device_id``
+        names it instead); None when the lab has none and it is not ``required``."""
+        return self._for_vessel(TemperatureController, "temperature controller", vessel_id, device_id, required)
+
+    def stirrer_for(self, vessel_id: str | None = None, device_id: str | None = None,
+                    required: bool = True) -> Stirrer | None:
+        """The stirrer ``vessel_id`` stands on, else the lab's one (``device_id`` names it instead);
+        None when the lab has none and it is not ``required``."""
+        return self._for_vessel(Stirrer, "stirrer", vessel_id, device_id, required)
+
+    def support_of(self, vessel_id: str) -> str | None:
+        """The id of the device ``vessel_id`` is believed to stand on, or None (on the table, held, unknown)."""
+        lab = self.lab
+        if lab is None or vessel_id not in lab.vessels:
+            return None
+        scene = py_trees.blackboard.Blackboard.storage.get(SCENE_KEY)  # the executive's SceneBelief, when running
+        pose = None
+        if hasattr(scene, "holding"):
+            if scene.holding(vessel_id) is not None:
+                return None
+            pose = scene.pose(vessel_id)
+        if pose is None:
+            pose = lab.vessels[vessel_id].pose
+        device = lab.device_under(pose[:3, 3])
+        if device is None or abs(float(pose[2, 3]) - device.top_height_m) > STANDS_ON_TOLERANCE_M:
+            return None
+        return device.id
+
+    def _devices(self) -> Mapping:
+        return getattr(self.backend, "devices", {}) or {}
+
+    def _with(self, kind: str) -> list:
+        if kind not in DEVICE_KINDS:
+            raise ValueError(f"unknown device kind {kind!r} (kinds: {', '.join(DEVICE_KINDS)})")
+        capability = DEVICE_KINDS[kind]
+        found = [d for d in self._devices().values() if isinstance(d, capability)]
+        if kind == "balance":  # a scale on its own, the finest first
+            found = sorted((d for d in found if not isinstance(d, TemperatureController)), key=lambda d: d.resolution_g)
+        return found
+
+    def _for_vessel(self, capability, what: str, vessel_id, device_id, required: bool, fallback: bool = True):
+        devices = self._devices()
+        if device_id is not None:
+            device = self.device(device_id)
+            if not isinstance(device, capability):
+                raise DeviceError(f"device {device_id!r} is not a {what}")
+            return device
+        support = self.support_of(vessel_id) if vessel_id is not None else None
+        if support is not None and isinstance(devices.get(support), capability):
+            return devices[support]
+        found = [d for d in devices.values() if isinstance(d, capability)]
+        if fallback and found:
+            return found[0]
+        if not required:
+            return None
+        if vessel_id is None or fallback:
+            raise DeviceError(f"this lab has no {what}")
+        where = f"stands on {support}" if support else "stands on no device (or is held)"
+        raise DeviceError(f"no {what} under {vessel_id}: it {where}; give the {what} explicitly")
 
     def capability(self, name: str):
         """The backend object behind a capability, or None when this lab lacks it."""
-        from chembt.errors import DeviceError
-
         backend = self.backend
         if backend is None:
             return None
-        try:
-            if name == "arm":
-                return backend.arm
-            if name == "gripper":
-                return backend.gripper
-            if name == "camera":
-                return backend.camera
-            if name == "hotplate":
-                return backend.hotplate()
-            if name == "balance":
-                return backend.balance()
-            if name == "planner":
-                return self.planner
-        except (DeviceError, AttributeError):
-            return None
+        if name in ("arm", "gripper", "camera"):
+            return getattr(backend, name, None)
+        if name == "planner":
+            return self.planner
+        if name in DEVICE_KINDS:
+            found = self._with(name)
+            return found[0] if found else None
         return None
 
 
@@ -522,11 +592,17 @@ class Skill(py_trees.behaviour.Behaviour):
         """
         return []
 
-    def setup(self, **kwargs) -> None:
-        """py_trees' setup, called by the executive once before the first tick: the context checks."""
-        problems = self.check()
-        if problems:
-            raise InputError([Diagnostic(Location(file=f"skill {self.manifest.name}", key=self.name), p) for p in problems])
+    def setup(self, problems: list | None = None, **kwargs) -> None:
+        """py_trees' setup, called by the executive (``tree.setup()``) once before the first tick: :meth:`check`.
+
+        The executive passes ``problems`` (a list) to gather every node's problems at once; without it
+        the first problem raises InputError. Subclasses that override setup call ``super().setup(**kwargs)``.
+        """
+        found = [Diagnostic(Location(file=f"skill {self.manifest.name}", key=self.name), p) for p in self.check()]
+        if problems is not None:
+            problems.extend(found)
+        elif found:
+            raise InputError(found)
 
     def replan(self, reason: str = "") -> bool:
         """Called by Retry and RefineBeforeGrasp before another attempt: plan the motion again.
