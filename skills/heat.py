@@ -75,7 +75,7 @@ class Heat(Skill):
         return self.args["timeout"] + hold
 
     def initialise(self) -> None:
-        self.device = self.context.device(self.args["device"], "hotplate")
+        self.device = self.context.temperature_controller_for(self.args["vessel"], self.args["device"])
         self._read_at = self.now()
         self._within_since: float | None = None
         self._start_c: float | None = None

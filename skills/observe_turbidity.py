@@ -145,10 +145,10 @@ class ObserveTurbidity(PhasedSkill):
 
     def temperature(self) -> float | None:
         """The probe's temperature, or None in a lab without a hotplate (a failing probe raises)."""
-        hotplate = self.context.capability("hotplate")
-        if hotplate is None:
+        controller = self.context.temperature_controller_for(self.args["vessel"], required=False)
+        if controller is None:
             return None
-        return float(hotplate.read_probe_temperature().value)
+        return float(controller.read_probe_temperature().value)
 
     def history(self, turbidity: float) -> list[float]:
         """Every observation of this run so far, this one appended (``/turbidity/history``)."""
@@ -231,7 +231,7 @@ class StirOnWhileClearing(Phase):
     writes = ("turbidity", "spread", "restirs", "cut_short")
 
     def initialise(self) -> None:
-        self.stirrer = self.context.capability("hotplate")
+        self.stirrer = self.context.stirrer_for(self.args["vessel"], required=False)
         proc = self.skill.read("/procedure/solubility")
         self.rule = None
         if proc is not None and self.stirrer is not None:
@@ -292,13 +292,10 @@ class WeighWater(Phase):
     def initialise(self) -> None:
         lab = self.context.lab
         source_id = self.args["water_source"] or (lab.reagents.get("water") if lab is not None else None)
-        source = lab.vessels.get(source_id) if (lab is not None and source_id) else None
-        devices = getattr(self.backend, "devices", {}) or {}
+        self.source = source_id if (lab is not None and source_id in lab.vessels) else None
         self.balance = None
-        if source is not None and source.support in devices:
-            self.balance = devices[source.support]
-        elif self.args["balance"] is not None:
-            self.balance = self.context.device(self.args["balance"], "balance")
+        if self.source is not None or self.args["balance"] is not None:
+            self.balance = self.context.scale_under(self.source, self.args["balance"], required=False)
         self.started = self.now()
         self.feedback_message = "weighing the water added"
 
@@ -313,6 +310,9 @@ class WeighWater(Phase):
     def water_added(self) -> float | None:
         skill = self.skill
         poured = poured_into(skill.read("/pours/total") or {}, self.args["vessel"]).get("water")
+        if self.balance is None and self.source is not None and skill.read("/procedure/water_source") is None:
+            skill.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)",
+                                                    "water_source_why": f"{self.source} stands on no scale"})
         if self.balance is None or skill.read("/procedure/water_source") is not None:
             return poured or 0.0  # only the pours' own (coarser) readings
         outcome = read_stable(self, self.balance, self.args["settle_weight_s"], since=self.started)

@@ -34,7 +34,7 @@ class Stir(Skill):
     )
 
     def initialise(self) -> None:
-        self.device = self.context.device(self.args["device"], "hotplate")
+        self.device = self.context.stirrer_for(self.args["vessel"], self.args["device"])
         if self.args["stop"]:
             self.device.stop_stirrer()
             self.event("stir_stop", device=self.device.device_id)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.backends.base import Balance
 from chembt.bt.skill import Param, Skill, SkillManifest
 
 READ_PERIOD_S = 0.5
@@ -28,16 +27,12 @@ class Tare(Skill):
     )
 
     def initialise(self) -> None:
-        devices = self.backend.devices
-        if self.args["device"] is not None:
-            self.device = self.context.device(self.args["device"])
-        else:
-            balances = [d for d in devices.values() if isinstance(d, Balance)]
-            self.device = balances[0] if balances else self.context.device(None, "hotplate")
-        self.is_balance = isinstance(self.device, Balance)
+        # the scale named, else the one under the vessel, else the balance, else the hotplate's scale
+        self.device = (self.context.scale_under(self.args["vessel"], self.args["device"], required=False)
+                       or self.context.capability("balance") or self.context.device(None, "scale"))
         self.resolution = self.args["resolution"]
         if self.resolution is None:
-            self.resolution = 0.02 if self.is_balance else 1.0
+            self.resolution = self.device.resolution_g + 0.01  # one display step from zero (0.02 g, 1 g)
         self.device.tare()
         self.event("tare", device=self.device.device_id, vessel=self.args["vessel"])
         self._read_at = self.now() + READ_PERIOD_S
@@ -48,7 +43,7 @@ class Tare(Skill):
         if now < self._read_at:
             return Status.RUNNING
         self._read_at = now + READ_PERIOD_S
-        reading = self.device.read() if self.is_balance else self.device.read_weight()
+        reading = self.device.read_weight()
         if reading.stable and reading.status == "ok" and abs(reading.value) <= self.resolution:
             self.feedback_message = f"{self.device.device_id} reads {reading.value:g} {reading.unit}"
             return Status.SUCCESS

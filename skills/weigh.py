@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.backends.base import Balance
 from chembt.bt.skill import Param, Skill, SkillManifest
 
 READ_PERIOD_S = 0.2
@@ -35,7 +34,9 @@ class Weigh(Skill):
     )
 
     def initialise(self) -> None:
-        self.device = self.context.device(self.args["device"], "balance")
+        # the scale named, else the one under the vessel, else the lab's balance
+        self.device = (self.context.scale_under(self.args["vessel"], self.args["device"], required=False)
+                       or self.context.device(None, "balance"))
         self._read_at = self.now()
         self.feedback_message = f"weighing on {self.device.device_id}"
 
@@ -63,7 +64,7 @@ def read_stable(skill: Skill, device, settle_s: float, since: float | None = Non
     if now < getattr(skill, "_read_at", now):
         return None
     skill._read_at = now + READ_PERIOD_S
-    reading = device.read() if isinstance(device, Balance) else device.read_weight()
+    reading = device.read_weight()
     if reading.status == "ok" and reading.stable:
         return reading, ""
     if waited > settle_s:

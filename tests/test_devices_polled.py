@@ -10,7 +10,7 @@ from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.polled import PolledBalance, PolledHotplate
 from chembt.devices.sartorius import SartoriusEntris
 from chembt.errors import DeviceError
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 FAST = SerialSettings(9600, 7, "E", 1, timeout_s=0.2)
 

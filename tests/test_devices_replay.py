@@ -15,7 +15,7 @@ import pytest
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.replay import ReplayMismatch, ReplaySerial, load_recording, replay_factory
 from chembt.devices.sartorius import SartoriusEntris
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 FIXTURES = Path(__file__).parent / "fixtures" / "serial"
 SETTINGS = SerialSettings(9600, 7, "E", 1, timeout_s=0.3)

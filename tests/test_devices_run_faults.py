@@ -17,7 +17,7 @@ from chembt.devices.emulators.models import StandaloneHotplate
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.testing.fakes import FakeBackend
 from chembt.testing.runner import run_skill
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 FAST = SerialSettings(9600, 7, "E", 1, timeout_s=0.2)
 

@@ -10,7 +10,7 @@ from chembt.devices import namur
 from chembt.devices.emulators import Fault, FaultInjector, start_emulator
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.errors import DeviceError, InputError
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 FAST = SerialSettings(baudrate=9600, bytesize=7, parity="E", stopbits=1, timeout_s=0.25)
 

@@ -9,7 +9,7 @@ from chembt.devices import sbi
 from chembt.devices.emulators import Fault, FaultInjector, make_emulator, start_emulator
 from chembt.devices.sartorius import SartoriusEntris
 from chembt.errors import DeviceError
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 
 class ManualClock:

@@ -1,4 +1,5 @@
-"""The real lab: the Panda through franky, the camera through OpenCV, devices through chembt.devices.
+"""The real lab composed from its drivers (all in chembt.devices): the Panda through franky, the
+camera through OpenCV, the IKA and the Sartorius over serial.
 
 Nothing moves until :meth:`RealBackend.preflight` has seen every part answer: each device
 identifies itself and gives readings, the camera gives a frame, the arm reports its joint
@@ -9,249 +10,32 @@ motor off and halts the arm; the IKA's own watchdog, armed before any heating, c
 lost link.
 
 franky (PyPI ``franky-control``, the extra ``chembt[franka]``) is imported only when the arm
-is connected, so everything else works without it.
+is connected (chembt.devices.franka), so everything else works without it.
 
 panda8: joints 1-7 go through franky and joint 8 through the Dynamixel wrist servo of the
 layout's ``robot.servo`` (:class:`chembt.devices.dynamixel.WristServo`), joined by
-:class:`Panda8Arm`. A safe stop halts the servo with its torque on, so a held vessel is not
+:class:`chembt.devices.panda8.Panda8Arm`. A safe stop halts the servo with its torque on, so a held vessel is not
 dropped or tipped (see :meth:`WristServo.stop`).
 """
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from chembt.backends.base import (Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper,
-                                  Hotplate, Image, JointState)
+from chembt.capabilities import (Backend, Camera, Clock, StopFailure, TemperatureController, WallClock, stop_devices,
+                                 stop_part)
+from chembt.devices.dynamixel import SETTINGS as SERVO_SETTINGS
+from chembt.devices.dynamixel import WristServo
+from chembt.devices.franka import FRANKY_HINT, FrankyArm, FrankyGripper, import_franky, waypoint_samples
+from chembt.devices.ika import IkaRetControlVisc
+from chembt.devices.opencv_camera import OpenCVCamera
+from chembt.devices.panda8 import Panda8Arm
+from chembt.devices.polled import PolledBalance, PolledHotplate
+from chembt.devices.sartorius import SartoriusEntris
 from chembt.errors import ChembtError, DeviceError, Diagnostic, InputError, Location
-from chembt.motion.trajectory import Trajectory
-
-FRANKY_HINT = "the real arm needs franky: pip install 'chembt[franka]' (PyPI franky-control)"
-WAYPOINT_DT_S = 0.05  # trajectory samples handed to franky's motion generator
-
-
-class WallClock(Clock):
-    """Seconds since the backend was opened, on the monotonic wall clock."""
-
-    def __init__(self) -> None:
-        self._t0 = time.monotonic()
-
-    def now(self) -> float:
-        return time.monotonic() - self._t0
-
-
-def import_franky():
-    """franky, or a DeviceError that says how to install it."""
-    try:
-        import franky
-    except ImportError:
-        raise DeviceError(FRANKY_HINT) from None
-    return franky
-
-
-def waypoint_samples(trajectory: Trajectory, step_s: float = WAYPOINT_DT_S):
-    """(position, velocity, minimum milliseconds since the previous one) every ``step_s``,
-    ending at rest on the trajectory's last sample: what franky's waypoint motion is given."""
-    times = list(np.arange(step_s, trajectory.duration, step_s)) + [trajectory.duration]
-    samples, previous = [], 0.0
-    for t in times:
-        if t <= previous and samples:
-            continue
-        index = min(int(round(t / trajectory.dt)), len(trajectory.positions) - 1)
-        last = t >= trajectory.duration
-        velocity = np.zeros(trajectory.positions.shape[1]) if last else np.asarray(trajectory.velocities[index], float)
-        samples.append((trajectory.sample(t), velocity, max(1, int(math.ceil((t - previous) * 1000 - 1e-6)))))
-        previous = t
-    return samples
-
-
-class FrankyArm(Arm):
-    """The Panda's 7 joints through franky.
-
-    ``follow`` hands franky a dense list of joint waypoints (position and velocity every
-    ``WAYPOINT_DT_S``, each with its minimum time), so franky's generator stays on the
-    planned path at the planned pace; ``set_joint_velocities`` is a short velocity motion
-    renewed on every call.
-    """
-
-    def __init__(self, robot_ip: str, joint_names, clock: Clock, dynamics_factor: float = 0.2):
-        self.device_id = "arm"
-        self.joint_names = tuple(joint_names)
-        self._clock = clock
-        self._franky = import_franky()
-        try:
-            self._robot = self._franky.Robot(robot_ip)
-            self._robot.recover_from_errors()
-            self._robot.relative_dynamics_factor = dynamics_factor
-        except Exception as exc:  # franky raises its own types for network and FCI errors
-            raise DeviceError(f"arm at {robot_ip}: cannot connect through franky ({exc})") from None
-        self.robot_ip = robot_ip
-
-    def joint_state(self) -> JointState:
-        state = self._robot.current_joint_state
-        return JointState(self.joint_names, np.asarray(state.position, float), np.asarray(state.velocity, float),
-                          self._clock.now())
-
-    def follow(self, trajectory: Trajectory) -> None:
-        if tuple(trajectory.joint_names[:7]) != self.joint_names[:7]:
-            raise DeviceError(f"arm: trajectory joints {trajectory.joint_names} are not {self.joint_names}")
-        if len(trajectory.joint_names) > 7:
-            raise DeviceError("arm: franky drives joints 1-7 only; panda8's servo_joint goes through Panda8Arm")
-        start = self.joint_state().positions
-        if np.max(np.abs(np.asarray(trajectory.positions[0]) - start)) > 0.01:
-            raise DeviceError("arm: the trajectory does not start at the arm's configuration (> 0.01 rad)")
-        f = self._franky
-        waypoints = [f.JointWaypoint(f.JointState(q.tolist(), v.tolist()), minimum_time=f.Duration(ms))
-                     for q, v, ms in waypoint_samples(trajectory)]
-        self._emit("arm_follow", duration_s=trajectory.duration, waypoints=len(waypoints), stamp=self._clock.now())
-        self._robot.move(f.JointWaypointMotion(waypoints), asynchronous=True)
-
-    def is_following(self) -> bool:
-        return bool(self._robot.poll_motion())
-
-    def set_joint_velocities(self, velocities: np.ndarray) -> None:
-        f = self._franky
-        self._robot.move(f.JointVelocityMotion(np.asarray(velocities, float).tolist(), duration=f.Duration(100)),
-                         asynchronous=True)
-
-    def stop(self) -> None:
-        self._robot.move(self._franky.JointStopMotion(), asynchronous=True)
-        self._emit("arm_stop", stamp=self._clock.now())
-
-
-class Panda8Arm(Arm):
-    """panda8 on the bench: joints 1-7 through ``arm7`` (franky), joint 8 through the servo.
-
-    ``follow`` starts both at once on the same clock: franky gets the first 7 columns, the
-    servo streams the 8th as goal positions (:meth:`WristServo.follow`); the motion lasts
-    until both are done. ``set_joint_velocities`` sends the 8th velocity to the servo in
-    velocity mode. A servo failure while following stops the arm too and is raised here.
-    """
-
-    def __init__(self, arm7: Arm, servo, clock: Clock, joint_names):
-        self.device_id = "arm"
-        self.arm7, self.servo, self._clock = arm7, servo, clock
-        self.joint_names = tuple(joint_names)
-        if len(self.joint_names) != 8:
-            raise ValueError(f"Panda8Arm needs 8 joint names, got {self.joint_names}")
-
-    def joint_state(self) -> JointState:
-        state = self.arm7.joint_state()
-        q8, v8, _ = self.servo.joint_state()
-        return JointState(self.joint_names, np.append(np.asarray(state.positions, float)[:7], q8),
-                          np.append(np.asarray(state.velocities, float)[:7], v8), self._clock.now())
-
-    def follow(self, trajectory: Trajectory) -> None:
-        if tuple(trajectory.joint_names) != self.joint_names:
-            raise DeviceError(f"arm: trajectory joints {trajectory.joint_names} are not {self.joint_names}")
-        q8 = self.servo.joint_state()[0]
-        if abs(float(trajectory.positions[0, 7]) - q8) > 0.01:
-            raise DeviceError(f"arm: the trajectory starts servo_joint at {trajectory.positions[0, 7]:.3f} rad, "
-                              f"the servo is at {q8:.3f} rad (> 0.01 rad)")
-        arm_part = Trajectory(list(self.joint_names[:7]), trajectory.dt, trajectory.positions[:, :7],
-                              trajectory.velocities[:, :7], dict(trajectory.meta))
-        times = np.arange(len(trajectory.positions)) * trajectory.dt
-        self.servo.prepare_follow(trajectory.positions[:, 7])  # any mode change before the arm moves
-        self.arm7.follow(arm_part)
-        try:
-            self.servo.follow(times, trajectory.positions[:, 7], start=self._clock.now())
-        except ChembtError:
-            self.arm7.stop()
-            raise
-
-    def _servo_failed(self) -> None:
-        error = self.servo.stream_error
-        if error is not None:
-            self.servo.stream_error = None
-            self.arm7.stop()
-            raise DeviceError(f"arm: servo_joint stopped following, the arm was stopped: {error}")
-
-    def is_following(self) -> bool:
-        following = self.servo.is_following()
-        self._servo_failed()
-        return bool(self.arm7.is_following()) or following
-
-    def set_joint_velocities(self, velocities: np.ndarray) -> None:
-        velocities = np.asarray(velocities, float)
-        if velocities.shape != (8,):
-            raise DeviceError(f"arm: panda8 takes 8 joint velocities, got shape {velocities.shape}")
-        self.servo.set_velocity(float(velocities[7]))
-        self.arm7.set_joint_velocities(velocities[:7])
-
-    def stop(self) -> None:
-        try:
-            self.servo.stop()
-        finally:
-            self.arm7.stop()
-
-
-class FrankyGripper(Gripper):
-    """The Franka Hand through franky; ``close`` grasps with a moderate force."""
-
-    def __init__(self, robot_ip: str, speed: float = 0.05, force: float = 20.0):
-        self.device_id = "gripper"
-        self._franky = import_franky()
-        self._gripper = self._franky.Gripper(robot_ip)
-        self.speed, self.force = speed, force
-        self._future = None
-
-    def open(self) -> None:
-        self._future = self._gripper.open_async(self.speed)
-
-    def close(self) -> None:
-        self._future = self._gripper.grasp_async(0.0, self.speed, self.force, epsilon_outer=0.1)
-
-    def is_moving(self) -> bool:
-        return self._future is not None and not self._future.wait(0)
-
-    def holding(self) -> bool:
-        return bool(self._gripper.is_grasped)
-
-    def width(self) -> float:
-        return float(self._gripper.width)
-
-
-class OpenCVCamera(Camera):
-    """A USB or network camera through ``cv2.VideoCapture`` (a device index, a path or a URL)."""
-
-    def __init__(self, source, spec, clock: Clock, pose_fn=None):
-        import cv2
-
-        self.device_id = "camera"
-        self.source = source
-        self.spec = spec
-        self._clock = clock
-        self._pose_fn = pose_fn
-        self._capture = cv2.VideoCapture(source)
-        if not self._capture.isOpened():
-            raise DeviceError(f"camera {source!r}: OpenCV cannot open it")
-
-    def capture(self) -> Image:
-        import cv2
-
-        ok, frame = self._capture.read()
-        if not ok or frame is None:
-            raise DeviceError(f"camera {self.source!r}: no frame")
-        rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
-        if rgb.shape[:2] != (self.spec.height, self.spec.width):
-            raise DeviceError(f"camera {self.source!r}: frames are {rgb.shape[1]}x{rgb.shape[0]}, "
-                              f"the layout says {self.spec.width}x{self.spec.height}")
-        return Image(rgb, self._clock.now())
-
-    def intrinsics(self) -> CameraIntrinsics:
-        return CameraIntrinsics(self.spec.width, self.spec.height, np.asarray(self.spec.K, float))
-
-    def pose(self) -> np.ndarray:
-        if self._pose_fn is None:
-            raise DeviceError("camera: its pose needs the arm's joint states (no arm connected)")
-        return self._pose_fn()
-
-    def close(self) -> None:
-        self._capture.release()
+from chembt.robots import load_robot
 
 
 @dataclass
@@ -287,10 +71,6 @@ def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict
     ``polled`` wraps each driver so its readings are polled on a thread and reads return at
     once (chembt.devices.polled), as a run needs; checks read synchronously.
     """
-    from chembt.devices.ika import IkaRetControlVisc
-    from chembt.devices.polled import PolledBalance, PolledHotplate
-    from chembt.devices.sartorius import SartoriusEntris
-
     problems = [Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.port"),
                            f"the real backend needs a serial port for {device.id!r}, not 'sim'")
                 for device in lab.devices.values() if device.port == "sim"]
@@ -320,17 +100,25 @@ def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict
     return opened
 
 
+def device_reads(driver) -> list:
+    """Every read a device offers, by capability (what a check shows of it)."""
+    reads = []
+    if isinstance(driver, TemperatureController):
+        reads += [driver.read_plate_temperature, driver.read_probe_temperature]
+    if hasattr(driver, "read_stir_speed"):
+        reads.append(driver.read_stir_speed)
+    if hasattr(driver, "read_weight"):
+        reads.append(driver.read_weight)
+    return reads
+
+
 def check_devices(devices: dict) -> list[Check]:
     """Each device identifies itself and reads; reads only, nothing is switched."""
     checks = []
     for device_id, driver in devices.items():
         try:
             identity = driver.identify()
-            if isinstance(driver, Hotplate):
-                readings = [driver.read_plate_temperature(), driver.read_probe_temperature(),
-                            driver.read_stir_speed(), driver.read_weight()]
-            else:
-                readings = [driver.read()]
+            readings = [read() for read in device_reads(driver)]
             shown = ", ".join(f"{r.value:g} {r.unit}" for r in readings)
             checks.append(Check(device_id, True, f"{identity} on {driver.port}: {shown}"))
         except ChembtError as exc:
@@ -340,11 +128,9 @@ def check_devices(devices: dict) -> list[Check]:
 
 def open_servo(lab, clock: Clock):
     """(panda8's WristServo on the layout's ``robot.servo`` port, None) or (None, why not)."""
-    from chembt.devices.dynamixel import SETTINGS, WristServo
-
     spec = lab.robot.servo
     try:
-        settings = replace(SETTINGS, baudrate=spec.baudrate, timeout_s=spec.timeout_s)
+        settings = replace(SERVO_SETTINGS, baudrate=spec.baudrate, timeout_s=spec.timeout_s)
         return WristServo(spec.port, spec.id, settings, clock=clock), None
     except DeviceError as exc:
         return None, str(exc)
@@ -412,8 +198,6 @@ class RealBackend(Backend):
     real_time = True
 
     def __init__(self, lab, robot_ip: str | None = None, camera_source=0, on_event=None, polled: bool = True):
-        from chembt.robots import load_robot
-
         servo_port = lab.robot.servo
         if lab.robot.model == "panda8" and servo_port is None and robot_ip is not None:
             raise InputError(Diagnostic(Location(str(lab.path), key="robot.servo"),
@@ -480,26 +264,20 @@ class RealBackend(Backend):
         """Real hardware moves on its own; the loop feeds the device watchdogs and hands the
         pollers' events to the record on this (the run's) thread."""
         for device in self.devices.values():
-            if isinstance(device, Hotplate):
+            if hasattr(device, "keepalive"):
                 device.keepalive()
             if hasattr(device, "drain_events"):
                 device.drain_events()
         if self.servo is not None:
             self.servo.guard()  # velocity mode: the servo's own position limits do not apply
 
-    def safe_stop(self) -> None:
-        for device in self.devices.values():
-            device.safe_off()
-        if self.servo is not None:
-            try:
-                self.servo.stop()  # torque stays on: a held vessel is neither dropped nor tipped
-            except Exception:  # the servo may be the part that failed
-                pass
-        if self.arm is not None:
-            try:
-                self.arm.stop()
-            except Exception:  # the arm may be the part that failed
-                pass
+    def safe_stop(self) -> list[StopFailure]:
+        """Every heater and motor off, the servo held (torque stays on: a held vessel is neither
+        dropped nor tipped), the arm halted. Never raises: returns each stop that failed."""
+        failures = stop_devices(self.devices)
+        failures += stop_part("servo", "servo", self.servo, "moving")
+        failures += stop_part("arm", "arm", self.arm, "moving")
+        return failures
 
     def close(self) -> None:
         for device in self.devices.values():
@@ -537,5 +315,7 @@ def dry_run(lab, plan=None, camera_source=0, on_event=None) -> list[Check]:
     return checks
 
 
+# FRANKY_HINT, import_franky, waypoint_samples and the driver classes are re-exported for code that imported them here
 __all__ = ["Check", "RealBackend", "WallClock", "FrankyArm", "FrankyGripper", "OpenCVCamera", "Panda8Arm",
+           "FRANKY_HINT", "import_franky", "waypoint_samples",
            "dry_run", "open_devices", "open_servo", "check_devices", "check_servo", "check_plan_temperatures"]

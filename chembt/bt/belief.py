@@ -23,9 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import py_trees
 
-from chembt.bt.skill import Port
+from chembt.bt.skill import SCENE_KEY, Port
 
-SCENE_KEY = "/scene"
 SOURCES = ("layout", "perception", "placed", "grasp", "planned", "user")
 
 

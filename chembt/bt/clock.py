@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 
-from chembt.backends.base import Clock
+from chembt.capabilities import Clock
 
 
 class RunClock(Clock):

@@ -26,10 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from chembt.backends.base import _Emitter
+from chembt.capabilities import Emitter
 from chembt.devices.serial_link import SerialDriver, SerialLink
+from chembt.devices.settings import SerialSettings
 from chembt.errors import DeviceError
-from chembt.world.layout import SerialSettings
+from chembt.robots.urdf import SERVO
 
 # --- wire format -----------------------------------------------------------------------
 
@@ -248,7 +249,7 @@ class PacketLink(SerialLink):
         return split_packet(bytearray(buffer))[0]  # on a copy: the trail keeps every byte heard
 
 
-class Dynamixel(SerialDriver, _Emitter):
+class Dynamixel(SerialDriver, Emitter):
     """One Protocol 2.0 servo with ID ``servo_id`` on ``port``.
 
     Reads and writes go through :meth:`read` and :meth:`write` by control table name. A
@@ -339,13 +340,7 @@ SETTLE_TIMEOUT_S = 1.0
 GUARD_PERIOD_S = 0.05  # the longest expected gap between two guard() calls (backend steps)
 
 
-def _servo_limits():
-    from chembt.robots.urdf import SERVO
-
-    return SERVO
-
-
-class WristServo(_Emitter):
+class WristServo(Emitter):
     """The XM540-W150 as panda8's ``servo_joint``: radians and rad/s in, ticks and 0.229 rpm out.
 
     Zero and direction: joint angle 0 is the middle of the servo's single turn (tick 2048),
@@ -375,7 +370,7 @@ class WristServo(_Emitter):
         self.device_id = "servo"
         self.on_event = on_event
         self.zero_tick, self.direction = int(zero_tick), direction
-        limits = _servo_limits()
+        limits = SERVO
         self.lower, self.upper = limits.lower, limits.upper
         self.velocity_limit, self.acceleration_limit = limits.velocity, limits.acceleration
         self.stream_dt_s = stream_dt_s

@@ -9,23 +9,27 @@ confirms a set command.
 
 from __future__ import annotations
 
-from chembt.backends.base import Clock, Hotplate, Reading
+from chembt.capabilities import Clock, Device, Reading, Scale, Stirrer, TemperatureController
 from chembt.devices import namur
 from chembt.devices.serial_link import SerialDriver
 from chembt.errors import DeviceError, InputError
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 _SETPOINT_TOLERANCE = 0.55  # the device keeps setpoints to 0.1; allow its rounding
 
 
-class IkaRetControlVisc(SerialDriver, Hotplate):
-    """Driver for one IKA RET control-visc on ``port`` (a device path or a pyserial URL).
+class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Scale):
+    """Driver for one IKA RET control-visc on ``port`` (a device path or a pyserial URL): a
+    temperature controller, a stirrer and a scale (the built-in one, 1 g).
 
     ``regulate_on`` picks the temperature the heater controls: "probe" (OUT_SP_1, the
     external sensor in the medium; what a heat step wants) or "plate" (OUT_SP_2).
     """
 
     model = "ika_ret_control_visc"
+    label = "hotplate"
+    resolution_g = 1.0
+    profile = "ika"
 
     def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "hotplate",
                  max_temperature_c: float | None = None, clock: Clock | None = None,

@@ -10,7 +10,7 @@ parity, 1 stop bit.
 
 from __future__ import annotations
 
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 TERMINATOR = b" \r\n"
 LINE_END = b"\n"

@@ -17,7 +17,7 @@ import queue
 import threading
 from typing import Callable
 
-from chembt.backends.base import Balance, Hotplate, Reading
+from chembt.capabilities import Device, Reading, Scale, Stirrer, TemperatureController
 from chembt.errors import ChembtError
 
 
@@ -74,6 +74,9 @@ class _Polled:
         self.driver = driver
         self.device_id = driver.device_id
         self.port = driver.port
+        self.label = driver.label
+        self.resolution_g = driver.resolution_g
+        self.profile = driver.profile
         self.on_event = None
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         driver.on_event = self._events.put
@@ -101,7 +104,7 @@ class _Polled:
         self.driver.close()
 
 
-class PolledHotplate(_Polled, Hotplate):
+class PolledHotplate(_Polled, Device, TemperatureController, Stirrer, Scale):
     """An IKA driver whose temperatures, speed and weight are polled every ``period_s``."""
 
     def __init__(self, driver, period_s: float = 0.5):
@@ -147,7 +150,7 @@ class PolledHotplate(_Polled, Hotplate):
         return self.poller.latest("weight")
 
 
-class PolledBalance(_Polled, Balance):
+class PolledBalance(_Polled, Device, Scale):
     """A Sartorius driver whose print line is polled every ``period_s``."""
 
     def __init__(self, driver, period_s: float = 0.2):
@@ -155,6 +158,9 @@ class PolledBalance(_Polled, Balance):
 
     def read(self) -> Reading:
         return self.poller.latest("weight")
+
+    def read_weight(self) -> Reading:
+        return self.read()
 
     def zero(self) -> None:
         self.driver.zero()

@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
+from chembt.devices import open_driver
+
 
 def _reading(reading) -> dict:
-    import math
-
     value = None if math.isnan(reading.value) else reading.value
     return {"value": value, "unit": reading.unit, "stable": reading.stable, "status": reading.status}
 
 
 def probe(driver_name: str, port: str, settings) -> dict:
     """Identify the device on ``port`` and read everything it reports, as plain JSON data."""
-    from chembt.devices import open_driver
-
     driver = open_driver(driver_name, port, settings=settings)
     try:
         result = {"driver": driver_name, "port": port, "identity": driver.identify()}

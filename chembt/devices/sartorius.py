@@ -7,16 +7,19 @@ the default. Tare and zero get no reply: the next print line tells whether they 
 
 from __future__ import annotations
 
-from chembt.backends.base import Balance, Clock, Reading
+from chembt.capabilities import Clock, Device, Reading, Scale
 from chembt.devices import sbi
 from chembt.devices.serial_link import SerialDriver
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 
-class SartoriusEntris(SerialDriver, Balance):
-    """Driver for one Sartorius Entris (or BCE/BCA with SBI) on ``port``."""
+class SartoriusEntris(SerialDriver, Device, Scale):
+    """Driver for one Sartorius Entris (or BCE/BCA with SBI) on ``port``: a Scale (0.01 g)."""
 
     model = "sartorius_entris"
+    label = "balance"
+    resolution_g = 0.01
+    profile = "balance"
 
     def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "balance",
                  clock: Clock | None = None, on_event=None, serial_factory=None):
@@ -47,6 +50,10 @@ class SartoriusEntris(SerialDriver, Balance):
         self._emit("device_reading", quantity="weight", value=line.value, unit=reading.unit,
                    stable=line.stable, status=line.status, identifier=line.identifier)
         return reading
+
+    def read_weight(self) -> Reading:
+        """The Scale reading: one print line."""
+        return self.read()
 
     def tare(self) -> None:
         self._tell("tare")

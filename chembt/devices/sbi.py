@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 ESC = b"\x1b"
 CRLF = b"\r\n"

@@ -17,7 +17,7 @@ from typing import Callable
 import serial
 
 from chembt.errors import DeviceError
-from chembt.world.layout import SerialSettings
+from chembt.devices.settings import SerialSettings
 
 _PARITIES = {"N": serial.PARITY_NONE, "E": serial.PARITY_EVEN, "O": serial.PARITY_ODD,
              "M": serial.PARITY_MARK, "S": serial.PARITY_SPACE}
@@ -136,7 +136,7 @@ class SerialLink:
     def close(self) -> None:
         try:
             self._serial.close()
-        except Exception:  # closing a port that is already gone
+        except _LINK_ERRORS:  # closing a port that is already gone
             pass
 
 

@@ -6,15 +6,15 @@ Public API::
     backend = SimBackend(lab, robot=None, seed=0, gui=False, devices_over_serial=False)
         # lab: a chembt.world.layout.Lab or a layout path; robot: "panda7" | "panda8" | a Robot,
         # None = the layout's robot
-    backend.arm / .gripper / .camera / .devices / .clock    # chembt.backends.base interfaces
+    backend.arm / .gripper / .camera / .devices / .clock    # chembt.capabilities interfaces
     backend.step(dt)          # advance the simulated time (substeps of at most 10 ms)
-    backend.safe_stop()       # heaters and stirrers off, the arm halted
+    backend.safe_stop()       # heaters and stirrers off, the arm halted; returns the stops that failed
     backend.close()           # release pybullet and any serial emulators
     backend.parameters        # the per-seed randomised physics, a JSON-able dict for the run record
     backend.timing            # {"sim_time_s", "wall_time_s", "steps"}
     backend.truth             # chembt.sim.truth.SimTruth: ground truth, for tests and evaluation only
 
-Modules: world (pybullet scene), physics (pouring, spilling, dissolving, heating, loads),
+Modules: backend (SimBackend: the arm, gripper, camera and twins stepped together), world (pybullet scene), physics (pouring, spilling, dissolving, heating, loads),
 flow (weir and Beverloo flow with avalanches), geometry (tilted free surfaces), contents
 (dissolution and crystallisation), thermal (hotplate), scales (delayed IKA scale, settling
 balance), devices (the simulated hotplate and balance twins), grasping, camera (rendering
@@ -26,13 +26,6 @@ Skills and chembt.bt must never import this package: they get a Backend.
 
 from __future__ import annotations
 
-
-def __getattr__(name: str):
-    if name == "SimBackend":
-        from chembt.backends.sim import SimBackend
-
-        return SimBackend
-    raise AttributeError(f"module 'chembt.sim' has no attribute {name!r}")
-
+from chembt.sim.backend import SimBackend
 
 __all__ = ["SimBackend"]

@@ -1,4 +1,4 @@
-"""The simulated lab as a :class:`chembt.backends.base.Backend`: what skills run on by default.
+"""The simulated lab as a :class:`chembt.capabilities.Backend`: what skills run on by default.
 
 A kinematic arm that follows the commanded trajectory or joint velocities exactly (and,
 like a real Franka, refuses commands outside its limits), a gripper whose grasp succeeds
@@ -16,11 +16,26 @@ import threading
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
-from chembt.backends.base import Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState, clip_region
+from chembt.capabilities import (Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState,
+                                 TimedTrajectory, clip_region)
+from chembt.devices.emulators.pty import serve_over_serial
+from chembt.devices.ika import IkaRetControlVisc
+from chembt.devices.sartorius import SartoriusEntris
 from chembt.errors import DeviceError
-from chembt.motion.trajectory import Trajectory
+from chembt.robots import load_robot
+from chembt.sim import camera as cam
+from chembt.sim.devices import SimBalance, SimHotplate
+from chembt.sim.grasping import try_grasp
+from chembt.sim.parameters import draw_parameters
+from chembt.sim.physics import LabPhysics
+from chembt.sim.scales import DelayedScale, SettlingBalance
+from chembt.sim.thermal import HotplateThermal
+from chembt.sim.truth import SimTruth
+from chembt.sim.world import BUBBLES, SimWorld
+from chembt.world.layout import Lab, load_lab
 
 GRIPPER_MAX_M = 0.08
 GRIPPER_SPEED_M_S = 0.1  # both fingers together
@@ -57,7 +72,7 @@ class SimArm(Arm):
         self.joint_names = tuple(robot.joint_names)
         self.q = np.array(robot.home, dtype=float)
         self.qd = np.zeros(len(self.q))
-        self._trajectory: Trajectory | None = None
+        self._trajectory: TimedTrajectory | None = None
         self._t = 0.0
         self._velocity = np.zeros(len(self.q))
         self.moved = True
@@ -65,7 +80,7 @@ class SimArm(Arm):
     def joint_state(self) -> JointState:
         return JointState(self.joint_names, self.q.copy(), self.qd.copy(), self.clock.now())
 
-    def follow(self, trajectory: Trajectory) -> None:
+    def follow(self, trajectory: TimedTrajectory) -> None:
         if tuple(trajectory.joint_names) != self.joint_names:
             raise DeviceError(f"arm: trajectory joints {list(trajectory.joint_names)} are not this arm's {list(self.joint_names)}")
         gap = np.abs(trajectory.positions[0] - self.q)
@@ -155,8 +170,6 @@ class SimGripper(Gripper):
         self._emit("command", command="open", stamp=self._b.clock.now())
 
     def close(self) -> None:
-        from chembt.sim.grasping import try_grasp
-
         candidates = {vid: v for vid, v in self._b.lab.vessels.items() if vid != self._held}
         outcome = try_grasp(self._b._T_world_tcp(), candidates, self._b._world.vessel_poses, self._width)
         if self._held is not None:
@@ -221,8 +234,6 @@ class SimCamera(Camera):
         pixel, the TinyRenderer samples its centre (aliased edges would put AprilTag corners off
         by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
         """
-        from chembt.sim.camera import projection_matrix
-
         s = SUPERSAMPLE
         K_big = self._K.copy()
         K_big[0, 2] -= x0
@@ -230,7 +241,7 @@ class SimCamera(Camera):
         K_big[:2, :] *= s
         K_big[0, 2] += (s - 1) / 2.0
         K_big[1, 2] += (s - 1) / 2.0
-        return projection_matrix(K_big, width * s, height * s, self.spec.near_m, self.spec.far_m)
+        return cam.projection_matrix(K_big, width * s, height * s, self.spec.near_m, self.spec.far_m)
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.spec.width, self.spec.height, self._K.copy())
@@ -262,13 +273,6 @@ class SimBackend(Backend):
 
     def __init__(self, lab, robot=None, seed: int = 0, gui: bool = False, devices_over_serial: bool = False,
                  control_period: float = 0.01, idle_period: float = IDLE_TICK_S):
-        from chembt.robots import load_robot
-        from chembt.sim.parameters import draw_parameters
-        from chembt.sim.physics import LabPhysics
-        from chembt.sim.truth import SimTruth
-        from chembt.sim.world import SimWorld
-        from chembt.world.layout import Lab, load_lab
-
         if not isinstance(lab, Lab):
             lab = load_lab(Path(lab))
         self.lab = lab
@@ -313,10 +317,6 @@ class SimBackend(Backend):
         return poses
 
     def _make_twins(self) -> dict:
-        from chembt.sim.devices import SimBalance, SimHotplate
-        from chembt.sim.scales import DelayedScale, SettlingBalance
-        from chembt.sim.thermal import HotplateThermal
-
         twins = {}
         for did, device in self.lab.devices.items():
             load = self._physics.load_on(did)
@@ -334,10 +334,6 @@ class SimBackend(Backend):
 
     def _serial_devices(self) -> dict:
         """Each twin behind its byte-exact emulator on a pty, driven by the real driver."""
-        from chembt.devices.emulators.pty import serve_over_serial
-        from chembt.devices.ika import IkaRetControlVisc
-        from chembt.devices.sartorius import SartoriusEntris
-
         devices = {}
         for did, twin in self._twins.items():
             port, stop = serve_over_serial(twin, clock=self.clock, lock=self._lock)
@@ -447,21 +443,16 @@ class SimBackend(Backend):
         self.gripper._emit("release", vessel=vid, on=support, drop_m=float(drop), fell=True, stamp=self.clock.now())
 
     def _support_under(self, point) -> tuple[str, float]:
-        best = ("table", 0.0)
-        for did, device in self.lab.devices.items():
-            local = np.linalg.inv(device.pose) @ np.array([point[0], point[1], 0.0, 1.0])
-            if abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2 and device.top_height_m > best[1]:
-                best = (did, device.top_height_m)
+        device = self.lab.device_under(point)
+        if device is not None and device.top_height_m > 0.0:
+            return device.id, device.top_height_m
         t = self.lab.table
-        if best[0] == "table" and (abs(point[0] - t.center_xy[0]) > t.size_m[0] / 2 or abs(point[1] - t.center_xy[1]) > t.size_m[1] / 2):
+        if abs(point[0] - t.center_xy[0]) > t.size_m[0] / 2 or abs(point[1] - t.center_xy[1]) > t.size_m[1] / 2:
             return "floor", -0.75
-        return best
+        return "table", 0.0
 
     # -- rendering -------------------------------------------------------------------------
     def _render(self, T_world_camera: np.ndarray, projection: np.ndarray, width: int, height: int) -> np.ndarray:
-        from chembt.sim import camera as cam
-        from chembt.sim.world import BUBBLES
-
         world, physics = self._world, self._physics
         bubbles = None
         for vid, vp in physics.vessels.items():
@@ -474,8 +465,6 @@ class SimBackend(Backend):
         light = dict(self.parameters["lighting"])
         rgb = world.render(width * SUPERSAMPLE, height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light)
         if SUPERSAMPLE > 1:
-            import cv2
-
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
         return cam.add_sensor_noise(rgb, self._rng, light["flicker"], light["noise_dn"])
 
@@ -492,15 +481,9 @@ class SimBackend(Backend):
         for device in self.devices.values():
             closer = getattr(device, "close", None)
             if closer is not None and device not in self._twins.values():
-                try:
-                    closer()
-                except Exception:
-                    pass
+                closer()  # a driver's close never raises (a port already gone is closed)
         for stop in self._servers:
-            try:
-                stop()
-            except Exception:
-                pass
+            stop()
         self._world.close()
 
     def __enter__(self):
@@ -512,5 +495,5 @@ class SimBackend(Backend):
     def __del__(self):
         try:
             self.close()
-        except Exception:
+        except Exception:  # noqa: BLE001 - at interpreter exit modules may be gone; a finaliser must not raise
             pass

@@ -2,7 +2,8 @@
 
 :class:`SimHotplate` is an IKA RET control-visc (heater regulated on the probe in the
 medium, stirrer, built-in scale) and :class:`SimBalance` a Sartorius Entris; both
-implement :mod:`chembt.backends.base` and read only their own models (a thermal model, a
+implement the capabilities of :mod:`chembt.capabilities` (the hotplate: TemperatureController,
+Stirrer and Scale; the balance: Scale) and read only their own models (a thermal model, a
 delayed or settling scale), which the simulator feeds with the true state each step.
 They are also what the byte-exact serial emulators serve when the simulator runs its
 devices over serial. Every command and reading goes to the backend's event sink.
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from chembt.backends.base import Balance, Hotplate, Reading
+from chembt.capabilities import Device, Reading, Scale, Stirrer, TemperatureController
 from chembt.errors import DeviceError
 from chembt.sim.scales import DelayedScale, SettlingBalance
 from chembt.sim.thermal import HotplateThermal
@@ -22,7 +23,11 @@ STIR_RAMP_RPM_PER_S = 300.0
 TEMPERATURE_MAX_C = 340.0
 
 
-class SimHotplate(Hotplate):
+class SimHotplate(Device, TemperatureController, Stirrer, Scale):
+    label = "hotplate"
+    resolution_g = 1.0
+    profile = "ika"
+
     def __init__(self, device_id: str, clock, thermal: HotplateThermal, scale: DelayedScale,
                  rng: np.random.Generator, probe_offset_c: float = 0.0, max_temperature_c: float | None = None):
         self.device_id = device_id
@@ -115,7 +120,11 @@ class SimHotplate(Hotplate):
         return self.thermal.heating
 
 
-class SimBalance(Balance):
+class SimBalance(Device, Scale):
+    label = "balance"
+    resolution_g = 0.01
+    profile = "balance"
+
     def __init__(self, device_id: str, clock, scale: SettlingBalance):
         self.device_id = device_id
         self.clock = clock
@@ -129,6 +138,9 @@ class SimBalance(Balance):
         reading = Reading(value, "g", stable, self.clock.now(), status)
         self._emit("reading", quantity="weight", value=value, unit="g", stable=stable, status=status, stamp=reading.stamp)
         return reading
+
+    def read_weight(self) -> Reading:
+        return self.read()
 
     def tare(self) -> None:
         self.scale.tare()

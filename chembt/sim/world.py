@@ -43,6 +43,7 @@ with _quiet_stdout():
     import pybullet
     from pybullet_utils import bullet_client
 
+from chembt.errors import InputError
 from chembt.sim import meshes
 from chembt.world.markers import printed_size_m, tag_pose_in_vessel
 
@@ -91,15 +92,11 @@ class SimWorld:
         self.robot = robot
         self.gui = gui
         if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            from chembt.errors import InputError
-
             raise InputError("simulator: the pybullet GUI (--gui) needs a display and DISPLAY is not set; run without --gui")
         try:
             with _quiet_stdout():
                 self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         except pybullet.error as exc:
-            from chembt.errors import InputError
-
             where = "the pybullet GUI (--gui) needs a display" if gui else "pybullet could not start"
             raise InputError(f"simulator: {where}: {exc}") from None
         self.cid = self.p._client
@@ -310,5 +307,5 @@ class SimWorld:
     def close(self) -> None:
         try:
             self.p.disconnect()
-        except Exception:  # already gone
+        except pybullet.error:  # already gone
             pass

@@ -1,4 +1,4 @@
-"""An in-memory lab implementing chembt.backends.base, for unit tests of tree logic.
+"""An in-memory lab implementing chembt.capabilities, for unit tests of tree logic.
 
 Not a simulator and never used by ``chembt run``: no physics, no pouring, no images
 worth looking at. It exists so that the executive's own behaviour (ticking, decorators,
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from chembt.backends import base
+from chembt import capabilities as base
 from chembt.errors import DeviceError
 from chembt.motion.trajectory import Trajectory
 
@@ -103,8 +103,13 @@ class FakeGripper(base.Gripper):
         return self._width
 
 
-class FakeHotplate(base.Hotplate):
+class FakeHotplate(base.Device, base.TemperatureController, base.Stirrer, base.Scale):
     """First-order temperature towards the setpoint while heating; speed follows at once."""
+
+    label = "hotplate"
+    resolution_g = 1.0
+    profile = "ika"
+    max_temperature_c = 340.0
 
     def __init__(self, clock: FakeClock, device_id: str = "hotplate", tau_s: float = 30.0):
         self.clock = clock
@@ -174,7 +179,11 @@ class FakeHotplate(base.Hotplate):
         self.temperature += (target - self.temperature) * min(1.0, dt / self.tau_s)
 
 
-class FakeBalance(base.Balance):
+class FakeBalance(base.Device, base.Scale):
+    label = "balance"
+    resolution_g = 0.01
+    profile = "balance"
+
     def __init__(self, clock: FakeClock, device_id: str = "balance"):
         self.clock = clock
         self.device_id = device_id
@@ -190,6 +199,9 @@ class FakeBalance(base.Balance):
         reading = base.Reading(round(self.weight - self.offset, 2), "g", stable, self.clock.now())
         self._emit("reading", quantity="weight", value=reading.value, unit="g", stable=stable)
         return reading
+
+    def read_weight(self) -> base.Reading:
+        return self.read()
 
     def tare(self) -> None:
         self.offset = self.weight
@@ -238,9 +250,9 @@ class FakeBackend(base.Backend):
             if hasattr(device, "step"):
                 device.step(dt)
 
-    def safe_stop(self) -> None:
+    def safe_stop(self) -> list[base.StopFailure]:
         self.safe_stops += 1
-        super().safe_stop()
+        return super().safe_stop()
 
 
 def line_trajectory(start, goal, duration: float = 1.0, dt: float = 0.01, joint_names=PANDA_JOINTS) -> Trajectory:

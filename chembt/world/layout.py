@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from chembt.devices.settings import SerialSettings  # the drivers' own type; the layout fills it in
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.units import UnitError, parse_quantity
 
@@ -68,15 +69,6 @@ class Vessel:
     max_temperature_c: float
     stir_bar: bool = False
     line: int | None = None
-
-
-@dataclass
-class SerialSettings:
-    baudrate: int = 9600
-    bytesize: int = 7
-    parity: str = "E"
-    stopbits: int = 1
-    timeout_s: float = 1.0
 
 
 @dataclass
@@ -165,6 +157,17 @@ class Lab:
 
     def devices_with_role(self, role: str) -> list[Device]:
         return [d for d in self.devices.values() if role in d.roles]
+
+    def device_under(self, point) -> Device | None:
+        """The device whose top the point's (x, y) lies over (the highest of several), or None:
+        what a vessel standing or set down there stands on."""
+        best: Device | None = None
+        for device in self.devices.values():
+            local = np.linalg.inv(device.pose) @ np.array([point[0], point[1], 0.0, 1.0])
+            inside = abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2
+            if inside and (best is None or device.top_height_m > best.top_height_m):
+                best = device
+        return best
 
 
 def pose_matrix(xyz, yaw: float = 0.0, rpy=None) -> np.ndarray:

@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import time
 
+from chembt.devices.emulators.dynamixel import DynamixelEmulator, ServoModel
 from chembt.devices.emulators.faults import Fault, FaultInjector, parse_fault_spec
+from chembt.devices.emulators.ika import NamurEmulator
+from chembt.devices.emulators.models import StandaloneBalance, StandaloneHotplate
 from chembt.devices.emulators.pty import PtyServer, serve_over_serial
+from chembt.devices.emulators.sartorius import SbiEmulator
 
 __all__ = ["Fault", "FaultInjector", "PtyServer", "parse_fault_spec", "serve_over_serial", "start_emulator",
            "make_emulator"]
@@ -19,11 +23,6 @@ __all__ = ["Fault", "FaultInjector", "PtyServer", "parse_fault_spec", "serve_ove
 def make_emulator(kind: str, device=None, clock=None, **options):
     """The protocol emulator for ``kind`` ("ika", "sartorius" or "dynamixel") over ``device``
     (default: a standalone model)."""
-    from chembt.devices.emulators.dynamixel import DynamixelEmulator, ServoModel
-    from chembt.devices.emulators.ika import NamurEmulator
-    from chembt.devices.emulators.models import StandaloneBalance, StandaloneHotplate
-    from chembt.devices.emulators.sartorius import SbiEmulator
-
     clock = clock or time.monotonic
     if kind == "ika":
         return NamurEmulator(device or StandaloneHotplate(clock=clock), clock=clock, **options)

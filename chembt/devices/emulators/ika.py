@@ -12,7 +12,7 @@ import threading
 import time
 from typing import Callable
 
-from chembt.backends.base import Hotplate
+from chembt.capabilities import Scale, Stirrer, TemperatureController
 from chembt.devices import namur
 
 
@@ -21,7 +21,7 @@ class NamurEmulator:
 
     protocol = "namur"
 
-    def __init__(self, device: Hotplate, name: str = "IKARET", version: str = "1102",
+    def __init__(self, device: TemperatureController | Stirrer | Scale, name: str = "IKARET", version: str = "1102",
                  space_before_crlf: bool = True, clock: Callable[[], float] | None = None,
                  lock: threading.Lock | None = None, settings=None):
         self.device = device

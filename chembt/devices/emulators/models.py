@@ -1,6 +1,6 @@
 """Standalone device models for the emulators when no simulator runs them.
 
-They implement the same device classes as the drivers and the simulator's twins, so an
+They implement the same capabilities as the drivers and the simulator's twins, so an
 emulator serves any of them. The physics is deliberately simple (first-order thermal lag
 with a bounded ramp, a speed ramp, a scale that answers late and settles) and advances
 lazily on the model's clock: each call integrates the time since the previous one.
@@ -12,13 +12,17 @@ import math
 import time
 from typing import Callable
 
-from chembt.backends.base import Balance, Hotplate, Reading
+from chembt.capabilities import Device, Reading, Scale, Stirrer, TemperatureController
 
 AMBIENT_C = 22.0
 
 
-class StandaloneHotplate(Hotplate):
+class StandaloneHotplate(Device, TemperatureController, Stirrer, Scale):
     """An IKA RET control-visc on its own: plate, medium probe, stirrer and a late 1 g scale."""
+
+    label = "hotplate"
+    resolution_g = 1.0
+    profile = "ika"
 
     def __init__(self, clock: Callable[[], float] = time.monotonic, device_id: str = "hotplate",
                  plate_tau_s: float = 40.0, probe_tau_s: float = 90.0, max_ramp_c_per_s: float = 2.0,
@@ -115,8 +119,11 @@ class StandaloneHotplate(Hotplate):
         self._tare_g = self._seen_load(now)[0]
 
 
-class StandaloneBalance(Balance):
+class StandaloneBalance(Device, Scale):
     """A Sartorius Entris on its own: 0.01 g, settles in about a second, High above capacity."""
+
+    label = "balance"
+    profile = "balance"
 
     def __init__(self, clock: Callable[[], float] = time.monotonic, device_id: str = "balance",
                  capacity_g: float = 220.0, settle_s: float = 1.0, resolution_g: float = 0.01,
@@ -159,6 +166,9 @@ class StandaloneBalance(Balance):
         quantised = round((self._shown_g - self._offset_g) / self.resolution_g) * self.resolution_g
         stable = now - self._changed_at >= self.settle_s
         return Reading(round(quantised, 6), "g", stable, now)
+
+    def read_weight(self) -> Reading:
+        return self.read()
 
     def tare(self) -> None:
         self._advance()

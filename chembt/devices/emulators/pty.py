@@ -15,7 +15,10 @@ import threading
 import time
 import tty
 
+from chembt.capabilities import Scale, TemperatureController
 from chembt.devices.emulators.faults import FaultInjector
+from chembt.devices.emulators.ika import NamurEmulator
+from chembt.devices.emulators.sartorius import SbiEmulator
 
 _BAUDS = {getattr(termios, f"B{rate}"): rate for rate in
           (150, 300, 600, 1200, 1800, 2400, 4800, 9600, 19200, 38400, 57600, 115200) if hasattr(termios, f"B{rate}")}
@@ -143,8 +146,9 @@ class PtyServer:
 
 
 def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, lock=None, **options):
-    """Serve ``device`` (a Hotplate or Balance: a standalone model or the simulator's twin)
-    on a new pseudo-terminal with the matching protocol; returns ``(port_path, stop)``.
+    """Serve ``device`` (a standalone model or the simulator's twin) on a new pseudo-terminal
+    with the matching protocol: NAMUR for a temperature controller, SBI for a scale on its
+    own; returns ``(port_path, stop)``.
 
     ``clock`` (a callable or a base.Clock) times the watchdog; by default the device's own
     ``clock`` when it has one, else wall time. ``lock`` is held while the emulator calls the
@@ -153,22 +157,18 @@ def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, l
     runs on ``clock``: a driver that is silent for its time (30 s by default) sees the
     heater switched off, so a backend calls the driver's ``keepalive()`` in its step.
     """
-    from chembt.backends.base import Balance, Hotplate
-    from chembt.devices.emulators.ika import NamurEmulator
-    from chembt.devices.emulators.sartorius import SbiEmulator
-
     if clock is None:
         clock = getattr(device, "clock", None)
     if clock is not None and hasattr(clock, "now"):
         clock = clock.now
     if clock is not None and not callable(clock):
         clock = None
-    if isinstance(device, Hotplate):
+    if isinstance(device, TemperatureController):
         emulator = NamurEmulator(device, clock=clock, lock=lock, **options)
-    elif isinstance(device, Balance):
+    elif isinstance(device, Scale):
         emulator = SbiEmulator(device, clock=clock, lock=lock, **options)
     else:
-        raise TypeError(f"serve_over_serial needs a Hotplate or a Balance, not {type(device).__name__}")
+        raise TypeError(f"serve_over_serial needs a TemperatureController or a Scale, not {type(device).__name__}")
     if "settings" not in options:
         emulator.settings = None  # answer at any speed: the layout's serial settings rule the driver
     server = PtyServer(emulator, faults)

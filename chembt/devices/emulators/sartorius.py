@@ -1,4 +1,4 @@
-"""A byte-exact Sartorius Entris: SBI commands in, 16- or 22-character lines out, a Balance behind it."""
+"""A byte-exact Sartorius Entris: SBI commands in, 16- or 22-character lines out, a Scale behind it."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import threading
 import time
 from typing import Callable
 
-from chembt.backends.base import Balance
+from chembt.capabilities import Scale
 from chembt.devices import sbi
 
 
@@ -19,7 +19,7 @@ class SbiEmulator:
 
     protocol = "sbi"
 
-    def __init__(self, device: Balance, identifier: str | None = None, decimals: int = 2,
+    def __init__(self, device: Scale, identifier: str | None = None, decimals: int = 2,
                  identity: dict | None = None, settings=None,
                  clock: Callable[[], float] | None = None, lock: threading.Lock | None = None):
         self.device = device
@@ -50,17 +50,15 @@ class SbiEmulator:
 
     def _dispatch(self, name: str) -> bytes | None:
         if name == "print":
-            reading = self.device.read()
+            reading = self.device.read_weight()
             return sbi.format_reading(reading.value, reading.unit, reading.stable, reading.status,
                                       self.decimals, self.identifier)
         if name in ("model", "serial", "software"):
             return sbi.format_text(self.identity[name])
         if name in ("tare", "tare_zero"):
             self.device.tare()
-        elif name == "zero":
-            self.device.zero()
-        elif name == "restart":
-            self.device.zero()
+        elif name in ("zero", "restart"):
+            getattr(self.device, "zero", self.device.tare)()  # a scale without a zero key tares
         elif name in ("lock", "unlock"):
             self.keys_locked = name == "lock"
         return None
