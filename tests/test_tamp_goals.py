@@ -97,7 +97,7 @@ def test_steps_the_bench_cannot_do_are_errors_at_their_line(lab):
     with pytest.raises(InputError) as info:
         goals_of(experiment, lab)
     message = str(info.value)
-    assert "evap.xdl:4" in message and "Evaporate cannot be planned on this bench" in message
+    assert "evap.xdl:4" in message and "Evaporate: paper_lab has no rotary evaporator" in message
 
 
 def test_names_are_pddl_names():

@@ -11,7 +11,13 @@ Step -> goal:
 =====================  =========================================  ==========================
 XDL step               goal facts                                 parameters (action)
 =====================  =========================================  ==========================
-AddSolid, Add          (added R V) (handempty)                    target_g, target_ml (pour)
+AddSolid, Add          (added R V) (handempty)                    target_g, target_ml (pour);
+                                                                  by mass, volume or amount
+                                                                  (moles x molecular_weight,
+                                                                  or / concentration; volumes
+                                                                  x density)
+Transfer               (added R TO) (handempty), R what FROM      target_g, target_ml (pour
+                       holds (its stock, or what was poured in)   FROM into TO)
 AddSolid, with a       (weighed S) (handempty), then the pour     key (weigh), before and
 balance in the lab     with S back on its balance spot, then      after the pour
                        (weighed S) again
@@ -25,7 +31,24 @@ Wait                   (waited)                                   duration_s (wa
 Monitor                (observed V)                               quantity, threshold (observe)
 Repeat count=N         the body's goals, N times
 Repeat + Monitor       LoopGoal(body goals, until: observed)      max_iterations
+(or XDL 2.0's Loop)
+Dissolve               Add solvent; HeatChillToTemp (stirred)
+                       when hot; Stir for its time
+Recrystallize          Add solvent (if given); HeatChillToTemp
+                       dissolve_temp; Repeat(Stir; Monitor)
+                       until dissolved; StopHeatChill;
+                       HeatChillToTemp crystallize_temp
+                       passively; Repeat(Wait; Monitor) until
+                       crystals, within its time
+Crystallize            (heater off and passive cooling if the
+                       vessel was heated); Wait its time;
+                       Repeat(Wait; Monitor) until crystals
+Blueprint call         the goals of its steps
 =====================  =========================================  ==========================
+
+Dissolve, Recrystallize and Crystallize are expanded into the simpler steps above (as
+the reference expands them into substeps) at the step's line; their goals are those of
+the simpler steps.
 
 A solid is weighed by difference, as a chemist does: its stock S is set on the precision
 balance and read, poured from, set back on the same spot and read again; what it lost is
@@ -42,6 +65,7 @@ from dataclasses import dataclass, field
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.procedures.weighing import solid_weight_key
 from chembt.tamp.pddl import Atom
+from chembt.world.capability import HOT_ABOVE_C, step_reason
 from chembt.xdl import steps as S
 
 EVENT_PREDICATES = ("added", "stirred", "heated", "observed", "weighed", "waited")
@@ -52,6 +76,12 @@ FOCUS_PREDICATES = ("active", "pourable", "observable", "puton")
 they keep each goal's optimistic problem small and are replaced for every goal."""
 
 DEFAULT_DENSITY_G_PER_ML = {"water": 0.998}
+
+OBSERVE_THRESHOLD = 0.02  # "the turbidity stopped changing": the paper's 2 % between two looks
+OBSERVE_MAX = 30  # looks before an expanded step's observation loop gives up
+STIR_PERIOD_S = 60.0  # stirring between two looks while dissolving
+WAIT_PERIOD_S = 120.0  # waiting between two looks while crystallising
+DISSOLVE_STIR_RPM = 300.0
 
 
 @dataclass
@@ -145,6 +175,7 @@ def goals_from_experiment(experiment, binding, names: Names) -> list[Goal]:
 class _Builder:
     def __init__(self, experiment, binding, names: Names):
         self.last_solid: tuple[str, float] | None = None  # (reagent, g) of the latest AddSolid
+        self.contents: dict[str, str] = {}  # PDDL vessel -> the first reagent poured into it (what a Transfer from it pours)
         self.heat_phase: dict[str, str] = {}  # vessel -> "hot" / "cooling", from the heat steps so far
         self.setpoint: dict[str, float] = {}  # vessel -> the latest heating setpoint (°C)
         self.experiment = experiment
@@ -168,6 +199,11 @@ class _Builder:
     def step(self, step, index: int) -> list[Goal]:
         if isinstance(step, S.Repeat):
             return self.repeat(step, index)
+        if isinstance(step, S.BlueprintStep):
+            return [g for child in step.body for g in self.step(child, index)]
+        expanded = self.expand(step)
+        if expanded is not None:
+            return [g for child in expanded for g in self.step(child, index)]
         goal = self.simple(step, index)
         if goal is not None and isinstance(step, S.AddSolid):
             return self.weighed(goal)
@@ -207,25 +243,22 @@ class _Builder:
             if step.reagent not in self.binding.reagents:
                 self.error(step, f'{step.name}: no container in lab {self.binding.lab.name} holds reagent "{step.reagent}"')
                 return None
-            reagent = self.names.name("reagent", step.reagent)
-            # Only the pour skill's own parameters (its manifest is the contract): the source
-            # vessel is the PDDL binding, a volume becomes a mass with the reagent's density.
-            params = {"reagent": step.reagent}
-            mass = getattr(step, "mass", None)
-            volume = getattr(step, "volume", None)
-            if mass is not None:
-                params["target_g"] = round(float(mass), 6)
-                if isinstance(step, S.AddSolid):
-                    self.last_solid = (step.reagent, float(mass))
-            elif volume is not None:
-                params["target_ml"] = round(float(volume), 6)
-                params["target_g"] = round(float(volume) * self.density(step.reagent), 6)
-            else:
-                self.error(step, f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)")
+            params = self.quantity(step, step.reagent)
+            if params is None:
                 return None
-            stock = self.names.name("vessel", self.binding.reagents[step.reagent])
-            focus = [Atom("active", (stock,)), Atom("pourable", (stock, vessel))]
-            return StepGoal(index, text, [Atom("added", (reagent, vessel)), Atom("handempty")], "pour", params, step.line, focus)
+            if isinstance(step, S.AddSolid):
+                self.last_solid = (step.reagent, params["target_g"])
+            return self.pour(step, index, text, self.binding.reagents[step.reagent], step.reagent, vessel, params)
+        if isinstance(step, S.Transfer):
+            source, target = self.vessel(step, step.from_vessel), self.vessel(step, step.to_vessel)
+            if source is None or target is None:
+                return None
+            reagent = self.contents.get(source) or self.stock_in(self.names.ident(source))
+            if reagent is None:
+                self.error(step, f"Transfer: nothing known is in {step.from_vessel} to pour (no stock of the lab, nothing poured in before)")
+                return None
+            params = self.quantity(step, reagent)
+            return params and self.pour(step, index, text, self.names.ident(source), reagent, target, params)
         if isinstance(step, S.Stir):
             vessel = self.vessel(step, step.vessel)
             return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir",
@@ -236,7 +269,9 @@ class _Builder:
             return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line)
         if isinstance(step, (S.HeatChillToTemp, S.StartHeatChill, S.HeatChill)):
             vessel = self.vessel(step, step.vessel)
-            params = {"temperature_c": step.temp, "active": bool(getattr(step, "active", True))}
+            # StartHeatChill sets the heater going and goes on; the others wait for the temperature
+            active = bool(getattr(step, "active", True)) and not isinstance(step, S.StartHeatChill)
+            params = {"temperature_c": step.temp, "active": active}
             if getattr(step, "stir", False):
                 params["stir_speed_rpm"] = getattr(step, "stir_speed", None)
             if isinstance(step, S.HeatChill):
@@ -253,16 +288,107 @@ class _Builder:
             return StepGoal(index, text, [Atom("waited")], "wait", {"duration_s": step.time}, step.line)
         if isinstance(step, S.Monitor):
             vessel = self.vessel(step, step.vessel)
-            if step.quantity and step.quantity.lower() != "turbidity":
-                self.error(step, f'Monitor: this bench observes "turbidity" only, not "{step.quantity}"')
+            reason = step_reason(step, self.binding.lab, self.experiment)
+            if reason:
+                self.error(step, reason)
                 return None
             params = {"threshold": step.threshold}
             return vessel and StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
                                        {k: v for k, v in params.items() if v is not None}, step.line,
                                        [Atom("observable", (vessel,))])
-        self.error(step, f"{step.name} cannot be planned on this bench (it plans Add, AddSolid, Stir, StartStir, StopStir, "
-                         "HeatChill, HeatChillToTemp, StartHeatChill, StopHeatChill, Wait, Monitor and Repeat)")
+        self.error(step, step_reason(step, self.binding.lab, self.experiment) or f"{step.name} cannot be planned on this bench")
         return None
+
+    def pour(self, step, index: int, text: str, stock_lab_id: str, reagent: str, vessel: str, params: dict) -> StepGoal:
+        """Pour ``reagent`` from the lab vessel ``stock_lab_id`` into ``vessel`` (a PDDL name); the pour skill's own parameters only."""
+        stock = self.names.name("vessel", stock_lab_id)
+        self.contents[vessel] = self.contents.get(vessel) or reagent
+        focus = [Atom("active", (stock,)), Atom("pourable", (stock, vessel))]
+        atoms = [Atom("added", (self.names.name("reagent", reagent), vessel)), Atom("handempty")]
+        return StepGoal(index, text, atoms, "pour", {"reagent": reagent} | params, step.line, focus)
+
+    def stock_in(self, lab_vessel: str) -> str | None:
+        """The reagent whose stock the lab keeps in ``lab_vessel`` (as the binding names it)."""
+        return next((name for name, vessel in self.binding.reagents.items() if vessel == lab_vessel), None)
+
+    def quantity(self, step, reagent: str) -> dict | None:
+        """target_g (and target_ml for a volume) of an addition: by mass, by volume x density, or by moles.
+
+        Moles become a volume with the reagent's concentration, else a mass with its molecular weight.
+        """
+        declared = self.experiment.reagents.get(reagent)
+        mass, volume, amount = getattr(step, "mass", None), getattr(step, "volume", None), getattr(step, "amount", None)
+        if amount is not None and not amount.per_equivalent and mass is None and volume is None:
+            if amount.kind == "mass":
+                mass = amount.value
+            elif amount.kind == "volume":
+                volume = amount.value
+            elif amount.kind == "amount" and declared is not None and declared.concentration:
+                volume = amount.value / float(declared.concentration)  # mmol / (mol/L) = mL
+            elif amount.kind == "amount" and declared is not None and declared.molecular_weight:
+                mass = amount.value * float(declared.molecular_weight) / 1000.0
+        if isinstance(mass, (int, float)):
+            return {"target_g": round(float(mass), 6)}
+        if isinstance(volume, (int, float)):
+            return {"target_ml": round(float(volume), 6), "target_g": round(float(volume) * self.density(reagent), 6)}
+        self.error(step, step_reason(step, self.binding.lab, self.experiment)
+                   or f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)")
+        return None
+
+    def expand(self, step) -> list | None:
+        """The simpler steps a Dissolve, Recrystallize or Crystallize stands for (None for any other step).
+
+        They keep the step's line, so that what goes wrong is reported where the chemist wrote it.
+        """
+        at = {"line": step.line, "col": step.col, "section": step.section}
+        if isinstance(step, S.Dissolve):
+            add = S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.volume, amount=step.amount, **at)
+            steps = [add]
+            if step.temp is not None and step.temp > HOT_ABOVE_C:
+                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=step.temp, stir=True, stir_speed=step.stir_speed, **at))
+            return steps + [S.Stir(vessel=step.vessel, time=step.time, stir_speed=step.stir_speed, **at)]
+        if isinstance(step, S.Recrystallize):
+            steps = []
+            if step.solvent:
+                steps.append(S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.solvent_volume, **at))
+            hot = step.dissolve_temp is not None and step.dissolve_temp > HOT_ABOVE_C
+            if hot:
+                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=step.dissolve_temp, stir=True,
+                                               stir_speed=DISSOLVE_STIR_RPM, **at))
+            steps.append(self.observe_loop(step, S.Stir(vessel=step.vessel, time=STIR_PERIOD_S, stir_speed=DISSOLVE_STIR_RPM, **at)))
+            return steps + self.cool_and_watch(step, step.crystallize_temp, None, hot, at)
+        if isinstance(step, S.Crystallize):
+            vessel = self.names.name("vessel", self.binding.vessels.get(step.vessel, step.vessel))
+            return self.cool_and_watch(step, step.temp, step.time, vessel in self.heat_phase, at)
+        return None
+
+    def cool_and_watch(self, step, temp: float | None, wait_s: float | None, heated: bool, at: dict) -> list:
+        """Let a heated vessel cool (heater off, no chiller) to ``temp``, wait, then look until the crystals stop changing.
+
+        Recrystallize's ``time`` bounds the looks (one every WAIT_PERIOD_S).
+        """
+        steps = []
+        if heated:
+            steps.append(S.StopHeatChill(vessel=step.vessel, **at))
+            if temp is not None:
+                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=temp, active=False, continue_heatchill=False,
+                                               stir=False, **at))
+        if wait_s:
+            steps.append(S.Wait(time=wait_s, **at))
+        iterations = OBSERVE_MAX
+        if isinstance(step, S.Recrystallize) and step.time:
+            iterations = max(1, int(step.time // WAIT_PERIOD_S))
+        if getattr(step, "stir", False):  # Crystallize stir="true": stirred between the looks
+            between = S.Stir(vessel=step.vessel, time=WAIT_PERIOD_S, stir_speed=step.stir_speed or DISSOLVE_STIR_RPM, **at)
+        else:
+            between = S.Wait(time=WAIT_PERIOD_S, **at)
+        return steps + [self.observe_loop(step, between, iterations)]
+
+    @staticmethod
+    def observe_loop(step, body, iterations: int = OBSERVE_MAX):
+        at = {"line": step.line, "col": step.col, "section": step.section}
+        monitor = S.Monitor(vessel=step.vessel, quantity="turbidity", threshold=OBSERVE_THRESHOLD, max_repeats=iterations, **at)
+        return S.Repeat(body=[body, monitor], **at)
 
     def follow_heat(self, vessel: str, setpoint_c: float) -> None:
         """A setpoint above the last one heats the vessel; one below it lets it cool."""
@@ -321,7 +447,7 @@ class _Builder:
                 self.error(monitor, f"{monitor.name} cannot end a Repeat on this bench (use Monitor quantity=\"turbidity\")")
                 return []
             until = self.simple(monitor, index)
-            body = [g for g in (self.simple(s, index) for s in body_steps) if g is not None]
+            body = [g for s in body_steps for g in self.plain(s, index)]
             if until is None:
                 return []
             self.link_solubility_loop(body, until)
@@ -332,7 +458,16 @@ class _Builder:
         goals: list[Goal] = []
         for _ in range(int(step.count)):
             for child in step.body:
-                goal = self.simple(child, index)
-                if goal is not None:
-                    goals.append(goal)
+                goals.extend(self.plain(child, index))
         return goals
+
+    def plain(self, step, index: int) -> list[StepGoal]:
+        """The goals of a step inside a loop: one each, an expanded step's in turn (no loops, no weighing by difference)."""
+        expanded = self.expand(step)
+        if expanded is None:
+            goal = self.simple(step, index)
+            return [goal] if goal is not None else []
+        if any(isinstance(s, S.Repeat) for s in expanded):
+            self.error(step, f"{step.name}: its observation loop cannot run inside a Repeat on this bench")
+            return []
+        return [g for s in expanded for g in self.plain(s, index)]

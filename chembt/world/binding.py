@@ -28,7 +28,7 @@ from chembt.xdl.model import Experiment
 
 ROOM_TEMPERATURE_C = 20.0  # a heater-only hotplate cannot bring anything below this
 _HEATING_STEPS = (S.HeatChill, S.HeatChillToTemp, S.StartHeatChill, S.StopHeatChill, S.HeatChillReturnToRT)
-_STIRRING_STEPS = (S.Stir, S.StartStir, S.StopStir)
+_STIRRING_STEPS = (S.Stir, S.StartStir, S.StopStir, S.Dissolve, S.Recrystallize)
 _TEMPERATURE_ATTRIBUTES = ("temp", "dissolve_temp", "crystallize_temp", "ramp_temp")
 
 
@@ -78,9 +78,10 @@ class Binding:
 
 
 class _Binder:
-    def __init__(self, experiment: Experiment, lab: Lab):
+    def __init__(self, experiment: Experiment, lab: Lab, skip: frozenset[int] = frozenset()):
         self.experiment = experiment
         self.lab = lab
+        self.skip = skip  # ids of steps not bound (the bench cannot execute them; see chembt.world.capability)
         self.diagnostics: list[Diagnostic] = []
         self.vessels: dict[str, str] = {}
         self.reagents: dict[str, str] = {}
@@ -98,7 +99,7 @@ class _Binder:
     # -- names ------------------------------------------------------------------------
 
     def map_hardware(self) -> None:
-        used = {v for step in self.experiment.walk() for v in step.vessels().values()}
+        used = {v for step in self.experiment.walk() if id(step) not in self.skip for v in step.vessels().values()}
         for ident, component in self.experiment.hardware.items():
             target = self.lab.hardware_map.get(ident, ident)
             if self.lab.object(target) is not None:
@@ -133,6 +134,8 @@ class _Binder:
 
     def walk(self, steps: list[S.Step], times: int = 1) -> None:
         for step in steps:
+            if id(step) in self.skip:
+                continue
             binding = self.step_bindings.setdefault(id(step), self.bind_step(step))
             for _ in range(times):
                 self.account(step, binding)
@@ -157,8 +160,21 @@ class _Binder:
                 container = self.source_of(step, reagent)
                 if container:
                     binding.sources[reagent] = container
+        if isinstance(step, S.Transfer):
+            self.transferred(binding)
         self.check_devices(step, binding)
         return binding
+
+    def transferred(self, binding: StepBinding) -> None:
+        """A Transfer pours what its source holds: the stock the lab keeps there, if any (the planner's ``contains``)."""
+        source = binding.objects.get("from_vessel")
+        names = [name for name, vessel in self.lab.reagents.items() if vessel == source]
+        if not names:
+            return  # an intermediate vessel: the goals follow what earlier steps poured into it
+        declared = [n for n in names if n in self.experiment.reagents or n in self.reagents]
+        name = (declared or names)[0]
+        self.reagents.setdefault(name, source)
+        binding.sources[name] = source
 
     def vessel_of(self, binding: StepBinding, attribute: str = "vessel") -> Vessel | None:
         object_id = binding.objects.get(attribute)
@@ -210,6 +226,8 @@ class _Binder:
             mass = getattr(step, "mass", None)
         elif isinstance(step, S.AddSolid):
             mass, reagent = step.mass, step.reagent
+        elif isinstance(step, S.Recrystallize):
+            volume, reagent = (step.solvent_volume, step.solvent) if step.solvent else (None, None)
         elif isinstance(step, S.Transfer) and isinstance(step.volume, float):
             source = self.vessel_of(binding, "from_vessel")
             target = self.vessel_of(binding, "to_vessel")
@@ -240,9 +258,13 @@ class _Binder:
             self.solid[source.id] = max(0.0, self.solid[source.id] - mass)
 
 
-def bind(experiment: Experiment, lab: Lab) -> Binding:
-    """Bind ``experiment`` to ``lab``; InputError listing every problem at the XDL's lines."""
-    binder = _Binder(experiment, lab)
+def bind(experiment: Experiment, lab: Lab, skip=()) -> Binding:
+    """Bind ``experiment`` to ``lab``; InputError listing every problem at the XDL's lines.
+
+    ``skip``: steps not to bind (those the bench cannot execute, which ``chembt validate``
+    reports on their own): their vessels and reagents need not be in the lab.
+    """
+    binder = _Binder(experiment, lab, frozenset(id(step) for step in skip))
     binder.map_hardware()
     binder.walk(experiment.steps)
     if binder.diagnostics:
