@@ -10,7 +10,7 @@ import pytest
 from chembt.errors import InputError, NoPlanError
 from chembt.tamp import fd
 from chembt.tamp.focused import FocusedOptions, FocusedPlanner
-from chembt.tamp.pddl import And, Atom, Not, State, holds, load_domain, parse_domain, replay
+from chembt.tamp.pddl import And, Atom, Not, Or, State, holds, load_domain, parse_domain, replay
 from chembt.tamp.streams import StreamFailure, load_streams, parse_stream_declarations
 
 DATA = Path(__file__).parent / "data" / "tamp_blocks"
@@ -77,12 +77,37 @@ def test_holds_reports_support_of_forall():
 
 
 def test_domain_errors_name_the_line():
-    with pytest.raises(InputError, match=r"x.pddl:3: action go uses undeclared predicate nope"):
+    with pytest.raises(InputError, match=r"x.pddl:3: action go: expected logical operator or predicate name \(got nope\)"):
         parse_domain("(define (domain d)\n (:predicates (at ?x))\n (:action go :parameters (?x) :precondition (nope ?x) :effect (at ?x)))", "x.pddl")
     with pytest.raises(InputError, match=r"x.pddl:2: '\(' is never closed"):
         parse_domain("(define (domain d)\n (:predicates (at ?x)", "x.pddl")
     with pytest.raises(InputError, match="s.pddl:2: stream s: certified facts use"):
         parse_stream_declarations("(define (stream x)\n (:stream s :inputs (?a) :domain (p ?a) :outputs (?b) :certified (q ?c)))", "s.pddl")
+
+
+def test_fast_downwards_parser_reads_the_domain_in_negation_normal_form():
+    """imply becomes or(not ...): the forall's guard (atpose) still picks the values worth trying."""
+    place = load_domain(DATA / "domain.pddl").actions["place"]
+    forall = place.precondition.parts[2]
+    assert forall.kind == "forall" and forall.variables == ("?b2", "?p2")
+    assert forall.body == Or((Not(Atom("atpose", ("?b2", "?p2"))), Atom("cfree", ("?b", "?p", "?b2", "?p2"))))
+    state = State({Atom("atpose", ("b", "pb")), Atom("atpose", ("c", "pc")), Atom("cfree", ("a", "p", "b", "pb"))})
+    ok, _ = holds(place.ground(("a", "p", "r")).precondition.parts[2], state, ["a", "b", "c", "p", "pb", "pc", "r"])
+    assert not ok  # c at pc is not known to be clear
+
+
+@pytest.mark.parametrize("body, message", [
+    ("(:action go :parameters (?x) :precondition (at ?x ?x) :effect (at ?x))", r"x.pddl:3: action go: predicate 'at' of arity 1 used with 2"),
+    ("(:action go :parameters (?x) :precondition (at ?y) :effect (at ?x))", r"x.pddl:3: action go: undefined variable \(got \?y\)"),
+    ("(:action go :parameters (?x - thing) :precondition (at ?x) :effect (at ?x))", r"x.pddl:3: action go: typed \?x - thing is not supported"),
+    ("(:action go :parameters (?x) :precondition (at ?x) :effect (when (at ?x) (not (at ?x))))", r"x.pddl:3: action go: effects must be atoms"),
+    ("(:action go :parameters (?x) :precondition (at ?x) :effect (and (at ?x) (increase (total-cost) 1)))", r"x.pddl:3: action go: action costs"),
+    ("(:derived (at ?x) (at ?x))", r"x.pddl:3: :derived is not supported"),
+])
+def test_what_the_model_cannot_replay_is_refused_at_its_line(body, message):
+    text = f"(define (domain d)\n (:predicates (at ?x))\n {body})"
+    with pytest.raises(InputError, match=message):
+        parse_domain(text, "x.pddl")
 
 
 def test_unbound_sampler_is_an_error():

@@ -12,6 +12,28 @@ binds or the time budget ends.
 
 Complexity of an optimistic instance = 1 + the largest complexity of its domain facts
 + the number of times it was already called. Real facts have complexity 0.
+
+Of PDDLStream (Garrett et al. 2020) this planner covers:
+
+* streams: conditional generators with ``:inputs``, ``:domain``, ``:outputs`` and
+  ``:certified`` facts (chembt.tamp.streams, the same ``streams.pddl`` syntax), tests (streams
+  without outputs), certified facts kept across goals (``evaluated``);
+* the incremental algorithm (``algorithm="incremental"``: every instance within the
+  complexity limit evaluated, then planning on real facts only), the baseline;
+* the focused/adaptive algorithm: optimistic instances with placeholder objects unique to
+  each instance and call, a stream plan taken from the facts the plan's replay relied on,
+  evaluated cheapest first (``Stream.cost`` orders evaluation only), a failed instance
+  costing more the next time, the complexity limit raised when no optimistic plan exists;
+* a problem's own pruning of known facts (``relevant``) and facts the samplers discover
+  while sampling (``discover``: a vessel found in the way may be moved).
+
+Not covered: action costs and metrics (the first plan Fast Downward's lama-first finds is
+taken), stream costs in the plan's objective, axioms and derived predicates, fluent streams
+(``:fluents``, samplers conditioned on the state), external functions and predicates
+(``:function``, negated ``:predicate`` tests), optimizers, wild streams (certifying facts
+not declared), and PDDLStream's binding algorithm's skeleton queue (a failed stream plan is
+not kept and resumed: the next round replans from the facts known then). The PDDL subset
+the domain may use is chembt.tamp.pddl's.
 """
 
 from __future__ import annotations

@@ -1,10 +1,20 @@
-"""A small PDDL model: read a domain, write a problem, evaluate and apply ground actions.
+"""chembt's PDDL model: domains read by Fast Downward's own parser, problems written, plans replayed.
 
-Fast Downward does the search; this module only needs enough of PDDL to (1) write the
-problems the planner hands to it and (2) replay the plan it returns, so that the focused
-algorithm can see which (optimistic) facts each step relied on. Supported: untyped
-STRIPS with negative preconditions, equality, ``and``/``or``/``not``/``imply``,
-``exists``/``forall`` in preconditions and goals, and ``and``/``not`` effects.
+Fast Downward does the search (chembt.tamp.fd). Reading a domain is left to its translator's
+parser too (``fast_downward.translate.pddl_parser``, from the ``fast-downward.translate``
+wheel that up-fast-downward ships), so that what chembt reads is exactly what the search
+will see; its conditions, which it brings into negation normal form (an ``imply`` becomes an
+``or``), are then turned into chembt's small frozen formula types, which the focused
+algorithm needs: to write the problems it hands to Fast Downward and to replay the plan it
+returns, so that it can see which (optimistic) facts each step relied on (:func:`holds`
+reports the supporting atoms).
+
+Supported, the subset the replay evaluates: untyped STRIPS with negative preconditions,
+equality, ``and``/``or``/``not``/``imply``, ``exists``/``forall`` in preconditions and goals,
+constants, and ``and``/``not`` effects. Refused with an error naming the file and line (the
+translator would accept them, the replay could not follow): ``:types`` and typed
+parameters, conditional (``when``) and universal (``forall``) effects, action costs
+(``increase total-cost``), derived predicates (``:derived``, axioms) and ``:functions``.
 """
 
 from __future__ import annotations
@@ -15,44 +25,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Union
 
+from fast_downward.translate import options as fd_options
+from fast_downward.translate import pddl as fd
+from fast_downward.translate.pddl_parser import ParseError, lisp_parser, parsing_functions
+
 from chembt.errors import Diagnostic, InputError, Location
 
-# ---------------------------------------------------------------- s-expressions
+# ---------------------------------------------------------------- reading PDDL text
 
-
-@dataclass(frozen=True)
-class Token:
-    text: str
-    line: int
-
-
-SExpr = Union[Token, list]
-
-_TOKEN = re.compile(r"\(|\)|[^\s()]+")
-
-
-def parse_sexprs(text: str, source: str = "<pddl>") -> list[SExpr]:
-    """Every top-level s-expression in ``text``; ``;`` starts a comment."""
-    stack: list[list] = [[]]
-    opened: list[int] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split(";", 1)[0]
-        for match in _TOKEN.finditer(line):
-            tok = match.group(0)
-            if tok == "(":
-                stack.append([])
-                opened.append(lineno)
-            elif tok == ")":
-                if len(stack) == 1:
-                    raise pddl_error(source, lineno, "unbalanced ')'")
-                done = stack.pop()
-                opened.pop()
-                stack[-1].append(done)
-            else:
-                stack[-1].append(Token(tok.lower(), lineno))
-    if len(stack) != 1:
-        raise pddl_error(source, opened[-1], "'(' is never closed")
-    return stack[0]
+LispList = list  # what Fast Downward's lisp parser makes: nested lists of lower-case strings
 
 
 def pddl_error(source: str, line: int | None, message: str) -> InputError:
@@ -60,14 +41,57 @@ def pddl_error(source: str, line: int | None, message: str) -> InputError:
     return InputError(Diagnostic(Location(file=source, line=line), message))
 
 
-def line_of(expr: SExpr) -> int | None:
-    if isinstance(expr, Token):
-        return expr.line
-    for item in expr:
-        found = line_of(item)
-        if found is not None:
-            return found
-    return None
+def parse_lisp(text: str, source: str = "<pddl>") -> LispList:
+    """The one s-expression ``text`` holds, by Fast Downward's lisp parser (``;`` starts a comment)."""
+    try:
+        return lisp_parser.parse_nested_list(text.splitlines(keepends=True))
+    except ParseError as exc:
+        message = str(exc)
+        if "Missing ')'" in message:
+            return _raise(pddl_error(source, _unclosed_line(text), "'(' is never closed"))
+        if "Tokens remaining" in message:
+            return _raise(pddl_error(source, None, "expected one (define ...) in the file, found more after it"))
+        raise pddl_error(source, 1, message) from None
+    except StopIteration:
+        raise pddl_error(source, 1, "the file is empty") from None
+
+
+def _raise(error: InputError):
+    raise error
+
+
+def _unclosed_line(text: str) -> int | None:
+    """The line of the last '(' that is never closed (Fast Downward's parser only says one is missing)."""
+    opened: list[int] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        for char in line.split(";", 1)[0]:
+            if char == "(":
+                opened.append(lineno)
+            elif char == ")" and opened:
+                opened.pop()
+    return opened[-1] if opened else None
+
+
+def block_line(text: str, keyword: str, name: str) -> int | None:
+    """The line where ``(KEYWORD NAME`` starts in ``text`` (``:action pick``, ``:stream sample-grasp``)."""
+    match = re.search(r"\(\s*" + re.escape(keyword) + r"\s+" + re.escape(name) + r"(?![\w-])", text, re.IGNORECASE)
+    return text.count("\n", 0, match.start()) + 1 if match else None
+
+
+def _parse_error(source: str, text: str, exc: ParseError) -> InputError:
+    """Fast Downward's parse error as an InputError at the action (or the file) it names."""
+    lines = str(exc).splitlines()
+    context = [ln.lstrip("\t->") for ln in lines if ln.startswith("\t->") or ln.startswith("Parsing ")]
+    said = [ln for ln in lines if not (ln.startswith("\t->") or ln.startswith("Parsing "))]
+    got = next((ln[len("Got: "):] for ln in said if ln.startswith("Got: ")), None)
+    message = " ".join(ln for ln in said if not ln.startswith(("Got: ", "Syntax: "))).strip() or "cannot be parsed"
+    message = message[0].lower() + message[1:]
+    if got is not None:
+        message += f" (got {got})"
+    action = next((m.group(1) for ln in reversed(context) if (m := re.match(r"Parsing action '([^']+)'", ln))), None)
+    if action is not None:
+        return pddl_error(source, block_line(text, ":action", action), f"action {action}: {message}")
+    return pddl_error(source, 1, message)
 
 
 # ---------------------------------------------------------------- formulas
@@ -106,62 +130,13 @@ class Or:
 
 
 @dataclass(frozen=True)
-class Imply:
-    condition: "Formula"
-    consequence: "Formula"
-
-
-@dataclass(frozen=True)
 class Quantified:
     kind: str  # "forall" or "exists"
     variables: tuple[str, ...]
     body: "Formula"
 
 
-Formula = Union[Atom, Not, And, Or, Imply, Quantified]
-
-
-def parse_formula(expr: SExpr, source: str = "<pddl>") -> Formula:
-    if isinstance(expr, Token) or not expr:
-        raise pddl_error(source, line_of(expr) if expr else None, "expected a formula in parentheses")
-    head = expr[0]
-    if not isinstance(head, Token):
-        raise pddl_error(source, line_of(expr), "a formula starts with a predicate or connective")
-    name = head.text
-    if name == "and":
-        return And(tuple(parse_formula(e, source) for e in expr[1:]))
-    if name == "or":
-        return Or(tuple(parse_formula(e, source) for e in expr[1:]))
-    if name == "not":
-        if len(expr) != 2:
-            raise pddl_error(source, head.line, "'not' takes exactly one formula")
-        return Not(parse_formula(expr[1], source))
-    if name == "imply":
-        if len(expr) != 3:
-            raise pddl_error(source, head.line, "'imply' takes a condition and a consequence")
-        return Imply(parse_formula(expr[1], source), parse_formula(expr[2], source))
-    if name in ("forall", "exists"):
-        if len(expr) != 3 or isinstance(expr[1], Token):
-            raise pddl_error(source, head.line, f"'{name}' takes a variable list and a formula")
-        variables = tuple(t.text for t in expr[1])
-        if any(not v.startswith("?") for v in variables) or "-" in variables:
-            raise pddl_error(source, head.line, f"'{name}' variables must be untyped ?names")
-        return Quantified(name, variables, parse_formula(expr[2], source))
-    args = []
-    for item in expr[1:]:
-        if not isinstance(item, Token):
-            raise pddl_error(source, line_of(item), f"argument of ({name} ...) must be a name or ?variable")
-        args.append(item.text)
-    return Atom(name, tuple(args))
-
-
-def atoms_of(formula: Formula) -> list[Atom]:
-    """The atoms of a conjunction of atoms (what stream domains and certified facts are)."""
-    if isinstance(formula, Atom):
-        return [formula]
-    if isinstance(formula, And) and all(isinstance(p, (Atom, And)) for p in formula.parts):
-        return [a for p in formula.parts for a in atoms_of(p)]
-    raise ValueError("expected a conjunction of atoms")
+Formula = Union[Atom, Not, And, Or, Quantified]
 
 
 def formula_pddl(formula: Formula) -> str:
@@ -173,8 +148,6 @@ def formula_pddl(formula: Formula) -> str:
         return "(and " + " ".join(formula_pddl(p) for p in formula.parts) + ")"
     if isinstance(formula, Or):
         return "(or " + " ".join(formula_pddl(p) for p in formula.parts) + ")"
-    if isinstance(formula, Imply):
-        return f"(imply {formula_pddl(formula.condition)} {formula_pddl(formula.consequence)})"
     return f"({formula.kind} ({' '.join(formula.variables)}) {formula_pddl(formula.body)})"
 
 
@@ -185,8 +158,6 @@ def substitute(formula: Formula, binding: dict[str, str]) -> Formula:
         return Not(substitute(formula.formula, binding))
     if isinstance(formula, (And, Or)):
         return type(formula)(tuple(substitute(p, binding) for p in formula.parts))
-    if isinstance(formula, Imply):
-        return Imply(substitute(formula.condition, binding), substitute(formula.consequence, binding))
     inner = {k: v for k, v in binding.items() if k not in formula.variables}
     return Quantified(formula.kind, formula.variables, substitute(formula.body, inner))
 
@@ -242,11 +213,6 @@ def holds(formula: Formula, state: State, objects: list[str]) -> tuple[bool, set
             if ok:
                 return True, sup
         return False, set()
-    if isinstance(formula, Imply):
-        ok, _ = holds(formula.condition, state, objects)
-        if not ok:
-            return True, set()
-        return holds(formula.consequence, state, objects)
     support = set()
     for values in _candidate_values(formula, state, objects):
         ok, sup = holds(substitute(formula.body, dict(zip(formula.variables, values))), state, objects)
@@ -262,14 +228,16 @@ def holds(formula: Formula, state: State, objects: list[str]) -> tuple[bool, set
 def _candidate_values(formula: Quantified, state: State, objects: list[str]) -> Iterable[tuple[str, ...]]:
     """Values for the quantified variables worth trying.
 
-    When the body is guarded by an atom over all the variables (``forall`` with an
-    ``imply`` whose condition is such an atom, or ``exists`` with it as a conjunct), only
-    the state's matching atoms can matter; otherwise every tuple of objects is tried.
+    When the body is guarded by an atom over all the variables, only the state's matching
+    atoms can matter: ``forall`` over a disjunction with a negated such atom (what
+    ``(imply (atom ...) ...)`` becomes in negation normal form: the body holds wherever the
+    atom does not), ``exists`` over a conjunction with it. Otherwise every tuple of objects
+    is tried.
     """
     body = formula.body
     guards: list[Formula] = []
-    if formula.kind == "forall" and isinstance(body, Imply):
-        guards = conjuncts(body.condition)
+    if formula.kind == "forall" and isinstance(body, Or):
+        guards = [part.formula for part in body.parts if isinstance(part, Not)]
     elif formula.kind == "exists":
         guards = conjuncts(body)
     for guard in guards:
@@ -361,109 +329,82 @@ def load_domain(path: str | Path) -> Domain:
 
 
 def parse_domain(text: str, source: str = "<domain>") -> Domain:
-    exprs = parse_sexprs(text, source)
-    if len(exprs) != 1 or isinstance(exprs[0], Token) or len(exprs[0]) < 2 or head_of(exprs[0]) != "define":
-        raise pddl_error(source, 1, "a domain file holds one (define (domain NAME) ...)")
-    define = exprs[0]
-    header = define[1]
-    if isinstance(header, Token) or len(header) != 2 or head_of(header) != "domain":
-        raise pddl_error(source, line_of(define), "expected (domain NAME) after define")
-    name = header[1].text
-    predicates: dict[str, int] = {}
-    actions: dict[str, ActionSchema] = {}
-    constants: list[str] = []
-    for section in define[2:]:
-        key = head_of(section)
-        if key == ":requirements":
-            continue
-        if key == ":predicates":
-            for pred in section[1:]:
-                if isinstance(pred, Token) or not pred:
-                    raise pddl_error(source, line_of(section), "predicates are written (name ?arg ...)")
-                if any(t.text == "-" for t in pred[1:] if isinstance(t, Token)):
-                    raise pddl_error(source, pred[0].line, "typed predicates are not supported: use type predicates")
-                predicates[pred[0].text] = len(pred) - 1
-        elif key == ":constants":
-            constants.extend(t.text for t in section[1:])
-        elif key == ":action":
-            action = _parse_action(section, source)
-            actions[action.name] = action
-        elif key in (":types", ":derived", ":functions"):
-            raise pddl_error(source, line_of(section), f"{key} is not supported by chembt's PDDL model")
-        else:
-            raise pddl_error(source, line_of(section), f"unknown domain section {key!r}")
-    domain = Domain(name, text, predicates, actions, tuple(constants), source)
-    _check_domain(domain)
-    return domain
+    """A domain read by Fast Downward's parser (which checks predicates, arities and variables),
+    in chembt's types; what the replay cannot follow is refused (see the module's docstring)."""
+    lisp = parse_lisp(text, source)
+    if fd_options.options is None:
+        # the parser asks the translator's options whether to keep actions without effects
+        # (it keeps them with --keep-no-ops); the file names are never read
+        fd_options.set_options(["domain.pddl", "problem.pddl", "--keep-no-ops"])
+    for section in lisp[2:] if isinstance(lisp, list) else ():
+        key = section[0] if isinstance(section, list) and section else None
+        if key in (":types", ":derived", ":functions"):
+            raise pddl_error(source, _keyword_line(text, key), f"{key} is not supported by chembt's PDDL model")
+    try:
+        (name, _requirements, _types, _type_dict, constants, predicates, _predicate_dict, _functions,
+         actions, _axioms) = parsing_functions.parse_domain_pddl(parsing_functions.Context(), lisp)
+    except ParseError as exc:
+        raise _parse_error(source, text, exc) from None
+    schemas = {}
+    for action in actions:
+        schema = _action_schema(action, text, source)
+        schemas[schema.name] = schema
+    arities = {p.name: len(p.arguments) for p in predicates if p.name != "="}
+    return Domain(name, text, arities, schemas, tuple(c.name for c in constants), source)
 
 
-def head_of(expr: SExpr) -> str | None:
-    if isinstance(expr, list) and expr and isinstance(expr[0], Token):
-        return expr[0].text
-    return None
+def _keyword_line(text: str, keyword: str) -> int | None:
+    match = re.search(r"\(\s*" + re.escape(keyword) + r"(?![\w-])", text, re.IGNORECASE)
+    return text.count("\n", 0, match.start()) + 1 if match else None
 
 
-def _parse_action(section: list, source: str) -> ActionSchema:
-    if len(section) < 2 or not isinstance(section[1], Token):
-        raise pddl_error(source, line_of(section), "(:action NAME ...) needs a name")
-    name = section[1].text
-    fields = {}
-    items = section[2:]
-    for key, value in zip(items[0::2], items[1::2]):
-        if not isinstance(key, Token):
-            raise pddl_error(source, line_of(key), f"action {name}: expected :parameters, :precondition or :effect")
-        fields[key.text] = value
-    params = fields.get(":parameters", [])
-    if isinstance(params, Token):
-        raise pddl_error(source, params.line, f"action {name}: :parameters takes a list")
-    parameters = tuple(t.text for t in params)
-    if "-" in parameters:
-        raise pddl_error(source, section[1].line, f"action {name}: typed parameters are not supported")
-    pre = parse_formula(fields[":precondition"], source) if ":precondition" in fields and fields[":precondition"] else And(())
+def _untyped(names, what: str, source: str, line: int | None) -> tuple[str, ...]:
+    for item in names:
+        if item.type_name != "object":
+            raise pddl_error(source, line, f"{what}: typed {item.name} - {item.type_name} is not supported: use type predicates")
+    return tuple(item.name for item in names)
+
+
+def _action_schema(action, text: str, source: str) -> ActionSchema:
+    line = block_line(text, ":action", action.name)
+    parameters = _untyped(action.parameters, f"action {action.name}", source, line)
+    if action.cost is not None:
+        raise pddl_error(source, line, f"action {action.name}: action costs are not supported")
     add, delete = [], []
-    effect = fields.get(":effect")
-    if effect:
-        for part in conjuncts(parse_formula(effect, source)):
-            if isinstance(part, Atom):
-                add.append(part)
-            elif isinstance(part, Not) and isinstance(part.formula, Atom):
-                delete.append(part.formula)
-            else:
-                raise pddl_error(source, line_of(effect), f"action {name}: effects must be atoms or (not atom)")
-    return ActionSchema(name, parameters, pre, tuple(add), tuple(delete), section[1].line)
+    for effect in action.effects:
+        if effect.parameters or not isinstance(effect.condition, fd.Truth):
+            raise pddl_error(source, line, f"action {action.name}: effects must be atoms or (not atom), not conditional or universal")
+        atom = Atom(effect.literal.predicate, tuple(effect.literal.args))
+        (delete if effect.literal.negated else add).append(atom)
+    precondition = _formula(action.precondition, f"action {action.name}", source, line)
+    return ActionSchema(action.name, parameters, precondition, tuple(add), tuple(delete), line)
+
+
+def _formula(condition, what: str, source: str, line: int | None) -> Formula:
+    """A Fast Downward condition (negation normal form) as chembt's formula."""
+    if isinstance(condition, fd.Atom):
+        return Atom(condition.predicate, tuple(condition.args))
+    if isinstance(condition, fd.NegatedAtom):
+        return Not(Atom(condition.predicate, tuple(condition.args)))
+    if isinstance(condition, fd.Truth):
+        return And(())
+    if isinstance(condition, fd.Falsity):
+        return Or(())
+    parts = tuple(_formula(part, what, source, line) for part in condition.parts)
+    if isinstance(condition, fd.Conjunction):
+        return And(parts)
+    if isinstance(condition, fd.Disjunction):
+        return Or(parts)
+    if isinstance(condition, (fd.UniversalCondition, fd.ExistentialCondition)):
+        kind = "forall" if isinstance(condition, fd.UniversalCondition) else "exists"
+        return Quantified(kind, _untyped(condition.parameters, what, source, line), parts[0])
+    raise pddl_error(source, line, f"{what}: {type(condition).__name__} conditions are not supported")
 
 
 def conjuncts(formula: Formula) -> list[Formula]:
     if isinstance(formula, And):
         return [c for p in formula.parts for c in conjuncts(p)]
     return [formula]
-
-
-def _formula_atoms(formula: Formula) -> list[Atom]:
-    if isinstance(formula, Atom):
-        return [formula]
-    if isinstance(formula, Not):
-        return _formula_atoms(formula.formula)
-    if isinstance(formula, (And, Or)):
-        return [a for p in formula.parts for a in _formula_atoms(p)]
-    if isinstance(formula, Imply):
-        return _formula_atoms(formula.condition) + _formula_atoms(formula.consequence)
-    return _formula_atoms(formula.body)
-
-
-def _check_domain(domain: Domain) -> None:
-    problems = []
-    for action in domain.actions.values():
-        for atom in _formula_atoms(action.precondition) + list(action.add) + list(action.delete):
-            if atom.predicate == "=":
-                continue
-            arity = domain.predicates.get(atom.predicate)
-            if arity is None:
-                problems.append(Diagnostic(Location(domain.source, action.line), f"action {action.name} uses undeclared predicate {atom.predicate}"))
-            elif arity != len(atom.args):
-                problems.append(Diagnostic(Location(domain.source, action.line), f"action {action.name}: {atom.predicate} takes {arity} arguments, got {len(atom.args)}"))
-    if problems:
-        raise InputError(problems)
 
 
 # ---------------------------------------------------------------- problems and plans

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Protocol
 
 from chembt.errors import Diagnostic, InputError, Location
-from chembt.tamp.pddl import Atom, Token, atoms_of, head_of, line_of, parse_formula, parse_sexprs, pddl_error
+from chembt.tamp.pddl import Atom, block_line, parse_lisp, pddl_error
 
 
 @dataclass(frozen=True)
@@ -100,37 +100,41 @@ class StreamDeclaration:
 
 
 def parse_stream_declarations(text: str, source: str = "<streams>") -> list[StreamDeclaration]:
-    exprs = parse_sexprs(text, source)
-    if len(exprs) != 1 or head_of(exprs[0]) != "define":
+    """PDDLStream's ``(define (stream NAME) (:stream ...) ...)``, read by Fast Downward's lisp parser."""
+    define = parse_lisp(text, source)
+    if not define or define[0] != "define" or len(define) < 2 or not isinstance(define[1], list) or define[1][:1] != ["stream"]:
         raise pddl_error(source, 1, "a stream file holds one (define (stream NAME) ...)")
     out = []
-    for section in exprs[0][2:]:
-        if head_of(section) != ":stream" or len(section) < 2 or not isinstance(section[1], Token):
-            raise pddl_error(source, line_of(section), "expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...)")
-        name = section[1].text
+    for section in define[2:]:
+        if not isinstance(section, list) or section[:1] != [":stream"] or len(section) < 2 or not isinstance(section[1], str):
+            raise pddl_error(source, None, f"expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...), got {_lisp(section)}")
+        name = section[1]
+        line = block_line(text, ":stream", name)
         fields: dict[str, Any] = {}
         items = section[2:]
+        if len(items) % 2:
+            raise pddl_error(source, line, f"stream {name}: every :keyword takes one value")
         for key, value in zip(items[0::2], items[1::2]):
-            if not isinstance(key, Token) or not key.text.startswith(":"):
-                raise pddl_error(source, line_of(key), f"stream {name}: expected a :keyword")
-            fields[key.text] = value
+            if not isinstance(key, str) or not key.startswith(":"):
+                raise pddl_error(source, line, f"stream {name}: expected a :keyword, got {_lisp(key)}")
+            fields[key] = value
 
         def var_list(key: str) -> tuple[str, ...]:
             value = fields.get(key, [])
-            if isinstance(value, Token) or any(not isinstance(t, Token) or not t.text.startswith("?") for t in value):
-                raise pddl_error(source, section[1].line, f"stream {name}: {key} takes a list of ?variables")
-            return tuple(t.text for t in value)
+            if isinstance(value, str) or any(not isinstance(t, str) or not t.startswith("?") for t in value):
+                raise pddl_error(source, line, f"stream {name}: {key} takes a list of ?variables")
+            return tuple(value)
 
         def conj(key: str) -> tuple[Atom, ...]:
             value = fields.get(key)
             if not value:
                 return ()
-            try:
-                return tuple(atoms_of(parse_formula(value, source)))
-            except ValueError:
-                raise pddl_error(source, line_of(value), f"stream {name}: {key} must be a conjunction of atoms") from None
+            atoms = _atoms(value)
+            if atoms is None:
+                raise pddl_error(source, line, f"stream {name}: {key} must be a conjunction of atoms")
+            return tuple(atoms)
 
-        decl = StreamDeclaration(name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), section[1].line)
+        decl = StreamDeclaration(name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), line)
         unknown = {a for atom in decl.domain for a in atom.args if a.startswith("?")} - set(decl.inputs)
         if unknown:
             raise pddl_error(source, decl.line, f"stream {name}: domain uses {sorted(unknown)} that are not inputs")
@@ -139,6 +143,22 @@ def parse_stream_declarations(text: str, source: str = "<streams>") -> list[Stre
             raise pddl_error(source, decl.line, f"stream {name}: certified facts use {sorted(unknown)} that are neither inputs nor outputs")
         out.append(decl)
     return out
+
+
+def _atoms(value) -> list[Atom] | None:
+    """The atoms of ``(pred ?a ...)`` or ``(and (pred ...) ...)``; None when it is anything else."""
+    if not isinstance(value, list) or not value or not isinstance(value[0], str):
+        return None
+    if value[0] == "and":
+        parts = [_atoms(part) for part in value[1:]]
+        return None if any(p is None for p in parts) else [a for p in parts for a in p]
+    if value[0] in ("or", "not", "imply", "forall", "exists") or not all(isinstance(arg, str) for arg in value[1:]):
+        return None
+    return [Atom(value[0], tuple(value[1:]))]
+
+
+def _lisp(item) -> str:
+    return "(" + " ".join(_lisp(i) for i in item) + ")" if isinstance(item, list) else str(item)
 
 
 def load_streams(path: str | Path, samplers: dict[str, Sampler], costs: dict[str, float] | None = None, prefixes: dict[str, str] | None = None) -> list[Stream]:
