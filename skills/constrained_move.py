@@ -18,7 +18,7 @@ import numpy as np
 from py_trees.common import Status
 
 from chembt.bt.following import Follower, TrackingError, replan_trajectory, starts_here
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Skill, SkillManifest
 
 PHASES = ("before", "move", "after", "move2", "done")
 
@@ -150,4 +150,6 @@ class ConstrainedMove(MotionSkill):
         },
         requires=("arm", "planner"),
         pddl_action="move",
+        pddl=PddlBinding(args={"from": "?q1", "to": "?q2", "constrained": "?t.constrained", "holding": "?t.holding"},
+                         trajectory="?t.trajectory"),
     )

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest
 from chembt.errors import Diagnostic, InputError, Location
 
 READ_PERIOD_S = 1.0
@@ -44,12 +44,13 @@ class Heat(Skill):
                                  minimum=10.0),
         },
         requires=("hotplate",),
-        writes=("/state/temperature_c",),
+        outputs={"temperature_c": Port("/state/temperature_c", float, "the probe's last temperature (°C)")},
         pddl_action="heat",
+        pddl=PddlBinding(args={"vessel": "?v", "device": "?s"}),
     )
 
-    def __init__(self, name, args=None, context=None, trajectory=None):
-        super().__init__(name, args, context, trajectory)
+    def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
+        super().__init__(name, args, context, trajectory, remap=remap)
         if self.args["temperature_c"] is None and not self.args["off"]:
             raise InputError(Diagnostic(Location(file=f"skill heat ({name})"),
                                         "parameter 'temperature_c' is required unless the heater is switched off"))
@@ -108,7 +109,7 @@ class Heat(Skill):
         current = reading.value
         if self._start_c is None:
             self._start_c = current
-        self.write("/state/temperature_c", current)
+        self.set("temperature_c", float(current))
         if probe and self._probe_left_out(now, current):
             self.device.stop_heater()
             return Status.FAILURE

@@ -15,7 +15,7 @@ from py_trees.common import Status
 
 from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, set_vessel_pose
 from chembt.bt.belief import SCENE_PORT, SceneBelief, current
-from chembt.bt.skill import Param, Port, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Port, SkillManifest
 from chembt.motion.trajectory import joint_line, reversed_trajectory
 from skills.constrained_move import MotionSkill
 
@@ -29,6 +29,10 @@ GRASP_PARAMETERS = {
     "T_world_tcp": Param("pose", "the TCP pose at the grasp", default=None),
 }
 
+
+GRASP_BINDING = {"vessel": "?v", "pose": "?p", "grasp": "?g", "q_pre": "?t.q_pre", "q_grasp": "?t.q_grasp",
+                 "q_lift": "?t.q_lift", "T_world_tcp": "?t.T_world_tcp"}
+"""How the PDDL pick and place (?v ?p ?g ?qpre ?qlift ?t) bind onto GRASP_PARAMETERS (?t: the planner's PickPath)."""
 
 HOLDING_PORT = Port("/holding", str, "the vessel in the hand (None: empty)")
 
@@ -50,6 +54,7 @@ class Pick(MotionSkill):
         inputs={"scene": SCENE_PORT},
         outputs={"holding": HOLDING_PORT, "scene": SCENE_PORT},
         pddl_action="pick",
+        pddl=PddlBinding(args={**GRASP_BINDING, "lift_trajectory": "?t.lift"}, trajectory="?t.approach"),
     )
 
     def __init__(self, name, args=None, context=None, trajectory=None, remap=None):

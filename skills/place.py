@@ -10,9 +10,10 @@ from py_trees.common import Status
 
 from chembt.bt.following import detach_held
 from chembt.bt.belief import SCENE_PORT
-from chembt.bt.skill import Param, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, SkillManifest
+from chembt.motion.trajectory import reversed_trajectory
 from skills.constrained_move import MotionSkill
-from skills.pick import GRASP_PARAMETERS, HOLDING_PORT, _pose_of, placed_pose
+from skills.pick import GRASP_BINDING, GRASP_PARAMETERS, HOLDING_PORT, _pose_of, placed_pose
 
 
 class Place(MotionSkill):
@@ -29,6 +30,9 @@ class Place(MotionSkill):
         inputs={"scene": SCENE_PORT},
         outputs={"holding": HOLDING_PORT, "scene": SCENE_PORT},
         pddl_action="place",
+        # down along the lift reversed, open, back along the approach reversed
+        pddl=PddlBinding(args={**GRASP_BINDING, "retreat_trajectory": lambda bound: reversed_trajectory(bound["?t"].approach)},
+                         trajectory=lambda bound: reversed_trajectory(bound["?t"].lift)),
     )
 
     def initialise(self) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Skill, SkillManifest
 
 READ_PERIOD_S = 1.0
 
@@ -31,6 +31,7 @@ class Stir(Skill):
         },
         requires=("hotplate",),
         pddl_action="stir",
+        pddl=PddlBinding(args={"vessel": "?v", "device": "?s"}),
     )
 
     def initialise(self) -> None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Skill, SkillManifest
 
 READ_PERIOD_S = 0.5
 
@@ -24,6 +24,7 @@ class Tare(Skill):
             "resolution": Param("mass", "how close to zero counts as zero", default=None, minimum=0.0),
         },
         pddl_action="tare",
+        pddl=PddlBinding(args={"device": "?s", "vessel": "?d"}),
     )
 
     def initialise(self) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Skill, SkillManifest
 
 
 class Wait(Skill):
@@ -13,6 +13,7 @@ class Wait(Skill):
         description="wait for a duration on the run clock",
         parameters={"duration_s": Param("time", "how long to wait", minimum=0.0, maximum=7 * 86400.0)},
         pddl_action="wait",
+        pddl=PddlBinding(),
     )
 
     def update(self) -> Status:

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest
 
 READ_PERIOD_S = 0.2
+WEIGHTS_PORT = Port("/procedure/weights", dict, "the balance's readings by name (g)")
 
 
 class Weigh(Skill):
@@ -28,9 +29,10 @@ class Weigh(Skill):
             "settle": Param("time", "longest wait for a stable reading", default=10.0, minimum=0.2),
         },
         requires=("balance",),
-        reads=("/procedure/weights",),
-        writes=("/procedure/weights",),
+        inputs={"weights": WEIGHTS_PORT},
+        outputs={"weights": WEIGHTS_PORT},
         pddl_action="weigh",
+        pddl=PddlBinding(args={"device": "?s", "vessel": "?v"}),
     )
 
     def initialise(self) -> None:
@@ -48,9 +50,9 @@ class Weigh(Skill):
         if reading is None:
             self.feedback_message = why
             return Status.FAILURE
-        weights = dict(self.read("/procedure/weights") or {})
+        weights = dict(self.get("weights") or {})
         weights[self.args["key"]] = reading.value
-        self.write("/procedure/weights", weights)
+        self.set("weights", weights)
         self.event("weight", device=self.device.device_id, key=self.args["key"], vessel=self.args["vessel"],
                    value=reading.value, unit=reading.unit)
         self.feedback_message = f"{self.args['key']}: {reading.value:.2f} {reading.unit}"

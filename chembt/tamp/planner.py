@@ -10,20 +10,22 @@ that the behaviour tree can run it again and again unchanged.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from chembt.errors import NoPlanError
-from chembt.motion.trajectory import reversed_trajectory
+from chembt.bt.registry import Registry, discover
+from chembt.errors import Diagnostic, InputError, Location, NoPlanError
 from chembt.plan import Action, Goal, Loop, Plan
 from chembt.resources import domain_file
 from chembt.robots import load_robot
 from chembt.tamp.focused import FocusedOptions, FocusedPlanner
 from chembt.tamp.goals import EVENT_PREDICATES, FOCUS_PREDICATES, LoopGoal, Names, StepGoal, goals_from_experiment
-from chembt.tamp.pddl import And, Atom, Not, load_domain
-from chembt.tamp.samplers import MOTION_BUDGET_S, TOLERANCE_RAD, ChemlabSamplers, Conf, Pose, Scene
+from chembt.tamp.pddl import And, Atom, Not, parse_domain
+from chembt.tamp.samplers import MOTION_BUDGET_S, ChemlabSamplers, Conf, Pose, Scene
 from chembt.tamp.streams import load_streams, wire
 from chembt.world.binding import bind
 
@@ -70,6 +72,7 @@ class _Context:
     planner: FocusedPlanner | None = None
     state: set = field(default_factory=set)
     stats: dict = field(default_factory=dict)
+    registry: Registry = field(default_factory=Registry)  # the skills whose manifests bind the PDDL actions
 
 
 def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget: float = 120.0,
@@ -89,9 +92,11 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     goals = goals_from_experiment(experiment, binding, names)
     scene = Scene.from_lab(lab, robot.home, poses)
     samplers = ChemlabSamplers(robot, lab, scene, rng=seed, motion_budget_s=options.motion_budget_s)
-    domain = load_domain(domain_file(DOMAIN))
+    registry = discover()
+    domain = domain_with_fragments(domain_file(DOMAIN), registry)
     streams = load_streams(domain_file(STREAMS), *wire(samplers.providers()))
-    ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget)
+    ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget,
+                   registry=registry)
     objects, ctx.state = _initial_problem(ctx, binding)
     ctx.planner = _new_planner(ctx, objects)
     plan = Plan(experiment=str(experiment.path), lab=lab.name, robot=robot_name, seed=seed)
@@ -383,7 +388,7 @@ def _plan_loop(ctx: _Context, goal: LoopGoal) -> list[Goal]:
         body.extend(_solve(ctx, part.atoms, part, f"{label}: {part.description}"))
     body.extend(_solve(ctx, sorted(start, key=str) + [Atom("handempty")], None, f"{label}: back to the view"))
     observe = _solve(ctx, until.atoms, until, f"{label}: {until.description}")
-    if not observe or observe[-1].name != "observe_turbidity":
+    if not observe or observe[-1].name != until.action:
         raise NoPlanError(f"no plan for {label}: the loop's observation did not end the body")
     body.extend(observe[:-1])
     loop = Loop(body=body, until=observe[-1], max_iterations=goal.max_iterations, name=goal.description)
@@ -395,43 +400,155 @@ def _plan_loop(ctx: _Context, goal: LoopGoal) -> list[Goal]:
 
 
 def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal | None) -> Action:
-    value = ctx.planner.value
-    ident = ctx.names.ident
-    params = dict(goal.params) if goal is not None and goal.action == name else {}
-    if name == "move":
-        motion = value(args[2])
-        move = {"from": value(args[0]).to_json(), "to": value(args[1]).to_json(),
-                "constrained": motion.constrained, "holding": motion.holding}
-        if motion.constrained:
-            move["tolerance_rad"] = TOLERANCE_RAD
-        return Action("move", move, motion.trajectory)
-    if name in ("pick", "place"):
-        v, p, g, _, _, t = args
-        path = value(t)
-        common = {"vessel": ident(v), "pose": value(p).to_json(), "grasp": value(g).to_json(),
-                  "q_pre": np.round(path.q_pre, 6).tolist(), "q_grasp": np.round(path.q_grasp, 6).tolist(),
-                  "q_lift": np.round(path.q_lift, 6).tolist(), "T_world_tcp": np.round(path.T_world_tcp, 6).tolist()}
-        if name == "pick":  # follow the approach, close, follow the lift
-            return Action("pick", common | {"lift_trajectory": path.lift.to_json()}, path.approach)
-        # follow the descent (the lift reversed), open, follow the retreat (the approach reversed)
-        return Action("place", common | {"retreat_trajectory": reversed_trajectory(path.approach).to_json()}, reversed_trajectory(path.lift))
-    if name == "weigh":
-        return Action("weigh", {"device": ident(args[0]), "vessel": ident(args[1])} | params)
-    if name == "tare":
-        return Action("tare", {"device": ident(args[0]), "vessel": ident(args[1])})
-    if name == "pour":
-        v, g, q, r, d, _, s = args
-        conf = value(q)
-        return Action("pour", {"vessel": ident(v), "target": ident(d), "reagent": ident(r), "scale": ident(s),
-                               "q": conf.to_json(), "pour_direction": getattr(conf, "pour_direction", 1),
-                               "grasp": value(g).to_json()} | params)
-    if name in ("stir", "heat"):
-        return Action(name, {"vessel": ident(args[0]), "device": ident(args[2])} | params)
-    if name == "observe_turbidity":
-        return Action(name, {"vessel": ident(args[0]), "q": value(args[2]).to_json()} | params)
-    if name == "wait":
-        return Action("wait", params)
-    raise ValueError(f"no plan action for PDDL action {name}")
+    """The plan action of one PDDL step, bound as the skill's manifest says (``SkillManifest.pddl``).
+
+    The step's own parameters (a pour's target mass, a stir's speed) go to the action whose skill the
+    goal names, or to an action that achieves the goal's event fact in its stead (a plugin's action),
+    as far as its skill takes them.
+    """
+    entry = ctx.registry.find(name)
+    if entry is None or entry.cls.manifest.pddl is None:
+        why = "no skill implements it" if entry is None else f"skill {entry.name} declares no PddlBinding (SkillManifest(pddl=...))"
+        raise InputError(f"PDDL action {name}: {why}; skills: {', '.join(ctx.registry.names()) or 'none'}")
+    manifest = entry.cls.manifest
+    schema = ctx.domain.actions[name]
+    bound = {param: _object_value(ctx, obj) for param, obj in zip(schema.parameters, args)}
+    where = f"skill {manifest.name}: PDDL binding of {name}"
+    action_args = {key: _plan_data(_bound_value(expr, bound, where)) for key, expr in manifest.pddl.args.items()}
+    trajectory = _bound_value(manifest.pddl.trajectory, bound, where) if manifest.pddl.trajectory is not None else None
+    if goal is not None and goal.action == name:
+        action_args |= goal.params
+    elif goal is not None and goal.atoms and any(a.predicate == goal.atoms[0].predicate for a in schema.add):
+        action_args |= {k: v for k, v in goal.params.items() if k in manifest.parameters}
+    return Action(name, action_args, trajectory)
+
+
+def _object_value(ctx: _Context, obj: str):
+    """A PDDL argument as Python: a lab object's or reagent's id, else the stream value it names."""
+    ident = ctx.names.ident(obj)
+    return ident if ident != obj else ctx.planner.values.get(obj, obj)
+
+
+def _bound_value(expr, bound: dict, where: str):
+    """``"?x"``, ``"?x.attr[.attr]"`` or a callable of the bound arguments, evaluated."""
+    if callable(expr):
+        return expr(bound)
+    head, *attrs = str(expr).split(".")
+    if head not in bound:
+        raise InputError(f"{where}: {expr!r} names no parameter of the action (parameters: {', '.join(bound)})")
+    value = bound[head]
+    for attr in attrs:
+        value = getattr(value, attr)
+    return value
+
+
+def _plan_data(value):
+    """A bound value as plan JSON: stream values by their ``to_json``, arrays as rounded lists."""
+    if hasattr(value, "to_json"):
+        return value.to_json()
+    if isinstance(value, np.ndarray):
+        return np.round(value, 6).tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def domain_with_fragments(base: str | Path, registry: Registry):
+    """The base domain with every skill's PDDL fragment merged in (``PddlBinding.fragment``).
+
+    A fragment file holds ``(:predicates ...)`` and ``(:action ...)`` sections, written as
+    in a domain: its predicates join the base's, its actions are added (a name the domain
+    has already is an error naming the fragment). Errors name the fragment's file.
+    """
+    base = Path(base)
+    text = base.read_text()
+    predicates: list[str] = []
+    actions: list[str] = []
+    sources = [str(base)]
+    for entry in sorted(registry.entries.values(), key=lambda e: e.name):
+        binding = entry.cls.manifest.pddl
+        if binding is None or not binding.fragment:
+            continue
+        path = fragment_path(entry.cls, binding.fragment)
+        try:
+            fragment = path.read_text()
+        except OSError as exc:
+            raise InputError(Diagnostic(Location(file=str(path)), f"skill {entry.name}: cannot read its PDDL fragment: {exc.strerror}")) from None
+        for head, body, line in _sections(fragment):
+            if head == ":predicates":
+                predicates.append(body[len("(:predicates"):-1])
+            elif head == ":action":
+                actions.append(body)
+            else:
+                raise InputError(Diagnostic(Location(file=str(path), line=line),
+                                            f"a PDDL fragment holds (:predicates ...) and (:action ...) only, not {head}"))
+        sources.append(str(path))
+    domain = parse_domain(text, str(base))
+    if not predicates and not actions:
+        return domain
+    taken = [name for name in map(_action_name, actions) if name in domain.actions]
+    if taken:
+        raise InputError(f"PDDL fragments ({', '.join(sources[1:])}) redefine the base domain's action(s) {', '.join(taken)}")
+    return parse_domain(_merge(text, predicates, actions), " + ".join(sources))
+
+
+def fragment_path(cls: type, fragment: str) -> Path:
+    """A skill's fragment file: absolute, or beside the module that defines the skill."""
+    path = Path(fragment)
+    if path.is_absolute():
+        return path
+    module = sys.modules.get(cls.__module__)
+    folder = Path(module.__file__).parent if module is not None and getattr(module, "__file__", None) else Path.cwd()
+    return folder / path
+
+
+def _sections(text: str):
+    """(head, text, line) of each top-level parenthesised section of ``text`` (comments skipped)."""
+    depth, start, line, start_line, i = 0, None, 1, 1, 0
+    while i < len(text):
+        c = text[i]
+        if c == ";":
+            while i < len(text) and text[i] != "\n":
+                i += 1
+            continue
+        if c == "\n":
+            line += 1
+        elif c == "(":
+            if depth == 0:
+                start, start_line = i, line
+            depth += 1
+        elif c == ")":
+            depth -= 1
+            if depth == 0 and start is not None:
+                body = text[start:i + 1]
+                yield body[1:].split(None, 1)[0].lower(), body, start_line
+                start = None
+        i += 1
+
+
+def _action_name(section: str) -> str:
+    parts = section[1:].split(None, 2)
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _merge(text: str, predicates: list[str], actions: list[str]) -> str:
+    """``text`` (one ``(define ...)``) with ``predicates`` added to its ``(:predicates`` and ``actions`` appended."""
+    key = "(:predicates"
+    at = text.find(key)
+    if at < 0 or not predicates:
+        insert_at = None
+    else:
+        depth, i = 0, at
+        while True:
+            depth += {"(": 1, ")": -1}.get(text[i], 0)
+            if depth == 0:
+                break
+            i += 1
+        insert_at = i
+    if insert_at is not None:
+        text = text[:insert_at] + "\n    " + "\n    ".join(p.strip() for p in predicates) + text[insert_at:]
+    end = text.rstrip().rfind(")")
+    return text[:end] + "\n\n  " + "\n\n  ".join(actions) + ")\n"
 
 
 def _update_scene(ctx: _Context, plan, goal: StepGoal | None) -> None:
