@@ -34,8 +34,11 @@ def run(args: argparse.Namespace) -> int:
     from chembt.world.layout import load_lab
     from chembt.xdl import parse_file
 
+    from chembt.world.capability import require_executable
+
     experiment = parse_file(args.experiment)
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
+    require_executable(experiment, lab)  # every step the bench cannot execute, at once (exit 2)
     robot = args.robot or lab.robot.model
     if args.time_budget <= 0:
         raise InputError(Diagnostic(Location(key="--time-budget"), "must be a positive number of seconds"))

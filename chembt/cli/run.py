@@ -97,8 +97,11 @@ def load_inputs(args, plan_now: bool = True):
     from chembt.world.binding import bind
     from chembt.xdl import parse_file
 
+    from chembt.world.capability import require_executable
+
     experiment = parse_file(source)
     lab = load_lab(resolve_lab_path(args.lab))
+    require_executable(experiment, lab)  # every step the bench cannot execute, at once (exit 2)
     bind(experiment, lab)
     if not plan_now:
         return experiment, lab, str(source)

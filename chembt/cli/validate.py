@@ -1,8 +1,11 @@
 """``chembt validate EXP.xdl [--lab LAB.yaml]``: parse and check an experiment, run nothing.
 
-Prints the procedure, one line a step with its normalised values (and, with a lab, what
-the step maps to there), or every error as ``file:line:column: message`` on stderr.
-Exit 0 valid, 2 invalid.
+Prints the procedure, one line a step with its normalised values, or every error as
+``file:line:column: message`` on stderr. With a lab, each step line also says what the
+step maps to there (``=> dish (petri_dish on hotplate); water from water_beaker``) or,
+for a step this bench cannot execute, why not (``!! cannot run: Filter: paper_lab has no
+filter``); those steps are listed again on stderr. Exit 0 valid (and, with a lab,
+executable there), 2 otherwise.
 """
 
 from __future__ import annotations
@@ -13,45 +16,102 @@ import sys
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "validate",
-        help="parse and check an experiment (and its fit to a lab) without running it",
+        help="parse and check an experiment (and what a lab can execute of it) without running it",
         description="Parse an XDL experiment, print its steps with normalised values and, with --lab, "
-        "what each step maps to in that lab; print every error as file:line: message. Exit 0 valid, 2 invalid.",
+        "what each step maps to in that lab or why that bench cannot execute it; print every error as "
+        "file:line: message. Exit 0 valid (and executable on the lab), 2 otherwise.",
     )
     parser.add_argument("experiment", metavar="EXP.xdl", help="the XDL file to check")
     parser.add_argument("--lab", metavar="LAB.yaml", help="a lab layout to check the experiment against (e.g. trees/labs/paper_lab.yaml)")
     parser.set_defaults(func=run)
 
 
+def _report(diagnostics, what: str) -> None:
+    for diagnostic in diagnostics:
+        print(diagnostic, file=sys.stderr)
+    count = len(diagnostics)
+    print(f"{count} error{'s' if count != 1 else ''}: {what}", file=sys.stderr)
+
+
 def run(args) -> int:
     from chembt.errors import InputError
     from chembt.xdl import parse_file
 
+    lab = binding = None
+    verdicts = {}
+    lab_problems = []  # what the lab lacks for steps it could otherwise execute
     try:
         experiment = parse_file(args.experiment)
-        lab = binding = None
         if args.lab:
-            from chembt.world.binding import bind
             from chembt.world.layout import load_lab
 
             lab = load_lab(args.lab)
-            binding = bind(experiment, lab)
     except InputError as exc:
-        for diagnostic in exc.diagnostics:
-            print(diagnostic, file=sys.stderr)
-        count = len(exc.diagnostics)
-        print(f"{count} error{'s' if count != 1 else ''}: not valid", file=sys.stderr)
+        _report(exc.diagnostics, "not valid")
         return 2
+    if lab is not None:
+        from chembt.world.binding import bind
+        from chembt.world.capability import executability
+
+        verdicts = {id(v.step): v for v in executability(experiment, lab)}
+        try:
+            binding = bind(experiment, lab, skip=[v.step for v in verdicts.values() if not v.executable])
+        except InputError as exc:
+            lab_problems = _per_step(exc.diagnostics, experiment, lab, verdicts)
 
     total = sum(1 for _ in experiment.walk())
     version = f"XDL {experiment.version}, " if experiment.version else ""
-    where = f" in lab {lab.name}" if lab else ""
+    runnable = all(v.executable for v in verdicts.values())
+    where = (f" in lab {lab.name}" if runnable else f" XDL; checked against lab {lab.name}") if lab else ""
     print(f"{experiment.path}: valid{where} ({version}{len(experiment.steps)} steps, {total} with nested steps)")
     width = max((len(str(step.line or "")) for step in experiment.walk()), default=1)
     for depth, step in experiment.outline():
         line = f"{step.line or '':>{width}}  {'  ' * depth}{step.describe()}"
-        if binding is not None:
+        verdict = verdicts.get(id(step))
+        if verdict is not None and not verdict.executable:
+            line += f"  !! cannot run: {verdict.reason}"
+        elif binding is not None:
             mapped = binding.for_step(step).describe(lab)
             if mapped:
                 line += f"  => {mapped}"
         print(line)
+    if lab is not None:
+        from chembt.errors import Diagnostic, Location
+        from chembt.world.capability import not_executable
+
+        problems = [Diagnostic(Location(experiment.path, v.step.line, v.step.col), v.reason)
+                    for v in not_executable(experiment, lab)]
+        problems = sorted(problems + lab_problems, key=lambda d: (d.location.line or 0, d.location.column or 0))
+        if problems:
+            cannot = sum(1 for v in verdicts.values() if not v.executable)
+            _report(problems, f"{cannot} of {total} steps cannot run on {lab.name}")
+            return 2
+        print(f"every step can run on {lab.name}")
     return 0
+
+
+def _per_step(diagnostics, experiment, lab, verdicts) -> list:
+    """Binding problems as the reasons of the steps they concern; returns every diagnostic, to list.
+
+    A problem at a step's line is that step's; one at a <Component> (a vessel the lab does
+    not have) concerns every step that uses the vessel.
+    """
+    from chembt.world.capability import Verdict
+
+    steps_at = {}
+    for step in experiment.walk():
+        steps_at.setdefault(step.line, step)
+    by_component = {c.line: c.id for c in experiment.hardware.values()}
+    for diagnostic in diagnostics:
+        line = diagnostic.location.line
+        if line in by_component:
+            concerned = [s for s in experiment.walk() if by_component[line] in s.vessels().values()]
+            messages = [f'{s.name}: {lab.name} has no vessel "{by_component[line]}"' for s in concerned]
+        else:
+            concerned = [steps_at[line]] if line in steps_at else []
+            messages = [diagnostic.message if diagnostic.message.startswith(s.name) else f"{s.name}: {diagnostic.message}"
+                        for s in concerned]
+        for step, message in zip(concerned, messages):
+            if verdicts[id(step)].executable:
+                verdicts[id(step)] = Verdict(step, message)
+    return list(diagnostics)
