@@ -22,6 +22,9 @@ from pathlib import Path
 
 import numpy as np
 from lxml import etree
+from scipy.spatial import ConvexHull
+
+from chembt.geometry import rpy_matrix
 
 
 @dataclass(frozen=True)
@@ -44,22 +47,12 @@ class Shape:
         return np.asarray(self.dims, dtype=float) / 2
 
 
-def _rpy_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
 def _origin(element) -> np.ndarray:
     T = np.eye(4)
     origin = element.find("origin") if element is not None else None
     if origin is not None:
         T[:3, 3] = [float(v) for v in origin.get("xyz", "0 0 0").split()]
-        T[:3, :3] = _rpy_matrix([float(v) for v in origin.get("rpy", "0 0 0").split()])
+        T[:3, :3] = rpy_matrix([float(v) for v in origin.get("rpy", "0 0 0").split()])
     return T
 
 
@@ -97,8 +90,6 @@ def bounding_box(vertices: np.ndarray) -> tuple[tuple, np.ndarray]:
 
 def convex_piece(link: str, vertices: np.ndarray) -> Shape:
     """The convex hull of the vertices, expressed in its bounding box's frame."""
-    from scipy.spatial import ConvexHull
-
     hull = ConvexHull(vertices)
     points = vertices[hull.vertices]
     index = {int(v): i for i, v in enumerate(hull.vertices)}

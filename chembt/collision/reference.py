@@ -8,22 +8,15 @@ tests and tools/bench_kinematics.py only (an evaluation aid, not a checker for p
 from __future__ import annotations
 
 import numpy as np
+import pybullet as p
 
-
-def _quaternion(R: np.ndarray) -> list[float]:
-    """(x, y, z, w) of a rotation matrix."""
-    import pinocchio as pin
-
-    quat = pin.Quaternion(R)
-    return [quat.x, quat.y, quat.z, quat.w]
+from chembt.geometry import quaternion_xyzw
 
 
 class PybulletReference:
     """A DIRECT pybullet client holding the robot and the world's scene."""
 
     def __init__(self, world):
-        import pybullet as p
-
         self.p = p
         self.world = world
         self.robot = world.robot
@@ -43,7 +36,7 @@ class PybulletReference:
                 shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=dims[0], height=dims[1], physicsClientId=self.client)
             else:
                 raise ValueError(f"no pybullet counterpart for scene shape {kind!r}")
-            self.scene[name] = p.createMultiBody(0, shape, -1, pose[:3, 3].tolist(), _quaternion(pose[:3, :3]),
+            self.scene[name] = p.createMultiBody(0, shape, -1, pose[:3, 3].tolist(), quaternion_xyzw(pose[:3, :3]),
                                                  physicsClientId=self.client)
 
     def close(self) -> None:

@@ -21,6 +21,7 @@ import fcl
 import numpy as np
 import pinocchio as pin
 
+from chembt.collision import geometry
 from chembt.collision.geometry import Shape, robot_shapes
 
 ATTACHED = "attached"  # the group name of the held object in allow()/disallow()
@@ -376,8 +377,6 @@ class CollisionWorld:
         return kept
 
     def _self_pairs_cache(self) -> Path:
-        from chembt.collision import geometry
-
         urdf = Path(self.robot.urdf_path)
         key = hashlib.sha256(urdf.read_bytes() + Path(geometry.__file__).read_bytes()
                              + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()).hexdigest()[:16]

@@ -23,6 +23,8 @@ PATH_INVALID / TRAJECTORY_INVALID (a check failed), TIMING_INFEASIBLE, INVALID_I
 The limits used while carrying liquid and why: chembt.motion.timing.LIQUID_SCALE.
 """
 
+import importlib
+
 from chembt.motion.trajectory import Trajectory
 
 # Everything else loads on first use: OMPL and scipy take a second to import, and code that
@@ -37,8 +39,6 @@ _LAZY = {
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(f"chembt.motion.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'chembt.motion' has no attribute {name!r}")
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from chembt.motion.constraint import VESSEL_AXIS_IN_TCP, VESSEL_FRAME, UprightAxis
+from chembt.motion.timing import LimitScale, as_scale, densify
 from chembt.motion.trajectory import Trajectory
 
 PATH_RESOLUTION_RAD = 0.01
@@ -100,8 +101,6 @@ def _collision_violations(world, q: np.ndarray, dt: float | None, stride_rad: fl
 
 def resample_path(path: np.ndarray, resolution: float = PATH_RESOLUTION_RAD) -> np.ndarray:
     """States on the straight joint segments of a path, no step above ``resolution``."""
-    from chembt.motion.timing import densify
-
     return densify(np.asarray(path, dtype=float), resolution) if len(path) > 1 else np.asarray(path, dtype=float)
 
 
@@ -133,8 +132,6 @@ def check_trajectory(robot, world, traj: Trajectory, constrained: bool, toleranc
     """Every sample of a timed trajectory: limits (position, and velocity, acceleration and
     jerk scaled by ``scale`` or the trajectory's own ``meta["limit_scale"]``, else the full
     limits), tilt when ``constrained``, collisions at :data:`PATH_RESOLUTION_RAD` spacing."""
-    from chembt.motion.timing import LimitScale, as_scale
-
     if list(traj.joint_names) != list(robot.joint_names):
         return [Violation("joint_names", 0, 0.0, 0.0, 0.0,
                           f"trajectory is for joints {traj.joint_names}, robot has {robot.joint_names}")]

@@ -15,6 +15,7 @@ angular velocity (pinocchio's LOCAL_WORLD_ALIGNED Jacobian), so dF/dq = rows x, 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 from ompl import base as ob
 
 from chembt.robots.grasp import R_TCP_GRASPED
@@ -22,10 +23,6 @@ from chembt.robots.grasp import R_TCP_GRASPED
 VESSEL_FRAME = "tcp"
 VESSEL_AXIS_IN_TCP = R_TCP_GRASPED[:, 2].copy()
 """The carried vessel's up axis in TCP coordinates (a side grasp)."""
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 class UprightAxis:
@@ -47,7 +44,7 @@ class UprightAxis:
         q = np.asarray(q, dtype=float)
         z = self.axis_in_world(q)
         angular = self.robot.jacobian(q, self.frame)[3:6, :]
-        return (-_skew(z) @ angular)[:2, :]
+        return (-pin.skew(z) @ angular)[:2, :]
 
     def tilt(self, q) -> float:
         """Angle between the vessel axis and vertical (rad)."""

@@ -17,11 +17,15 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
 
 from chembt.motion.checks import check_path, check_trajectory, max_tilt
 from chembt.motion.constraint import VESSEL_AXIS_IN_TCP, VESSEL_FRAME, UprightAxis, UprightConstraint
 from chembt.motion.timing import TimingError, time_path
 from chembt.motion.trajectory import Trajectory
+from chembt.robots.grasp import R_TCP_GRASPED
 
 BAND_FRACTION = 0.5
 """OMPL's constraint tolerance as a fraction of the user's tilt tolerance: planned states
@@ -108,8 +112,6 @@ class _Space:
     """One OMPL space (free, or upright with a given tolerance) with its roadmap."""
 
     def __init__(self, planner: "MotionPlanner", constrained: bool, tolerance: float):
-        from ompl import base as ob
-
         robot = planner.robot
         self.n = len(robot.joint_names)
         self.constrained = constrained
@@ -510,9 +512,6 @@ class MotionPlanner:
         return "rrtconnect"
 
     def _solve(self, space: _Space, which: str, q_start, q_goals, time_budget: float, simplify: bool, info: dict):
-        from ompl import base as ob
-        from ompl import geometric as og
-
         si = space.si
 
         def problem(goals):
@@ -570,9 +569,6 @@ class MotionPlanner:
         thread, and that thread would then call the Python validity checker while solve()
         holds the GIL and joins it: a deadlock. With a single goal state it never does.
         """
-        from ompl import base as ob
-        from ompl import geometric as og
-
         si = space.si
         planner = self._roadmap(space)
         space.roadmap_queries += 1
@@ -597,9 +593,6 @@ class MotionPlanner:
 
     def warm_up(self, constrained: bool = True, tolerance: float = 0.1, duration: float = 1.0) -> int:
         """Grow this scene's PRM* roadmap for ``duration`` seconds; returns its size."""
-        from ompl import base as ob
-        from ompl import geometric as og
-
         space = self._space(constrained, tolerance)
         roadmap = self._roadmap(space)
         roadmap.growRoadmap(float(duration))
@@ -607,9 +600,6 @@ class MotionPlanner:
 
     def _roadmap(self, space: _Space):
         """This scene's PRM* on ``space``, made anew when the scene changed."""
-        from ompl import base as ob
-        from ompl import geometric as og
-
         if space.roadmap is None or space.roadmap_scene != self._scene_key():
             # PRM* is anytime and takes its objective once, in setup(): with a cost
             # threshold of infinity every query stops at its first path
@@ -626,8 +616,6 @@ class MotionPlanner:
 
 
 def _side_grasp_tool() -> np.ndarray:
-    from chembt.robots.grasp import R_TCP_GRASPED
-
     T = np.eye(4)
     T[:3, :3] = R_TCP_GRASPED
     return T
@@ -642,8 +630,6 @@ def _seed_ompl(seed: int) -> None:
     first seeded planner of a process fixes it (a later one would only get OMPL's error)."""
     global _SEEDED
     if not _SEEDED:
-        from ompl import util as ou
-
         ou.RNG.setSeed(seed)
         _SEEDED = True
 
@@ -652,7 +638,5 @@ def _quiet_ompl() -> None:
     """OMPL logs every query at INFO: keep user-facing output to warnings and errors."""
     global _QUIETED
     if not _QUIETED:
-        from ompl import util as ou
-
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
         _QUIETED = True

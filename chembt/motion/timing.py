@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ruckig import InputParameter, Result, Ruckig
+from ruckig import Trajectory as RuckigTrajectory
 from scipy.interpolate import CubicSpline
 
 from chembt.motion.trajectory import Trajectory
@@ -156,9 +158,6 @@ def _sections(knots: np.ndarray, speed_bound: np.ndarray, min_length: float) -> 
 
 
 def _ruckig_section(length: float, v0: float, v1: float, vel: float, acc: float, jerk: float):
-    from ruckig import InputParameter, Result, Ruckig
-    from ruckig import Trajectory as RuckigTrajectory
-
     inp = InputParameter(1)
     inp.current_position = [0.0]
     inp.current_velocity = [v0]
