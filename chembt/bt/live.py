@@ -15,6 +15,7 @@ import sys
 import time
 
 from py_trees.common import Status
+from py_trees.decorators import Decorator
 
 from chembt.bt.skill import Skill
 
@@ -167,7 +168,11 @@ class LiveView:
         return tree
 
     def _add_branch(self, parent, node, depth: int, width: int) -> None:
-        """``node`` and everything under it, each node once."""
+        """``node`` and, while it runs, everything under it, each node once; a finished node or one
+        to come is one line (its decorators folded into the node they decorate)."""
+        if node.status != Status.RUNNING:
+            parent.add(self._label(node, depth, width, suffix=self._outcome(node), shown=_decorated_leaf(node)))
+            return
         branch = parent.add(self._label(node, depth, width))
         for child in node.children:
             self._add_branch(branch, child, depth + 1, width)
@@ -181,7 +186,7 @@ class LiveView:
         took = f" in {end - start:.1f} s" if start is not None and end is not None else ""
         return f"  {word}{took}"
 
-    def _label(self, node, depth: int, width: int, suffix: str = ""):
+    def _label(self, node, depth: int, width: int, suffix: str = "", shown=None):
         from rich.progress_bar import ProgressBar
         from rich.table import Table
         from rich.text import Text
@@ -195,11 +200,13 @@ class LiveView:
             room -= self.bar_width + len(amount) + 2
         else:  # too narrow for a bar: the numbers only
             bar = False
-        text = Text(f"{MARKS[status]} {node.name}", style=STYLES[status])
+        shown = shown if shown is not None else node  # the name and message drawn (a folded decorator's child's)
+        text = Text(f"{MARKS[status]} {shown.name}", style=STYLES[status])
         if amount and not bar:  # the numbers before the message: the message is what gets cut
             text.append(f"  {amount}", style="cyan")
-        if node.feedback_message and status != Status.INVALID:
-            text.append(f"  {node.feedback_message}", style="italic")
+        message = shown.feedback_message or node.feedback_message
+        if message and status != Status.INVALID:
+            text.append(f"  {message}", style="italic")
         text.append(suffix, style="dim" if status == Status.RUNNING else STYLES[status])
         text.truncate(room, overflow="ellipsis")
         if not bar:
@@ -219,3 +226,30 @@ class LiveView:
         style = "green" if outcome.outcome == "done" else "bold red"
         self.console.print(f"[{style}]{outcome.outcome}[/{style}]: {outcome.reason} "
                            f"(sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)")
+
+
+def _decorated_leaf(node):
+    """The node a chain of decorators wraps (``node`` itself when it is no decorator)."""
+    while isinstance(node, Decorator):
+        node = node.decorated
+    return node
+
+
+class ViewGroup:
+    """Several views as one (the terminal view, the record's 3-D state sampler, a browser view)."""
+
+    def __init__(self, *views):
+        self.views = [v for v in views if v is not None]
+
+    def on_status(self, node, t: float) -> None:
+        for view in self.views:
+            if hasattr(view, "on_status"):
+                view.on_status(node, t)
+
+    def update(self, executive) -> None:
+        for view in self.views:
+            view.update(executive)
+
+    def close(self, outcome) -> None:
+        for view in self.views:
+            view.close(outcome)

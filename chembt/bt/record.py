@@ -85,6 +85,7 @@ class RunRecord:
         self.counts: dict[str, int] = {}
         self.progress: list[dict] = []  # progress events of pours (for the plots)
         self.turbidity: list[dict] = []
+        self.listeners: list = []  # callables given each event as written (a live 3-D view: chembt.view)
         self._wall_start = time.monotonic()
         if self.directory is not None:
             check_record_dir(self.directory)
@@ -105,6 +106,13 @@ class RunRecord:
         if self._file is not None:
             self._file.write(json.dumps(jsonable(entry), ensure_ascii=False) + "\n")
             self._file.flush()
+        for listener in self.listeners:
+            listener(entry)
+
+    def write_tree(self, root) -> None:
+        """The tree's shape as a ``tree`` event (each node's id, name, type and parent), so that a
+        report or a replay can hang the ``status`` events (which name a node by id) on it."""
+        self.event("tree", nodes=tree_nodes(root))
 
     def device_sink(self, data: dict) -> None:
         """The backend's event sink: a device command or reading, as the device reported it."""
@@ -197,6 +205,28 @@ def _by_node(events: list[dict]) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
     for e in events:
         out.setdefault(f"{e.get('node', '?')}#{e.get('run', 0)}", []).append(e)
+    return out
+
+
+def node_id(node) -> str:
+    """A node's id as the record writes it (the first 8 hex digits of its uuid)."""
+    return str(node.id)[:8]
+
+
+def tree_nodes(root) -> list[dict]:
+    """Every node of ``root``'s tree once, parents before children: id, name, type, parent id, skill,
+    and ``until`` for a loop's condition (whose FAILURE means "not yet", not a fault)."""
+    out = []
+    conditions = {id(n.until) for n in root.iterate() if getattr(n, "until", None) is not None}
+
+    def visit(node, parent) -> None:
+        manifest = getattr(node, "manifest", None)
+        out.append({"id": node_id(node), "name": node.name, "type": type(node).__name__,
+                    "parent": parent, "skill": getattr(manifest, "name", None), "until": id(node) in conditions})
+        for child in node.children:
+            visit(child, node_id(node))
+
+    visit(root, None)
     return out
 
 
