@@ -46,6 +46,7 @@ class RunOutcome:
     ticks: int = 0
     record_dir: Path | None = None
     summary: dict = field(default_factory=dict)
+    stop_failures: list = field(default_factory=list)  # chembt.capabilities.StopFailure: what may still be on
 
     @property
     def exit_code(self) -> int:
@@ -258,7 +259,8 @@ class Executive:
             self.record.event("plot_failed", reason=f"{type(exc).__name__}: {exc}")
         self.record.event("run_end", outcome=outcome, reason=reason, ticks=self.ticks, sim_time_s=sim_time, wall_time_s=wall)
         self.record.close()
-        result = RunOutcome(outcome, reason, found, sim_time, wall, self.ticks, self.record.directory, summary)
+        result = RunOutcome(outcome, reason, found, sim_time, wall, self.ticks, self.record.directory, summary,
+                            self.stop_failures)
         if self.view is not None:
             self.view.close(result)
         return result
@@ -284,9 +286,12 @@ class Executive:
             self.tree.shutdown()
         except Exception as exc:
             self.record.event("fault", reason=f"while shutting the tree down: {type(exc).__name__}: {exc}", source="halt")
+        self.stop_failures = []
         if backend is not None:
-            backend.safe_stop()
-            self.record.event("safe_stop", outcome=outcome, what="heaters and stirrers off, arm stopped")
+            self.stop_failures = list(backend.safe_stop() or [])  # the stops that failed: those parts may still be on
+            what = ("; ".join(map(str, self.stop_failures)) if self.stop_failures
+                    else "heaters and stirrers off, arm stopped")
+            self.record.event("safe_stop", outcome=outcome, what=what, failed=[f.as_json() for f in self.stop_failures])
 
 
 def run_tree(root, context: SkillContext, clock: RunClock, record: RunRecord, **kwargs) -> RunOutcome:
