@@ -162,7 +162,7 @@ def test_no_plan_exits_3_and_leaves_the_lab_safe(tmp_path, capsys, monkeypatch):
     def watched_backend(args, lab, robot_name):
         backend = real_backend(args, lab, robot_name)
         original = backend.safe_stop
-        backend.safe_stop = lambda: (stops.append(True), original())
+        backend.safe_stop = lambda: (stops.append(True), original())[1]  # safe_stop returns the failed stops
         return backend
 
     monkeypatch.setattr(run_module, "plan_for", no_plan)
