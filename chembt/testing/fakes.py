@@ -266,7 +266,7 @@ def line_trajectory(start, goal, duration: float = 1.0, dt: float = 0.01, joint_
 # -- scripted skills: test doubles for tree logic ------------------------------------------
 import py_trees as _py_trees  # noqa: E402
 
-from chembt.bt.skill import Param, Skill, SkillManifest  # noqa: E402
+from chembt.bt.skill import Param, Skill, SkillManifest, result_port  # noqa: E402
 
 _STATUS = {"R": _py_trees.common.Status.RUNNING, "S": _py_trees.common.Status.SUCCESS, "F": _py_trees.common.Status.FAILURE}
 
@@ -282,11 +282,11 @@ class ScriptedSkill(Skill):
         parameters={"script": Param("text", "space-separated statuses one tick after another, e.g. 'R R F R S'"),
                     "sensing": Param("bool", "counts as a sensing skill", default=True)},
         requires=("camera",),
-        writes=("/results/scripted_ticks",),
+        outputs={"scripted_ticks": result_port("scripted_ticks", int)},
     )
 
-    def __init__(self, name, args=None, context=None, trajectory=None):
-        super().__init__(name, args, context, trajectory)
+    def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
+        super().__init__(name, args, context, trajectory, remap=remap)
         self.steps = self.args["script"].split()
         self.position = 0
         self.replans = 0
