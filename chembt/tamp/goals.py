@@ -391,9 +391,10 @@ class _Builder:
         return S.Repeat(body=[body, monitor], **at)
 
     def follow_heat(self, vessel: str, setpoint_c: float) -> None:
-        """A setpoint above the last one heats the vessel; one below it lets it cool."""
+        """A setpoint above the last one heats the vessel; one below it (or the same, once switched off) lets it cool."""
         previous = self.setpoint.get(vessel)
-        self.heat_phase[vessel] = "cooling" if previous is not None and setpoint_c < previous else "hot"
+        cooler = previous is not None and (setpoint_c < previous or (setpoint_c == previous and self.heat_phase.get(vessel) == "cooling"))
+        self.heat_phase[vessel] = "cooling" if cooler else "hot"
         self.setpoint[vessel] = setpoint_c
 
     def link_recrystallisation_loop(self, until: StepGoal) -> bool:
