@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from chembt.geometry import rot_z
 from chembt.perception.scene import SceneEstimator
 from chembt.world.layout import CameraSpec, Vessel
 from chembt.world.markers import tag_pose_in_vessel
@@ -35,10 +36,9 @@ def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> np.ndarra
     x = np.cross(z, up) if abs(z @ up) < 0.999 else np.array([0.0, 1.0, 0.0])
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
-    c, s = math.cos(roll), math.sin(roll)
-    x, y = c * x + s * y, -s * x + c * y
     T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, eye
+    T[:3, :3] = np.column_stack([x, y, z]) @ rot_z(roll)  # turned about the optical axis
+    T[:3, 3] = eye
     return T
 
 

@@ -25,6 +25,7 @@ from chembt.devices.emulators.pty import serve_over_serial
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.sartorius import SartoriusEntris
 from chembt.errors import DeviceError
+from chembt.geometry import rot_z
 from chembt.robots import load_robot
 from chembt.sim import camera as cam
 from chembt.sim.devices import SimBalance, SimHotplate
@@ -426,7 +427,7 @@ class SimBackend(Backend):
         tilt = math.acos(max(-1.0, min(1.0, T[2, 2])))
         yaw = math.atan2(T[1, 0], T[0, 0]) if abs(T[2, 0]) < 0.99 else 0.0
         upright = np.eye(4)
-        upright[:3, :3] = [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
+        upright[:3, :3] = rot_z(yaw)
         upright[:3, 3] = [T[0, 3], T[1, 3], z]
         if tilt <= SETTLE_MAX_TILT_RAD and drop <= SETTLE_MAX_DROP_M and support != "floor":
             self._world.set_vessel_pose(vid, upright)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import math
 import os
 import sys
 
@@ -44,6 +43,7 @@ with _quiet_stdout():
     from pybullet_utils import bullet_client
 
 from chembt.errors import InputError
+from chembt.geometry import quaternion_xyzw
 from chembt.sim import meshes
 from chembt.world.markers import printed_size_m, tag_pose_in_vessel
 
@@ -58,23 +58,6 @@ BUBBLES = 14
 LOOK_COLOUR_TOLERANCE = 1.0 / 255.0  # one step of the 8-bit image, below the sensor noise
 LOOK_HEIGHT_TOLERANCE_M = 5e-5  # a tenth of a pixel at the working distances
 HIDDEN = [0.0, 0.0, -5.0]
-
-
-def _quat_from_matrix(R: np.ndarray) -> list[float]:
-    """(x, y, z, w) quaternion of a rotation matrix (Shepperd's method)."""
-    m = R
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        return [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    if m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        return [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    if m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        return [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-    return [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
 
 
 def pose_from(position, quaternion) -> np.ndarray:
@@ -108,7 +91,7 @@ class SimWorld:
         for device in lab.devices.values():
             self._build_device(device)
         self.robot_id = self.p.loadURDF(str(robot.urdf_path), basePosition=list(lab.robot.base[:3, 3]),
-                                        baseOrientation=_quat_from_matrix(lab.robot.base[:3, :3]), useFixedBase=True)
+                                        baseOrientation=quaternion_xyzw(lab.robot.base[:3, :3]), useFixedBase=True)
         self.base_link = self.p.getBodyInfo(self.robot_id)[0].decode()
         self.joint_index: dict[str, int] = {}
         self.link_index: dict[str, int] = {}
@@ -154,7 +137,7 @@ class SimWorld:
 
     def _build_device(self, device) -> None:
         w, d, h = device.size_m
-        q = _quat_from_matrix(device.pose[:3, :3])
+        q = quaternion_xyzw(device.pose[:3, :3])
         centre = device.pose[:3, 3] + device.pose[:3, :3] @ np.array([0, 0, h / 2])
         is_hotplate = device.model == "ika_ret_control_visc"
         self._box(device.id, [w / 2, d / 2, h / 2], list(centre), q, HOTPLATE_RGBA if is_hotplate else BALANCE_RGBA)
@@ -169,7 +152,7 @@ class SimWorld:
         collision = self.p.createCollisionShape(pybullet.GEOM_CYLINDER, radius=vessel.radius_m, height=vessel.height_m,
                                                 collisionFramePosition=[0, 0, vessel.height_m / 2])
         self.vessel_ids[vessel.id] = self.p.createMultiBody(0, collision, visual, basePosition=list(pose[:3, 3]),
-                                                            baseOrientation=_quat_from_matrix(pose[:3, :3]))
+                                                            baseOrientation=quaternion_xyzw(pose[:3, :3]))
         inner = max(vessel.radius_m - vessel.wall_m, 0.5 * vessel.radius_m) * 0.985
         disk = self.p.createVisualShape(pybullet.GEOM_CYLINDER, radius=inner, length=0.0015, rgbaColor=[0.3, 0.35, 0.4, 1])
         self.content_ids[vessel.id] = self.p.createMultiBody(0, -1, disk, basePosition=HIDDEN)
@@ -200,10 +183,10 @@ class SimWorld:
 
     def set_vessel_pose(self, vid: str, T: np.ndarray) -> None:
         self.vessel_poses[vid] = T.copy()
-        pybullet.resetBasePositionAndOrientation(self.vessel_ids[vid], T[:3, 3].tolist(), _quat_from_matrix(T[:3, :3]), physicsClientId=self.cid)
+        pybullet.resetBasePositionAndOrientation(self.vessel_ids[vid], T[:3, 3].tolist(), quaternion_xyzw(T[:3, :3]), physicsClientId=self.cid)
         if vid in self.tag_ids:
             Tt = T @ self.tag_offsets[vid]
-            pybullet.resetBasePositionAndOrientation(self.tag_ids[vid], Tt[:3, 3].tolist(), _quat_from_matrix(Tt[:3, :3]), physicsClientId=self.cid)
+            pybullet.resetBasePositionAndOrientation(self.tag_ids[vid], Tt[:3, 3].tolist(), quaternion_xyzw(Tt[:3, :3]), physicsClientId=self.cid)
         self._place_contents(vid)
 
     def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
@@ -223,7 +206,7 @@ class SimWorld:
         self._hidden[vid] = False
         T = self.vessel_poses[vid].copy()
         T[:3, 3] = T[:3, 3] + T[:3, 2] * (z - 0.00075)
-        self.p.resetBasePositionAndOrientation(self.content_ids[vid], list(T[:3, 3]), _quat_from_matrix(T[:3, :3]))
+        self.p.resetBasePositionAndOrientation(self.content_ids[vid], list(T[:3, 3]), quaternion_xyzw(T[:3, :3]))
 
     def show_bubbles(self, points: np.ndarray | None) -> None:
         self._bubbles_look = b"" if points is None else np.asarray(points, dtype=float).tobytes()

@@ -22,6 +22,7 @@ import yaml
 
 from chembt.devices.settings import SerialSettings  # the drivers' own type; the layout fills it in
 from chembt.errors import Diagnostic, InputError, Location
+from chembt.geometry import frame
 from chembt.units import UnitError, parse_quantity
 
 ROBOT_MODELS = ("panda7", "panda8")
@@ -172,16 +173,7 @@ class Lab:
 
 def pose_matrix(xyz, yaw: float = 0.0, rpy=None) -> np.ndarray:
     """A 4x4 pose from a position and a yaw (or roll, pitch, yaw) in radians."""
-    roll, pitch, yaw = (0.0, 0.0, yaw) if rpy is None else rpy
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    T[:3, 3] = xyz
-    return T
+    return frame(xyz, yaw, rpy)
 
 
 class _Reader:
