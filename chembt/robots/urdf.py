@@ -1,10 +1,13 @@
 """The robots' URDFs, generated at run time from pybullet_data's ``franka_panda/panda.urdf``.
 
 One source of truth: both panda7 and panda8 are edits of the URDF that ships with
-pybullet_data, written into a cache folder keyed by a hash of the source and of this
-generator's parameters, with every mesh referred to by its absolute path (nothing is copied
-into the repository). pinocchio and pybullet load the same generated file, so they see the
-same kinematics and the same link frames.
+pybullet_data, written into a cache folder with every mesh referred to by its absolute path
+(nothing is copied into the repository). A cached file is keyed by everything it is made
+from: the source URDF's contents, the pybullet_data folder it was found in (the meshes'
+paths are written into the file, so a second virtual environment never reads the first
+one's meshes, and a deleted environment's file is never used), this generator's source and
+the robot's name. pinocchio and pybullet load the same generated file, so they see the same
+kinematics and the same link frames.
 
 Edits made to the shipped file, for both robots:
 
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pybullet_data
 from lxml import etree
 
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -92,8 +96,6 @@ SERVO = ServoMount()
 
 def source_urdf() -> Path:
     """pybullet_data's Panda URDF, the single source both robots are generated from."""
-    import pybullet_data
-
     path = Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
     if not path.is_file():
         raise FileNotFoundError(f"pybullet_data has no franka_panda/panda.urdf at {path}")
@@ -201,15 +203,21 @@ def _edit(tree: etree._ElementTree, name: str, mesh_root: Path) -> None:
     _add_fixed_link(robot, "tcp", "panda_hand", xyz=(0, 0, TCP_OFFSET_M))
 
 
+def cache_key(source: Path, name: str) -> str:
+    """What a generated URDF is made from, hashed: the source's bytes and where it lies (its meshes'
+    absolute paths are written into the file), this generator's source, and the robot's name."""
+    digest = hashlib.sha256()
+    for part in (source.read_bytes(), str(source.resolve()).encode(), Path(__file__).read_bytes(), name.encode()):
+        digest.update(hashlib.sha256(part).digest())  # each part hashed alone: no two inputs run into each other
+    return digest.hexdigest()[:16]
+
+
 def generate_urdf(name: str) -> Path:
     """Write (once) and return the absolute path of robot ``name``'s URDF ("panda7"/"panda8")."""
     if name not in ("panda7", "panda8"):
         raise ValueError(f"unknown robot {name!r}: expected panda7 or panda8")
     source = source_urdf()
-    text = source.read_bytes()
-    generator = Path(__file__).read_bytes()  # any edit of this generator makes a new file
-    key = hashlib.sha256(text + generator + name.encode()).hexdigest()[:16]
-    target = cache_dir() / f"{name}-{key}.urdf"
+    target = cache_dir() / f"{name}-{cache_key(source, name)}.urdf"
     if target.is_file():
         return target
     parser = etree.XMLParser(remove_blank_text=True, resolve_entities=False, no_network=True)

@@ -4,15 +4,32 @@ pybullet's primitive cylinder is closed at the top, so a camera looking into a d
 see a lid: vessels are open-topped meshes (outer and inner walls, rim, bottom). AprilTags
 are textured quads whose texture coordinates put the printed tag the right way up, so the
 tag frame of :mod:`chembt.world.markers` is exactly what a detector recovers.
-Files are keyed by their parameters and written atomically (parallel runs share them).
+Files are keyed by their parameters and by the code that draws them (:func:`source_key`:
+an edit of this module or of the tag drawing makes new files), and written atomically
+(parallel runs share them). They hold no paths, so any environment may share them.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
 import os
 import tempfile
 from pathlib import Path
+
+import cv2
+
+from chembt.world import markers
+
+
+@functools.cache
+def source_key() -> str:
+    """A short hash of the code the files are generated from (this module and the tag drawing)."""
+    digest = hashlib.sha256()
+    for module in (__file__, markers.__file__):
+        digest.update(hashlib.sha256(Path(module).read_bytes()).digest())
+    return digest.hexdigest()[:10]
 
 
 def cache_dir() -> Path:
@@ -34,7 +51,7 @@ def _write_atomic(path: Path, data: bytes) -> None:
 
 def open_vessel_obj(radius: float, height: float, wall: float, segments: int = 40) -> Path:
     """An open cylinder: outer wall, inner wall, rim ring, outer and inner bottom (vessel frame, z up)."""
-    path = cache_dir() / f"vessel_r{radius:.5f}_h{height:.5f}_w{wall:.5f}_n{segments}.obj"
+    path = cache_dir() / f"vessel_r{radius:.5f}_h{height:.5f}_w{wall:.5f}_n{segments}_{source_key()}.obj"
     if path.exists():
         return path
     ri = max(radius - wall, 0.2 * radius)
@@ -78,7 +95,7 @@ def open_vessel_obj(radius: float, height: float, wall: float, segments: int = 4
 
 def tag_quad_obj(side: float) -> Path:
     """A square of ``side`` in the xy plane, normal +z, texture upright (image top towards +y)."""
-    path = cache_dir() / f"tag_quad_{side:.5f}.obj"
+    path = cache_dir() / f"tag_quad_{side:.5f}_{source_key()}.obj"
     if path.exists():
         return path
     h = 0.5 * side
@@ -94,14 +111,10 @@ def tag_quad_obj(side: float) -> Path:
 
 def tag_texture_png(tag_id: int, pixels: int = 240) -> Path:
     """The printed tag (with its white border) as an RGB PNG for pybullet's loadTexture."""
-    import cv2
-
-    from chembt.world.markers import tag_image
-
-    path = cache_dir() / f"tag36h11_{tag_id}_{pixels}.png"
+    path = cache_dir() / f"tag36h11_{tag_id}_{pixels}_{source_key()}.png"
     if path.exists():
         return path
-    image = cv2.cvtColor(tag_image(tag_id, pixels), cv2.COLOR_GRAY2BGR)
+    image = cv2.cvtColor(markers.tag_image(tag_id, pixels), cv2.COLOR_GRAY2BGR)
     ok, data = cv2.imencode(".png", image)
     if not ok:
         raise RuntimeError("could not encode the tag texture")
