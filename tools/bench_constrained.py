@@ -38,6 +38,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from chembt.collision import CollisionWorld  # noqa: E402
+from chembt.motion.checks import max_tilt  # noqa: E402
+from chembt.motion.planner import BAND_FRACTION, MotionPlanner, clear_of_limits_first  # noqa: E402
+from chembt.resources import tree_file  # noqa: E402
+from chembt.robots import load_robot, side_grasp  # noqa: E402
+from chembt.world.layout import load_lab  # noqa: E402
+
 VOLUME_LOW = np.array([0.30, -0.35, 0.15])
 VOLUME_HIGH = np.array([0.65, 0.35, 0.40])
 MIN_SEPARATION_M = 0.10
@@ -47,11 +54,6 @@ TOLERANCE_RAD = 0.1
 
 def build_scene(robot_name: str):
     """The robot, its collision world (table + held beaker) and the grasp's tool transform."""
-    from chembt.collision import CollisionWorld
-    from chembt.resources import tree_file
-    from chembt.robots import load_robot, side_grasp
-    from chembt.world.layout import load_lab
-
     robot = load_robot(robot_name)
     lab = load_lab(tree_file("labs/paper_lab.yaml"))
     world = CollisionWorld(robot)
@@ -82,8 +84,6 @@ def pose_of(position: np.ndarray) -> np.ndarray:
 
 def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_budget: float):
     """One trial: IK for the first position, then one constrained query per further position."""
-    from chembt.motion.planner import BAND_FRACTION, clear_of_limits_first
-
     record = {"positions": [p.tolist() for p in positions], "queries": [], "restarts": 0}
     for attempt in range(restarts + 1):
         record["restarts"] = attempt
@@ -152,9 +152,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be at least 1")
-
-    from chembt.motion.checks import max_tilt
-    from chembt.motion.planner import MotionPlanner
 
     rng = np.random.default_rng(args.seed)
     robot, world, grasp = build_scene(args.robot)

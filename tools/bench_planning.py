@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import subprocess
@@ -36,6 +37,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from chembt.errors import ChembtError  # noqa: E402
+from chembt.resources import tree_file  # noqa: E402
+from chembt.tamp import PlannerOptions, plan_experiment  # noqa: E402
+from chembt.world.layout import load_lab  # noqa: E402
+from chembt.xdl import parse_file  # noqa: E402
 
 CONFIGS = {
     "all": {},
@@ -60,12 +67,6 @@ def main(argv=None) -> int:
     parser.add_argument("--whole-command", action="store_true", help="also time `chembt plan` in a fresh process ('all' only)")
     parser.add_argument("--json", metavar="OUT", help="write the results as JSON")
     args = parser.parse_args(argv)
-
-    from chembt.errors import ChembtError
-    from chembt.resources import tree_file
-    from chembt.tamp import PlannerOptions, plan_experiment
-    from chembt.world.layout import load_lab
-    from chembt.xdl import parse_file
 
     names = args.experiments or sorted(p.stem for p in tree_file("").glob("*.xdl"))
     results = []
@@ -120,8 +121,6 @@ def _summarise(name, lab, config, runs) -> dict:
 
 def _whole_command(name, lab, args) -> dict:
     """`chembt plan` in a fresh interpreter, as a user types it."""
-    from chembt.resources import tree_file
-
     times, solved = [], 0
     for k in range(args.repeats):
         cmd = [sys.executable, "-m", "chembt", "plan", str(tree_file(f"{name}.xdl")), "--lab", str(tree_file(f"labs/{lab}.yaml")),
@@ -150,8 +149,6 @@ def _print_table(results) -> None:
 
 
 def _cores() -> int:
-    import os
-
     return os.cpu_count() or 1
 
 
