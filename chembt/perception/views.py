@@ -73,7 +73,7 @@ def tag_views(
                 e = math.radians(elevation)
                 for azimuth in azimuths_deg:
                     a = math.radians(azimuth)
-                    h = math.cos(a) * h0 + math.sin(a) * np.cross(up, h0)
+                    h = rot_z(a) @ h0  # turned about the vertical by the azimuth
                     direction = math.cos(e) * h + math.sin(e) * up
                     views.append(look_at(centre + d * direction, centre, math.radians(roll)))
     return views
