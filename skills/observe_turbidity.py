@@ -48,7 +48,7 @@ from py_trees.common import Status
 
 from chembt.bt.phases import Phase, PhasedSkill
 from chembt.bt.belief import SCENE_PORT
-from chembt.bt.skill import Param, Port, SkillManifest, result_port
+from chembt.bt.skill import Param, PddlBinding, Port, SkillManifest, result_port
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
 from chembt.procedures import (RecrystallisationMonitor, SolubilityProcedure, StirOn, poured_into, relative_change, solute_mass,
@@ -117,6 +117,7 @@ class ObserveTurbidity(PhasedSkill):
                 ("recrystallisation", dict), ("dissolved", bool))},
         },
         pddl_action="observe_turbidity",
+        pddl=PddlBinding(args={"vessel": "?v", "q": "?q"}),  # (:action observe_turbidity :parameters (?v ?p ?q))
     )
 
     def phases(self) -> list[Phase]:
@@ -133,6 +134,9 @@ class ObserveTurbidity(PhasedSkill):
         else:
             phases.append(JudgeChange("judge change", self))
         return phases
+
+    def variant(self) -> str:
+        return self.args["procedure"]
 
     def initialise(self) -> None:
         super().initialise()

@@ -1,5 +1,12 @@
 """pick: open, approach along the planned motion, close on the vessel, check the grasp, lift.
 
+Each is a phase of its own (``open the hand``, ``approach``, ``close and check the grasp``,
+``lift``: a status change in the live view, the record and the BT.CPP export); the look
+again before the grasp is the RefineBeforeGrasp decorator around it. Given no planned
+motion (a hand-written tree), the approach is planned when the skill runs: a side grasp
+of the vessel where it is believed to stand, facing the robot, reached by a free motion
+to the pre-grasp and a straight approach, and a straight lift.
+
 The compiler wraps it in RefineBeforeGrasp (the vessel's pose is refreshed from close by
 and the approach replanned when it moved) inside a Retry (a missed grasp opens the
 fingers, replans and tries again). The grasp is judged from what the gripper reports:
@@ -13,10 +20,14 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, set_vessel_pose
 from chembt.bt.belief import SCENE_PORT, SceneBelief, current
+from chembt.bt.following import Follower, TrackingError, attach_held, concatenate, set_vessel_pose
+from chembt.bt.phases import Phase
 from chembt.bt.skill import Param, PddlBinding, Port, SkillManifest
+from chembt.geometry import rot_z, yaw_of
+from chembt.motion.timing import TimingError, time_path
 from chembt.motion.trajectory import joint_line, reversed_trajectory
+from chembt.robots import side_grasp
 from skills.constrained_move import MotionSkill
 
 
@@ -37,6 +48,9 @@ GRASP_BINDING = {"vessel": "?v", "pose": "?p", "grasp": "?g", "q_pre": "?t.q_pre
 HOLDING_PORT = Port("/holding", str, "the vessel in the hand (None: empty)")
 
 SETTLE_S = 0.05  # the fingers must be still this long before a grasp is judged missed
+PRE_GRASP_M = 0.10  # a planned-at-run-time approach starts this far back along the approach
+LIFT_M = 0.08  # ... and lifts this high
+APPROACH_YAWS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the straight line from the robot (rad)
 
 
 class Pick(MotionSkill):
@@ -62,70 +76,64 @@ class Pick(MotionSkill):
         planned = self.args.get("pose")
         self.planned_pose = _pose_of(planned) if planned is not None else _believed(current(self.key("scene")), self.context, self.args["vessel"])
 
-    def before_motion(self) -> Status:
-        gripper = self.backend.gripper
-        if not getattr(self, "_opening", False):
-            gripper.open()
-            self._opening = True
-            self.feedback_message = "opening the gripper"
-        if gripper.is_moving():
-            return Status.RUNNING
-        self._opening = False
-        self._closing = False
-        return Status.SUCCESS
+    motion_names = ("approach", "lift")
 
-    def after_motion(self) -> Status:
-        gripper = self.backend.gripper
-        vessel = self.args["vessel"]
-        if not self._closing:
-            gripper.close()
-            self._closing = True
-            self.feedback_message = f"closing on {vessel}"
-            return Status.RUNNING
-        if gripper.is_moving():
-            self._still_since = None
-            return Status.RUNNING
-        if self._still_since is None:  # judge the grasp only once the fingers have settled
-            self._still_since = self.now()
-        if self.now() - self._still_since < SETTLE_S and not gripper.holding():
-            return Status.RUNNING
-        if gripper.holding():
-            self.set("holding", vessel)
-            remember_hold(self.context, self.get("scene"), vessel, self.backend.arm.joint_state().positions, self.planned_pose)
-            attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
-            self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
-            self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
-            return Status.SUCCESS
-        if self._backing_off is None:
-            self._miss = f"grasp of {vessel} missed: fingers closed to {gripper.width() * 1000:.1f} mm"
-            self.event("grasp_check", vessel=vessel, ok=False, width_m=gripper.width())
-            gripper.open()  # let go of whatever was half-caught
-            self.feedback_message = f"{self._miss}; backing off along the approach"
-            self._backing_off = Follower(self.backend.arm, self.context.clock, reversed_trajectory(self.trajectory)) if self.trajectory is not None else None
-            if self._backing_off is not None:
-                self._backing_off.start()
-            return Status.RUNNING if self._backing_off is not None else self._missed()
-        try:
-            done = self._backing_off.poll()
-        except TrackingError as exc:
-            self.backend.arm.stop()
-            self._miss += f"; backing off failed: {exc}"
-            return self._missed()
-        return self._missed() if done and not gripper.is_moving() else Status.RUNNING
+    def before_phases(self) -> list[Phase]:
+        return [OpenHand("open the hand", self)]
 
-    def _missed(self) -> Status:
-        """Back at the approach's start with the hand open: the next attempt can start from here."""
-        self._backing_off = None
-        self.feedback_message = self._miss
-        return Status.FAILURE
+    def after_phases(self) -> list[Phase]:
+        return [Grasp("close and check the grasp", self)]
 
-    def initialise(self) -> None:
-        super().initialise()
-        self._opening = False
-        self._closing = False
-        self._backing_off = None
-        self._miss = ""
-        self._still_since = None
+    def plan_motion(self, attribute: str):
+        """The approach (and the lift) planned now, for a pick given no planned motion: a side grasp of the
+        vessel where it is believed to stand, facing the robot (or turned a little, where that is blocked)."""
+        if attribute == "second":
+            return None, "no lift planned"  # planned with the approach
+        context, vessel_id = self.context, self.args["vessel"]
+        robot, planner, lab = context.robot, context.planner, context.lab
+        if planner is None or robot is None or lab is None:
+            return None, "no motion planner in this run"
+        believed = _believed(self.get("scene"), context, vessel_id)
+        vessel = lab.vessels[vessel_id]
+        grasp = side_grasp(vessel.radius_m, 0.5 * vessel.height_m)
+        base = lab.robot.base
+        toward = believed[:2, 3] - base[:2, 3]
+        heading = float(np.arctan2(toward[1], toward[0]))
+        q_now = np.asarray(self.backend.arm.joint_state().positions, dtype=float)
+        liquid = vessel.contents.liquid_ml > 0
+        why = "no reachable side grasp"
+        for turn in APPROACH_YAWS:
+            bottom = np.eye(4)
+            bottom[:3, :3] = rot_z(heading + turn)
+            bottom[:3, 3] = believed[:3, 3]
+            T_tcp = bottom @ np.linalg.inv(grasp.T_tcp_bottom)
+            T_pre, T_lift = T_tcp.copy(), T_tcp.copy()
+            T_pre[:3, 3] -= PRE_GRASP_M * T_tcp[:3, 2]
+            T_lift[2, 3] += LIFT_M
+            q_grasp = _ik(robot, base, T_tcp, q_now)
+            q_pre = None if q_grasp is None else _ik(robot, base, T_pre, q_grasp)
+            q_lift = None if q_grasp is None else _ik(robot, base, T_lift, q_grasp)
+            if q_grasp is None or q_pre is None or q_lift is None:
+                why = f"no IK for a side grasp of {vessel_id} turned {turn:+.2f} rad"
+                continue
+            blocked = _blocked(planner, joint_line(q_pre, q_grasp, step_rad=0.02), vessel_id)
+            if blocked:
+                why = f"the approach to {vessel_id} meets {blocked}"
+                continue
+            to_pre = planner.plan_to_config(q_now, q_pre, constrained=False)
+            if not to_pre.ok:
+                why = f"no way to the pre-grasp of {vessel_id} ({getattr(to_pre.reason, 'value', to_pre.reason)}): {to_pre.message}"
+                continue
+            try:
+                approach = concatenate(to_pre.trajectory, time_path(robot, joint_line(q_pre, q_grasp), meta={"planned_at_run_time": True}))
+                self.second = time_path(robot, joint_line(q_grasp, q_lift), carrying_liquid=liquid,
+                                        meta={"planned_at_run_time": True, "carrying_liquid": liquid})
+            except (TimingError, ValueError) as exc:
+                why = f"could not time the approach: {exc}"
+                continue
+            self.planned_pose = believed
+            return approach, f"side grasp turned {turn:+.2f} rad: {approach.duration:.1f} s to the grasp"
+        return None, why
 
     def resume_phase(self) -> str:
         """Holding the vessel already (the lift failed): only the lift is tried again."""
@@ -149,8 +157,6 @@ class Pick(MotionSkill):
         grasp and lift configurations move with it (the same grasp on the vessel where it
         is now, by IK seeded with the planned ones) and the planner's scene is updated.
         """
-        from chembt.motion.timing import TimingError, time_path
-
         robot, planner, vessel = self.context.robot, self.context.planner, self.args["vessel"]
         if self.trajectory is None:
             return False, "no approach to replan"
@@ -203,6 +209,81 @@ class Pick(MotionSkill):
         return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
 
 
+class OpenHand(Phase):
+    """Open the gripper and wait until the fingers stop."""
+
+    key = "before"
+
+    def initialise(self) -> None:
+        self.backend.gripper.open()
+        self.feedback_message = "opening the gripper"
+
+    def update(self) -> Status:
+        return Status.RUNNING if self.backend.gripper.is_moving() else Status.SUCCESS
+
+
+class Grasp(Phase):
+    """Close on the vessel and judge the grasp from the fingers (stopped on an object, not closed to nothing).
+
+    Held: the ``holding`` port and the scene belief say so, the planner's world attaches it.
+    Missed: open the hand, back off along the approach (the next attempt starts clear of the
+    vessel) and fail with the fingers' width.
+    """
+
+    key = "after"
+
+    def initialise(self) -> None:
+        self.backend.gripper.close()
+        self.still_since: float | None = None
+        self.backing_off: Follower | None = None
+        self.miss = ""
+        self.feedback_message = f"closing on {self.args['vessel']}"
+
+    def update(self) -> Status:
+        skill, gripper, vessel = self.skill, self.backend.gripper, self.args["vessel"]
+        if self.backing_off is not None:
+            try:
+                done = self.backing_off.poll()
+            except TrackingError as exc:
+                self.backend.arm.stop()
+                self.miss += f"; backing off failed: {exc}"
+                return self.missed()
+            return self.missed() if done and not gripper.is_moving() else Status.RUNNING
+        if gripper.is_moving():
+            self.still_since = None
+            return Status.RUNNING
+        if self.still_since is None:  # judge the grasp only once the fingers have settled
+            self.still_since = self.now()
+        if self.now() - self.still_since < SETTLE_S and not gripper.holding():
+            return Status.RUNNING
+        if gripper.holding():
+            skill.set("holding", vessel)
+            remember_hold(self.context, skill.get("scene"), vessel, self.backend.arm.joint_state().positions, skill.planned_pose)
+            attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
+            self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
+            self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
+            return Status.SUCCESS
+        self.miss = f"grasp of {vessel} missed: fingers closed to {gripper.width() * 1000:.1f} mm"
+        self.event("grasp_check", vessel=vessel, ok=False, width_m=gripper.width())
+        gripper.open()  # let go of whatever was half-caught
+        self.feedback_message = f"{self.miss}; backing off along the approach"
+        if skill.trajectory is None:
+            return self.missed()
+        self.backing_off = Follower(self.backend.arm, self.context.clock, reversed_trajectory(skill.trajectory))
+        self.backing_off.start()
+        return Status.RUNNING
+
+    def missed(self) -> Status:
+        """Back at the approach's start with the hand open: the next attempt can start from here."""
+        self.backing_off = None
+        self.feedback_message = self.miss
+        return Status.FAILURE
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and getattr(self, "backing_off", None) is not None and self.backend.arm.is_following():
+            self.backend.arm.stop()
+
+
 def _T_world_tcp(context, q) -> np.ndarray | None:
     """The hand's pose at ``q`` (None without a robot model that fits the arm's joints)."""
     robot, q = context.robot, np.asarray(q, dtype=float)
@@ -237,10 +318,14 @@ def placed_pose(context, belief: SceneBelief | None, vessel_id: str, q, planned_
     if held is None or T_tcp is None:
         return pose
     R = (T_tcp @ held.in_tcp)[:3, :3]
-    yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-    c, s = np.cos(yaw), np.sin(yaw)
-    pose[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    pose[:3, :3] = rot_z(yaw_of(R))
     return pose
+
+
+def _ik(robot, base, T_world_tcp, q_seed):
+    """One configuration putting the TCP at ``T_world_tcp`` (world frame), nearest ``q_seed``; None when none."""
+    solutions = robot.ik(np.linalg.inv(base) @ T_world_tcp, "tcp", q_seed=q_seed, n_solutions=1)
+    return np.asarray(solutions[0], dtype=float) if solutions else None
 
 
 def _blocked(planner, states, vessel_id: str) -> str | None:

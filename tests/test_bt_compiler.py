@@ -87,10 +87,12 @@ def test_btcpp_xml_is_version_4_with_a_nodes_model(lab, registry):
     assert xml.tag == "root" and xml.get("BTCPP_format") == "4" and xml.get("main_tree_to_execute") == "solubility"
     tree = xml.find("BehaviorTree")
     assert tree.get("ID") == "solubility"
-    pick = tree.find(".//RetryUntilSuccessful/RefineBeforeGrasp/Timeout/pick")
+    pick = tree.find(".//RetryUntilSuccessful/RefineBeforeGrasp/Timeout/SubTree[@ID='pick']")  # its phases: a subtree
     assert pick.get("vessel") == "water_beaker" and "samples" in pick.get("trajectory")
+    phases = [n.tag for n in xml.find("BehaviorTree[@ID='pick']/Sequence")]
+    assert phases == ["OpenHand", "FollowMotion", "Grasp", "FollowMotion"]
     assert tree.find(".//RepeatUntil").get("max_iterations") == "7"
-    assert tree.find(".//stir").get("speed_rpm") == "300" and tree.find(".//stir").get("duration_s") == "60"
+    assert tree.find(".//stir").get("speed_rpm") == "300 rpm" and tree.find(".//stir").get("duration_s") == "60 s"
     model = xml.find("TreeNodesModel")
     ids = {n.get("ID") for n in model}
     assert {"pick", "constrained_move", "place", "stir", "heat", "scripted", "RepeatUntil", "RefineBeforeGrasp"} <= ids

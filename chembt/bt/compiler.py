@@ -16,6 +16,7 @@ the problems are reported together, each naming the step, the action and the par
 
 from __future__ import annotations
 
+import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -24,6 +25,7 @@ from py_trees.common import Status
 
 from chembt.bt.belief import SCENE_KEY
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
+from chembt.bt.phases import PhasedSkill
 from chembt.bt.registry import Registry, discover
 from chembt.bt.skill import Skill, SkillContext
 from chembt.errors import Diagnostic, InputError, Location
@@ -201,13 +203,24 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
     tree = ET.SubElement(xml_root, "BehaviorTree", {"ID": tree_id})
     skills: dict[str, type] = {}
     _btcpp_node(root, tree, skills)
+    phases: dict[str, type] = {}
+    for key, node in list(skills.items()):
+        if isinstance(key, tuple):  # ("subtree", ID): a skill whose phases are a subtree; its BehaviorTree shows them
+            skills.pop(key)
+            definition = ET.SubElement(xml_root, "BehaviorTree", {"ID": key[1]})
+            sequence = ET.SubElement(definition, "Sequence", {"name": node.manifest.name})
+            for phase in node.children:
+                phases[type(phase).__name__] = type(phase)
+                ET.SubElement(sequence, type(phase).__name__, {"name": phase.name})
     model = ET.SubElement(xml_root, "TreeNodesModel")
+    for name, cls in sorted(phases.items()):
+        ET.SubElement(model, "Action", {"ID": name}).text = " ".join((cls.__doc__ or "").split("\n\n")[0].split())
     for name, ports in CUSTOM_DECORATORS.items():
         deco = ET.SubElement(model, "Decorator", {"ID": name})
         for port, doc in ports.items():
             ET.SubElement(deco, "input_port", {"name": port}).text = doc
     for name, cls in sorted(skills.items()):
-        action = ET.SubElement(model, "Action", {"ID": name})
+        action = ET.SubElement(model, "SubTree" if issubclass(cls, PhasedSkill) else "Action", {"ID": name})
         for key, param in cls.manifest.parameters.items():
             attrs = {"name": key, "type": "std::string" if param.unit is None else "double"}
             if not param.required and param.default is not None and not isinstance(param.default, (list, np.ndarray)):
@@ -228,13 +241,20 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
 def _btcpp_node(node, parent, skills: dict) -> None:
     if isinstance(node, Skill):
         name = node.manifest.name
-        skills[name] = type(node)
+        skills.setdefault(name, type(node))
         attrs = {"name": node.name}
         for key, value in node.args.items():
-            kind = node.manifest.parameters[key].kind
-            if kind == "json" or value is None:
-                continue  # planner data (configurations, grasps) stays in the plan JSON
-            text = f"{len(value)} samples, {value.duration:.2f} s" if kind == "trajectory" else _port_value(value)
+            param = node.manifest.parameters[key]
+            if value is None:
+                continue
+            if param.kind == "json":  # planner data (configurations, grasps), for the tree to run again
+                text = json.dumps(_jsonable(value))
+            elif param.kind == "trajectory":  # the motion is planned again when the tree runs again
+                text = f"{len(value)} samples, {value.duration:.2f} s"
+            elif param.unit is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+                text = f"{value:.10g} {param.unit}"
+            else:
+                text = _port_value(value)
             if text is not None:
                 attrs[key] = text
         if node.trajectory is not None:
@@ -243,6 +263,11 @@ def _btcpp_node(node, parent, skills: dict) -> None:
         for pname, key in node.ports.items():  # a remapped port, the BT.CPP way: port="{key}"
             if key != ports[pname].key:
                 attrs[pname] = "{" + key.lstrip("/") + "}"
+        if isinstance(node, PhasedSkill):  # BT.CPP's SubTree, one BehaviorTree per set of phases
+            subtree_id = name if not node.variant() else f"{name}.{node.variant()}"
+            skills.setdefault(("subtree", subtree_id), node)
+            ET.SubElement(parent, "SubTree", {"ID": subtree_id, **attrs})
+            return
         ET.SubElement(parent, name, attrs)
         return
     for cls, (tag, attrs_of) in BTCPP_DECORATORS.items():
@@ -260,6 +285,19 @@ def _btcpp_node(node, parent, skills: dict) -> None:
         element = ET.SubElement(parent, type(node).__name__, {"name": node.name})
     for child in node.children:
         _btcpp_node(child, element, skills)
+
+
+def _jsonable(value):
+    """Planner data as plain JSON (arrays as lists)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def _port_value(value) -> str | None:

@@ -97,6 +97,11 @@ class PhasedSkill(Skill):
     def phases(self) -> list[Phase]:
         raise NotImplementedError
 
+    def variant(self) -> str:
+        """Which set of phases this node has, when they depend on its arguments ("" when always the same):
+        the BT.CPP export writes one ``<BehaviorTree ID="skill.variant">`` per set."""
+        return ""
+
     def port(self, name: str, default=None):
         """A port's value as the phases left it (for reports and tests)."""
         return py_trees.blackboard.Blackboard.storage.get(f"{self.namespace}/{name}", default)
@@ -129,7 +134,9 @@ class PhasedSkill(Skill):
                 yield node
             self.feedback_message = phase.feedback_message or self.feedback_message
             self.progress = phase.progress
-            if phase.status != Status.SUCCESS:
+            if phase.status == Status.SUCCESS:
+                self.phase_succeeded(phase)
+            else:
                 if phase.status == Status.RUNNING:
                     self.status = Status.RUNNING
                 else:
@@ -138,6 +145,9 @@ class PhasedSkill(Skill):
                 return
         self.stop(Status.SUCCESS)
         yield self
+
+    def phase_succeeded(self, phase: Phase) -> None:
+        """Called when ``phase`` succeeds (subclasses: remember how far a run got, for a retry)."""
 
     def update(self) -> Status:  # pragma: no cover (tick drives the phases)
         return self.status
