@@ -79,7 +79,7 @@ def reversed_trajectory(trajectory: Trajectory) -> Trajectory:
     """The same path run backwards with the same timing: positions reversed, velocities negated
     (meta ``reversed`` toggles, so reversing twice gives the original back)."""
     return Trajectory(list(trajectory.joint_names), trajectory.dt, trajectory.positions[::-1].copy(),
-                      -trajectory.velocities[::-1].copy(), dict(trajectory.meta, reversed=not trajectory.meta.get("reversed", False)))
+                      -np.asarray(trajectory.velocities)[::-1].copy(), dict(trajectory.meta, reversed=not trajectory.meta.get("reversed", False)))
 
 
 def joint_line(q_a, q_b, step_rad: float = 0.01) -> np.ndarray:

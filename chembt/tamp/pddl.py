@@ -370,7 +370,8 @@ def _action_schema(action, text: str, source: str) -> ActionSchema:
     parameters = _untyped(action.parameters, f"action {action.name}", source, line)
     if action.cost is not None:
         raise pddl_error(source, line, f"action {action.name}: action costs are not supported")
-    add, delete = [], []
+    add: list[Atom] = []
+    delete: list[Atom] = []
     for effect in action.effects:
         if effect.parameters or not isinstance(effect.condition, fd.Truth):
             raise pddl_error(source, line, f"action {action.name}: effects must be atoms or (not atom), not conditional or universal")

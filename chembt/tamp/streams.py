@@ -150,8 +150,13 @@ def _atoms(value) -> list[Atom] | None:
     if not isinstance(value, list) or not value or not isinstance(value[0], str):
         return None
     if value[0] == "and":
-        parts = [_atoms(part) for part in value[1:]]
-        return None if any(p is None for p in parts) else [a for p in parts for a in p]
+        atoms: list[Atom] = []
+        for part in value[1:]:
+            found = _atoms(part)
+            if found is None:
+                return None
+            atoms.extend(found)
+        return atoms
     if value[0] in ("or", "not", "imply", "forall", "exists") or not all(isinstance(arg, str) for arg in value[1:]):
         return None
     return [Atom(value[0], tuple(value[1:]))]

@@ -79,7 +79,7 @@ class PourSampler:
         solids = {k: g for k, g in scene.solids.get(vessel_id, {}).items() if g > 0}
         if not solids:
             return 0.0
-        s = substance(max(solids, key=solids.get))
+        s = substance(max(solids, key=lambda k: solids[k]))
         bulk = s.bulk_density_g_per_ml or 1.0
         repose = math.radians(s.angle_of_repose_deg or 35.0)
         return TiltVolumeModel(inner_r, inner_h, sum(solids.values()) / bulk, repose, bulk).onset_tilt()

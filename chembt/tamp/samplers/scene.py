@@ -21,6 +21,7 @@ import numpy as np
 
 from chembt.collision import CollisionWorld
 from chembt.motion.trajectory import Trajectory, thinned_path
+from chembt.robots.grasp import SideGrasp
 
 TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted where some are off the robot's branch
@@ -42,7 +43,7 @@ class Pose:
 @dataclass(eq=False)
 class Grasp:
     vessel: str
-    side: object  # chembt.robots.SideGrasp
+    side: SideGrasp
 
     def to_json(self):
         return {"height_m": round(self.side.height_m, 4), "T_tcp_grasped": np.round(self.side.T_tcp_grasped, 6).tolist()}
