@@ -73,7 +73,6 @@ def test_reads_and_writes_tuples_still_work_with_a_warning_that_says_what_to_cha
     with pytest.warns(DeprecationWarning, match=r"reads=\.\.\., writes=\.\.\.\) is deprecated.*inputs=.*Port"):
         manifest = SkillManifest(name="old", description="old", reads=("/a/b",), writes=("/results/x",))
     assert manifest.inputs == {"a_b": Port("/a/b")} and manifest.outputs == {"results_x": Port("/results/x")}
-    assert manifest.reads == ("/a/b",) and manifest.writes == ("/results/x",)
 
 
 def test_the_btcpp_export_declares_ports_and_shows_a_remap():

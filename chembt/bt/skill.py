@@ -159,8 +159,7 @@ class SkillManifest:
     ``inputs``/``outputs``: port name -> :class:`Port` (a port in both is read and written).
     ``pddl_action``: the PDDL action this skill runs; ``pddl``: how its arguments bind.
     ``reads``/``writes`` (tuples of keys) are the old form: still accepted, with a
-    DeprecationWarning, as ports of type ``object`` named after their keys; afterwards they
-    list the default keys of the inputs and outputs.
+    DeprecationWarning, as ports of type ``object`` named after their keys (``port_name``).
     """
 
     name: str
@@ -199,8 +198,6 @@ class SkillManifest:
                 raise ValueError(f"skill {self.name}: port {pname!r} is declared twice with different keys or types")
         object.__setattr__(self, "inputs", inputs)
         object.__setattr__(self, "outputs", outputs)
-        object.__setattr__(self, "reads", tuple(p.key for p in inputs.values()))
-        object.__setattr__(self, "writes", tuple(p.key for p in outputs.values()))
         if self.pddl is not None:
             unknown_args = sorted(set(self.pddl.args) - set(self.parameters))
             if unknown_args:

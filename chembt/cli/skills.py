@@ -71,8 +71,10 @@ def _as_dict(entry) -> dict:
         "description": m.description,
         "pddl_action": m.pddl_action,
         "requires": list(m.requires),
-        "reads": list(m.reads),
-        "writes": list(m.writes),
+        "reads": [p.key for p in m.inputs.values()],
+        "writes": [p.key for p in m.outputs.values()],
+        "inputs": {k: {"key": p.key, "type": p.type_name(), "doc": p.doc} for k, p in m.inputs.items()},
+        "outputs": {k: {"key": p.key, "type": p.type_name(), "doc": p.doc} for k, p in m.outputs.items()},
         "parameters": {
             k: {"kind": p.kind, "unit": p.unit, "default": None if p.required else _plain(p.default), "required": p.required,
                 "minimum": p.minimum, "maximum": p.maximum, "doc": p.doc}

@@ -76,23 +76,26 @@ class _Context:
 
 
 def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget: float = 120.0,
-                    options: PlannerOptions | None = None, poses: dict | None = None) -> Plan:
+                    options: PlannerOptions | None = None, poses: dict | None = None, registry: Registry | None = None,
+                    goals_of=goals_from_experiment) -> Plan:
     """Plan every step of ``experiment`` in ``lab`` for robot ``robot_name``.
 
     ``poses`` (vessel id -> 4x4 bottom-centre pose, e.g. from perception) override the
     layout's nominal poses. Raises InputError for steps or labs it cannot plan and
     NoPlanError (naming the goal and the streams' last reasons) when no plan is found
-    within ``time_budget`` seconds.
+    within ``time_budget`` seconds. ``registry``: the skills whose manifests bind the PDDL
+    actions and bring domain fragments (default: those discovered); ``goals_of(experiment,
+    binding, names)``: the goals to plan (default: the XDL steps' goals).
     """
     start = time.perf_counter()
     options = options or PlannerOptions()
     binding = bind(experiment, lab)
     robot = load_robot(robot_name)
     names = Names()
-    goals = goals_from_experiment(experiment, binding, names)
+    goals = goals_of(experiment, binding, names)
     scene = Scene.from_lab(lab, robot.home, poses)
     samplers = ChemlabSamplers(robot, lab, scene, rng=seed, motion_budget_s=options.motion_budget_s)
-    registry = discover()
+    registry = registry if registry is not None else discover()
     domain = domain_with_fragments(domain_file(DOMAIN), registry)
     streams = load_streams(domain_file(STREAMS), *wire(samplers.providers()))
     ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, Skill, SkillManifest
+from chembt.bt import Param, Skill, SkillManifest, result_port
 
 
 class WeighSample(Skill):
@@ -17,7 +17,7 @@ class WeighSample(Skill):
             "period_s": Param("time", "time between readings", default=0.5, minimum=0.01),
         },
         requires=("balance",),
-        writes=("/results/sample_g",),
+        outputs={"sample_g": result_port("sample_g", float, "the mean of the stable readings (g)")},
     )
 
     def initialise(self) -> None:
