@@ -12,7 +12,7 @@ from __future__ import annotations
 import abc
 import warnings
 
-from chembt.capabilities.protocols import Arm, Camera, Gripper, Scale, Stirrer, TemperatureController
+from chembt.capabilities.protocols import Arm, Camera, Gripper, Scale, TemperatureController
 from chembt.capabilities.types import Clock, EventSink, StopFailure
 from chembt.errors import DeviceError
 

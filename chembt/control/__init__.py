@@ -11,6 +11,7 @@ Public API::
 powders (:class:`GranularPourController`: shaken bursts, so that the powder trickles with the tilt).
 """
 
+from chembt.control.factory import make_controller
 from chembt.control.geometry import TiltVolumeModel
 from chembt.control.granular import GranularParams, GranularPourController
 from chembt.control.pouring import (
@@ -22,7 +23,6 @@ from chembt.control.pouring import (
     ScaleProfile,
     ShapingParams,
     ShapingPourController,
-    make_controller,
     shaping_function,
 )
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 from chembt.capabilities import Clock, Device, Reading, Scale, Stirrer, TemperatureController
 from chembt.devices import namur
 from chembt.devices.serial_link import SerialDriver
-from chembt.errors import DeviceError, InputError
 from chembt.devices.settings import SerialSettings
+from chembt.errors import DeviceError, InputError
 
 _SETPOINT_TOLERANCE = 0.55  # the device keeps setpoints to 0.1; allow its rounding
 

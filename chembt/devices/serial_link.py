@@ -16,8 +16,8 @@ from typing import Callable
 
 import serial
 
-from chembt.errors import DeviceError
 from chembt.devices.settings import SerialSettings
+from chembt.errors import DeviceError
 
 _PARITIES = {"N": serial.PARITY_NONE, "E": serial.PARITY_EVEN, "O": serial.PARITY_ODD,
              "M": serial.PARITY_MARK, "S": serial.PARITY_SPACE}

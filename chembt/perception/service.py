@@ -9,6 +9,7 @@ reported is only what the camera saw.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -143,8 +144,6 @@ def refine_hook(backend, lab, robot, planner, perception: Perception | None = No
 
 def perceived_lab(lab, estimates: dict[str, VesselEstimate]):
     """A copy of ``lab`` whose vessel poses are the perceived ones (the others unchanged)."""
-    import copy
-
     seen = copy.copy(lab)
     seen.vessels = {vid: copy.copy(v) for vid, v in lab.vessels.items()}
     for vid, est in estimates.items():

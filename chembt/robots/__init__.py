@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import threading
 
+from chembt.errors import InputError
 from chembt.robots.grasp import SideGrasp, T_tcp_grasped, side_grasp
 from chembt.robots.robot import Robot
 
@@ -32,8 +33,6 @@ _lock = threading.Lock()
 def load_robot(name: str) -> Robot:
     """The robot called ``name`` ("panda7" or "panda8"); built once per process."""
     if name not in ROBOT_NAMES:
-        from chembt.errors import InputError
-
         raise InputError(f"unknown robot {name!r}: expected one of {', '.join(ROBOT_NAMES)}")
     with _lock:
         robot = _cache.get(name)

@@ -20,6 +20,7 @@ Placement per vessel kind:
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 STICKER_GAP_M = 0.0005  # a sticker's thickness: the tag plane stands this far off the wall
@@ -58,8 +59,6 @@ def tag_image(tag_id: int, pixels: int = 200, border_cells: int = 1) -> np.ndarr
     ``border_cells`` cells surrounds it. So a tag of size L is printed on a square of side
     L * (8 + 2 * border_cells) / 8.
     """
-    import cv2
-
     cells = 8 + 2 * border_cells
     inner = int(round(pixels * 8 / cells))
     dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
