@@ -126,3 +126,126 @@ def test_a_solid_added_inside_a_loop_is_not_weighed_by_difference(lab):
     <Repeat repeats="2"><AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/></Repeat></Procedure></Synthesis>"""
     goals = goals_of(parse_string(xdl, source="loop.xdl"), lab)
     assert [g.action for g in goals] == ["pour", "pour"]
+
+
+BENCH = """<Synthesis><Hardware><Component id="dish" type="petri_dish"/><Component id="water_beaker" type="beaker"/></Hardware>
+<Reagents>{reagents}</Reagents><Procedure>
+{steps}
+</Procedure></Synthesis>"""
+WATER = '<Reagent name="water" density="0.998 g/mL"/>'
+
+
+def bench_goals(lab, steps, reagents=WATER):
+    return goals_of(parse_string(BENCH.format(reagents=reagents, steps=steps), source="bench.xdl"), lab)
+
+
+def kinds(goals):
+    return [g.action if isinstance(g, StepGoal) else "loop" for g in goals]
+
+
+def test_transfer_pours_vessel_to_vessel_by_volume_or_mass(lab):
+    by_volume, by_mass = bench_goals(lab, '<Transfer from_vessel="water_beaker" to_vessel="dish" volume="5 mL"/>\n'
+                                          '<Transfer from_vessel="water_beaker" to_vessel="dish" amount="3 g"/>')
+    assert by_volume.action == "pour" and by_volume.params == {"reagent": "water", "target_ml": 5.0, "target_g": pytest.approx(4.99)}
+    assert by_volume.atoms == [Atom("added", ("r_water", "dish")), Atom("handempty")]
+    assert Atom("pourable", ("water_beaker", "dish")) in by_volume.focus
+    assert by_mass.params == {"reagent": "water", "target_g": 3.0}
+
+
+def test_transfer_from_a_vessel_pours_what_was_poured_into_it(lab):
+    import copy
+    import dataclasses
+
+    carried = copy.copy(lab)  # a dish that may be carried (the paper's may not: max_carry 0 mL)
+    carried.vessels = dict(lab.vessels, dish=dataclasses.replace(lab.vessels["dish"], max_carry_ml=50.0))
+    add, back = bench_goals(carried, '<Add vessel="dish" reagent="water" volume="5 mL"/>\n'
+                                 '<Transfer from_vessel="dish" to_vessel="water_beaker" volume="2 mL"/>')
+    assert back.params["reagent"] == "water" and Atom("pourable", ("dish", "water_beaker")) in back.focus
+
+
+@pytest.mark.parametrize(
+    "reagent, add, expected",
+    [
+        ('<Reagent name="potassium alum" solid="true" molecular_weight="474.39 g/mol"/>',
+         '<AddSolid vessel="dish" reagent="potassium alum" amount="2 mmol"/>', {"target_g": pytest.approx(0.94878)}),
+        ('<Reagent name="potassium alum" solid="true" molecular_weight="474.39 g/mol"/>',
+         '<AddSolid vessel="dish" reagent="potassium alum" mol="2 mmol"/>', {"target_g": pytest.approx(0.94878)}),
+        ('<Reagent name="water" density="0.998 g/mL" molecular_weight="18.015 g/mol"/>',
+         '<Add vessel="dish" reagent="water" amount="100 mmol"/>', {"target_g": pytest.approx(1.8015)}),
+        ('<Reagent name="water" concentration="2 M"/>',
+         '<Add vessel="dish" reagent="water" amount="10 mmol"/>', {"target_ml": 5.0, "target_g": pytest.approx(4.99)}),
+        ('<Reagent name="water" density="1.2 g/mL"/>', '<Add vessel="dish" reagent="water" volume="5 mL"/>',
+         {"target_ml": 5.0, "target_g": pytest.approx(6.0)}),
+        ('<Reagent name="water"/>', '<Add vessel="dish" reagent="water" mass="3 g"/>', {"target_g": 3.0}),
+    ],
+    ids=["solid-mmol", "solid-mol-xdl1", "liquid-mmol", "solution-mmol", "volume-density", "mass"],
+)  # fmt: skip
+def test_additions_by_mass_volume_or_amount(lab, reagent, add, expected):
+    pours = [g for g in bench_goals(lab, add, reagent) if g.action == "pour"]
+    assert len(pours) == 1 and {k: v for k, v in pours[0].params.items() if k != "reagent"} == expected
+
+
+@pytest.mark.parametrize(
+    "add, message",
+    [
+        ('<Add vessel="dish" reagent="water" amount="2 eq"/>', "needs the amount one equivalent stands for"),
+        ('<Add vessel="dish" reagent="water" amount="2 mmol"/>', "declare its molecular_weight"),
+    ],
+)
+def test_an_amount_that_cannot_be_weighed_is_an_error_at_its_line(lab, add, message):
+    with pytest.raises(InputError) as info:
+        bench_goals(lab, add)
+    assert "bench.xdl:3" in str(info.value) and message in str(info.value)
+
+
+def test_dissolve_pours_heats_when_hot_and_stirs(lab):
+    cold = bench_goals(lab, '<Dissolve vessel="dish" solvent="water" volume="10 mL" time="2 min" stir_speed="300 rpm"/>')
+    assert kinds(cold) == ["pour", "stir"] and cold[1].params == {"speed_rpm": 300.0, "duration_s": 120.0}
+    hot = bench_goals(lab, '<Dissolve vessel="dish" solvent="water" volume="10 mL" temp="50 °C" time="60 s"/>')
+    assert kinds(hot) == ["pour", "heat", "stir"]
+    assert hot[1].params == {"temperature_c": 50.0, "active": True, "stir_speed_rpm": 400.0}  # ChemputerXDL's 400 rpm
+    assert all(g.line == 3 for g in hot)
+
+
+def test_heat_steps_and_stir_steps(lab):
+    goals = bench_goals(lab, '<StartHeatChill vessel="dish" temp="40 °C"/>\n<HeatChill vessel="dish" temp="45 °C" time="5 min"/>\n'
+                             '<HeatChillToTemp vessel="dish" temp="50 °C" stir="false"/>\n<StopHeatChill vessel="dish"/>\n'
+                             '<StartStir vessel="dish"/>\n<Stir vessel="dish" time="30 s"/>\n<StopStir vessel="dish"/>\n<Wait time="10 s"/>')
+    start, hold, to_temp, stop, start_stir, stir, stop_stir, wait = goals
+    assert start.params == {"temperature_c": 40.0, "active": False}  # goes on at once
+    assert hold.params == {"temperature_c": 45.0, "active": True, "stir_speed_rpm": 250.0, "duration_s": 300.0}
+    assert to_temp.params == {"temperature_c": 50.0, "active": True} and stop.params == {"off": True}
+    assert start_stir.params == {"speed_rpm": 250.0, "continuous": True} and stop_stir.params == {"stop": True}
+    assert stir.params == {"speed_rpm": 250.0, "duration_s": 30.0} and wait.params == {"duration_s": 10.0}
+    assert [g.atoms[0].predicate for g in goals] == ["heated"] * 4 + ["stirred"] * 3 + ["waited"]
+
+
+def test_recrystallize_heats_until_dissolved_cools_and_watches_the_crystals(lab):
+    goals = bench_goals(lab, '<Recrystallize vessel="dish" solvent="water" solvent_volume="10 mL" dissolve_temp="60 °C" '
+                             'crystallize_temp="30 °C" time="20 min"/>')
+    assert kinds(goals) == ["pour", "heat", "loop", "heat", "heat", "loop"]
+    pour, heat, dissolving, off, cool, crystals = goals
+    assert pour.params["target_ml"] == 10.0 and heat.params["temperature_c"] == 60.0
+    assert dissolving.body[0].action == "stir" and dissolving.until.params["until"] == "dissolved"
+    assert dissolving.until.params["phase"] == "hot" and dissolving.until.params["threshold"] == 0.02
+    assert off.params == {"off": True} and cool.params == {"temperature_c": 30.0, "active": False}
+    assert crystals.body[0].action == "wait" and crystals.until.params["until"] == "crystals"
+    assert crystals.until.params["phase"] == "cooling" and crystals.max_iterations == 10  # 20 min of 2 min looks
+
+
+def test_crystallize_cools_a_heated_vessel_or_only_watches(lab):
+    after_heat = bench_goals(lab, '<HeatChillToTemp vessel="dish" temp="60 °C"/>\n<Crystallize vessel="dish" temp="30 °C" time="5 min"/>')
+    assert kinds(after_heat) == ["heat", "heat", "heat", "wait", "loop"]
+    assert after_heat[1].params == {"off": True} and after_heat[2].params["active"] is False
+    assert after_heat[4].until.params["until"] == "crystals"
+    cold = bench_goals(lab, '<Crystallize vessel="dish" stir="true" stir_speed="200 rpm"/>')
+    assert kinds(cold) == ["loop"] and cold[0].body[0].action == "stir" and cold[0].until.params["procedure"] == "none"
+
+
+def test_a_blueprint_call_is_planned_as_its_steps(lab):
+    text = """<XDL><Blueprint id="Warm"><Hardware><Component id="v"/></Hardware>
+    <Procedure><HeatChillToTemp vessel="v" temp="40 °C"/><Stir vessel="v" time="1 min"/></Procedure></Blueprint>
+    <Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware><Reagents/>
+    <Procedure><Warm v="dish"/></Procedure></Synthesis></XDL>"""
+    goals = goals_of(parse_string(text, source="bp.xdl"), lab)
+    assert kinds(goals) == ["heat", "stir"] and goals[0].atoms == [Atom("heated", ("dish",))]

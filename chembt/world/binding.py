@@ -236,6 +236,8 @@ class _Binder:
             volume = step.volume
         if reagent is not None and reagent in binding.sources:
             source = self.lab.vessels[binding.sources[reagent]]
+            if mass and not self.solid[source.id] and self.liquid[source.id]:  # a liquid added by mass
+                volume, mass = mass / self.density(reagent), None
             self.take(step, source, volume, mass, reagent)
         if target is not None and volume:
             after = self.liquid[target.id] + volume
@@ -244,6 +246,10 @@ class _Binder:
             self.liquid[target.id] = after
         if target is not None and mass:
             self.solid[target.id] += mass
+
+    def density(self, reagent: str) -> float:
+        declared = self.experiment.reagents.get(reagent)
+        return float(declared.density) if declared is not None and declared.density else 1.0
 
     def take(self, step: S.Step, source: Vessel, volume: float | None, mass: float | None, what: str) -> None:
         if volume:

@@ -553,7 +553,7 @@ class _Parser:
         """Fill mass/volume from a plain ``amount`` and refuse an addition of nothing said."""
         if isinstance(step, (Add, AddSolid)):
             if getattr(step, "mol", None) is not None and step.amount is None:  # XDL 1.x's AddSolid mol
-                step.amount = V.Amount(step.mol, "amount")
+                step.amount = step.mol
             amount = step.amount
             if amount is not None and not amount.per_equivalent:
                 if amount.kind == "volume" and getattr(step, "volume", None) is None and isinstance(step, Add):
