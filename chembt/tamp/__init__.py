@@ -39,6 +39,17 @@ T_world_tcp, lift_trajectory / retreat_trajectory), ``tare`` (device, vessel), `
 | off), ``observe_turbidity`` (vessel, q, threshold), ``wait`` (duration_s).
 """
 
-from chembt.tamp.planner import PlannerOptions, plan_experiment
+import importlib
+
+# The planner loads on first use: it brings the samplers, and with them OMPL, pinocchio and
+# fcl (two seconds); code that only needs the PDDL model or the goals should not pay for them.
+_LAZY = {"plan_experiment": "planner", "PlannerOptions": "planner"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"chembt.tamp.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'chembt.tamp' has no attribute {name!r}")
+
 
 __all__ = ["plan_experiment", "PlannerOptions"]
