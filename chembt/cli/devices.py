@@ -8,6 +8,12 @@ timeouts (default 1 s each): exit code 4, like every device fault.
 from __future__ import annotations
 
 import argparse
+import json
+from dataclasses import replace
+
+from chembt.devices import dynamixel, namur, sbi
+from chembt.devices.probe import probe
+from chembt.errors import InputError
 
 
 def add_parser(subparsers) -> None:
@@ -29,13 +35,6 @@ def add_parser(subparsers) -> None:
 
 
 def _settings(args: argparse.Namespace):
-    from dataclasses import replace
-
-    from chembt.devices import namur, sbi
-    from chembt.errors import InputError
-
-    from chembt.devices import dynamixel
-
     if args.timeout is not None and args.timeout <= 0:
         raise InputError(f"--timeout {args.timeout:g} must be positive")
     base = {"ika": namur.SETTINGS, "sartorius": sbi.SETTINGS, "dynamixel": dynamixel.SETTINGS}[args.driver]
@@ -46,14 +45,8 @@ def _settings(args: argparse.Namespace):
 
 
 def run_probe(args: argparse.Namespace) -> int:
-    import json
-
-    from chembt.devices.probe import probe
-
     if args.driver == "dynamixel":
-        from chembt.devices.dynamixel import probe_servo
-
-        result = probe_servo(args.port, args.id, _settings(args))
+        result = dynamixel.probe_servo(args.port, args.id, _settings(args))
     else:
         result = probe(args.driver, args.port, _settings(args))
     print(json.dumps(result, indent=2, ensure_ascii=False))

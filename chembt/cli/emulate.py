@@ -7,6 +7,16 @@ at it; the emulator serves until SIGINT or SIGTERM and then closes the port clea
 from __future__ import annotations
 
 import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from dataclasses import replace
+
+from chembt.devices import dynamixel, namur, sbi
+from chembt.devices.emulators import FaultInjector, parse_fault_spec, start_emulator
+from chembt.errors import InputError
 
 
 def add_parser(subparsers) -> None:
@@ -38,9 +48,6 @@ def add_parser(subparsers) -> None:
 
 
 def _faults(args: argparse.Namespace):
-    from chembt.devices.emulators import FaultInjector, parse_fault_spec
-    from chembt.errors import InputError
-
     rates = {kind: getattr(args, f"{kind}_rate") for kind in ("drop", "garble", "late")}
     for kind, rate in rates.items():
         if not 0.0 <= rate <= 1.0:
@@ -53,19 +60,6 @@ def _faults(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-    import signal
-    import sys
-    import threading
-    import time
-
-    from chembt.devices.emulators import start_emulator
-    from chembt.errors import InputError
-
-    from dataclasses import replace
-
-    from chembt.devices import dynamixel, namur, sbi
-
     base = {"ika": namur.SETTINGS, "sartorius": sbi.SETTINGS, "dynamixel": dynamixel.SETTINGS}[args.device]
     options = {"settings": replace(base, baudrate=args.baudrate or base.baudrate)}
     if args.device == "dynamixel":
