@@ -44,7 +44,7 @@ class Heat(Skill):
                                  minimum=10.0),
         },
         requires=("hotplate",),
-        outputs={"temperature_c": Port("/state/temperature_c", float, "the probe's last temperature (°C)")},
+        outputs={"last_temperature_c": Port("/state/temperature_c", float, "the last temperature read (°C)")},
         pddl_action="heat",
         pddl=PddlBinding(args={"vessel": "?v", "device": "?s"}),
     )
@@ -109,7 +109,7 @@ class Heat(Skill):
         current = reading.value
         if self._start_c is None:
             self._start_c = current
-        self.set("temperature_c", float(current))
+        self.set("last_temperature_c", float(current))
         if probe and self._probe_left_out(now, current):
             self.device.stop_heater()
             return Status.FAILURE

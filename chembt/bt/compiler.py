@@ -27,7 +27,7 @@ from chembt.bt.belief import SCENE_KEY
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
 from chembt.bt.phases import PhasedSkill
 from chembt.bt.registry import Registry, discover
-from chembt.bt.skill import Skill, SkillContext
+from chembt.bt.skill import Skill, SkillContext, remapped
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.plan import Action, Loop, Plan
 from chembt.units import STANDARD_UNITS
@@ -107,9 +107,8 @@ class Compiler:
             return None
         name = node_name(cls, {k: v for k, v in args.items() if k in action.args})
         try:
-            # remap only when there is one: a plugin whose __init__ predates ports keeps working
-            extra = {"remap": action.remap} if action.remap else {}
-            skill = cls(name, action.args, self.context, trajectory=action.trajectory, **extra)
+            with remapped(action.remap):  # also reaches a plugin whose __init__ predates the remap argument
+                skill = cls(name, action.args, self.context, trajectory=action.trajectory)
         except InputError as exc:
             self._problems.extend(self._located(Diagnostic(Location(key=where), d.message)) for d in exc.diagnostics)
             return None

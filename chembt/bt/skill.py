@@ -26,9 +26,11 @@ output port ``result_port(key, type)``) and end up in the run's summary.json.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -501,7 +503,7 @@ class Skill(py_trees.behaviour.Behaviour):
         self.progress: tuple[float, float, str] | None = None
         self.started_at: float | None = None
         self.runs = 0  # how many times this node has started (loops run it again)
-        self.ports = self.manifest.bind_ports(remap, where=name)
+        self.ports = self.manifest.bind_ports(remap if remap is not None else _REMAP.get(), where=name)
         self._bb = self.attach_blackboard_client(name=name)
         for pname in self.manifest.inputs:
             self._bb.register_key(key=self.ports[pname], access=py_trees.common.Access.READ)
@@ -626,6 +628,20 @@ class Skill(py_trees.behaviour.Behaviour):
         m = cls.manifest
         params = ", ".join(f"{k}: {p.summary()}" for k, p in m.parameters.items())
         return f"{m.description} ({params})" if params else m.description
+
+
+_REMAP: ContextVar[Mapping[str, str] | None] = ContextVar("chembt_skill_remap", default=None)
+
+
+@contextlib.contextmanager
+def remapped(remap: Mapping[str, str] | None) -> Iterator[None]:
+    """Skills built inside bind their ports with ``remap`` (how the compiler remaps a plugin whose
+    ``__init__`` predates the ``remap`` argument)."""
+    token = _REMAP.set(remap or None)
+    try:
+        yield
+    finally:
+        _REMAP.reset(token)
 
 
 def absolute_key(key: str) -> str:
