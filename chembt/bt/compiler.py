@@ -41,9 +41,11 @@ class Compiler:
         self.registry = registry if registry is not None else discover()
         self.source = source  # the plan's or experiment's file, for error locations
         self._problems: list[Diagnostic] = []
+        self._earlier: list[Action] = []  # the plan's actions so far: what a skill's check() may look back on
 
     def compile(self, plan: Plan) -> py_trees.behaviour.Behaviour:
         self._problems = []
+        self._earlier = []
         self._conditions = {item.until.name for goal in plan.goals for item in goal.items if isinstance(item, Loop)}
         goals = []
         for goal in plan.goals:
@@ -61,6 +63,7 @@ class Compiler:
     def action_node(self, action: Action, where: str = "action"):
         """One action's node, decorated as in a compiled plan (raises InputError on bad arguments)."""
         self._problems = []
+        self._earlier = []
         node = self._action(action, where)
         if self._problems or node is None:
             raise InputError(self._problems)
@@ -91,6 +94,8 @@ class Compiler:
         return entry is not None and (entry.cls.manifest.condition or action_name in getattr(self, "_conditions", ()))
 
     def _action(self, action: Action, where: str, decorate: bool = True):
+        earlier = tuple(self._earlier)
+        self._earlier.append(action)
         entry = self.registry.find(action.name)
         if entry is None:
             self._problem(where, self.registry.unknown_message(action.name))
@@ -110,9 +115,11 @@ class Compiler:
             with remapped(action.remap):  # also reaches a plugin whose __init__ predates the remap argument
                 skill = cls(name, action.args, self.context, trajectory=action.trajectory)
         except InputError as exc:
-            self._problems.extend(self._located(Diagnostic(Location(key=where), d.message)) for d in exc.diagnostics)
+            for d in exc.diagnostics:
+                self._problem(where, f"{d.location}: {d.message}")
             return None
         skill.plan_args = dict(action.args)
+        skill.plan_before = earlier
         problems = skill.check()
         if problems:
             for problem in problems:

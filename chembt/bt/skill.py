@@ -493,6 +493,7 @@ class Skill(py_trees.behaviour.Behaviour):
     package: ClassVar[str] = ""  # set by the registry: the distribution that provides it
     attempts: ClassVar[int] = 1  # > 1: the compiler wraps the skill in Retry (replan, try again)
     grasps: ClassVar[str | None] = None  # the parameter naming the vessel grasped: RefineBeforeGrasp
+    plan_before: tuple = ()  # the plan's actions before this node (set by the compiler, for check())
 
     def __init__(self, name: str, args: dict | None = None, context: SkillContext | None = None, trajectory=None,
                  remap: Mapping[str, str] | None = None):
@@ -587,7 +588,8 @@ class Skill(py_trees.behaviour.Behaviour):
 
         Runs at compile time and again in ``setup`` (before the first tick); what it finds
         is an InputError naming the node (exit 2), never a device fault half-way through a
-        run. Use ``self.context.lab`` and the backend's devices, never a device reading.
+        run. Use ``self.context.lab``, the backend's devices and ``self.plan_before`` (the
+        plan's earlier actions), never a device reading.
         """
         return []
 
