@@ -135,6 +135,27 @@ class ObserveTurbidity(PhasedSkill):
             phases.append(JudgeChange("judge change", self))
         return phases
 
+    def check(self) -> list[str]:
+        """Compile time: a solubility observation must know its solute, from the arguments, the pours of a
+        solid into the vessel earlier in the plan, or the layout (else JudgeSolubility would fail mid-run)."""
+        lab, vessel = self.context.lab, self.args["vessel"]
+        if self.args["procedure"] != "solubility" or lab is None:
+            return []
+        planned: dict[str, float] = {}
+        for action in self.plan_before:
+            args = action.args
+            if action.name != "pour" or args.get("target") != vessel or args.get("vessel") not in lab.vessels:
+                continue
+            solids = lab.vessels[args["vessel"]].contents.solids
+            reagent = args.get("reagent") or (max(solids, key=solids.get) if solids else None)
+            if reagent is not None and reagent != "water":
+                planned[reagent] = planned.get(reagent, 0.0) + float(args.get("target_g") or 0.0)
+        try:
+            solute_mass(vessel, self.args["solute"], self.args["solute_g"], {}, planned, lab.vessels[vessel].contents.solids)
+        except InputError as exc:
+            return [d.message for d in exc.diagnostics]
+        return []
+
     def variant(self) -> str:
         return self.args["procedure"]
 
