@@ -1,7 +1,8 @@
 """End to end in simulation on the paper bench: one XDL file with every step this bench executes.
 
-trees/bench_steps_alum.xdl: AddSolid by amount, Transfer, StartHeatChill, StartStir, Wait,
-StopStir, Dissolve (heated), HeatChill, Recrystallize and Crystallize, in one run.
+trees/bench_steps_alum.xdl: AddSolid by amount, Transfer, Add, StartHeatChill, StartStir,
+Repeat of Wait, StopStir, Dissolve (heated), HeatChill, HeatChillToTemp, Stir, StopHeatChill,
+Recrystallize, a Loop ended by its Monitor, and Crystallize, in one run.
 """
 
 import json
@@ -27,15 +28,15 @@ def test_every_executable_step_runs_on_the_simulated_paper_bench(tmp_path):
         return [e for e in events if e["kind"] == kind]
 
     pours = [(e["vessel"], e["target"], e["target_g"]) for e in of("pour_done")]
-    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's 4 mL, the Dissolve's 2 mL and the Recrystallize's 4 mL of water
-    assert pours == [("alum_beaker", "dish", pytest.approx(2.9887, abs=1e-3)), ("water_beaker", "dish", pytest.approx(3.992)),
-                     ("water_beaker", "dish", pytest.approx(1.996)), ("water_beaker", "dish", pytest.approx(3.992))]
+    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's 4 mL, the Add's and the Dissolve's 2 mL, the Recrystallize's 4 mL of water
+    water = [("water_beaker", "dish", pytest.approx(g)) for g in (3.992, 1.996, 1.996, 3.992)]
+    assert pours == [("alum_beaker", "dish", pytest.approx(2.9887, abs=1e-3))] + water
     assert all(abs(e["reading_g"] - e["target_g"]) < 0.6 for e in of("pour_done"))
     assert [e["key"] for e in of("weight")] == ["solid:potassium alum:before", "solid:potassium alum:after"]
-    assert [e["setpoint_c"] for e in of("heat_start")][:4] == [40.0, 40.0, 40.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, Recrystallize
+    assert [e["setpoint_c"] for e in of("heat_start")][:5] == [40.0, 40.0, 40.0, 45.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
     assert [e["speed_rpm"] for e in of("stir_start")][:2] == [200.0, 300.0] and of("stir_stop")  # StartStir ... StopStir
-    assert len(of("heat_stop")) >= 2  # Recrystallize and Crystallize switch the heater off to cool
+    assert len(of("heat_stop")) >= 3  # StopHeatChill; Recrystallize and Crystallize switch the heater off to cool
     recrystallisation = summary["results"]["recrystallisation"]
     assert recrystallisation["dissolved_hot"] and recrystallisation["crystals_observed"]
     assert recrystallisation["crystals_at_c"] < recrystallisation["dissolved_at_c"]
-    assert len(of("loop_done")) == 3  # dissolved hot, crystals, and the Crystallize's look at them
+    assert len(of("loop_done")) == 4  # dissolved hot, crystals, then the Loop's and the Crystallize's look at them

@@ -70,8 +70,8 @@ def run(args) -> int:
         verdict = verdicts.get(id(step))
         if verdict is not None and not verdict.executable:
             line += f"  !! cannot run: {verdict.reason}"
-        elif binding is not None:
-            mapped = binding.for_step(step).describe(lab)
+        elif binding is not None and binding.find(step) is not None:
+            mapped = binding.find(step).describe(lab)
             if mapped:
                 line += f"  => {mapped}"
         print(line)

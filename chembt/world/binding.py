@@ -71,10 +71,16 @@ class Binding:
     steps: list[StepBinding]  # one per step, in Experiment.walk() order
 
     def for_step(self, step: S.Step) -> StepBinding:
-        for binding in self.steps:
-            if binding.step is step:
-                return binding
-        raise KeyError(step.describe())
+        found = self.find(step)
+        if found is None:
+            raise KeyError(step.describe())
+        return found
+
+    def find(self, step: S.Step) -> StepBinding | None:
+        """The step's binding; None for a step that was not bound (skipped, or inside a skipped one)."""
+        if len(getattr(self, "_index", ())) != len(self.steps):
+            self._index = {id(binding.step): binding for binding in self.steps}
+        return self._index.get(id(step))
 
 
 class _Binder:
