@@ -75,6 +75,8 @@ class Pick(MotionSkill):
         super().__init__(name, args, context, trajectory, remap=remap)
         planned = self.args.get("pose")
         self.planned_pose = _pose_of(planned) if planned is not None else _believed(current(self.key("scene")), self.context, self.args["vessel"])
+        if planned is None and self.plans_own_motion:
+            self.planned_pose = None  # planned when it runs, on the belief of that moment (RefineBeforeGrasp compares with it)
 
     motion_names = ("approach", "lift")
 

@@ -9,13 +9,13 @@ from test_skill_pick import grasp_motions
 
 @pytest.mark.slow
 @pytest.mark.chembt_seed(0)
-def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context, sim_backend, chembt_lab, tmp_path):
+def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context, skill_runner, sim_backend, chembt_lab, tmp_path):
     """The plan believes the layout's nominal pose; the simulator put the beaker elsewhere (by seed)."""
     from chembt.bt.clock import SimClock
     from chembt.bt.compiler import compile_plan
     from chembt.bt.executive import Executive
     from chembt.bt.record import RunRecord, read_events
-    from chembt.cli.run import look_around, make_perception, make_planner
+    from chembt.cli.run import make_perception, make_planner
 
     nominal = np.array(chembt_lab.vessels["nacl_beaker"].pose, dtype=float)
     true = sim_backend.truth.vessel_pose("nacl_beaker")
@@ -23,8 +23,10 @@ def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context,
     assert 0.01 < offset < 0.05
     skill_context.planner = make_planner(skill_context.robot, chembt_lab, seed=0)
     skill_context.perception = make_perception(sim_backend, chembt_lab, skill_context.robot, skill_context.planner)
-    # the neighbours as the camera sees them (chembt run's look-around); the plan still believes the layout
-    look_around(sim_backend, chembt_lab, skill_context.planner, skill_context.perception, RunRecord(None))
+    # the neighbours as the camera sees them (chembt run's look-around, the first subtree of a run); the plan still
+    # believes the layout
+    look = skill_runner("look_around", {})
+    assert look.status == "SUCCESS", look.message
     m = grasp_motions(sim_backend, skill_context.robot, chembt_lab, "nacl_beaker", nominal)
     plan = Plan("refine", "paper_lab", "panda8", 0, [Goal(0, "pick the salt", [
         Action("move", {}, m["to_pre"]),

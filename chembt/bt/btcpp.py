@@ -314,9 +314,10 @@ class Loader:
                     continue
                 remap[attribute] = remapped.group(1)
                 continue
-            if attribute == "trajectory" and SUMMARY.match(text.strip()):
-                continue  # the exporter's summary of a planned motion: planned again at run time
             param = manifest.parameters.get(attribute)
+            planned_motion = attribute == "trajectory" or (param is not None and param.kind == "trajectory")
+            if planned_motion and SUMMARY.match(text.strip()):
+                continue  # the exporter's summary of a planned motion: the skill plans it again at run time
             if param is None:
                 if attribute in manifest.ports:
                     self._problem(element, f"{attribute}={text!r}: a port is bound to a blackboard key, "
@@ -333,9 +334,7 @@ class Loader:
                 continue
             if value is not None:
                 args[attribute] = value
-        if len(self.problems) > problems_before:
-            return None
-        try:
+        try:  # the parameters given are checked even when some attribute was wrong: every problem at once
             validated = manifest.validate(args, lab=self.context.lab, where=name or manifest.name)
             manifest.bind_ports(remap, where=name or manifest.name)
         except InputError as exc:
@@ -343,6 +342,8 @@ class Loader:
                 bad = re.search(r"parameter '([^']+)'|port '([^']+)'", diagnostic.message)
                 attribute = next((g for g in bad.groups() if g), None) if bad else None
                 self._problem(element, f"skill {manifest.name}: {diagnostic.message}", attribute)
+            return None
+        if len(self.problems) > problems_before:
             return None
         missing = self._missing_capabilities(cls)
         if missing:

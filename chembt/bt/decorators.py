@@ -302,6 +302,8 @@ def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
 
 
 def _failed_child(node):
+    if isinstance(node, Skill):  # a skill with phases (chembt.bt.phases) says what its failed phase said
+        return None
     decorated = getattr(node, "decorated", None)
     if decorated is not None:
         return decorated if decorated.status == Status.FAILURE else None
