@@ -227,8 +227,9 @@ class Executive:
         self._end = None
         try:
             self.setup()
-        except InputError as exc:
+        except InputError as exc:  # nothing has moved: the record says why and is closed, the error is the caller's
             self.record.event("setup_failed", problems=[str(d) for d in exc.diagnostics])
+            self.record.close()
             raise
         if backend is not None:
             backend.set_event_sink(self.record.device_sink)
