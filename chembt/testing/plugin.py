@@ -1,12 +1,23 @@
 """pytest plugin (entry point ``pytest11``): fixtures giving a skill a lab to run against.
 
-Kept light at import time: pytest loads it in every session of every project that has
-chembt installed, so everything heavy is imported inside the fixtures.
+``chembt_lab``, ``sim_backend``, ``skill_context`` and ``skill_runner`` are the fixtures
+README documents for skill authors; ``chembt_registry`` and ``fake_backend`` are for tree
+logic. The simulator is an optional extra: without it, ``sim_backend`` skips.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+
+from chembt.bt.registry import discover
+from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.resources import DEFAULT_LAB, tree_file
+from chembt.robots import load_robot
+from chembt.testing.fakes import FakeBackend, ScriptedSkill
+from chembt.testing.runner import run_skill
+from chembt.world.layout import load_lab
 
 
 def pytest_configure(config) -> None:
@@ -22,11 +33,6 @@ def _marker_arg(request, name: str, default):
 @pytest.fixture
 def chembt_lab(request):
     """The lab layout (default: trees/labs/paper_lab.yaml)."""
-    from pathlib import Path
-
-    from chembt.resources import DEFAULT_LAB, tree_file
-    from chembt.world.layout import load_lab
-
     path = _marker_arg(request, "chembt_lab", DEFAULT_LAB)
     candidate = Path(path)
     return load_lab(candidate if candidate.is_file() else tree_file(path))
@@ -36,9 +42,9 @@ def chembt_lab(request):
 def sim_backend(request, chembt_lab):
     """The simulated lab (pybullet world, emulated devices, rendered camera) with its clock."""
     try:
-        from chembt.backends.sim import SimBackend
-    except ImportError as exc:  # the simulator is an optional part of a partial checkout
-        pytest.skip(f"chembt.backends.sim is not available: {exc}")
+        from chembt.sim import SimBackend  # an optional extra (pybullet): imported only where it is wanted
+    except ImportError as exc:
+        pytest.skip(f"chembt.sim is not available: {exc}")
     backend = SimBackend(chembt_lab, seed=int(_marker_arg(request, "chembt_seed", 0)))
     yield backend
     backend.close()
@@ -47,9 +53,6 @@ def sim_backend(request, chembt_lab):
 @pytest.fixture
 def chembt_registry():
     """The discovered skills plus the ScriptedSkill test double (``scripted``)."""
-    from chembt.bt.registry import discover
-    from chembt.testing.fakes import ScriptedSkill
-
     registry = discover()
     registry.add(ScriptedSkill, package="chembt.testing")
     return registry
@@ -58,17 +61,12 @@ def chembt_registry():
 @pytest.fixture
 def fake_backend():
     """An in-memory backend for tree-logic tests (no physics); see chembt.testing.fakes."""
-    from chembt.testing.fakes import FakeBackend
-
     return FakeBackend()
 
 
 @pytest.fixture
 def skill_context(sim_backend, chembt_lab):
     """A SkillContext on the simulated lab: backend, lab, robot model (no planner, no perception)."""
-    from chembt.bt.skill import SkillContext, clear_blackboard
-    from chembt.robots import load_robot
-
     clear_blackboard()
     robot_name = getattr(getattr(chembt_lab, "robot", None), "model", "panda7")
     return SkillContext(backend=sim_backend, robot=load_robot(robot_name), lab=chembt_lab)
@@ -77,8 +75,6 @@ def skill_context(sim_backend, chembt_lab):
 @pytest.fixture
 def skill_runner(skill_context, tmp_path):
     """``skill_runner(name_or_class, args, max_sim_time_s=600, trajectory=None) -> SkillRun``."""
-    from chembt.testing.runner import run_skill
-
     count = {"n": 0}
 
     def run(skill, args=None, max_sim_time_s: float = 600.0, trajectory=None, context=None):

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from chembt.bt.clock import SimClock
-from chembt.bt.executive import Executive, RunOutcome
-from chembt.bt.record import RunRecord, read_events
 from chembt.bt.compiler import Compiler
 from chembt.bt.decorators import leaves
+from chembt.bt.executive import Executive, RunOutcome
+from chembt.bt.record import RunRecord, read_events
 from chembt.bt.registry import Registry, SkillEntry, discover
 from chembt.bt.skill import Skill, SkillContext
 from chembt.plan import Action
