@@ -44,9 +44,13 @@ class PlainProgress:
     def __init__(self, root, stream=None):
         self.root = root
         self.stream = stream if stream is not None else sys.stdout
-        self.goals = {id(g) for g in getattr(root, "children", [])}
         self._announced: set = set()
         self._quarters: dict = {}
+
+    @property
+    def goals(self) -> set:
+        """The steps: the root's children, asked each time (chembt run adds an experiment's steps once it planned)."""
+        return {id(g) for g in getattr(self.root, "children", [])}
 
     def _line(self, t: float, text: str) -> None:
         print(f"[{t:9.1f} s] {text}", file=self.stream, flush=True)

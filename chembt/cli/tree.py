@@ -1,20 +1,27 @@
-"""``chembt tree [EXP.xdl|plan.json] [--format unicode|dot|btcpp-xml]``: the compiled behaviour tree.
+"""``chembt tree [EXP.xdl|plan.json|TREE.xml] [--format unicode|dot|btcpp-xml]``: the compiled behaviour tree.
 
 Plans the experiment (or reads a plan JSON), compiles it exactly as ``chembt run`` would,
 and prints the tree: as indented text, as Graphviz dot, or as BehaviorTree.CPP v4 XML
-(with a TreeNodesModel of every skill's ports) for Groot. Nothing runs.
+(with a TreeNodesModel of every skill's ports) for Groot. A BT.CPP tree file is loaded
+(every problem at file:line, exit 2) and printed the same ways. Nothing runs.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from chembt.bt.btcpp import is_btcpp, load_tree
+from chembt.bt.compiler import compile_plan, to_btcpp_xml, to_dot, to_unicode
+from chembt.bt.skill import SkillContext
+from chembt.cli.run import add_input_arguments, load_inputs, resolve_lab_path
+from chembt.world.layout import load_lab
+
 
 def add_parser(subparsers) -> None:
-    from chembt.cli.run import add_input_arguments
-
     parser = subparsers.add_parser(
         "tree",
         help="print the behaviour tree an experiment compiles to",
-        description="Plan an experiment (or read a plan JSON) and print its compiled behaviour tree. "
+        description="Plan an experiment (or read a plan JSON, or load a BT.CPP tree) and print its behaviour tree. "
         "Exit 0, 2 bad input, 3 no plan.",
     )
     add_input_arguments(parser)
@@ -25,15 +32,13 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from chembt.bt.compiler import compile_plan, to_btcpp_xml, to_dot, to_unicode
-    from chembt.bt.skill import SkillContext
-    from chembt.cli.run import load_inputs
-
-    plan, lab, source = load_inputs(args)
-    root = compile_plan(plan, SkillContext(lab=lab), source=source)
-    tree_id = "".join(c if c.isalnum() or c in "_-" else "_" for c in (plan.experiment or "experiment"))
+    if args.experiment and is_btcpp(args.experiment):
+        loaded = load_tree(args.experiment, SkillContext(lab=load_lab(resolve_lab_path(args.lab))))
+        root, name = loaded.root, loaded.tree_id
+    else:
+        plan, lab, source = load_inputs(args)
+        root, name = compile_plan(plan, SkillContext(lab=lab), source=source), plan.experiment or "experiment"
+    tree_id = "".join(c if c.isalnum() or c in "_-" else "_" for c in name)
     text = {"unicode": lambda: to_unicode(root) + "\n", "dot": lambda: to_dot(root) + "\n",
             "btcpp-xml": lambda: to_btcpp_xml(root, tree_id=tree_id)}[args.format]()
     if args.out:
