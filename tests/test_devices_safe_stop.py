@@ -9,6 +9,7 @@ pty to the NAMUR emulator with its standalone model, on the run's clock.
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
@@ -70,6 +71,9 @@ def test_a_clean_stop_reports_nothing(dead_link, tmp_path):
     run = run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 30.0, "tolerance": 1.0, "timeout": 600.0},
                     record_dir=tmp_path)
     assert run.outcome.outcome == "done" and run.outcome.stop_failures == []
+    deadline = time.monotonic() + 2.0  # the emulator acts on STOP_1 on its own thread
+    while model.heater_on and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert not model.heater_on
 
 
