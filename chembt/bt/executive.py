@@ -118,8 +118,11 @@ class Executive:
     ):
         self.root = root
         self.tree = RunTree(root)
-        self.tree.visitors.append(StatusVisitor(self))
-        self.tree.add_post_tick_handler(self._after_tick)
+        self.tree.visitors.append(StatusVisitor(self))  # the record (and the view's status lines)
+        self.tree.add_post_tick_handler(lambda tree: self._sweep_interrupted())  # the record: what a parent stopped
+        if view is not None:
+            self.tree.add_post_tick_handler(lambda tree: view.update(self))  # the live view
+        self.tree.add_post_tick_handler(self._after_tick)  # the run: over, or the clock advances
         self.belief = belief
         self.context = context
         self.clock = clock
@@ -204,10 +207,7 @@ class Executive:
             raise InputError(problems)
 
     def _after_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
-        """Post-tick handler: note what a parent interrupted, refresh the view, end the run or advance the clock."""
-        self._sweep_interrupted()
-        if self.view is not None:
-            self.view.update(self)
+        """Post-tick handler, the last: end the run, or let the clock advance the backend by a period."""
         status = self.root.status
         if status == Status.SUCCESS:
             self._end = ("done", "every step finished")
