@@ -46,13 +46,13 @@ import cv2
 import numpy as np
 from py_trees.common import Status
 
-from chembt.bt.phases import Phase, PhasedSkill
 from chembt.bt.belief import SCENE_PORT
+from chembt.bt.phases import Phase, PhasedSkill
 from chembt.bt.skill import Param, PddlBinding, Port, SkillManifest, result_port
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
-from chembt.procedures import (RecrystallisationMonitor, SolubilityProcedure, StirOn, poured_into, relative_change, solute_mass,
-                               start_solubility, water_by_difference, with_literature)
+from chembt.procedures import (RecrystallisationMonitor, SolubilityProcedure, StirOn, poured_into, relative_change,
+                               solute_mass, start_solubility, water_by_difference, with_literature)
 from skills.weigh import read_stable
 
 __all__ = ["ObserveTurbidity", "start_solubility", "with_literature", "dish_region"]

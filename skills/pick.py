@@ -30,7 +30,6 @@ from chembt.motion.trajectory import joint_line, reversed_trajectory
 from chembt.robots import side_grasp
 from skills.constrained_move import MotionSkill
 
-
 GRASP_PARAMETERS = {
     "pose": Param("json", "the vessel's pose the grasp was planned for (planner data)", default=None),
     "grasp": Param("json", "the side grasp (planner data)", default=None),

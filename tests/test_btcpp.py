@@ -187,3 +187,20 @@ def test_the_beaker_is_moved_with_motions_planned_at_run_time(skill_context, sim
     assert {e["skill"] for e in planned} == {"pick", "place"} and all(e["ok"] for e in planned)
     phases = {e["node"] for e in events if e["kind"] == "status" and e["status"] == "SUCCESS"}
     assert {"open the hand", "approach", "close and check the grasp", "lift", "descend", "release", "retreat"} <= phases
+
+
+@pytest.mark.slow
+def test_a_planned_experiment_exported_as_btcpp_runs_with_its_motions_planned_again(tmp_path, capsys):
+    """chembt tree --format btcpp-xml of the NaCl experiment, then chembt run of that file: the trajectories
+    are not in the file, so every pick, place and move plans its motion when it runs; the solubility comes out."""
+    xml = tmp_path / "nacl.xml"
+    assert main(["tree", "--format", "btcpp-xml", "--out", str(xml)]) == 0
+    assert main(["run", str(xml), "--record", str(tmp_path / "rec"), "--max-sim-time", "5400"]) == 0
+    summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
+    assert summary["outcome"] == "done"
+    from chembt.chemistry import solubility_g_per_100g
+
+    results = summary["results"]
+    assert results["solubility_g_per_100g"] == pytest.approx(solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10)
+    planned = [e for e in read_events(tmp_path / "rec") if e["kind"] == "motion_planned"]
+    assert {e["skill"] for e in planned} >= {"pick", "place", "constrained_move"} and all(e["ok"] for e in planned)

@@ -13,7 +13,20 @@ import numpy as np
 import pytest
 
 from chembt.errors import InputError
-from chembt.procedures import IncrementPolicy, RecrystallisationMonitor, SolubilityProcedure, error_pct, solubility_g_per_100g
+from chembt.procedures import (
+    IncrementPolicy,
+    RecrystallisationMonitor,
+    SolubilityProcedure,
+    error_pct,
+    poured_into,
+    relative_change,
+    solubility_g_per_100g,
+    solute_mass,
+    start_solubility,
+    water_by_difference,
+    with_literature,
+)
+from chembt.procedures.weighing import solid_weight_key
 
 
 def turbidity(solute_g, water_g, solubility, rng=None):
@@ -289,9 +302,6 @@ def test_a_bright_dry_reference_does_not_make_a_milky_plateau_look_clear():
 
 
 # -- weighing by difference, the handbook prior, the paper's rule (chembt.procedures, no robot) --------------
-from chembt.procedures import (poured_into, relative_change, solute_mass, start_solubility,  # noqa: E402
-                               water_by_difference, with_literature)
-from chembt.procedures.weighing import solid_weight_key  # noqa: E402
 
 
 def test_water_is_what_the_beaker_lost_while_the_pours_agree():

@@ -50,7 +50,7 @@ from chembt.bt.compiler import node_name
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
 from chembt.bt.registry import Registry, discover
 from chembt.bt.skill import Skill, SkillContext
-from chembt.errors import Diagnostic, InputError, Location
+from chembt.errors import Diagnostic, InputError
 from chembt.xdl.source import Source, parse_source, read_bytes
 
 REMAP = re.compile(r"^\{\s*([A-Za-z_/][\w/.\-]*)\s*\}$")
