@@ -3,7 +3,9 @@
 A skill sees these and nothing else: no simulator, no driver class. The simulated and the
 real backends, the motion planner, the run record and the perception hook implement them
 structurally (nothing has to inherit from them), so a test double that offers the same
-methods is as good as the real thing.
+methods is as good as the real thing. The parts of a backend are the capabilities of
+:mod:`chembt.capabilities` (Arm, Gripper, Camera; the devices' TemperatureController,
+Stirrer, Scale).
 """
 
 from __future__ import annotations
@@ -13,48 +15,18 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-
-@runtime_checkable
-class RunClockLike(Protocol):
-    """The run's clock: simulated seconds in simulation, wall seconds on hardware."""
-
-    def now(self) -> float: ...
-
-
-@runtime_checkable
-class ArmControl(Protocol):
-    """Joint-level control of the arm (chembt.backends.base.Arm)."""
-
-    def joint_state(self) -> Any: ...  # .positions, .velocities
-    def follow(self, trajectory: Any) -> None: ...
-    def is_following(self) -> bool: ...
-    def set_joint_velocities(self, velocities: np.ndarray) -> None: ...
-    def stop(self) -> None: ...
-
-
-@runtime_checkable
-class GripperControl(Protocol):
-    def open(self) -> None: ...
-    def close(self) -> None: ...
-    def is_moving(self) -> bool: ...
-    def holding(self) -> bool: ...
-
-
-@runtime_checkable
-class CameraControl(Protocol):
-    def capture(self) -> Any: ...
-    def pose(self) -> np.ndarray: ...
+from chembt.capabilities import Arm, Camera, Clock, Gripper
 
 
 @runtime_checkable
 class BackendLike(Protocol):
     """A lab a skill runs on (chembt.backends.base.Backend: simulated or real)."""
 
-    arm: ArmControl
-    gripper: GripperControl
-    camera: CameraControl
-    devices: Mapping[str, Any]  # device id -> the device (its capabilities: chembt.devices)
-    clock: RunClockLike
+    arm: Arm
+    gripper: Gripper
+    camera: Camera
+    devices: Mapping[str, Any]  # device id -> the device (TemperatureController, Stirrer, Scale, ...)
+    clock: Clock
     control_period: float
 
     def hotplate(self) -> Any: ...
@@ -98,5 +70,4 @@ class PerceptionHook(Protocol):
     def __call__(self, vessel_id: str) -> Any: ...
 
 
-__all__ = ["RunClockLike", "ArmControl", "GripperControl", "CameraControl", "BackendLike", "RobotModel",
-           "MotionPlanning", "EventRecorder", "PerceptionHook"]
+__all__ = ["BackendLike", "RobotModel", "MotionPlanning", "EventRecorder", "PerceptionHook"]
