@@ -153,9 +153,13 @@ def _level(handle, bottom: float, top: float) -> None:
 def start_server(port: int, label: str) -> viser.ViserServer:
     """A viser server on localhost (InputError naming the port when it cannot listen there)."""
     try:
-        return viser.ViserServer(host="127.0.0.1", port=port, label=label, verbose=False)
+        server = viser.ViserServer(host="127.0.0.1", port=port, label=label, verbose=False)
     except OSError as exc:
         raise InputError(f"--port {port}: cannot serve the view there ({exc.strerror or exc})") from None
+    if port and server.get_port() != port:  # viser moves on to the next free port; a user who named one wants it
+        server.stop()
+        raise InputError(f"--port {port}: in use (another program listens there); give another port")
+    return server
 
 
 class LiveBrowserView:
