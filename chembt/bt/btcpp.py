@@ -375,31 +375,22 @@ class Loader:
                                        f"{', '.join(sorted(allowed))})", attribute)
 
     def _integer(self, element, attribute: str, default, minimum: int | None = None) -> int | None:
-        text = element.get(attribute)
-        if text is None:
-            if default is None:
-                self._problem(element, f"<{element.tag}> needs {attribute}=")
-            return default
-        try:
-            value = int(text.strip())
-        except ValueError:
-            self._problem(element, f"{attribute}: expected an integer, got {text!r}", attribute)
-            return None
-        if minimum is not None and value < minimum:
-            self._problem(element, f"{attribute}: at least {minimum}, got {value}", attribute)
-            return None
-        return value
+        return self._numeric(element, attribute, int, "an integer", default, minimum)
 
     def _number(self, element, attribute: str, minimum: float | None = None, default: float | None = None) -> float | None:
+        return self._numeric(element, attribute, float, "a number", default, minimum)
+
+    def _numeric(self, element, attribute: str, parse, what: str, default, minimum):
+        """A control node's numeric attribute (``default`` None: required), reported where it is wrong."""
         text = element.get(attribute)
         if text is None:
             if default is None:
                 self._problem(element, f"<{element.tag}> needs {attribute}=")
             return default
         try:
-            value = float(text.strip())
+            value = parse(text.strip())
         except ValueError:
-            self._problem(element, f"{attribute}: expected a number, got {text!r}", attribute)
+            self._problem(element, f"{attribute}: expected {what}, got {text!r}", attribute)
             return None
         if minimum is not None and value < minimum:
             self._problem(element, f"{attribute}: at least {minimum:g}, got {value:g}", attribute)
