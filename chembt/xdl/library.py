@@ -5,7 +5,7 @@ Its ``reference`` part is the step list of XDL 1.x, XDL 2.0 and ChemputerXDL as 
 reference code declares it (property, Python type, default, which implementation defines
 it, whether it is internal); it is imported from ``shared/reference/xdl-steps.md`` with::
 
-    python -m chembt.xdl.library --import-markdown PATH/xdl-steps.md
+    python -m chembt.xdl --import-markdown PATH/xdl-steps.md
 
 Its ``chembt`` part is what chembt adds, per step and property: older spellings
 (``aliases``), enumerated values (``choices``), defaults that ChemputerXDL keeps in its
@@ -29,7 +29,6 @@ import argparse
 import functools
 import json
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -252,7 +251,7 @@ def load(path: str = str(TABLE_PATH)) -> tuple[dict[str, StepSpec], dict[str, Pr
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m chembt.xdl.library", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m chembt.xdl", description=__doc__.split("\n\n")[0])
     parser.add_argument("--import-markdown", metavar="MD", help="refill the reference part from xdl-steps.md")
     parser.add_argument("--summary", action="store_true", help="print how many steps and properties the table holds")
     args = parser.parse_args(argv)
@@ -264,6 +263,3 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(steps)} steps, {count} properties, {len(platform)} platform attributes ({TABLE_PATH.name})")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())
