@@ -70,6 +70,11 @@ class MotionSkill(PhasedSkill):
     def phase_succeeded(self, phase: Phase) -> None:
         self.reached = getattr(phase, "key", self.reached)
 
+    @property
+    def follower(self) -> Follower | None:
+        """The motion being followed now (its trajectory is what the arm does: the 3-D view draws it), or None."""
+        return getattr(self.running_phase, "follower", None)
+
     def resume_phase(self) -> str:
         """Where a retry starts (subclasses: after a grasp that holds, only the second motion)."""
         return "before"

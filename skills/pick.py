@@ -206,7 +206,6 @@ class Pick(MotionSkill):
             self.second = lift
         if moved:
             self.planned_pose = believed
-        self.follower = None
         return True, "replanned: " + ("moved grasp, " if moved else "") + f"{approach.duration:.1f} s to the grasp"
 
 
