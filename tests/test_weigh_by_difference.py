@@ -79,7 +79,7 @@ def test_without_both_readings_the_pours_reading_is_the_mass(bench):
     backend, context, storage = bench
     weigh(backend, context, solid_weight_key("potassium alum", "before"), 100.0)  # the second reading never came
     storage["/pours/total"] = {("dish", "potassium alum"): 3.0, ("dish", "water"): 4.0}
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
     name, mass, source = astuple(skill.phase(JudgeSolubility).solute())
     assert (name, mass) == ("alum", 3.0) and source["solute_source"].startswith("pour reading")
 
@@ -91,6 +91,10 @@ def test_weight_keys_pair_up_by_reagent():
     assert list(found) == ["sucrose"] and found["sucrose"].mass_g == pytest.approx(4.5)
     with pytest.raises(ValueError):
         solid_weight_key("sucrose", "during")
+
+
+WATER_ONLY = {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride", "solute_g": 5.0}
+"""An observation whose solute is known (else it is refused before the run), for the water's weighing alone."""
 
 
 def _water_added(backend, skill, limit=10.0):
@@ -109,7 +113,7 @@ def test_water_is_weighed_by_difference_while_the_balance_sees_the_beaker(bench)
     backend.devices["balance"].weight = 284.37
     storage["/procedure/weights"] = {"start": 300.0}
     storage["/pours/total"] = {("dish", "water"): 16.0}  # the dish's 1 g scale, late
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
+    skill = ObserveTurbidity("observe", WATER_ONLY, context)
     assert _water_added(backend, skill) == pytest.approx(15.63)
     assert "/procedure/water_source" not in storage
 
@@ -122,10 +126,10 @@ def test_water_falls_back_to_the_pours_readings_when_the_balance_disagrees(bench
     backend.devices["balance"].weight = 0.0  # nothing on it
     storage["/procedure/weights"] = {"start": 0.0}
     storage["/pours/total"] = {("dish", "water"): 23.0}
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
+    skill = ObserveTurbidity("observe", WATER_ONLY, context)
     assert _water_added(backend, skill) == 23.0
     source = storage["/procedure/water_source"]
     assert source["water_source"].startswith("the pours' readings") and "disagrees" in source["water_source_why"]
     backend.devices["balance"].weight = -2.0  # whatever the balance says now, the source stays the pours
     storage["/pours/total"] = {("dish", "water"): 25.0}
-    assert _water_added(backend, ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)) == 25.0
+    assert _water_added(backend, ObserveTurbidity("observe", WATER_ONLY, context)) == 25.0
