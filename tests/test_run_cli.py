@@ -119,6 +119,19 @@ def test_tree_formats(tmp_path, capsys):
     assert (tmp_path / "t.dot").read_text().startswith("digraph")
 
 
+def test_tree_of_a_btcpp_file_shows_the_phases_and_exports_again(tmp_path, capsys):
+    from chembt.resources import tree_file
+
+    assert main(["tree", str(tree_file("move_beaker.xml"))]) == 0
+    out = capsys.readouterr().out
+    assert "look again at nacl_beaker" in out and "close and check the grasp" in out and "retreat" in out
+    assert main(["tree", str(tree_file("move_beaker.xml")), "--format", "btcpp-xml", "--out", str(tmp_path / "again.xml")]) == 0
+    xml = ET.parse(tmp_path / "again.xml").getroot()
+    assert xml.get("main_tree_to_execute") == "move_beaker" and xml.find(".//SubTree[@ID='pick']").get("vessel") == "nacl_beaker"
+    assert main(["tree", str(tmp_path / "again.xml")]) == 0  # what it exports loads again
+    assert "close and check the grasp" in capsys.readouterr().out
+
+
 def test_skills_list(capsys):
     assert main(["skills", "list"]) == 0
     out = capsys.readouterr().out

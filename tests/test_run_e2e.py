@@ -24,5 +24,10 @@ def test_chembt_run_with_no_options(tmp_path):
     events = [json.loads(line) for line in (tmp_path / "rec" / "events.jsonl").read_text().splitlines()]
     kinds = {e["kind"] for e in events}
     assert {"look_around", "plan", "status", "reading", "command", "turbidity", "progress", "safe_stop"} <= kinds
+    # every phase is a status change of its own: the look-around and the planning are the tree's first nodes,
+    # and the skills' phases (pick's grasp, observe_turbidity's judgement) show in the record
+    done = [e["node"] for e in events if e["kind"] == "status" and e["status"] == "SUCCESS"]
+    assert done.index("look for 5 tags") < done.index("return to the start") < done.index("plan")
+    assert {"close and check the grasp", "lift", "release", "weigh water", "judge dissolved"} <= set(done)
     assert (tmp_path / "rec" / "pour_curves.png").stat().st_size > 1000
     assert (tmp_path / "rec" / "turbidity.png").stat().st_size > 1000
