@@ -78,6 +78,14 @@ SUBSTANCES: dict[str, Substance] = {
             hydrate_factor=ALUM_HYDRATE_FACTOR,
             solubility_table=((0, 2.96), (20, 6.01), (40, 13.6), (60, 33.3), (80, 72.0), (90, 109.0)),
         ),
+        Substance(  # CRC Handbook of Chemistry and Physics, "Aqueous solubility of inorganic compounds at various
+            # temperatures": mass % 12.0, 17.6, 24.2, 31.3, 39.0, 46.2, 52.2, 57.7, 62.8, 67.4, 70.8 at 0-100 °C,
+            # converted as 100 w/(100-w); typical granular values for its crystals (not from facts.md)
+            "kno3", "solid", 2.109, 0.95, ("potassium nitrate", "saltpetre", "saltpeter"),
+            bulk_density_g_per_ml=1.10, angle_of_repose_deg=34.0, grain_diameter_m=0.5e-3,
+            solubility_table=((0, 13.64), (10, 21.36), (20, 31.93), (30, 45.56), (40, 63.93), (50, 85.87), (60, 109.2),
+                              (70, 136.4), (80, 168.8), (90, 206.7), (100, 242.5)),
+        ),
     )
 }
 
