@@ -4,7 +4,7 @@ import numpy as np
 import py_trees
 import pytest
 
-from chembt.bt.skill import Param, Skill, SkillContext, SkillManifest, clear_blackboard, results
+from chembt.bt.skill import Param, Skill, SkillContext, SkillManifest, clear_blackboard, result_port, results
 from chembt.errors import InputError
 from chembt.resources import tree_file
 from chembt.world.layout import load_lab
@@ -21,12 +21,23 @@ class Dose(Skill):
             "mode": Param("text", default="fast", choices=("fast", "slow")),
             "count": Param("integer", default=1, minimum=1),
         },
-        writes=("/results/dosed_g",),
+        outputs={"dosed_g": result_port("dosed_g", float)},
     )
 
     def update(self):
+        if self.runs == 1:  # only the first run says anything
+            self.progress = (1.0, 2.0, "g")
+            self.feedback_message = "first run"
         self.result("dosed_g", self.args["mass"])
         return py_trees.common.Status.SUCCESS
+
+
+def test_a_new_run_starts_without_the_last_runs_progress_and_message():
+    skill = Dose("dose", {"mass": 1.0})
+    skill.tick_once()
+    assert skill.progress == (1.0, 2.0, "g") and skill.feedback_message == "first run"
+    skill.tick_once()  # the node runs again (a loop round, a retry)
+    assert skill.runs == 2 and skill.progress is None and skill.feedback_message == ""
 
 
 @pytest.fixture(autouse=True)

@@ -620,9 +620,11 @@ class Skill(py_trees.behaviour.Behaviour):
 
     # -- py_trees lifecycle ------------------------------------------------------
     def tick(self):
-        if self.status != py_trees.common.Status.RUNNING:
+        if self.status != py_trees.common.Status.RUNNING:  # a new run: the base's per-run state starts afresh
             self.started_at = self.now()
             self.runs += 1
+            self.progress = None
+            self.feedback_message = ""
         yield from super().tick()
 
     @classmethod
