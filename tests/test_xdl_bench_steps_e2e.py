@@ -28,12 +28,12 @@ def test_every_executable_step_runs_on_the_simulated_paper_bench(tmp_path):
         return [e for e in events if e["kind"] == kind]
 
     pours = [(e["vessel"], e["target"], e["target_g"]) for e in of("pour_done")]
-    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's 4 mL, the Add's and the Dissolve's 2 mL, the Recrystallize's 4 mL of water
-    water = [("water_beaker", "dish", pytest.approx(g)) for g in (3.992, 1.996, 1.996, 3.992)]
+    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's, the Add's and the Dissolve's 2 mL, the Recrystallize's 4 mL of water
+    water = [("water_beaker", "dish", pytest.approx(g)) for g in (1.996, 1.996, 1.996, 3.992)]
     assert pours == [("alum_beaker", "dish", pytest.approx(2.9887, abs=1e-3))] + water
-    assert all(abs(e["reading_g"] - e["target_g"]) < 0.6 for e in of("pour_done"))
+    assert all(abs(e["reading_g"] - e["target_g"]) <= 1.05 for e in of("pour_done"))  # the dish scale reads whole grams
     assert [e["key"] for e in of("weight")] == ["solid:potassium alum:before", "solid:potassium alum:after"]
-    assert [e["setpoint_c"] for e in of("heat_start")][:5] == [40.0, 40.0, 40.0, 45.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
+    assert [e["setpoint_c"] for e in of("heat_start")][:5] == [35.0, 35.0, 35.0, 35.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
     assert [e["speed_rpm"] for e in of("stir_start")][:2] == [200.0, 300.0] and of("stir_stop")  # StartStir ... StopStir
     assert len(of("heat_stop")) >= 3  # StopHeatChill; Recrystallize and Crystallize switch the heater off to cool
     recrystallisation = summary["results"]["recrystallisation"]

@@ -40,6 +40,7 @@ _HEATS = ("HeatChill", "HeatChillToTemp", "StartHeatChill", "StopHeatChill", "Cr
 _STIRS = ("Stir", "StartStir", "StopStir", "Dissolve", "Recrystallize")
 _POURS = ("Add", "AddSolid", "Transfer", "Dissolve")
 _LOOKS = ("Monitor", "Crystallize", "Recrystallize")
+_WATCHES = ("Crystallize", "Recrystallize")  # they end in an observation loop of their own
 
 
 @dataclass(frozen=True)
@@ -96,8 +97,8 @@ def _written_reason(step: S.Step, experiment: Experiment) -> str:
         return f'Monitor: this bench observes {", ".join(OBSERVABLE)} only, not "{step.quantity}"'
     if isinstance(step, S.Repeat):
         body = [s for s in step.body if s is not step.monitor]
-        if any(isinstance(s, (S.Repeat, S.Block, S.BlueprintStep)) for s in body):
-            return f"{name}: a block of steps inside a {name} cannot be planned on this bench"
+        if any(isinstance(s, (S.Repeat, S.Block, S.BlueprintStep)) or s.name in _WATCHES for s in body):
+            return f"{name}: a block of steps (or a step that watches until done) inside a {name} cannot be planned on this bench"
         if step.monitor is not None and step.monitor.name != "Monitor":
             return f'{name}: {step.monitor.name} cannot end it on this bench (use Monitor quantity="turbidity")'
         if step.count is None and step.monitor is None and not step.loop_variables:
