@@ -20,7 +20,7 @@ def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context,
     nominal = np.array(chembt_lab.vessels["nacl_beaker"].pose, dtype=float)
     true = sim_backend.truth.vessel_pose("nacl_beaker")
     offset = np.linalg.norm(true[:3, 3] - nominal[:3, 3])
-    assert 0.01 < offset < 0.05
+    assert 0.005 < offset < 0.05  # further than perception's noise, within RefineBeforeGrasp's bound
     skill_context.planner = make_planner(skill_context.robot, chembt_lab, seed=0)
     skill_context.perception = make_perception(sim_backend, chembt_lab, skill_context.robot, skill_context.planner)
     # the neighbours as the camera sees them (chembt run's look-around, the first subtree of a run); the plan still

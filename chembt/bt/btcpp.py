@@ -49,8 +49,9 @@ from lxml import etree
 from chembt.bt.compiler import node_name
 from chembt.bt.decorators import RefineBeforeGrasp, RepeatUntil, Retry, Timeout
 from chembt.bt.registry import Registry, discover
-from chembt.bt.skill import Skill, SkillContext
+from chembt.bt.skill import Skill, SkillContext, remapped
 from chembt.errors import Diagnostic, InputError
+from chembt.plan import Action
 from chembt.xdl.source import Source, parse_source, read_bytes
 
 REMAP = re.compile(r"^\{\s*([A-Za-z_/][\w/.\-]*)\s*\}$")
@@ -102,6 +103,7 @@ class Loader:
         self.problems: list[Diagnostic] = []
         self.trees: dict[str, etree._Element] = {}
         self._expanding: list[str] = []
+        self._earlier: list[Action] = []  # the skills before the one being built, in the file's order
 
     # -- the document ----------------------------------------------------------------------
     def load(self) -> LoadedTree:
@@ -305,14 +307,14 @@ class Loader:
             if attribute == "name":
                 name = text
                 continue
-            remapped = REMAP.match(text.strip())
-            if remapped:
+            braces = REMAP.match(text.strip())
+            if braces:
                 if attribute not in manifest.ports:
                     kind = "a parameter: give it a value" if attribute in manifest.parameters else "no port of it"
                     self._problem(element, f"{attribute}={text!r}: {{key}} remaps a port, and {attribute!r} is {kind} "
                                            f"(ports of {manifest.name}: {', '.join(manifest.ports) or 'none'})", attribute)
                     continue
-                remap[attribute] = remapped.group(1)
+                remap[attribute] = braces.group(1)
                 continue
             param = manifest.parameters.get(attribute)
             planned_motion = attribute == "trajectory" or (param is not None and param.kind == "trajectory")
@@ -351,12 +353,14 @@ class Loader:
             return None
         node_name = name or _node_name(cls, validated, args)
         try:
-            # (plugins written before ports could be remapped take no remap argument)
-            skill = cls(node_name, args, self.context, trajectory=None, **({"remap": remap} if remap else {}))
+            with remapped(remap):  # as the compiler does: also reaches a plugin whose __init__ predates remap
+                skill = cls(node_name, args, self.context, trajectory=None)
         except InputError as exc:
             for diagnostic in exc.diagnostics:
                 self._problem(element, diagnostic.message)
             return None
+        skill.plan_before = tuple(self._earlier)  # what check() knows of the tree before it, as for a plan
+        self._earlier.append(Action(manifest.name, {k: v for k, v in validated.items() if k in args}))  # in standard units
         for problem in skill.check():
             self._problem(element, f"skill {manifest.name}: {problem}")
         skill.plan_args = dict(args)

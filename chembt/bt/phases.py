@@ -66,6 +66,12 @@ class Phase(py_trees.behaviour.Behaviour):
     def event(self, kind: str, **fields) -> None:
         self.skill.event(kind, **{"step": self.name, **fields})
 
+    def tick(self):
+        if self.status != Status.RUNNING:
+            self.feedback_message = ""  # each run of the phase says its own
+            self.progress = None
+        yield from super().tick()
+
     def get(self, port: str, default=None):
         """A port's value (``default`` when unset); the port must be in ``reads`` or ``writes``."""
         key = f"{self.skill.namespace}/{port}"
