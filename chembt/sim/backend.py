@@ -283,7 +283,7 @@ class SimBackend(Backend):
     """The simulated lab built from ``lab`` (a Lab or a layout path), randomised by ``seed``."""
 
     def __init__(self, lab, robot=None, seed: int = 0, gui: bool = False, devices_over_serial: bool = False,
-                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S):
+                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S, faults: dict | None = None):
         if not isinstance(lab, Lab):
             lab = load_lab(Path(lab))
         self.lab = lab
@@ -304,6 +304,7 @@ class SimBackend(Backend):
         self.camera = SimCamera(self)
         self._twins = self._make_twins()
         self._servers = []
+        self._faults = dict(faults or {})  # device id -> FaultInjector for its emulator (devices over serial)
         self.devices = dict(self._twins)
         if devices_over_serial:
             self.devices = self._serial_devices()
@@ -347,7 +348,7 @@ class SimBackend(Backend):
         """Each twin behind its byte-exact emulator on a pty, driven by the real driver."""
         devices = {}
         for did, twin in self._twins.items():
-            port, stop = serve_over_serial(twin, clock=self.clock, lock=self._lock)
+            port, stop = serve_over_serial(twin, faults=self._faults.get(did), clock=self.clock, lock=self._lock)
             self._servers.append(stop)
             device = self.lab.devices[did]
             if device.model == "ika_ret_control_visc":
