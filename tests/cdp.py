@@ -4,7 +4,8 @@ It opens a page, waits until a script expression holds, gathers the page's scrip
 (uncaught exceptions, console.error, JavaScript log entries) and takes screenshots. Only
 the standard library and ``websockets`` (a dependency of viser) are needed.
 
-``python tests/cdp.py URL OUT.png [WIDTH HEIGHT [WAIT_EXPRESSION]]`` saves one screenshot.
+``python tests/cdp.py URL OUT.png [WIDTH HEIGHT [WAIT_EXPRESSION [SCRIPT]]]`` saves one screenshot
+(after SCRIPT, when given, has run in the page).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
@@ -23,6 +25,13 @@ import urllib.request
 from websockets.sync.client import connect
 
 BINARIES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+
+def free_port() -> int:
+    """A TCP port nothing listens on now (for a view server under test)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def find_chromium() -> str | None:
@@ -99,7 +108,7 @@ class Chromium:
         self.port = None
         self._sockets = []
 
-    def __enter__(self) -> "Chromium":
+    def __enter__(self) -> Chromium:
         args = [self.binary, "--headless=new", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
                 "--enable-unsafe-swiftshader", "--no-first-run", "--no-default-browser-check", "--disable-extensions",
                 f"--user-data-dir={self.profile}", "--remote-debugging-port=0", f"--window-size={self.width},{self.height}",
@@ -148,6 +157,9 @@ def main(argv: list[str]) -> int:
         if not page.wait_for(wait, timeout=60):
             print(f"timed out waiting for {wait}", file=sys.stderr)
         time.sleep(float(os.environ.get("CDP_SETTLE_S", "2")))
+        if len(argv) >= 6:  # a script to run first (close a notification, open a branch)
+            page.evaluate(argv[5])
+            time.sleep(1.0)
         page.screenshot(out)
         for error in page.errors:
             print(f"script error: {error}", file=sys.stderr)

@@ -3,13 +3,12 @@ scripts without errors and show what they should. Skipped where Chromium cannot 
 (tools/ci_install_chromium.sh installs Debian's package)."""
 
 import shutil
-import socket
 from pathlib import Path
 
 import pytest
+from cdp import Chromium, find_chromium, free_port
 
-from cdp import Chromium, find_chromium
-from chembt.report import write_report
+from chembt.report import load_run, write_report
 
 RECORD = Path(__file__).parent / "data" / "nacl_record"
 
@@ -40,7 +39,8 @@ def test_the_report_page_renders_with_no_script_errors(tmp_path, browser):
         plotWidth: document.querySelector('#plots svg').getBoundingClientRect().width,
         steps: document.querySelectorAll('#steps tr').length - 1,
     })""")
-    assert counts["badge"] == "done" and counts["nodes"] == 87 and counts["bars"] > 20 and counts["steps"] == 6
+    nodes = len(load_run(run).tree["nodes"])
+    assert counts["badge"] == "done" and counts["nodes"] == nodes and counts["bars"] > 20 and counts["steps"] == 8
     assert counts["plots"] == ["pour curves", "turbidity", "temperature"] and counts["plotWidth"] > 200
     found = page.evaluate("""(() => {  // a bar clicked finds its node in the tree, opening its branch
         const bar = document.querySelectorAll('#timeline rect.bar')[10];
@@ -51,16 +51,10 @@ def test_the_report_page_renders_with_no_script_errors(tmp_path, browser):
     assert found
     page.evaluate("document.getElementById('filter').value = 'pour'; document.getElementById('filter').dispatchEvent(new Event('input'))")
     shown = page.evaluate("Array.from(document.querySelectorAll('#tree li')).filter(li => li.style.display !== 'none').length")
-    assert 0 < shown < 87
+    assert 0 < shown < nodes
     page.screenshot(str(tmp_path / "report.png"))
     assert (tmp_path / "report.png").stat().st_size > 10_000
     assert page.errors == []
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_the_viser_page_renders_the_replay_with_no_script_errors(tmp_path, browser):

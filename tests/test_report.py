@@ -9,8 +9,20 @@ import pytest
 
 from chembt.cli import main
 from chembt.errors import InputError
-from chembt.report import REPORT_NAME, load_run, render_campaign, render_run, write_report
-from chembt.report.derive import intervals, node_stats, steps, truth_rows, turbidity_points
+from chembt.report import (
+    REPORT_NAME,
+    load_run,
+    render_campaign,
+    render_run,
+    write_report,
+)
+from chembt.report.derive import (
+    intervals,
+    node_stats,
+    steps,
+    truth_rows,
+    turbidity_points,
+)
 
 RECORD = Path(__file__).parent / "data" / "nacl_record"
 
@@ -90,7 +102,7 @@ def test_the_page_shows_outcome_results_truth_steps_tree_timeline_and_plots(tmp_
     assert "<span class=\"badge aborted\">aborted</span> hotplate (port /dev/ttyUSB0): no reply" in text
     assert re.search(r"solubility \(g per 100 g water\)</td><td class=\"num\">35\.000</td><td class=\"num\">36\.000</td><td>-2\.78 %", text)
     assert "Against the simulator's truth" in text
-    assert dict((k, (m, t)) for k, m, t in truth_rows(SUMMARY)) == {"solute_g": (10.5, 10.47), "water_g": (30.0, 29.9)}
+    assert {k: (m, t) for k, m, t in truth_rows(SUMMARY)} == {"solute_g": (10.5, 10.47), "water_g": (30.0, 29.9)}
     assert "+0.030 (+0.29 %)" in text  # solute: measured 10.5 against the truth 10.47
     assert text.count("id=\"node-") == 6 and "2 starts" in text  # the retried move started twice
     timeline = text[text.index("<section id=\"timeline\""):text.index("<section id=\"plots\"")]
@@ -104,12 +116,14 @@ def test_the_page_shows_outcome_results_truth_steps_tree_timeline_and_plots(tmp_
 def test_the_recorded_nacl_run_renders_every_part():
     run = load_run(RECORD)
     text = render_run(run)
-    tree = next(e for e in run.events if e["kind"] == "tree")
-    assert text.count("id=\"node-") == len(tree["nodes"])
-    assert "35.586" in text and "35.992" in text  # the result against the literature
-    assert text.count("<tr><td>") >= 6  # the six steps
+    trees = [e for e in run.events if e["kind"] == "tree"]
+    assert len(trees) == 2 and text.count("id=\"node-") == len(trees[-1]["nodes"])  # the tree once the plan added its steps
+    assert "36.024" in text and "35.992" in text  # the result against the literature
+    steps_table = text[text.index("<section id=\"steps\""):text.index("<section id=\"tree\"")]
+    assert steps_table.count("<tr><td>") == 8  # the look-around, the plan, six steps of the experiment
     assert re.findall(r"data-plot=\"([^\"]+)\"", text) == ["pour curves", "turbidity", "temperature"]
-    assert turbidity_points(run)[1] == (pytest.approx(28.38), pytest.approx(131.85, abs=0.01))
+    assert turbidity_points(run)[1] == (pytest.approx(27.55), pytest.approx(131.66, abs=0.01))
+    assert "condition not met yet" in text  # the loop's first look
 
 
 def test_a_campaign_page_covers_every_run_and_links_their_pages(tmp_path):

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cdp import free_port
 
 from chembt.bt.belief import SceneBelief, install
 from chembt.bt.record import RunRecord, read_events
@@ -12,7 +13,7 @@ from chembt.bt.skill import clear_blackboard
 from chembt.resources import DEFAULT_LAB, tree_file
 from chembt.robots import load_robot
 from chembt.testing.fakes import FakeBackend, line_trajectory
-from chembt.view.state import PERIOD_S, Replay, SceneState, StateSampler, matrix, pose7
+from chembt.view.state import PERIOD_S, Replay, StateSampler, matrix, pose7
 from chembt.world.layout import load_lab
 
 RECORD = Path(__file__).parent / "data" / "nacl_record"
@@ -129,18 +130,12 @@ def test_the_replay_interpolates_motion_holds_across_stillness_and_tracks_conten
 
 def test_the_recorded_run_replays_its_images_and_vessels():
     replay = Replay(read_events(RECORD), RECORD)
-    assert replay.image_at(80.0) is None and replay.image_at(90.0).name == "turbidity_000085.76_5.png"
+    assert replay.image_at(80.0) is None and replay.image_at(90.0).name == "turbidity_000087.32_5.png"
     state = replay.at(50.0)  # the salt beaker in the hand, pouring
     assert state.skill.startswith("pour nacl_beaker") and state.q is not None
     held = matrix(state.poses["nacl_beaker"])
     standing = matrix(replay.at(replay.start).poses["nacl_beaker"])
     assert np.linalg.norm(held[:3, 3] - standing[:3, 3]) > 0.05  # carried away from where it stood
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_the_replay_server_draws_the_record_and_follows_its_slider():

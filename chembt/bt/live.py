@@ -208,10 +208,10 @@ class LiveView:
         text = Text(f"{MARKS[status]} {shown.name}", style=STYLES[status])
         if amount and not bar:  # the numbers before the message: the message is what gets cut
             text.append(f"  {amount}", style="cyan")
+        text.append(suffix, style="dim" if status == Status.RUNNING else STYLES[status])  # before the message, which gets cut
         message = shown.feedback_message or node.feedback_message
         if message and status != Status.INVALID:
             text.append(f"  {message}", style="italic")
-        text.append(suffix, style="dim" if status == Status.RUNNING else STYLES[status])
         text.truncate(room, overflow="ellipsis")
         if not bar:
             return text

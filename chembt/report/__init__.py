@@ -8,4 +8,4 @@
 from chembt.report.derive import Run, load_run
 from chembt.report.page import REPORT_NAME, render_campaign, render_run, write_report
 
-__all__ = ["Run", "load_run", "render_run", "render_campaign", "write_report", "REPORT_NAME"]
+__all__ = ["REPORT_NAME", "Run", "load_run", "render_campaign", "render_run", "write_report"]

@@ -1,7 +1,7 @@
 """What a report shows, derived from a run record's files (summary.json, events.jsonl).
 
 Everything here reads the record only: a report can be written again from a record copied
-off the machine that ran it. A record from before the ``tree`` event (chembt.bt.record)
+off the machine that ran it. The tree is the record's last ``tree`` event; a record from before the ``tree`` event (chembt.bt.record)
 still gets a tree: the nodes its status events name, flat under the run.
 """
 
@@ -63,6 +63,14 @@ class Run:
     def first(self, kind: str) -> dict | None:
         return next((e for e in self.events if e.get("kind") == kind), None)
 
+    def last(self, kind: str) -> dict | None:
+        return next((e for e in reversed(self.events) if e.get("kind") == kind), None)
+
+    @property
+    def tree(self) -> dict | None:
+        """The tree's last shape (a plan node adds the steps it planned while the run goes on)."""
+        return self.last("tree")
+
     @property
     def end_t(self) -> float:
         end = self.first("run_end")
@@ -118,7 +126,7 @@ def load_run(directory: str | Path) -> Run:
 def node_stats(run: Run) -> tuple[list[str], dict[str, NodeStats]]:
     """(root ids, stats by node id): each node's final status, time spent and attempts."""
     stats: dict[str, NodeStats] = {}
-    tree = run.first("tree")
+    tree = run.tree
     roots: list[str] = []
     if tree is not None:
         for n in tree.get("nodes", []):
@@ -157,7 +165,7 @@ def node_stats(run: Run) -> tuple[list[str], dict[str, NodeStats]]:
 def intervals(run: Run, skills_only: bool = True) -> list[Interval]:
     """Each run of each skill (or of every node): when it started and ended, and how (a loop
     condition's FAILURE is "NOT_YET": the loop goes round again)."""
-    tree = run.first("tree") or {}
+    tree = run.tree or {}
     conditions = {n["id"] for n in tree.get("nodes", []) if n.get("until")}
     out: list[Interval] = []
     open_: dict[str, tuple[float, dict]] = {}
@@ -180,7 +188,7 @@ def intervals(run: Run, skills_only: bool = True) -> list[Interval]:
 def steps(run: Run) -> list[NodeStats]:
     """The experiment's steps: the root's children (one per plan goal), with their outcomes."""
     roots, stats = node_stats(run)
-    if run.first("tree") is None or not roots:
+    if run.tree is None or not roots:
         return []
     return [stats[c] for c in stats[roots[0]].children]
 

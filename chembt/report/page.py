@@ -15,12 +15,22 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from chembt.errors import Diagnostic, InputError, Location  # noqa: E402
-from chembt.report.derive import (  # noqa: E402
-    FAULT_KINDS, Run, flat_results, intervals, is_run_dir, load_run, node_stats, pours, steps, temperatures,
-    truth_rows, turbidity_points,
+from chembt.errors import Diagnostic, InputError, Location
+from chembt.report.derive import (
+    FAULT_KINDS,
+    Run,
+    flat_results,
+    intervals,
+    is_run_dir,
+    load_run,
+    node_stats,
+    pours,
+    steps,
+    temperatures,
+    truth_rows,
+    turbidity_points,
 )
 
 REPORT_NAME = "report.html"
@@ -100,7 +110,7 @@ def section(id_: str, title: str, body: str) -> str:
 def svg_of(fig) -> str:
     """A matplotlib figure as inline SVG (no XML prologue), closed after."""
     buffer = io.StringIO()
-    fig.savefig(buffer, format="svg", bbox_inches="tight")
+    fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})  # the same record, the same page
     plt.close(fig)
     text = buffer.getvalue()
     return text[text.index("<svg"):]
@@ -366,4 +376,4 @@ def _write(target: Path, text: str) -> None:
     os.replace(tmp, target)
 
 
-__all__ = ["render_run", "render_campaign", "write_report", "load_run", "REPORT_NAME"]
+__all__ = ["REPORT_NAME", "load_run", "render_campaign", "render_run", "write_report"]

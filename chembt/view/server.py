@@ -12,6 +12,8 @@ nothing else in chembt).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import threading
 import time
 from pathlib import Path
@@ -153,13 +155,19 @@ def _level(handle, bottom: float, top: float) -> None:
 def start_server(port: int, label: str) -> viser.ViserServer:
     """A viser server on localhost (InputError naming the port when it cannot listen there)."""
     try:
-        server = viser.ViserServer(host="127.0.0.1", port=port, label=label, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner whatever verbose says: we print the address
+            server = viser.ViserServer(host="127.0.0.1", port=port, label=label, verbose=False)
     except OSError as exc:
         raise InputError(f"--port {port}: cannot serve the view there ({exc.strerror or exc})") from None
     if port and server.get_port() != port:  # viser moves on to the next free port; a user who named one wants it
-        server.stop()
+        stop_server(server)
         raise InputError(f"--port {port}: in use (another program listens there); give another port")
     return server
+
+
+def stop_server(server: viser.ViserServer) -> None:
+    with contextlib.redirect_stdout(io.StringIO()):  # and "(viser) Server stopped"
+        server.stop()
 
 
 class LiveBrowserView:
@@ -208,7 +216,7 @@ class LiveBrowserView:
     def close(self, outcome) -> None:
         if self.scene is not None:
             self.scene.show(self.state)
-        self.server.stop()
+        stop_server(self.server)
 
 
 class ReplayView:
@@ -253,4 +261,4 @@ class ReplayView:
                 self.slider.value = round(t, 1)
 
     def stop(self) -> None:
-        self.server.stop()
+        stop_server(self.server)

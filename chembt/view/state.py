@@ -3,6 +3,7 @@
 :class:`StateSampler` rides along every run as a view (``update(executive)`` after each
 tick) and writes, on the run's clock:
 
+- a ``tree`` event with the tree's shape at the start and whenever it changes (chembt.bt.record);
 - one ``scene`` event at the start: the bench (table, devices, vessels with their sizes and
   layout contents, the camera's mount) and the robot's name, so a replay needs only the record;
 - ``state`` events at most every ``period_s`` (10 Hz) while something moves: ``q`` (the
@@ -112,6 +113,7 @@ class StateSampler:
         self._poses: dict[str, np.ndarray] = {}
         self._paths: dict[str, int] = {}
         self._started = False
+        self._shape: tuple = ()
 
     def start(self) -> None:
         if not self._started:
@@ -127,7 +129,17 @@ class StateSampler:
         if t + 1e-9 < self._next_t:
             return
         self._next_t = t + self.period_s
+        self._note_tree(getattr(executive, "root", None))
         self.sample(executive)
+
+    def _note_tree(self, root) -> None:
+        """A ``tree`` event whenever the tree's shape changed (a plan node adds the steps it planned)."""
+        if root is None:
+            return
+        shape = tuple(id(n) for n in root.iterate())
+        if shape != self._shape:
+            self._shape = shape
+            self.record.write_tree(root)
 
     def sample(self, executive=None) -> dict | None:
         """One ``state`` event with what changed since the last (None when nothing did)."""
@@ -302,7 +314,7 @@ class Replay:
         if not any(e.get("kind") == "scene" for e in events):
             where = f"{self.directory / 'events.jsonl'}" if self.directory else "the record"
             raise InputError(f"{where}: no scene event (a record from before 3-D replay was kept); nothing to show")
-        self.start = float(events[0].get("t", 0.0)) if events else 0.0
+        self.start = float(next(e for e in events if e.get("kind") == "scene").get("t", 0.0))  # where there is a scene to show
         self.end = float(events[-1].get("t", 0.0)) if events else 0.0
         self._times = np.array([float(e.get("t", 0.0)) for e in events])
         self._q = [(float(e["t"]), np.asarray(e["q"], dtype=float)) for e in events if e.get("kind") == "state" and "q" in e]
