@@ -175,7 +175,7 @@ def goals_from_experiment(experiment, binding, names: Names) -> list[Goal]:
 class _Builder:
     def __init__(self, experiment, binding, names: Names):
         self.last_solid: tuple[str, float] | None = None  # (reagent, g) of the latest AddSolid
-        self.contents: dict[str, str] = {}  # PDDL vessel -> the first reagent poured into it (what a Transfer from it pours)
+        self.contents: dict[str, list[str]] = {}  # PDDL vessel -> the reagents poured into it, in order
         self.heat_phase: dict[str, str] = {}  # vessel -> "hot" / "cooling", from the heat steps so far
         self.setpoint: dict[str, float] = {}  # vessel -> the latest heating setpoint (°C)
         self.experiment = experiment
@@ -253,7 +253,7 @@ class _Builder:
             source, target = self.vessel(step, step.from_vessel), self.vessel(step, step.to_vessel)
             if source is None or target is None:
                 return None
-            reagent = self.contents.get(source) or self.stock_in(self.names.ident(source))
+            reagent = self.stock_in(self.names.ident(source)) or self.liquid_in(source)
             if reagent is None:
                 self.error(step, f"Transfer: nothing known is in {step.from_vessel} to pour (no stock of the lab, nothing poured in before)")
                 return None
@@ -302,10 +302,16 @@ class _Builder:
     def pour(self, step, index: int, text: str, stock_lab_id: str, reagent: str, vessel: str, params: dict) -> StepGoal:
         """Pour ``reagent`` from the lab vessel ``stock_lab_id`` into ``vessel`` (a PDDL name); the pour skill's own parameters only."""
         stock = self.names.name("vessel", stock_lab_id)
-        self.contents[vessel] = self.contents.get(vessel) or reagent
+        self.contents.setdefault(vessel, []).append(reagent)
         focus = [Atom("active", (stock,)), Atom("pourable", (stock, vessel))]
         atoms = [Atom("added", (self.names.name("reagent", reagent), vessel)), Atom("handempty")]
         return StepGoal(index, text, atoms, "pour", {"reagent": reagent} | params, step.line, focus)
+
+    def liquid_in(self, vessel: str) -> str | None:
+        """What a Transfer from ``vessel`` (a PDDL name) pours: the first liquid poured into it, else the first reagent."""
+        poured = self.contents.get(vessel, [])
+        liquids = [r for r in poured if not (self.experiment.reagents.get(r) and self.experiment.reagents[r].solid)]
+        return (liquids or poured or [None])[0]
 
     def stock_in(self, lab_vessel: str) -> str | None:
         """The reagent whose stock the lab keeps in ``lab_vessel`` (as the binding names it)."""

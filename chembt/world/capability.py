@@ -36,7 +36,7 @@ OBSERVABLE = ("turbidity",)
 ROOM_TEMPERATURE_C = 20.0
 HOT_ABOVE_C = ROOM_TEMPERATURE_C + 10.0  # a temperature that needs the heater (Dissolve, Recrystallize)
 
-_HEATS = ("HeatChill", "HeatChillToTemp", "StartHeatChill", "StopHeatChill", "Crystallize", "Recrystallize")
+_HEATS = ("HeatChill", "HeatChillToTemp", "StartHeatChill", "StopHeatChill")
 _STIRS = ("Stir", "StartStir", "StopStir", "Dissolve", "Recrystallize")
 _POURS = ("Add", "AddSolid", "Transfer", "Dissolve")
 _LOOKS = ("Monitor", "Crystallize", "Recrystallize")
@@ -113,7 +113,7 @@ def _equipment_reason(step: S.Step, lab: Lab) -> str:
     name = step.name
     wanted = []
     hot = any((getattr(step, a, None) or 0.0) > HOT_ABOVE_C for a in ("temp", "dissolve_temp"))
-    if name in _HEATS or (name == "Dissolve" and hot):
+    if name in _HEATS or (name in ("Dissolve", "Recrystallize") and hot):
         wanted.append(("hotplate", "hotplate (heater)"))
     stirred = name in _STIRS or (name in ("HeatChill", "HeatChillToTemp") and step.stir) or (
         name == "Crystallize" and step.stir)
