@@ -207,7 +207,7 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
     """The tree as BehaviorTree.CPP v4 XML with a TreeNodesModel, so Groot can show it."""
     xml_root = ET.Element("root", {"BTCPP_format": "4", "main_tree_to_execute": tree_id})
     tree = ET.SubElement(xml_root, "BehaviorTree", {"ID": tree_id})
-    skills: dict[str, type] = {}
+    skills: dict[str, type[Skill]] = {}
     _btcpp_node(root, tree, skills)
     phases: dict[str, type] = {}
     for key, node in list(skills.items()):
@@ -229,17 +229,18 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
         action = ET.SubElement(model, "SubTree" if issubclass(cls, PhasedSkill) else "Action", {"ID": name})
         for key, param in cls.manifest.parameters.items():
             attrs = {"name": key, "type": "std::string" if param.unit is None else "double"}
-            if not param.required and param.default is not None and not isinstance(param.default, (list, np.ndarray)):
-                attrs["default"] = _port_value(param.default)
+            default = None if param.required or isinstance(param.default, (list, np.ndarray)) else _port_value(param.default)
+            if default is not None:
+                attrs["default"] = default
             doc = param.doc + (f" [{param.unit}]" if param.unit else "")
             ET.SubElement(action, "input_port", attrs).text = doc.strip()
-        for pname, port in cls.manifest.outputs.items():
-            ET.SubElement(action, "output_port", {"name": pname, "default": "{" + port.key.lstrip("/") + "}",
-                                                  "type": port.type_name()}).text = port.doc or port.key
-        for pname, port in cls.manifest.inputs.items():
+        for pname, out in cls.manifest.outputs.items():
+            ET.SubElement(action, "output_port", {"name": pname, "default": "{" + out.key.lstrip("/") + "}",
+                                                  "type": out.type_name()}).text = out.doc or out.key
+        for pname, inp in cls.manifest.inputs.items():
             if pname not in cls.manifest.outputs:
-                ET.SubElement(action, "input_port", {"name": pname, "default": "{" + port.key.lstrip("/") + "}",
-                                                     "type": port.type_name()}).text = port.doc or port.key
+                ET.SubElement(action, "input_port", {"name": pname, "default": "{" + inp.key.lstrip("/") + "}",
+                                                     "type": inp.type_name()}).text = inp.doc or inp.key
     ET.indent(xml_root)
     return ET.tostring(xml_root, encoding="unicode") + "\n"
 

@@ -15,7 +15,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from chembt.capabilities import Arm, Camera, Clock, Gripper
+from chembt.capabilities import Arm, Camera, Clock, Gripper, StopFailure
 
 
 @runtime_checkable
@@ -29,10 +29,9 @@ class BackendLike(Protocol):
     clock: Clock
     control_period: float
 
-    def hotplate(self) -> Any: ...
-    def balance(self) -> Any: ...
     def step(self, dt: float) -> None: ...
-    def safe_stop(self) -> None: ...
+    def set_event_sink(self, sink: Any) -> None: ...
+    def safe_stop(self) -> list[StopFailure]: ...  # what could not be stopped (empty: all safe)
 
 
 @runtime_checkable

@@ -22,7 +22,7 @@ GROUP = "chembt.skills"
 @dataclass
 class SkillEntry:
     name: str
-    cls: type
+    cls: type[Skill]
     package: str
     target: str  # "module:Class"
 

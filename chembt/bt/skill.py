@@ -501,6 +501,7 @@ class Skill(py_trees.behaviour.Behaviour):
         self.context = context if context is not None else SkillContext()
         self.args = self.manifest.validate(args or {}, lab=self.context.lab, where=name)
         self.trajectory = trajectory
+        self.plan_args: dict = dict(args or {})  # the arguments as the plan gave them (before validation)
         self.progress: tuple[float, float, str] | None = None
         self.started_at: float | None = None
         self.runs = 0  # how many times this node has started (loops run it again)
