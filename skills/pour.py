@@ -127,10 +127,14 @@ class Pour(Skill):
             problems.append(f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})")
         return problems
 
+    def setup(self, **kwargs) -> None:
+        """Before the first tick: the checks, and the context a pour cannot run without."""
+        super().setup(**kwargs)
+        if self.context.lab is None or self.context.robot is None:
+            raise DeviceError("pour: needs the lab layout and the robot model (kinematics) in the skill context")
+
     def initialise(self) -> None:
         lab = self.context.lab
-        if lab is None or self.context.robot is None:
-            raise DeviceError("pour: needs the lab layout and the robot model (kinematics) in the skill context")
         self.source = lab.vessels[self.args["vessel"]]
         self.target_vessel = lab.vessels[self.args["target"]]
         self.reagent = substance(self.args["reagent"] or _main_content(self.source))

@@ -76,7 +76,7 @@ def test_pour_arguments_and_context_errors_name_the_skill_and_parameter():
         Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": -3.0})
     skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 5.0}, SkillContext())
     with pytest.raises(DeviceError, match="lab layout and the robot"):
-        skill.initialise()
+        skill.setup()  # before the first tick, not at its start
 
 
 def test_a_pour_that_runs_out_of_time_fails_naming_what_was_read():
