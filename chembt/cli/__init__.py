@@ -17,7 +17,7 @@ import sys
 from chembt import __version__
 from chembt.errors import ChembtError
 
-SUBCOMMANDS = ("validate", "plan", "tree", "run", "skills", "emulate", "devices", "report", "view")
+SUBCOMMANDS = ("validate", "plan", "tree", "run", "skills", "emulate", "devices", "report", "view", "campaign")
 
 
 class _Parser(argparse.ArgumentParser):
