@@ -100,7 +100,7 @@ class ObserveTurbidity(PhasedSkill):
             "pours_total": Port("/pours/total", dict, "what the pours read, by (target, reagent)"),
             "history": Port("/turbidity/history", list),
             "solute_source": Port("/procedure/solute_source", dict),
-            "water_source": Port("/procedure/water_source", dict),
+            "water_weighing": Port("/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"),
             "scene": SCENE_PORT,
         },
         outputs={
@@ -108,7 +108,7 @@ class ObserveTurbidity(PhasedSkill):
             "recrystallisation": Port("/procedure/recrystallisation", RecrystallisationMonitor),
             "next_increment": Port("/procedure/next_increment", dict, "the water the next pour adds"),
             "solute_source": Port("/procedure/solute_source", dict),
-            "water_source": Port("/procedure/water_source", dict),
+            "water_weighing": Port("/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"),
             "weights": Port("/procedure/weights", dict),
             "history": Port("/turbidity/history", list),
             **{f"results_{name}": result_port(name, kind) for name, kind in (

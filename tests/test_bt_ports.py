@@ -75,6 +75,14 @@ def test_reads_and_writes_tuples_still_work_with_a_warning_that_says_what_to_cha
     assert manifest.inputs == {"a_b": Port("/a/b")} and manifest.outputs == {"results_x": Port("/results/x")}
 
 
+def test_a_port_may_not_share_its_name_with_a_parameter():
+    """In BT.CPP both are attributes of the node: port="{key}" would read as the parameter's value."""
+    with pytest.raises(ValueError, match=r"skill clash: ports and parameters share the names \['vessel'\]"):
+        SkillManifest(name="clash", description="", parameters={"vessel": Param("vessel")}, inputs={"vessel": Port("/v")})
+    for entry in discover().entries.values():  # the built-in skills keep them apart
+        assert not set(entry.cls.manifest.ports) & set(entry.cls.manifest.parameters), entry.name
+
+
 def test_the_btcpp_export_declares_ports_and_shows_a_remap():
     registry = discover()
     registry.add(Count, package="test")

@@ -195,6 +195,9 @@ class SkillManifest:
             for pname, port in ports.items():
                 if not isinstance(port, Port):
                     raise ValueError(f"skill {self.name}: {direction} {pname!r} is not a chembt.bt.Port")
+        clash = sorted((set(inputs) | set(outputs)) & set(self.parameters))
+        if clash:  # a BT.CPP node's attributes are one namespace: port="{key}" and parameter="value"
+            raise ValueError(f"skill {self.name}: ports and parameters share the names {clash}; rename the ports")
         for pname in set(inputs) & set(outputs):
             if inputs[pname].key != outputs[pname].key or inputs[pname].type != outputs[pname].type:
                 raise ValueError(f"skill {self.name}: port {pname!r} is declared twice with different keys or types")
