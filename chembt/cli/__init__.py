@@ -1,8 +1,10 @@
 """The ``chembt`` command line: one module per subcommand, dispatched from here.
 
 Each subcommand module ``chembt.cli.<name>`` defines ``add_parser(subparsers)``, which
-adds its parser and sets ``func`` to a function ``(args) -> int``. Modules keep their
-heavy imports inside that function so that ``chembt --help`` stays fast.
+adds its parser and sets ``func`` to a function ``(args) -> int``. Modules import what they
+need at their top; a command line that names its subcommand imports only that module (so
+``chembt devices probe`` does not pay for the planner and the simulator), ``chembt --help``
+imports them all to list them.
 
 Exit codes: 0 done, 2 bad input, 3 no plan, 4 aborted safely. A ChembtError prints its
 message (never a traceback); anything else is a bug and says so.
@@ -24,12 +26,14 @@ class _Parser(argparse.ArgumentParser):
     """argparse exits with 2 on bad arguments, as the contract wants; keep it."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``argv`` naming a subcommand, only that subcommand's module is imported."""
     parser = _Parser(prog="chembt", description="Chemistry experiments on a robot arm, from XDL.")
     parser.add_argument("--version", action="version", version=f"chembt {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    first = next((word for word in argv or [] if not word.startswith("-")), None)  # options first: --debug
+    for name in [first] if first in SUBCOMMANDS else SUBCOMMANDS:
         try:
             module = importlib.import_module(f"chembt.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -41,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
