@@ -71,7 +71,7 @@ class ObserveTurbidity(PhasedSkill):
         parameters={
             "vessel": Param("vessel", "the dish looked at"),
             "q": Param("json", "the view configuration (planner data)", default=None),
-            "threshold": Param("number", "relative change between observations that means dissolved", default=0.02,
+            "threshold": Param("fraction", "relative change between observations that means dissolved", default=0.02,
                                minimum=1e-4, maximum=0.5),
             "frames": Param("integer", "images averaged per observation", default=5, minimum=1, maximum=50),
             "settle_s": Param("time", "wait for the stirring bubbles to go", default=3.0, minimum=0.0),
