@@ -159,9 +159,9 @@ def test_transfer_from_a_vessel_pours_what_was_poured_into_it(lab):
     carried = copy.copy(lab)  # a dish that may be carried (the paper's may not: max_carry 0 mL)
     carried.vessels = dict(lab.vessels, dish=dataclasses.replace(lab.vessels["dish"], max_carry_ml=50.0))
     salt = '<Reagent name="sodium chloride" solid="true"/>'
-    *_, add, back = bench_goals(carried, '<AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/>\n'
-                                         '<Add vessel="dish" reagent="water" volume="5 mL"/>\n'
-                                         '<Transfer from_vessel="dish" to_vessel="water_beaker" volume="2 mL"/>', WATER + salt)
+    *_, back = bench_goals(carried, '<AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/>\n'
+                                      '<Add vessel="dish" reagent="water" volume="5 mL"/>\n'
+                                      '<Transfer from_vessel="dish" to_vessel="water_beaker" volume="2 mL"/>', WATER + salt)
     assert back.params["reagent"] == "water" and Atom("pourable", ("dish", "water_beaker")) in back.focus  # the liquid, not the salt
 
 

@@ -5,10 +5,10 @@ import copy
 import pytest
 
 from chembt.cli import main
+from chembt.errors import InputError
 from chembt.resources import tree_file
 from chembt.world.capability import EXECUTABLE, executability, require_executable
 from chembt.world.layout import load_lab
-from chembt.errors import InputError
 from chembt.xdl import parse_string
 
 LAB = str(tree_file("labs/paper_lab.yaml"))
@@ -108,7 +108,7 @@ def test_validate_says_what_the_lab_lacks_for_a_step_it_could_do(capsys, tmp_pat
     text = text.replace('<Stir vessel="dish" time="1 min"/>\n  </Procedure>', '<AddSolid vessel="dish" reagent="urea" mass="1 g"/>\n  </Procedure>')
     code = main(["validate", str(write(tmp_path, text)), "--lab", LAB])
     out, err = capsys.readouterr()
-    assert code == 2
+    assert code == 2 and 'reagent "urea"' in err
     assert any('!! cannot run: AddSolid: no container in lab paper_lab holds reagent "urea"' in line for line in out.splitlines())
 
 

@@ -32,7 +32,7 @@ def errors(text: str) -> list[str]:
 def test_the_table_holds_every_step_and_property_of_the_reference_list():
     reference = from_markdown(REFERENCE_MD.read_text(encoding="utf-8"))
     assert len(reference) >= 130
-    steps, _, declarations = load()
+    _, _, declarations = load()
     for name, entry in reference.items():
         if name in STRUCTURE:
             assert name in declarations

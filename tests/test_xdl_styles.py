@@ -45,6 +45,7 @@ def test_synthreader_idioms():
     assert distill.vessel is None and distill.pressure == pytest.approx(1013.25)  # bare, with the reference's 1 atm
     first, second = steps("synthreader_amine_salt.xdl", "Separate")
     assert first.solvent is None and first.repeats == 1 and first.product_bottom is False  # solvent="", n_separations
+    assert (second.solvent, second.through, second.solvent_volume) == ("brine", "sodium sulfate", 35.0)
     assert steps("synthreader_amine_salt.xdl", "Evaporate")[0].vessel == "rotavap"  # rotavap_name
     assert steps("synthreader_amine_salt.xdl", "WashSolid")[0].repeat == 2
     cooled = steps("synthreader_oxazole.xdl", "HeatChillToTemp")[0]

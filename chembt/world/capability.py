@@ -119,9 +119,9 @@ def _equipment_reason(step: S.Step, lab: Lab) -> str:
         name == "Crystallize" and step.stir)
     if stirred:
         wanted.append(("stirrer", "stirrer"))
-    if name in _POURS or (name == "Recrystallize" and step.solvent):
-        if not roles & {"scale", "balance"}:
-            return f"{name}: {lab.name} has no scale to pour onto (it pours by weight)"
+    pours = name in _POURS or (name == "Recrystallize" and step.solvent)
+    if pours and not roles & {"scale", "balance"}:
+        return f"{name}: {lab.name} has no scale to pour onto (it pours by weight)"
     for role, what in wanted:
         if role not in roles:
             return f"{name}: {lab.name} has no {what}"

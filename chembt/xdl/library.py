@@ -109,7 +109,7 @@ def from_markdown(text: str) -> dict[str, dict]:
         if line.startswith("## "):
             current = steps.setdefault(line[3:].strip(), {"properties": {}})
             continue
-        if current is None or not line.startswith("| ") or line.startswith("| property") or line.startswith("|---"):
+        if current is None or not line.startswith("| ") or line.startswith(("| property", "|---")):
             continue
         cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
         if len(cells) != 4:
@@ -227,7 +227,7 @@ def _build(name: str, reference: dict | None, extra: dict, needs: str | None = N
                     container or bool(extra.get("container")), extra.get("needs", needs), extra.get("origin", "XDL"))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load(path: str = str(TABLE_PATH)) -> tuple[dict[str, StepSpec], dict[str, PropertySpec], dict[str, dict]]:
     """(steps by tag, the platform attributes every step accepts, the declarations' attributes).
 
