@@ -89,8 +89,9 @@ class Page:
             time.sleep(0.25)
         return False
 
-    def screenshot(self, path: str) -> None:
-        data = self.call("Page.captureScreenshot", format="png")["data"]
+    def screenshot(self, path: str, timeout: float = 120.0) -> None:
+        """A PNG of the viewport (software WebGL on a busy machine can take a while to paint it)."""
+        data = self.call("Page.captureScreenshot", timeout=timeout, format="png")["data"]
         with open(path, "wb") as fh:
             fh.write(base64.b64decode(data))
 

@@ -154,6 +154,10 @@ def node_stats(run: Run) -> tuple[list[str], dict[str, NodeStats]]:
         elif key in running_since:
             node.time_s += t - running_since.pop(key)
             node.last_t = t
+        elif status in ("SUCCESS", "FAILURE"):  # started and finished within one tick
+            node.attempts += 1
+            node.first_t = t if node.first_t is None else node.first_t
+            node.last_t = t
         node.status = status
     end = run.end_t
     for key, since in running_since.items():  # still running when the record stops
@@ -176,8 +180,8 @@ def intervals(run: Run, skills_only: bool = True) -> list[Interval]:
         t = float(e.get("t", 0.0))
         if e.get("status") == "RUNNING":
             open_.setdefault(key, (t, e))
-        elif key in open_:
-            start, first = open_.pop(key)
+        elif key in open_ or e.get("status") in ("SUCCESS", "FAILURE"):  # (or done within one tick)
+            start, first = open_.pop(key, (t, e))
             outcome = "NOT_YET" if e.get("status") == "FAILURE" and key in conditions else e.get("status", "?")
             out.append(Interval(first.get("node", "?"), key, first.get("skill"), start, t, outcome))
     for key, (start, first) in open_.items():

@@ -45,7 +45,7 @@ section{background:#fff;border:1px solid #dde1e7;border-radius:6px;margin:16px 0
 h2{font-size:16px;margin:4px 0 10px}
 table{border-collapse:collapse} td,th{padding:3px 10px;border-bottom:1px solid #eceff3;text-align:left;vertical-align:top}
 th{font-weight:600;color:#4a5464} td.num{text-align:right;font-variant-numeric:tabular-nums}
-.badge{display:inline-block;padding:1px 8px;border-radius:10px;font-weight:600;font-size:12px}
+.badge{display:inline-block;white-space:nowrap;padding:1px 8px;border-radius:10px;font-weight:600;font-size:12px}
 .SUCCESS,.done{background:#dcf3e3;color:#17652f} .FAILURE,.aborted{background:#fde0e0;color:#9b1c1c}
 .RUNNING{background:#fff4d1;color:#7a5800} .INVALID{background:#eceff3;color:#6b7483}
 ul.tree{list-style:none;padding-left:18px;margin:2px 0} ul.tree li{margin:1px 0}

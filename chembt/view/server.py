@@ -61,7 +61,7 @@ class SceneView:
         self.base = matrix(scene["base"])
         s = server.scene
         s.set_up_direction("+z")
-        server.initial_camera.position = (1.25, -0.85, 0.8)  # beside and above the bench, facing the arm
+        server.initial_camera.position = (1.1, -0.75, 0.7)  # beside and above the bench, facing the arm
         server.initial_camera.look_at = (0.42, 0.0, 0.12)
         table = scene["table"]
         thickness = float(table["thickness_m"])
@@ -89,7 +89,7 @@ class SceneView:
             self.vessels[vid] = (frame, solid, liquid)
         cam = scene["camera"]
         self.camera = s.add_camera_frustum("/camera", fov=float(cam["fov_y_rad"]), aspect=cam["width"] / cam["height"],
-                                           scale=0.05, color=(220, 120, 30))
+                                           scale=0.035, color=(220, 120, 30))
         self.T_link_camera = matrix(cam["T_link_camera"])
         self.path = None
         self._path_key = None
@@ -134,6 +134,8 @@ class SceneView:
         name, feedback, progress = skill if skill is not None else (state.skill, state.feedback, state.progress)
         lines = [f"**t = {state.t:.1f} s**" + (f" · {state.outcome}" if state.outcome else ""),
                  f"**step:** {state.step or '–'}", f"**skill:** {name or '–'}", f"**feedback:** {feedback or '–'}"]
+        if progress and progress[1]:
+            lines.append(f"**progress:** {float(progress[0]):.2f} of {float(progress[1]):.2f} {progress[2] or ''}".rstrip())
         if state.fault:
             lines.append(f"**fault:** {state.fault}")
         self.panel.content = "\n\n".join(lines)
