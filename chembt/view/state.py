@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 import py_trees
-from scipy.spatial.transform import Rotation
 
 from chembt.bt.belief import SCENE_KEY, SceneBelief
 from chembt.chemistry import substance
@@ -37,22 +36,47 @@ from chembt.errors import InputError
 
 PERIOD_S = 0.1  # 10 Hz on the run's clock
 JOINT_STEP_RAD = 2e-4  # a joint change below this is not a new state
-POSE_STEP_M = 5e-4
-POSE_STEP_RAD = 2e-3
+POSE_STEP = 5e-4
 PATH_POINTS = 48
+
+
+def quaternion(R) -> tuple[float, float, float, float]:
+    """A rotation matrix's unit quaternion (w, x, y, z), w >= 0 (Shepperd's method: the largest
+    diagonal term first, so it is exact near every angle; scipy's Rotation costs 100 times more,
+    and the sampler turns a held vessel's pose into one ten times a second)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    trace = m00 + m11 + m22
+    if trace > max(m00, m11, m22):
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(1e-12, 1.0 + m00 - m11 - m22))
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(1e-12, 1.0 + m11 - m00 - m22))
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(max(1e-12, 1.0 + m22 - m00 - m11))
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    norm = math.sqrt(sum(v * v for v in q)) * (1.0 if q[0] >= 0 else -1.0)
+    return tuple(v / norm for v in q)
 
 
 def pose7(T: np.ndarray) -> list[float]:
     """A 4x4 pose as [x, y, z, qw, qx, qy, qz] (viser's quaternion order), rounded for the record."""
-    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
-    return [round(float(v), 4) for v in (*T[:3, 3], w, x, y, z)]
+    return [round(float(v), 4) for v in (*np.asarray(T)[:3, 3], *quaternion(np.asarray(T)[:3, :3]))]
 
 
 def matrix(p7) -> np.ndarray:
     """[x, y, z, qw, qx, qy, qz] back to a 4x4 pose."""
+    w, x, y, z = (float(v) for v in p7[3:7])
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
     T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat([p7[4], p7[5], p7[6], p7[3]]).as_matrix()
-    T[:3, 3] = p7[:3]
+    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = [float(v) for v in p7[:3]]
     return T
 
 
@@ -76,23 +100,9 @@ def held_pose(robot, base: np.ndarray, q, in_tcp: np.ndarray) -> np.ndarray:
     return base @ robot.fk(np.asarray(q)[: robot.dof], "tcp") @ in_tcp
 
 
-def believed_poses(belief: SceneBelief | None, robot, base, q) -> dict[str, np.ndarray]:
-    """Each vessel's pose as the run believes it, the held one carried by the hand."""
-    if belief is None:
-        return {}
-    poses = {vid: b.pose for vid, b in belief.vessels.items()}
-    if belief.held is not None:
-        poses[belief.held.vessel] = held_pose(robot, base, q, belief.held.in_tcp)
-    return poses
-
-
 def _moved(a: np.ndarray, b: np.ndarray | None) -> bool:
-    if b is None:
-        return True
-    if np.linalg.norm(a[:3, 3] - b[:3, 3]) > POSE_STEP_M:
-        return True
-    cos = (np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0
-    return math.acos(max(-1.0, min(1.0, cos))) > POSE_STEP_RAD
+    """Moved by more than POSE_STEP (0.5 mm along an axis, or a rotation element by 5e-4: about 0.5 mrad)."""
+    return b is None or float(np.max(np.abs(a[:3] - b[:3]))) > POSE_STEP
 
 
 class StateSampler:
@@ -111,6 +121,7 @@ class StateSampler:
         self._q = None
         self._w = None
         self._poses: dict[str, np.ndarray] = {}
+        self._beliefs: dict = {}
         self._paths: dict[str, int] = {}
         self._started = False
         self._shape: tuple = ()
@@ -154,12 +165,7 @@ class StateSampler:
             if w != self._w:
                 self._w = w
                 fields["w"] = w
-        belief = py_trees.blackboard.Blackboard.storage.get(SCENE_KEY)
-        moved = {}
-        for vid, T in believed_poses(belief if isinstance(belief, SceneBelief) else None, self.robot, self.base, q).items():
-            if _moved(T, self._poses.get(vid)):
-                self._poses[vid] = T
-                moved[vid] = pose7(T)
+        moved = self._moved_vessels(q)
         if moved:
             fields["vessels"] = moved
         if executive is not None:
@@ -168,6 +174,25 @@ class StateSampler:
             self.record.event("state", **fields)
             return fields
         return None
+
+    def _moved_vessels(self, q) -> dict[str, list[float]]:
+        """The believed poses that changed, the held vessel carried by the hand (forward kinematics and the
+        belief's held-in-hand transform); a vessel whose belief is the same object as last time is skipped."""
+        belief = py_trees.blackboard.Blackboard.storage.get(SCENE_KEY)
+        if not isinstance(belief, SceneBelief):
+            return {}
+        held = belief.held.vessel if belief.held is not None else None
+        moved = {}
+        for vid in {*belief.vessels, *([held] if held else [])}:
+            found = belief.vessels.get(vid)
+            if vid != held and self._beliefs.get(vid) is found:
+                continue
+            self._beliefs[vid] = found
+            T = held_pose(self.robot, self.base, q, belief.held.in_tcp) if vid == held else found.pose
+            if _moved(T, self._poses.get(vid)):
+                self._poses[vid] = T
+                moved[vid] = pose7(T)
+        return moved
 
     def _note_paths(self, executive) -> None:
         for skill in executive.running_skills():
