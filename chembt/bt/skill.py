@@ -360,7 +360,6 @@ class SkillContext:
     planner: MotionPlanning | None = None  # chembt.motion.MotionPlanner or None
     lab: Lab | None = None  # chembt.world.layout.Lab
     record: EventRecorder = field(default_factory=NullRecord)
-    blackboard: Any = None  # a py_trees blackboard Client for the executive's own keys
     perception: PerceptionHook | None = None
     options: dict = field(default_factory=dict)
 
