@@ -137,6 +137,9 @@ def test_a_campaign_page_covers_every_run_and_links_their_pages(tmp_path):
     assert "1 of 2 runs done" in text and "href=\"seed0/report.html\"" in text and "href=\"seed1/report.html\"" in text
     assert (campaign / "seed0" / REPORT_NAME).is_file() and (campaign / "seed1" / REPORT_NAME).is_file()
     assert "mean absolute" in render_campaign(campaign)
+    shutil.copytree(campaign / "seed1", campaign / "seed1.attempt1")  # a retried run's first attempt: not a run of its own
+    page = write_report(campaign, out=tmp_path / "campaign.html")  # the page beside the folder links into it
+    assert "1 of 2 runs done" in page.read_text() and "href=\"campaign/seed0/report.html\"" in page.read_text()
 
 
 def test_bad_records_are_named_with_file_and_line(tmp_path):

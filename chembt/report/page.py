@@ -10,6 +10,7 @@ import html
 import io
 import math
 import os
+import re
 from pathlib import Path
 
 import matplotlib
@@ -306,14 +307,20 @@ def render_run(run: Run) -> str:
 
 
 # -- a campaign --------------------------------------------------------------------------
+ATTEMPT = re.compile(r"\.attempt\d+$")
+
+
 def run_dirs(directory: Path) -> list[Path]:
-    """The run records directly under ``directory``, by name."""
-    return sorted(p for p in directory.iterdir() if p.is_dir() and is_run_dir(p))
+    """The run records directly under ``directory``, by name; a retried run's earlier attempts
+    (``<run>.attemptN``, chembt.campaign.store) are left out: the run itself stands for them."""
+    return sorted(p for p in directory.iterdir() if p.is_dir() and is_run_dir(p) and not ATTEMPT.search(p.name))
 
 
-def render_campaign(directory: str | Path, runs: list[Run] | None = None) -> str:
-    """One page over every run record in ``directory``: outcomes, results, errors, links to each run's page."""
+def render_campaign(directory: str | Path, runs: list[Run] | None = None, page_dir: str | Path | None = None) -> str:
+    """One page over every run record in ``directory``: outcomes, results, errors, links to each run's
+    page (relative to ``page_dir``, where the page will be: ``directory`` by default)."""
     directory = Path(directory)
+    page_dir = Path(page_dir) if page_dir is not None else directory
     runs = runs if runs is not None else [load_run(p) for p in run_dirs(directory)]
     done = sum(1 for r in runs if r.summary.get("outcome") == "done")
     rows, errors, labels = [], [], []
@@ -321,7 +328,7 @@ def render_campaign(directory: str | Path, runs: list[Run] | None = None) -> str
         s = r.summary
         solubility = (s.get("results") or {}).get("solubility") or {}
         plan = r.first("plan") or {}
-        link = os.path.relpath(r.directory / REPORT_NAME, directory)
+        link = os.path.relpath(r.directory / REPORT_NAME, page_dir)
         error = solubility.get("error_pct")
         if error is not None:
             errors.append(float(error))
@@ -366,7 +373,7 @@ def write_report(path: str | Path, out: str | Path | None = None) -> Path:
     for r in runs:
         _write(r.directory / REPORT_NAME, render_run(r))
     target = Path(out) if out else path / REPORT_NAME
-    _write(target, render_campaign(path, runs))
+    _write(target, render_campaign(path, runs, page_dir=target.parent))
     return target
 
 
