@@ -227,8 +227,9 @@ class Executive:
         self._end = None
         try:
             self.setup()
-        except InputError as exc:  # nothing has moved: the record says why and is closed, the error is the caller's
-            self.record.event("setup_failed", problems=[str(d) for d in exc.diagnostics])
+        except ChembtError as exc:  # nothing has moved: the record says why and is closed, the error is the caller's
+            problems = [str(d) for d in exc.diagnostics] if isinstance(exc, InputError) else [f"{type(exc).__name__}: {exc}"]
+            self.record.event("setup_failed", problems=problems)
             self.record.close()
             raise
         if backend is not None:
