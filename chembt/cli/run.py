@@ -32,7 +32,6 @@ from chembt.bt.btcpp import is_btcpp, load_tree
 from chembt.bt.clock import clock_for
 from chembt.bt.compiler import compile_plan
 from chembt.bt.executive import Executive
-from chembt.bt.live import make_view
 from chembt.bt.record import RunRecord, check_record_dir, default_record_dir
 from chembt.bt.registry import discover
 from chembt.bt.skill import SkillContext
@@ -45,6 +44,7 @@ from chembt.resources import DEFAULT_EXPERIMENT, DEFAULT_LAB, tree_file
 from chembt.robots import load_robot
 from chembt.sim import SimBackend
 from chembt.tamp import plan_experiment
+from chembt.view.run import run_views, write_report_of
 from chembt.world.binding import bind
 from chembt.world.layout import load_lab
 from chembt.xdl import parse_file
@@ -240,7 +240,7 @@ def execute(args, lab, robot_name: str, build, experiment: str, plan_seed: int |
             print(f"warning: {problem}", file=sys.stderr)
             record.event("plugin_problem", message=problem)
         root = build(context, registry, perception)
-        view = make_view(root, live=args.live, stream=sys.stdout)
+        view = run_views(args, root, record, backend, robot, lab, robot_name)
         outcome = Executive(root, context, clock_for(backend), record, experiment=experiment, view=view,
                             max_sim_time_s=args.max_sim_time).run()
     except BaseException:
@@ -255,6 +255,7 @@ def execute(args, lab, robot_name: str, build, experiment: str, plan_seed: int |
 def report(outcome) -> int:
     """The record's folder and the result line; an aborted run raises AbortedError (exit 4)."""
     warn_still_on(outcome.stop_failures)
+    write_report_of(outcome.record_dir)
     print(f"record: {outcome.record_dir}")
     line = result_line(outcome.results)
     if line:
