@@ -184,8 +184,8 @@ def test_releasing_a_vessel_sets_it_on_its_support_and_the_balance_weighs_it():
         assert reading.value == pytest.approx(0.0, abs=0.02) and reading.stable
         go(b, ik(b, T), 0.3)
         b.gripper.open()
-        b.step(0.1)
-        assert not b.balance().read().stable  # settling
+        b.step(0.25)  # past the balance's delay (at most 0.2 s, drawn per seed) and within its settling (0.8 s or more)
+        assert not balance.read().stable  # settling
         b.step(2.0)
         assert b.truth.support("water_beaker") == "balance"
         assert balance.read().value == pytest.approx(loaded, abs=0.02)
