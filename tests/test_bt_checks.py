@@ -13,7 +13,8 @@ from chembt.bt.executive import Executive
 from chembt.bt.record import RunRecord, read_events
 from chembt.bt.skill import SkillContext
 from chembt.cli import main
-from chembt.errors import InputError
+from chembt.errors import DeviceError, InputError
+from chembt.robots import load_robot
 from chembt.testing.fakes import FakeBackend
 from skills.pour import Pour
 
@@ -60,9 +61,18 @@ def test_a_solute_poured_in_earlier_in_the_plan_is_known(tmp_path, capsys):
 def test_a_tree_built_by_hand_is_checked_in_setup_before_the_first_tick(chembt_lab, tmp_path):
     """Without the compiler, the executive's tree.setup() runs the same checks: no tick, no device command."""
     backend = FakeBackend()
-    context = SkillContext(backend=backend, lab=chembt_lab)
+    context = SkillContext(backend=backend, lab=chembt_lab, robot=load_robot("panda8"))
     root = Pour("pour", POUR | {"target_g": 100.0}, context)
     with pytest.raises(InputError, match=r"skill pour: pour.*beyond its capacity"):
         Executive(root, context, SimClock(backend), RunRecord(tmp_path / "rec")).run()
     kinds = [e["kind"] for e in read_events(tmp_path / "rec")]
     assert "setup_failed" in kinds and "run_start" not in kinds and "command" not in kinds
+
+
+def test_a_pour_without_the_robot_model_is_refused_in_setup(chembt_lab, tmp_path):
+    backend = FakeBackend()
+    context = SkillContext(backend=backend, lab=chembt_lab)
+    with pytest.raises(DeviceError, match="needs the lab layout and the robot model"):
+        Executive(Pour("pour", POUR | {"target_g": 5.0}, context), context, SimClock(backend), RunRecord(tmp_path / "rec")).run()
+    (failed,) = [e for e in read_events(tmp_path / "rec") if e["kind"] == "setup_failed"]
+    assert "robot model" in failed["problems"][0]
