@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from chembt.campaign.fit import Point, fit_rows, fit_van_t_hoff, from_mole_fraction, mole_fraction, points_from_rows
+from chembt.campaign.fit import (
+    Point,
+    fit_rows,
+    fit_van_t_hoff,
+    from_mole_fraction,
+    mole_fraction,
+    points_from_rows,
+)
 from chembt.campaign.report import fault_counts, write_report
 from chembt.campaign.spec import CampaignSpec
 from chembt.chemistry import solubility_g_per_100g
@@ -83,7 +90,8 @@ def test_report_writes_the_plots_the_fit_and_the_fault_counts(tmp_path):
     rows.append({"run_id": "f1", "cell": "faulted", "ok": True, "outcome": "aborted", "fault": {"kind": "mute"},
                  "fault_hit": True, "safe_stop": True, "record_complete": True, "fault_named": True})
     spec = CampaignSpec("t", tmp_path / "t.yaml", [])
-    out = write_report(tmp_path, rows, spec, Console(file=open(tmp_path / "console.txt", "w"), width=200))
+    with open(tmp_path / "console.txt", "w") as stream:
+        out = write_report(tmp_path, rows, spec, Console(file=stream, width=200))
     assert set(out["plots"]) == {"solubility_vs_temperature.png", "error_histogram.png", "success_per_cell.png"}
     for name in out["plots"]:
         assert (tmp_path / name).stat().st_size > 10_000

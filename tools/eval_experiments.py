@@ -3,9 +3,10 @@
 
 Each run is ``chembt run EXP --seed S --robot R --record DIR`` in its own process (the
 simulator randomises physics and vessel poses by seed; the run perceives, plans and
-executes with refinement), read back from its summary.json and events.jsonl. Peak
-resident memory is the child's own (``os.wait4``), so parallel runs (``--jobs``) do not
-blur it.
+executes with refinement), read back from its summary.json and events.jsonl. The runs go
+through the campaign engine (chembt.campaign.engine: Ray, ``--jobs`` workers, or the
+cluster at ``--address``; a run that crashes is retried once). Peak resident memory is the
+child's own (``os.wait4``), so parallel runs do not blur it.
 
     python3 tools/eval_experiments.py --runs 20 --jobs 2 --json experiments.json
 """
@@ -14,17 +15,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import tempfile
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+
+from chembt.campaign.engine import Engine, Job  # noqa: E402
+from chembt.campaign.runs import supervise  # noqa: E402
 
 EXPERIMENTS = ("solubility_nacl", "solubility_sucrose", "solubility_alum", "recrystallization_alum")
 SOLUTES = {"solubility_nacl": "nacl", "solubility_sucrose": "sucrose", "solubility_alum": "alum"}
@@ -46,22 +46,15 @@ def one_run(experiment: str, robot: str, seed: int, timeout_s: float) -> dict:
     from chembt.chemistry import solubility_g_per_100g
 
     xdl = REPO / "trees" / f"{experiment}.xdl"
-    with tempfile.TemporaryDirectory(prefix="chembt-eval-") as record:
-        cmd = [sys.executable, "-m", "chembt", "run", str(xdl), "--seed", str(seed), "--robot", robot, "--record", record]
+    with tempfile.TemporaryDirectory(prefix="chembt-eval-") as tmp:
+        record = Path(tmp) / "record"
+        cmd = [sys.executable, "-m", "chembt", "run", str(xdl), "--seed", str(seed), "--robot", robot, "--record", str(record)]
         t0 = time.perf_counter()
-        err_path = Path(record) / "stderr.txt"
-        with err_path.open("w") as err:
-            proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
-            timer = threading.Timer(timeout_s, proc.kill)
-            timer.start()
-            _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak memory
-            timer.cancel()
-        exit_code = os.waitstatus_to_exitcode(status)
-        stderr = err_path.read_text(errors="replace")
+        exit_code, peak_rss_mib, _, stderr = supervise(cmd, Path(tmp), timeout_s)  # the child's own peak memory
         wall = time.perf_counter() - t0
-        summary_path = Path(record) / "summary.json"
+        summary_path = record / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
-        planning = _planning_time(Path(record) / "events.jsonl")
+        planning = _planning_time(record / "events.jsonl")
     results = summary.get("results") or {}
     row = {
         "experiment": experiment,
@@ -74,7 +67,7 @@ def one_run(experiment: str, robot: str, seed: int, timeout_s: float) -> dict:
         "planning_time_s": planning,
         "wall_time_s": round(summary.get("wall_time_s") or wall, 2),
         "sim_time_s": summary.get("sim_time_s"),
-        "peak_rss_mib": round(usage.ru_maxrss / 1024.0, 1),
+        "peak_rss_mib": peak_rss_mib,
     }
     if experiment in SOLUTES and results.get("solubility_g_per_100g") is not None:
         measured = float(results["solubility_g_per_100g"])
@@ -97,7 +90,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=20, help="seeded runs of each experiment and robot (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    parser.add_argument("--jobs", type=int, default=2, help="runs in parallel (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="runs in parallel: local Ray workers (default 2)")
+    parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
     parser.add_argument("--robot", action="append", choices=("panda7", "panda8"), help="robots (default: both)")
     parser.add_argument("--experiment", action="append", choices=EXPERIMENTS, help="experiments (default: all four)")
     parser.add_argument("--timeout", type=float, default=1800.0, help="wall-clock limit of one run in s (default 1800)")
@@ -109,10 +103,17 @@ def main(argv=None) -> int:
     # seed by seed: a batch stopped early has every experiment and robot for the seeds it ran
     jobs = [(e, r, s) for s in range(args.seed, args.seed + args.runs) for e in experiments for r in robots]
     rows = []
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+    engine_jobs = [Job(f"{e} {r} {s}", one_run, (e, r, s, args.timeout), timeout_s=args.timeout + 120.0, fresh_process=False)
+                   for e, r, s in jobs]
+    with Engine(workers=None if args.address else max(1, args.jobs), address=args.address) as engine:
         # each run is printed and saved as it finishes: a batch stopped early still reports what it ran
-        for future in as_completed([pool.submit(one_run, *job, args.timeout) for job in jobs]):
-            row = future.result()
+        for result in engine.run(engine_jobs):
+            experiment, robot, seed = result.key.split()
+            row = result.value if result.ok else {
+                "experiment": experiment, "robot": robot, "seed": int(seed), "exit_code": None, "success": False,
+                "reason": result.error, "error_pct": None, "planning_time_s": None, "wall_time_s": round(result.wall_s, 2),
+                "sim_time_s": None, "peak_rss_mib": None}
+            row["attempts"] = result.attempts
             rows.append(row)
             err = "" if row["error_pct"] is None else f", error {row['error_pct']:.2f} %"
             print(f"{row['experiment']} {row['robot']} seed {row['seed']}: "

@@ -10,7 +10,8 @@ and the vessel's yaw.
 
 Part 2 (whole experiments, ``--runs N``, 0 to skip): ``chembt run`` of the solubility
 experiment with the perceived initial poses and RefineBeforeGrasp on, and again with
-refinement off (``--no-refine``), each seed in its own process (``--jobs``).
+refinement off (``--no-refine``), each seed in its own process. Both parts run on the campaign
+engine (chembt.campaign.engine: Ray with ``--jobs`` workers, or the cluster at ``--address``).
 
     python3 tools/eval_perception.py --seeds 5 --runs 50 [--runs-without 10] --jobs 2 --json perception.json
 """
@@ -25,13 +26,14 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+
+from chembt.campaign.engine import Engine, Job  # noqa: E402
 
 DISTANCES = (0.3, 0.4, 0.5)
 
@@ -129,7 +131,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs-without", type=int, default=None, metavar="N",
                         help="of those, the first N also without refinement (default: all of them)")
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel processes: local Ray workers (default 2)")
+    parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
     parser.add_argument("--lab", default=str(REPO / "trees/labs/paper_lab.yaml"))
     parser.add_argument("--experiment", default=str(REPO / "trees/solubility_nacl.xdl"))
     parser.add_argument("--robot", choices=("panda7", "panda8"))
@@ -137,9 +140,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     seeds = list(range(args.seed, args.seed + args.seeds))
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rows = [r for part in pool.map(pose_errors, seeds, [args.lab] * len(seeds)) for r in part]
-        runs = _whole_runs(pool, args, lambda done: _write(args.json, _figures(rows, done, args)))
+    with Engine(workers=None if args.address else max(1, args.jobs), address=args.address) as engine:
+        # each seed's views in a fresh worker process (pybullet's state is per process)
+        parts = {r.key: r for r in engine.run([Job(f"views {s}", pose_errors, (s, args.lab)) for s in seeds])}
+        rows = []
+        for seed in seeds:
+            part = parts[f"views {seed}"]
+            if not part.ok:
+                print(f"views seed {seed}: FAILED {part.error}", file=sys.stderr, flush=True)
+            rows += part.value or []
+        runs = _whole_runs(engine, args, lambda done: _write(args.json, _figures(rows, done, args)))
     out = _figures(rows, runs, args)
     _print(out, rows, runs, args)
     _write(args.json, out)
@@ -152,15 +162,18 @@ def _runs_without(args) -> int:
     return runs if args.runs_without is None else min(max(args.runs_without, 0), runs)
 
 
-def _whole_runs(pool, args, progress) -> list[dict]:
+def _whole_runs(engine, args, progress) -> list[dict]:
     """Each seed with and then without refinement, interleaved, so that a batch stopped early
     still compares the two on the same seeds; every finished run is printed and saved at once."""
     without = _runs_without(args)
     jobs = [(args.seed + k, refine) for k in range(max(args.runs, 0)) for refine in (True, False) if refine or k < without]
-    futures = [pool.submit(whole_run, seed, args.experiment, refine, args.robot) for seed, refine in jobs]
     runs = []
-    for future in futures:
-        r = future.result()
+    for result in engine.run([Job(f"{seed} {refine}", whole_run, (seed, args.experiment, refine, args.robot),
+                                  fresh_process=False) for seed, refine in jobs]):
+        seed, refine = result.key.split()
+        r = result.value if result.ok else {"seed": int(seed), "refinement": refine == "True", "exit_code": None,
+                                            "success": False, "reason": result.error, "wall_time_s": result.wall_s,
+                                            "sim_time_s": None, "error_pct": None}
         runs.append(r)
         print(f"run seed {r['seed']} {'with' if r['refinement'] else 'without'} refinement: "
               f"{'ok' if r['success'] else 'FAILED ' + r['reason'][:100]} ({r['wall_time_s']:.0f} s wall)", file=sys.stderr, flush=True)

@@ -7,9 +7,10 @@ For each material (water from the water beaker, salt from a beaker of NaCl), con
 beaker) and target (10-50 g), ``--trials`` seeded runs: the robot grasps the source, holds
 it over the target (scripted set-up motions: this evaluates the pour, not the planner),
 tares, and runs the ``pour`` skill. The poured mass is the simulator's truth of what landed
-in the target; the skill only ever saw the scale.
+in the target; the skill only ever saw the scale. Each pour runs in a fresh worker process
+of the campaign engine (chembt.campaign.engine: Ray, ``--jobs`` workers, or ``--address``).
 
-    python3 tools/eval_pouring.py [--trials 10] [--seed 0] [--json OUT] [--png OUT.png]
+    python3 tools/eval_pouring.py [--trials 10] [--seed 0] [--jobs 1] [--json OUT] [--png OUT.png]
         [--materials water,salt] [--controllers shaping,pd] [--scales ika,balance]
         [--targets 10,20,30,40,50]
 
@@ -34,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from chembt.campaign.engine import Engine, Job  # noqa: E402
 from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 
 SOURCES = {"water": "water_beaker", "salt": "nacl_beaker"}
@@ -236,6 +238,12 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def pour_in_tempdir(material: str, controller: str, scale: str, target: float, seed: int) -> dict:
+    """One pour in a scratch folder of the worker's own (its lab layout is written there)."""
+    with tempfile.TemporaryDirectory(prefix="chembt-pour-") as tmp:
+        return one_pour(material, controller, scale, target, seed, Path(tmp))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=10, help="seeded runs per configuration (default 10)")
@@ -246,6 +254,8 @@ def main(argv=None) -> int:
     parser.add_argument("--controllers", default="shaping,pd")
     parser.add_argument("--scales", default="ika,balance")
     parser.add_argument("--targets", default="10,20,30,40,50")
+    parser.add_argument("--jobs", type=int, default=1, help="pours at once: local Ray workers (default 1)")
+    parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be at least 1")
@@ -259,19 +269,21 @@ def main(argv=None) -> int:
         targets = [float(t) for t in args.targets.split(",") if t]
     except ValueError:
         parser.error("--targets: a comma-separated list of masses in g")
-    results = []
     wall = time.time()
-    with tempfile.TemporaryDirectory() as tmp:
-        for material in materials:
-            for scale in scales:
-                for controller in controllers:
-                    for target in targets:
-                        for k in range(args.trials):
-                            seed = args.seed + k
-                            r = one_pour(material, controller, scale, target, seed, Path(tmp))
-                            results.append(r)
-                            print(f"  {material} {controller} {scale} {target:g} g seed {seed}: poured {r['poured_g']:.2f} g "
-                                  f"({r['error_g']:+.2f}) in {r['time_s']:.1f} s", file=sys.stderr, flush=True)
+    configs = [(material, controller, scale, target, args.seed + k) for material in materials for scale in scales
+               for controller in controllers for target in targets for k in range(args.trials)]
+    jobs = [Job(str(i), pour_in_tempdir, config) for i, config in enumerate(configs)]
+    done = {}
+    with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as engine:
+        for result in engine.run(jobs):
+            material, controller, scale, target, seed = configs[int(result.key)]
+            if not result.ok:
+                print(f"  {material} {controller} {scale} {target:g} g seed {seed}: FAILED {result.error}", file=sys.stderr, flush=True)
+                continue
+            r = done[int(result.key)] = result.value
+            print(f"  {material} {controller} {scale} {target:g} g seed {seed}: poured {r['poured_g']:.2f} g "
+                  f"({r['error_g']:+.2f}) in {r['time_s']:.1f} s", file=sys.stderr, flush=True)
+    results = [done[i] for i in sorted(done)]
     rows = summarise(results)
     print_table(rows, results)
     print(f"\n{len(results)} pours, seeds {args.seed}..{args.seed + args.trials - 1}, wall {time.time() - wall:.0f} s")

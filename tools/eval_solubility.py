@@ -11,9 +11,10 @@ the dish from above and measures the turbidity (the observe_turbidity skill, whi
 weighs the water added by difference and decides "dissolved"). Set-up motions are
 scripted (this evaluates the procedure, not the planner). Solubility = solute / water x
 100 at the probe's temperature, against chembt.chemistry's literature value (alum on the
-paper's basis: hydrate per 100 g of added water).
+paper's basis: hydrate per 100 g of added water). Each run is a job of the campaign engine in a
+fresh worker process (chembt.campaign.engine: Ray, ``--jobs`` workers, or ``--address``).
 
-    python3 tools/eval_solubility.py [--trials 5] [--seed 0] [--json OUT]
+    python3 tools/eval_solubility.py [--trials 5] [--seed 0] [--jobs 1] [--json OUT]
         [--solutes nacl,sucrose,alum] [--no-prior] [--stir-s 120]
 """
 
@@ -33,6 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from chembt.campaign.engine import Engine, Job  # noqa: E402
 from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 from tools.eval_pouring import hold_over  # noqa: E402
 
@@ -210,6 +212,12 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
             "spilled_g": round(spilled, 4), "sim_time_s": round(sim_s, 1), "wall_time_s": round(time.time() - wall, 1)}
 
 
+def run_in_tempdir(solute: str, seed: int, prior: bool, stir_s: float, verbose: bool) -> dict:
+    """One run in a scratch folder of the worker's own (its lab layout is written there)."""
+    with tempfile.TemporaryDirectory(prefix="chembt-solubility-") as tmp:
+        return one_run(solute, seed, Path(tmp), prior, stir_s, verbose)
+
+
 def weights_so_far() -> float:
     import py_trees
 
@@ -225,6 +233,8 @@ def main(argv=None) -> int:
     parser.add_argument("--no-prior", action="store_true", help="no handbook prior: geometric increments from small")
     parser.add_argument("--stir-s", type=float, default=120.0, help="stirring after each increment (s)")
     parser.add_argument("--verbose", action="store_true", help="a line per round")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at once: local Ray workers (default 1)")
+    parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
     args = parser.parse_args(argv)
     solutes = [s for s in args.solutes.split(",") if s]
     for s in solutes:
@@ -232,15 +242,20 @@ def main(argv=None) -> int:
             parser.error(f"unknown solute {s!r} (nacl, sucrose, alum)")
     if args.trials < 1:
         parser.error("--trials must be at least 1")
-    results = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for solute in solutes:
-            for k in range(args.trials):
-                r = one_run(solute, args.seed + k, Path(tmp), not args.no_prior, args.stir_s, args.verbose)
-                results.append(r)
-                print(f"  {solute} seed {r['seed']}: {r['solute_g']:.3f} g in {r['water_g']} g water at {r['temperature_c']} °C -> "
-                      f"{r['solubility_g_per_100g']:.2f} (lit. {r['literature_g_per_100g']:.2f}, {r['error_pct']} %) "
-                      f"in {r['rounds']} rounds, {r['wall_time_s']:.0f} s wall", file=sys.stderr, flush=True)
+    configs = [(solute, args.seed + k, not args.no_prior, args.stir_s, args.verbose) for solute in solutes
+               for k in range(args.trials)]
+    done = {}
+    with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as engine:
+        for result in engine.run([Job(str(i), run_in_tempdir, config) for i, config in enumerate(configs)]):
+            solute, seed = configs[int(result.key)][:2]
+            if not result.ok:
+                print(f"  {solute} seed {seed}: FAILED {result.error}", file=sys.stderr, flush=True)
+                continue
+            r = done[int(result.key)] = result.value
+            print(f"  {solute} seed {r['seed']}: {r['solute_g']:.3f} g in {r['water_g']} g water at {r['temperature_c']} °C -> "
+                  f"{r['solubility_g_per_100g']:.2f} (lit. {r['literature_g_per_100g']:.2f}, {r['error_pct']} %) "
+                  f"in {r['rounds']} rounds, {r['wall_time_s']:.0f} s wall", file=sys.stderr, flush=True)
+    results = [done[i] for i in sorted(done)]
     print(f"{'solute':8} {'seed':>4} {'solute g':>9} {'water g':>9} {'T °C':>6} {'solubility':>10} {'literature':>10} {'error %':>8} {'rounds':>6}")
     for r in results:
         water = "-" if r["water_g"] is None else f"{r['water_g']:.3f}"

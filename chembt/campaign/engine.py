@@ -95,10 +95,13 @@ def describe(exc: BaseException) -> str:
 class Engine:
     """Ray started here with ``workers`` CPUs, or joined at ``address``; a context manager."""
 
-    def __init__(self, workers: int | None = None, address: str | None = None, retries: int = 1):
+    def __init__(self, workers: int | None = None, address: str | None = None, retries: int = 1,
+                 pythonpath: list[str] | None = None):
+        """``pythonpath``: folders the workers import from too (a tool's own modules, such as tools/)."""
         if workers is not None and workers < 1:
             raise ValueError(f"workers: at least 1, got {workers}")
         self.workers, self.address, self.retries = workers, address, retries
+        self.pythonpath = [str(p) for p in pythonpath or []]
         self.stats = EngineStats()
         self._started_here = False
 
@@ -112,7 +115,10 @@ class Engine:
     def start(self) -> None:
         t0 = time.perf_counter()
         if not ray.is_initialized():
-            options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR", configure_logging=True)
+            options = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR", "configure_logging": True}
+            if self.pythonpath:
+                path = os.pathsep.join([*self.pythonpath, *filter(None, [os.environ.get("PYTHONPATH")])])
+                options["runtime_env"] = {"env_vars": {"PYTHONPATH": path}}
             if self.address:
                 ray.init(address=self.address, **options)
             else:

@@ -21,6 +21,7 @@ it hit, and those checks go into the record's summary.json as ``fault``. Exit co
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -79,7 +80,7 @@ class TimedFault(FaultInjector):
             return Decision(self.garble(reply), fault="garble")
         if self.kind == "stuck_stirrer" and command == "IN_PV_4":
             self._hit(command)
-            value, _, rest = reply.partition(b" ")
+            _, _, rest = reply.partition(b" ")  # the speed's number goes, its channel stays
             return Decision(b"0.0 " + rest, fault="stuck_stirrer")
         return Decision(reply)
 
@@ -157,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _record_dir(argv: list[str]) -> Path | None:
-    for flag, value in zip(argv, argv[1:]):
+    for flag, value in itertools.pairwise(argv):
         if flag == "--record":
             return Path(value)
     return None

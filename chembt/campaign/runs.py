@@ -31,15 +31,16 @@ OUTCOME_EXITS = {0: "done", 2: "bad input", 3: "no plan", 4: "aborted"}
 TERM_GRACE_S = 30.0  # after SIGTERM at the limit: time to halt safely and close the record
 STDERR_TAIL = 4000
 FAULT_RUNNER = "chembt.campaign.faultrun"
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class RunCrashed(RuntimeError):
     """The run's process died or failed without an outcome (retried once by the engine)."""
 
 
-_COMMENT = re.compile(r"<!--.*?-->", re.S)
-_PARAMETER_TAG = re.compile(r"<(?:[\w.-]+:)?Parameter\b[^>]*>", re.S)
-_ATTRIBUTE = re.compile(r"""\s([\w:.-]+)\s*=\s*("[^"]*"|'[^']*')""", re.S)
+_COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
+_PARAMETER_TAG = re.compile(r"<(?:[\w.-]+:)?Parameter\b[^>]*>", re.DOTALL)
+_ATTRIBUTE = re.compile(r"""\s([\w:.-]+)\s*=\s*("[^"]*"|'[^']*')""", re.DOTALL)
 
 
 def substitute_parameters(text: str, parameters: dict, source: str) -> str:
@@ -104,7 +105,7 @@ def execute_run(payload: dict, timeout_s: float) -> dict:
         lab.write_text(payload["lab_text"], encoding="utf-8")
         cmd = run_command(payload, experiment, lab, record)
         started = time.perf_counter()
-        exit_code, peak_rss_mib, timed_out, stderr = _supervise(cmd, tmp, timeout_s)
+        exit_code, peak_rss_mib, timed_out, stderr = supervise(cmd, tmp, timeout_s)
         wall = time.perf_counter() - started
         summary_path = record / "summary.json"
         try:
@@ -121,13 +122,19 @@ def execute_run(payload: dict, timeout_s: float) -> dict:
             "peak_rss_mib": peak_rss_mib, "wall_time_s": round(wall, 2), "files": files, "host": os.uname().nodename}
 
 
-def _supervise(cmd: list[str], cwd: Path, timeout_s: float) -> tuple[int, float, bool, str]:
+def child_env() -> dict:
+    """A run's environment: one thread per numeric library (a run is one core's work: the campaign runs as many
+    at once as there are cores), unless the caller set them."""
+    return {**{var: "1" for var in THREAD_VARS}, **os.environ, "PYTHONWARNINGS": "ignore"}
+
+
+def supervise(cmd: list[str], cwd: Path, timeout_s: float) -> tuple[int, float, bool, str]:
     """Run ``cmd``; SIGTERM at ``timeout_s`` (SIGKILL after the grace); exit code, peak MiB, timed out, stderr."""
     err_path = cwd / "stderr.txt"
     timed_out = threading.Event()
     with err_path.open("w") as err:
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
-                                env={**os.environ, "PYTHONWARNINGS": "ignore"})
+                                env=child_env())
 
         def stop(sig):
             if sig == signal.SIGTERM:
