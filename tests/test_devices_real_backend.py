@@ -9,7 +9,9 @@ import pytest
 
 from chembt.backends.real import RealBackend, dry_run
 from chembt.devices.emulators import start_emulator
+from chembt.devices.franka import waypoint_samples
 from chembt.errors import DeviceError, InputError
+from chembt.motion.trajectory import Trajectory
 from chembt.plan import Action, Goal, Loop, Plan
 from chembt.resources import tree_file
 from chembt.world.layout import load_lab
@@ -130,7 +132,7 @@ def test_vessel_limit_watchdog_and_everything_off_on_abort(bench, camera_file):
     emulated = servers["hotplate"].emulator
     with pytest.raises(RuntimeError, match="skill crashed"):
         with RealBackend(lab, camera_source=camera_file) as backend:
-            hotplate = backend.hotplate()
+            hotplate = backend.devices["hotplate"]
             with pytest.raises(InputError, match="outside 0..120"):  # the dish on the plate allows 120 °C
                 hotplate.set_temperature(150)
             hotplate.set_temperature(90)
@@ -175,9 +177,6 @@ def test_chembt_run_backend_real_dry_run_and_refusal(bench, camera_file, tmp_pat
 
 
 def test_franky_waypoints_keep_the_trajectory_and_its_timing():
-    from chembt.backends.real import waypoint_samples
-    from chembt.motion.trajectory import Trajectory
-
     t = np.arange(0, 2.001, 0.01)
     positions = np.stack([np.sin(t + j) for j in range(7)], axis=1)
     trajectory = Trajectory([f"panda_joint{j + 1}" for j in range(7)], 0.01, positions)

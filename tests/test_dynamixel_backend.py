@@ -10,10 +10,11 @@ import time
 import numpy as np
 import pytest
 
-from chembt.backends.base import Arm, JointState
-from chembt.backends.real import Panda8Arm, RealBackend, WallClock, dry_run
+from chembt.backends.real import RealBackend, dry_run
+from chembt.capabilities import Arm, JointState, WallClock
 from chembt.devices.dynamixel import SETTINGS, WristServo
 from chembt.devices.emulators import Fault, FaultInjector, start_emulator
+from chembt.devices.panda8 import Panda8Arm
 from chembt.errors import DeviceError, InputError
 from chembt.motion.trajectory import Trajectory
 from chembt.resources import tree_file

@@ -299,7 +299,7 @@ def test_letting_go_high_above_the_table_drops_the_vessel_and_spills_it():
 def test_same_seed_same_run_other_seed_other_bench():
     def readings(seed):
         with SimBackend(LAB, seed=seed) as b:
-            hotplate, balance = b.hotplate(), b.balance()
+            hotplate, balance = b.devices["hotplate"], b.devices["balance"]
             hotplate.set_stir_speed(300)
             hotplate.start_stirrer()
             b.step(3.0)

@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     lab = load_lab(tree_file(DEFAULT_LAB))
     rows = {"fake backend (tick loop alone)": run_on(FakeBackend(), lab, args.seconds)}
     try:
-        from chembt.backends.sim import SimBackend
+        from chembt.sim import SimBackend
     except ImportError:
         SimBackend = None
     if SimBackend is not None:

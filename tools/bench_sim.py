@@ -71,7 +71,7 @@ def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, 
         lip = (T_vessel_tilted @ lip_local)[:3]
         over = moved(over, [dish[0] - lip[0], dish[1] - lip[1], dish[2] + dish_height + 0.025 - lip[2]])
     joint_move(backend, solve_ik(backend, over), 0.4)
-    hotplate = backend.hotplate()
+    hotplate = backend.devices["hotplate"]
     start = stable_weight(hotplate, backend)
     servo0 = backend.arm.joint_state().positions[-1]
     n = len(backend.arm.joint_names)
@@ -137,7 +137,7 @@ def scripted_solubility(seed: int, solute: str) -> dict:
     wall0 = time.perf_counter()
     backend = SimBackend(LAB, seed=seed)
     build_s = time.perf_counter() - wall0
-    hotplate = backend.hotplate()
+    hotplate = backend.devices["hotplate"]
     images = 0
     solid = pour_into_dish(backend, f"{solute}_beaker", 10.0, first_tilt=1.35, pour_angle=1.6, creep=0.05)
     water = 0.0
