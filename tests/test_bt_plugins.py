@@ -61,6 +61,9 @@ def test_the_plugin_is_listed_with_its_package(installed, tmp_path):
     skills = {s["name"]: s for s in json.loads(done.stdout)["skills"]}
     assert skills["weigh_sample"]["package"] == "chembt-demo-skills"
     assert skills["weigh_sample"]["requires"] == ["balance"]
+    assert skills["weigh_sample"]["outputs"]["sample_g"] == {"key": "/results/sample_g", "type": "float",
+                                                             "doc": "the mean of the stable readings (g)"}
+    assert skills["let_stand"]["pddl_action"] == "let_stand"  # a PDDL action the plugin brings (test_bt_plugin_pddl)
     assert {"pick", "place", "wait"} <= set(skills)  # the built-ins still load beside it
     done = chembt(["skills", "list"], installed, tmp_path)
     assert done.returncode == 0 and "weigh_sample" in done.stdout
