@@ -145,3 +145,8 @@ def test_the_executive_installs_the_layout_belief_and_skills_update_it_through_t
     assert belief.source("dish") == "perception" and belief.pose("dish")[0, 3] == 0.5
     assert belief.source("water_beaker") == "layout" and np.allclose(belief.pose("water_beaker"), lab.vessels["water_beaker"].pose)
     assert belief.to_json()["vessels"]["dish"]["source"] == "perception"
+    seen = SceneBelief.from_lab(lab)
+    seen.believe("water_beaker", lab.vessels["water_beaker"].pose, 0.0, "perception")  # a look-around's, say
+    root = Look("look", {"vessel": "dish", "x": "0.45 m"}, context)
+    Executive(root, context, SimClock(backend), RunRecord(None), belief=seen).run()
+    assert current() is seen and seen.source("water_beaker") == "perception" and seen.pose("dish")[0, 3] == 0.45
