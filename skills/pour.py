@@ -339,10 +339,8 @@ class Pour(Skill):
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "q0"):
-            try:  # interrupted: hold the wrist still
-                self.backend.arm.set_joint_velocities(np.zeros(len(self.q0)))
-            except Exception:
-                pass
+            # interrupted: hold the wrist still (an arm that refuses is a fault the executive's halt records)
+            self.backend.arm.set_joint_velocities(np.zeros(len(self.q0)))
 
 
 def _is_scale(device) -> bool:
