@@ -59,9 +59,9 @@ def fault_counts(rows: list[dict]) -> dict | None:
 
 def summary_table(rows: list[dict]) -> Table:
     table = Table(title="campaign results per cell (over seeds)")
-    for name, justify in (("cell", "left"), ("runs", "right"), ("ok", "right"), ("solubility", "right"), ("T °C", "right"),
-                          ("truth", "right"), ("error %", "right"), ("wall s", "right"), ("peak MiB", "right")):
-        table.add_column(name, justify=justify)
+    table.add_column("cell", overflow="fold", ratio=1)
+    for name in ("runs", "ok", "solubility", "T °C", "truth", "error %", "wall s", "peak MiB"):
+        table.add_column(name, justify="right", no_wrap=True)
     for cell, sel in cells(rows).items():
         sol = [v for v in (_num(r.get("solubility_g_per_100g")) for r in sel) if v is not None]
         temps = [v for v in (_num(r.get("temperature_c")) for r in sel) if v is not None]
