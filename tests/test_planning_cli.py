@@ -40,7 +40,7 @@ def test_unplannable_step_exits_2_with_line(capsys, tmp_path):
                    '<Evaporate vessel="dish" pressure="50 mbar" time="10 min"/></Procedure></Synthesis>\n')
     code, _, err = run_cli(capsys, str(xdl))
     assert code == 2
-    assert "evap.xdl:3" in err and "Evaporate cannot be planned" in err
+    assert "evap.xdl:3" in err and "Evaporate: paper_lab has no rotary evaporator" in err
 
 
 def test_out_directory_exits_2(capsys, tmp_path):
