@@ -1,6 +1,5 @@
-"""``python -m chembt.campaign.faultrun run EXP [chembt run's options] --fault KIND --fault-device D --fault-at S``.
-
-``chembt run`` on the simulated lab with its devices over serial (the real IKA and
+"""A faulted run: ``python -m chembt.cli.campaign run EXP [chembt run's options] --fault KIND --fault-device D
+--fault-at S`` (chembt.cli.campaign.faulted_run) is ``chembt run`` on the simulated lab with its devices over serial (the real IKA and
 Sartorius drivers talking to the byte-exact emulators on pseudo-terminals) and one fault
 injected into device D's emulator from S seconds on the run's clock:
 
@@ -20,18 +19,14 @@ it hit, and those checks go into the record's summary.json as ``fault``. Exit co
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-import chembt.cli.run as run_command
 from chembt.campaign.spec import FAULT_KINDS
-from chembt.cli import main as chembt_main
 from chembt.devices.emulators.faults import Decision, FaultInjector
 from chembt.sim import SimBackend
 
@@ -131,33 +126,15 @@ class FaultedSimBackend(SimBackend):
                 "arm_stopped": self.arm_stopped()}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m chembt.campaign.faultrun", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--fault", choices=FAULT_KINDS, required=True)
-    parser.add_argument("--fault-device", required=True, metavar="ID")
-    parser.add_argument("--fault-at", type=float, required=True, metavar="S", help="from this time on the run's clock")
-    ns, rest = parser.parse_known_args(argv)
-    made: list[FaultedSimBackend] = []
-
-    def make_backend(args, lab, robot_name):
-        if args.backend != "sim" or ns.fault_device not in lab.devices:
-            raise SystemExit(f"faultrun: the simulated lab has no device {ns.fault_device!r}")
-        holder: dict = {}
-        fault = TimedFault(ns.fault, ns.fault_at, lambda: holder["backend"].clock.now(), seed=args.seed)
-        backend = FaultedSimBackend(lab, fault, ns.fault_device, robot=robot_name, seed=args.seed, gui=args.gui)
-        holder["backend"] = backend
-        made.append(backend)
-        return backend
-
-    run_command.make_backend = make_backend  # this process runs one faulted chembt run, nothing else
-    code = chembt_main(rest)
-    record = _record_dir(rest)
-    if made and record is not None:
-        note_fault(record, made[0], ns)
-    return code
+def faulted_backend(kind: str, device: str, at_s: float, lab, robot, seed: int, gui: bool = False) -> FaultedSimBackend:
+    """The simulated lab over serial with ``kind`` injected into ``device`` from ``at_s`` on its own clock."""
+    holder: dict = {}
+    fault = TimedFault(kind, at_s, lambda: holder["backend"].clock.now(), seed=seed)
+    holder["backend"] = FaultedSimBackend(lab, fault, device, robot=robot, seed=seed, gui=gui)
+    return holder["backend"]
 
 
-def _record_dir(argv: list[str]) -> Path | None:
+def record_dir_of(argv: list[str]) -> Path | None:
     for flag, value in itertools.pairwise(argv):
         if flag == "--record":
             return Path(value)
@@ -183,5 +160,3 @@ def note_fault(record: Path, backend: FaultedSimBackend, ns) -> None:
     tmp.replace(path)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
