@@ -407,7 +407,7 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
 
     The step's own parameters (a pour's target mass, a stir's speed) go to the action whose skill the
     goal names, or to an action that achieves the goal's event fact in its stead (a plugin's action),
-    as far as its skill takes them.
+    as far as its skill's manifest takes them.
     """
     entry = ctx.registry.find(name)
     if entry is None or entry.cls.manifest.pddl is None:
@@ -419,9 +419,9 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     where = f"skill {manifest.name}: PDDL binding of {name}"
     action_args = {key: _plan_data(_bound_value(expr, bound, where)) for key, expr in manifest.pddl.args.items()}
     trajectory = _bound_value(manifest.pddl.trajectory, bound, where) if manifest.pddl.trajectory is not None else None
-    if goal is not None and goal.action == name:
-        action_args |= goal.params
-    elif goal is not None and goal.atoms and any(a.predicate == goal.atoms[0].predicate for a in schema.add):
+    achieves = goal is not None and (goal.action == name or bool(goal.atoms) and any(
+        a.predicate == goal.atoms[0].predicate for a in schema.add))
+    if achieves:  # the parameters its skill takes (a goal's own notes, such as what a clearing is for, stay with it)
         action_args |= {k: v for k, v in goal.params.items() if k in manifest.parameters}
     return Action(name, action_args, trajectory)
 
