@@ -70,6 +70,15 @@ def test_jobs_run_in_workers_with_one_retry_and_a_time_limit(engine, tmp_path):
     assert engine.stats.retried == 3
 
 
+def test_stopping_early_cancels_the_jobs_in_flight(engine):
+    t0 = time.perf_counter()
+    for result in engine.run([Job("fast", double, (1,)), Job("slow", sleeps, (120,), fresh_process=False)]):
+        assert result.key == "fast"
+        break  # what Ctrl-C does to the loop: the generator closes and cancels what is still running
+    assert time.perf_counter() - t0 < 60
+    assert [r.value for r in engine.run([Job("after", double, (2,))])] == [4]  # the engine goes on
+
+
 # -- the driver and the store, with a task that writes a record as chembt run does ----------------------------
 def fake_run(payload, timeout_s):
     """A run's outcome without the simulator: seed 1 crashes every time; the others are done."""

@@ -122,7 +122,7 @@ class Engine:
             if self.address:
                 ray.init(address=self.address, **options)
             else:
-                ray.init(num_cpus=self.workers or os.cpu_count() or 1, **options)
+                ray.init(address="local", num_cpus=self.workers or os.cpu_count() or 1, **options)  # never a stray cluster
             self._started_here = True
         self.stats.startup_s = time.perf_counter() - t0
 

@@ -35,7 +35,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from chembt.campaign.driver import print_status, run_campaign
+    from chembt.campaign.driver import default_out, print_status, run_campaign
     from chembt.campaign.spec import load_campaign
 
     if args.target == "status":
@@ -49,7 +49,14 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.address:
         raise InputError("--workers is for a local Ray; a cluster at --address has its own workers")
     spec = load_campaign(args.target)
-    outcome = run_campaign(spec, out=args.out, workers=args.workers, address=args.address, retry_failed=args.retry_failed)
+    try:
+        outcome = run_campaign(spec, out=args.out, workers=args.workers, address=args.address,
+                               retry_failed=args.retry_failed)
+    except KeyboardInterrupt:  # the runs in flight were halted safely; what finished is in the store
+        out = args.out or default_out(spec)
+        print(f"chembt campaign: interrupted; the same command runs what is missing (chembt campaign status {out})",
+              file=sys.stderr)
+        return 1
     return outcome.exit_code
 
 
