@@ -101,3 +101,14 @@ def test_the_plugins_action_is_planned_and_run_in_simulation(registry, experimen
     assert outcome.results["stood_s"] == pytest.approx(20.0, abs=0.5)
     statuses = [e for e in read_events(tmp_path / "rec") if e["kind"] == "status" and e.get("skill") == "let_stand"]
     assert [e["status"] for e in statuses] == ["RUNNING", "SUCCESS"]
+
+
+def test_a_goals_own_notes_stay_with_the_goal(registry, experiment):
+    """Only the parameters the skill's manifest takes reach its action (a clearing goal's notes do not)."""
+    def noted(experiment, binding, names):
+        (goal,) = stand_goal(experiment, binding, names)
+        goal.action, goal.params = "let_stand", {"duration_s": 5.0, "clears_the_way_to": "sucrose_beaker"}
+        return [goal]
+
+    plan = plan_experiment(experiment, load_lab(LAB), "panda8", time_budget=60.0, registry=registry, goals_of=noted)
+    assert [(a.name, a.args) for a in plan.actions()] == [("let_stand", {"vessel": "nacl_beaker", "duration_s": 5.0})]
