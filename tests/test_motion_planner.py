@@ -90,9 +90,10 @@ def test_failure_reasons(scene):
     assert world.in_collision(down)
     assert planner.plan_to_config(down, [q0]).reason is Reason.START_IN_COLLISION
     assert planner.plan_to_config(q0, [down]).reason is Reason.GOAL_IN_COLLISION
-    tilted = q0.copy()
-    tilted[5] -= 0.5
-    assert robot.tilt(tilted, "tcp", tool=grasp.T_tcp_grasped) > 0.1 and robot.within_limits(tilted)
+    # a start within the joint limits whose vessel tilts past the tolerance: turn one wrist or elbow joint by
+    # 0.5 rad (which one depends on q0, whose IK is time-limited: under load joint 4 can end at its limit)
+    turns = [q0 + d * np.eye(robot.dof)[j] for j in (5, 3, 1) for d in (-0.5, 0.5)]
+    tilted = next(q for q in turns if robot.tilt(q, "tcp", tool=grasp.T_tcp_grasped) > 0.1 and robot.within_limits(q))
     assert planner.plan_to_config(tilted, [q0], constrained=True).reason is Reason.START_VIOLATES_CONSTRAINT
     beyond = q0.copy()
     beyond[3] = robot.upper[3] + 0.2
