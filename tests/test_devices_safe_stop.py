@@ -12,14 +12,13 @@ import json
 import time
 
 import pytest
+import test_devices_run_faults
 
 from chembt.bt.record import read_events
 from chembt.bt.skill import SkillContext, clear_blackboard
 from chembt.capabilities import StopFailure
 from chembt.cli import main
-from chembt.devices.emulators import Fault, FaultInjector, StandaloneHotplate, start_emulator
-from chembt.devices.ika import IkaRetControlVisc
-from chembt.devices.settings import SerialSettings
+from chembt.devices.emulators import Fault
 from chembt.errors import DeviceError
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
@@ -27,32 +26,16 @@ from chembt.testing.runner import run_skill
 from chembt.world.layout import load_lab
 from skills.observe_turbidity import ObserveTurbidity
 
-FAST = SerialSettings(9600, 7, "E", 1, timeout_s=0.2)
+rig = test_devices_run_faults.rig  # the fixture: a FakeBackend whose hotplate is the IKA driver on a faulty emulator
 
 
-@pytest.fixture
-def dead_link():
-    """A FakeBackend whose hotplate is the IKA driver on an emulator that cuts the line at the 9th probe reading."""
-    made = []
-
-    def make(fault=None):
-        backend = FakeBackend()
-        model = StandaloneHotplate(clock=backend.clock.now, plate_tau_s=10.0, probe_tau_s=15.0, max_ramp_c_per_s=5.0)
-        fault = fault or Fault("disconnect", "IN_PV_1", after=8)
-        server = start_emulator("ika", device=model, faults=FaultInjector([fault]), clock=backend.clock.now)
-        driver = IkaRetControlVisc(server.path, settings=FAST, clock=backend.clock, watchdog_s=30)
-        backend.devices["hotplate"] = driver  # the layout's id: the plan names it
-        made.append((server, driver))
-        return backend, server, model
-
-    yield make
-    for server, driver in made:
-        driver.close()
-        server.stop()
+def dead_link() -> Fault:
+    """The line cut at the 9th probe reading (a new rule each time: a rule counts what it has seen)."""
+    return Fault("disconnect", "IN_PV_1", after=8)
 
 
-def test_an_abort_on_a_dead_link_reports_the_stops_that_could_not_be_sent(dead_link, tmp_path):
-    backend, server, model = dead_link()
+def test_an_abort_on_a_dead_link_reports_the_stops_that_could_not_be_sent(rig, tmp_path):
+    backend, server, model = rig(dead_link())
     run = run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
                     record_dir=tmp_path)
     assert run.outcome.outcome == "aborted"
@@ -66,8 +49,8 @@ def test_an_abort_on_a_dead_link_reports_the_stops_that_could_not_be_sent(dead_l
     assert [f["what"] for f in stop["failed"]] == ["heating", "stirring"] and "may still be heating" in stop["what"]
 
 
-def test_a_clean_stop_reports_nothing(dead_link, tmp_path):
-    backend, server, model = dead_link(Fault("drop", "IN_PV_1", after=5))  # a retry fixes it
+def test_a_clean_stop_reports_nothing(rig, tmp_path):
+    backend, server, model = rig(Fault("drop", "IN_PV_1", after=5))  # a retry fixes it
     run = run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 30.0, "tolerance": 1.0, "timeout": 600.0},
                     record_dir=tmp_path)
     assert run.outcome.outcome == "done" and run.outcome.stop_failures == []
@@ -110,10 +93,10 @@ def test_an_arm_that_does_not_stop_is_reported_and_the_devices_are_still_stopped
     assert not hotplate.heating
 
 
-def test_the_command_line_names_the_device_that_may_still_be_on(dead_link, tmp_path, capsys, monkeypatch):
+def test_the_command_line_names_the_device_that_may_still_be_on(rig, tmp_path, capsys, monkeypatch):
     import chembt.cli.run as run_module
 
-    backend, server, model = dead_link()
+    backend, server, _model = rig(dead_link())
     monkeypatch.setattr(run_module, "make_backend", lambda args, lab, robot_name: backend)
     plan = {"experiment": "dead link", "lab": "paper_lab", "robot": "panda7", "seed": 0,
             "goals": [{"step": 0, "description": "heat", "items": [

@@ -24,16 +24,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from chembt.capabilities import (
-    Backend,
-    Camera,
-    Clock,
-    StopFailure,
-    TemperatureController,
-    WallClock,
-    stop_devices,
-    stop_part,
-)
+from chembt.capabilities import (Backend, Camera, Clock, StopFailure, TemperatureController, WallClock, stop_devices,
+                                 stop_part)
 from chembt.devices.dynamixel import SETTINGS as SERVO_SETTINGS
 from chembt.devices.dynamixel import WristServo
 from chembt.devices.franka import FRANKY_HINT, FrankyArm, FrankyGripper, import_franky, waypoint_samples

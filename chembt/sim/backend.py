@@ -19,18 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from chembt.capabilities import (
-    Arm,
-    Backend,
-    Camera,
-    CameraIntrinsics,
-    Clock,
-    Gripper,
-    Image,
-    JointState,
-    TimedTrajectory,
-    clip_region,
-)
+from chembt.capabilities import (Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState,
+                                 TimedTrajectory, clip_region)
 from chembt.devices.emulators.pty import serve_over_serial
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.sartorius import SartoriusEntris
