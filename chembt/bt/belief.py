@@ -25,7 +25,7 @@ import py_trees
 
 from chembt.bt.skill import SCENE_KEY, Port
 
-SOURCES = ("layout", "perception", "placed", "grasp", "planned", "user")
+SOURCES = ("layout", "perception", "placed", "grasp")
 
 
 def _pose(value) -> np.ndarray:
