@@ -150,3 +150,16 @@ def test_the_executive_installs_the_layout_belief_and_skills_update_it_through_t
     root = Look("look", {"vessel": "dish", "x": "0.45 m"}, context)
     Executive(root, context, SimClock(backend), RunRecord(None), belief=seen).run()
     assert current() is seen and seen.source("water_beaker") == "perception" and seen.pose("dish")[0, 3] == 0.45
+
+
+def test_a_belief_says_when_and_whence_and_refuses_what_is_not_a_pose():
+    belief = SceneBelief()
+    seen = belief.believe("dish", np.eye(4), 12.5, "perception")
+    assert (seen.time_s, seen.source) == (12.5, "perception") and belief.pose("dish") is not seen.pose  # a copy
+    with pytest.raises(ValueError, match="unknown belief source 'guess'"):
+        belief.believe("dish", np.eye(4), 13.0, "guess")
+    with pytest.raises(ValueError, match="finite 4x4"):
+        belief.believe("dish", [0.1, 0.2, 0.3], 13.0, "placed")
+    belief.hold("dish", np.eye(4), 14.0)
+    assert belief.holding("water_beaker") is None and belief.holding().vessel == "dish"
+    assert belief.release("water_beaker") is None and belief.release().source == "grasp" and belief.held is None
