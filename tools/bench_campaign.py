@@ -6,7 +6,7 @@ throughput of a campaign with 1 worker against N (issue 22: 2 workers on this 2-
 * per-task overhead: empty tasks one after another on 1 worker, in a reused worker and in a fresh worker
   process per task (``max_calls=1``, what an evaluation's in-process job gets);
 * memory: the resident memory of this process and every process it started (Ray's GCS, raylet, workers)
-  with N workers warm, read from /proc;
+  with N workers warm, and its peak during each throughput campaign (the runs' processes too), from /proc;
 * throughput: the same campaign (default trees/campaigns/bench.yaml: short stir-and-heat runs) with 1 worker
   and with N, each into a fresh folder; runs per hour and the ratio.
 
@@ -22,6 +22,7 @@ import os
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -67,6 +68,19 @@ def descendants(root: int) -> list[int]:
     return out
 
 
+class MemorySampler(threading.Thread):
+    """The resident memory of this process and all below it (Ray, its workers, their chembt runs), each second."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.stop = threading.Event()
+        self.peak_mib = 0.0
+
+    def run(self) -> None:
+        while not self.stop.wait(1.0):
+            self.peak_mib = max(self.peak_mib, sum(rss_mib(p) for p in descendants(os.getpid())))
+
+
 def startup(workers: int) -> dict:
     t0 = time.perf_counter()
     engine = Engine(workers=workers)
@@ -104,10 +118,15 @@ def throughput(campaign: Path, workers: int, console: Console) -> dict:
     out = {"campaign": str(campaign), "runs": len(spec.runs)}
     with tempfile.TemporaryDirectory(prefix="chembt-bench-") as tmp:
         for n in (1, workers):
+            sampler = MemorySampler()
+            sampler.start()
             t0 = time.perf_counter()
             outcome = run_campaign(spec, out=Path(tmp) / f"w{n}", workers=n, report=False, console=console)
             wall = time.perf_counter() - t0
+            sampler.stop.set()
+            sampler.join()
             out[f"workers_{n}"] = {"wall_s": round(wall, 1), "ok": len(outcome.status.done),
+                                   "peak_memory_mib": round(sampler.peak_mib, 1),
                                    "failed": len(outcome.status.failed), "runs_per_hour": round(3600 * len(spec.runs) / wall, 1),
                                    "run_wall_s_median": statistics.median(
                                        [float(r["wall_time_s"]) for r in outcome.rows if r.get("wall_time_s")] or [0.0])}
@@ -147,6 +166,8 @@ def main(argv=None) -> int:
             print(f"{label:<44} {w['wall_s']:>12.1f}")
             label = f"{n} worker(s): runs per hour ({w['ok']} ok, {w['failed']} failed)"
             print(f"{label:<44} {w['runs_per_hour']:>12.1f}")
+            label = f"{n} worker(s): peak memory, all processes (MiB)"
+            print(f"{label:<44} {w['peak_memory_mib']:>12.0f}")
         label = f"throughput {args.workers} workers / 1 worker"
         print(f"{label:<44} {t['ratio']:>12.2f}")
     if args.json:

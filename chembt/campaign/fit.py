@@ -131,7 +131,8 @@ def points_from_rows(rows: list[dict]) -> dict[str, list[Point]]:
     """The curve points per solute: each (experiment, parameters) cell's runs that gave a solubility, averaged."""
     cells: dict[tuple, list[dict]] = {}
     for row in rows:
-        if row.get("solubility_g_per_100g") in (None, "") or not row.get("solute") or row.get("fault"):
+        if (row.get("solubility_g_per_100g") in (None, "") or not row.get("solute") or row.get("fault")
+                or row.get("ok") in (False, "False")):
             continue
         key = (row["solute"], row["experiment"], str(sorted((row.get("parameters") or {}).items())))
         cells.setdefault(key, []).append(row)

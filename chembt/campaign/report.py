@@ -152,6 +152,9 @@ def write_report(root: Path, rows: list[dict], spec, console: Console) -> dict:
     out = {"name": spec.name, "runs": len(rows), "ok": sum(1 for r in rows if r.get("ok")), "plots": [],
            "fits": {k: v.as_json() for k, v in fits.items()}, "faults": fault_counts(rows)}
     for solute, fit in fits.items():
+        judged = [p for p in fit.points if p.error_pct is not None]
+        within = sum(1 for p in judged if p.error_pct <= POINT_TOLERANCE_PCT)
+        out["fits"][solute]["points_within_tolerance"] = f"{within} of {len(judged)} within {POINT_TOLERANCE_PCT:g} %"
         sd = fit.enthalpy_sd_kj_per_mol
         console.print(f"van 't Hoff {solute}: ln x = {fit.a:.3f} + ({fit.b:.0f} K)/T, dH_sol = {fit.enthalpy_kj_per_mol:.1f}"
                       + (f" ± {sd:.1f}" if sd is not None else "") + " kJ/mol")
@@ -161,6 +164,7 @@ def write_report(root: Path, rows: list[dict], spec, console: Console) -> dict:
             console.print(f"  {p.temperature_c:5.1f} °C: {p.solubility_g_per_100g:7.2f} ± {p.std_g_per_100g:.2f} (n={p.n}); "
                           f"truth {p.truth_g_per_100g if p.truth_g_per_100g is None else round(p.truth_g_per_100g, 2)}, "
                           f"error {err}; fit {s[0]:.2f} [{lo[0]:.2f}, {hi[0]:.2f}]")
+        console.print(f"  {solute}: {out['fits'][solute]['points_within_tolerance']} of the simulator's truth")
     if out["faults"]:
         f = out["faults"]
         console.print(f"faults: {f['injected']} injected, {f['hit']} hit the run, {f['aborted']} aborted, "
