@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Callable
+from typing import Callable, Protocol
 
 from chembt.capabilities import Scale, Stirrer, TemperatureController
 from chembt.devices import namur
+
+
+class NamurDevice(TemperatureController, Stirrer, Scale, Protocol):
+    """What the NAMUR emulator serves: a RET control-visc's three capabilities (a standalone model or a twin)."""
 
 
 class NamurEmulator:
@@ -21,7 +25,7 @@ class NamurEmulator:
 
     protocol = "namur"
 
-    def __init__(self, device: TemperatureController | Stirrer | Scale, name: str = "IKARET", version: str = "1102",
+    def __init__(self, device: NamurDevice, name: str = "IKARET", version: str = "1102",
                  space_before_crlf: bool = True, clock: Callable[[], float] | None = None,
                  lock: threading.Lock | None = None, settings=None):
         self.device = device
