@@ -36,7 +36,8 @@ def check_record(record):
     # 6.3 mmol x 474.39 g/mol of alum; the Transfer's, the Add's and the Dissolve's 2 mL, the Recrystallize's 4 mL of water
     water = [("water_beaker", "dish", pytest.approx(g)) for g in (1.996, 1.996, 1.996, 3.992)]
     assert pours == [("alum_beaker", "dish", pytest.approx(2.9887, abs=1e-3))] + water
-    assert all(abs(e["reading_g"] - e["target_g"]) <= 1.05 for e in of("pour_done"))  # the dish scale reads whole grams
+    # each pour near its target: the dish scale reads whole grams, and a small dose may overshoot by half a gram
+    assert all(abs(e["reading_g"] - e["target_g"]) < 1.5 for e in of("pour_done"))
     # the alum weighed by difference, unless the planner found no room on the balance in its time (then: the pour's reading)
     assert [e["key"] for e in of("weight")] in ([], ["solid:potassium alum:before", "solid:potassium alum:after"])
     assert [e["setpoint_c"] for e in of("heat_start")][:5] == [35.0, 35.0, 35.0, 35.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
