@@ -22,9 +22,12 @@ Reagent(name, line, role, solid, density, molecular_weight, concentration);
 ``Repeat.children``, ``Repeat.monitor``, ``Repeat.max_iterations``; ``Monitor.quantity``,
 ``Monitor.threshold``, ``Monitor.max_repeats``; ... ``step.describe()`` gives one
 normalised line; ``experiment.walk()`` visits nested steps; ``experiment.outline()``
-yields (depth, step). :data:`STEP_TYPES` maps every known tag to its class.
+yields (depth, step). :data:`STEP_TYPES` maps every known tag to its class: the whole
+step library of XDL 1.x, XDL 2.0 and ChemputerXDL, generated from one table
+(``steplib.json``, :mod:`chembt.xdl.library`; ``python -m chembt.xdl --summary``).
 
-Binding an experiment to a lab layout is :func:`chembt.world.binding.bind`.
+Binding an experiment to a lab layout is :func:`chembt.world.binding.bind`; what a bench
+can execute of it, step by step, is :func:`chembt.world.capability.executability`.
 """
 
 from __future__ import annotations
