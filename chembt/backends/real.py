@@ -73,14 +73,21 @@ def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict
     """
     problems = [Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.port"),
                            f"the real backend needs a serial port for {device.id!r}, not 'sim'")
-                for device in lab.devices.values() if device.port == "sim"]
+                for device in lab.devices.values() if device.port == "sim" and device.sila is None]
     if problems:
         raise InputError(problems)
     limits = _hotplate_limits(lab)
     opened: dict = {}
     try:
         for device in lab.devices.values():
-            if device.model == "ika_ret_control_visc":
+            if device.sila is not None:  # its SiLA 2 server, through the same capabilities (chembt.sila.client)
+                from chembt.sila.client import open_sila_device  # sila2 only for layouts that name a server
+
+                driver = open_sila_device(device.id, device.model, device.sila.host, device.sila.port, device.sila.ca,
+                                          device.sila.insecure, limits.get(device.id, (None,))[0], clock, on_event)
+                driver = (PolledHotplate if device.model == "ika_ret_control_visc" else PolledBalance)(driver) \
+                    if polled else driver
+            elif device.model == "ika_ret_control_visc":
                 driver = IkaRetControlVisc(device.port, settings=device.serial, device_id=device.id,
                                            max_temperature_c=limits[device.id][0], clock=clock, on_event=on_event)
                 driver.limit_source = limits[device.id][1]

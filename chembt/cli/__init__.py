@@ -19,7 +19,7 @@ import sys
 from chembt import __version__
 from chembt.errors import ChembtError
 
-SUBCOMMANDS = ("validate", "plan", "tree", "run", "skills", "emulate", "devices", "report", "view", "campaign")
+SUBCOMMANDS = ("validate", "plan", "tree", "run", "skills", "emulate", "devices", "report", "view", "campaign", "sila")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -273,7 +273,8 @@ class SimBackend(Backend):
     """The simulated lab built from ``lab`` (a Lab or a layout path), randomised by ``seed``."""
 
     def __init__(self, lab, robot=None, seed: int = 0, gui: bool = False, devices_over_serial: bool = False,
-                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S, faults: dict | None = None):
+                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S, faults: dict | None = None,
+                 devices_over_sila: bool = False):
         if not isinstance(lab, Lab):
             lab = load_lab(Path(lab))
         self.lab = lab
@@ -296,8 +297,13 @@ class SimBackend(Backend):
         self._servers = []
         self._faults = dict(faults or {})  # device id -> FaultInjector for its emulator (devices over serial)
         self.devices = dict(self._twins)
-        if devices_over_serial:
+        if devices_over_serial or devices_over_sila:
             self.devices = self._serial_devices()
+        if devices_over_sila:  # the serial drivers behind in-process SiLA 2 servers, reached through SiLA 2 clients
+            from chembt.sila.loopback import serve_locally  # sila2 only when asked for
+
+            self.devices, _, stop = serve_locally(self.devices, {d: self.lab.devices[d].model for d in self.devices}, self.clock)
+            self._servers.append(stop)
         self._collision_events: list[dict] = []
         self._steps = 0
         self._wall_s = 0.0

@@ -72,6 +72,20 @@ class Vessel:
     line: int | None = None
 
 
+@dataclass(frozen=True)
+class SilaSpec:
+    """A device reached through its SiLA 2 server (``sila: {host, port, ca | insecure}``) instead of a serial port.
+
+    ``ca`` is the server's certificate to trust (relative paths are from the layout's folder);
+    ``insecure`` (plain gRPC) only on localhost.
+    """
+
+    host: str
+    port: int
+    ca: Path | None = None
+    insecure: bool = False
+
+
 @dataclass
 class Device:
     id: str
@@ -83,6 +97,7 @@ class Device:
     size_m: tuple[float, float, float]  # width (x), depth (y), height (z)
     max_temperature_c: float | None
     line: int | None = None
+    sila: SilaSpec | None = None  # reached through its SiLA 2 server (chembt.sila.client), not over serial
 
     @property
     def top_height_m(self) -> float:
@@ -433,7 +448,8 @@ def _devices(r: _Reader, data) -> dict[str, Device]:
     devices: dict[str, Device] = {}
     for i, item in enumerate(data):
         kp = f"devices[{i}]"
-        item = r.mapping(item, kp, {"id", "model", "port", "serial", "pose", "size", "max_temperature"}, {"id", "model", "pose", "size"})
+        item = r.mapping(item, kp, {"id", "model", "port", "serial", "pose", "size", "max_temperature", "sila"},
+                         {"id", "model", "pose", "size"})
         did = r.text(item, "id", kp)
         model = r.text(item, "model", kp, choices=tuple(DEVICE_MODELS))
         port = item.get("port", "sim")
@@ -460,8 +476,36 @@ def _devices(r: _Reader, data) -> dict[str, Device]:
             size_m=size,
             max_temperature_c=max_t,
             line=r._line_of(kp),
+            sila=_sila(r, item["sila"], f"{kp}.sila") if "sila" in item else None,
         )
     return devices
+
+
+def _sila(r: _Reader, data, kp: str) -> SilaSpec | None:
+    """``sila: {host, port, ca | insecure}``: the device's SiLA 2 server."""
+    data = r.mapping(data, kp, {"host", "port", "ca", "insecure"}, {"host", "port"})
+    host = r.text(data, "host", kp)
+    port = data.get("port")
+    if "port" in data and (isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536):
+        r.error(f"{kp}.port", f"expected a TCP port number (1 to 65535), got {port!r}")
+        port = None
+    insecure = data.get("insecure", False)
+    if not isinstance(insecure, bool):
+        r.error(f"{kp}.insecure", f"expected true or false, got {insecure!r}")
+        insecure = False
+    ca = data.get("ca")
+    if ca is not None and (not isinstance(ca, str) or not ca):
+        r.error(f"{kp}.ca", f"expected the path of the server's certificate (.pem), got {ca!r}")
+        ca = None
+    if ca is not None and insecure:
+        r.error(f"{kp}.insecure", "a server is either insecure or has a certificate (ca), not both")
+    if host is not None and port is not None and not insecure and ca is None and "ca" not in data:
+        r.error(kp, "expected ca (the certificate 'chembt sila serve' writes) or insecure: true (localhost only)")
+    if insecure and host is not None and host not in ("localhost", "127.0.0.1", "::1"):
+        r.error(f"{kp}.insecure", f"insecure is allowed only on localhost, not on {host!r}")
+    if host is None or port is None:
+        return None
+    return SilaSpec(host, port, (r.path.parent / ca) if ca is not None else None, bool(insecure))
 
 
 def _serial(r: _Reader, data, kp: str, model: str | None) -> SerialSettings:
