@@ -258,7 +258,7 @@ def _btcpp_node(node, parent, skills: dict) -> None:
                 text = json.dumps(_jsonable(value))
             elif param.kind == "trajectory":  # the motion is planned again when the tree runs again
                 text = f"{len(value)} samples, {value.duration:.2f} s"
-            elif param.unit is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+            elif param.unit and isinstance(value, (int, float)) and not isinstance(value, bool):
                 text = f"{value:.10g} {param.unit}"
             else:
                 text = _port_value(value)
