@@ -204,3 +204,26 @@ def test_a_planned_experiment_exported_as_btcpp_runs_with_its_motions_planned_ag
     assert results["solubility_g_per_100g"] == pytest.approx(solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10)
     planned = [e for e in read_events(tmp_path / "rec") if e["kind"] == "motion_planned"]
     assert {e["skill"] for e in planned} >= {"pick", "place", "constrained_move"} and all(e["ok"] for e in planned)
+
+
+def test_a_move_given_only_its_goal_plans_its_motion_when_it_runs(tmp_path):
+    """constrained_move with ``to`` and no trajectory: OMPL plans it from wherever the arm is when the node starts."""
+    from chembt.cli.run import make_planner
+    from chembt.robots import load_robot
+
+    clear_blackboard()
+    robot = load_robot("panda7")
+    backend = FakeBackend()
+    q0 = np.array([0.0, -0.5, 0.0, -2.2, 0.0, 1.8, 0.8])
+    backend.arm.q = q0.copy()
+    goal = q0 + np.array([0.4, 0.1, 0.0, 0.2, 0.0, -0.1, 0.0])
+    context = SkillContext(backend=backend, robot=robot, planner=make_planner(robot, LAB, seed=0), lab=LAB)
+    text = tree(f'    <constrained_move name="swing" to="{";".join(f"{v:.6f}" for v in goal)}"/>')
+    node = loads_tree(text, context).root
+    assert node.plans_own_motion
+    outcome = Executive(node, context, SimClock(backend), RunRecord(tmp_path / "rec")).run()
+    assert outcome.outcome == "done", outcome.reason
+    assert np.allclose(backend.arm.q, goal, atol=1e-3)
+    (planned,) = [e for e in read_events(tmp_path / "rec") if e["kind"] == "motion_planned"]
+    assert planned["ok"] and planned["skill"] == "constrained_move"
+    assert "give to=" in problems(tree('    <constrained_move name="nowhere"/>'))[0]  # no goal, no plan: refused at load
