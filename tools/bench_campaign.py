@@ -8,7 +8,8 @@ throughput of a campaign with 1 worker against N (issue 22: 2 workers on this 2-
 * memory: the resident memory of this process and every process it started (Ray's GCS, raylet, workers)
   with N workers warm, and its peak during each throughput campaign (the runs' processes too), from /proc;
 * throughput: the same campaign (default trees/campaigns/bench.yaml: short stir-and-heat runs) with 1 worker
-  and with N, each into a fresh folder; runs per hour and the ratio.
+  and with N, each into a fresh folder (each campaign starts its own Ray); runs per hour and the ratio, with
+  and without Ray's start-up in the campaign's wall time.
 
     python3 tools/bench_campaign.py [--workers 2] [--tasks 50] [--campaign trees/campaigns/bench.yaml] [--json OUT]
         [--skip-throughput]
@@ -126,11 +127,14 @@ def throughput(campaign: Path, workers: int, console: Console) -> dict:
             sampler.stop.set()
             sampler.join()
             out[f"workers_{n}"] = {"wall_s": round(wall, 1), "ok": len(outcome.status.done),
-                                   "peak_memory_mib": round(sampler.peak_mib, 1),
+                                   "peak_memory_mib": round(sampler.peak_mib, 1), "ray_startup_s": round(outcome.startup_s or 0.0, 1),
+                                   "runs_per_hour_after_startup": round(3600 * len(spec.runs) / (wall - (outcome.startup_s or 0.0)), 1),
                                    "failed": len(outcome.status.failed), "runs_per_hour": round(3600 * len(spec.runs) / wall, 1),
                                    "run_wall_s_median": statistics.median(
                                        [float(r["wall_time_s"]) for r in outcome.rows if r.get("wall_time_s")] or [0.0])}
     out["ratio"] = round(out[f"workers_{workers}"]["runs_per_hour"] / out["workers_1"]["runs_per_hour"], 3)
+    out["ratio_after_startup"] = round(out[f"workers_{workers}"]["runs_per_hour_after_startup"]
+                                       / out["workers_1"]["runs_per_hour_after_startup"], 3)
     return out
 
 
@@ -170,6 +174,8 @@ def main(argv=None) -> int:
             print(f"{label:<44} {w['peak_memory_mib']:>12.0f}")
         label = f"throughput {args.workers} workers / 1 worker"
         print(f"{label:<44} {t['ratio']:>12.2f}")
+        label = "  the same, Ray's start-up left out"
+        print(f"{label:<44} {t['ratio_after_startup']:>12.2f}")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1) + "\n")
     return 0
