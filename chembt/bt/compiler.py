@@ -213,6 +213,8 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
     for key, node in list(skills.items()):
         if isinstance(key, tuple):  # ("subtree", ID): a skill whose phases are a subtree; its BehaviorTree shows them
             skills.pop(key)
+            skills.pop(node.manifest.name, None)  # the model names each SubTree ID with the skill's ports
+            skills[key[1]] = type(node)
             definition = ET.SubElement(xml_root, "BehaviorTree", {"ID": key[1]})
             sequence = ET.SubElement(definition, "Sequence", {"name": node.manifest.name})
             for phase in node.children:
