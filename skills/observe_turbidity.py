@@ -285,7 +285,9 @@ class StirOnWhileClearing(Phase):
             self.stage, self.stage_at = "stir", now
         if self.stage == "stir":
             if now - self.stage_at < self.args["restir_s"]:
+                self.progress = (now - self.stage_at, self.args["restir_s"], "s")
                 return Status.RUNNING
+            self.progress = None
             self.stirrer.stop_stirrer()
             self.stage, self.stage_at = "spin down", now
         if self.stage == "spin down":
