@@ -16,7 +16,8 @@ discovery), ``compiler`` (Plan -> tree; unicode, dot and BehaviorTree.CPP XML),
 ``decorators`` (Retry, RefineBeforeGrasp, RepeatUntil, Timeout), ``clock`` (SimClock,
 WallClock), ``executive`` (the tick loop and the safe halt), ``live`` (rich view, plain
 lines), ``record`` (events.jsonl, summary.json, plots), ``following`` (trajectory
-following and replanning shared by the motion skills).
+following and replanning shared by the motion skills), ``phases`` (PhasedSkill, Phase: a skill
+whose phases are a subtree), ``btcpp`` (BehaviorTree.CPP XML trees loaded to run).
 """
 
 from chembt.bt.clock import SimClock, WallClock, clock_for
