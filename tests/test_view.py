@@ -181,3 +181,17 @@ def test_the_live_view_follows_the_record_as_it_is_written(bench):
             LiveBrowserView(record, "panda7", port=busy.getsockname()[1])
         finally:
             busy.close()
+
+
+def test_poses_round_trip_through_the_record_at_every_angle():
+    from scipy.spatial.transform import Rotation
+
+    rotations = [*Rotation.random(200, random_state=3).as_matrix(), np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]),
+                 np.diag([-1.0, -1, 1])]  # half turns about each axis: the branches other than the trace's
+    for R in rotations:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, (0.5, -0.25, 0.125)
+        p7 = pose7(T)
+        x, y, z, w = Rotation.from_matrix(R).as_quat()
+        assert min(np.abs(np.subtract(p7[3:], [w, x, y, z])).max(), np.abs(np.add(p7[3:], [w, x, y, z])).max()) < 1e-4
+        assert matrix(p7) == pytest.approx(T, abs=3e-4)
