@@ -1,5 +1,6 @@
 """CollisionWorld: the lab scene, the held object, margins, allowed contacts, and pybullet's verdicts."""
 
+import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -183,8 +184,6 @@ def test_agreement_with_pybullet_on_random_configurations(robot, lab):
 
 
 def test_scene_is_expressed_in_the_robot_base_frame(lab):
-    import dataclasses
-
     robot = load_robot("panda7")
     base = _translation(0.1, -0.05, 0.0)
     moved = dataclasses.replace(lab, robot=dataclasses.replace(lab.robot, base=base))

@@ -1,5 +1,9 @@
 """Kinematics: FK agrees with pybullet, Jacobians with finite differences, IK reaches what FK makes."""
 
+import importlib.util
+import json
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -171,10 +175,6 @@ def test_upright_transport_goals_with_manipulability():
 
 
 def test_bench_kinematics_prints_a_table_and_writes_the_agreed_json(tmp_path, capsys):
-    import importlib.util
-    import json
-    from pathlib import Path
-
     path = Path(__file__).resolve().parent.parent / "tools" / "bench_kinematics.py"
     spec = importlib.util.spec_from_file_location("bench_kinematics", path)
     bench = importlib.util.module_from_spec(spec)

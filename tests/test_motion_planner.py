@@ -6,10 +6,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pybullet as pb
 import pytest
 
+import chembt.motion.planner as planner_module
 from chembt.collision import CollisionWorld
-from chembt.motion import MotionPlanner, Reason, check_trajectory, max_tilt
+from chembt.motion import MotionPlanner, Reason, TimingError, Violation, check_trajectory, max_tilt
 from chembt.robots import load_robot, side_grasp
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -153,8 +155,6 @@ def test_bench_tool_json_and_dump(tmp_path):
 
 def recheck_tilt_with_pybullet(data, stride=50):
     """The largest tilt of a dumped trajectory by pybullet's kinematics (not pinocchio's)."""
-    import pybullet as pb
-
     client = pb.connect(pb.DIRECT)
     try:
         body = pb.loadURDF(data["urdf"], useFixedBase=True, physicsClientId=client)
@@ -182,9 +182,6 @@ def recheck_tilt_with_pybullet(data, stride=50):
 def test_timing_and_trajectory_failures_are_answers(scene, monkeypatch):
     """A path that cannot be timed, or a timed trajectory that fails its check, is reported
     with its reason, and the planned path is still handed back for diagnosis."""
-    import chembt.motion.planner as planner_module
-    from chembt.motion import TimingError, Violation
-
     robot, world, grasp = scene
     planner = MotionPlanner(robot, world, rng=4)
     q0 = upright_config(robot, grasp, [0.45, -0.1, 0.25], 8)
