@@ -153,7 +153,8 @@ def test_disconnect_mid_run_keeps_the_record_and_the_watchdog_switches_off():
         with pytest.raises(DeviceError, match="connection lost") as caught:
             driver.read_probe_temperature()
         assert server.path in str(caught.value)
-        driver.safe_off()  # never raises, even on a dead line
+        failed = driver.safe_off()  # never raises, even on a dead line: it reports what may still be on
+        assert [(f.what, f.port) for f in failed] == [("heating", server.path), ("stirring", server.path)]
         time.sleep(0.1)
         assert server.emulator.device.heater_on  # the commands could not arrive ...
         clock.t += 21.0
