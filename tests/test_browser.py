@@ -12,8 +12,10 @@ from chembt.report import load_run, write_report
 
 RECORD = Path(__file__).parent / "data" / "nacl_record"
 
-pytestmark = pytest.mark.skipif(find_chromium() is None, reason="no chromium on PATH: install Debian's package "
-                                "(tools/ci_install_chromium.sh: apt-get install -y chromium)")
+pytestmark = pytest.mark.skipif(
+    find_chromium() is None,
+    reason="no chromium on PATH: install Debian's package (tools/ci_install_chromium.sh: apt-get install -y chromium)",
+)
 
 
 @pytest.fixture
@@ -49,8 +51,12 @@ def test_the_report_page_renders_with_no_script_errors(tmp_path, browser):
         return hl && hl.id === 'node-' + bar.getAttribute('data-node') && hl.offsetParent !== null;
     })()""")
     assert found
-    page.evaluate("document.getElementById('filter').value = 'pour'; document.getElementById('filter').dispatchEvent(new Event('input'))")
-    shown = page.evaluate("Array.from(document.querySelectorAll('#tree li')).filter(li => li.style.display !== 'none').length")
+    page.evaluate(
+        "document.getElementById('filter').value = 'pour'; document.getElementById('filter').dispatchEvent(new Event('input'))"
+    )
+    shown = page.evaluate(
+        "Array.from(document.querySelectorAll('#tree li')).filter(li => li.style.display !== 'none').length"
+    )
     assert 0 < shown < nodes
     page.screenshot(str(tmp_path / "report.png"))
     assert (tmp_path / "report.png").stat().st_size > 10_000
@@ -64,7 +70,9 @@ def test_the_viser_page_renders_the_replay_with_no_script_errors(tmp_path, brows
     view = ReplayView(RECORD, port=free_port(), at=200.0)
     try:
         page = browser.open(view.url)
-        assert page.wait_for("document.querySelector('canvas') !== null && document.body.innerText.includes('t = 200.0 s')", timeout=60)
+        assert page.wait_for(
+            "document.querySelector('canvas') !== null && document.body.innerText.includes('t = 200.0 s')", timeout=60
+        )
         text = page.evaluate("document.body.innerText")
         assert "chembt view" in text and "time (s)" in text and "skill:" in text and "camera: last image" in text
         sizes = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => [c.width, c.height])")

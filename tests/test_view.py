@@ -64,7 +64,9 @@ def test_the_sampler_writes_the_scene_once_and_states_at_10_hz_only_when_somethi
     events = read_events(record.directory)
     assert [e["kind"] for e in events] == ["scene", "state"]  # the first state holds everything; still after that
     scene, first = events
-    assert set(scene["vessels"]) == set(lab.vessels) and scene["robot"] == "panda7" and scene["camera"]["fov_y_rad"] > 0.5
+    assert (
+        set(scene["vessels"]) == set(lab.vessels) and scene["robot"] == "panda7" and scene["camera"]["fov_y_rad"] > 0.5
+    )
     assert first["q"] == pytest.approx(backend.arm.q.tolist(), abs=1e-4) and set(first["vessels"]) == set(lab.vessels)
     assert matrix(first["vessels"]["dish"]) == pytest.approx(lab.vessels["dish"].pose, abs=2e-4)
 
@@ -104,14 +106,41 @@ def test_a_held_vessel_is_where_the_hand_holds_it_by_forward_kinematics(bench):
 
 def test_the_replay_interpolates_motion_holds_across_stillness_and_tracks_contents():
     events = [
-        {"t": 0.0, "kind": "scene", "robot": "panda7", "base": pose7(np.eye(4)),
-         "vessels": {"beaker": {"radius_m": 0.035, "height_m": 0.095, "pose": pose7(np.eye(4)), "liquids": {"water": 150.0}, "solids": {}},
-                     "dish": {"radius_m": 0.045, "height_m": 0.016, "pose": pose7(np.eye(4)), "liquids": {}, "solids": {"nacl": 12.0}}}},
+        {
+            "t": 0.0,
+            "kind": "scene",
+            "robot": "panda7",
+            "base": pose7(np.eye(4)),
+            "vessels": {
+                "beaker": {
+                    "radius_m": 0.035,
+                    "height_m": 0.095,
+                    "pose": pose7(np.eye(4)),
+                    "liquids": {"water": 150.0},
+                    "solids": {},
+                },
+                "dish": {
+                    "radius_m": 0.045,
+                    "height_m": 0.016,
+                    "pose": pose7(np.eye(4)),
+                    "liquids": {},
+                    "solids": {"nacl": 12.0},
+                },
+            },
+        },
         {"t": 0.0, "kind": "state", "q": [0.0] * 7},
         {"t": 0.1, "kind": "state", "q": [0.1] * 7},
         {"t": 5.0, "kind": "state", "q": [0.2] * 7},  # still from 0.1 to 4.9 s: nothing written
         {"t": 6.0, "kind": "pour_done", "vessel": "beaker", "target": "dish", "reagent": "water", "reading_g": 10.0},
-        {"t": 7.0, "kind": "status", "id": "a", "node": "pour beaker dish", "skill": "pour", "status": "RUNNING", "message": "pouring"},
+        {
+            "t": 7.0,
+            "kind": "status",
+            "id": "a",
+            "node": "pour beaker dish",
+            "skill": "pour",
+            "status": "RUNNING",
+            "message": "pouring",
+        },
         {"t": 7.5, "kind": "progress", "node": "pour beaker dish", "done": 2.0, "total": 4.0, "unit": "g"},
     ]
     replay = Replay(events)
@@ -122,7 +151,7 @@ def test_the_replay_interpolates_motion_holds_across_stillness_and_tracks_conten
     assert after.contents["beaker"]["liquids"]["water"] == pytest.approx(150.0 - 10.0 / 0.9982, abs=1e-3)
     assert after.contents["dish"]["liquids"]["water"] == pytest.approx(10.0 / 0.9982, abs=1e-3)
     total, solid = after.level("dish")
-    assert solid == pytest.approx(12.0 / 1.2 * 1e-6 / (np.pi * 0.045 ** 2)) and total > solid
+    assert solid == pytest.approx(12.0 / 1.2 * 1e-6 / (np.pi * 0.045**2)) and total > solid
     assert (after.skill, after.feedback, after.progress) == ("pour beaker dish", "pouring", (2.0, 4.0, "g"))
     with pytest.raises(Exception, match="no scene event"):
         Replay(events[1:])
@@ -186,8 +215,13 @@ def test_the_live_view_follows_the_record_as_it_is_written(bench):
 def test_poses_round_trip_through_the_record_at_every_angle():
     from scipy.spatial.transform import Rotation
 
-    rotations = [*Rotation.random(200, random_state=3).as_matrix(), np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]),
-                 np.diag([-1.0, -1, 1])]  # half turns about each axis: the branches other than the trace's
+    rotations = [
+        *Rotation.random(200, random_state=3).as_matrix(),
+        np.eye(3),
+        np.diag([1.0, -1, -1]),
+        np.diag([-1.0, 1, -1]),
+        np.diag([-1.0, -1, 1]),
+    ]  # half turns about each axis: the branches other than the trace's
     for R in rotations:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, (0.5, -0.25, 0.125)

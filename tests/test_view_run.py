@@ -19,8 +19,25 @@ def test_a_viewed_run_serves_its_view_and_leaves_a_report_and_a_replay(tmp_path)
     pytest.importorskip("viser")
     port = free_port()
     record = tmp_path / "rec"
-    child = subprocess.Popen([sys.executable, "-m", "chembt", "run", "--record", str(record), "--view", "--port", str(port),
-                              "--max-sim-time", "3600"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "chembt",
+            "run",
+            "--record",
+            str(record),
+            "--view",
+            "--port",
+            str(port),
+            "--max-sim-time",
+            "3600",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         page = None
         deadline = time.monotonic() + 300
@@ -37,7 +54,7 @@ def test_a_viewed_run_serves_its_view_and_leaves_a_report_and_a_replay(tmp_path)
     assert page is not None and "<html" in page.lower()  # the viser client, served while the run went on
     assert f"view: http://127.0.0.1:{port}" in err
     report = (record / "report.html").read_text(encoding="utf-8")
-    assert "badge done" in report and report.count("id=\"node-") > 50
+    assert "badge done" in report and report.count('id="node-') > 50
     events = read_events(record)
     trees = [e for e in events if e["kind"] == "tree"]
     assert len(trees) >= 2 and len(trees[-1]["nodes"]) > len(trees[0]["nodes"])  # the planned steps joined the tree

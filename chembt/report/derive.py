@@ -102,7 +102,9 @@ def load_run(directory: str | Path) -> Run:
         try:
             summary = json.loads(summary_path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
-            raise InputError(Diagnostic(Location(str(summary_path), exc.lineno, exc.colno), f"not JSON: {exc.msg}")) from None
+            raise InputError(
+                Diagnostic(Location(str(summary_path), exc.lineno, exc.colno), f"not JSON: {exc.msg}")
+            ) from None
     else:
         warnings.append("no summary.json: the run did not finish (its events are shown up to where they stop)")
     events = []
@@ -130,7 +132,9 @@ def node_stats(run: Run) -> tuple[list[str], dict[str, NodeStats]]:
     roots: list[str] = []
     if tree is not None:
         for n in tree.get("nodes", []):
-            stats[n["id"]] = NodeStats(n["id"], n.get("name", "?"), n.get("type", ""), n.get("parent"), n.get("skill"), bool(n.get("until")))
+            stats[n["id"]] = NodeStats(
+                n["id"], n.get("name", "?"), n.get("type", ""), n.get("parent"), n.get("skill"), bool(n.get("until"))
+            )
             if n.get("parent") in stats:
                 stats[n["parent"]].children.append(n["id"])
             else:
@@ -214,8 +218,11 @@ def turbidity_points(run: Run) -> list[tuple[float, float]]:
     counter = RunRecord(None)
     counter.progress = [e for points in pours(run).values() for e in points]
     poured = counter.water_added_at([float(e["t"]) for e in observed])
-    return [(float(e["water_added_g"]) if e.get("water_added_g") is not None else w, float(e["value"]))
-            for e, w in zip(observed, poured) if e.get("value") is not None]
+    return [
+        (float(e["water_added_g"]) if e.get("water_added_g") is not None else w, float(e["value"]))
+        for e, w in zip(observed, poured)
+        if e.get("value") is not None
+    ]
 
 
 def temperatures(run: Run) -> dict[str, list[tuple[float, float]]]:
@@ -224,7 +231,9 @@ def temperatures(run: Run) -> dict[str, list[tuple[float, float]]]:
     for e in run.of("reading"):
         quantity = str(e.get("quantity", ""))
         if "temperature" in quantity and e.get("value") is not None:
-            out.setdefault(f"{e.get('device', '?')} {quantity.replace('_', ' ')}", []).append((float(e["t"]), float(e["value"])))
+            out.setdefault(f"{e.get('device', '?')} {quantity.replace('_', ' ')}", []).append(
+                (float(e["t"]), float(e["value"]))
+            )
     for e in run.of("turbidity"):
         if e.get("temperature_c") is not None:
             out.setdefault("at each turbidity look", []).append((float(e["t"]), float(e["temperature_c"])))

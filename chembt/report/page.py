@@ -98,14 +98,17 @@ def fmt(value, digits: int = 2) -> str:
 
 
 def page(title: str, subtitle: str, sections: list[str]) -> str:
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<meta name=\"viewport\" content=\"width=device-width,initial-scale=1\"><title>{esc(title)}</title>"
-            f"<style>{CSS}</style></head><body><header><h1>{esc(title)}</h1><p>{esc(subtitle)}</p></header><main>"
-            + "".join(sections) + f"</main><script>{SCRIPT}</script></body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta name="viewport" content="width=device-width,initial-scale=1"><title>{esc(title)}</title>'
+        f"<style>{CSS}</style></head><body><header><h1>{esc(title)}</h1><p>{esc(subtitle)}</p></header><main>"
+        + "".join(sections)
+        + f"</main><script>{SCRIPT}</script></body></html>\n"
+    )
 
 
 def section(id_: str, title: str, body: str) -> str:
-    return f"<section id=\"{id_}\"><h2>{esc(title)}</h2>{body}</section>"
+    return f'<section id="{id_}"><h2>{esc(title)}</h2>{body}</section>'
 
 
 def svg_of(fig) -> str:
@@ -114,7 +117,7 @@ def svg_of(fig) -> str:
     fig.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})  # the same record, the same page
     plt.close(fig)
     text = buffer.getvalue()
-    return text[text.index("<svg"):]
+    return text[text.index("<svg") :]
 
 
 # -- one run -----------------------------------------------------------------------------
@@ -122,15 +125,27 @@ def outcome_section(run: Run) -> str:
     s = run.summary
     outcome = s.get("outcome", "unfinished")
     plan = run.first("plan") or {}
-    rows = [("outcome", f"<span class=\"badge {esc(outcome)}\">{esc(outcome)}</span> {esc(s.get('reason', ''))}"),
-            ("experiment", esc(s.get("experiment") or plan.get("experiment", "?"))),
-            ("lab, robot, seed", esc(f"{plan.get('lab', '?')}, {plan.get('robot', '?')}, seed {plan.get('seed', '?')} ({plan.get('backend', '?')})")),
-            ("run clock", esc(f"{fmt(s.get('sim_time_s'), 1)} s ({fmt(s.get('wall_time_s'), 1)} s wall)"))]
+    rows = [
+        ("outcome", f'<span class="badge {esc(outcome)}">{esc(outcome)}</span> {esc(s.get("reason", ""))}'),
+        ("experiment", esc(s.get("experiment") or plan.get("experiment", "?"))),
+        (
+            "lab, robot, seed",
+            esc(
+                f"{plan.get('lab', '?')}, {plan.get('robot', '?')}, seed {plan.get('seed', '?')} ({plan.get('backend', '?')})"
+            ),
+        ),
+        ("run clock", esc(f"{fmt(s.get('sim_time_s'), 1)} s ({fmt(s.get('wall_time_s'), 1)} s wall)")),
+    ]
     faults = run.of("fault")
     if faults:
-        rows.append(("faults", "<br>".join(esc(f"t = {e['t']:.1f} s: {e.get('reason', '')} ({e.get('source', '?')})") for e in faults)))
+        rows.append(
+            (
+                "faults",
+                "<br>".join(esc(f"t = {e['t']:.1f} s: {e.get('reason', '')} ({e.get('source', '?')})") for e in faults),
+            )
+        )
     body = "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in rows)
-    warnings = "".join(f"<p class=\"warn\">{esc(w)}</p>" for w in run.warnings)
+    warnings = "".join(f'<p class="warn">{esc(w)}</p>' for w in run.warnings)
     return section("outcome", "Outcome", f"{warnings}<table>{body}</table>")
 
 
@@ -139,28 +154,56 @@ def results_section(run: Run) -> str:
     rows = []
     solubility = results.get("solubility")
     if solubility:
-        rows.append(("solubility (g per 100 g water)", solubility.get("solubility_g_per_100g"), solubility.get("literature_g_per_100g"),
-                     None if solubility.get("error_pct") is None else f"{solubility['error_pct']:+.2f} %"))
+        rows.append(
+            (
+                "solubility (g per 100 g water)",
+                solubility.get("solubility_g_per_100g"),
+                solubility.get("literature_g_per_100g"),
+                None if solubility.get("error_pct") is None else f"{solubility['error_pct']:+.2f} %",
+            )
+        )
         rows.append(("temperature (°C)", solubility.get("temperature_c"), None, None))
-        rows.append((f"solute {solubility.get('solute', '')} (g)", solubility.get("solute_g"), None, solubility.get("solute_source")))
-        rows.append(("water (g)", solubility.get("water_g"), None,
-                     "interval " + fmt(solubility.get("water_interval_g")) + (f"; {solubility['water_source']}" if solubility.get("water_source") else "")))
+        rows.append(
+            (
+                f"solute {solubility.get('solute', '')} (g)",
+                solubility.get("solute_g"),
+                None,
+                solubility.get("solute_source"),
+            )
+        )
+        rows.append(
+            (
+                "water (g)",
+                solubility.get("water_g"),
+                None,
+                "interval "
+                + fmt(solubility.get("water_interval_g"))
+                + (f"; {solubility['water_source']}" if solubility.get("water_source") else ""),
+            )
+        )
         rows.append(("water increments", solubility.get("increments"), None, None))
     shown = set(solubility or {})
     for key, value in flat_results({k: v for k, v in results.items() if k != "solubility" and k not in shown}).items():
         if key.count(".") <= 1:
             rows.append((key, value, None, None))
     head = "<tr><th>quantity</th><th>measured</th><th>literature</th><th></th></tr>"
-    body = "".join(f"<tr><td>{esc(k)}</td><td class=\"num\">{esc(fmt(m, 3))}</td><td class=\"num\">{esc(fmt(lit, 3))}</td>"
-                   f"<td>{esc(fmt(note)) if note is not None else ''}</td></tr>" for k, m, lit, note in rows)
+    body = "".join(
+        f'<tr><td>{esc(k)}</td><td class="num">{esc(fmt(m, 3))}</td><td class="num">{esc(fmt(lit, 3))}</td>'
+        f"<td>{esc(fmt(note)) if note is not None else ''}</td></tr>"
+        for k, m, lit, note in rows
+    )
     out = f"<table>{head}{body}</table>" if rows else "<p>No results recorded.</p>"
     truth = truth_rows(run.summary)
     if truth:
         trows = "".join(
-            f"<tr><td>{esc(k)}</td><td class=\"num\">{esc(fmt(m, 3))}</td><td class=\"num\">{esc(fmt(t, 3))}</td>"
-            f"<td class=\"num\">{esc(_difference(m, t))}</td></tr>" for k, m, t in truth)
-        out += ("<h2>Against the simulator's truth</h2><table><tr><th>quantity</th><th>measured</th><th>truth</th>"
-                f"<th>difference</th></tr>{trows}</table>")
+            f'<tr><td>{esc(k)}</td><td class="num">{esc(fmt(m, 3))}</td><td class="num">{esc(fmt(t, 3))}</td>'
+            f'<td class="num">{esc(_difference(m, t))}</td></tr>'
+            for k, m, t in truth
+        )
+        out += (
+            "<h2>Against the simulator's truth</h2><table><tr><th>quantity</th><th>measured</th><th>truth</th>"
+            f"<th>difference</th></tr>{trows}</table>"
+        )
     return section("results", "Results", out)
 
 
@@ -176,10 +219,16 @@ def steps_section(run: Run) -> str:
     if not found:
         return section("steps", "Steps", "<p>The record has no tree (it predates the tree event).</p>")
     rows = "".join(
-        f"<tr><td>{i}</td><td><span class=\"badge {s.status}\">{MARKS.get(s.status, '?')} {s.status.lower()}</span></td>"
-        f"<td>{esc(s.name)}</td><td class=\"num\">{'' if s.first_t is None else f'{s.first_t:.1f}'}</td>"
-        f"<td class=\"num\">{s.time_s:.1f}</td></tr>" for i, s in enumerate(found, start=1))
-    return section("steps", "Steps", f"<table><tr><th>#</th><th>outcome</th><th>step</th><th>started (s)</th><th>took (s)</th></tr>{rows}</table>")
+        f'<tr><td>{i}</td><td><span class="badge {s.status}">{MARKS.get(s.status, "?")} {s.status.lower()}</span></td>'
+        f'<td>{esc(s.name)}</td><td class="num">{"" if s.first_t is None else f"{s.first_t:.1f}"}</td>'
+        f'<td class="num">{s.time_s:.1f}</td></tr>'
+        for i, s in enumerate(found, start=1)
+    )
+    return section(
+        "steps",
+        "Steps",
+        f"<table><tr><th>#</th><th>outcome</th><th>step</th><th>started (s)</th><th>took (s)</th></tr>{rows}</table>",
+    )
 
 
 def tree_section(run: Run) -> str:
@@ -188,19 +237,27 @@ def tree_section(run: Run) -> str:
     def item(key: str, depth: int) -> str:
         n = stats[key]
         attempts = f", {n.attempts} starts" if n.attempts > 1 else ""
-        label = (f"<span class=\"badge {n.status}\">{MARKS.get(n.status, '?')}</span> {esc(n.name)} "
-                 f"<span class=\"meta\">{esc(n.skill or n.type)} · {n.time_s:.1f} s{attempts}</span>"
-                 + (f" <span class=\"msg\">{esc(n.message)}</span>" if n.message else ""))
+        label = (
+            f'<span class="badge {n.status}">{MARKS.get(n.status, "?")}</span> {esc(n.name)} '
+            f'<span class="meta">{esc(n.skill or n.type)} · {n.time_s:.1f} s{attempts}</span>'
+            + (f' <span class="msg">{esc(n.message)}</span>' if n.message else "")
+        )
         if not n.children:
-            return f"<li id=\"node-{esc(key)}\">{label}</li>"
+            return f'<li id="node-{esc(key)}">{label}</li>'
         open_ = " open" if depth < 1 or n.status in ("FAILURE", "RUNNING") else ""
         kids = "".join(item(c, depth + 1) for c in n.children)
-        return f"<li id=\"node-{esc(key)}\"><details{open_}><summary>{label}</summary><ul class=\"tree\">{kids}</ul></details></li>"
+        return f'<li id="node-{esc(key)}"><details{open_}><summary>{label}</summary><ul class="tree">{kids}</ul></details></li>'
 
-    controls = ("<p><button id=\"expand\" type=\"button\">expand all</button><button id=\"collapse\" type=\"button\">collapse all</button>"
-                "<input id=\"filter\" placeholder=\"filter nodes\" size=\"24\"></p>")
+    controls = (
+        '<p><button id="expand" type="button">expand all</button><button id="collapse" type="button">collapse all</button>'
+        '<input id="filter" placeholder="filter nodes" size="24"></p>'
+    )
     body = "".join(item(r, 0) for r in roots)
-    return section("tree", "Behaviour tree: final status, time spent, starts", f"{controls}<ul class=\"tree\" id=\"tree-root\">{body}</ul>")
+    return section(
+        "tree",
+        "Behaviour tree: final status, time spent, starts",
+        f'{controls}<ul class="tree" id="tree-root">{body}</ul>',
+    )
 
 
 LANE_H, LEFT, WIDTH = 18, 150, 1100
@@ -223,35 +280,47 @@ def timeline_svg(run: Run) -> str:
     faults = [e for e in run.events if e.get("kind") in FAULT_KINDS]
     lanes = ["steps", *skills, *[f"{d} commands" for d in devices], "faults"]
     height = 30 + LANE_H * len(lanes)
-    parts = [f"<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 {WIDTH} {height}\" role=\"img\" aria-label=\"timeline\">"]
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {WIDTH} {height}" role="img" aria-label="timeline">'
+    ]
     for k, lane in enumerate(lanes):
         y = 6 + k * LANE_H
-        parts.append(f"<text x=\"{LEFT - 6}\" y=\"{y + 12}\" text-anchor=\"end\" font-size=\"11\">{esc(lane)}</text>"
-                     f"<line x1=\"{LEFT}\" x2=\"{WIDTH - 10}\" y1=\"{y + LANE_H - 1}\" y2=\"{y + LANE_H - 1}\" stroke=\"#eceff3\"/>")
+        parts.append(
+            f'<text x="{LEFT - 6}" y="{y + 12}" text-anchor="end" font-size="11">{esc(lane)}</text>'
+            f'<line x1="{LEFT}" x2="{WIDTH - 10}" y1="{y + LANE_H - 1}" y2="{y + LANE_H - 1}" stroke="#eceff3"/>'
+        )
     for j, s in enumerate(steps(run)):
         if s.first_t is None:
             continue
         end = s.last_t if s.last_t is not None else t1
-        parts.append(f"<rect class=\"bar\" data-node=\"{esc(s.id)}\" x=\"{x(s.first_t):.1f}\" y=\"7\" width=\"{max(1.0, x(end) - x(s.first_t)):.1f}\" "
-                     f"height=\"{LANE_H - 4}\" fill=\"{'#5b7db1' if j % 2 == 0 else '#8fa8cf'}\"><title>{esc(s.name)}: "
-                     f"{s.first_t:.1f}-{end:.1f} s</title></rect>")
+        parts.append(
+            f'<rect class="bar" data-node="{esc(s.id)}" x="{x(s.first_t):.1f}" y="7" width="{max(1.0, x(end) - x(s.first_t)):.1f}" '
+            f'height="{LANE_H - 4}" fill="{"#5b7db1" if j % 2 == 0 else "#8fa8cf"}"><title>{esc(s.name)}: '
+            f"{s.first_t:.1f}-{end:.1f} s</title></rect>"
+        )
     for i in runs:
         y = 7 + LANE_H * (1 + skills.index(i.skill or "?"))
-        parts.append(f"<rect class=\"bar\" data-node=\"{esc(i.id)}\" x=\"{x(i.start):.1f}\" y=\"{y}\" width=\"{max(1.0, x(i.end) - x(i.start)):.1f}\" "
-                     f"height=\"{LANE_H - 4}\" fill=\"{COLOURS.get(i.outcome, '#777')}\"><title>{esc(i.node)} ({WORDS.get(i.outcome, i.outcome.lower())}): "
-                     f"{i.start:.1f}-{i.end:.1f} s</title></rect>")
+        parts.append(
+            f'<rect class="bar" data-node="{esc(i.id)}" x="{x(i.start):.1f}" y="{y}" width="{max(1.0, x(i.end) - x(i.start)):.1f}" '
+            f'height="{LANE_H - 4}" fill="{COLOURS.get(i.outcome, "#777")}"><title>{esc(i.node)} ({WORDS.get(i.outcome, i.outcome.lower())}): '
+            f"{i.start:.1f}-{i.end:.1f} s</title></rect>"
+        )
     for e in commands:
         y = 7 + LANE_H * (1 + len(skills) + devices.index(e.get("device", "?")))
-        parts.append(f"<line x1=\"{x(e['t']):.1f}\" x2=\"{x(e['t']):.1f}\" y1=\"{y}\" y2=\"{y + LANE_H - 4}\" stroke=\"#2d3e57\" stroke-width=\"1\">"
-                     f"<title>{esc(e.get('device', '?'))} {esc(e.get('command', ''))} at {e['t']:.1f} s</title></line>")
+        parts.append(
+            f'<line x1="{x(e["t"]):.1f}" x2="{x(e["t"]):.1f}" y1="{y}" y2="{y + LANE_H - 4}" stroke="#2d3e57" stroke-width="1">'
+            f"<title>{esc(e.get('device', '?'))} {esc(e.get('command', ''))} at {e['t']:.1f} s</title></line>"
+        )
     y = 7 + LANE_H * (len(lanes) - 1)
     for e in faults:
         cx = x(e["t"])
-        parts.append(f"<path class=\"fault\" d=\"M{cx:.1f} {y} l5 {LANE_H - 4} h-10 z\" fill=\"#c0392b\"><title>{esc(e['kind'])} at "
-                     f"{e['t']:.1f} s: {esc(e.get('reason', ''))}</title></path>")
+        parts.append(
+            f'<path class="fault" d="M{cx:.1f} {y} l5 {LANE_H - 4} h-10 z" fill="#c0392b"><title>{esc(e["kind"])} at '
+            f"{e['t']:.1f} s: {esc(e.get('reason', ''))}</title></path>"
+        )
     for k in range(6):  # the time axis
         t = t0 + span * k / 5
-        parts.append(f"<text x=\"{x(t):.1f}\" y=\"{height - 4}\" font-size=\"11\" text-anchor=\"middle\">{t:.0f} s</text>")
+        parts.append(f'<text x="{x(t):.1f}" y="{height - 4}" font-size="11" text-anchor="middle">{t:.0f} s</text>')
     parts.append("</svg>")
     return "".join(parts)
 
@@ -263,7 +332,9 @@ def plots(run: Run) -> list[tuple[str, str]]:
     if poured:
         fig, ax = plt.subplots(figsize=(7, 3.6))
         for i, (node, points) in enumerate(poured.items()):
-            line = ax.plot([p["t"] for p in points], [p["done"] for p in points], label=node.split("#")[0][:40] if i < 6 else None)[0]
+            line = ax.plot(
+                [p["t"] for p in points], [p["done"] for p in points], label=node.split("#")[0][:40] if i < 6 else None
+            )[0]
             ax.plot([p["t"] for p in points], [p["total"] for p in points], "--", color=line.get_color(), linewidth=0.8)
         ax.set_xlabel("run time (s)")
         ax.set_ylabel(f"poured ({next(iter(poured.values()))[0].get('unit', 'g')})")
@@ -271,10 +342,10 @@ def plots(run: Run) -> list[tuple[str, str]]:
         if len(poured) <= 6:
             ax.legend(fontsize="x-small")
         out.append(("pour curves", svg_of(fig)))
-    points = turbidity_points(run)
-    if points:
+    looks = turbidity_points(run)
+    if looks:
         fig, ax = plt.subplots(figsize=(5, 3.6))
-        ax.plot([p[0] for p in points], [p[1] for p in points], "o-")
+        ax.plot([p[0] for p in looks], [p[1] for p in looks], "o-")
         ax.set_xlabel("water added (g)")
         ax.set_ylabel("turbidity (mean V)")
         ax.set_title("Turbidity against water added")
@@ -297,13 +368,31 @@ def render_run(run: Run) -> str:
     s = run.summary
     title = f"chembt run: {Path(str(s.get('experiment') or 'run')).name}"
     subtitle = f"{run.directory} · {s.get('outcome', 'unfinished')} · {fmt(s.get('sim_time_s'), 1)} s on the run clock"
-    figures = "".join(f"<figure data-plot=\"{esc(c)}\">{svg}<figcaption class=\"meta\">{esc(c)}</figcaption></figure>" for c, svg in plots(run))
-    return page(title, subtitle, [
-        outcome_section(run), results_section(run), steps_section(run), tree_section(run),
-        section("timeline", "Timeline", timeline_svg(run) + "<p class=\"meta\">Bars: skills and steps (click one to find it in the tree; "
-                "hover for times); ticks: device commands; triangles: faults and retries.</p>"),
-        section("plots", "Plots", f"<div class=\"plots\">{figures}</div>" if figures else "<p>Nothing poured or observed.</p>"),
-    ])
+    figures = "".join(
+        f'<figure data-plot="{esc(c)}">{svg}<figcaption class="meta">{esc(c)}</figcaption></figure>'
+        for c, svg in plots(run)
+    )
+    return page(
+        title,
+        subtitle,
+        [
+            outcome_section(run),
+            results_section(run),
+            steps_section(run),
+            tree_section(run),
+            section(
+                "timeline",
+                "Timeline",
+                timeline_svg(run) + '<p class="meta">Bars: skills and steps (click one to find it in the tree; '
+                "hover for times); ticks: device commands; triangles: faults and retries.</p>",
+            ),
+            section(
+                "plots",
+                "Plots",
+                f'<div class="plots">{figures}</div>' if figures else "<p>Nothing poured or observed.</p>",
+            ),
+        ],
+    )
 
 
 # -- a campaign --------------------------------------------------------------------------
@@ -334,17 +423,27 @@ def render_campaign(directory: str | Path, runs: list[Run] | None = None, page_d
             errors.append(float(error))
             labels.append(r.directory.name)
         rows.append(
-            f"<tr><td><a href=\"{esc(link)}\">{esc(r.directory.name)}</a></td><td>{esc(Path(str(s.get('experiment', '?'))).name)}</td>"
-            f"<td>{esc(plan.get('robot', '?'))}</td><td class=\"num\">{esc(plan.get('seed', '?'))}</td>"
-            f"<td><span class=\"badge {esc(s.get('outcome', 'INVALID'))}\">{esc(s.get('outcome', 'unfinished'))}</span></td>"
-            f"<td class=\"num\">{esc(fmt(solubility.get('solubility_g_per_100g')))}</td><td class=\"num\">{esc(fmt(solubility.get('literature_g_per_100g')))}</td>"
-            f"<td class=\"num\">{esc(fmt(error))}</td><td class=\"num\">{esc(fmt(s.get('sim_time_s'), 0))}</td>"
-            f"<td class=\"num\">{esc(fmt(s.get('wall_time_s'), 0))}</td><td>{esc(s.get('reason', ''))}</td></tr>")
-    head = ("<tr><th>run</th><th>experiment</th><th>robot</th><th>seed</th><th>outcome</th><th>solubility</th><th>literature</th>"
-            "<th>error %</th><th>run clock (s)</th><th>wall (s)</th><th>reason</th></tr>")
-    summary = f"<p>{done} of {len(runs)} runs done" + (
-        f"; solubility error mean {sum(errors) / len(errors):+.2f} %, mean absolute {sum(abs(e) for e in errors) / len(errors):.2f} %, "
-        f"worst {max(errors, key=abs):+.2f} %" if errors else "") + ".</p>"
+            f'<tr><td><a href="{esc(link)}">{esc(r.directory.name)}</a></td><td>{esc(Path(str(s.get("experiment", "?"))).name)}</td>'
+            f'<td>{esc(plan.get("robot", "?"))}</td><td class="num">{esc(plan.get("seed", "?"))}</td>'
+            f'<td><span class="badge {esc(s.get("outcome", "INVALID"))}">{esc(s.get("outcome", "unfinished"))}</span></td>'
+            f'<td class="num">{esc(fmt(solubility.get("solubility_g_per_100g")))}</td><td class="num">{esc(fmt(solubility.get("literature_g_per_100g")))}</td>'
+            f'<td class="num">{esc(fmt(error))}</td><td class="num">{esc(fmt(s.get("sim_time_s"), 0))}</td>'
+            f'<td class="num">{esc(fmt(s.get("wall_time_s"), 0))}</td><td>{esc(s.get("reason", ""))}</td></tr>'
+        )
+    head = (
+        "<tr><th>run</th><th>experiment</th><th>robot</th><th>seed</th><th>outcome</th><th>solubility</th><th>literature</th>"
+        "<th>error %</th><th>run clock (s)</th><th>wall (s)</th><th>reason</th></tr>"
+    )
+    summary = (
+        f"<p>{done} of {len(runs)} runs done"
+        + (
+            f"; solubility error mean {sum(errors) / len(errors):+.2f} %, mean absolute {sum(abs(e) for e in errors) / len(errors):.2f} %, "
+            f"worst {max(errors, key=abs):+.2f} %"
+            if errors
+            else ""
+        )
+        + ".</p>"
+    )
     sections = [section("campaign", "Runs", summary + f"<table>{head}{''.join(rows)}</table>")]
     if errors:
         fig, ax = plt.subplots(figsize=(max(4, 0.5 * len(errors) + 2), 3.2))
@@ -353,7 +452,9 @@ def render_campaign(directory: str | Path, runs: list[Run] | None = None, page_d
         ax.axhline(0, color="#1d2430", linewidth=0.8)
         ax.set_ylabel("error against literature (%)")
         ax.set_title("Solubility error per run")
-        sections.append(section("plots", "Plots", f"<div class=\"plots\"><figure data-plot=\"errors\">{svg_of(fig)}</figure></div>"))
+        sections.append(
+            section("plots", "Plots", f'<div class="plots"><figure data-plot="errors">{svg_of(fig)}</figure></div>')
+        )
     return page(f"chembt campaign: {directory.name}", f"{directory} · {len(runs)} runs", sections)
 
 
@@ -361,14 +462,20 @@ def write_report(path: str | Path, out: str | Path | None = None) -> Path:
     """Write report.html for a run record, or for a campaign (a folder of run records: each run's page too)."""
     path = Path(path)
     if not path.is_dir():
-        raise InputError(Diagnostic(Location(str(path)), "no such directory (give a run record or a folder of run records)"))
+        raise InputError(
+            Diagnostic(Location(str(path)), "no such directory (give a run record or a folder of run records)")
+        )
     if is_run_dir(path):
         target = Path(out) if out else path / REPORT_NAME
         _write(target, render_run(load_run(path)))
         return target
     dirs = run_dirs(path)
     if not dirs:
-        raise InputError(Diagnostic(Location(str(path)), "neither a run record (summary.json, events.jsonl) nor a folder of run records"))
+        raise InputError(
+            Diagnostic(
+                Location(str(path)), "neither a run record (summary.json, events.jsonl) nor a folder of run records"
+            )
+        )
     runs = [load_run(p) for p in dirs]
     for r in runs:
         _write(r.directory / REPORT_NAME, render_run(r))

@@ -17,7 +17,11 @@ def run_views(args, root, record, backend, robot, lab, robot_name: str):
 
         browser = LiveBrowserView(record, robot_name, port=args.port)
         print(f"view: {browser.url}", file=sys.stderr, flush=True)
-    return ViewGroup(make_view(root, live=args.live, stream=sys.stdout), StateSampler(record, backend, robot, lab, robot_name), browser)
+    return ViewGroup(
+        make_view(root, live=args.live, stream=sys.stdout),
+        StateSampler(record, backend, robot, lab, robot_name),
+        browser,
+    )
 
 
 def write_report_of(record_dir) -> None:

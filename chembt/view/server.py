@@ -65,13 +65,22 @@ class SceneView:
         server.initial_camera.look_at = (0.42, 0.0, 0.12)
         table = scene["table"]
         thickness = float(table["thickness_m"])
-        s.add_box("/bench/table", color=(180, 160, 130), dimensions=(*table["size_m"], thickness),
-                  position=(*table["center_xy"], -thickness / 2))
+        s.add_box(
+            "/bench/table",
+            color=(180, 160, 130),
+            dimensions=(float(table["size_m"][0]), float(table["size_m"][1]), thickness),
+            position=(float(table["center_xy"][0]), float(table["center_xy"][1]), -thickness / 2),
+        )
         for did, d in scene["devices"].items():
             wxyz, xyz = _wxyz_xyz(d["pose"])
             size = d["size_m"]
-            s.add_box(f"/bench/{did}", color=(90, 95, 105), dimensions=tuple(size), wxyz=wxyz,
-                      position=(xyz[0], xyz[1], xyz[2] + size[2] / 2))
+            s.add_box(
+                f"/bench/{did}",
+                color=(90, 95, 105),
+                dimensions=tuple(size),
+                wxyz=wxyz,
+                position=(xyz[0], xyz[1], xyz[2] + size[2] / 2),
+            )
             s.add_label(f"/bench/{did}/label", did, position=(0, 0, size[2] / 2 + 0.02), font_screen_scale=0.7)
         wxyz, xyz = _wxyz_xyz(scene["base"])
         s.add_frame("/robot", show_axes=False, wxyz=wxyz, position=xyz)
@@ -82,22 +91,33 @@ class SceneView:
             wxyz, xyz = _wxyz_xyz(v["pose"])
             frame = s.add_frame(f"/vessels/{vid}", show_axes=False, wxyz=wxyz, position=xyz)
             r, h = float(v["radius_m"]), float(v["height_m"])
-            s.add_cylinder(f"/vessels/{vid}/glass", radius=r, height=h, color=GLASS, opacity=0.35, position=(0, 0, h / 2))
+            s.add_cylinder(
+                f"/vessels/{vid}/glass", radius=r, height=h, color=GLASS, opacity=0.35, position=(0, 0, h / 2)
+            )
             solid = s.add_cylinder(f"/vessels/{vid}/solid", radius=0.96 * r, height=1e-4, color=SOLID, visible=False)
-            liquid = s.add_cylinder(f"/vessels/{vid}/liquid", radius=0.95 * r, height=1e-4, color=LIQUID, opacity=0.7, visible=False)
+            liquid = s.add_cylinder(
+                f"/vessels/{vid}/liquid", radius=0.95 * r, height=1e-4, color=LIQUID, opacity=0.7, visible=False
+            )
             s.add_label(f"/vessels/{vid}/label", vid, position=(0, 0, h + 0.02), font_screen_scale=0.7)
             self.vessels[vid] = (frame, solid, liquid)
         cam = scene["camera"]
-        self.camera = s.add_camera_frustum("/camera", fov=float(cam["fov_y_rad"]), aspect=cam["width"] / cam["height"],
-                                           scale=0.035, color=(220, 120, 30))
+        self.camera = s.add_camera_frustum(
+            "/camera",
+            fov=float(cam["fov_y_rad"]),
+            aspect=cam["width"] / cam["height"],
+            scale=0.035,
+            color=(220, 120, 30),
+        )
         self.T_link_camera = matrix(cam["T_link_camera"])
-        self.path = None
-        self._path_key = None
+        self.path: viser.SplineCatmullRomHandle | None = None
+        self._path_key: tuple | None = None
         self._image_key = None
         self.title = server.gui.add_markdown(f"**{title}**")
         self.panel = server.gui.add_markdown("waiting for the run to start")
         self.progress = server.gui.add_progress_bar(0.0, visible=False)
-        self.image = server.gui.add_image(np.zeros((240, IMAGE_WIDTH, 3), dtype=np.uint8), label="camera: last image", visible=False)
+        self.image = server.gui.add_image(
+            np.zeros((240, IMAGE_WIDTH, 3), dtype=np.uint8), label="camera: last image", visible=False
+        )
 
     def configuration(self, q, width) -> np.ndarray:
         """The URDF's actuated joints from the arm's joints and the gripper's opening."""
@@ -105,11 +125,17 @@ class SceneView:
         finger = 0.5 * float(width) if width is not None else 0.04
         return np.array([values.get(name, finger if "finger" in name else 0.0) for name in self.joints])
 
-    def show(self, state: SceneState, image: np.ndarray | None = None, image_key=None, skill: tuple | None = None) -> None:
+    def show(
+        self, state: SceneState, image: np.ndarray | None = None, image_key=None, skill: tuple | None = None
+    ) -> None:
         """Draw ``state``; ``skill`` (name, feedback, progress) overrides the state's (the live run knows better)."""
         if state.q is not None:
             self.urdf.update_cfg(self.configuration(state.q, state.width))
-            T = self.base @ self.robot.fk(np.asarray(state.q)[: self.robot.dof], self.scene_info["camera"]["link"]) @ self.T_link_camera
+            T = (
+                self.base
+                @ self.robot.fk(np.asarray(state.q)[: self.robot.dof], self.scene_info["camera"]["link"])
+                @ self.T_link_camera
+            )
             self.camera.wxyz, self.camera.position = _wxyz_xyz(pose7(T))
         for vid, (frame, solid, liquid) in self.vessels.items():
             if vid in state.poses:
@@ -124,24 +150,31 @@ class SceneView:
                 self.path.remove()
                 self.path = None
             if len(state.path) >= 2:
-                self.path = self.server.scene.add_spline_catmull_rom("/path", points=np.asarray(state.path), color=(230, 60, 140),
-                                                                     thickness=0.004)
+                self.path = self.server.scene.add_spline_catmull_rom(
+                    "/path", points=np.asarray(state.path), color=(230, 60, 140), thickness=0.004
+                )
         if image is not None and image_key != self._image_key:
             self._image_key = image_key
             self.image.image = image
             self.image.visible = True
             self.camera.image = image
         name, feedback, progress = skill if skill is not None else (state.skill, state.feedback, state.progress)
-        lines = [f"**t = {state.t:.1f} s**" + (f" · {state.outcome}" if state.outcome else ""),
-                 f"**step:** {state.step or '–'}", f"**skill:** {name or '–'}", f"**feedback:** {feedback or '–'}"]
+        lines = [
+            f"**t = {state.t:.1f} s**" + (f" · {state.outcome}" if state.outcome else ""),
+            f"**step:** {state.step or '–'}",
+            f"**skill:** {name or '–'}",
+            f"**feedback:** {feedback or '–'}",
+        ]
         if progress and progress[1]:
-            lines.append(f"**progress:** {float(progress[0]):.2f} of {float(progress[1]):.2f} {progress[2] or ''}".rstrip())
+            lines.append(
+                f"**progress:** {float(progress[0]):.2f} of {float(progress[1]):.2f} {progress[2] or ''}".rstrip()
+            )
         if state.fault:
             lines.append(f"**fault:** {state.fault}")
         self.panel.content = "\n\n".join(lines)
         if progress and progress[1]:
             self.progress.visible = True
-            self.progress.value = float(max(0.0, min(100.0, 100.0 * float(progress[0]) / float(progress[1]))))
+            self.progress.value = float(max(0.0, min(100.0, 100.0 * float(progress[0]) / float(progress[1]))))  # type: ignore[misc]  # assignable at run time; viser types it read-only
         else:
             self.progress.visible = False
 
@@ -157,7 +190,9 @@ def _level(handle, bottom: float, top: float) -> None:
 def start_server(port: int, label: str) -> viser.ViserServer:
     """A viser server on localhost (InputError naming the port when it cannot listen there)."""
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner whatever verbose says: we print the address
+        with contextlib.redirect_stdout(
+            io.StringIO()
+        ):  # viser prints a banner whatever verbose says: we print the address
             server = viser.ViserServer(host="127.0.0.1", port=port, label=label, verbose=False)
     except OSError as exc:
         raise InputError(f"--port {port}: cannot serve the view there ({exc.strerror or exc})") from None
@@ -197,7 +232,9 @@ class LiveBrowserView:
         if self.state.scene is None:
             return
         if self.scene is None:
-            self.scene = SceneView(self.server, self.state.scene, title=f"chembt run: {Path(self.state.scene.get('lab_path', '')).stem}")
+            self.scene = SceneView(
+                self.server, self.state.scene, title=f"chembt run: {Path(self.state.scene.get('lab_path', '')).stem}"
+            )
         self.state.t = executive.clock.now()
         skill = None
         running = executive.running_skills() if hasattr(executive, "running_skills") else []
@@ -205,8 +242,12 @@ class LiveBrowserView:
             s = running[-1]
             skill = (s.name, s.feedback_message, s.progress)
         image_path = self._last_image()
-        self.scene.show(self.state, load_image(image_path) if image_path is not None and image_path != self.scene._image_key else None,
-                        image_key=image_path, skill=skill)
+        self.scene.show(
+            self.state,
+            load_image(image_path) if image_path is not None and image_path != self.scene._image_key else None,
+            image_key=image_path,
+            skill=skill,
+        )
 
     def _last_image(self) -> Path | None:
         directory = getattr(self.record, "directory", None)
@@ -237,8 +278,13 @@ class ReplayView:
         start = round(self.replay.start, 1)
         if at is not None and not start <= at <= self.replay.end:
             raise InputError(f"--at {at:g}: the record runs from {start:g} to {self.replay.end:.1f} s")
-        self.slider = gui.add_slider("time (s)", min=start, max=round(self.replay.end, 1), step=0.1,
-                                     initial_value=round(at if at is not None else start, 1))
+        self.slider = gui.add_slider(
+            "time (s)",
+            min=start,
+            max=round(self.replay.end, 1),
+            step=0.1,
+            initial_value=round(at if at is not None else start, 1),
+        )
         self.playing = gui.add_checkbox("play", initial_value=False)
         self.speed = gui.add_dropdown("speed", options=("1x", "5x", "20x", "100x"), initial_value="5x")
         self._lock = threading.Lock()
@@ -249,7 +295,9 @@ class ReplayView:
         with self._lock:
             state = self.replay.at(float(t))
             path = self.replay.image_at(float(t))
-            self.scene.show(state, load_image(path) if path is not None and path != self.scene._image_key else None, image_key=path)
+            self.scene.show(
+                state, load_image(path) if path is not None and path != self.scene._image_key else None, image_key=path
+            )
 
     def serve(self, period_s: float = 0.1) -> None:
         """Until Ctrl-C: advance the slider while "play" is ticked."""
@@ -259,8 +307,8 @@ class ReplayView:
                 speed = float(self.speed.value.rstrip("x"))
                 t = self.slider.value + speed * period_s
                 if t >= self.replay.end:
-                    t, self.playing.value = self.replay.end, False
-                self.slider.value = round(t, 1)
+                    t, self.playing.value = self.replay.end, False  # type: ignore[misc]  # assignable at run time; viser types it read-only
+                self.slider.value = round(t, 1)  # type: ignore[misc]  # assignable at run time; viser types it read-only
 
     def stop(self) -> None:
         stop_server(self.server)

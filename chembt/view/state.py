@@ -59,7 +59,7 @@ def quaternion(R) -> tuple[float, float, float, float]:
         s = 2.0 * math.sqrt(max(1e-12, 1.0 + m22 - m00 - m11))
         q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
     norm = math.sqrt(sum(v * v for v in q)) * (1.0 if q[0] >= 0 else -1.0)
-    return tuple(v / norm for v in q)
+    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
 def pose7(T: np.ndarray) -> list[float]:
@@ -73,9 +73,11 @@ def matrix(p7) -> np.ndarray:
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
     T = np.eye(4)
-    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
     T[:3, 3] = [float(v) for v in p7[:3]]
     return T
 
@@ -84,14 +86,37 @@ def scene_json(lab, robot_name: str) -> dict:
     """The bench as a ``scene`` event holds it (layout values only: what the run was told)."""
     cam = lab.camera
     return {
-        "lab": lab.name, "lab_path": str(lab.path), "robot": robot_name, "base": pose7(lab.robot.base),
-        "table": {"size_m": list(lab.table.size_m), "center_xy": list(lab.table.center_xy), "thickness_m": lab.table.thickness_m},
-        "devices": {d.id: {"pose": pose7(d.pose), "size_m": list(d.size_m), "model": d.model} for d in lab.devices.values()},
-        "vessels": {v.id: {"kind": v.kind, "radius_m": v.radius_m, "height_m": v.height_m, "capacity_ml": v.capacity_ml,
-                           "pose": pose7(v.pose), "liquids": dict(v.contents.liquids), "solids": dict(v.contents.solids)}
-                    for v in lab.vessels.values()},
-        "camera": {"link": cam.link, "T_link_camera": pose7(cam.T_link_camera), "width": cam.width, "height": cam.height,
-                   "fov_y_rad": 2.0 * math.atan(cam.height / (2.0 * cam.fy))},
+        "lab": lab.name,
+        "lab_path": str(lab.path),
+        "robot": robot_name,
+        "base": pose7(lab.robot.base),
+        "table": {
+            "size_m": list(lab.table.size_m),
+            "center_xy": list(lab.table.center_xy),
+            "thickness_m": lab.table.thickness_m,
+        },
+        "devices": {
+            d.id: {"pose": pose7(d.pose), "size_m": list(d.size_m), "model": d.model} for d in lab.devices.values()
+        },
+        "vessels": {
+            v.id: {
+                "kind": v.kind,
+                "radius_m": v.radius_m,
+                "height_m": v.height_m,
+                "capacity_ml": v.capacity_ml,
+                "pose": pose7(v.pose),
+                "liquids": dict(v.contents.liquids),
+                "solids": dict(v.contents.solids),
+            }
+            for v in lab.vessels.values()
+        },
+        "camera": {
+            "link": cam.link,
+            "T_link_camera": pose7(cam.T_link_camera),
+            "width": cam.width,
+            "height": cam.height,
+            "fov_y_rad": 2.0 * math.atan(cam.height / (2.0 * cam.fy)),
+        },
     }
 
 
@@ -118,8 +143,8 @@ class StateSampler:
         self.base = np.asarray(lab.robot.base, dtype=float)
         self.period_s = float(period_s)
         self._next_t = -math.inf
-        self._q = None
-        self._w = None
+        self._q: np.ndarray | None = None
+        self._w: float | None = None
         self._poses: dict[str, np.ndarray] = {}
         self._beliefs: dict = {}
         self._paths: dict[str, int] = {}
@@ -201,13 +226,20 @@ class StateSampler:
             if trajectory is None or self._paths.get(skill.name) == id(trajectory):
                 continue
             self._paths[skill.name] = id(trajectory)
-            self.record.event("path", node=skill.name, tcp=self.tcp_path(trajectory.positions),
-                              duration_s=round(float(trajectory.duration), 3))
+            self.record.event(
+                "path",
+                node=skill.name,
+                tcp=self.tcp_path(trajectory.positions),
+                duration_s=round(float(trajectory.duration), 3),
+            )
 
     def tcp_path(self, positions) -> list[list[float]]:
         positions = np.asarray(positions, dtype=float)
         idx = np.unique(np.linspace(0, len(positions) - 1, min(PATH_POINTS, len(positions))).round().astype(int))
-        return [[round(float(v), 4) for v in (self.base @ self.robot.fk(positions[i][: self.robot.dof], "tcp"))[:3, 3]] for i in idx]
+        return [
+            [round(float(v), 4) for v in (self.base @ self.robot.fk(positions[i][: self.robot.dof], "tcp"))[:3, 3]]
+            for i in idx
+        ]
 
     def close(self, outcome) -> None:
         pass
@@ -339,10 +371,14 @@ class Replay:
         if not any(e.get("kind") == "scene" for e in events):
             where = f"{self.directory / 'events.jsonl'}" if self.directory else "the record"
             raise InputError(f"{where}: no scene event (a record from before 3-D replay was kept); nothing to show")
-        self.start = float(next(e for e in events if e.get("kind") == "scene").get("t", 0.0))  # where there is a scene to show
+        self.start = float(
+            next(e for e in events if e.get("kind") == "scene").get("t", 0.0)
+        )  # where there is a scene to show
         self.end = float(events[-1].get("t", 0.0)) if events else 0.0
         self._times = np.array([float(e.get("t", 0.0)) for e in events])
-        self._q = [(float(e["t"]), np.asarray(e["q"], dtype=float)) for e in events if e.get("kind") == "state" and "q" in e]
+        self._q = [
+            (float(e["t"]), np.asarray(e["q"], dtype=float)) for e in events if e.get("kind") == "state" and "q" in e
+        ]
         self._images = _images(self.directory / "images") if self.directory else []
 
     def at(self, t: float) -> SceneState:
