@@ -1,6 +1,7 @@
 """The real backend against emulated devices and a recorded camera: preflight, dry run, safety."""
 
 import dataclasses
+import sys
 import time
 
 import cv2
@@ -187,3 +188,18 @@ def test_franky_waypoints_keep_the_trajectory_and_its_timing():
     for k, (q, v, _) in enumerate(samples[:-1]):
         assert np.allclose(q, positions[5 * (k + 1)]) and np.allclose(v, trajectory.velocities[5 * (k + 1)])
     assert len(waypoint_samples(Trajectory(trajectory.joint_names, 0.01, positions[:1]))) == 1
+
+
+def test_leaving_the_bench_on_an_error_with_a_dead_hotplate_says_it_may_still_be_on(bench, camera_file):
+    lab, servers = bench
+    with pytest.raises(RuntimeError, match="skill crashed") as caught:
+        with RealBackend(lab, camera_source=camera_file, polled=False) as backend:
+            backend.devices["hotplate"].start_heater()
+            servers["hotplate"].disconnect()  # the cable pulled
+            raise RuntimeError("skill crashed")
+    notes = getattr(caught.value, "__notes__", [])
+    if sys.version_info >= (3, 11):
+        path = servers["hotplate"].path
+        assert any(n.startswith(f"warning: hotplate hotplate (port {path}) may still be heating: stop command failed:")
+                   for n in notes), notes
+        assert not any("balance" in n for n in notes)  # the balance has nothing to switch off

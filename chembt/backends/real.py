@@ -299,7 +299,9 @@ class RealBackend(Backend):
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is not None:
-            self.safe_stop()
+            for failure in self.safe_stop():  # the error that ends the block says which part may still be on
+                if hasattr(exc, "add_note"):  # Python 3.11+
+                    exc.add_note(f"warning: {failure}")
         self.close()
 
 
