@@ -73,9 +73,10 @@ class DeviceAccess:
             try:
                 yield self.driver
             except InputError as exc:
+                refused = "; ".join(d.message for d in exc.diagnostics)  # the driver's words, without "<input>:"
                 if "SetpointRefused" in errors:
-                    raise DefinedExecutionError(errors["SetpointRefused"], str(exc)) from None
-                raise UndefinedExecutionError(f"{self.where}: refused: {exc}") from None
+                    raise DefinedExecutionError(errors["SetpointRefused"], refused) from None
+                raise UndefinedExecutionError(f"{self.where}: refused: {refused}") from None
             except ChembtError as exc:
                 message = f"{self.where} is not answering: {exc}"
                 if "DeviceNotAnswering" in errors:

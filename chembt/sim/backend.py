@@ -365,6 +365,9 @@ class SimBackend(Backend):
                 h = remaining if remaining <= limit * (1 + 1e-9) else min(limit, remaining / math.ceil(remaining / limit))
                 self._substep(h)
                 remaining -= h
+        for device in self.devices.values():  # drivers feed their device's watchdog, as RealBackend.step does;
+            if hasattr(device, "keepalive"):  # outside the lock: the emulator's thread takes it to answer
+                device.keepalive()
         self._wall_s += time.perf_counter() - start
 
     def quiescent(self) -> bool:
