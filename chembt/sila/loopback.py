@@ -10,14 +10,15 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from chembt.sila.client import open_sila_device
-from chembt.sila.server import free_port, serve_drivers, ServedDevice
+from chembt.sila.server import ServedDevice, free_port, serve_drivers
 
 
 def serve_locally(drivers: dict, models: dict[str, str], clock=None, host: str = "127.0.0.1",
-                  insecure: bool = False) -> tuple[dict, list[ServedDevice], "callable"]:
+                  insecure: bool = False) -> tuple[dict, list[ServedDevice], Callable[[], None]]:
     """``(clients by device id, servers, stop)``: one server per driver on free localhost ports;
     ``stop()`` stops the servers and closes the drivers (the clients close themselves)."""
     cert_dir = None if insecure else Path(tempfile.mkdtemp(prefix="chembt-sila-"))
