@@ -45,6 +45,8 @@ class LookAround(PhasedSkill):
 
     def check(self) -> list[str]:
         lab = self.context.lab
+        if self.context.backend is not None and self.context.planner is None:
+            return ["the look-around moves the camera with the motion planner, and this run has none"]
         if lab is None:
             return []
         unknown = [v for v in self.wanted() if v not in lab.vessels]
