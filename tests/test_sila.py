@@ -284,6 +284,15 @@ def test_the_real_backend_composes_a_device_from_its_sila_server(tmp_path, local
             device.close()
 
 
+def test_a_taken_port_is_refused_not_shared(local_devices, capsys):
+    from chembt.cli import main
+
+    _, servers, _ = local_devices
+    assert main(["sila", "serve", str(LAB), "--emulate", "--insecure", "--port", str(servers[0].port)]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot serve 'hotplate' on 127.0.0.1:{servers[0].port}" in err and "another server" in err
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--emulate", "--insecure", "--host", "10.1.2.3"], "--insecure is allowed only on localhost"),
     (["--fault", "hotplate=drop"], "--fault needs --emulate"),

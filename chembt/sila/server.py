@@ -313,6 +313,18 @@ def quiet_logs(served: list[_Implementation], level: int = logging.CRITICAL) -> 
         logging.getLogger(name).setLevel(level)
 
 
+def check_port_free(host: str, port: int, device_id: str) -> None:
+    """gRPC binds with SO_REUSEPORT, so a second server on a taken port would silently share it:
+    bind a plain socket first and refuse a taken port (or an unknown host) as bad input."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.bind(address)
+    except OSError as exc:
+        raise InputError(f"cannot serve {device_id!r} on {host}:{port}: {exc.strerror or exc} "
+                         f"(another server on that port?)") from None
+
+
 def serve_driver(driver, model: str, host: str, port: int, *, insecure: bool = False,
                  cert_dir: Path | None = None, discovery: bool = False, verbose: bool = False) -> ServedDevice:
     """Start a SiLA 2 server for ``driver`` on ``host:port``; bad input is an InputError."""
@@ -321,6 +333,7 @@ def serve_driver(driver, model: str, host: str, port: int, *, insecure: bool = F
                          f"SiLA 2 servers on a network use TLS")
     if not 0 < port < 65536:
         raise InputError(f"port {port} for {driver.device_id!r} is not a TCP port (1 to 65535)")
+    check_port_free(host, port, driver.device_id)
     server = SilaServer(server_name=f"chembt {driver.device_id}"[:255], server_type=SERVER_TYPES.get(model, "ChembtDevice"),
                         server_description=f"chembt's {getattr(driver, 'label', 'device')} {driver.device_id!r} "
                                            f"({model}) on {driver.port}",
