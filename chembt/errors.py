@@ -64,6 +64,8 @@ class NoPlanError(ChembtError):
     """The planner found no plan; the message names the goal and the last reasons."""
 
     exit_code = 3
+    goal: str  # set by the focused planner: the goal's description
+    reasons: dict[str, str]  # and the streams' last reasons, by stream
 
 
 class AbortedError(ChembtError):

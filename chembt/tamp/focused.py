@@ -129,13 +129,13 @@ class FocusedPlanner:
         self.evaluated: set[Atom] = set()  # facts certified by real stream evaluations
         self.instances: dict[tuple[str, tuple[str, ...]], Instance] = {}
         self.reasons: dict[str, Counter] = {}
-        self.stats = Counter()
+        self.stats: Counter[str] = Counter()  # counts, and fd_time_s (a float)
         self._placeholders: dict[tuple, str] = {}
         # failures of optimistic instances (keyed by their possibly placeholder inputs):
         # an instance whose evaluation failed costs more next time even when the real
         # instance it was bound to could not be called again (so every failure is progress)
         self._opt_failures: Counter = Counter()
-        self._counter = Counter()
+        self._counter: Counter[str] = Counter()  # stream prefix -> objects named so far
 
     # -------------------------------------------------------------- public
 
@@ -212,7 +212,7 @@ class FocusedPlanner:
         remaining = self.options.time_budget_s - (time.perf_counter() - start)
         result = self.planner(self.domain.text, problem.pddl(), timeout_s=max(remaining, 1.0), search=self.options.fd_search)
         self.stats["fd_calls"] += 1
-        self.stats["fd_time_s"] += result.time_s
+        self.stats["fd_time_s"] += result.time_s  # type: ignore[assignment]  # typeshed types Counter's values int; the timing is a float
         self.stats["fd_max_facts"] = max(self.stats["fd_max_facts"], len(facts))
         if result.timed_out:
             raise self._no_plan(self._description, f"Fast Downward ran out of time on {len(facts)} facts")
@@ -237,7 +237,7 @@ class FocusedPlanner:
         return Solution(bound, final.atoms, {})
 
     def _finish(self, solution: Solution, before: Counter, start: float, complexity: int) -> Solution:
-        delta = {k: v - before.get(k, 0) for k, v in self.stats.items()}
+        delta: dict[str, float] = {k: v - before.get(k, 0) for k, v in self.stats.items()}
         delta["fd_time_s"] = round(delta.get("fd_time_s", 0.0), 4)
         delta["time_s"] = round(time.perf_counter() - start, 4)
         delta["complexity"] = complexity
@@ -267,7 +267,7 @@ class FocusedPlanner:
                 for target in wanted:
                     if effect.predicate != target.predicate:
                         continue
-                    binding = {}
+                    binding: dict[str, str] = {}
                     if not all(binding.setdefault(v, x) == x for v, x in zip(effect.args, target.args) if v.startswith("?")):
                         continue
                     positives = tuple(a.substitute(binding) for a in conjuncts(action.precondition) if isinstance(a, Atom) and a.predicate != "=")

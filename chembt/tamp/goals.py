@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.procedures.weighing import solid_weight_key
-from chembt.tamp.pddl import Atom
+from chembt.tamp.pddl import Atom, Not
 from chembt.world.capability import HOT_ABOVE_C, step_reason
 from chembt.xdl import steps as S
 
@@ -113,7 +113,7 @@ class Weighing:
 class StepGoal:
     step: int  # index of the top-level step it comes from
     description: str
-    atoms: list[Atom]
+    atoms: list[Atom | Not]  # literals: a clearing goal's Not(atpose ...) too
     action: str  # the PDDL action whose effect achieves the goal
     params: dict = field(default_factory=dict)
     line: int | None = None
@@ -206,7 +206,7 @@ class _Builder:
             return [g for child in expanded for g in self.step(child, index)]
         goal = self.simple(step, index)
         if goal is not None and isinstance(step, S.AddSolid):
-            return self.weighed(goal)
+            return [*self.weighed(goal)]
         return [goal] if goal is not None else []
 
     def weighed(self, pour: StepGoal) -> list[StepGoal]:
@@ -258,15 +258,15 @@ class _Builder:
                 self.error(step, f"Transfer: nothing known is in {step.from_vessel} to pour (no stock of the lab, nothing poured in before)")
                 return None
             params = self.quantity(step, reagent)
-            return params and self.pour(step, index, text, self.names.ident(source), reagent, target, params)
+            return self.pour(step, index, text, self.names.ident(source), reagent, target, params) if params is not None else None
         if isinstance(step, S.Stir):
             vessel = self.vessel(step, step.vessel)
-            return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir",
-                                       {"speed_rpm": step.stir_speed, "duration_s": step.time}, step.line)
+            return StepGoal(index, text, [Atom("stirred", (vessel,))], "stir",
+                                       {"speed_rpm": step.stir_speed, "duration_s": step.time}, step.line) if vessel is not None else None
         if isinstance(step, (S.StartStir, S.StopStir)):
             vessel = self.vessel(step, step.vessel)
             params = {"speed_rpm": step.stir_speed, "continuous": True} if isinstance(step, S.StartStir) else {"stop": True}
-            return vessel and StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line)
+            return StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line) if vessel is not None else None
         if isinstance(step, (S.HeatChillToTemp, S.StartHeatChill, S.HeatChill)):
             vessel = self.vessel(step, step.vessel)
             # StartHeatChill sets the heater going and goes on; the others wait for the temperature
@@ -278,12 +278,12 @@ class _Builder:
                 params["duration_s"] = step.time
             if vessel is not None and step.temp is not None:
                 self.follow_heat(vessel, float(step.temp))
-            return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line)
+            return StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line) if vessel is not None else None
         if isinstance(step, S.StopHeatChill):
             vessel = self.vessel(step, step.vessel)
             if vessel in self.heat_phase:
                 self.heat_phase[vessel] = "cooling"
-            return vessel and StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line)
+            return StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line) if vessel is not None else None
         if isinstance(step, S.Wait):
             return StepGoal(index, text, [Atom("waited")], "wait", {"duration_s": step.time}, step.line)
         if isinstance(step, S.Monitor):
@@ -293,9 +293,9 @@ class _Builder:
                 self.error(step, reason)
                 return None
             params = {"threshold": step.threshold}
-            return vessel and StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
+            return StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
                                        {k: v for k, v in params.items() if v is not None}, step.line,
-                                       [Atom("observable", (vessel,))])
+                                       [Atom("observable", (vessel,))]) if vessel is not None else None
         self.error(step, step_reason(step, self.binding.lab, self.experiment) or f"{step.name} cannot be planned on this bench")
         return None
 
@@ -304,7 +304,7 @@ class _Builder:
         stock = self.names.name("vessel", stock_lab_id)
         self.contents.setdefault(vessel, []).append(reagent)
         focus = [Atom("active", (stock,)), Atom("pourable", (stock, vessel))]
-        atoms = [Atom("added", (self.names.name("reagent", reagent), vessel)), Atom("handempty")]
+        atoms: list[Atom | Not] = [Atom("added", (self.names.name("reagent", reagent), vessel)), Atom("handempty")]
         return StepGoal(index, text, atoms, "pour", {"reagent": reagent} | params, step.line, focus)
 
     def liquid_in(self, vessel: str) -> str | None:
@@ -409,7 +409,9 @@ class _Builder:
         While the vessel is hot the loop waits for the solute to dissolve; once the heater
         is off (or set lower) it waits for crystals. False when the vessel was never heated.
         """
-        vessel = until.atoms[0].args[0]
+        observed = until.atoms[0]
+        assert isinstance(observed, Atom)  # an observation's goal: observed(vessel)
+        vessel = observed.args[0]
         phase = self.heat_phase.get(vessel)
         if phase is None:
             return False

@@ -19,15 +19,18 @@ import numpy as np
 
 from chembt.bt.registry import Registry, discover
 from chembt.errors import Diagnostic, InputError, Location, NoPlanError
-from chembt.plan import Action, Goal, Loop, Plan
+from chembt.plan import Action, Goal, Item, Loop, Plan
 from chembt.resources import domain_file
 from chembt.robots import load_robot
+from chembt.robots.robot import Robot
 from chembt.tamp.focused import FocusedOptions, FocusedPlanner
 from chembt.tamp.goals import EVENT_PREDICATES, FOCUS_PREDICATES, LoopGoal, Names, StepGoal, goals_from_experiment
-from chembt.tamp.pddl import And, Atom, Not, parse_domain
+from chembt.tamp.pddl import And, Atom, Domain, Not, parse_domain
 from chembt.tamp.samplers import MOTION_BUDGET_S, ChemlabSamplers, Conf, Pose, Scene
 from chembt.tamp.streams import load_streams, wire
 from chembt.world.binding import bind
+from chembt.world.layout import Lab
+from chembt.xdl.model import Experiment
 
 DOMAIN = "chemlab/domain.pddl"
 STREAMS = "chemlab/streams.pddl"
@@ -59,13 +62,13 @@ class PlannerOptions:
 
 @dataclass
 class _Context:
-    experiment: object
-    lab: object
-    robot: object
+    experiment: Experiment
+    lab: Lab
+    robot: Robot
     names: Names
     scene: Scene
     samplers: ChemlabSamplers
-    domain: object
+    domain: Domain
     streams: list
     options: PlannerOptions
     deadline: float
@@ -113,8 +116,8 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
             plan.goals.extend(_plan_weighing(ctx, goal))
         else:
             for clearing in _clearing_goals(ctx, goal):
-                plan.goals.append(Goal(goal.step, clearing.description, _solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))))
-            plan.goals.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms + _staying(ctx, goal), goal, _label(ctx, goal))))
+                plan.goals.append(Goal(goal.step, clearing.description, _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing)))))
+            plan.goals.append(Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms + _staying(ctx, goal), goal, _label(ctx, goal)))))
         if isinstance(goal, StepGoal) and goal.weighing is not None:
             weighings[goal.weighing.reagent] = goal.weighing.summary(names)
         goal_times.append(round(time.perf_counter() - t0, 3))
@@ -258,15 +261,15 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
         return []
     label = _label(ctx, goal)
     if goal.params["key"].endswith(":after"):
-        return [Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label))] + _put_back(ctx, goal)
+        return [Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label)))] + _put_back(ctx, goal)
     state, scene_poses, q = set(ctx.state), {k: v.copy() for k, v in ctx.scene.poses.items()}, ctx.scene.q.copy()
     weighing.home = next((a for a in sorted(state, key=str) if a.predicate == "atpose" and a.args[0] == weighing.stock), None)
     weighing.standing = tuple(a for a in _standing_on(state, weighing.balance) if a.args[0] != weighing.stock)
     out = []
     try:
         for clearing in _clearing_goals(ctx, goal):
-            out.append(Goal(goal.step, clearing.description, _solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))))
-        out.append(Goal(goal.step, goal.description, _solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S)))
+            out.append(Goal(goal.step, clearing.description, _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing)))))
+        out.append(Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S))))
     except NoPlanError as exc:
         if ctx.deadline - time.perf_counter() <= 0:
             raise
@@ -296,7 +299,7 @@ def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
     beaker off the balance is weighed by the pours' readings); the plan's stats say why."""
     weighing = goal.weighing
     home = getattr(weighing, "home", None)
-    out = []
+    out: list[Goal] = []
     if home is not None and home not in ctx.state:
         stock = ctx.names.ident(weighing.stock)
         back = StepGoal(goal.step, f"put {stock} back where it stood", [home, Atom("handempty")], "place", {}, goal.line,
@@ -323,7 +326,7 @@ def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
 def _try_put_back(ctx: _Context, back: StepGoal) -> tuple[Goal | None, str]:
     """The plan of one put-back goal, or None and the reason when it cannot be planned within its budget."""
     try:
-        return Goal(back.step, back.description, _solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S)), ""
+        return Goal(back.step, back.description, _items(_solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S))), ""
     except NoPlanError as exc:
         if ctx.deadline - time.perf_counter() <= 0:
             raise
@@ -355,7 +358,12 @@ def _label(ctx: _Context, goal) -> str:
 # ------------------------------------------------------------------ planning one goal
 
 
-def _solve(ctx: _Context, atoms: list[Atom], goal: StepGoal | None, label: str, budget_s: float | None = None) -> list[Action]:
+def _items(actions: list[Action]) -> list[Item]:
+    """A goal's items from planned actions (a list[Action] is not a list[Item] to the type checker)."""
+    return [*actions]
+
+
+def _solve(ctx: _Context, atoms: list[Atom | Not], goal: StepGoal | None, label: str, budget_s: float | None = None) -> list[Action]:
     """Plan from the current state to ``atoms`` (within ``budget_s`` when given); update the state and the scene; return actions."""
     remaining = ctx.deadline - time.perf_counter()
     if remaining <= 0:
@@ -395,7 +403,7 @@ def _plan_loop(ctx: _Context, goal: LoopGoal) -> list[Goal]:
         raise NoPlanError(f"no plan for {label}: the loop's observation did not end the body")
     body.extend(observe[:-1])
     loop = Loop(body=body, until=observe[-1], max_iterations=goal.max_iterations, name=goal.description)
-    return [Goal(goal.step, f"{goal.description}: reference observation", reference),
+    return [Goal(goal.step, f"{goal.description}: reference observation", _items(reference)),
             Goal(goal.step, goal.description, [loop])]
 
 
@@ -419,8 +427,9 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     where = f"skill {manifest.name}: PDDL binding of {name}"
     action_args = {key: _plan_data(_bound_value(expr, bound, where)) for key, expr in manifest.pddl.args.items()}
     trajectory = _bound_value(manifest.pddl.trajectory, bound, where) if manifest.pddl.trajectory is not None else None
-    achieves = goal is not None and (goal.action == name or bool(goal.atoms) and any(
-        a.predicate == goal.atoms[0].predicate for a in schema.add))
+    first = goal.atoms[0] if goal is not None and goal.atoms else None  # the fact a goal achieves comes first
+    achieves = goal is not None and (goal.action == name or isinstance(first, Atom) and any(
+        a.predicate == first.predicate for a in schema.add))
     if achieves:  # the parameters its skill takes (a goal's own notes, such as what a clearing is for, stay with it)
         action_args |= {k: v for k, v in goal.params.items() if k in manifest.parameters}
     return Action(name, action_args, trajectory)

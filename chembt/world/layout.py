@@ -217,7 +217,7 @@ class _Reader:
             line = node.start_mark.line + 1
         return line
 
-    def mapping(self, data, keypath: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+    def mapping(self, data, keypath: str, allowed: set[str], required: set[str] | frozenset[str] = frozenset()) -> dict:
         if not isinstance(data, dict):
             self.error(keypath, f"expected a mapping with keys {', '.join(sorted(required or allowed))}")
             return {}

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Iterator
+from typing import TYPE_CHECKING, Any, ClassVar, Iterator
 
 from chembt.xdl.library import PropertySpec, StepSpec, load
 from chembt.xdl.values import AMOUNT, INT, REAGENT, TEXT, VESSEL, VOLUME_OR_ALL, format_value
@@ -68,6 +68,17 @@ class Step:
     spec: ClassVar[StepSpec | None] = None  # the step table's entry
     section: str | None = field(default=None, compare=False)  # Prep, Reaction, Workup, Purification
     given: frozenset[str] = field(default=frozenset(), compare=False, repr=False)  # the attributes the file wrote
+    _spellings: ClassVar[dict[str, str]]  # set per class by spellings()
+
+    if TYPE_CHECKING:
+        # Most step classes are generated from the step table at import time (_generate): their
+        # fields (vessel, volume, ...) exist only at run time, so the type checker takes any keyword
+        # and any attribute of a step. The written-out classes below keep their exact signatures.
+        def __init__(self, **attributes: Any) -> None: ...
+
+        def __getattr__(self, name: str) -> Any: ...
+
+        def __setattr__(self, name: str, value: Any) -> None: ...
 
     @classmethod
     def attributes(cls) -> dict[str, dataclasses.Field]:
@@ -226,7 +237,7 @@ class BlueprintStep(Step):
     call as written; ``body`` the Blueprint's steps with every id and parameter resolved.
     """
 
-    name: str = "Blueprint"  # an instance field here: each Blueprint is its own tag
+    name: str = "Blueprint"  # type: ignore[misc]  # an instance field here: each Blueprint is its own tag
     blueprint: str = ""
     bindings: dict[str, str] = field(default_factory=dict)
     body: list[Step] = field(default_factory=list)
@@ -244,7 +255,7 @@ class BlueprintStep(Step):
 
 _ORDER = {VESSEL: 0, REAGENT: 1, "volume": 2, "mass": 2, AMOUNT: 2, VOLUME_OR_ALL: 2, "amount": 2, "equivalents": 2,
           "temperature": 3, "time": 4, "pressure": 5, "speed": 6}  # fmt: skip
-_WRITTEN = {"Repeat": Repeat, "Loop": Loop, "Async": Async}
+_WRITTEN: dict[str, type[Step]] = {"Repeat": Repeat, "Loop": Loop, "Async": Async}
 
 
 def _declare(prop: PropertySpec) -> tuple[str, Any, Any]:

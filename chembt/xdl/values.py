@@ -162,10 +162,10 @@ def convert(step: str, prop: str, text: str, kind: str, choices: tuple[str, ...]
         match = re.match(r"^((?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(%?)$", raw)
         if not match:
             raise _limit_problem(step, prop, text, kind)
-        value = float(match.group(1)) / (100.0 if match.group(2) else 1.0)
-        if not math.isfinite(value) or value > 1.0:
+        fraction = float(match.group(1)) / (100.0 if match.group(2) else 1.0)
+        if not math.isfinite(fraction) or fraction > 1.0:
             raise _limit_problem(step, prop, text, kind, "between 0 and 1, or 0 % and 100 %")
-        return value
+        return fraction
     if kind == VOLUME_OR_ALL:
         if raw.lower() == ALL:
             return ALL
