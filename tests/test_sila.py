@@ -18,7 +18,7 @@ import pytest
 sila2 = pytest.importorskip("sila2")
 
 from sila2.client import SilaClient  # noqa: E402
-from sila2.framework import DefinedExecutionError  # noqa: E402
+from sila2.framework import DefinedExecutionError, ValidationError  # noqa: E402
 
 from chembt.backends.real import check_devices, open_devices  # noqa: E402
 from chembt.capabilities import Scale, Stirrer, TemperatureController, WallClock  # noqa: E402
@@ -57,7 +57,10 @@ def served(tmp_path):
     while port + 1 >= 65536:
         port = free_port()
     certs = tmp_path / "certs"
-    process = subprocess.Popen([sys.executable, "-m", "chembt", "sila", "serve", str(LAB), "--emulate",
+    lab = tmp_path / "lab.yaml"  # the dish may take 80 °C: below the standard feature's 90 °C
+    lab.write_text(LAB.read_text(encoding="utf-8").replace("max_temperature: 120 °C", "max_temperature: 80 °C"),
+                   encoding="utf-8")
+    process = subprocess.Popen([sys.executable, "-m", "chembt", "sila", "serve", str(lab), "--emulate",
                                 "--port", str(port), "--cert-dir", str(certs),
                                 "--fault", "hotplate=disconnect:IN_PV_90:after=2"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
@@ -70,6 +73,18 @@ def served(tmp_path):
             process.wait(timeout=20)
         except subprocess.TimeoutExpired:
             process.kill()
+
+
+def _finished(instance, timeout_s: float = 30.0) -> str:
+    """Wait for an observable command: "done", or the identifier of its defined execution error."""
+    deadline = time.monotonic() + timeout_s
+    while not instance.done and time.monotonic() < deadline:
+        time.sleep(0.1)
+    try:
+        instance.get_responses()
+    except DefinedExecutionError as exc:
+        return exc.identifier
+    return "done"
 
 
 def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
@@ -85,18 +100,18 @@ def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
             "org.chembt/devices/Weighing/v1", "org.chembt/devices/Watchdog/v1"} <= features
     assert "TemperatureController" not in " ".join(balance.SiLAService.ImplementedFeatures.get())
     assert hotplate.DeviceIdentity.Identity.get().startswith("IKARET")
-    # the hotplate's limit is the dish's (120 °C), not the plate's 340 °C: refused before anything is sent
-    assert hotplate.HeaterControl.MaxTemperature.get() == pytest.approx(120.0)
+    # the hotplate's limit is the dish's (80 °C), not the plate's 340 °C: refused before anything is sent
+    assert hotplate.HeaterControl.MaxTemperature.get() == pytest.approx(80.0)
     with pytest.raises(DefinedExecutionError) as refused:
-        hotplate.HeaterControl.SetTargetTemperature(150.0)
-    assert refused.value.identifier == "SetpointRefused" and "120" in refused.value.message
-    control = hotplate.TemperatureController.ControlTemperature(150.0 + KELVIN_OFFSET)
-    deadline = time.monotonic() + 30.0
-    while not control.done and time.monotonic() < deadline:
-        time.sleep(0.1)
-    with pytest.raises(DefinedExecutionError) as unreachable:
-        control.get_responses()
-    assert unreachable.value.identifier == "TemperatureNotReachable"
+        hotplate.HeaterControl.SetTargetTemperature(85.0)
+    assert refused.value.identifier == "SetpointRefused" and "80" in refused.value.message
+    assert _finished(hotplate.TemperatureController.ControlTemperature(85.0 + KELVIN_OFFSET)) == "TemperatureNotReachable"
+    with pytest.raises(ValidationError):  # the standard feature's own range ends at 363 K
+        hotplate.TemperatureController.ControlTemperature(95.0 + KELVIN_OFFSET)
+    # the standard's command: a target next to the probe's temperature is reached at once
+    probe = hotplate.HeaterControl.ProbeTemperature.get()
+    assert _finished(hotplate.TemperatureController.ControlTemperature(probe + 0.5 + KELVIN_OFFSET)) == "done"
+    hotplate.HeaterControl.StopHeater()
     # set and read a temperature
     hotplate.HeaterControl.SetTargetTemperature(60.0)
     hotplate.HeaterControl.StartHeater()

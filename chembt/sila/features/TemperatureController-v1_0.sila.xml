@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="utf-8" ?>
-<!-- The SiLA 2 standard's example feature org.silastandard/examples/TemperatureController/v1
-     (gitlab.com/SiLA2/sila_base, feature_definitions/org/silastandard/examples), as chembt serves it. -->
-<Feature SiLA2Version="1.0" FeatureVersion="1.0" Originator="org.silastandard" Category="examples"
+<!-- The SiLA 2 standard's feature org.silastandard/examples/TemperatureController/v1 (gitlab.com/SiLA2/sila_base,
+     feature_definitions/org/silastandard/examples), as chembt serves it. Its target range is the standard's,
+     277 K < T <= 363 K (about 4 to 90 °C); above that, chembt's HeaterControl feature sets the IKA's setpoint. -->
+<Feature SiLA2Version="1.0" FeatureVersion="1.0" MaturityLevel="Verified" Originator="org.silastandard" Category="examples"
          xmlns="http://www.sila-standard.org" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
          xsi:schemaLocation="http://www.sila-standard.org https://gitlab.com/SiLA2/sila_base/raw/master/schema/FeatureDefinition.xsd">
     <Identifier>TemperatureController</Identifier>
@@ -22,7 +23,11 @@
         <Parameter>
             <Identifier>TargetTemperature</Identifier>
             <DisplayName>Target Temperature</DisplayName>
-            <Description>The target temperature that the server will try to reach.</Description>
+            <Description>
+                The target temperature that the server will try to reach.
+                Note that the command might be completed at a temperature that it evaluates to be close enough.
+                If the temperature cannot be reached, a 'Temperature Not Reachable' error will be thrown.
+            </Description>
             <DataType>
                 <Constrained>
                     <DataType>
@@ -38,6 +43,8 @@
                                 <Exponent>1</Exponent>
                             </UnitComponent>
                         </Unit>
+                        <MaximalInclusive>363.0</MaximalInclusive>
+                        <MinimalExclusive>277.0</MinimalExclusive>
                     </Constraints>
                 </Constrained>
             </DataType>
