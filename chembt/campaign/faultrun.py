@@ -117,7 +117,8 @@ class FaultedSimBackend(SimBackend):
         waited = 0.0
         watchdog = max((getattr(d, "watchdog_s", 0) for d in self.devices.values()), default=0) + WATCHDOG_MARGIN_S
         while self._anything_on() and waited < watchdog:
-            self.step(0.1)  # the run is over: only the clock and the devices' own firmware move
+            with self._lock:  # the run is over: the lab's clock and the devices' own firmware move, no driver
+                self._substep(0.1)  # talks (SimBackend.step would feed the watchdogs through the drivers)
             time.sleep(0.002)  # the emulator's thread polls its watchdog between steps
             waited = self.clock.now() - t_end
         final = self.emulator_state()
