@@ -311,6 +311,7 @@ def test_a_taken_port_is_refused_not_shared(local_devices, capsys):
 @pytest.mark.parametrize("extra, message", [
     (["--emulate", "--insecure", "--host", "10.1.2.3"], "--insecure is allowed only on localhost"),
     (["--fault", "hotplate=drop"], "--fault needs --emulate"),
+    (["--emulate", "--host", "0.0.0.0"], "give the address clients dial"),
     (["--emulate", "--fault", "stirrer=drop"], "expected DEVICE=SPEC with DEVICE one of hotplate, balance"),
     (["--emulate", "--port", "0"], "--port 0"),
     ([], "needs a serial port for 'hotplate', not 'sim'"),

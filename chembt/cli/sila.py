@@ -71,6 +71,9 @@ def _checked(args) -> None:
     if args.insecure and not is_local(args.host):
         raise InputError(f"--insecure is allowed only on localhost, not on --host {args.host}: "
                          "SiLA 2 servers on a network use TLS")
+    if args.host in ("0.0.0.0", "::", "") and not args.insecure:
+        raise InputError(f"--host {args.host!r}: give the address clients dial (the generated certificate names it), "
+                         "not a wildcard")
     if args.fault and not args.emulate:
         raise InputError("--fault needs --emulate (faults are injected into the emulators)")
 
