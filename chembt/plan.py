@@ -11,7 +11,6 @@ read it back.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 from chembt.motion.trajectory import Trajectory
 
@@ -62,7 +61,7 @@ class Loop:
         }
 
 
-Item = Union[Action, Loop]
+Item = Action | Loop
 
 
 @dataclass
@@ -109,7 +108,7 @@ class Plan:
         }
 
     @classmethod
-    def from_json(cls, data: dict) -> "Plan":
+    def from_json(cls, data: dict) -> Plan:
         return cls(
             experiment=data["experiment"],
             lab=data["lab"],

@@ -107,7 +107,7 @@ class _Plan:
     held_geometry: tuple | None
     pair_a: np.ndarray
     pair_b: np.ndarray
-    pair_list: list
+    pair_list: list[tuple[int, int]]
     row_joint: np.ndarray
     row_T: np.ndarray
     row_half: np.ndarray
@@ -166,7 +166,7 @@ class CollisionWorld:
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
-    def from_lab(cls, robot, lab, margin: float = DEFAULT_MARGIN_M, self_collision: bool = True) -> "CollisionWorld":
+    def from_lab(cls, robot, lab, margin: float = DEFAULT_MARGIN_M, self_collision: bool = True) -> CollisionWorld:
         """A world holding the lab's table (a box below z = 0), devices (boxes) and vessels (cylinders)."""
         return cls(robot, lab, margin=margin, self_collision=self_collision)
 
@@ -382,7 +382,7 @@ class CollisionWorld:
                              + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()).hexdigest()[:16]
         return urdf.with_name(f"{urdf.stem}-self-pairs-{key}.json")
 
-    def _rebuild(self) -> "_Plan":
+    def _rebuild(self) -> _Plan:
         """What to check, rebuilt after the scene, the held object or the allowed set changed.
 
         The plan is made whole and then swapped in with one assignment, so a thread that is
@@ -433,13 +433,13 @@ class CollisionWorld:
             self._plan = plan
             return plan
 
-    def _current(self) -> "_Plan":
+    def _current(self) -> _Plan:
         plan = self._plan
         if self._dirty or plan is None:
             plan = self._rebuild()
         return plan
 
-    def _robot_objects(self, plan: "_Plan") -> list[fcl.CollisionObject]:
+    def _robot_objects(self, plan: _Plan) -> list[fcl.CollisionObject]:
         """This thread's fcl objects for the robot's shapes (their transforms are set per check)."""
         objs = getattr(self._local, "objs", None)
         if objs is None:
@@ -452,7 +452,7 @@ class CollisionWorld:
             return objs + [self._local.held_obj]
         return objs
 
-    def _robot_transforms(self, q, plan: "_Plan") -> np.ndarray:
+    def _robot_transforms(self, q, plan: _Plan) -> np.ndarray:
         """World poses (G, 4, 4) of the robot's shapes, plus the held object's last."""
         robot = self.robot
         data = robot._data()

@@ -62,7 +62,7 @@ class ScaleProfile:
     settle_s: float = 1.4  # extra wait after the flow stops, until the scale's filter has settled
 
     @classmethod
-    def for_device(cls, kind: str) -> "ScaleProfile":
+    def for_device(cls, kind: str) -> ScaleProfile:
         """The IKA's built-in scale ("ika": 1 g, about 3 s late) or the precision balance ("balance")."""
         if kind == "ika":  # about 3 s late, then a filter of about half a second
             return cls(delay_s=3.4, resolution_g=1.0, settle_s=1.4)

@@ -15,6 +15,7 @@ import enum
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from ompl import base as ob
@@ -104,14 +105,14 @@ class MotionResult:
     stats: dict = field(default_factory=dict)
 
     @classmethod
-    def failure(cls, reason: Reason, message: str, **stats) -> "MotionResult":
+    def failure(cls, reason: Reason, message: str, **stats) -> MotionResult:
         return cls(False, reason, message, None, None, dict(stats))
 
 
 class _Space:
     """One OMPL space (free, or upright with a given tolerance) with its roadmap."""
 
-    def __init__(self, planner: "MotionPlanner", constrained: bool, tolerance: float):
+    def __init__(self, planner: MotionPlanner, constrained: bool, tolerance: float):
         robot = planner.robot
         self.n = len(robot.joint_names)
         self.constrained = constrained
@@ -142,7 +143,8 @@ class _Space:
         self._checker = self.is_valid_state  # keep the bound method alive while OMPL holds it
         self.si.setStateValidityChecker(self._checker)
         self.si.setup()
-        self.roadmap = None  # a PRM* kept across queries in one scene
+        self.roadmap: Any = None  # a PRM* (og.PRMstar) kept across queries in one scene
+        self.roadmap_objective: Any = None  # its objective (ob.PathLengthOptimizationObjective), set with it
         self.roadmap_scene = None
         self.roadmap_queries = 0
 
@@ -476,7 +478,7 @@ class MotionPlanner:
                 ends.append(q_up)
             if len(ends) < 2:
                 continue
-            pieces = []
+            pieces: list[np.ndarray] = []
             for a, b in ((q_start, ends[0]), (ends[0], ends[1]), (ends[1], q_goal)):
                 piece = self._projected_line(space, a, b, deadline)
                 if piece is None:
@@ -569,7 +571,6 @@ class MotionPlanner:
         thread, and that thread would then call the Python validity checker while solve()
         holds the GIL and joins it: a deadlock. With a single goal state it never does.
         """
-        si = space.si
         planner = self._roadmap(space)
         space.roadmap_queries += 1
         info["roadmap_milestones_before"] = int(planner.milestoneCount())

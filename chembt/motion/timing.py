@@ -132,7 +132,7 @@ def _sections(knots: np.ndarray, speed_bound: np.ndarray, min_length: float) -> 
     section is long enough for Ruckig to change speed inside it.
     """
     level = np.floor(np.log2(np.maximum(speed_bound[:-1], 1e-9))).astype(int)
-    runs = []  # [first interval, last interval + 1, level]
+    runs: list[list[int]] = []  # [first interval, last interval + 1, level]
     for i, lvl in enumerate(level):
         if runs and runs[-1][2] == lvl:
             runs[-1][1] = i + 1
@@ -273,7 +273,7 @@ def _time_sections(s, sections, limits_per):
         for k in range(n):  # speeding up from the previous boundary
             boundary[k + 1] = min(boundary[k + 1], np.sqrt(boundary[k] ** 2 + 2 * factor * limits_per[k][1] * lengths[k]))
         pieces = []
-        for k, (i0, i1) in enumerate(sections):
+        for k, (i0, _i1) in enumerate(sections):
             traj = _ruckig_section(lengths[k], boundary[k], boundary[k + 1], *limits_per[k])
             if traj is None:
                 break

@@ -65,7 +65,7 @@ class Trajectory:
         }
 
     @classmethod
-    def from_json(cls, data: dict) -> "Trajectory":
+    def from_json(cls, data: dict) -> Trajectory:
         return cls(
             joint_names=list(data["joint_names"]),
             dt=float(data["dt"]),

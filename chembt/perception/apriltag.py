@@ -139,8 +139,8 @@ def detect_tags(
         return []
     dist = np.zeros(5) if dist is None else np.asarray(dist, dtype=float)
     out: list[TagDetection] = []
-    for quad, tag_id in zip(corners, ids.ravel()):
-        tag_id = int(tag_id)
+    for quad, raw_id in zip(corners, ids.ravel()):
+        tag_id = int(raw_id)
         size = (tag_sizes or {}).get(tag_id, default_size_m)
         if size is None:
             continue

@@ -138,7 +138,7 @@ def refine_hook(backend, lab, robot, planner, perception: Perception | None = No
             return None
         return _RefineLook(perception, vessel_id)
 
-    perceive.perception = perception
+    perceive.perception = perception  # type: ignore[attr-defined]  # a function attribute mypy does not model: the Perception behind the hook
     return perceive
 
 

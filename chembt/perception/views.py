@@ -14,7 +14,9 @@ the look-around before planning.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +24,9 @@ from chembt.geometry import rot_z
 from chembt.perception.scene import SceneEstimator
 from chembt.world.layout import CameraSpec, Vessel
 from chembt.world.markers import tag_pose_in_vessel
+
+if TYPE_CHECKING:  # the annotation only: importing chembt.bt would load the executive with perception
+    from chembt.bt.protocols import BackendLike
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> np.ndarray:
@@ -96,10 +101,10 @@ class Look:
     or the views run out (then ``missing`` says which were not seen).
     """
 
-    backend: object
+    backend: BackendLike
     estimator: SceneEstimator
     views: list[tuple[str | None, np.ndarray]]
-    move_to: object
+    move_to: Callable[[np.ndarray], Any]  # T_world_camera -> trajectory or None
     wanted: tuple[str, ...] = ()
     min_views: int = 1
     settle_s: float = 0.2

@@ -97,7 +97,7 @@ class Weighing:
     standing: tuple = ()  # the planner's: where the other vessels on the balance stood before (their atpose atoms)
     left_off_balance: str = ""  # the planner's: which of those could not be put back, and why
 
-    def summary(self, names: "Names") -> dict:
+    def summary(self, names: Names) -> dict:
         """What the plan's stats say about it."""
         if self.balance is None:
             return {"by": "pour reading (the scale under the target)", "why": self.why}

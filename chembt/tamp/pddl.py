@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Union
 
 from fast_downward.translate import options as fd_options
 from fast_downward.translate import pddl as fd
@@ -104,7 +104,7 @@ class Atom:
     predicate: str
     args: tuple[str, ...] = ()
 
-    def substitute(self, binding: dict[str, str]) -> "Atom":
+    def substitute(self, binding: dict[str, str]) -> Atom:
         return Atom(self.predicate, tuple(binding.get(a, a) for a in self.args))
 
     def pddl(self) -> str:
@@ -116,27 +116,27 @@ class Atom:
 
 @dataclass(frozen=True)
 class Not:
-    formula: "Formula"
+    formula: Formula
 
 
 @dataclass(frozen=True)
 class And:
-    parts: tuple["Formula", ...]
+    parts: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Or:
-    parts: tuple["Formula", ...]
+    parts: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Quantified:
     kind: str  # "forall" or "exists"
     variables: tuple[str, ...]
-    body: "Formula"
+    body: Formula
 
 
-Formula = Union[Atom, Not, And, Or, Quantified]
+Formula = Atom | Not | And | Or | Quantified
 
 
 def formula_pddl(formula: Formula) -> str:
@@ -182,7 +182,7 @@ class State:
     def __contains__(self, atom: Atom) -> bool:
         return atom in self.atoms
 
-    def copy(self) -> "State":
+    def copy(self) -> State:
         return State(self.atoms)
 
 
@@ -275,7 +275,7 @@ class ActionSchema:
     delete: tuple[Atom, ...]
     line: int | None = None
 
-    def ground(self, args: tuple[str, ...]) -> "GroundAction":
+    def ground(self, args: tuple[str, ...]) -> GroundAction:
         if len(args) != len(self.parameters):
             raise ValueError(f"action {self.name} takes {len(self.parameters)} arguments, got {len(args)}")
         binding = dict(zip(self.parameters, args))

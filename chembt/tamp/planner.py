@@ -577,7 +577,7 @@ def _update_scene(ctx: _Context, plan, goal: StepGoal | None) -> None:
             scene.q = value(atom.args[0]).q
     for name, args in plan:
         if name == "pour" and goal is not None and goal.action == "pour":
-            src, dst = ctx.names.ident(args[0]), ctx.names.ident(args[4])
+            dst = ctx.names.ident(args[4])
             substance = goal.params["reagent"]
             kind = scene.liquids if "target_ml" in goal.params else scene.solids
             amount = goal.params.get("target_ml", goal.params.get("target_g", 0.0))

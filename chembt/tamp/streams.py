@@ -18,9 +18,10 @@ what :func:`load_streams` binds to the declarations.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Protocol
+from typing import Any, Protocol
 
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.tamp.pddl import Atom, block_line, parse_lisp, pddl_error
@@ -119,19 +120,20 @@ def parse_stream_declarations(text: str, source: str = "<streams>") -> list[Stre
                 raise pddl_error(source, line, f"stream {name}: expected a :keyword, got {_lisp(key)}")
             fields[key] = value
 
+        # var_list and conj are called in this iteration only, so the loop's fields, line and name are the current ones
         def var_list(key: str) -> tuple[str, ...]:
-            value = fields.get(key, [])
+            value = fields.get(key, [])  # noqa: B023
             if isinstance(value, str) or any(not isinstance(t, str) or not t.startswith("?") for t in value):
-                raise pddl_error(source, line, f"stream {name}: {key} takes a list of ?variables")
+                raise pddl_error(source, line, f"stream {name}: {key} takes a list of ?variables")  # noqa: B023
             return tuple(value)
 
         def conj(key: str) -> tuple[Atom, ...]:
-            value = fields.get(key)
+            value = fields.get(key)  # noqa: B023
             if not value:
                 return ()
             atoms = _atoms(value)
             if atoms is None:
-                raise pddl_error(source, line, f"stream {name}: {key} must be a conjunction of atoms")
+                raise pddl_error(source, line, f"stream {name}: {key} must be a conjunction of atoms")  # noqa: B023
             return tuple(atoms)
 
         decl = StreamDeclaration(name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), line)

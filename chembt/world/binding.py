@@ -161,7 +161,7 @@ class _Binder:
         for attribute, ident in step.vessels().items():
             if ident in self.vessels:
                 binding.objects[attribute] = self.vessels[ident]
-        for attribute, reagent in step.reagents().items():
+        for reagent in step.reagents().values():
             if reagent in self.experiment.reagents:
                 container = self.source_of(step, reagent)
                 if container:

@@ -317,11 +317,11 @@ def load_lab(path: str | Path) -> Lab:
     try:
         raw = path.read_bytes()
     except IsADirectoryError:
-        raise InputError(Diagnostic(Location(str(path)), "is a directory, expected a lab layout (.yaml)"))
+        raise InputError(Diagnostic(Location(str(path)), "is a directory, expected a lab layout (.yaml)")) from None
     except FileNotFoundError:
-        raise InputError(Diagnostic(Location(str(path)), "no such lab layout"))
+        raise InputError(Diagnostic(Location(str(path)), "no such lab layout")) from None
     except OSError as exc:
-        raise InputError(Diagnostic(Location(str(path)), f"cannot read: {exc.strerror}"))
+        raise InputError(Diagnostic(Location(str(path)), f"cannot read: {exc.strerror}")) from None
     if len(raw) > MAX_FILE_BYTES:
         raise InputError(Diagnostic(Location(str(path)), f"layout is larger than {MAX_FILE_BYTES} bytes"))
     try:
@@ -329,12 +329,12 @@ def load_lab(path: str | Path) -> Lab:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)
     except UnicodeDecodeError as exc:
-        raise InputError(Diagnostic(Location(str(path)), f"not UTF-8 text (byte {exc.start})"))
+        raise InputError(Diagnostic(Location(str(path)), f"not UTF-8 text (byte {exc.start})")) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc)
-        raise InputError(Diagnostic(Location(str(path), line), f"malformed YAML: {problem}"))
+        raise InputError(Diagnostic(Location(str(path), line), f"malformed YAML: {problem}")) from None
     reader = _Reader(path, node)
     lab = _build(reader, data, path)
     if reader.errors:

@@ -7,8 +7,9 @@ experiment to a lab, planning) can point the chemist back to the file.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any
 
 from chembt.xdl.steps import Step
 

@@ -100,7 +100,7 @@ class _Scope:
     parameters: dict[str, Parameter]
     blueprint: str | None = None
 
-    def widened(self, **extra: Any) -> "_Scope":
+    def widened(self, **extra: Any) -> _Scope:
         merged = {k: {**getattr(self, k), **extra.get(k, {})} for k in ("vessels", "reagents", "parameters")}
         return _Scope(**merged, blueprint=extra.get("blueprint", self.blueprint))
 

@@ -31,8 +31,9 @@ criterion), and ``max_repeats``: the most iterations before giving up.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Iterator
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from chembt.xdl.library import PropertySpec, StepSpec, load
 from chembt.xdl.values import AMOUNT, INT, REAGENT, TEXT, VESSEL, VOLUME_OR_ALL, format_value
@@ -111,10 +112,10 @@ class Step:
         return {n: getattr(self, n) for n, f in self.attributes().items() if f.metadata["kind"] == REAGENT and getattr(self, n)}
 
     @property
-    def children(self) -> list["Step"]:
+    def children(self) -> list[Step]:
         return []
 
-    def walk(self) -> Iterator["Step"]:
+    def walk(self) -> Iterator[Step]:
         """This step, then every step nested in it, depth first."""
         yield self
         for child in self.children:

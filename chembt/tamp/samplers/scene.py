@@ -95,7 +95,7 @@ class Scene:
     solids: dict[str, dict[str, float]]  # vessel id -> substance -> g
 
     @classmethod
-    def from_lab(cls, lab, q: np.ndarray, poses: dict[str, np.ndarray] | None = None) -> "Scene":
+    def from_lab(cls, lab, q: np.ndarray, poses: dict[str, np.ndarray] | None = None) -> Scene:
         """The layout's scene; ``poses`` (e.g. perceived ones) override the nominal poses."""
         chosen = {vid: np.array(v.pose, dtype=float) for vid, v in lab.vessels.items()}
         for vid, T in (poses or {}).items():
