@@ -195,11 +195,13 @@ def test_leaving_the_bench_on_an_error_with_a_dead_hotplate_says_it_may_still_be
     with pytest.raises(RuntimeError, match="skill crashed") as caught:
         with RealBackend(lab, camera_source=camera_file, polled=False) as backend:
             backend.devices["hotplate"].start_heater()
-            servers["hotplate"].disconnect()  # the cable pulled
+            servers["hotplate"].disconnect()  # the cable pulled ...
+            with pytest.raises(DeviceError, match="connection lost"):  # ... and the next reading finds it out
+                backend.devices["hotplate"].read_plate_temperature()
             raise RuntimeError("skill crashed")
     notes = getattr(caught.value, "__notes__", [])
     if sys.version_info >= (3, 11):
         path = servers["hotplate"].path
-        assert any(n.startswith(f"warning: hotplate hotplate (port {path}) may still be heating: stop command failed:")
-                   for n in notes), notes
-        assert not any("balance" in n for n in notes)  # the balance has nothing to switch off
+        assert len(notes) == 2 and all(n.startswith(f"warning: hotplate hotplate (port {path}) may still be ") and
+                             "stop command failed: DeviceError:" in n and "connection lost" in n for n in notes), notes
+        assert [n.split(" may still be ")[1].split(":")[0] for n in notes] == ["heating", "stirring"]  # not the balance
