@@ -7,6 +7,13 @@ logic. The simulator is an optional extra: without it, ``sim_backend`` skips.
 
 from __future__ import annotations
 
+import os
+
+# sila2 (chembt.sila) needs protobuf's pure-Python implementation, chosen before protobuf is first imported;
+# Ray imports protobuf when test_campaign_* are collected, and sila2 imported after it fails (upb: "duplicate
+# file name SiLAFramework.proto"). Set here, before any test module is collected.
+os.environ.setdefault("PROTOCOL_BUFFERS_PYTHON_IMPLEMENTATION", "python")
+
 from pathlib import Path
 
 import pytest
