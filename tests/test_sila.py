@@ -266,9 +266,14 @@ def test_a_layout_names_a_device_by_its_sila_server(tmp_path):
     ("sila: {host: 127.0.0.1, port: 50100, insecure: yes please}", "devices[1].sila.insecure: expected true or false"),
     ("sila: {port: 50100, insecure: true}", "devices[1].sila"),
     ("sila: {host: 127.0.0.1, port: 50100, insecure: true, tls: on}", "devices[1].sila"),
+    ("sila: {host: 127.0.0.1, port: 50100, insecure: true}", "not both"),
 ])
 def test_bad_sila_entries_name_the_file_and_line(tmp_path, sila, message):
     path = _layout_with(tmp_path, sila)
+    if message == "not both":  # the balance keeps a serial port beside its server
+        text = path.read_text(encoding="utf-8").replace("    port: sim\n    serial: {baudrate: 9600, bytesize: 8",
+                                                        "    port: /dev/ttyUSB0\n    serial: {baudrate: 9600, bytesize: 8")
+        path.write_text(text, encoding="utf-8")
     with pytest.raises(InputError) as bad:
         load_lab(path)
     line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if text.strip().startswith("sila:"))

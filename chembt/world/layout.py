@@ -476,14 +476,16 @@ def _devices(r: _Reader, data) -> dict[str, Device]:
             size_m=size,
             max_temperature_c=max_t,
             line=r._line_of(kp),
-            sila=_sila(r, item["sila"], f"{kp}.sila") if "sila" in item else None,
+            sila=_sila(r, item, f"{kp}.sila") if "sila" in item else None,
         )
     return devices
 
 
-def _sila(r: _Reader, data, kp: str) -> SilaSpec | None:
-    """``sila: {host, port, ca | insecure}``: the device's SiLA 2 server."""
-    data = r.mapping(data, kp, {"host", "port", "ca", "insecure"}, {"host", "port"})
+def _sila(r: _Reader, item: dict, kp: str) -> SilaSpec | None:
+    """``sila: {host, port, ca | insecure}``: the device's SiLA 2 server (instead of a serial ``port``)."""
+    if item.get("port", "sim") != "sim":
+        r.error(kp, f"a device is reached over serial (port {item['port']!r}) or through its SiLA 2 server, not both")
+    data = r.mapping(item["sila"], kp, {"host", "port", "ca", "insecure"}, {"host", "port"})
     host = r.text(data, "host", kp)
     port = data.get("port")
     if "port" in data and (isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536):
