@@ -329,6 +329,29 @@ def test_bad_serve_input_exits_2_with_a_message(extra, message, capsys):
     assert message in err and "Traceback" not in err
 
 
+def test_the_simulator_reaches_its_devices_through_sila(tmp_path):
+    """twin -> emulator -> serial driver -> SiLA 2 server -> SiLA 2 client: commands move the physics, readings
+    are the truth, and the watchdog is fed over SiLA 2 through a long silence (step calls keepalive)."""
+    from chembt.sim import SimBackend
+
+    backend = SimBackend(LAB, seed=2, devices_over_sila=True)
+    try:
+        hotplate, balance = backend.devices["hotplate"], backend.devices["balance"]
+        assert isinstance(hotplate, SilaHotplate) and isinstance(balance, SilaBalance)
+        backend.step(2.0)
+        assert balance.read_weight().value == pytest.approx(backend.truth.true_load_g("balance"), abs=0.03)
+        hotplate.set_stir_speed(400)
+        hotplate.start_stirrer()
+        for _ in range(60):  # a minute of the run's clock without a skill's command: keepalive feeds the watchdog
+            backend.step(1.0)
+            time.sleep(0.005)  # the emulator's thread runs its watchdog between steps
+        assert backend.truth.stir_rpm("hotplate") == pytest.approx(400.0)
+        assert hotplate.read_stir_speed().value == pytest.approx(400.0, abs=10)
+        assert backend.safe_stop() == []
+    finally:
+        backend.close()
+
+
 @pytest.mark.slow
 def test_a_whole_simulated_run_reaches_its_hotplate_and_balance_through_sila(tmp_path, monkeypatch):
     import json
