@@ -194,6 +194,30 @@ def test_the_sila_clients_are_the_capabilities_the_skills_use(local_devices):
     assert {f.what for f in failures} == {"heating", "stirring"} and failures[0].port.startswith("sila://")
 
 
+def test_a_mute_device_is_an_execution_error_and_the_server_lives_on():
+    """Replies dropped (the device silent, the line still there): the driver's timeout and retry, then
+    DeviceNotAnswering naming the device and its port; the next reads answer again."""
+    from chembt.devices.emulators import Fault, FaultInjector
+
+    balance = start_emulator("sartorius", faults=FaultInjector([Fault("drop", "print", count=2)]))
+    driver = SartoriusEntris(balance.path)
+    clients, servers, stop = serve_locally({"balance": driver}, {"balance": "sartorius_entris"})
+    client = SilaClient("127.0.0.1", servers[0].port, root_certs=servers[0].ca_path.read_bytes())
+    try:
+        with pytest.raises(DefinedExecutionError) as silent:
+            client.Weighing.ReadWeight()
+        assert silent.value.identifier == "DeviceNotAnswering"
+        assert f"balance 'balance' (port {balance.path}) is not answering" in silent.value.message
+        assert "no reply within 1 s" in silent.value.message
+        assert client.Weighing.ReadWeight().Status == "ok"  # the third print line is answered
+        assert clients["balance"].read_weight().status == "ok"
+    finally:
+        client.close()
+        clients["balance"].close()
+        stop()
+        balance.stop()
+
+
 def test_a_client_refuses_what_its_own_layout_forbids_below_the_servers_limit(local_devices):
     clients, servers, _ = local_devices
     from chembt.sila.client import open_sila_device

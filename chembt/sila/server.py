@@ -190,8 +190,9 @@ class TemperatureControllerImpl(_Implementation):
             raise DefinedExecutionError(errors["TemperatureNotReachable"],
                                         f"{self.access.where}: {target:.1f} °C is above the limit {limit:g} °C "
                                         f"of the device and the vessels on it; nothing was sent")
-        self._generation += 1
-        mine = self._generation
+        with self.access.lock:  # gRPC threads: the latest command's number, taken atomically
+            self._generation += 1
+            mine = self._generation
         instance.begin_execution()
         with self.access.call(self.fdl) as driver:
             driver.set_temperature(target)
