@@ -66,7 +66,7 @@ def served(tmp_path):
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         lines = _wait_for_lines(process, 2)
-        yield port, certs, lines
+        yield port, certs, lines, process
     finally:
         process.terminate()
         try:
@@ -88,7 +88,7 @@ def _finished(instance, timeout_s: float = 30.0) -> str:
 
 
 def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
-    port, certs, lines = served
+    port, certs, lines, _ = served
     assert lines[0].startswith("hotplate (ika_ret_control_visc on /dev/pts/") and f"127.0.0.1:{port} (TLS" in lines[0]
     assert lines[1].startswith("balance (sartorius_entris") and f"127.0.0.1:{port + 1}" in lines[1]
     hotplate = SilaClient("127.0.0.1", port, root_certs=(certs / "hotplate.pem").read_bytes())
@@ -144,6 +144,26 @@ def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
     assert hotplate.DeviceIdentity.Port.get().startswith("/dev/pts/")
     assert balance.Weighing.ReadWeight().Status == "ok"
     hotplate.close()
+    balance.close()
+
+
+def test_a_hung_server_is_a_device_error_within_the_calls_deadline(served):
+    import signal
+
+    from chembt.sila.client import SilaConnection
+
+    port, certs, _, process = served
+    balance = SilaConnection("balance", "127.0.0.1", port + 1, certs / "balance.pem", label="balance",
+                             call_timeout_s=2.0)
+    process.send_signal(signal.SIGSTOP)  # the server hangs: nothing answers, nothing closes the connection
+    try:
+        start = time.monotonic()
+        with pytest.raises(DeviceError, match="balance 'balance': SiLA 2 server 127.0.0.1:.* does not answer"):
+            balance.call("Weighing", "ReadWeight")
+        assert time.monotonic() - start < 10.0
+    finally:
+        process.send_signal(signal.SIGCONT)
+    assert balance.call("Weighing", "ReadWeight").Status == "ok"
     balance.close()
 
 

@@ -14,11 +14,13 @@ all, is a DeviceError naming the device and the server, as a silent serial port 
 
 from __future__ import annotations
 
+import collections
 import ipaddress
 import socket
 import threading
 from pathlib import Path
 
+import grpc
 from sila2.client import SilaClient
 from sila2.framework import DefinedExecutionError, SilaConnectionError
 from sila2.framework.abc.sila_error import SilaError
@@ -28,6 +30,7 @@ from chembt.errors import DeviceError, InputError
 from chembt.sila.server import is_local
 
 KEEPALIVE_FRACTION = 1.0 / 3.0  # of the watchdog's time: how often the client feeds it at most
+CALL_TIMEOUT_S = 15.0  # a call's deadline: the server's driver gives up on a silent device within a few seconds
 FEATURES = {"hotplate": ("HeaterControl", "Stirrer", "Weighing", "Watchdog"), "balance": ("Weighing",)}
 
 
@@ -43,11 +46,38 @@ def _address(host: str) -> str:
             raise DeviceError(f"SiLA 2 server {host}: cannot resolve the name ({exc})") from None
 
 
+class _CallDetails(collections.namedtuple("_CallDetails", ("method", "timeout", "metadata", "credentials",
+                                                            "wait_for_ready", "compression")), grpc.ClientCallDetails):
+    pass
+
+
+class _Deadline(grpc.UnaryUnaryClientInterceptor):
+    """A deadline on every unary call (sila2 sets none): a server that hangs, or a network that drops
+    packets, is then an error within ``seconds``, not a run blocked for ever on a heater command."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+
+    def intercept_unary_unary(self, continuation, details, request):
+        if details.timeout is None:
+            details = _CallDetails(details.method, self.seconds, details.metadata, details.credentials,
+                                   getattr(details, "wait_for_ready", None), getattr(details, "compression", None))
+        return continuation(details, request)
+
+
+def _with_deadline(client: SilaClient, seconds: float) -> None:
+    """Rebuild the client's feature stubs on its channel with a deadline (sila2 builds them on the bare
+    channel in its constructor; ``_features``, ``_grpc_module`` and ``_identifier`` are sila2 0.14's)."""
+    channel = grpc.intercept_channel(client._channel, _Deadline(seconds))
+    for feature in client._features.values():
+        feature._grpc_stub = getattr(feature._grpc_module, f"{feature._identifier}Stub")(channel)
+
+
 class SilaConnection:
     """A SiLA 2 client connected to one instrument's server, whose calls raise chembt's errors."""
 
     def __init__(self, device_id: str, host: str, port: int, ca: str | Path | None = None,
-                 insecure: bool = False, label: str = "device"):
+                 insecure: bool = False, label: str = "device", call_timeout_s: float = CALL_TIMEOUT_S):
         self.device_id, self.host, self.port, self.label = device_id, host, int(port), label
         self.where = f"SiLA 2 server {host}:{port}"
         if insecure and not is_local(host):
@@ -65,6 +95,7 @@ class SilaConnection:
             self.client = SilaClient(_address(host), self.port, root_certs=root, insecure=insecure)
         except (SilaError, SilaConnectionError, OSError, RuntimeError) as exc:
             raise DeviceError(f"{label} {device_id!r}: no SiLA 2 server answers at {host}:{port} ({exc})") from None
+        _with_deadline(self.client, call_timeout_s)
         self.lock = threading.Lock()  # one call at a time, as on a serial link
 
     def features(self) -> set[str]:
