@@ -50,12 +50,25 @@ def _wait_for_lines(process: subprocess.Popen, count: int) -> list[str]:
     return lines
 
 
+def _free_pair() -> int:
+    """A port N with N and N + 1 free (the servers take consecutive ports)."""
+    import socket
+
+    for _ in range(50):
+        port = free_port()
+        try:
+            with socket.socket() as probe:
+                probe.bind(("127.0.0.1", port + 1))
+            return port
+        except OSError:
+            continue
+    raise AssertionError("no two consecutive free ports on 127.0.0.1")
+
+
 @pytest.fixture
 def served(tmp_path):
     """``chembt sila serve --emulate`` with the hotplate's link cut at its third weight read."""
-    port = free_port()
-    while port + 1 >= 65536:
-        port = free_port()
+    port = _free_pair()
     certs = tmp_path / "certs"
     lab = tmp_path / "lab.yaml"  # the dish may take 80 °C: below the standard feature's 90 °C
     lab.write_text(LAB.read_text(encoding="utf-8").replace("max_temperature: 120 °C", "max_temperature: 80 °C"),
