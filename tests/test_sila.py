@@ -359,6 +359,21 @@ def test_the_real_backend_composes_a_device_from_its_sila_server(tmp_path, local
     finally:
         for device in devices.values():
             device.close()
+    # as a run opens them: polled on a thread, commands straight through; events reach the record on drain
+    events = []
+    polled = open_devices(lab, WallClock(), polled=True)
+    try:
+        hotplate = polled["hotplate"]
+        hotplate.on_event = events.append  # what RealBackend.set_event_sink does
+        assert hotplate.driver.__class__ is SilaHotplate and hotplate.max_temperature_c == pytest.approx(120.0)
+        hotplate.set_temperature(40.0)
+        assert polled["balance"].read_weight().status == "ok" and hotplate.read_probe_temperature().unit == "°C"
+        hotplate.keepalive()
+        hotplate.drain_events()
+        assert any(e["kind"] == "device_command" and e["command"] == "HeaterControl.SetTargetTemperature" for e in events)
+    finally:
+        for device in polled.values():
+            device.close()
 
 
 def test_a_taken_port_is_refused_not_shared(local_devices, capsys):

@@ -230,6 +230,10 @@ class SilaBalance(SilaScale):
         self.resolution_g = float(connection.call("Weighing", "Resolution", get=True))
         self.profile = str(connection.call("Weighing", "Profile", get=True))
 
+    def read(self) -> Reading:
+        """One reading, by the name SartoriusEntris gives it (PolledBalance polls ``read``)."""
+        return self.read_weight()
+
 
 def _open(part: _SilaPart, connection: SilaConnection, clock: Clock | None, on_event) -> None:
     """Fill in what every SiLA part has, after checking the server carries its features."""
