@@ -11,9 +11,25 @@ from __future__ import annotations
 import abc
 import warnings
 
-from chembt.capabilities import (Arm, Backend, Camera, CameraIntrinsics, Clock, Device, Emitter, EventSink, Gripper,
-                                 Image, JointState, Reading, Scale, Stirrer, StopFailure, TemperatureController,
-                                 clip_region)
+from chembt.capabilities import (
+    Arm,
+    Backend,
+    Camera,
+    CameraIntrinsics,
+    Clock,
+    Device,
+    Emitter,
+    EventSink,
+    Gripper,
+    Image,
+    JointState,
+    Reading,
+    Scale,
+    Stirrer,
+    StopFailure,
+    TemperatureController,
+    clip_region,
+)
 
 _Emitter = Emitter  # the old private name, used by plugins' fakes
 

@@ -24,8 +24,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from chembt.capabilities import (Backend, Camera, Clock, StopFailure, TemperatureController, WallClock, stop_devices,
-                                 stop_part)
+from chembt.capabilities import (
+    Backend,
+    Camera,
+    Clock,
+    StopFailure,
+    TemperatureController,
+    WallClock,
+    stop_devices,
+    stop_part,
+)
 from chembt.devices.dynamixel import SETTINGS as SERVO_SETTINGS
 from chembt.devices.dynamixel import WristServo
 from chembt.devices.franka import FRANKY_HINT, FrankyArm, FrankyGripper, import_franky, waypoint_samples
@@ -294,7 +302,7 @@ class RealBackend(Backend):
         if self.camera is not None:
             self.camera.close()
 
-    def __enter__(self) -> "RealBackend":
+    def __enter__(self) -> RealBackend:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -12,10 +12,29 @@ nothing of each other's, so dependencies run one way.
 """
 
 from chembt.capabilities.backend import Backend, stop_devices, stop_part
-from chembt.capabilities.protocols import (Arm, Camera, Device, Emitter, Gripper, Scale, Stirrer, TemperatureController,
-                                           stop_everything)
-from chembt.capabilities.types import (CameraIntrinsics, Clock, EventSink, Image, JointState, Reading, StopFailure,
-                                       TimedTrajectory, WallClock, clip_region)
+from chembt.capabilities.protocols import (
+                                           Arm,
+                                           Camera,
+                                           Device,
+                                           Emitter,
+                                           Gripper,
+                                           Scale,
+                                           Stirrer,
+                                           TemperatureController,
+                                           stop_everything,
+)
+from chembt.capabilities.types import (
+                                           CameraIntrinsics,
+                                           Clock,
+                                           EventSink,
+                                           Image,
+                                           JointState,
+                                           Reading,
+                                           StopFailure,
+                                           TimedTrajectory,
+                                           WallClock,
+                                           clip_region,
+)
 
 __all__ = ["Arm", "Backend", "Camera", "CameraIntrinsics", "Clock", "Device", "Emitter", "EventSink", "Gripper",
            "Image", "JointState", "Reading", "Scale", "Stirrer", "StopFailure", "TemperatureController", "TimedTrajectory",

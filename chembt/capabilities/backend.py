@@ -77,7 +77,7 @@ class Backend(abc.ABC):
         failures += stop_part("arm", "arm", self.arm, "moving")
         return failures
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 -- optional hook: a backend without resources keeps this no-op
         """Release the backend's resources (simulator, serial ports)."""
 
 

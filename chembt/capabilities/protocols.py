@@ -19,8 +19,16 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from chembt.capabilities.types import (CameraIntrinsics, EventSink, Image, JointState, Reading, StopFailure,
-                                       TimedTrajectory, clip_region)
+from chembt.capabilities.types import (
+    CameraIntrinsics,
+    EventSink,
+    Image,
+    JointState,
+    Reading,
+    StopFailure,
+    TimedTrajectory,
+    clip_region,
+)
 
 
 class Emitter:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 from chembt.capabilities import Device, Reading, Scale, Stirrer, TemperatureController
 from chembt.errors import ChembtError

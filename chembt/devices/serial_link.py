@@ -12,7 +12,7 @@ from __future__ import annotations
 import termios
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import serial
 

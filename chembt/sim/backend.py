@@ -19,8 +19,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from chembt.capabilities import (Arm, Backend, Camera, CameraIntrinsics, Clock, Gripper, Image, JointState,
-                                 TimedTrajectory, clip_region)
+from chembt.capabilities import (
+    Arm,
+    Backend,
+    Camera,
+    CameraIntrinsics,
+    Clock,
+    Gripper,
+    Image,
+    JointState,
+    TimedTrajectory,
+    clip_region,
+)
 from chembt.devices.emulators.pty import serve_over_serial
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.sartorius import SartoriusEntris
@@ -153,7 +163,7 @@ class SimArm(Arm):
 class SimGripper(Gripper):
     device_id = "gripper"
 
-    def __init__(self, backend: "SimBackend"):
+    def __init__(self, backend: SimBackend):
         self._b = backend
         self._width = GRIPPER_MAX_M
         self._target = GRIPPER_MAX_M
@@ -221,7 +231,7 @@ class SimGripper(Gripper):
 class SimCamera(Camera):
     device_id = "camera"
 
-    def __init__(self, backend: "SimBackend"):
+    def __init__(self, backend: SimBackend):
         self._b = backend
         spec = backend.lab.camera
         self.spec = spec

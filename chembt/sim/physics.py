@@ -17,7 +17,7 @@ import numpy as np
 
 from chembt.chemistry import substance
 from chembt.sim.contents import Portion, VesselContents
-from chembt.sim.flow import G, GranularPour, LiquidPour, Lip
+from chembt.sim.flow import G, GranularPour, Lip, LiquidPour
 from chembt.sim.geometry import surface_height, tilt_of
 from chembt.sim.thermal import relax_to_room
 

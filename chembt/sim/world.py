@@ -19,6 +19,11 @@ import sys
 
 import numpy as np
 
+from chembt.errors import InputError
+from chembt.geometry import quaternion_xyzw
+from chembt.sim import meshes
+from chembt.world.markers import printed_size_m, tag_pose_in_vessel
+
 
 @contextlib.contextmanager
 def _quiet_stdout():
@@ -41,11 +46,6 @@ def _quiet_stdout():
 with _quiet_stdout():
     import pybullet
     from pybullet_utils import bullet_client
-
-from chembt.errors import InputError
-from chembt.geometry import quaternion_xyzw
-from chembt.sim import meshes
-from chembt.world.markers import printed_size_m, tag_pose_in_vessel
 
 GLASS_RGBA = [0.80, 0.86, 0.92, 1.0]
 TABLE_RGBA = [0.62, 0.52, 0.40, 1.0]

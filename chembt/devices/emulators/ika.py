@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 from chembt.capabilities import Scale, Stirrer, TemperatureController
 from chembt.devices import namur
