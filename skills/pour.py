@@ -30,7 +30,7 @@ from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest, resu
 from chembt.chemistry import substance
 from chembt.control import CONTROLLERS, ScaleProfile, ShapingParams, TiltVolumeModel, make_controller
 from chembt.control.predictor import SPOUT_DEPTH_M
-from chembt.errors import ChembtError, DeviceError
+from chembt.errors import ChembtError, DeviceError, InputError
 
 READ_PERIOD_S = 0.1  # how often the scale is polled (a NAMUR device answers about 10 times a second)
 SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
@@ -112,17 +112,22 @@ class Pour(Skill):
         except ChembtError as exc:
             return problems + [str(exc)]
         mass = args["target_g"] if args["target_g"] is not None else (args["target_ml"] or 0.0) * reagent.density_g_per_ml
+        earlier = self._earlier_pours()
         held = _layout_mass_g(source, reagent)
-        if held is not None and mass > held + 1e-9:
-            problems.append(f"asks for {mass:g} g of {reagent.name} but {source.id} holds {held:g} g in the layout")
+        if held is not None:
+            held -= sum(float(a.get("target_g") or 0.0) for a in earlier if a.get("vessel") == source.id)
+            if mass > held + 1e-9:
+                problems.append(f"asks for {mass:g} g of {reagent.name} but {source.id} holds {max(held, 0.0):g} g "
+                                "(the layout's, less what the plan poured from it before)")
         density = reagent.density_g_per_ml if reagent.phase == "liquid" else (reagent.bulk_density_g_per_ml or reagent.density_g_per_ml)
-        filled_ml = target.contents.liquid_ml + mass / density
-        if filled_ml > target.capacity_ml + 1e-9:
+        holding_ml = target.contents.liquid_ml + sum(_liquid_ml(a, lab) for a in earlier if a.get("target") == target.id)
+        if holding_ml + mass / density > target.capacity_ml + 1e-9:
             problems.append(f"{mass:g} g of {reagent.name} ({mass / density:.1f} mL) into {target.id} "
-                            f"(holding {target.contents.liquid_ml:g} mL) is beyond its capacity of {target.capacity_ml:g} mL")
+                            f"(holding {holding_ml:.1f} mL) is beyond its capacity of {target.capacity_ml:g} mL")
+        moved = any(a.name == "place" and a.args.get("vessel") == target.id for a in self.plan_before)
         scale = args["scale"] or target.support
         scales = [d.id for d in lab.devices.values() if _is_scale(d)]
-        if scale not in lab.devices or not _is_scale(lab.devices[scale]):
+        if (args["scale"] or not moved) and (scale not in lab.devices or not _is_scale(lab.devices[scale])):
             where = f"the scale {scale!r} given" if args["scale"] else f"{target.id} stands on {scale}, which"
             problems.append(f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})")
         return problems
@@ -132,6 +137,18 @@ class Pour(Skill):
         super().setup(**kwargs)
         if self.context.lab is None or self.context.robot is None:
             raise DeviceError("pour: needs the lab layout and the robot model (kinematics) in the skill context")
+
+    def _earlier_pours(self) -> list[dict]:
+        """The plan's pours before this one (a loop's once), their arguments validated (unit strings read);
+        one with bad arguments is reported at its own node, not counted here."""
+        out = []
+        for action in self.plan_before:
+            if action.name == "pour":
+                try:
+                    out.append(self.manifest.validate(action.args, lab=self.context.lab))
+                except InputError:
+                    continue
+        return out
 
     def initialise(self) -> None:
         lab = self.context.lab
@@ -345,6 +362,19 @@ class Pour(Skill):
 
 def _is_scale(device) -> bool:
     return "scale" in device.roles or "balance" in device.roles
+
+
+def _liquid_ml(pour_args: dict, lab) -> float:
+    """The volume of liquid a planned pour adds (0 for a solid or an unknown reagent: it dissolves or packs)."""
+    try:
+        reagent = substance(pour_args.get("reagent") or _main_content(lab.vessels[pour_args["vessel"]]))
+    except ChembtError:
+        return 0.0
+    if reagent.phase != "liquid":
+        return 0.0
+    if pour_args.get("target_ml") is not None:
+        return float(pour_args["target_ml"])
+    return float(pour_args.get("target_g") or 0.0) / reagent.density_g_per_ml
 
 
 def _layout_mass_g(vessel, reagent) -> float | None:

@@ -30,7 +30,7 @@ POUR = {"vessel": "water_beaker", "target": "dish", "scale": "hotplate"}
 
 
 @pytest.mark.parametrize("items, expected", [
-    ([("pour", POUR | {"target_g": 100.0})], "skill pour: 100 g of water (100.2 mL) into dish (holding 0 mL) is beyond its capacity of 70 mL"),
+    ([("pour", POUR | {"target_g": 100.0})], "skill pour: 100 g of water (100.2 mL) into dish (holding 0.0 mL) is beyond its capacity of 70 mL"),
     ([("pour", {"vessel": "water_beaker", "target": "nacl_beaker", "target_g": 5.0})],
      "skill pour: nacl_beaker stands on table, which is not a scale, so nothing can weigh what is poured (scales: hotplate, balance)"),
     ([("pour", POUR | {"scale": "balance", "target_g": 5.0})], None),  # the balance is a scale: fine
@@ -50,6 +50,27 @@ def test_a_users_mistake_exits_2_before_anything_moves(tmp_path, capsys, items, 
     assert main(["run", plan, "--record", str(tmp_path / "rec"), "--no-perception"]) == 2
     err = capsys.readouterr().err
     assert expected in err and not (tmp_path / "rec" / "summary.json").exists()  # refused before the run
+
+
+def test_the_plans_earlier_pours_count(tmp_path, capsys):
+    """Two pours of 40 g of water each into the 70 mL dish: the second is beyond its capacity; four of 40 g from
+    the 150 mL water beaker: the fourth asks for more than is left."""
+    plan = write_plan(tmp_path / "plan.json", ("pour", POUR | {"target_g": 40.0}), ("pour", POUR | {"target_g": "40 g"}))
+    assert main(["tree", plan]) == 2
+    err = capsys.readouterr().err
+    assert "item 2: skill pour: 40 g of water (40.1 mL) into dish (holding 40.1 mL) is beyond its capacity of 70 mL" in err
+    assert "item 1" not in err
+    into_beaker = {"vessel": "water_beaker", "target": "sucrose_beaker", "scale": "balance", "target_g": 40.0}
+    plan = write_plan(tmp_path / "plan.json", *[("pour", into_beaker)] * 4)
+    assert main(["tree", plan]) == 2
+    assert "item 4: skill pour: asks for 40 g of water but water_beaker holds 29.73 g" in capsys.readouterr().err
+
+
+def test_a_target_the_plan_set_down_elsewhere_is_not_judged_by_where_the_layout_puts_it(tmp_path, capsys):
+    place = {"vessel": "nacl_beaker", "pose": [0.5, 0.3, 0.08]}  # onto the balance
+    plan = write_plan(tmp_path / "plan.json", ("place", place),
+                      ("pour", {"vessel": "water_beaker", "target": "nacl_beaker", "target_g": 5.0}))
+    assert main(["tree", plan]) == 0, capsys.readouterr().err
 
 
 def test_a_solute_poured_in_earlier_in_the_plan_is_known(tmp_path, capsys):
