@@ -34,7 +34,7 @@ from chembt.capabilities import (
 _Emitter = Emitter  # the old private name, used by plugins' fakes
 
 
-class _AnyOf(type(Scale)):
+class _AnyOf(type(Scale)):  # type: ignore[misc]  # the protocols' metaclass (typing._ProtocolMeta) has no public name
     """``isinstance`` of an old device class holds for any device with its capabilities."""
 
     def __instancecheck__(cls, obj) -> bool:

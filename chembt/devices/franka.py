@@ -30,7 +30,8 @@ def waypoint_samples(trajectory: TimedTrajectory, step_s: float = WAYPOINT_DT_S)
     """(position, velocity, minimum milliseconds since the previous one) every ``step_s``,
     ending at rest on the trajectory's last sample: what franky's waypoint motion is given."""
     times = list(np.arange(step_s, trajectory.duration, step_s)) + [trajectory.duration]
-    samples, previous = [], 0.0
+    samples: list[tuple[np.ndarray, np.ndarray, int]] = []
+    previous = 0.0
     for t in times:
         if t <= previous and samples:
             continue

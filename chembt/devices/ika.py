@@ -71,8 +71,10 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
 
     def identify(self) -> str:
         """``"IKARET 1102"``: the device's name and firmware version, as it reports them."""
-        name, version = (self.link.transact(namur.command(c), c, lambda raw, c=c: namur.parse_text(raw, c))
-                         for c in ("IN_NAME", "IN_VERSION"))
+        def text(c: str) -> str:
+            return self.link.transact(namur.command(c), c, lambda raw: namur.parse_text(raw, c))
+
+        name, version = text("IN_NAME"), text("IN_VERSION")
         return f"{name} {version}"
 
     # --- setpoints -------------------------------------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from chembt.sim.contents import Portion, VesselContents
 from chembt.sim.flow import G, GranularPour, Lip, LiquidPour
 from chembt.sim.geometry import surface_height, tilt_of
 from chembt.sim.thermal import relax_to_room
+
+if TYPE_CHECKING:
+    from chembt.world.layout import Vessel
 
 GLASS_DENSITY_G_PER_CM3 = 2.23
 STIR_BAR_G = 3.0
@@ -68,7 +72,7 @@ class SpillRecord:
 
 @dataclass
 class VesselPhysics:
-    vessel: object
+    vessel: Vessel
     contents: VesselContents
     lip: Lip
     liquid: LiquidPour
@@ -277,7 +281,7 @@ class LabPhysics:
                 self._spill(parcel.arrival_t, parcel.source, parcel.portion, parcel.landing, parcel.held)
 
     def _spill(self, t, source, portion: Portion, at, held) -> None:
-        amounts = {}
+        amounts: dict[str, float] = {}
         for group in (portion.liquids, portion.solids, portion.dissolved):
             for name, amount in group.items():
                 grams = float(amount * substance(name).density_g_per_ml if group is portion.liquids else amount)

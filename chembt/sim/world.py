@@ -16,6 +16,7 @@ import contextlib
 import hashlib
 import os
 import sys
+from collections.abc import Set
 
 import numpy as np
 
@@ -215,7 +216,7 @@ class SimWorld:
             self.p.resetBasePositionAndOrientation(body, where, [0, 0, 0, 1])
 
     # -- queries ----------------------------------------------------------------------
-    def robot_contacts(self, ignore: set[str] = frozenset(), margin: float = 0.0) -> list[dict]:
+    def robot_contacts(self, ignore: Set[str] = frozenset(), margin: float = 0.0) -> list[dict]:
         """Robot links touching (or within ``margin`` of) the table, devices or vessels."""
         hits = []
         named = {**{k: v for k, v in self.bodies.items() if "/" not in k}, **self.vessel_ids}

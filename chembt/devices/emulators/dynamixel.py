@@ -138,7 +138,7 @@ class DynamixelEmulator:
         """Every complete packet -> (command name, status packet or None); ``arrives(name)``
         False means it was lost on the way."""
         self._buffer += data
-        out = []
+        out: list[tuple[str, bytes | None]] = []
         while True:
             raw, _ = dxl.split_packet(self._buffer)
             if raw is None:
@@ -186,7 +186,7 @@ class DynamixelEmulator:
     def _dispatch(self, packet: dxl.Packet) -> tuple[int, bytes]:
         p = packet.params
         if packet.instruction == dxl.PING:
-            return 0, self.memory[0:2] + bytes([self.firmware])
+            return 0, bytes(self.memory[0:2]) + bytes([self.firmware])
         if packet.instruction == dxl.REBOOT:
             self.hardware_error = 0
             self.device.torque = False

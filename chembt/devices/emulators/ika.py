@@ -54,7 +54,7 @@ class NamurEmulator:
         ``arrives(name)`` False means the command was lost on the way (fault injection).
         """
         self._buffer += data
-        out = []
+        out: list[tuple[str, bytes | None]] = []
         while True:
             ends = [i for i in (self._buffer.find(b"\n"), self._buffer.find(b"\r")) if i >= 0]
             if not ends:
