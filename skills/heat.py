@@ -89,8 +89,9 @@ class Heat(Skill):
         self.device.set_temperature(self.args["temperature_c"])
         self.device.start_heater()
         if self.args["stir_speed_rpm"]:
-            self.device.set_stir_speed(self.args["stir_speed_rpm"])
-            self.device.start_stirrer()
+            stirrer = self.context.stirrer_for(self.args["vessel"], self.args["device"])
+            stirrer.set_stir_speed(self.args["stir_speed_rpm"])
+            stirrer.start_stirrer()
         self.event("heat_start", device=self.device.device_id, setpoint_c=self.args["temperature_c"])
 
     def update(self) -> Status:

@@ -27,8 +27,10 @@ import py_trees
 from py_trees.common import Status
 
 from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest, result_port
+from chembt.capabilities import Reading
 from chembt.chemistry import substance
 from chembt.control import CONTROLLERS, ScaleProfile, ShapingParams, TiltVolumeModel, make_controller
+from chembt.control.pouring import PourCommand
 from chembt.control.predictor import SPOUT_DEPTH_M
 from chembt.errors import ChembtError, DeviceError, InputError
 
@@ -132,9 +134,9 @@ class Pour(Skill):
             problems.append(f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})")
         return problems
 
-    def setup(self, **kwargs) -> None:
+    def setup(self, problems: list | None = None, **kwargs) -> None:
         """Before the first tick: the checks, and the context a pour cannot run without."""
-        super().setup(**kwargs)
+        super().setup(problems, **kwargs)
         if self.context.lab is None or self.context.robot is None:
             raise DeviceError("pour: needs the lab layout and the robot model (kinematics) in the skill context")
 
@@ -175,9 +177,9 @@ class Pour(Skill):
         R = self.context.robot.fk(self.q0, "tcp")[:3, :3]
         self.axis_in_tcp = R.T @ np.array([0.0, 0.0, 1.0])
         self.tilt0 = 0.0
-        self._reading = None
+        self._reading: Reading | None = None
         self._read_at = -math.inf
-        self._command = None
+        self._command: PourCommand | None = None
         self._returning_home = False
         self._shake_since: float | None = None  # run time at which the current shaking began
         self._timed_out = False  # per run: a loop round or a retry starts this node again

@@ -10,6 +10,8 @@ reading (``/procedure/weights/<key>``); observe_turbidity takes the water's late
 
 from __future__ import annotations
 
+from typing import Any
+
 from py_trees.common import Status
 
 from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest
@@ -59,8 +61,10 @@ class Weigh(Skill):
         return Status.SUCCESS
 
 
-def read_stable(skill: Skill, device, settle_s: float, since: float | None = None):
-    """Poll ``device`` until it reads stable: (reading, "") once it does, (None, why) after ``settle_s``, None meanwhile."""
+def read_stable(skill: Any, device, settle_s: float, since: float | None = None):
+    """Poll ``device`` until it reads stable: (reading, "") once it does, (None, why) after ``settle_s``, None meanwhile.
+
+    ``skill`` is a Skill or a phase of one (``now``, ``elapsed``); its next reading time is kept on it as ``_read_at``."""
     now = skill.now()
     waited = skill.elapsed() if since is None else now - since
     if now < getattr(skill, "_read_at", now):

@@ -10,10 +10,10 @@ import os
 import shutil
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 PLUGIN = Path(__file__).parent / "plugins" / "chembt-demo-skills"
 

@@ -4,40 +4,73 @@ A 158-node tree shaped like a compiled experiment (12 memory sequences of 12 lea
 leaf running), ticked with the executive's StatusVisitor and a post-tick handler. Usage:
 ``python3 tools/bench_tree_tick.py``; prints microseconds per tick.
 """
+
 import time
+
 import py_trees
 from py_trees.common import Status
+
 from chembt.bt.executive import RunTree, StatusVisitor
 
-class R(py_trees.behaviour.Behaviour):
-    def update(self): return Status.RUNNING
-class S(py_trees.behaviour.Behaviour):
-    def update(self): return Status.SUCCESS
+TICKS = 20000
 
-def make():
-    goals = [py_trees.composites.Sequence(f"g{i}", True, [S(f"s{i}_{j}") for j in range(12)] + ([R("r")] if i == 9 else [])) for i in range(12)]
-    return py_trees.composites.Sequence("root", True, goals)
 
-class Exec:  # what StatusVisitor calls
-    n = 0
-    def _note(self, node): self.n += 1
-N = 20000
-def bench(tree_cls):
-    root = make()
-    ex = Exec()
-    tree = tree_cls(root); tree.visitors.append(StatusVisitor(ex)); tree.add_post_tick_handler(lambda t: None)
-    for _ in range(5): tree.tick()
-    t = time.perf_counter()
-    for _ in range(N): tree.tick()
-    return (time.perf_counter() - t) / N * 1e6, len(list(root.iterate()))
-def bare():
-    root = make(); ex = Exec()
+class Running(py_trees.behaviour.Behaviour):
+    def update(self) -> Status:
+        return Status.RUNNING
+
+
+class Done(py_trees.behaviour.Behaviour):
+    def update(self) -> Status:
+        return Status.SUCCESS
+
+
+class Notes:
+    """What StatusVisitor calls on the executive: here it only counts."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def _note(self, node) -> None:
+        self.count += 1
+
+
+def experiment_like() -> py_trees.behaviour.Behaviour:
+    steps = []
+    for i in range(12):
+        leaves = [Done(f"s{i}_{j}") for j in range(12)] + ([Running("running")] if i == 9 else [])
+        steps.append(py_trees.composites.Sequence(f"step {i}", memory=True, children=leaves))
+    return py_trees.composites.Sequence("experiment", memory=True, children=steps)
+
+
+def per_tick_us(tick) -> float:
     for _ in range(5):
-        for n in root.tick(): ex._note(n)
-    t = time.perf_counter()
-    for _ in range(N):
-        for n in root.tick(): ex._note(n)
-    return (time.perf_counter() - t) / N * 1e6
-for _ in range(3):
-    a, nodes = bench(py_trees.trees.BehaviourTree); b, _ = bench(RunTree); c = bare()
-    print(f"{nodes} nodes: BehaviourTree.tick {a:.1f} us, RunTree.tick {b:.1f} us, bare root.tick loop {c:.1f} us")
+        tick()
+    start = time.perf_counter()
+    for _ in range(TICKS):
+        tick()
+    return (time.perf_counter() - start) / TICKS * 1e6
+
+
+def with_tree(cls) -> float:
+    tree = cls(experiment_like())
+    tree.visitors.append(StatusVisitor(Notes()))
+    tree.add_post_tick_handler(lambda tree: None)
+    return per_tick_us(tree.tick)
+
+
+def bare() -> float:
+    root, notes = experiment_like(), Notes()
+
+    def tick() -> None:
+        for node in root.tick():
+            notes._note(node)
+
+    return per_tick_us(tick)
+
+
+if __name__ == "__main__":
+    nodes = len(list(experiment_like().iterate()))
+    for _ in range(3):
+        print(f"{nodes} nodes: BehaviourTree.tick {with_tree(py_trees.trees.BehaviourTree):.1f} us, "
+              f"RunTree.tick {with_tree(RunTree):.1f} us, bare root.tick loop {bare():.1f} us")

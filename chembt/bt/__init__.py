@@ -20,12 +20,12 @@ following and replanning shared by the motion skills), ``phases`` (PhasedSkill, 
 whose phases are a subtree), ``btcpp`` (BehaviorTree.CPP XML trees loaded to run).
 """
 
+from chembt.bt.belief import SCENE_KEY, SceneBelief
 from chembt.bt.clock import SimClock, WallClock, clock_for
 from chembt.bt.compiler import compile_plan, to_btcpp_xml, to_dot, to_unicode
 from chembt.bt.executive import Executive, RunOutcome
 from chembt.bt.record import RunRecord
 from chembt.bt.registry import Registry, discover
-from chembt.bt.belief import SCENE_KEY, SceneBelief
 from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillContext, SkillManifest, result_port
 
 __all__ = [

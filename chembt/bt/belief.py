@@ -70,7 +70,7 @@ class SceneBelief:
     held: HeldBelief | None = None
 
     @classmethod
-    def from_lab(cls, lab, time_s: float = 0.0) -> "SceneBelief":
+    def from_lab(cls, lab, time_s: float = 0.0) -> SceneBelief:
         """Every vessel of ``lab`` at its layout pose (source "layout")."""
         belief = cls()
         if lab is not None:

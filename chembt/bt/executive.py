@@ -84,7 +84,7 @@ class RunTree(py_trees.trees.BehaviourTree):
 class StatusVisitor(py_trees.visitors.VisitorBase):
     """Visits each node ticked: its status changes go to the record (and the live view)."""
 
-    def __init__(self, executive: "Executive"):
+    def __init__(self, executive: Executive):
         super().__init__(full=False)
         self.executive = executive
 
@@ -182,7 +182,7 @@ class Executive:
 
     def _sweep_interrupted(self) -> None:
         """Nodes stopped by a parent (a timeout, a halt) are not visited: note them too."""
-        for key, node in list(self._running.items()):
+        for node in list(self._running.values()):
             if node.status != Status.RUNNING:
                 self._note(node)
 
