@@ -16,8 +16,11 @@ EXPERIMENT = tree_file("campaigns/heat_stir_check.xdl")
 
 def test_a_small_campaign_runs_resumes_and_reports(tmp_path, capsys):
     path = tmp_path / "small.yaml"
-    path.write_text(f"name: small\nruns:\n  experiments: [{EXPERIMENT}]\n  seeds: [3]\n"
-                    f"  parameters: {{temperature: [31 °C]}}\ntimeout: 10 min\n", encoding="utf-8")
+    path.write_text(
+        f"name: small\nruns:\n  experiments: [{EXPERIMENT}]\n  seeds: [3]\n"
+        f"  parameters: {{temperature: [31 °C]}}\ntimeout: 10 min\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
     assert main(["campaign", str(path), "--workers", "1", "--out", str(out)]) == 0
     rows = read_csv(out / "results.csv")
@@ -38,9 +41,11 @@ def test_a_small_campaign_runs_resumes_and_reports(tmp_path, capsys):
 
 def test_injected_faults_end_aborted_safely_with_complete_records(tmp_path):
     path = tmp_path / "faults.yaml"
-    path.write_text(f"name: f\nruns:\n  experiments: [{EXPERIMENT}]\n  seeds: [0]\ntimeout: 10 min\n"
-                    "faults:\n  kinds: [disconnect, stuck_stirrer]\n  devices: [hotplate]\n  window: [40 s, 100 s]\n",
-                    encoding="utf-8")
+    path.write_text(
+        f"name: f\nruns:\n  experiments: [{EXPERIMENT}]\n  seeds: [0]\ntimeout: 10 min\n"
+        "faults:\n  kinds: [disconnect, stuck_stirrer]\n  devices: [hotplate]\n  window: [40 s, 100 s]\n",
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
     assert main(["campaign", str(path), "--workers", "2", "--out", str(out)]) == 0
     rows = read_csv(out / "results.csv")

@@ -53,8 +53,13 @@ def engine():
 
 
 def test_jobs_run_in_workers_with_one_retry_and_a_time_limit(engine, tmp_path):
-    jobs = [Job("ok", double, (21,)), Job("raises", raises, (3,)), Job("killed", kills_its_worker, (0,)),
-            Job("once", crashes_once, (str(tmp_path / "marker"),)), Job("slow", sleeps, (60,), timeout_s=3.0)]
+    jobs = [
+        Job("ok", double, (21,)),
+        Job("raises", raises, (3,)),
+        Job("killed", kills_its_worker, (0,)),
+        Job("once", crashes_once, (str(tmp_path / "marker"),)),
+        Job("slow", sleeps, (60,), timeout_s=3.0),
+    ]
     results = {r.key: r for r in engine.run(jobs)}
     assert results["ok"].ok and results["ok"].value == 42 and results["ok"].attempts == 1
     raised = results["raises"]
@@ -63,7 +68,9 @@ def test_jobs_run_in_workers_with_one_retry_and_a_time_limit(engine, tmp_path):
     killed = results["killed"]
     assert not killed.ok and killed.attempts == 2 and "worker process died" in killed.error
     once = results["once"]
-    assert once.ok and once.value == "second attempt" and once.attempts == 2 and "worker process died" in once.first_error
+    assert (
+        once.ok and once.value == "second attempt" and once.attempts == 2 and "worker process died" in once.first_error
+    )
     slow = results["slow"]
     assert not slow.ok and slow.timed_out and slow.attempts == 1 and "timed out after 3 s" in slow.error
     assert slow.wall_s < 30
@@ -84,20 +91,38 @@ def fake_run(payload, timeout_s):
     """A run's outcome without the simulator: seed 1 crashes every time; the others are done."""
     if payload["seed"] == 1:
         raise RunCrashed("chembt run crashed (killed by signal 9, no summary.json): deliberately")
-    summary = {"outcome": "done", "reason": "every step finished", "sim_time_s": 100.0 + payload["seed"],
-               "wall_time_s": 1.5, "results": {"solubility_g_per_100g": 36.0, "temperature_c": 21.0,
-                                               "literature_g_per_100g": 35.97, "error_pct": 0.08,
-                                               "solubility": {"solute": "nacl", "solute_g": 12.0, "water_g": 33.3}}}
+    summary = {
+        "outcome": "done",
+        "reason": "every step finished",
+        "sim_time_s": 100.0 + payload["seed"],
+        "wall_time_s": 1.5,
+        "results": {
+            "solubility_g_per_100g": 36.0,
+            "temperature_c": 21.0,
+            "literature_g_per_100g": 35.97,
+            "error_pct": 0.08,
+            "solubility": {"solute": "nacl", "solute_g": 12.0, "water_g": 33.3},
+        },
+    }
     events = "\n".join(json.dumps({"t": float(i), "kind": "status"}) for i in range(3))
     events += "\n" + json.dumps({"t": 3.0, "kind": "plan", "parameters": {"thermal": {"probe_offset_c": 0.2}}}) + "\n"
-    return {"exit_code": 0, "timed_out": False, "summary": summary, "stderr_tail": "", "peak_rss_mib": 300.0,
-            "wall_time_s": 1.6, "host": "here", "files": {"summary.json": json.dumps(summary).encode(),
-                                                          "events.jsonl": events.encode()}}
+    return {
+        "exit_code": 0,
+        "timed_out": False,
+        "summary": summary,
+        "stderr_tail": "",
+        "peak_rss_mib": 300.0,
+        "wall_time_s": 1.6,
+        "host": "here",
+        "files": {"summary.json": json.dumps(summary).encode(), "events.jsonl": events.encode()},
+    }
 
 
 def test_store_results_csv_resume_and_status(engine, tmp_path, capsys):
     path = tmp_path / "c.yaml"
-    path.write_text("name: fake\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  seeds: [0, 1, 2]\n", encoding="utf-8")
+    path.write_text(
+        "name: fake\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  seeds: [0, 1, 2]\n", encoding="utf-8"
+    )
     spec = load_campaign(path)
     out = tmp_path / "out"
     first = run_campaign(spec, out=out, task=fake_run, report=False)
@@ -113,7 +138,7 @@ def test_store_results_csv_resume_and_status(engine, tmp_path, capsys):
     record = out / rows[0]["record"]
     assert json.loads((record / "summary.json").read_text())["outcome"] == "done"
     table = read_csv(out / "results.csv")
-    assert list(table[0])[:len(COLUMNS)] == list(COLUMNS) and len(table) == 3
+    assert list(table[0])[: len(COLUMNS)] == list(COLUMNS) and len(table) == 3
     assert {t["outcome"] for t in table} == {"done", "failed"}
     assert json.loads(table[0]["parameters"] or "{}") == {}
 

@@ -34,8 +34,12 @@ def test_mole_fraction_round_trip(solute):
 
 def test_the_line_through_the_literature_and_its_uncertainty():
     rng = np.random.default_rng(0)
-    points = [Point(t, solubility_g_per_100g("kno3", t) * (1 + rng.normal(0, 0.01)), 0.01 * solubility_g_per_100g("kno3", t), 3)
-              for t in TEMPS]
+    points = [
+        Point(
+            t, solubility_g_per_100g("kno3", t) * (1 + rng.normal(0, 0.01)), 0.01 * solubility_g_per_100g("kno3", t), 3
+        )
+        for t in TEMPS
+    ]
     fit = fit_van_t_hoff("potassium nitrate", points)
     assert fit.solute == "kno3"
     s, lo, hi = fit.curve(np.array(TEMPS))
@@ -47,7 +51,10 @@ def test_the_line_through_the_literature_and_its_uncertainty():
     assert 15.0 < fit.enthalpy_kj_per_mol < 35.0
     assert fit.enthalpy_sd_kj_per_mol > 0
     # more scatter, wider band
-    noisy = [Point(p.temperature_c, p.solubility_g_per_100g * f, p.std_g_per_100g, 3) for p, f in zip(points, (1.1, 0.9, 1.1, 0.9))]
+    noisy = [
+        Point(p.temperature_c, p.solubility_g_per_100g * f, p.std_g_per_100g, 3)
+        for p, f in zip(points, (1.1, 0.9, 1.1, 0.9))
+    ]
     assert fit_van_t_hoff("kno3", noisy).enthalpy_sd_kj_per_mol > fit.enthalpy_sd_kj_per_mol
 
 
@@ -66,11 +73,24 @@ def rows_for(solute, seeds=(0, 1, 2)):
     for t in TEMPS:
         for seed in seeds:
             truth = solubility_g_per_100g(solute, t)
-            rows.append({"run_id": f"{solute}{t}{seed}", "cell": f"{solute} T={t}", "experiment": f"{solute}.xdl",
-                         "parameters": {"temperature": f"{t} °C"}, "seed": seed, "solute": solute, "ok": True,
-                         "outcome": "done", "solubility_g_per_100g": truth * (1 + 0.005 * (seed - 1)),
-                         "temperature_c": t, "truth_g_per_100g": truth, "truth_error_pct": 0.5 * abs(seed - 1),
-                         "wall_time_s": 60.0, "peak_rss_mib": 400.0})
+            rows.append(
+                {
+                    "run_id": f"{solute}{t}{seed}",
+                    "cell": f"{solute} T={t}",
+                    "experiment": f"{solute}.xdl",
+                    "parameters": {"temperature": f"{t} °C"},
+                    "seed": seed,
+                    "solute": solute,
+                    "ok": True,
+                    "outcome": "done",
+                    "solubility_g_per_100g": truth * (1 + 0.005 * (seed - 1)),
+                    "temperature_c": t,
+                    "truth_g_per_100g": truth,
+                    "truth_error_pct": 0.5 * abs(seed - 1),
+                    "wall_time_s": 60.0,
+                    "peak_rss_mib": 400.0,
+                }
+            )
     return rows
 
 
@@ -87,8 +107,19 @@ def test_points_average_the_seeds_of_each_cell():
 def test_report_writes_the_plots_the_fit_and_the_fault_counts(tmp_path):
     (tmp_path / "runs").mkdir()
     rows = rows_for("kno3") + rows_for("alum")
-    rows.append({"run_id": "f1", "cell": "faulted", "ok": True, "outcome": "aborted", "fault": {"kind": "mute"},
-                 "fault_hit": True, "safe_stop": True, "record_complete": True, "fault_named": True})
+    rows.append(
+        {
+            "run_id": "f1",
+            "cell": "faulted",
+            "ok": True,
+            "outcome": "aborted",
+            "fault": {"kind": "mute"},
+            "fault_hit": True,
+            "safe_stop": True,
+            "record_complete": True,
+            "fault_named": True,
+        }
+    )
     spec = CampaignSpec("t", tmp_path / "t.yaml", [])
     with open(tmp_path / "console.txt", "w") as stream:
         out = write_report(tmp_path, rows, spec, Console(file=stream, width=200))
@@ -97,8 +128,16 @@ def test_report_writes_the_plots_the_fit_and_the_fault_counts(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000
     assert set(out["fits"]) == {"kno3", "alum"}
     assert out["fits"]["alum"]["points"][0]["n"] == 3
-    assert out["faults"] == {"injected": 1, "hit": 1, "aborted": 1, "safe_stops": 1, "records_complete": 1,
-                             "named_in_summary": 1, "not_hit_and_done": 0, "by_kind": {"mute": 1}}
+    assert out["faults"] == {
+        "injected": 1,
+        "hit": 1,
+        "aborted": 1,
+        "safe_stops": 1,
+        "records_complete": 1,
+        "named_in_summary": 1,
+        "not_hit_and_done": 0,
+        "by_kind": {"mute": 1},
+    }
     assert (tmp_path / "fit.json").is_file() and (tmp_path / "summary.json").is_file()
     text = (tmp_path / "console.txt").read_text()
     assert "van 't Hoff kno3" in text and "faults: 1 injected" in text

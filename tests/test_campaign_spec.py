@@ -19,7 +19,10 @@ def write(tmp_path, text, name="c.yaml"):
 
 
 def test_the_grid_is_the_product_of_the_lists(tmp_path):
-    spec = load_campaign(write(tmp_path, """
+    spec = load_campaign(
+        write(
+            tmp_path,
+            """
 name: salts
 runs:
   experiments: [trees/solubility_nacl.xdl, trees/solubility_sucrose.xdl]
@@ -27,19 +30,27 @@ runs:
   robots: [panda8, panda7]
   seeds: [0, 1, 2]
 timeout: 30 min
-"""))
+""",
+        )
+    )
     assert spec.name == "salts" and spec.timeout_s == 1800.0
     assert len(spec.runs) == 2 * 2 * 3
     assert len({r.run_id for r in spec.runs}) == 12  # every run has its own folder
     assert {(r.experiment, r.robot, r.seed) for r in spec.runs} == {
-        (e, r, s) for e in ("trees/solubility_nacl.xdl", "trees/solubility_sucrose.xdl") for r in ("panda8", "panda7")
-        for s in (0, 1, 2)}
+        (e, r, s)
+        for e in ("trees/solubility_nacl.xdl", "trees/solubility_sucrose.xdl")
+        for r in ("panda8", "panda7")
+        for s in (0, 1, 2)
+    }
     # the same YAML gives the same ids (resume depends on it)
     assert [r.run_id for r in load_campaign(tmp_path / "c.yaml").runs] == [r.run_id for r in spec.runs]
 
 
 def test_parameters_product_and_explicit_combinations(tmp_path):
-    spec = load_campaign(write(tmp_path, f"""
+    spec = load_campaign(
+        write(
+            tmp_path,
+            f"""
 name: curve
 runs:
   experiments:
@@ -49,7 +60,9 @@ runs:
         - {{temperature: 25 °C, solute_mass: 4 g}}
         - {{temperature: 55 °C, solute_mass: 17 g}}
   parameters: {{temperature: [20 °C, 50 °C], water: [20 mL, 24 mL]}}
-"""))
+""",
+        )
+    )
     first = [r.parameters for r in spec.runs if r.parameters.get("water")]
     assert len(first) == 4 and {p["temperature"] for p in first} == {"20 °C", "50 °C"}
     own = [r.parameters for r in spec.runs if "solute_mass" in r.parameters]
@@ -74,25 +87,51 @@ faults:
     assert len(spec.runs) == 3 * 3
     assert all(25.0 <= r.fault.at_s <= 140.0 for r in spec.runs)
     assert len({r.fault.at_s for r in spec.runs}) > 1
-    assert [r.fault.at_s for r in load_campaign(write(tmp_path, text, "d.yaml")).runs] == [r.fault.at_s for r in spec.runs]
+    assert [r.fault.at_s for r in load_campaign(write(tmp_path, text, "d.yaml")).runs] == [
+        r.fault.at_s for r in spec.runs
+    ]
 
 
-@pytest.mark.parametrize("body, line, message", [
-    ("name: x\nruns:\n  experiments: [trees/nope.xdl]\n", 3, "no such experiment: trees/nope.xdl"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  robots: [panda9]\n", 4, "unknown robot 'panda9'"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  seeds: [0, -1]\n", 4, "a seed is a whole number"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\ntimeout: 30 parsecs\n", 4, "expected a time"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  colour: red\n", 4, "unknown key 'colour'"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  parameters: {temp: [20 °C]}\n", 3,
-     "parameter 'temp' is not declared in trees/solubility_nacl.xdl's <Parameters>"),
-    ("name: x\nruns:\n  experiments: [trees/hotplate_check.xml]\n  parameters: {temp: [20 °C]}\n", 3,
-     "parameters are for XDL experiments"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\nfaults:\n  kinds: [meteor]\n", 5, "unknown fault 'meteor'"),
-    ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\nfaults:\n  devices: [chiller]\n", 5,
-     "has no device 'chiller'"),
-    ("name: x\nruns: [1, 2\n", 3, "malformed YAML"),
-    ("name: a b\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n", 1, "name: a word"),
-])
+@pytest.mark.parametrize(
+    "body, line, message",
+    [
+        ("name: x\nruns:\n  experiments: [trees/nope.xdl]\n", 3, "no such experiment: trees/nope.xdl"),
+        (
+            "name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  robots: [panda9]\n",
+            4,
+            "unknown robot 'panda9'",
+        ),
+        (
+            "name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  seeds: [0, -1]\n",
+            4,
+            "a seed is a whole number",
+        ),
+        ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\ntimeout: 30 parsecs\n", 4, "expected a time"),
+        ("name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  colour: red\n", 4, "unknown key 'colour'"),
+        (
+            "name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n  parameters: {temp: [20 °C]}\n",
+            3,
+            "parameter 'temp' is not declared in trees/solubility_nacl.xdl's <Parameters>",
+        ),
+        (
+            "name: x\nruns:\n  experiments: [trees/hotplate_check.xml]\n  parameters: {temp: [20 °C]}\n",
+            3,
+            "parameters are for XDL experiments",
+        ),
+        (
+            "name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\nfaults:\n  kinds: [meteor]\n",
+            5,
+            "unknown fault 'meteor'",
+        ),
+        (
+            "name: x\nruns:\n  experiments: [trees/solubility_nacl.xdl]\nfaults:\n  devices: [chiller]\n",
+            5,
+            "has no device 'chiller'",
+        ),
+        ("name: x\nruns: [1, 2\n", 3, "malformed YAML"),
+        ("name: a b\nruns:\n  experiments: [trees/solubility_nacl.xdl]\n", 1, "name: a word"),
+    ],
+)
 def test_bad_input_is_named_at_its_line(tmp_path, body, line, message):
     path = write(tmp_path, body)
     with pytest.raises(InputError) as info:

@@ -104,13 +104,18 @@ def overhead(tasks: int, workers: int) -> dict:
                 t0 = time.perf_counter()
                 list(engine.run([Job(str(i), nothing, (i,), fresh_process=fresh)]))
                 times.append(time.perf_counter() - t0)
-            out["fresh_process" if fresh else "reused_worker"] = {"median_ms": 1000 * statistics.median(times),
-                                                                 "mean_ms": 1000 * statistics.fmean(times)}
+            out["fresh_process" if fresh else "reused_worker"] = {
+                "median_ms": 1000 * statistics.median(times),
+                "mean_ms": 1000 * statistics.fmean(times),
+            }
         # N workers warm: N tasks at once that hold their worker a moment
         list(engine.run([Job(f"m{i}", time.sleep, (2.0,), fresh_process=False) for i in range(workers)]))
         pids = descendants(os.getpid())
-        out["memory_mib"] = {"total": round(sum(rss_mib(p) for p in pids), 1), "driver": round(rss_mib(os.getpid()), 1),
-                             "processes": len(pids)}
+        out["memory_mib"] = {
+            "total": round(sum(rss_mib(p) for p in pids), 1),
+            "driver": round(rss_mib(os.getpid()), 1),
+            "processes": len(pids),
+        }
     return out
 
 
@@ -126,15 +131,22 @@ def throughput(campaign: Path, workers: int, console: Console) -> dict:
             wall = time.perf_counter() - t0
             sampler.stop.set()
             sampler.join()
-            out[f"workers_{n}"] = {"wall_s": round(wall, 1), "ok": len(outcome.status.done),
-                                   "peak_memory_mib": round(sampler.peak_mib, 1), "ray_startup_s": round(outcome.startup_s or 0.0, 1),
-                                   "runs_per_hour_after_startup": round(3600 * len(spec.runs) / (wall - (outcome.startup_s or 0.0)), 1),
-                                   "failed": len(outcome.status.failed), "runs_per_hour": round(3600 * len(spec.runs) / wall, 1),
-                                   "run_wall_s_median": statistics.median(
-                                       [float(r["wall_time_s"]) for r in outcome.rows if r.get("wall_time_s")] or [0.0])}
+            out[f"workers_{n}"] = {
+                "wall_s": round(wall, 1),
+                "ok": len(outcome.status.done),
+                "peak_memory_mib": round(sampler.peak_mib, 1),
+                "ray_startup_s": round(outcome.startup_s or 0.0, 1),
+                "runs_per_hour_after_startup": round(3600 * len(spec.runs) / (wall - (outcome.startup_s or 0.0)), 1),
+                "failed": len(outcome.status.failed),
+                "runs_per_hour": round(3600 * len(spec.runs) / wall, 1),
+                "run_wall_s_median": statistics.median(
+                    [float(r["wall_time_s"]) for r in outcome.rows if r.get("wall_time_s")] or [0.0]
+                ),
+            }
     out["ratio"] = round(out[f"workers_{workers}"]["runs_per_hour"] / out["workers_1"]["runs_per_hour"], 3)
-    out["ratio_after_startup"] = round(out[f"workers_{workers}"]["runs_per_hour_after_startup"]
-                                       / out["workers_1"]["runs_per_hour_after_startup"], 3)
+    out["ratio_after_startup"] = round(
+        out[f"workers_{workers}"]["runs_per_hour_after_startup"] / out["workers_1"]["runs_per_hour_after_startup"], 3
+    )
     return out
 
 

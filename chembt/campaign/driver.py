@@ -91,8 +91,14 @@ def _probe_offset(files: dict[str, bytes]) -> float | None:
 
 def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[str, bytes]]:
     """The run's row for results.csv and the record files to store."""
-    row = {"run_id": run_id, **run.key, "cell": run.cell, "record": f"runs/{run_id}", "attempts": result.attempts,
-           "first_failure": result.first_error}
+    row = {
+        "run_id": run_id,
+        **run.key,
+        "cell": run.cell,
+        "record": f"runs/{run_id}",
+        "attempts": result.attempts,
+        "first_failure": result.first_error,
+    }
     if not result.ok:
         row.update(outcome="failed", ok=False, reason=result.error, wall_time_s=round(result.wall_s, 2))
         return row, {}
@@ -101,15 +107,26 @@ def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[s
     summary = value.get("summary") or {}
     results = summary.get("results") or {}
     solubility = results.get("solubility") or {}
-    outcome = "timed out" if value["timed_out"] else summary.get("outcome") or {2: "bad input"}.get(value["exit_code"], "failed")
+    outcome = (
+        "timed out"
+        if value["timed_out"]
+        else summary.get("outcome") or {2: "bad input"}.get(value["exit_code"], "failed")
+    )
     reason = summary.get("reason") or ((value.get("stderr_tail") or "").strip().splitlines() or [""])[-1][:300]
     if value["timed_out"]:
         reason = f"timed out: past the campaign's wall-clock limit; {reason}".rstrip("; ")
     complete, why = record_complete(files)
-    row.update(outcome=outcome, reason=reason, exit_code=value["exit_code"], record_complete=complete,
-               record_problem=why or None, sim_time_s=summary.get("sim_time_s"),
-               wall_time_s=summary.get("wall_time_s") or value["wall_time_s"], peak_rss_mib=value["peak_rss_mib"],
-               host=value.get("host"))
+    row.update(
+        outcome=outcome,
+        reason=reason,
+        exit_code=value["exit_code"],
+        record_complete=complete,
+        record_problem=why or None,
+        sim_time_s=summary.get("sim_time_s"),
+        wall_time_s=summary.get("wall_time_s") or value["wall_time_s"],
+        peak_rss_mib=value["peak_rss_mib"],
+        host=value.get("host"),
+    )
     for key in ("solubility_g_per_100g", "temperature_c", "literature_g_per_100g", "error_pct"):
         row[key] = results.get(key, solubility.get(key))
     if solubility.get("solute"):
@@ -126,8 +143,14 @@ def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[s
         row["fault_named"] = bool(fault and fault.get("kind") == run.fault.kind)
         # a fault that hit must end the run aborted, safely, with a complete record naming it; one that never
         # hit (the devices were done before its time) leaves a run that must simply have finished
-        row["ok"] = (complete and row["fault_named"] and ((row["fault_hit"] and outcome == "aborted" and row["safe_stop"])
-                                                         or (not row["fault_hit"] and outcome == "done")))
+        row["ok"] = (
+            complete
+            and row["fault_named"]
+            and (
+                (row["fault_hit"] and outcome == "aborted" and row["safe_stop"])
+                or (not row["fault_hit"] and outcome == "done")
+            )
+        )
         if fault:
             row["fault_state"] = fault.get("emulator")
     else:
@@ -146,14 +169,29 @@ def _truth(solute: str, temperature_c, probe_offset_c) -> float | None:
 
 
 def _progress(console: Console) -> Progress:
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("[green]{task.fields[ok]} ok[/] [red]{task.fields[failed]} failed[/]"),
-                    TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(), console=console, transient=False)
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("[green]{task.fields[ok]} ok[/] [red]{task.fields[failed]} failed[/]"),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
 
 
-def run_campaign(spec: CampaignSpec, out: str | Path | None = None, workers: int | None = None, address: str | None = None,
-                 retry_failed: bool = False, task: Callable = execute_run, console: Console | None = None,
-                 report: bool = True) -> CampaignOutcome:
+def run_campaign(
+    spec: CampaignSpec,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    address: str | None = None,
+    retry_failed: bool = False,
+    task: Callable = execute_run,
+    console: Console | None = None,
+    report: bool = True,
+) -> CampaignOutcome:
     """Run what the store at ``out`` lacks of ``spec`` (resumable), then write results.csv and the report."""
     console = console or Console(stderr=True)
     store = CampaignStore(out or default_out(spec))
@@ -165,12 +203,23 @@ def run_campaign(spec: CampaignSpec, out: str | Path | None = None, workers: int
     todo = [rid for rid in by_id if rid not in finished]
     for rid in todo:
         store.clear(rid)  # what a cut-short run left: it runs again from scratch
-    console.print(f"campaign {spec.name}: {len(spec.runs)} runs, {len(finished)} already in {store.root}, {len(todo)} to run")
+    console.print(
+        f"campaign {spec.name}: {len(spec.runs)} runs, {len(finished)} already in {store.root}, {len(todo)} to run"
+    )
     t0 = time.perf_counter()
     startup = None
     if todo:
-        jobs = [Job(rid, task, (run_payload(by_id[rid]), spec.timeout_s), timeout_s=spec.timeout_s + TIMEOUT_MARGIN_S,
-                    fresh_process=False, label=f"chembt run {rid}") for rid in todo]
+        jobs = [
+            Job(
+                rid,
+                task,
+                (run_payload(by_id[rid]), spec.timeout_s),
+                timeout_s=spec.timeout_s + TIMEOUT_MARGIN_S,
+                fresh_process=False,
+                label=f"chembt run {rid}",
+            )
+            for rid in todo
+        ]
         ok = failed = 0
         with Engine(workers=workers, address=address) as engine, _progress(console) as progress:
             startup = engine.stats.startup_s
@@ -187,8 +236,9 @@ def run_campaign(spec: CampaignSpec, out: str | Path | None = None, workers: int
     store.write_csv()
     rows = store.results()
     status = store.status(list(by_id))
-    outcome = CampaignOutcome(store, status, [r for r in rows if r.get("run_id") in by_id], len(todo),
-                              time.perf_counter() - t0, startup)
+    outcome = CampaignOutcome(
+        store, status, [r for r in rows if r.get("run_id") in by_id], len(todo), time.perf_counter() - t0, startup
+    )
     if report:
         outcome.report = write_report(store.root, outcome.rows, spec, console)
     console.print(f"campaign {spec.name}: {status.line()}; results {store.root / 'results.csv'}")
@@ -203,7 +253,9 @@ def _result_text(row: dict) -> str:
             parts.append(f"{row['truth_error_pct']:.2f} % from the simulator's truth")
     if not row["ok"] or row.get("fault"):
         parts.append(str(row.get("reason") or "")[:160])
-    if row.get("wall_time_s") is not None and not (isinstance(row["wall_time_s"], float) and math.isnan(row["wall_time_s"])):
+    if row.get("wall_time_s") is not None and not (
+        isinstance(row["wall_time_s"], float) and math.isnan(row["wall_time_s"])
+    ):
         parts.append(f"{float(row['wall_time_s']):.0f} s wall")
     return "; ".join(p for p in parts if p)
 
@@ -229,6 +281,14 @@ def print_status(root: str | Path, stream=None) -> int:
 def _run_id(key: dict) -> str:
     """A stored key's run id (the same function of the key as RunSpec.run_id)."""
     fault = Fault(**key["fault"]) if key.get("fault") else None
-    run = RunSpec(key["experiment"], Path(key["experiment"]), key["lab"], Path(key["lab"]), key["robot"], key["seed"],
-                  key.get("parameters") or {}, fault)
+    run = RunSpec(
+        key["experiment"],
+        Path(key["experiment"]),
+        key["lab"],
+        Path(key["lab"]),
+        key["robot"],
+        key["seed"],
+        key.get("parameters") or {},
+        fault,
+    )
     return run.run_id

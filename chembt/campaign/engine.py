@@ -95,8 +95,13 @@ def describe(exc: BaseException) -> str:
 class Engine:
     """Ray started here with ``workers`` CPUs, or joined at ``address``; a context manager."""
 
-    def __init__(self, workers: int | None = None, address: str | None = None, retries: int = 1,
-                 pythonpath: list[str] | None = None):
+    def __init__(
+        self,
+        workers: int | None = None,
+        address: str | None = None,
+        retries: int = 1,
+        pythonpath: list[str] | None = None,
+    ):
         """``pythonpath``: folders the workers import from too (a tool's own modules, such as tools/)."""
         if workers is not None and workers < 1:
             raise ValueError(f"workers: at least 1, got {workers}")
@@ -115,14 +120,21 @@ class Engine:
     def start(self) -> None:
         t0 = time.perf_counter()
         if not ray.is_initialized():
-            options = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR", "configure_logging": True}
+            options: dict[str, Any] = {
+                "include_dashboard": False,
+                "log_to_driver": False,
+                "logging_level": "ERROR",
+                "configure_logging": True,
+            }
             if self.pythonpath:
                 path = os.pathsep.join([*self.pythonpath, *filter(None, [os.environ.get("PYTHONPATH")])])
                 options["runtime_env"] = {"env_vars": {"PYTHONPATH": path}}
             if self.address:
                 ray.init(address=self.address, **options)
             else:
-                ray.init(address="local", num_cpus=self.workers or os.cpu_count() or 1, **options)  # never a stray cluster
+                ray.init(
+                    address="local", num_cpus=self.workers or os.cpu_count() or 1, **options
+                )  # never a stray cluster
             self._started_here = True
         self.stats.startup_s = time.perf_counter() - t0
 
@@ -183,8 +195,14 @@ class Engine:
                 ray.cancel(ref, force=True)  # kills the worker, and with it whatever the job started in-process
                 self.stats.cancelled += 1
                 running.pop(ref)
-                yield JobResult(job.key, error=f"timed out after {job.timeout_s:g} s of wall clock (worker killed)",
-                                attempts=attempt, first_error=first, wall_s=now - started, timed_out=True)
+                yield JobResult(
+                    job.key,
+                    error=f"timed out after {job.timeout_s:g} s of wall clock (worker killed)",
+                    attempts=attempt,
+                    first_error=first,
+                    wall_s=now - started,
+                    timed_out=True,
+                )
 
     def _cancel_all(self, running: dict) -> None:
         """Ctrl-C: each job in flight gets KeyboardInterrupt (a run's child halts safely), then we wait a little."""

@@ -93,8 +93,10 @@ class FaultedSimBackend(SimBackend):
         state = {}
         for did, twin in self._twins.items():
             heating = getattr(twin, "heating", None)
-            state[did] = {"heater_on": bool(heating() if callable(heating) else heating),
-                          "stirrer_on": bool(getattr(twin, "stirring", False))}
+            state[did] = {
+                "heater_on": bool(heating() if callable(heating) else heating),
+                "stirrer_on": bool(getattr(twin, "stirring", False)),
+            }
         return state
 
     def _anything_on(self) -> bool:
@@ -122,9 +124,13 @@ class FaultedSimBackend(SimBackend):
             time.sleep(0.002)  # the emulator's thread polls its watchdog between steps
             waited = self.clock.now() - t_end
         final = self.emulator_state()
-        return {"at_end": at_end, "final": final, "watchdog_wait_s": round(waited, 1),
-                "off": not any(s["heater_on"] or s["stirrer_on"] for s in final.values()),
-                "arm_stopped": self.arm_stopped()}
+        return {
+            "at_end": at_end,
+            "final": final,
+            "watchdog_wait_s": round(waited, 1),
+            "off": not any(s["heater_on"] or s["stirrer_on"] for s in final.values()),
+            "arm_stopped": self.arm_stopped(),
+        }
 
 
 def faulted_backend(kind: str, device: str, at_s: float, lab, robot, seed: int, gui: bool = False) -> FaultedSimBackend:
@@ -151,13 +157,17 @@ def note_fault(record: Path, backend: FaultedSimBackend, ns) -> None:
     fault = backend.fault
     check = backend.check or {}
     summary["fault"] = {
-        "kind": ns.fault, "device": ns.fault_device, "at_s": ns.fault_at, "hit": bool(fault.log),
-        "first_hit_s": fault.first_hit_s, "commands_hit": len(fault.log), "first_commands": [c for c, _ in fault.log[:5]],
-        "emulator": check, "arm_stopped": check.get("arm_stopped"),
+        "kind": ns.fault,
+        "device": ns.fault_device,
+        "at_s": ns.fault_at,
+        "hit": bool(fault.log),
+        "first_hit_s": fault.first_hit_s,
+        "commands_hit": len(fault.log),
+        "first_commands": [c for c, _ in fault.log[:5]],
+        "emulator": check,
+        "arm_stopped": check.get("arm_stopped"),
         "safe": bool(check.get("off")) and bool(check.get("arm_stopped")),
     }
     tmp = path.with_name("summary.json.fault.tmp")
     tmp.write_text(json.dumps(summary, indent=1, default=str) + "\n", encoding="utf-8")
     tmp.replace(path)
-
-

@@ -78,26 +78,48 @@ class VantHoff:
         """(solubility, low, high) in g per 100 g water at each temperature: the fit and one standard uncertainty."""
         t = 1.0 / (np.atleast_1d(np.asarray(temperature_c, float)) + KELVIN)
         ln_x = self.a + self.b * t
-        sd = np.zeros_like(ln_x) if self.cov is None else np.sqrt(
-            self.cov[0, 0] + 2 * t * self.cov[0, 1] + t * t * self.cov[1, 1])
+        sd = (
+            np.zeros_like(ln_x)
+            if self.cov is None
+            else np.sqrt(self.cov[0, 0] + 2 * t * self.cov[0, 1] + t * t * self.cov[1, 1])
+        )
         back = np.vectorize(lambda v: from_mole_fraction(self.solute, math.exp(v)))
         return back(ln_x), back(ln_x - sd), back(ln_x + sd)
 
     def as_json(self) -> dict:
         temps = [p.temperature_c for p in self.points]
         grid = np.linspace(min(temps), max(temps), 6) if temps else np.array([])
-        s, lo, hi = self.curve(grid) if len(grid) else ([], [], [])
+        s, lo, hi = self.curve(grid) if len(grid) else (np.array([]), np.array([]), np.array([]))
         return {
-            "solute": self.solute, "ln_x": f"{self.a:.4f} + ({self.b:.1f} K) / T",
-            "a": self.a, "b_k": self.b, "cov": None if self.cov is None else self.cov.tolist(),
+            "solute": self.solute,
+            "ln_x": f"{self.a:.4f} + ({self.b:.1f} K) / T",
+            "a": self.a,
+            "b_k": self.b,
+            "cov": None if self.cov is None else self.cov.tolist(),
             "enthalpy_kj_per_mol": round(self.enthalpy_kj_per_mol, 2),
-            "enthalpy_sd_kj_per_mol": None if self.enthalpy_sd_kj_per_mol is None else round(self.enthalpy_sd_kj_per_mol, 2),
-            "points": [{"temperature_c": round(p.temperature_c, 2), "solubility_g_per_100g": round(p.solubility_g_per_100g, 3),
-                        "std_g_per_100g": round(p.std_g_per_100g, 3), "n": p.n,
-                        "truth_g_per_100g": None if p.truth_g_per_100g is None else round(p.truth_g_per_100g, 3),
-                        "error_pct": None if p.error_pct is None else round(p.error_pct, 3)} for p in self.points],
-            "curve": [{"temperature_c": round(float(t), 1), "solubility_g_per_100g": round(float(v), 3),
-                       "low": round(float(a), 3), "high": round(float(b), 3)} for t, v, a, b in zip(grid, s, lo, hi)],
+            "enthalpy_sd_kj_per_mol": None
+            if self.enthalpy_sd_kj_per_mol is None
+            else round(self.enthalpy_sd_kj_per_mol, 2),
+            "points": [
+                {
+                    "temperature_c": round(p.temperature_c, 2),
+                    "solubility_g_per_100g": round(p.solubility_g_per_100g, 3),
+                    "std_g_per_100g": round(p.std_g_per_100g, 3),
+                    "n": p.n,
+                    "truth_g_per_100g": None if p.truth_g_per_100g is None else round(p.truth_g_per_100g, 3),
+                    "error_pct": None if p.error_pct is None else round(p.error_pct, 3),
+                }
+                for p in self.points
+            ],
+            "curve": [
+                {
+                    "temperature_c": round(float(t), 1),
+                    "solubility_g_per_100g": round(float(v), 3),
+                    "low": round(float(a), 3),
+                    "high": round(float(b), 3),
+                }
+                for t, v, a, b in zip(grid, s, lo, hi)
+            ],
         }
 
 
@@ -109,10 +131,18 @@ def fit_van_t_hoff(solute: str, points: list[Point]) -> VantHoff:
     t_inv = np.array([1.0 / (p.temperature_c + KELVIN) for p in points])
     ln_x = np.array([math.log(mole_fraction(solute, p.solubility_g_per_100g)) for p in points])
     # the standard error of each point's ln x from its scatter over seeds; points without replicates share the others' mean
-    rel = [p.std_g_per_100g / p.solubility_g_per_100g / math.sqrt(p.n) for p in points if p.n > 1 and p.std_g_per_100g > 0]
+    rel = [
+        p.std_g_per_100g / p.solubility_g_per_100g / math.sqrt(p.n) for p in points if p.n > 1 and p.std_g_per_100g > 0
+    ]
     default = float(np.mean(rel)) if rel else 1.0
-    sigma = np.array([(p.std_g_per_100g / p.solubility_g_per_100g / math.sqrt(p.n)) if (p.n > 1 and p.std_g_per_100g > 0)
-                      else default for p in points])
+    sigma = np.array(
+        [
+            (p.std_g_per_100g / p.solubility_g_per_100g / math.sqrt(p.n))
+            if (p.n > 1 and p.std_g_per_100g > 0)
+            else default
+            for p in points
+        ]
+    )
     w = 1.0 / sigma**2
     X = np.column_stack([np.ones_like(t_inv), t_inv])
     XtW = X.T * w
@@ -131,8 +161,12 @@ def points_from_rows(rows: list[dict]) -> dict[str, list[Point]]:
     """The curve points per solute: each (experiment, parameters) cell's runs that gave a solubility, averaged."""
     cells: dict[tuple, list[dict]] = {}
     for row in rows:
-        if (row.get("solubility_g_per_100g") in (None, "") or not row.get("solute") or row.get("fault")
-                or row.get("ok") in (False, "False")):
+        if (
+            row.get("solubility_g_per_100g") in (None, "")
+            or not row.get("solute")
+            or row.get("fault")
+            or row.get("ok") in (False, "False")
+        ):
             continue
         key = (row["solute"], row["experiment"], str(sorted((row.get("parameters") or {}).items())))
         cells.setdefault(key, []).append(row)
@@ -141,9 +175,15 @@ def points_from_rows(rows: list[dict]) -> dict[str, list[Point]]:
         values = np.array([float(r["solubility_g_per_100g"]) for r in sel])
         temps = np.array([float(r["temperature_c"]) for r in sel])
         truths = [float(r["truth_g_per_100g"]) for r in sel if r.get("truth_g_per_100g") not in (None, "")]
-        out.setdefault(solute, []).append(Point(
-            float(temps.mean()), float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0, len(values),
-            float(np.mean(truths)) if truths else None))
+        out.setdefault(solute, []).append(
+            Point(
+                float(temps.mean()),
+                float(values.mean()),
+                float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                len(values),
+                float(np.mean(truths)) if truths else None,
+            )
+        )
     for pts in out.values():
         pts.sort(key=lambda p: p.temperature_c)
     return out

@@ -47,14 +47,19 @@ def fault_counts(rows: list[dict]) -> dict | None:
     if not faulted:
         return None
     hit = [r for r in faulted if r.get("fault_hit")]
-    return {"injected": len(faulted), "hit": len(hit),
-            "aborted": sum(1 for r in hit if r.get("outcome") == "aborted"),
-            "safe_stops": sum(1 for r in hit if r.get("safe_stop")),
-            "records_complete": sum(1 for r in faulted if r.get("record_complete")),
-            "named_in_summary": sum(1 for r in faulted if r.get("fault_named")),
-            "not_hit_and_done": sum(1 for r in faulted if not r.get("fault_hit") and r.get("outcome") == "done"),
-            "by_kind": {kind: sum(1 for r in hit if (r.get("fault") or {}).get("kind") == kind)
-                        for kind in sorted({(r.get("fault") or {}).get("kind") for r in faulted})}}
+    return {
+        "injected": len(faulted),
+        "hit": len(hit),
+        "aborted": sum(1 for r in hit if r.get("outcome") == "aborted"),
+        "safe_stops": sum(1 for r in hit if r.get("safe_stop")),
+        "records_complete": sum(1 for r in faulted if r.get("record_complete")),
+        "named_in_summary": sum(1 for r in faulted if r.get("fault_named")),
+        "not_hit_and_done": sum(1 for r in faulted if not r.get("fault_hit") and r.get("outcome") == "done"),
+        "by_kind": {
+            kind: sum(1 for r in hit if (r.get("fault") or {}).get("kind") == kind)
+            for kind in sorted({(r.get("fault") or {}).get("kind") for r in faulted})
+        },
+    }
 
 
 def summary_table(rows: list[dict]) -> Table:
@@ -70,10 +75,17 @@ def summary_table(rows: list[dict]) -> Table:
         walls = [v for v in (_num(r.get("wall_time_s")) for r in sel) if v is not None]
         rss = [v for v in (_num(r.get("peak_rss_mib")) for r in sel) if v is not None]
         sd = f" ± {np.std(sol, ddof=1):.2f}" if len(sol) > 1 else ""
-        table.add_row(cell, str(len(sel)), str(sum(1 for r in sel if r.get("ok"))),
-                      f"{np.mean(sol):.2f}{sd}" if sol else "-", f"{np.mean(temps):.1f}" if temps else "-",
-                      f"{np.mean(truth):.2f}" if truth else "-", f"{max(errs):.2f}" if errs else "-",
-                      f"{np.median(walls):.0f}" if walls else "-", f"{max(rss):.0f}" if rss else "-")
+        table.add_row(
+            cell,
+            str(len(sel)),
+            str(sum(1 for r in sel if r.get("ok"))),
+            f"{np.mean(sol):.2f}{sd}" if sol else "-",
+            f"{np.mean(temps):.1f}" if temps else "-",
+            f"{np.mean(truth):.2f}" if truth else "-",
+            f"{max(errs):.2f}" if errs else "-",
+            f"{np.median(walls):.0f}" if walls else "-",
+            f"{max(rss):.0f}" if rss else "-",
+        )
     return table
 
 
@@ -89,14 +101,26 @@ def plot_curves(rows: list[dict], fits: dict, path: Path) -> bool:
         lo, hi = min(temps) - 3, max(temps) + 3
         table = substance(solute).solubility_table
         grid = np.linspace(max(lo, table[0][0]), min(hi, table[-1][0]), 100)
-        ax.plot(grid, [solubility_g_per_100g(solute, t) for t in grid], color="#7f8c8d", label="literature (chembt.chemistry)")
+        ax.plot(
+            grid,
+            [solubility_g_per_100g(solute, t) for t in grid],
+            color="#7f8c8d",
+            label="literature (chembt.chemistry)",
+        )
         if solute in fits:
             fit = fits[solute]
             s, s_lo, s_hi = fit.curve(grid)
             ax.plot(grid, s, color="#2471a3", linestyle="--", label="van 't Hoff fit")
             ax.fill_between(grid, s_lo, s_hi, color="#2471a3", alpha=0.2, label="fit ± 1 sd")
-        ax.errorbar(temps, [p.solubility_g_per_100g for p in pts], yerr=[p.std_g_per_100g for p in pts], fmt="o",
-                    color="#c0392b", capsize=4, label="measured (mean ± sd over seeds)")
+        ax.errorbar(
+            temps,
+            [p.solubility_g_per_100g for p in pts],
+            yerr=[p.std_g_per_100g for p in pts],
+            fmt="o",
+            color="#c0392b",
+            capsize=4,
+            label="measured (mean ± sd over seeds)",
+        )
         ax.set_xlabel("temperature (°C)")
         ax.set_ylabel("g per 100 g water")
         ax.set_title(solute)
@@ -149,30 +173,45 @@ def write_report(root: Path, rows: list[dict], spec, console: Console) -> dict:
     root = Path(root)
     console.print(summary_table(rows))
     fits = fit_rows(rows)
-    out = {"name": spec.name, "runs": len(rows), "ok": sum(1 for r in rows if r.get("ok")), "plots": [],
-           "fits": {k: v.as_json() for k, v in fits.items()}, "faults": fault_counts(rows)}
+    out = {
+        "name": spec.name,
+        "runs": len(rows),
+        "ok": sum(1 for r in rows if r.get("ok")),
+        "plots": [],
+        "fits": {k: v.as_json() for k, v in fits.items()},
+        "faults": fault_counts(rows),
+    }
     for solute, fit in fits.items():
         judged = [p for p in fit.points if p.error_pct is not None]
         within = sum(1 for p in judged if p.error_pct <= POINT_TOLERANCE_PCT)
         out["fits"][solute]["points_within_tolerance"] = f"{within} of {len(judged)} within {POINT_TOLERANCE_PCT:g} %"
         sd = fit.enthalpy_sd_kj_per_mol
-        console.print(f"van 't Hoff {solute}: ln x = {fit.a:.3f} + ({fit.b:.0f} K)/T, dH_sol = {fit.enthalpy_kj_per_mol:.1f}"
-                      + (f" ± {sd:.1f}" if sd is not None else "") + " kJ/mol")
+        console.print(
+            f"van 't Hoff {solute}: ln x = {fit.a:.3f} + ({fit.b:.0f} K)/T, dH_sol = {fit.enthalpy_kj_per_mol:.1f}"
+            + (f" ± {sd:.1f}" if sd is not None else "")
+            + " kJ/mol"
+        )
         for p in fit.points:
             err = "-" if p.error_pct is None else f"{p.error_pct:.2f} %"
             s, lo, hi = fit.curve([p.temperature_c])
-            console.print(f"  {p.temperature_c:5.1f} °C: {p.solubility_g_per_100g:7.2f} ± {p.std_g_per_100g:.2f} (n={p.n}); "
-                          f"truth {p.truth_g_per_100g if p.truth_g_per_100g is None else round(p.truth_g_per_100g, 2)}, "
-                          f"error {err}; fit {s[0]:.2f} [{lo[0]:.2f}, {hi[0]:.2f}]")
+            console.print(
+                f"  {p.temperature_c:5.1f} °C: {p.solubility_g_per_100g:7.2f} ± {p.std_g_per_100g:.2f} (n={p.n}); "
+                f"truth {p.truth_g_per_100g if p.truth_g_per_100g is None else round(p.truth_g_per_100g, 2)}, "
+                f"error {err}; fit {s[0]:.2f} [{lo[0]:.2f}, {hi[0]:.2f}]"
+            )
         console.print(f"  {solute}: {out['fits'][solute]['points_within_tolerance']} of the simulator's truth")
     if out["faults"]:
         f = out["faults"]
-        console.print(f"faults: {f['injected']} injected, {f['hit']} hit the run, {f['aborted']} aborted, "
-                      f"{f['safe_stops']} safe stops (emulator: heater and stirrer off; arm stopped), "
-                      f"{f['records_complete']} records complete, {f['named_in_summary']} named in summary.json")
-    for name, plot in (("solubility_vs_temperature.png", lambda p: plot_curves(rows, fits, p)),
-                       ("error_histogram.png", lambda p: plot_errors(rows, p)),
-                       ("success_per_cell.png", lambda p: plot_success(rows, p))):
+        console.print(
+            f"faults: {f['injected']} injected, {f['hit']} hit the run, {f['aborted']} aborted, "
+            f"{f['safe_stops']} safe stops (emulator: heater and stirrer off; arm stopped), "
+            f"{f['records_complete']} records complete, {f['named_in_summary']} named in summary.json"
+        )
+    for name, plot in (
+        ("solubility_vs_temperature.png", lambda p: plot_curves(rows, fits, p)),
+        ("error_histogram.png", lambda p: plot_errors(rows, p)),
+        ("success_per_cell.png", lambda p: plot_success(rows, p)),
+    ):
         if plot(root / name):
             out["plots"].append(name)
     (root / "fit.json").write_text(json.dumps(out["fits"], indent=1) + "\n", encoding="utf-8")

@@ -49,13 +49,14 @@ def substitute_parameters(text: str, parameters: dict, source: str) -> str:
     if not parameters:
         return text
     comments = [m.span() for m in _COMMENT.finditer(text)]
-    out, last, found = [], 0, set()
+    out: list[str] = []
+    last, found = 0, set()
     for tag in _PARAMETER_TAG.finditer(text):
         if any(a <= tag.start() < b for a, b in comments):
             continue
         attributes = {m.group(1): m for m in _ATTRIBUTE.finditer(tag.group(0))}
-        pid = attributes.get("id")
-        pid = pid.group(2)[1:-1] if pid else None
+        id_match = attributes.get("id")
+        pid = id_match.group(2)[1:-1] if id_match else None
         if pid not in parameters:
             continue
         found.add(pid)
@@ -63,11 +64,11 @@ def substitute_parameters(text: str, parameters: dict, source: str) -> str:
         body = tag.group(0)
         if "value" in attributes:
             span = attributes["value"].span(2)
-            body = body[:span[0]] + value + body[span[1]:]
+            body = body[: span[0]] + value + body[span[1] :]
         else:
             end = len(body) - (2 if body.endswith("/>") else 1)
             body = f"{body[:end].rstrip()} value={value}{body[end:]}"
-        out += [text[last:tag.start()], body]
+        out += [text[last : tag.start()], body]
         last = tag.end()
     out.append(text[last:])
     missing = sorted(set(parameters) - found)
@@ -79,17 +80,35 @@ def substitute_parameters(text: str, parameters: dict, source: str) -> str:
 def run_payload(run) -> dict:
     """What a worker needs for ``run`` (a spec.RunSpec): texts, not paths."""
     text = run.experiment_path.read_text(encoding="utf-8")
-    return {"experiment_name": run.experiment_path.name,
-            "experiment_text": substitute_parameters(text, run.parameters, str(run.experiment_path)),
-            "lab_name": run.lab_path.name, "lab_text": run.lab_path.read_text(encoding="utf-8"),
-            "robot": run.robot, "seed": run.seed, "fault": run.fault.as_json() if run.fault else None}
+    return {
+        "experiment_name": run.experiment_path.name,
+        "experiment_text": substitute_parameters(text, run.parameters, str(run.experiment_path)),
+        "lab_name": run.lab_path.name,
+        "lab_text": run.lab_path.read_text(encoding="utf-8"),
+        "robot": run.robot,
+        "seed": run.seed,
+        "fault": run.fault.as_json() if run.fault else None,
+    }
 
 
 def run_command(payload: dict, experiment: Path, lab: Path, record: Path) -> list[str]:
     """``python -m chembt run`` (or the faulted runner, the same command with a fault) for the payload."""
     module = FAULT_RUNNER if payload.get("fault") else "chembt"
-    cmd = [sys.executable, "-m", module, "run", str(experiment), "--lab", str(lab), "--robot", payload["robot"],
-           "--seed", str(payload["seed"]), "--record", str(record)]
+    cmd = [
+        sys.executable,
+        "-m",
+        module,
+        "run",
+        str(experiment),
+        "--lab",
+        str(lab),
+        "--robot",
+        payload["robot"],
+        "--seed",
+        str(payload["seed"]),
+        "--record",
+        str(record),
+    ]
     fault = payload.get("fault")
     if fault:
         cmd += ["--fault", fault["kind"], "--fault-device", fault["device"], "--fault-at", str(fault["at_s"])]
@@ -98,8 +117,8 @@ def run_command(payload: dict, experiment: Path, lab: Path, record: Path) -> lis
 
 def execute_run(payload: dict, timeout_s: float) -> dict:
     """Run one payload in a child process; its outcome, figures and record files (RunCrashed if it crashed)."""
-    with tempfile.TemporaryDirectory(prefix="chembt-campaign-") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="chembt-campaign-") as scratch:
+        tmp = Path(scratch)
         experiment, lab, record = tmp / payload["experiment_name"], tmp / payload["lab_name"], tmp / "record"
         experiment.write_text(payload["experiment_text"], encoding="utf-8")
         lab.write_text(payload["lab_text"], encoding="utf-8")
@@ -112,14 +131,26 @@ def execute_run(payload: dict, timeout_s: float) -> dict:
             summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.is_file() else None
         except json.JSONDecodeError:
             summary = None
-        files = {str(p.relative_to(record)): p.read_bytes() for p in sorted(record.rglob("*")) if p.is_file()} if record.is_dir() else {}
+        files = (
+            {str(p.relative_to(record)): p.read_bytes() for p in sorted(record.rglob("*")) if p.is_file()}
+            if record.is_dir()
+            else {}
+        )
     tail = stderr[-STDERR_TAIL:]
     if not timed_out and (exit_code not in OUTCOME_EXITS or (summary is None and exit_code != 2)):
         last = (tail.strip().splitlines() or ["no output"])[-1]
         how = f"killed by signal {-exit_code}" if exit_code < 0 else f"exit {exit_code}"
         raise RunCrashed(f"chembt run crashed ({how}, {'no' if summary is None else 'a'} summary.json): {last[:300]}")
-    return {"exit_code": exit_code, "timed_out": timed_out, "summary": summary, "stderr_tail": tail,
-            "peak_rss_mib": peak_rss_mib, "wall_time_s": round(wall, 2), "files": files, "host": os.uname().nodename}
+    return {
+        "exit_code": exit_code,
+        "timed_out": timed_out,
+        "summary": summary,
+        "stderr_tail": tail,
+        "peak_rss_mib": peak_rss_mib,
+        "wall_time_s": round(wall, 2),
+        "files": files,
+        "host": os.uname().nodename,
+    }
 
 
 def child_env() -> dict:
@@ -133,8 +164,9 @@ def supervise(cmd: list[str], cwd: Path, timeout_s: float) -> tuple[int, float, 
     err_path = cwd / "stderr.txt"
     timed_out = threading.Event()
     with err_path.open("w") as err:
-        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
-                                env=child_env())
+        proc = subprocess.Popen(
+            cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True, env=child_env()
+        )
 
         def stop(sig):
             if sig == signal.SIGTERM:
@@ -144,8 +176,10 @@ def supervise(cmd: list[str], cwd: Path, timeout_s: float) -> tuple[int, float, 
             except ProcessLookupError:
                 pass
 
-        timers = [threading.Timer(timeout_s, stop, (signal.SIGTERM,)),
-                  threading.Timer(timeout_s + TERM_GRACE_S, stop, (signal.SIGKILL,))]
+        timers = [
+            threading.Timer(timeout_s, stop, (signal.SIGTERM,)),
+            threading.Timer(timeout_s + TERM_GRACE_S, stop, (signal.SIGKILL,)),
+        ]
         for timer in timers:
             timer.daemon = True
             timer.start()

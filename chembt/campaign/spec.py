@@ -75,8 +75,14 @@ class RunSpec:
     @property
     def key(self) -> dict:
         """What identifies this run across invocations (resume compares these)."""
-        return {"experiment": self.experiment, "lab": self.lab, "robot": self.robot, "seed": self.seed,
-                "parameters": self.parameters, "fault": self.fault.as_json() if self.fault else None}
+        return {
+            "experiment": self.experiment,
+            "lab": self.lab,
+            "robot": self.robot,
+            "seed": self.seed,
+            "parameters": self.parameters,
+            "fault": self.fault.as_json() if self.fault else None,
+        }
 
     @property
     def cell(self) -> str:
@@ -108,8 +114,14 @@ class CampaignSpec:
     faults: dict | None = None  # the YAML's faults section, normalised
 
     def as_json(self) -> dict:
-        return {"name": self.name, "path": str(self.path), "timeout_s": self.timeout_s, "description": self.description,
-                "faults": self.faults, "runs": [r.key for r in self.runs]}
+        return {
+            "name": self.name,
+            "path": str(self.path),
+            "timeout_s": self.timeout_s,
+            "description": self.description,
+            "faults": self.faults,
+            "runs": [r.key for r in self.runs],
+        }
 
 
 def _slug(text: str) -> str:
@@ -191,8 +203,12 @@ def load_campaign(path: str | Path) -> CampaignSpec:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        raise InputError(Diagnostic(Location(str(path), mark.line + 1 if mark else None, mark.column + 1 if mark else None),
-                                    f"malformed YAML: {getattr(exc, 'problem', None) or exc}")) from None
+        raise InputError(
+            Diagnostic(
+                Location(str(path), mark.line + 1 if mark else None, mark.column + 1 if mark else None),
+                f"malformed YAML: {getattr(exc, 'problem', None) or exc}",
+            )
+        ) from None
     r = _Reader(path, node)
     if not isinstance(data, dict):
         raise InputError(Diagnostic(Location(str(path), 1), "a campaign is a mapping with name, runs and timeout"))
@@ -212,7 +228,7 @@ def _build(r: _Reader, data: dict, path: Path) -> CampaignSpec:
     if "timeout" in data:
         timeout = r.quantity(data["timeout"], "time", ("timeout",)) or DEFAULT_TIMEOUT_S
         if timeout <= 0:
-            r.error(("timeout",), "timeout: a positive wall-clock time per run, such as \"30 min\"")
+            r.error(("timeout",), 'timeout: a positive wall-clock time per run, such as "30 min"')
     runs = data.get("runs")
     if not isinstance(runs, dict):
         r.error(("runs",), "runs: a mapping with experiments (and labs, robots, seeds, parameters)")
@@ -247,16 +263,23 @@ def _build(r: _Reader, data: dict, path: Path) -> CampaignSpec:
         for lab, _, layout in labs:
             for i, device in enumerate(faults["devices"]):
                 if device not in layout.devices:
-                    r.error(("faults", "devices", i), f"lab {lab} has no device {device!r} (it has {', '.join(layout.devices)})")
+                    r.error(
+                        ("faults", "devices", i),
+                        f"lab {lab} has no device {device!r} (it has {', '.join(layout.devices)})",
+                    )
     grid = []
-    for (exp, exp_path, combos), (lab, lab_path, layout), robot, seed in itertools.product(experiments, labs, robots, seeds):
+    for (exp, exp_path, combos), (lab, lab_path, layout), robot, seed in itertools.product(
+        experiments, labs, robots, seeds
+    ):
         for params in combos:
-            for kind, device in (itertools.product(faults["kinds"], faults["devices"]) if faults else [(None, None)]):
+            for kind, device in itertools.product(faults["kinds"], faults["devices"]) if faults else [(None, None)]:
                 if kind == "stuck_stirrer" and not _has_stirrer(layout, device):
                     continue  # a balance has no stirrer to get stuck
                 fault = None
                 if kind is not None:
-                    fault = Fault(kind, device, _fault_time(faults["window_s"], exp, lab, robot, seed, params, kind, device))
+                    fault = Fault(
+                        kind, device, _fault_time(faults["window_s"], exp, lab, robot, seed, params, kind, device)
+                    )
                 grid.append(RunSpec(exp, exp_path, lab, lab_path, robot, seed, params, fault))
     return CampaignSpec(name, path, grid, timeout, str(data.get("description") or ""), faults)
 
@@ -297,7 +320,9 @@ def _experiments(r: _Reader, runs: dict, base: Path) -> list[tuple[str, Path, li
                 for pid in combo:
                     if pid not in declared:
                         known = ", ".join(sorted(declared)) or "none"
-                        r.error(keys, f"parameter {pid!r} is not declared in {entry}'s <Parameters> (declared: {known})")
+                        r.error(
+                            keys, f"parameter {pid!r} is not declared in {entry}'s <Parameters> (declared: {known})"
+                        )
         out.append((entry, found, combos))
     if "experiments" not in runs:
         r.error(("runs",), "runs: experiments is missing (the XDL files or BT.CPP trees to run)")

@@ -22,9 +22,27 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-COLUMNS = ("experiment", "lab", "robot", "seed", "parameters", "fault", "outcome", "ok", "reason",
-           "solubility_g_per_100g", "temperature_c", "literature_g_per_100g", "error_pct", "sim_time_s",
-           "wall_time_s", "peak_rss_mib", "attempts", "exit_code", "record")
+COLUMNS = (
+    "experiment",
+    "lab",
+    "robot",
+    "seed",
+    "parameters",
+    "fault",
+    "outcome",
+    "ok",
+    "reason",
+    "solubility_g_per_100g",
+    "temperature_c",
+    "literature_g_per_100g",
+    "error_pct",
+    "sim_time_s",
+    "wall_time_s",
+    "peak_rss_mib",
+    "attempts",
+    "exit_code",
+    "record",
+)
 RESULT = "result.json"
 
 
@@ -118,7 +136,9 @@ class CampaignStore:
         return path
 
     def status(self, run_ids: list[str]) -> Status:
-        done, failed, pending = [], [], []
+        done: list[str] = []
+        failed: list[str] = []
+        pending: list[str] = []
         for rid in run_ids:
             row = self.result(rid)
             (pending if row is None else done if row.get("ok") else failed).append(rid)

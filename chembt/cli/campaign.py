@@ -21,16 +21,22 @@ from chembt.errors import InputError
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "campaign", help="run a grid of experiments on Ray (resumable); 'campaign status DIR' shows its progress",
+        "campaign",
+        help="run a grid of experiments on Ray (resumable); 'campaign status DIR' shows its progress",
         description="Run a campaign (a YAML grid of experiments, labs, robots, seeds and XDL parameters) on Ray, "
-                    "or show a campaign folder's status with 'chembt campaign status DIR'. "
-                    "Exit 0 all ok, 1 some failed or pending, 2 bad input.")
+        "or show a campaign folder's status with 'chembt campaign status DIR'. "
+        "Exit 0 all ok, 1 some failed or pending, 2 bad input.",
+    )
     parser.add_argument("target", metavar="CAMPAIGN.yaml | status", help="the campaign file, or 'status'")
     parser.add_argument("directory", nargs="?", metavar="DIR", help="status: the campaign's folder")
     parser.add_argument("--workers", type=int, metavar="N", help="local Ray: runs at once (default: the CPUs)")
-    parser.add_argument("--address", metavar="ADDR", help="an existing Ray cluster (ray start --head prints it), e.g. auto")
+    parser.add_argument(
+        "--address", metavar="ADDR", help="an existing Ray cluster (ray start --head prints it), e.g. auto"
+    )
     parser.add_argument("--out", metavar="DIR", help="where results go (default: campaigns/<name>/)")
-    parser.add_argument("--retry-failed", action="store_true", help="run the failed runs again too, not only the missing ones")
+    parser.add_argument(
+        "--retry-failed", action="store_true", help="run the failed runs again too, not only the missing ones"
+    )
     parser.set_defaults(func=run)
 
 
@@ -50,12 +56,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--workers is for a local Ray; a cluster at --address has its own workers")
     spec = load_campaign(args.target)
     try:
-        outcome = run_campaign(spec, out=args.out, workers=args.workers, address=args.address,
-                               retry_failed=args.retry_failed)
+        outcome = run_campaign(
+            spec, out=args.out, workers=args.workers, address=args.address, retry_failed=args.retry_failed
+        )
     except KeyboardInterrupt:  # the runs in flight were halted safely; what finished is in the store
         out = args.out or default_out(spec)
-        print(f"chembt campaign: interrupted; the same command runs what is missing (chembt campaign status {out})",
-              file=sys.stderr)
+        print(
+            f"chembt campaign: interrupted; the same command runs what is missing (chembt campaign status {out})",
+            file=sys.stderr,
+        )
         return 1
     return outcome.exit_code
 
