@@ -239,7 +239,7 @@ class RealBackend(Backend):
         else:
             self.arm_error = "no robot address given"
         try:
-            self.camera = OpenCVCamera(camera_source, lab.camera, self.clock, self._camera_pose)
+            self.camera: OpenCVCamera | None = OpenCVCamera(camera_source, lab.camera, self.clock, self._camera_pose)
         except DeviceError as exc:
             self.camera, self.camera_error = None, str(exc)
         self.set_event_sink(on_event)

@@ -30,6 +30,7 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
     label = "hotplate"
     resolution_g = 1.0
     profile = "ika"
+    limit_source: str | None = None  # the layout key its max_temperature_c comes from (set by the real backend)
 
     def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "hotplate",
                  max_temperature_c: float | None = None, clock: Clock | None = None,

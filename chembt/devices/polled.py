@@ -17,7 +17,7 @@ import queue
 import threading
 from collections.abc import Callable
 
-from chembt.capabilities import Device, Reading, Scale, Stirrer, TemperatureController
+from chembt.capabilities import Device, EventSink, Reading, Scale, Stirrer, TemperatureController
 from chembt.errors import ChembtError
 
 
@@ -77,7 +77,7 @@ class _Polled:
         self.label = driver.label
         self.resolution_g = driver.resolution_g
         self.profile = driver.profile
-        self.on_event = None
+        self.on_event: EventSink | None = None
         self._events: queue.SimpleQueue = queue.SimpleQueue()
         driver.on_event = self._events.put
         self.poller = Poller(driver.device_id, reads, period_s)
@@ -112,7 +112,7 @@ class PolledHotplate(_Polled, Device, TemperatureController, Stirrer, Scale):
                              "speed": driver.read_stir_speed, "weight": driver.read_weight}, period_s)
 
     @property
-    def max_temperature_c(self) -> float:
+    def max_temperature_c(self) -> float:  # type: ignore[override]  # read through to the driver; nothing assigns it on the wrapper
         return self.driver.max_temperature_c
 
     def set_temperature(self, celsius: float) -> None:

@@ -86,13 +86,18 @@ class ReplaySerial:
         return not self._events and not self._input
 
 
-def replay_factory(path: str | Path):
+class ReplayFactory:
+    """A ``serial_factory`` answering from one recording; ``.port`` holds the last port it opened."""
+
+    def __init__(self, events: list[tuple[str, bytes]]):
+        self.events = events
+        self.port: ReplaySerial | None = None
+
+    def __call__(self, port: str, **settings) -> ReplaySerial:
+        self.port = ReplaySerial(self.events, port, **{k: v for k, v in settings.items() if k == "timeout"})
+        return self.port
+
+
+def replay_factory(path: str | Path) -> ReplayFactory:
     """A ``serial_factory`` for the drivers that opens the recording at ``path``; ``.port`` holds the last one."""
-    events = load_recording(path)
-
-    def factory(port, **settings):
-        factory.port = ReplaySerial(events, port, **{k: v for k, v in settings.items() if k == "timeout"})
-        return factory.port
-
-    factory.port = None
-    return factory
+    return ReplayFactory(load_recording(path))

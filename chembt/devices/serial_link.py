@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import serial
 
+from chembt.capabilities.protocols import Emitter
 from chembt.devices.settings import SerialSettings
 from chembt.errors import DeviceError
 
@@ -140,7 +141,7 @@ class SerialLink:
             pass
 
 
-class SerialDriver:
+class SerialDriver(Emitter):
     """What the device drivers share: a port opened as a :class:`SerialLink`, and every
     event stamped on the run's clock (``clock``; wall time since opening without one).
 

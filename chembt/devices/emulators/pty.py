@@ -14,10 +14,11 @@ import termios
 import threading
 import time
 import tty
+from typing import cast
 
 from chembt.capabilities import Scale, TemperatureController
 from chembt.devices.emulators.faults import FaultInjector
-from chembt.devices.emulators.ika import NamurEmulator
+from chembt.devices.emulators.ika import NamurDevice, NamurEmulator
 from chembt.devices.emulators.sartorius import SbiEmulator
 
 _BAUDS = {getattr(termios, f"B{rate}"): rate for rate in
@@ -163,8 +164,11 @@ def serve_over_serial(device, faults: FaultInjector | None = None, clock=None, l
         clock = clock.now
     if clock is not None and not callable(clock):
         clock = None
+    emulator: NamurEmulator | SbiEmulator
     if isinstance(device, TemperatureController):
-        emulator = NamurEmulator(device, clock=clock, lock=lock, **options)
+        # NamurDevice is not runtime-checkable: a temperature controller served over NAMUR is a RET
+        # control-visc (model or twin), also a stirrer and a scale
+        emulator = NamurEmulator(cast(NamurDevice, device), clock=clock, lock=lock, **options)
     elif isinstance(device, Scale):
         emulator = SbiEmulator(device, clock=clock, lock=lock, **options)
     else:
