@@ -120,6 +120,8 @@ class FollowMotion(Phase):
     """Follow the skill's ``trajectory`` (or ``second``) on the arm, checked every tick; plan it first when
     the skill was given no motion. A tracking error stops the arm and fails the phase."""
 
+    skill: MotionSkill
+
     def __init__(self, name: str, skill: MotionSkill, attribute: str, key: str):
         super().__init__(name, skill)
         self.attribute = attribute

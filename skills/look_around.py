@@ -81,6 +81,8 @@ class LookAround(PhasedSkill):
 class Look(Phase):
     """Views one after another until each vessel's tag was seen ``min_views`` times (or the views run out)."""
 
+    skill: LookAround
+
     writes = ("q_start", "seen")
 
     def initialise(self) -> None:

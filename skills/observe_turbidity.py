@@ -51,8 +51,17 @@ from chembt.bt.phases import Phase, PhasedSkill
 from chembt.bt.skill import Param, PddlBinding, Port, SkillManifest, result_port
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
-from chembt.procedures import (RecrystallisationMonitor, SolubilityProcedure, StirOn, poured_into, relative_change,
-                               solute_mass, start_solubility, water_by_difference, with_literature)
+from chembt.procedures import (
+    RecrystallisationMonitor,
+    SolubilityProcedure,
+    StirOn,
+    poured_into,
+    relative_change,
+    solute_mass,
+    start_solubility,
+    water_by_difference,
+    with_literature,
+)
 from skills.weigh import read_stable
 
 __all__ = ["ObserveTurbidity", "start_solubility", "with_literature", "dish_region"]
@@ -184,7 +193,13 @@ class ObserveTurbidity(PhasedSkill):
 
 
 # -- the phases -----------------------------------------------------------------------------
-class Settle(Phase):
+class TurbidityPhase(Phase):
+    """A phase of observe_turbidity (its skill is one)."""
+
+    skill: ObserveTurbidity
+
+
+class Settle(TurbidityPhase):
     """Wait ``settle_s`` on the run clock: the stirring bubbles go before a look."""
 
     def initialise(self) -> None:
@@ -199,7 +214,7 @@ class Frames:
     """Takes ``frames`` images one period apart and averages their turbidity (the first a whole frame,
     the others the dish's region only, as a camera's ROI readout gives it)."""
 
-    def __init__(self, phase: Phase):
+    def __init__(self, phase: TurbidityPhase):
         self.phase = phase
         self.values: list[float] = []
         self.next_at = -1.0
@@ -228,7 +243,7 @@ class Frames:
         return value, spread
 
 
-class Capture(Phase):
+class Capture(TurbidityPhase):
     """The look: the frames' mean turbidity and its standard error onto the ``turbidity`` and ``spread`` ports."""
 
     writes = ("turbidity", "spread")
@@ -247,7 +262,7 @@ class Capture(Phase):
         return Status.SUCCESS
 
 
-class StirOnWhileClearing(Phase):
+class StirOnWhileClearing(TurbidityPhase):
     """Solubility: while the turbidity at the same water still falls, stir ``restir_s`` more, wait for the
     bar to stop and the bubbles to go, and look again (:class:`~chembt.procedures.StirOn` decides), so that a
     solution still clearing near saturation is not counted as needing more water."""
@@ -310,7 +325,7 @@ class StirOnWhileClearing(Phase):
         return Status.RUNNING
 
 
-class WeighWater(Phase):
+class WeighWater(TurbidityPhase):
     """Solubility: the water added so far (``water_g``), by difference on the balance under the water beaker,
     cross-checked against the pours' own readings (:func:`~chembt.procedures.water_by_difference`)."""
 
@@ -363,7 +378,7 @@ class WeighWater(Phase):
         return weighing.water_g
 
 
-class JudgeSolubility(Phase):
+class JudgeSolubility(TurbidityPhase):
     """Feed the observation to the solubility procedure: SUCCESS once dissolved (the results written), else
     FAILURE ("not yet": one more round) with the next water increment on ``/procedure/next_increment``."""
 
@@ -414,7 +429,7 @@ class JudgeSolubility(Phase):
             raise DeviceError(f"observe_turbidity: {exc}") from None
 
 
-class JudgeRecrystallisation(Phase):
+class JudgeRecrystallisation(TurbidityPhase):
     """Feed the observation to the recrystallisation monitor; with ``until``, succeed only once it holds."""
 
     reads = ("turbidity",)
@@ -432,7 +447,7 @@ class JudgeRecrystallisation(Phase):
         return Status.SUCCESS if monitor.satisfies(self.args["until"]) else Status.FAILURE
 
 
-class JudgeChange(Phase):
+class JudgeChange(TurbidityPhase):
     """The paper's rule alone: SUCCESS when the change from the previous observation is below ``threshold``."""
 
     reads = ("turbidity",)

@@ -171,7 +171,7 @@ class Pick(MotionSkill):
         moved = believed is not None and self.planned_pose is not None and _shifted(_untwisted(believed), _untwisted(self.planned_pose))
         if moved:
             shift = _untwisted(believed) @ np.linalg.inv(_untwisted(self.planned_pose))
-            moved_qs = []
+            moved_qs: list[np.ndarray | None] = []
             for q in (q_pre, q_grasp, q_lift):
                 if q is None:
                     moved_qs.append(None)
@@ -231,6 +231,7 @@ class Grasp(Phase):
     """
 
     key = "after"
+    skill: Pick
 
     def initialise(self) -> None:
         self.backend.gripper.close()

@@ -141,6 +141,7 @@ class Release(Phase):
     """Open the hand and check it let go; the belief says where the vessel now stands."""
 
     key = "after"
+    skill: Place
 
     def initialise(self) -> None:
         self.backend.gripper.open()

@@ -12,16 +12,15 @@ import math
 import numpy as np
 import py_trees
 import pytest
+from test_turbidity import dish_image
 
 from chembt.backends import base
 from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.procedures import start_solubility
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from chembt.procedures import start_solubility
 from skills.observe_turbidity import ObserveTurbidity
-
-from test_turbidity import dish_image
 
 SOLUBILITY = 36.0
 

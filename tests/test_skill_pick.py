@@ -37,9 +37,9 @@ def test_pick_carry_place_on_the_simulator(skill_context, skill_runner, sim_back
     truth = sim_backend.truth  # the test aims at the true pose; the skills never see it
     start = truth.vessel_pose("nacl_beaker")
     m = grasp_motions(sim_backend, skill_context.robot, chembt_lab, "nacl_beaker", start)
+    from chembt.bt.clock import SimClock
     from chembt.bt.compiler import compile_plan
     from chembt.bt.executive import Executive
-    from chembt.bt.clock import SimClock
     from chembt.bt.record import RunRecord
 
     plan = Plan("pick and place", "paper_lab", "panda8", 0, [Goal(0, "move the salt", [
@@ -103,7 +103,6 @@ def test_tracking_loss_stops_the_arm_and_fails(skill_context, skill_runner):
 
 
 def test_a_pick_that_holds_only_retries_its_lift(skill_context, skill_runner):
-    from chembt.bt.decorators import Retry
     from skills.pick import Pick
 
     backend = FakeBackend()

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from test_skill_pick import grasp_motions
 
 from chembt.plan import Action, Goal, Plan
-from test_skill_pick import grasp_motions
 
 
 @pytest.mark.slow

@@ -7,17 +7,16 @@ import math
 import numpy as np
 import py_trees
 import pytest
+from test_turbidity import dish_image
 
 from chembt.backends import base
 from chembt.bt.skill import SkillContext, clear_blackboard
 from chembt.chemistry import solubility_g_per_100g
+from chembt.procedures import start_solubility
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from chembt.procedures import start_solubility
 from skills.observe_turbidity import JudgeSolubility, ObserveTurbidity
-
-from test_turbidity import dish_image
 
 SOLUBILITY = 36.0  # this test's solute, g per 100 g water
 

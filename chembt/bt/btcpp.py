@@ -206,6 +206,7 @@ class Loader:
         if failure != 1:
             self._problem(element, f"failure_count {failure}: chembt's Parallel fails when one child fails (1)", "failure_count")
             return None
+        policy: py_trees.common.ParallelPolicy.Base
         if success in (-1, len(children)):
             policy = py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True)
         elif success == 1:

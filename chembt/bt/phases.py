@@ -17,7 +17,7 @@ configuration comes from the skill's validated ``args``.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 import py_trees
 from py_trees.common import Access, Status
@@ -25,6 +25,7 @@ from py_trees.common import Access, Status
 from chembt.bt.skill import Skill
 
 PHASES_NAMESPACE = "/phases"
+P = TypeVar("P", bound="Phase")
 
 
 class Phase(py_trees.behaviour.Behaviour):
@@ -94,11 +95,11 @@ class PhasedSkill(Skill):
     def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
         super().__init__(name, args, context, trajectory, remap)
         self.namespace = f"{PHASES_NAMESPACE}/{_key(name)}_{self.id.hex[:6]}"
-        self.children: list[Phase] = []
+        self.children: list[py_trees.behaviour.Behaviour] = []
         for phase in self.phases():
             phase.parent = self
             self.children.append(phase)
-        self.running_phase: Phase | None = None
+        self.running_phase: py_trees.behaviour.Behaviour | None = None
 
     def phases(self) -> list[Phase]:
         raise NotImplementedError
@@ -112,7 +113,7 @@ class PhasedSkill(Skill):
         """A port's value as the phases left it (for reports and tests)."""
         return py_trees.blackboard.Blackboard.storage.get(f"{self.namespace}/{name}", default)
 
-    def phase(self, cls: type) -> Phase:
+    def phase(self, cls: type[P]) -> P:
         """The phase of type ``cls`` (LookupError when this skill has none)."""
         for child in self.children:
             if isinstance(child, cls):
@@ -136,8 +137,7 @@ class PhasedSkill(Skill):
         index = self.children.index(self.running_phase) if self.running_phase in self.children else 0
         for phase in self.children[index:]:
             self.running_phase = phase
-            for node in phase.tick():
-                yield node
+            yield from phase.tick()
             self.feedback_message = phase.feedback_message or self.feedback_message
             self.progress = phase.progress
             if phase.status == Status.SUCCESS:

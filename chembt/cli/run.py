@@ -308,11 +308,13 @@ class PlanSteps(py_trees.behaviour.Behaviour):
             self.feedback_message = str(exc).splitlines()[0]
             return Status.FAILURE
         self.plan = plan
+        parent = self.parent
+        assert isinstance(parent, py_trees.composites.Composite)  # the run's root Sequence
         for goal in list(steps.children):
             steps.remove_child(goal)
             for node in goal.iterate():
                 node.setup()
-            self.parent.add_child(goal)
+            parent.add_child(goal)
         self.context.record.event("plan", **plan_fields(plan, self.lab, self.robot_name, self.args, self.context.backend,
                                                         self.perception))
         self.feedback_message = f"{len(plan.goals)} steps, {len(plan.actions())} actions"
