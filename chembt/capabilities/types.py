@@ -78,6 +78,8 @@ class TimedTrajectory(Protocol):
 
     def sample(self, t: float) -> np.ndarray: ...
 
+    def __len__(self) -> int: ...
+
 
 class Clock(abc.ABC):
     """The run's time. Simulated clocks advance when the simulator steps; wall clocks don't wait."""

@@ -34,7 +34,7 @@ class FakeArm(base.Arm):
         self.joint_names = tuple(joint_names)
         self.q = np.zeros(len(self.joint_names)) if q0 is None else np.asarray(q0, float).copy()
         self.v = np.zeros_like(self.q)
-        self.trajectory: Trajectory | None = None
+        self.trajectory: base.TimedTrajectory | None = None
         self.t0 = 0.0
         self.stopped = 0
         self.drift = np.zeros_like(self.q)  # inject a tracking error (rad per second)
@@ -42,7 +42,7 @@ class FakeArm(base.Arm):
     def joint_state(self) -> base.JointState:
         return base.JointState(self.joint_names, self.q.copy(), self.v.copy(), self.clock.now())
 
-    def follow(self, trajectory: Trajectory) -> None:
+    def follow(self, trajectory: base.TimedTrajectory) -> None:
         if np.max(np.abs(trajectory.positions[0] - self.q)) > 1e-3:
             raise DeviceError("arm: trajectory does not start at the current configuration")
         self.trajectory = trajectory
@@ -230,9 +230,9 @@ class FakeBackend(base.Backend):
     """An arm, a gripper, a camera, a hotplate and a balance, all in memory."""
 
     def __init__(self, control_period: float = 0.01, object_between: bool = True):
-        self.clock = FakeClock()
+        self.clock: FakeClock = FakeClock()
         self.control_period = control_period
-        self.arm = FakeArm(self.clock)
+        self.arm: FakeArm = FakeArm(self.clock)
         self.gripper = FakeGripper(self.clock, object_between)
         self.camera = FakeCamera(self.clock)
         self.devices = {"hotplate": FakeHotplate(self.clock), "balance": FakeBalance(self.clock)}
