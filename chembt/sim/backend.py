@@ -39,7 +39,7 @@ from chembt.geometry import rot_z
 from chembt.robots import load_robot
 from chembt.sim import camera as cam
 from chembt.sim.devices import SimBalance, SimHotplate
-from chembt.sim.grasping import try_grasp
+from chembt.sim.grasping import GraspOutcome, try_grasp
 from chembt.sim.parameters import draw_parameters
 from chembt.sim.physics import LabPhysics
 from chembt.sim.scales import DelayedScale, SettlingBalance
@@ -171,7 +171,7 @@ class SimGripper(Gripper):
         self._held: str | None = None
         self._held_width = 0.0
         self._T_tcp_vessel: np.ndarray | None = None
-        self._pending: tuple | None = None
+        self._pending: GraspOutcome | None = None
         self._reason = "open"
 
     def open(self) -> None:
@@ -297,12 +297,12 @@ class SimBackend(Backend):
         self.parameters = draw_parameters(lab, self.seed)
         self._rng = np.random.default_rng(np.random.SeedSequence([self.seed, 11]))
         self._lock = threading.RLock()
-        self.clock = SimClock()
+        self.clock: SimClock = SimClock()
         self._world = SimWorld(lab, self.robot, self._initial_poses(), gui=gui)
         self._physics = LabPhysics(lab, self.parameters)
-        self.arm = SimArm(self.robot, self.clock)
-        self.gripper = SimGripper(self)
-        self.camera = SimCamera(self)
+        self.arm: SimArm = SimArm(self.robot, self.clock)
+        self.gripper: SimGripper = SimGripper(self)
+        self.camera: SimCamera = SimCamera(self)
         self._twins = self._make_twins()
         self._servers = []
         self._faults = dict(faults or {})  # device id -> FaultInjector for its emulator (devices over serial)
@@ -334,8 +334,8 @@ class SimBackend(Backend):
             poses[vid] = T
         return poses
 
-    def _make_twins(self) -> dict:
-        twins = {}
+    def _make_twins(self) -> dict[str, SimHotplate | SimBalance]:
+        twins: dict[str, SimHotplate | SimBalance] = {}
         for did, device in self.lab.devices.items():
             load = self._physics.load_on(did)
             rng = np.random.default_rng(np.random.SeedSequence([self.seed, 13, len(twins)]))
@@ -352,12 +352,13 @@ class SimBackend(Backend):
 
     def _serial_devices(self) -> dict:
         """Each twin behind its byte-exact emulator on a pty, driven by the real driver."""
-        devices = {}
+        devices: dict[str, IkaRetControlVisc | SartoriusEntris] = {}
         for did, twin in self._twins.items():
             port, stop = serve_over_serial(twin, faults=self._faults.get(did), clock=self.clock, lock=self._lock)
             self._servers.append(stop)
             device = self.lab.devices[did]
             if device.model == "ika_ret_control_visc":
+                assert isinstance(twin, SimHotplate)  # _make_twins made a hotplate twin for this model
                 devices[did] = IkaRetControlVisc(port, device.serial, device_id=did, max_temperature_c=twin.max_temperature_c, clock=self.clock)
             else:
                 devices[did] = SartoriusEntris(port, device.serial, device_id=did, clock=self.clock)
@@ -410,7 +411,7 @@ class SimBackend(Backend):
         self._physics.land_parcels(t)
         stirring, hotplates = {}, {}
         for did, twin in self._twins.items():
-            if hasattr(twin, "advance"):
+            if isinstance(twin, SimHotplate):  # the balance twin has no heat or stirring to advance
                 twin.advance(dt)
                 hotplates[did] = twin.thermal
                 vp = self._physics.vessel_on(did)
@@ -419,7 +420,7 @@ class SimBackend(Backend):
         self._physics.contents_step(dt, stirring, hotplates)
         for did, twin in self._twins.items():
             twin.scale.push(t, self._physics.load_on(did), dt)
-            if hasattr(twin, "thermal"):
+            if isinstance(twin, SimHotplate):
                 vp = self._physics.vessel_on(did)
                 twin.medium_c = vp.contents.temperature_c if vp is not None and vp.contents.liquid_ml() > 0 else None
         self._steps += 1
