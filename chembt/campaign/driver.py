@@ -32,7 +32,7 @@ from chembt.campaign.runs import execute_run, run_payload
 from chembt.campaign.spec import CampaignSpec, Fault, RunSpec
 from chembt.campaign.store import CampaignStore, Status
 from chembt.chemistry import canonical_name, solubility_g_per_100g
-from chembt.errors import InputError
+from chembt.errors import Diagnostic, InputError, Location
 
 TIMEOUT_MARGIN_S = 60.0  # the engine's own limit, past the run's (which the task enforces itself)
 
@@ -266,7 +266,7 @@ def print_status(root: str | Path, stream=None) -> int:
     store = CampaignStore(root)
     spec = store.spec_json()
     if spec is None:
-        raise InputError(f"{root}: not a campaign folder (no campaign.json)")
+        raise InputError(Diagnostic(Location(str(root)), "not a campaign folder (no campaign.json)"))
     ids = [_run_id(key) for key in spec["runs"]]
     status = store.status(ids)
     print(f"campaign {spec['name']} in {store.root}: {status.line()}", file=stream)
