@@ -7,8 +7,9 @@ whose driver talks to another emulator of the same kind (TLS, and insecure for c
 median and 95th percentile in ms, and the median added by SiLA 2.
 
 ``--whole-run``: ``chembt run`` (the NaCl solubility, paper lab, seed 0) with the devices
-over serial, then over SiLA 2 (SimBackend devices_over_sila), in this process one after the
-other: the command's wall time, the run's stepping wall time and simulated time.
+over serial, then over SiLA 2 (SimBackend devices_over_sila), each in a fresh process (no
+cache warmed by the other): the command's wall time, the run's stepping wall time and
+simulated time.
 
     python3 tools/bench_sila.py [--n 200] [--whole-run] [--json OUT]
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -117,12 +119,25 @@ def whole_run(over: str) -> dict:
             "solubility_g_per_100g": summary.get("results", {}).get("solubility_g_per_100g"), "record": str(record)}
 
 
+def whole_run_in_a_process(over: str) -> dict:
+    """:func:`whole_run` in a fresh interpreter; its figures are the last line it prints."""
+    done = subprocess.run([sys.executable, __file__, "--one-run", over], capture_output=True, text=True, timeout=1800)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if done.returncode != 0 or not lines:
+        raise SystemExit(f"the run over {over} failed (exit {done.returncode}): {done.stderr[-2000:]}")
+    return json.loads(lines[-1])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=200, help="repetitions of each command (default 200)")
     parser.add_argument("--whole-run", action="store_true", help="also a whole chembt run over serial and over SiLA 2")
+    parser.add_argument("--one-run", choices=("serial", "sila"), help=argparse.SUPPRESS)  # what --whole-run starts
     parser.add_argument("--json", metavar="OUT", help="write the figures as JSON to OUT ('-': stdout)")
     args = parser.parse_args(argv)
+    if args.one_run:
+        print(json.dumps(whole_run(args.one_run)), flush=True)
+        return 0
     result = {"n": args.n, "commands": command_latency(args.n)}
     print(f"{'device':9} {'command':24} {'serial ms':>14} {'SiLA 2 TLS ms':>14} {'insecure ms':>14} {'added ms':>9}")
     print(f"{'':9} {'':24} {'median / p95':>14} {'median / p95':>14} {'median / p95':>14} {'(median)':>9}")
@@ -130,7 +145,7 @@ def main(argv=None) -> int:
         cells = [f"{row[k]['median_ms']:6.2f} / {row[k]['p95_ms']:5.2f}" for k in ("serial", "sila_tls", "sila_insecure")]
         print(f"{row['device']:9} {row['command']:24} {cells[0]:>14} {cells[1]:>14} {cells[2]:>14} {row['added_ms']:9.2f}")
     if args.whole_run:
-        result["runs"] = [whole_run("serial"), whole_run("sila")]
+        result["runs"] = [whole_run_in_a_process("serial"), whole_run_in_a_process("sila")]
         print(f"\n{'devices over':13} {'outcome':8} {'command s':>10} {'stepping s':>11} {'sim s':>8} {'g/100 g':>8}")
         for run in result["runs"]:
             print(f"{run['over']:13} {run['outcome']:8} {run['command_wall_s']:10.1f} {run['stepping_wall_s']:11.1f} "
