@@ -268,8 +268,9 @@ def _build(r: _Reader, data: dict, path: Path) -> CampaignSpec:
                         f"lab {lab} has no device {device!r} (it has {', '.join(layout.devices)})",
                     )
     grid = []
-    for (exp, exp_path, combos), (lab, lab_path, layout), robot, seed in itertools.product(
-        experiments, labs, robots, seeds
+    # seed by seed: a campaign stopped early has every cell of the grid for the seeds it ran
+    for seed, (exp, exp_path, combos), (lab, lab_path, layout), robot in itertools.product(
+        seeds, experiments, labs, robots
     ):
         for params in combos:
             for kind, device in itertools.product(faults["kinds"], faults["devices"]) if faults else [(None, None)]:
