@@ -88,6 +88,37 @@ def served(tmp_path):
             process.kill()
 
 
+def test_serve_drives_the_serial_ports_of_the_layout(tmp_path):
+    """Without --emulate: the layout's serial ports (here two ``chembt emulate`` processes' pseudo-terminals,
+    as a real bench's USB adapters would be) are driven by the real drivers behind the servers."""
+    emulators = [subprocess.Popen([sys.executable, "-m", "chembt", "emulate", kind], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for kind in ("ika", "sartorius")]
+    server = None
+    try:
+        ika_port, balance_port = (_wait_for_lines(e, 1)[0].strip() for e in emulators)
+        # the hotplate's "port: sim" comes first in the layout, the balance's second
+        text = LAB.read_text(encoding="utf-8").replace("port: sim", f"port: {ika_port}", 1)
+        text = text.replace("port: sim", f"port: {balance_port}", 1)
+        lab = tmp_path / "lab.yaml"
+        lab.write_text(text, encoding="utf-8")
+        port = _free_pair()
+        server = subprocess.Popen([sys.executable, "-m", "chembt", "sila", "serve", str(lab), "--port", str(port),
+                                   "--insecure"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        lines = _wait_for_lines(server, 2)
+        assert f"on {ika_port})" in lines[0] and f"on {balance_port})" in lines[1] and "(insecure)" in lines[0]
+        hotplate = SilaClient("127.0.0.1", port, insecure=True)
+        balance = SilaClient("127.0.0.1", port + 1, insecure=True)
+        assert hotplate.DeviceIdentity.Port.get() == ika_port and hotplate.DeviceIdentity.Identity.get().startswith("IKA")
+        assert balance.Weighing.ReadWeight().Status == "ok" and balance.Weighing.Resolution.get() == pytest.approx(0.01)
+        hotplate.close()
+        balance.close()
+    finally:
+        for process in [server, *emulators]:
+            if process is not None:
+                process.terminate()
+                process.wait(timeout=20)
+
+
 def _finished(instance, timeout_s: float = 30.0) -> str:
     """Wait for an observable command: "done", or the identifier of its defined execution error."""
     deadline = time.monotonic() + timeout_s
