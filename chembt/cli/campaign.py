@@ -16,6 +16,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+import chembt.cli.run as run_command
+from chembt.campaign.driver import default_out, print_status, run_campaign
+from chembt.campaign.faultrun import faulted_backend, note_fault, record_dir_of
+from chembt.campaign.spec import FAULT_KINDS, load_campaign
+from chembt.cli import main as chembt_main
 from chembt.errors import InputError
 
 
@@ -41,8 +46,6 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from chembt.campaign.driver import default_out, print_status, run_campaign
-    from chembt.campaign.spec import load_campaign
 
     if args.target == "status":
         if not args.directory:
@@ -71,10 +74,6 @@ def run(args: argparse.Namespace) -> int:
 
 def faulted_run(argv: list[str] | None = None) -> int:
     """``chembt run`` (its options in ``argv``) with one device fault; the fault and the safety checks into summary.json."""
-    import chembt.cli.run as run_command
-    from chembt.campaign.faultrun import faulted_backend, note_fault, record_dir_of
-    from chembt.campaign.spec import FAULT_KINDS
-    from chembt.cli import main as chembt_main
 
     parser = argparse.ArgumentParser(prog="python -m chembt.cli.campaign", description="one faulted campaign run")
     parser.add_argument("--fault", choices=FAULT_KINDS, required=True)

@@ -61,7 +61,7 @@ def _faults(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     base = {"ika": namur.SETTINGS, "sartorius": sbi.SETTINGS, "dynamixel": dynamixel.SETTINGS}[args.device]
-    options = {"settings": replace(base, baudrate=args.baudrate or base.baudrate)}
+    options: dict[str, object] = {"settings": replace(base, baudrate=args.baudrate or base.baudrate)}
     if args.device == "dynamixel":
         if not 0 <= args.id <= dynamixel.MAX_ID:
             raise InputError(f"--id {args.id}: a Dynamixel ID is 0 to {dynamixel.MAX_ID}")

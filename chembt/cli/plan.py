@@ -13,6 +13,12 @@ import sys
 from pathlib import Path
 
 from chembt.errors import Diagnostic, InputError, Location
+from chembt.plan import Loop
+from chembt.resources import DEFAULT_LAB, tree_file
+from chembt.tamp import plan_experiment
+from chembt.world.capability import require_executable
+from chembt.world.layout import load_lab
+from chembt.xdl import parse_file
 
 
 def add_parser(subparsers) -> None:
@@ -29,12 +35,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from chembt.resources import DEFAULT_LAB, tree_file
-    from chembt.tamp import plan_experiment
-    from chembt.world.layout import load_lab
-    from chembt.xdl import parse_file
 
-    from chembt.world.capability import require_executable
 
     experiment = parse_file(args.experiment)
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
@@ -63,7 +64,6 @@ def run(args: argparse.Namespace) -> int:
 
 def format_plan(plan) -> str:
     """One line per action, grouped by goal; loops indented under their header."""
-    from chembt.plan import Loop
 
     lines = [f"plan for {plan.experiment} on {plan.lab} ({plan.robot}, seed {plan.seed})"]
     for goal in plan.goals:

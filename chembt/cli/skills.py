@@ -7,7 +7,13 @@ show NAME`` prints one skill's whole manifest.
 
 from __future__ import annotations
 
+import json
 import sys
+
+from rich.console import Console
+from rich.table import Table
+
+from chembt.bt.registry import discover
 
 
 def add_parser(subparsers) -> None:
@@ -24,12 +30,8 @@ def add_parser(subparsers) -> None:
 
 
 def run_list(args) -> int:
-    import json
 
-    from rich.console import Console
-    from rich.table import Table
 
-    from chembt.bt.registry import discover
 
     registry = discover()
     if args.json:
@@ -52,9 +54,7 @@ def run_list(args) -> int:
 
 
 def run_show(args) -> int:
-    import json
 
-    from chembt.bt.registry import discover
 
     registry = discover()
     entry = registry.get(args.name)

@@ -12,6 +12,13 @@ from __future__ import annotations
 
 import sys
 
+from chembt.errors import Diagnostic, InputError, Location
+from chembt.world.binding import bind
+from chembt.world.capability import Verdict, executability, not_executable
+from chembt.world.layout import load_lab
+from chembt.xdl import parse_file
+from chembt.xdl.steps import Step
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -34,8 +41,6 @@ def _report(diagnostics, what: str) -> None:
 
 
 def run(args) -> int:
-    from chembt.errors import InputError
-    from chembt.xdl import parse_file
 
     lab = binding = None
     verdicts = {}
@@ -43,15 +48,12 @@ def run(args) -> int:
     try:
         experiment = parse_file(args.experiment)
         if args.lab:
-            from chembt.world.layout import load_lab
 
             lab = load_lab(args.lab)
     except InputError as exc:
         _report(exc.diagnostics, "not valid")
         return 2
     if lab is not None:
-        from chembt.world.binding import bind
-        from chembt.world.capability import executability
 
         verdicts = {id(v.step): v for v in executability(experiment, lab)}
         try:
@@ -76,8 +78,6 @@ def run(args) -> int:
                 line += f"  => {mapped}"
         print(line)
     if lab is not None:
-        from chembt.errors import Diagnostic, Location
-        from chembt.world.capability import not_executable
 
         problems = [Diagnostic(Location(experiment.path, v.step.line, v.step.col), v.reason)
                     for v in not_executable(experiment, lab)]
@@ -96,9 +96,8 @@ def _per_step(diagnostics, experiment, lab, verdicts) -> list:
     A problem at a step's line is that step's; one at a <Component> (a vessel the lab does
     not have) concerns every step that uses the vessel.
     """
-    from chembt.world.capability import Verdict
 
-    steps_at = {}
+    steps_at: dict[int, Step] = {}
     for step in experiment.walk():
         steps_at.setdefault(step.line, step)
     by_component = {c.line: c.id for c in experiment.hardware.values()}
