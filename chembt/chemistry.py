@@ -61,30 +61,71 @@ class Substance:
 SUBSTANCES: dict[str, Substance] = {
     s.name: s
     for s in (
-        Substance("water", "liquid", WATER_DENSITY_G_PER_ML, WATER_HEAT_CAPACITY_J_PER_G_K, ("h2o", "deionised water", "distilled water")),
         Substance(
-            "nacl", "solid", 2.165, 0.88, ("sodium chloride", "salt", "table salt"),
-            bulk_density_g_per_ml=1.20, angle_of_repose_deg=32.0, grain_diameter_m=0.4e-3,
+            "water",
+            "liquid",
+            WATER_DENSITY_G_PER_ML,
+            WATER_HEAT_CAPACITY_J_PER_G_K,
+            ("h2o", "deionised water", "distilled water"),
+        ),
+        Substance(
+            "nacl",
+            "solid",
+            2.165,
+            0.88,
+            ("sodium chloride", "salt", "table salt"),
+            bulk_density_g_per_ml=1.20,
+            angle_of_repose_deg=32.0,
+            grain_diameter_m=0.4e-3,
             solubility_table=((0, 35.67), (20, 35.94), (40, 36.46), (60, 37.16), (80, 38.18), (100, 39.12)),
         ),
         Substance(
-            "sucrose", "solid", 1.587, 1.25, ("sugar", "saccharose"),
-            bulk_density_g_per_ml=0.85, angle_of_repose_deg=35.0, grain_diameter_m=0.6e-3,
+            "sucrose",
+            "solid",
+            1.587,
+            1.25,
+            ("sugar", "saccharose"),
+            bulk_density_g_per_ml=0.85,
+            angle_of_repose_deg=35.0,
+            grain_diameter_m=0.6e-3,
             solubility_table=((0, 179.2), (20, 203.9), (40, 238.1), (60, 287.3), (80, 362.1), (100, 487.2)),
         ),
         Substance(
-            "alum", "solid", 1.725, 1.37, ("potassium alum", "potash alum", "kal(so4)2·12h2o", "potassium aluminium sulfate"),
-            bulk_density_g_per_ml=0.95, angle_of_repose_deg=38.0, grain_diameter_m=0.5e-3,
+            "alum",
+            "solid",
+            1.725,
+            1.37,
+            ("potassium alum", "potash alum", "kal(so4)2·12h2o", "potassium aluminium sulfate"),
+            bulk_density_g_per_ml=0.95,
+            angle_of_repose_deg=38.0,
+            grain_diameter_m=0.5e-3,
             hydrate_factor=ALUM_HYDRATE_FACTOR,
             solubility_table=((0, 2.96), (20, 6.01), (40, 13.6), (60, 33.3), (80, 72.0), (90, 109.0)),
         ),
         Substance(  # CRC Handbook of Chemistry and Physics, "Aqueous solubility of inorganic compounds at various
             # temperatures": mass % 12.0, 17.6, 24.2, 31.3, 39.0, 46.2, 52.2, 57.7, 62.8, 67.4, 70.8 at 0-100 °C,
             # converted as 100 w/(100-w); typical granular values for its crystals (not from facts.md)
-            "kno3", "solid", 2.109, 0.95, ("potassium nitrate", "saltpetre", "saltpeter"),
-            bulk_density_g_per_ml=1.10, angle_of_repose_deg=34.0, grain_diameter_m=0.5e-3,
-            solubility_table=((0, 13.64), (10, 21.36), (20, 31.93), (30, 45.56), (40, 63.93), (50, 85.87), (60, 109.2),
-                              (70, 136.4), (80, 168.8), (90, 206.7), (100, 242.5)),
+            "kno3",
+            "solid",
+            2.109,
+            0.95,
+            ("potassium nitrate", "saltpetre", "saltpeter"),
+            bulk_density_g_per_ml=1.10,
+            angle_of_repose_deg=34.0,
+            grain_diameter_m=0.5e-3,
+            solubility_table=(
+                (0, 13.64),
+                (10, 21.36),
+                (20, 31.93),
+                (30, 45.56),
+                (40, 63.93),
+                (50, 85.87),
+                (60, 109.2),
+                (70, 136.4),
+                (80, 168.8),
+                (90, 206.7),
+                (100, 242.5),
+            ),
         ),
     )
 }
@@ -110,7 +151,9 @@ def _anhydrous_solubility(s: Substance, temperature_c: float) -> float:
         raise InputError(f"{s.name} is not a solute: it has no solubility table")
     t_lo, t_hi = table[0][0], table[-1][0]
     if not t_lo <= temperature_c <= t_hi:
-        raise InputError(f"{s.name}: solubility is tabulated from {t_lo:g} to {t_hi:g} °C, asked at {temperature_c:g} °C")
+        raise InputError(
+            f"{s.name}: solubility is tabulated from {t_lo:g} to {t_hi:g} °C, asked at {temperature_c:g} °C"
+        )
     for (t0, s0), (t1, s1) in zip(table, table[1:]):
         if temperature_c <= t1:
             a = (temperature_c - t0) / (t1 - t0)

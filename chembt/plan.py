@@ -121,8 +121,12 @@ class Plan:
 
 def _action_from_json(data: dict) -> Action:
     traj = data.get("trajectory")
-    return Action(data["name"], dict(data.get("args", {})), Trajectory.from_json(traj) if traj else None,
-                  {str(k): str(v) for k, v in (data.get("remap") or {}).items()})
+    return Action(
+        data["name"],
+        dict(data.get("args", {})),
+        Trajectory.from_json(traj) if traj else None,
+        {str(k): str(v) for k, v in (data.get("remap") or {}).items()},
+    )
 
 
 def _item_from_json(data: dict) -> Item:

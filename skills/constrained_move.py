@@ -62,8 +62,10 @@ class MotionSkill(PhasedSkill):
         super().initialise()
         start = self.resume_phase() if self._retrying else "before"
         self._retrying = False
-        self.running_phase = next((c for c in self.children if PHASES.index(getattr(c, "key", "before")) >= PHASES.index(start)),
-                                  self.children[0])
+        self.running_phase = next(
+            (c for c in self.children if PHASES.index(getattr(c, "key", "before")) >= PHASES.index(start)),
+            self.children[0],
+        )
         self.feedback_message = ""
         self.progress = None
 
@@ -149,13 +151,20 @@ class FollowMotion(Phase):
         if self.follower is None:
             if not starts_here(arm, trajectory):
                 if not skill._replan(attribute, "the arm is not at the start of the planned motion"):
-                    self.feedback_message = f"the arm is not at the start of the planned motion; {skill.feedback_message}"
+                    self.feedback_message = (
+                        f"the arm is not at the start of the planned motion; {skill.feedback_message}"
+                    )
                     return Status.FAILURE
                 trajectory = getattr(skill, attribute)
             self.follower = Follower(arm, self.context.clock, trajectory)
             self.follower.start()
-            self.event("motion_start", duration_s=trajectory.duration, samples=len(trajectory),
-                       constrained=bool(trajectory.meta.get("constrained", False)), which=attribute)
+            self.event(
+                "motion_start",
+                duration_s=trajectory.duration,
+                samples=len(trajectory),
+                constrained=bool(trajectory.meta.get("constrained", False)),
+                which=attribute,
+            )
         try:
             done = self.follower.poll()
         except TrackingError as exc:
@@ -172,7 +181,11 @@ class FollowMotion(Phase):
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID and getattr(self, "follower", None) is not None and self.backend.arm.is_following():
+        if (
+            new_status == Status.INVALID
+            and getattr(self, "follower", None) is not None
+            and self.backend.arm.is_following()
+        ):
             self.backend.arm.stop()  # interrupted (timeout, halt): do not leave the arm moving
 
 
@@ -185,12 +198,16 @@ class ConstrainedMove(MotionSkill):
             "to": Param("json", "the configuration it ends at (planner data)", default=None),
             "constrained": Param("bool", "keep the held vessel upright", default=False),
             "holding": Param("json", "what the gripper holds during the motion, if anything", default=None),
-            "tolerance_rad": Param("angle", "largest tilt of the held vessel", default=0.1, minimum=0.0, maximum=np.pi / 2),
+            "tolerance_rad": Param(
+                "angle", "largest tilt of the held vessel", default=0.1, minimum=0.0, maximum=np.pi / 2
+            ),
         },
         requires=("arm", "planner"),
         pddl_action="move",
-        pddl=PddlBinding(args={"from": "?q1", "to": "?q2", "constrained": "?t.constrained", "holding": "?t.holding"},
-                         trajectory="?t.trajectory"),
+        pddl=PddlBinding(
+            args={"from": "?q1", "to": "?q2", "constrained": "?t.constrained", "holding": "?t.holding"},
+            trajectory="?t.trajectory",
+        ),
     )
 
     def check(self) -> list[str]:
@@ -207,7 +224,12 @@ class ConstrainedMove(MotionSkill):
         q_now = np.asarray(self.backend.arm.joint_state().positions, dtype=float)
         if goal.shape != q_now.shape:
             return None, f"to: a configuration of {q_now.size} joints, got {goal.size} values"
-        result = planner.plan_to_config(q_now, goal, constrained=self.args["constrained"], tolerance=self.args["tolerance_rad"])
+        result = planner.plan_to_config(
+            q_now, goal, constrained=self.args["constrained"], tolerance=self.args["tolerance_rad"]
+        )
         if not result.ok:
-            return None, f"no motion to the configuration ({getattr(result.reason, 'value', result.reason)}): {result.message}"
+            return (
+                None,
+                f"no motion to the configuration ({getattr(result.reason, 'value', result.reason)}): {result.message}",
+            )
         return result.trajectory, f"planned {result.trajectory.duration:.1f} s"

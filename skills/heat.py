@@ -38,10 +38,15 @@ class Heat(Skill):
             "stir_speed_rpm": Param("speed", "stir while heating", default=None, minimum=50.0, maximum=1700.0),
             "tolerance": Param("temperature", "how close counts as reached", default=2.0, minimum=0.1, maximum=20.0),
             "timeout": Param("time", "longest heat-up allowed", default=3600.0, minimum=1.0),
-            "sensor": Param("text", "what to regulate on: the probe in the medium, or the plate", default="probe",
-                            choices=("probe", "plate")),
-            "probe_check": Param("time", "fail when the plate is hot this long and the probe has not warmed", default=300.0,
-                                 minimum=10.0),
+            "sensor": Param(
+                "text",
+                "what to regulate on: the probe in the medium, or the plate",
+                default="probe",
+                choices=("probe", "plate"),
+            ),
+            "probe_check": Param(
+                "time", "fail when the plate is hot this long and the probe has not warmed", default=300.0, minimum=10.0
+            ),
         },
         requires=("hotplate",),
         outputs={"last_temperature_c": Port("/state/temperature_c", float, "the last temperature read (°C)")},
@@ -52,8 +57,12 @@ class Heat(Skill):
     def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
         super().__init__(name, args, context, trajectory, remap=remap)
         if self.args["temperature_c"] is None and not self.args["off"]:
-            raise InputError(Diagnostic(Location(file=f"skill heat ({name})"),
-                                        "parameter 'temperature_c' is required unless the heater is switched off"))
+            raise InputError(
+                Diagnostic(
+                    Location(file=f"skill heat ({name})"),
+                    "parameter 'temperature_c' is required unless the heater is switched off",
+                )
+            )
         self._check_limits()
 
     def _check_limits(self) -> None:
@@ -64,12 +73,20 @@ class Heat(Skill):
         limits = []
         if self.args["vessel"] in lab.vessels:
             limits.append((lab.vessels[self.args["vessel"]].max_temperature_c, f"vessel {self.args['vessel']}"))
-        devices = [lab.devices[self.args["device"]]] if self.args["device"] in lab.devices else lab.devices_with_role("hotplate")
+        devices = (
+            [lab.devices[self.args["device"]]]
+            if self.args["device"] in lab.devices
+            else lab.devices_with_role("hotplate")
+        )
         limits += [(d.max_temperature_c, f"device {d.id}") for d in devices[:1]]
         for limit, what in limits:
             if limit is not None and target > limit:
-                raise InputError(Diagnostic(Location(file=f"skill heat ({self.name})"),
-                                            f"parameter 'temperature_c': {target:g} °C is above the {what} limit of {limit:g} °C"))
+                raise InputError(
+                    Diagnostic(
+                        Location(file=f"skill heat ({self.name})"),
+                        f"parameter 'temperature_c': {target:g} °C is above the {what} limit of {limit:g} °C",
+                    )
+                )
 
     def time_limit(self) -> float:
         hold = self.args["duration_s"] or 0.0
@@ -126,7 +143,9 @@ class Heat(Skill):
         if now - self._within_since + 1e-9 >= hold:
             if self.args["duration_s"] is not None:
                 self.device.stop_heater()
-            self.feedback_message = f"at {current:.1f} °C (setpoint {target:g} °C)" + (f", held {hold:g} s" if hold else "")
+            self.feedback_message = f"at {current:.1f} °C (setpoint {target:g} °C)" + (
+                f", held {hold:g} s" if hold else ""
+            )
             return Status.SUCCESS
         return Status.RUNNING
 
@@ -143,8 +162,10 @@ class Heat(Skill):
         if self._plate_hot_since is None:
             self._plate_hot_since = now
         if now - self._plate_hot_since >= self.args["probe_check"] and probe_c - self._start_c < 1.0:
-            self.feedback_message = (f"the plate is at {plate_c:.0f} °C but the probe still reads {probe_c:.1f} °C "
-                                     f"after {self.args['probe_check']:g} s: is the probe in the medium?")
+            self.feedback_message = (
+                f"the plate is at {plate_c:.0f} °C but the probe still reads {probe_c:.1f} °C "
+                f"after {self.args['probe_check']:g} s: is the probe in the medium?"
+            )
             return True
         return False
 

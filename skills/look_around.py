@@ -33,8 +33,9 @@ class LookAround(PhasedSkill):
         description="find every tagged vessel with the camera and believe where it stands, then go back",
         parameters={
             "vessels": Param("text", "the vessels to find, comma-separated (default: every tagged one)", default=None),
-            "min_views": Param("integer", "sightings of each tag before it counts as seen", default=3, minimum=1,
-                               maximum=20),
+            "min_views": Param(
+                "integer", "sightings of each tag before it counts as seen", default=3, minimum=1, maximum=20
+            ),
             "max_s": Param("time", "longest look on the run clock", default=300.0, minimum=1.0),
             "go_back": Param("bool", "return to where the arm started", default=True),
         },
@@ -68,11 +69,16 @@ class LookAround(PhasedSkill):
             perception = getattr(self, "_own_perception", None)
             if perception is None:
                 context = self.context
-                perception = self._own_perception = Perception(context.backend, context.robot, context.planner, context.lab)
+                perception = self._own_perception = Perception(
+                    context.backend, context.robot, context.planner, context.lab
+                )
         return perception
 
     def phases(self) -> list[Phase]:
-        phases: list[Phase] = [Look(f"look for {len(self.wanted())} tags", self), Believe("believe what was seen", self)]
+        phases: list[Phase] = [
+            Look(f"look for {len(self.wanted())} tags", self),
+            Believe("believe what was seen", self),
+        ]
         if self.args["go_back"]:
             phases.append(ReturnToStart("return to the start", self))
         return phases
@@ -101,10 +107,20 @@ class Look(Phase):
             self.backend.arm.stop()
         estimator = self.skill.perception().estimator
         seen = {vid: e for vid in self.skill.wanted() if (e := estimator.estimate(vid)) is not None}
-        self.set("seen", {"estimates": seen, "missing": self.look.missing, "images": len(self.look.seen_stamps),
-                          "unreachable_views": self.look.failures, "sim_time_s": self.now() - self.started})
+        self.set(
+            "seen",
+            {
+                "estimates": seen,
+                "missing": self.look.missing,
+                "images": len(self.look.seen_stamps),
+                "unreachable_views": self.look.failures,
+                "sim_time_s": self.now() - self.started,
+            },
+        )
         missing = self.look.missing
-        self.feedback_message = f"saw {len(seen)} of {len(self.skill.wanted())}" + (f"; not seen {', '.join(missing)}" if missing else "")
+        self.feedback_message = f"saw {len(seen)} of {len(self.skill.wanted())}" + (
+            f"; not seen {', '.join(missing)}" if missing else ""
+        )
         return Status.SUCCESS
 
 
@@ -121,9 +137,14 @@ class Believe(Phase):
             set_vessel_pose(self.context.planner, self.context.lab, vid, estimate.pose)
             if belief is not None:
                 belief.believe(vid, estimate.pose, self.now(), "perception")
-        self.event("look_around", seen={vid: e.pose[:3, 3].round(4).tolist() for vid, e in estimates.items()},
-                   missing=seen.get("missing", []), images=seen.get("images", 0),
-                   unreachable_views=seen.get("unreachable_views", 0), sim_time_s=seen.get("sim_time_s", 0.0))
+        self.event(
+            "look_around",
+            seen={vid: e.pose[:3, 3].round(4).tolist() for vid, e in estimates.items()},
+            missing=seen.get("missing", []),
+            images=seen.get("images", 0),
+            unreachable_views=seen.get("unreachable_views", 0),
+            sim_time_s=seen.get("sim_time_s", 0.0),
+        )
         self.feedback_message = f"believed {len(estimates)} poses from the camera"
         return Status.SUCCESS
 
@@ -162,5 +183,9 @@ class ReturnToStart(Phase):
         return Status.SUCCESS if done else Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID and getattr(self, "follower", None) is not None and self.backend.arm.is_following():
+        if (
+            new_status == Status.INVALID
+            and getattr(self, "follower", None) is not None
+            and self.backend.arm.is_following()
+        ):
             self.backend.arm.stop()

@@ -80,26 +80,45 @@ class ObserveTurbidity(PhasedSkill):
         parameters={
             "vessel": Param("vessel", "the dish looked at"),
             "q": Param("json", "the view configuration (planner data)", default=None),
-            "threshold": Param("fraction", "relative change between observations that means dissolved", default=0.02,
-                               minimum=1e-4, maximum=0.5),
+            "threshold": Param(
+                "fraction",
+                "relative change between observations that means dissolved",
+                default=0.02,
+                minimum=1e-4,
+                maximum=0.5,
+            ),
             "frames": Param("integer", "images averaged per observation", default=5, minimum=1, maximum=50),
             "settle_s": Param("time", "wait for the stirring bubbles to go", default=3.0, minimum=0.0),
             "procedure": Param("text", "what the observation is for", default="solubility", choices=PROCEDURES),
             "phase": Param("text", "recrystallisation: heating, hot or cooling", default="hot"),
             "until": Param("text", "recrystallisation: succeed only once 'dissolved' or 'crystals'", default=None),
             "solute": Param("text", "the solute (default: the solid in the dish per the layout)", default=None),
-            "solute_g": Param("mass", "the solute's mass (default: what was poured, else the layout's)", default=None,
-                              minimum=0.0),
+            "solute_g": Param(
+                "mass", "the solute's mass (default: what was poured, else the layout's)", default=None, minimum=0.0
+            ),
             "water_source": Param("vessel", "the water beaker weighed by difference", default=None),
             "balance": Param("device", "the balance under the water beaker (default: the lab's)", default=None),
             "settle_weight_s": Param("time", "longest wait for a stable balance reading", default=10.0, minimum=0.2),
-            "restir_s": Param("time", "solubility: stir this much more while the turbidity still falls", default=60.0,
-                              minimum=0.0),
-            "restir_rpm": Param("speed", "solubility: speed of that stirring (fast: the last solid dissolves slowly)",
-                                default=1200.0, minimum=50.0, maximum=1700.0),
-            "max_restirs": Param("integer", "solubility: at most this many extra stirs per observation", default=12,
-                                 minimum=0, maximum=100),
-            "prior": Param("bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True),
+            "restir_s": Param(
+                "time", "solubility: stir this much more while the turbidity still falls", default=60.0, minimum=0.0
+            ),
+            "restir_rpm": Param(
+                "speed",
+                "solubility: speed of that stirring (fast: the last solid dissolves slowly)",
+                default=1200.0,
+                minimum=50.0,
+                maximum=1700.0,
+            ),
+            "max_restirs": Param(
+                "integer",
+                "solubility: at most this many extra stirs per observation",
+                default=12,
+                minimum=0,
+                maximum=100,
+            ),
+            "prior": Param(
+                "bool", "start the fine increments near the handbook's solubility (chembt.chemistry)", default=True
+            ),
         },
         requires=("camera",),
         inputs={
@@ -109,7 +128,9 @@ class ObserveTurbidity(PhasedSkill):
             "pours_total": Port("/pours/total", dict, "what the pours read, by (target, reagent)"),
             "history": Port("/turbidity/history", list),
             "solute_source": Port("/procedure/solute_source", dict),
-            "water_weighing": Port("/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"),
+            "water_weighing": Port(
+                "/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"
+            ),
             "scene": SCENE_PORT,
         },
         outputs={
@@ -117,13 +138,24 @@ class ObserveTurbidity(PhasedSkill):
             "recrystallisation": Port("/procedure/recrystallisation", RecrystallisationMonitor),
             "next_increment": Port("/procedure/next_increment", dict, "the water the next pour adds"),
             "solute_source": Port("/procedure/solute_source", dict),
-            "water_weighing": Port("/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"),
+            "water_weighing": Port(
+                "/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"
+            ),
             "weights": Port("/procedure/weights", dict),
             "history": Port("/turbidity/history", list),
-            **{f"results_{name}": result_port(name, kind) for name, kind in (
-                ("turbidity", float), ("solubility_g_per_100g", float), ("temperature_c", (float, int)),
-                ("solubility", dict), ("literature_g_per_100g", (float, int)), ("error_pct", (float, int)),
-                ("recrystallisation", dict), ("dissolved", bool))},
+            **{
+                f"results_{name}": result_port(name, kind)
+                for name, kind in (
+                    ("turbidity", float),
+                    ("solubility_g_per_100g", float),
+                    ("temperature_c", (float, int)),
+                    ("solubility", dict),
+                    ("literature_g_per_100g", (float, int)),
+                    ("error_pct", (float, int)),
+                    ("recrystallisation", dict),
+                    ("dissolved", bool),
+                )
+            },
         },
         pddl_action="observe_turbidity",
         pddl=PddlBinding(args={"vessel": "?v", "q": "?q"}),  # (:action observe_turbidity :parameters (?v ?p ?q))
@@ -131,8 +163,10 @@ class ObserveTurbidity(PhasedSkill):
 
     def phases(self) -> list[Phase]:
         procedure = self.args["procedure"]
-        phases: list[Phase] = [Settle(f"settle {self.args['settle_s']:g} s", self),
-                               Capture(f"capture {self.args['frames']} frames", self)]
+        phases: list[Phase] = [
+            Settle(f"settle {self.args['settle_s']:g} s", self),
+            Capture(f"capture {self.args['frames']} frames", self),
+        ]
         if procedure == "solubility":
             if self.args["max_restirs"] > 0:
                 phases.append(StirOnWhileClearing("stir on while clearing", self))
@@ -160,7 +194,9 @@ class ObserveTurbidity(PhasedSkill):
             if reagent is not None and reagent != "water":
                 planned[reagent] = planned.get(reagent, 0.0) + float(args.get("target_g") or 0.0)
         try:
-            solute_mass(vessel, self.args["solute"], self.args["solute_g"], {}, planned, lab.vessels[vessel].contents.solids)
+            solute_mass(
+                vessel, self.args["solute"], self.args["solute_g"], {}, planned, lab.vessels[vessel].contents.solids
+            )
         except InputError as exc:
             return [d.message for d in exc.diagnostics]
         return []
@@ -275,7 +311,9 @@ class StirOnWhileClearing(TurbidityPhase):
         proc = self.skill.read("/procedure/solubility")
         self.rule = None
         if proc is not None and self.stirrer is not None:
-            self.rule = StirOn(proc, step_s=self.args["restir_s"], max_total_s=self.args["restir_s"] * self.args["max_restirs"])
+            self.rule = StirOn(
+                proc, step_s=self.args["restir_s"], max_total_s=self.args["restir_s"] * self.args["max_restirs"]
+            )
         self.stage = "decide"
         self.stage_at = self.now()
         self.frames: Frames | None = None
@@ -353,8 +391,13 @@ class WeighWater(TurbidityPhase):
         skill = self.skill
         poured = poured_into(skill.read("/pours/total") or {}, self.args["vessel"]).get("water")
         if self.balance is None and self.source is not None and skill.read("/procedure/water_source") is None:
-            skill.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)",
-                                                    "water_source_why": f"{self.source} stands on no scale"})
+            skill.write(
+                "/procedure/water_source",
+                {
+                    "water_source": "the pours' readings (the dish's scale)",
+                    "water_source_why": f"{self.source} stands on no scale",
+                },
+            )
         if self.balance is None or skill.read("/procedure/water_source") is not None:
             return poured or 0.0  # only the pours' own (coarser) readings
         outcome = read_stable(self, self.balance, self.args["settle_weight_s"], since=self.started)
@@ -371,10 +414,17 @@ class WeighWater(TurbidityPhase):
             skill.write("/procedure/weights", weights)
         if weighing.disagreement:
             # the plan set the water beaker down elsewhere (to free the balance): from now on the pours' own readings
-            skill.write("/procedure/water_source", {"water_source": "the pours' readings (the dish's scale)",
-                                                    "water_source_why": weighing.disagreement})
-            self.event("water_weighing", by_difference_g=weighing.by_difference_g, poured_g=poured, used="pours' readings",
-                       reason=weighing.disagreement)
+            skill.write(
+                "/procedure/water_source",
+                {"water_source": "the pours' readings (the dish's scale)", "water_source_why": weighing.disagreement},
+            )
+            self.event(
+                "water_weighing",
+                by_difference_g=weighing.by_difference_g,
+                poured_g=poured,
+                used="pours' readings",
+                reason=weighing.disagreement,
+            )
         return weighing.water_g
 
 
@@ -394,11 +444,21 @@ class JudgeSolubility(TurbidityPhase):
             proc = start_solubility(solute.name, solute.mass_g, temperature, self.args["threshold"], self.args["prior"])
             skill.write("/procedure/solute_source", solute.source)
             self.event("solute", solute=solute.name, solute_g=solute.mass_g, **solute.source)
-        dissolved = proc.observe(water, turbidity, temperature, self.get("spread"), clearing=bool(self.get("cut_short")))
+        dissolved = proc.observe(
+            water, turbidity, temperature, self.get("spread"), clearing=bool(self.get("cut_short"))
+        )
         skill.write("/procedure/solubility", proc)
         skill.history(turbidity)
-        self.event("turbidity", value=turbidity, water_added_g=water, vessel=vessel, temperature_c=temperature,
-                   dissolved=dissolved, next_increment_g=proc.next_increment_g, phase=proc.phase)
+        self.event(
+            "turbidity",
+            value=turbidity,
+            water_added_g=water,
+            vessel=vessel,
+            temperature_c=temperature,
+            dissolved=dissolved,
+            next_increment_g=proc.next_increment_g,
+            phase=proc.phase,
+        )
         skill.result("turbidity", round(turbidity, 3))
         if dissolved:
             water_source = skill.read("/procedure/water_source") or {"water_source": "balance, by difference (0.01 g)"}
@@ -410,12 +470,15 @@ class JudgeSolubility(TurbidityPhase):
             skill.result("temperature_c", result["temperature_c"])
             skill.result("solubility", result)
             skill.result("dissolved", True)
-            self.feedback_message = (f"dissolved: {result['solute_g']:.2f} g {result['solute']} in {result['water_g']:.2f} g "
-                                     f"water -> {result['solubility_g_per_100g']:.2f} g/100 g")
+            self.feedback_message = (
+                f"dissolved: {result['solute_g']:.2f} g {result['solute']} in {result['water_g']:.2f} g "
+                f"water -> {result['solubility_g_per_100g']:.2f} g/100 g"
+            )
             return Status.SUCCESS
         skill.write("/procedure/next_increment", {"vessel": vessel, "reagent": "water", "g": proc.next_increment_g})
-        self.feedback_message = (f"turbidity {turbidity:.1f} after {water:.2f} g water: not dissolved, "
-                                 f"next {proc.next_increment_g:.2f} g")
+        self.feedback_message = (
+            f"turbidity {turbidity:.1f} after {water:.2f} g water: not dissolved, next {proc.next_increment_g:.2f} g"
+        )
         return Status.FAILURE
 
     def solute(self):
@@ -423,8 +486,14 @@ class JudgeSolubility(TurbidityPhase):
         skill, lab, vessel = self.skill, self.context.lab, self.args["vessel"]
         layout = lab.vessels[vessel].contents.solids if lab is not None else {}
         try:
-            return solute_mass(vessel, self.args["solute"], self.args["solute_g"], skill.read("/procedure/weights") or {},
-                               poured_into(skill.read("/pours/total") or {}, vessel), layout)
+            return solute_mass(
+                vessel,
+                self.args["solute"],
+                self.args["solute_g"],
+                skill.read("/procedure/weights") or {},
+                poured_into(skill.read("/pours/total") or {}, vessel),
+                layout,
+            )
         except InputError as exc:
             raise DeviceError(f"observe_turbidity: {exc}") from None
 
@@ -436,12 +505,20 @@ class JudgeRecrystallisation(TurbidityPhase):
 
     def update(self) -> Status:
         skill, turbidity = self.skill, self.get("turbidity")
-        monitor = skill.read("/procedure/recrystallisation") or RecrystallisationMonitor(clear_threshold=self.args["threshold"])
+        monitor = skill.read("/procedure/recrystallisation") or RecrystallisationMonitor(
+            clear_threshold=self.args["threshold"]
+        )
         temperature = skill.temperature()
         monitor.observe(self.args["phase"], turbidity, temperature, self.now())
         skill.write("/procedure/recrystallisation", monitor)
         skill.history(turbidity)
-        self.event("turbidity", value=turbidity, vessel=self.args["vessel"], phase=self.args["phase"], temperature_c=temperature)
+        self.event(
+            "turbidity",
+            value=turbidity,
+            vessel=self.args["vessel"],
+            phase=self.args["phase"],
+            temperature_c=temperature,
+        )
         skill.result("recrystallisation", monitor.report())
         self.feedback_message = f"turbidity {turbidity:.1f} ({self.args['phase']})"
         return Status.SUCCESS if monitor.satisfies(self.args["until"]) else Status.FAILURE
@@ -510,5 +587,9 @@ def dish_region(circle, origin: tuple[int, int]) -> tuple[int, int, int, int]:
     the Hough transform to see its rim (the camera stands still while it looks)."""
     margin = DISH_REGION_MARGIN * circle.radius + 8
     x, y = circle.x + origin[0], circle.y + origin[1]
-    return (int(x - circle.radius - margin), int(y - circle.radius - margin),
-            int(x + circle.radius + margin) + 2, int(y + circle.radius + margin) + 2)
+    return (
+        int(x - circle.radius - margin),
+        int(y - circle.radius - margin),
+        int(x + circle.radius + margin) + 2,
+        int(y + circle.radius + margin) + 2,
+    )

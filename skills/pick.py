@@ -40,8 +40,15 @@ GRASP_PARAMETERS = {
 }
 
 
-GRASP_BINDING = {"vessel": "?v", "pose": "?p", "grasp": "?g", "q_pre": "?t.q_pre", "q_grasp": "?t.q_grasp",
-                 "q_lift": "?t.q_lift", "T_world_tcp": "?t.T_world_tcp"}
+GRASP_BINDING = {
+    "vessel": "?v",
+    "pose": "?p",
+    "grasp": "?g",
+    "q_pre": "?t.q_pre",
+    "q_grasp": "?t.q_grasp",
+    "q_lift": "?t.q_lift",
+    "T_world_tcp": "?t.T_world_tcp",
+}
 """How the PDDL pick and place (?v ?p ?g ?qpre ?qlift ?t) bind onto GRASP_PARAMETERS (?t: the planner's PickPath)."""
 
 HOLDING_PORT = Port("/holding", str, "the vessel in the hand (None: empty)")
@@ -73,9 +80,15 @@ class Pick(MotionSkill):
     def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
         super().__init__(name, args, context, trajectory, remap=remap)
         planned = self.args.get("pose")
-        self.planned_pose = _pose_of(planned) if planned is not None else _believed(current(self.key("scene")), self.context, self.args["vessel"])
+        self.planned_pose = (
+            _pose_of(planned)
+            if planned is not None
+            else _believed(current(self.key("scene")), self.context, self.args["vessel"])
+        )
         if planned is None and self.plans_own_motion:
-            self.planned_pose = None  # planned when it runs, on the belief of that moment (RefineBeforeGrasp compares with it)
+            self.planned_pose = (
+                None  # planned when it runs, on the belief of that moment (RefineBeforeGrasp compares with it)
+            )
 
     motion_names = ("approach", "lift")
 
@@ -126,9 +139,15 @@ class Pick(MotionSkill):
                 why = f"no way to the pre-grasp of {vessel_id} ({getattr(to_pre.reason, 'value', to_pre.reason)}): {to_pre.message}"
                 continue
             try:
-                approach = concatenate(to_pre.trajectory, time_path(robot, joint_line(q_pre, q_grasp), meta={"planned_at_run_time": True}))
-                self.second = time_path(robot, joint_line(q_grasp, q_lift), carrying_liquid=liquid,
-                                        meta={"planned_at_run_time": True, "carrying_liquid": liquid})
+                approach = concatenate(
+                    to_pre.trajectory, time_path(robot, joint_line(q_pre, q_grasp), meta={"planned_at_run_time": True})
+                )
+                self.second = time_path(
+                    robot,
+                    joint_line(q_grasp, q_lift),
+                    carrying_liquid=liquid,
+                    meta={"planned_at_run_time": True, "carrying_liquid": liquid},
+                )
             except (TimingError, ValueError) as exc:
                 why = f"could not time the approach: {exc}"
                 continue
@@ -168,7 +187,11 @@ class Pick(MotionSkill):
         believed = _believed(self.get("scene"), self.context, vessel)
         # a side grasp of a cylinder holds at any turn about its axis: only where it stands (and whether it
         # tilted) moves the grasp, not how its tag is turned (a vessel the robot set down, seen again)
-        moved = believed is not None and self.planned_pose is not None and _shifted(_untwisted(believed), _untwisted(self.planned_pose))
+        moved = (
+            believed is not None
+            and self.planned_pose is not None
+            and _shifted(_untwisted(believed), _untwisted(self.planned_pose))
+        )
         if moved:
             shift = _untwisted(believed) @ np.linalg.inv(_untwisted(self.planned_pose))
             moved_qs: list[np.ndarray | None] = []
@@ -192,14 +215,21 @@ class Pick(MotionSkill):
             approach = time_path(robot, joint_line(q_pre, q_grasp), meta=meta)
             lift = None
             if q_lift is not None and moved:
-                lift = time_path(robot, joint_line(q_grasp, q_lift), carrying_liquid=bool(self.second.meta.get("carrying_liquid", False)),
-                                 meta=dict(self.second.meta, replanned=True))
+                lift = time_path(
+                    robot,
+                    joint_line(q_grasp, q_lift),
+                    carrying_liquid=bool(self.second.meta.get("carrying_liquid", False)),
+                    meta=dict(self.second.meta, replanned=True),
+                )
         except TimingError as exc:
             return False, f"could not time the new approach: {exc}"
         if np.max(np.abs(q_now - q_pre)) > 1e-3:
             result = planner.plan_to_config(q_now, q_pre, constrained=False)
             if not result.ok:
-                return False, f"no way to the pre-grasp of {vessel} ({getattr(result.reason, 'value', result.reason)}): {result.message}"
+                return (
+                    False,
+                    f"no way to the pre-grasp of {vessel} ({getattr(result.reason, 'value', result.reason)}): {result.message}",
+                )
             approach = concatenate(result.trajectory, approach)
         self.trajectory = approach
         if lift is not None:
@@ -259,8 +289,12 @@ class Grasp(Phase):
             return Status.RUNNING
         if gripper.holding():
             skill.set("holding", vessel)
-            remember_hold(self.context, skill.get("scene"), vessel, self.backend.arm.joint_state().positions, skill.planned_pose)
-            attach_held(self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None)
+            remember_hold(
+                self.context, skill.get("scene"), vessel, self.backend.arm.joint_state().positions, skill.planned_pose
+            )
+            attach_held(
+                self.context, vessel, self.args.get("grasp") if isinstance(self.args.get("grasp"), dict) else None
+            )
             self.feedback_message = f"holding {vessel} (fingers at {gripper.width() * 1000:.1f} mm)"
             self.event("grasp_check", vessel=vessel, ok=True, width_m=gripper.width())
             return Status.SUCCESS
@@ -281,7 +315,11 @@ class Grasp(Phase):
         return Status.FAILURE
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID and getattr(self, "backing_off", None) is not None and self.backend.arm.is_following():
+        if (
+            new_status == Status.INVALID
+            and getattr(self, "backing_off", None) is not None
+            and self.backend.arm.is_following()
+        ):
             self.backend.arm.stop()
 
 

@@ -41,8 +41,10 @@ class Place(MotionSkill):
         outputs={"holding": HOLDING_PORT, "scene": SCENE_PORT},
         pddl_action="place",
         # down along the lift reversed, open, back along the approach reversed
-        pddl=PddlBinding(args={**GRASP_BINDING, "retreat_trajectory": lambda bound: reversed_trajectory(bound["?t"].approach)},
-                         trajectory=lambda bound: reversed_trajectory(bound["?t"].lift)),
+        pddl=PddlBinding(
+            args={**GRASP_BINDING, "retreat_trajectory": lambda bound: reversed_trajectory(bound["?t"].approach)},
+            trajectory=lambda bound: reversed_trajectory(bound["?t"].lift),
+        ),
     )
 
     motion_names = ("descend", "retreat")
@@ -97,10 +99,17 @@ class Place(MotionSkill):
         liquid = vessel.contents.liquid_ml > 0
         carry = planner.plan_to_config(q_now, q_above, constrained=liquid, carrying_liquid=liquid)
         if not carry.ok:
-            return None, f"no way to above {np.round(target[:3, 3], 3).tolist()} ({getattr(carry.reason, 'value', carry.reason)}): {carry.message}"
+            return (
+                None,
+                f"no way to above {np.round(target[:3, 3], 3).tolist()} ({getattr(carry.reason, 'value', carry.reason)}): {carry.message}",
+            )
         try:
-            down = concatenate(carry.trajectory, time_path(robot, joint_line(q_above, q_place), carrying_liquid=liquid,
-                                                           meta={"planned_at_run_time": True}))
+            down = concatenate(
+                carry.trajectory,
+                time_path(
+                    robot, joint_line(q_above, q_place), carrying_liquid=liquid, meta={"planned_at_run_time": True}
+                ),
+            )
             self.second = time_path(robot, joint_line(q_place, q_retreat), meta={"planned_at_run_time": True})
         except (TimingError, ValueError) as exc:
             return None, f"could not time the placement: {exc}"

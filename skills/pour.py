@@ -42,7 +42,9 @@ SHORT_FAIL_FRACTION = 0.5  # a pour that stops below this share of its target fa
 # never fails short: the next look weighs what it poured (by difference), and asks again if it was nothing
 DEFAULTS = ShapingParams()
 FILL_PORT = Port("/fill", dict, "vessel id -> what it holds now (mL of a liquid, g of a solid), as pours take from it")
-NEXT_INCREMENT_PORT = Port("/procedure/next_increment", dict, "the solubility procedure's next dose: vessel, reagent, g")
+NEXT_INCREMENT_PORT = Port(
+    "/procedure/next_increment", dict, "the solubility procedure's next dose: vessel, reagent, g"
+)
 POURS_TOTAL_PORT = Port("/pours/total", dict, "(target, reagent) -> g poured so far")
 
 
@@ -55,36 +57,84 @@ class Pour(Skill):
             "target": Param("vessel", "the vessel poured into"),
             "reagent": Param("text", "what is poured (default: the source's contents)", default=None),
             "target_g": Param("mass", "the mass to pour", default=None, minimum=0.0, maximum=2000.0),
-            "target_ml": Param("volume", "the volume to pour (converted with the reagent's density)", default=None,
-                               minimum=0.0, maximum=2000.0),
-            "increment_from": Param("text", "blackboard key that, when set, holds the mass (g) to pour instead "
-                                    "(default: the solubility procedure's next increment, when it is for this target and reagent)",
-                                    default=None),
-            "scale": Param("device", "the scale under the target (default: the device the target stands on)", default=None),
+            "target_ml": Param(
+                "volume",
+                "the volume to pour (converted with the reagent's density)",
+                default=None,
+                minimum=0.0,
+                maximum=2000.0,
+            ),
+            "increment_from": Param(
+                "text",
+                "blackboard key that, when set, holds the mass (g) to pour instead "
+                "(default: the solubility procedure's next increment, when it is for this target and reagent)",
+                default=None,
+            ),
+            "scale": Param(
+                "device", "the scale under the target (default: the device the target stands on)", default=None
+            ),
             "controller": Param("text", "pouring controller", default="shaping", choices=CONTROLLERS),
-            "pour_direction": Param("integer", "sign of the wrist velocity that tilts the lip down (planner data)", default=1,
-                                    minimum=-1, maximum=1),
+            "pour_direction": Param(
+                "integer",
+                "sign of the wrist velocity that tilts the lip down (planner data)",
+                default=1,
+                minimum=-1,
+                maximum=1,
+            ),
             "q": Param("json", "the pour configuration (planner data)", default=None),
             "grasp": Param("json", "the side grasp (planner data)", default=None),
-            "kp": Param("fraction", "shaping: fraction of the predicted error a burst pours", default=DEFAULTS.kp,
-                        minimum=0.05, maximum=1.0),
-            "kd": Param("time", "shaping: damping on the reading's rate", default=DEFAULTS.kd, minimum=0.0, maximum=5.0),
-            "tolerance_g": Param("mass", "done when the settled reading is this close below the target",
-                                 default=DEFAULTS.tolerance_g, minimum=0.0),
-            "max_rate": Param("angular_velocity", "wrist speed limit", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6),
-            "pd_kp": Param("angular_velocity_per_mass", "PD baseline: wrist speed per g of error", default=0.004, minimum=0.0),
+            "kp": Param(
+                "fraction",
+                "shaping: fraction of the predicted error a burst pours",
+                default=DEFAULTS.kp,
+                minimum=0.05,
+                maximum=1.0,
+            ),
+            "kd": Param(
+                "time", "shaping: damping on the reading's rate", default=DEFAULTS.kd, minimum=0.0, maximum=5.0
+            ),
+            "tolerance_g": Param(
+                "mass",
+                "done when the settled reading is this close below the target",
+                default=DEFAULTS.tolerance_g,
+                minimum=0.0,
+            ),
+            "max_rate": Param(
+                "angular_velocity", "wrist speed limit", default=DEFAULTS.max_rate, minimum=0.05, maximum=2.6
+            ),
+            "pd_kp": Param(
+                "angular_velocity_per_mass", "PD baseline: wrist speed per g of error", default=0.004, minimum=0.0
+            ),
             "time_limit_s": Param("time", "give up (upright again) after this long", default=150.0, minimum=1.0),
-            "shake_amplitude_m": Param("length", "vertical amplitude of the hand's shaking while a powder is poured",
-                                       default=0.0015, minimum=0.0, maximum=0.005),
+            "shake_amplitude_m": Param(
+                "length",
+                "vertical amplitude of the hand's shaking while a powder is poured",
+                default=0.0015,
+                minimum=0.0,
+                maximum=0.005,
+            ),
             "shake_hz": Param("frequency", "frequency of the shaking", default=8.0, minimum=1.0, maximum=15.0),
         },
         requires=("arm",),
         inputs={"fill": FILL_PORT, "next_increment": NEXT_INCREMENT_PORT, "pours_total": POURS_TOTAL_PORT},
-        outputs={"fill": FILL_PORT, "pours_last": Port("/pours/last", dict, "this pour: vessel, target, reagent, target_g, reading_g, ..."),
-                 "pours_total": POURS_TOTAL_PORT, "poured_g": result_port("poured_g", float)},
+        outputs={
+            "fill": FILL_PORT,
+            "pours_last": Port("/pours/last", dict, "this pour: vessel, target, reagent, target_g, reading_g, ..."),
+            "pours_total": POURS_TOTAL_PORT,
+            "poured_g": result_port("poured_g", float),
+        },
         pddl_action="pour",
-        pddl=PddlBinding(args={"vessel": "?v", "target": "?d", "reagent": "?r", "scale": "?s", "q": "?q",
-                               "pour_direction": lambda bound: getattr(bound["?q"], "pour_direction", 1), "grasp": "?g"}),
+        pddl=PddlBinding(
+            args={
+                "vessel": "?v",
+                "target": "?d",
+                "reagent": "?r",
+                "scale": "?s",
+                "q": "?q",
+                "pour_direction": lambda bound: getattr(bound["?q"], "pour_direction", 1),
+                "grasp": "?g",
+            }
+        ),
     )
 
     def __init__(self, name, args=None, context=None, trajectory=None, remap=None):
@@ -113,25 +163,39 @@ class Pour(Skill):
             reagent = substance(args["reagent"] or _main_content(source))
         except ChembtError as exc:
             return problems + [str(exc)]
-        mass = args["target_g"] if args["target_g"] is not None else (args["target_ml"] or 0.0) * reagent.density_g_per_ml
+        mass = (
+            args["target_g"] if args["target_g"] is not None else (args["target_ml"] or 0.0) * reagent.density_g_per_ml
+        )
         earlier = self._earlier_pours()
         held = _layout_mass_g(source, reagent)
         if held is not None:
             held -= sum(float(a.get("target_g") or 0.0) for a in earlier if a.get("vessel") == source.id)
             if mass > held + 1e-9:
-                problems.append(f"asks for {mass:g} g of {reagent.name} but {source.id} holds {max(held, 0.0):g} g "
-                                "(the layout's, less what the plan poured from it before)")
-        density = reagent.density_g_per_ml if reagent.phase == "liquid" else (reagent.bulk_density_g_per_ml or reagent.density_g_per_ml)
-        holding_ml = target.contents.liquid_ml + sum(_liquid_ml(a, lab) for a in earlier if a.get("target") == target.id)
+                problems.append(
+                    f"asks for {mass:g} g of {reagent.name} but {source.id} holds {max(held, 0.0):g} g "
+                    "(the layout's, less what the plan poured from it before)"
+                )
+        density = (
+            reagent.density_g_per_ml
+            if reagent.phase == "liquid"
+            else (reagent.bulk_density_g_per_ml or reagent.density_g_per_ml)
+        )
+        holding_ml = target.contents.liquid_ml + sum(
+            _liquid_ml(a, lab) for a in earlier if a.get("target") == target.id
+        )
         if holding_ml + mass / density > target.capacity_ml + 1e-9:
-            problems.append(f"{mass:g} g of {reagent.name} ({mass / density:.1f} mL) into {target.id} "
-                            f"(holding {holding_ml:.1f} mL) is beyond its capacity of {target.capacity_ml:g} mL")
+            problems.append(
+                f"{mass:g} g of {reagent.name} ({mass / density:.1f} mL) into {target.id} "
+                f"(holding {holding_ml:.1f} mL) is beyond its capacity of {target.capacity_ml:g} mL"
+            )
         moved = any(a.name == "place" and a.args.get("vessel") == target.id for a in self.plan_before)
         scale = args["scale"] or target.support
         scales = [d.id for d in lab.devices.values() if _is_scale(d)]
         if (args["scale"] or not moved) and (scale not in lab.devices or not _is_scale(lab.devices[scale])):
             where = f"the scale {scale!r} given" if args["scale"] else f"{target.id} stands on {scale}, which"
-            problems.append(f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})")
+            problems.append(
+                f"{where} is not a scale, so nothing can weigh what is poured (scales: {', '.join(scales) or 'none'})"
+            )
         return problems
 
     def setup(self, problems: list | None = None, **kwargs) -> None:
@@ -162,12 +226,21 @@ class Pour(Skill):
         profile = ScaleProfile.for_device(self.scale_device.profile)
         kind = self.args["controller"]
         if kind == "shaping":
-            self.controller = make_controller("shaping", self.mass_g, profile, self._lip_model(), law=self._law(),
-                                              kp=self.args["kp"], kd=self.args["kd"], tolerance_g=self.args["tolerance_g"],
-                                              max_rate=self.args["max_rate"])
+            self.controller = make_controller(
+                "shaping",
+                self.mass_g,
+                profile,
+                self._lip_model(),
+                law=self._law(),
+                kp=self.args["kp"],
+                kd=self.args["kd"],
+                tolerance_g=self.args["tolerance_g"],
+                max_rate=self.args["max_rate"],
+            )
         else:
-            self.controller = make_controller("pd", self.mass_g, profile, self._lip_model(), kp=self.args["pd_kp"],
-                                              max_rate=self.args["max_rate"])
+            self.controller = make_controller(
+                "pd", self.mass_g, profile, self._lip_model(), kp=self.args["pd_kp"], max_rate=self.args["max_rate"]
+            )
         arm = self.backend.arm
         state = arm.joint_state()
         self.wrist = len(state.positions) - 1
@@ -183,9 +256,18 @@ class Pour(Skill):
         self._returning_home = False
         self._shake_since: float | None = None  # run time at which the current shaking began
         self._timed_out = False  # per run: a loop round or a retry starts this node again
-        self.feedback_message = f"pouring {self.mass_g:.2f} g of {self.reagent.name} into {self.target_vessel.id} ({kind})"
-        self.event("pour_start", vessel=self.source.id, target=self.target_vessel.id, reagent=self.reagent.name,
-                   target_g=self.mass_g, controller=kind, scale=self.scale_device.device_id)
+        self.feedback_message = (
+            f"pouring {self.mass_g:.2f} g of {self.reagent.name} into {self.target_vessel.id} ({kind})"
+        )
+        self.event(
+            "pour_start",
+            vessel=self.source.id,
+            target=self.target_vessel.id,
+            reagent=self.reagent.name,
+            target_g=self.mass_g,
+            controller=kind,
+            scale=self.scale_device.device_id,
+        )
 
     def _mass_to_pour(self) -> float:
         """The target: a procedure's increment (then ``self.increment`` is True) or the step's own mass."""
@@ -197,8 +279,12 @@ class Pour(Skill):
                 self.increment = True
                 return float(value)
         planned = self.get("next_increment")
-        if (planned and planned.get("vessel") == self.target_vessel.id and planned.get("reagent")
-                and substance(planned["reagent"]).name == self.reagent.name):
+        if (
+            planned
+            and planned.get("vessel") == self.target_vessel.id
+            and planned.get("reagent")
+            and substance(planned["reagent"]).name == self.reagent.name
+        ):
             self.increment = True
             return float(planned["g"])
         if self.args["target_g"] is not None:
@@ -245,7 +331,9 @@ class Pour(Skill):
         self._read_at = now + READ_PERIOD_S
         reading = self.scale_device.read_weight()
         if reading.status not in ("ok",):
-            raise DeviceError(f"pour: {self.scale_device.device_id} reports {reading.status} ({reading.value:g} {reading.unit})")
+            raise DeviceError(
+                f"pour: {self.scale_device.device_id} reports {reading.status} ({reading.value:g} {reading.unit})"
+            )
         self._reading = reading
 
     # -- ticking ------------------------------------------------------------------------------
@@ -262,8 +350,9 @@ class Pour(Skill):
         self._poll()
         tilt = self.tilt(q)
         reading = self._reading
-        cmd = self.controller.update(self.now(), None if reading is None else reading.value,
-                                     None if reading is None else reading.stamp, tilt)
+        cmd = self.controller.update(
+            self.now(), None if reading is None else reading.value, None if reading is None else reading.stamp, tilt
+        )
         self._command = cmd
         self.progress = (max(cmd.reading_g, 0.0), self.mass_g, "g")
         if cmd.done or self.elapsed() > self.args["time_limit_s"]:
@@ -275,15 +364,23 @@ class Pour(Skill):
         velocity = self._shake_velocity(q, cmd.shake)
         velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
         robot = self.context.robot
-        if velocity[self.wrist] < 0 and q[self.wrist] <= robot.lower[self.wrist] + 0.01 or \
-                velocity[self.wrist] > 0 and q[self.wrist] >= robot.upper[self.wrist] - 0.01:
-            self.feedback_message = (f"pour: the wrist ({self.context.robot.joint_names[self.wrist]}) is at its limit "
-                                     f"at {tilt:.2f} rad of tilt with {cmd.reading_g:.2f} of {self.mass_g:.2f} g read")
+        if (
+            velocity[self.wrist] < 0
+            and q[self.wrist] <= robot.lower[self.wrist] + 0.01
+            or velocity[self.wrist] > 0
+            and q[self.wrist] >= robot.upper[self.wrist] - 0.01
+        ):
+            self.feedback_message = (
+                f"pour: the wrist ({self.context.robot.joint_names[self.wrist]}) is at its limit "
+                f"at {tilt:.2f} rad of tilt with {cmd.reading_g:.2f} of {self.mass_g:.2f} g read"
+            )
             self._timed_out = True
             self._returning_home = True
             return self._settle(q)
         arm.set_joint_velocities(velocity)
-        self.feedback_message = f"{cmd.phase}: {cmd.reading_g:.2f} of {self.mass_g:.2f} g read, {cmd.predicted_g:.2f} g predicted"
+        self.feedback_message = (
+            f"{cmd.phase}: {cmd.reading_g:.2f} of {self.mass_g:.2f} g read, {cmd.predicted_g:.2f} g predicted"
+        )
         return Status.RUNNING
 
     def _shake_velocity(self, q, shake: bool) -> np.ndarray:
@@ -336,12 +433,21 @@ class Pour(Skill):
         taken = poured / self.reagent.density_g_per_ml if self.reagent.phase == "liquid" else poured
         fills[self.source.id] = max(fill - taken, 0.0)
         self.set("fill", fills)
-        record = {"vessel": self.source.id, "target": self.target_vessel.id, "reagent": self.reagent.name,
-                  "target_g": self.mass_g, "reading_g": poured, "time_s": self.elapsed(),
-                  "scale": self.scale_device.device_id, "controller": self.args["controller"]}
+        record = {
+            "vessel": self.source.id,
+            "target": self.target_vessel.id,
+            "reagent": self.reagent.name,
+            "target_g": self.mass_g,
+            "reading_g": poured,
+            "time_s": self.elapsed(),
+            "scale": self.scale_device.device_id,
+            "controller": self.args["controller"],
+        }
         self.set("pours_last", record)
         totals = dict(self.get("pours_total") or {})
-        totals[(self.target_vessel.id, self.reagent.name)] = totals.get((self.target_vessel.id, self.reagent.name), 0.0) + poured
+        totals[(self.target_vessel.id, self.reagent.name)] = (
+            totals.get((self.target_vessel.id, self.reagent.name), 0.0) + poured
+        )
         self.set("pours_total", totals)
         self.result("poured_g", round(poured, 3))
         self.event("pour_done", **record)
@@ -349,11 +455,14 @@ class Pour(Skill):
             return Status.FAILURE
         short = poured < self.mass_g - self.args["tolerance_g"]  # the controller ran out of bursts or time
         if short and poured < SHORT_FAIL_FRACTION * self.mass_g and not self.increment:
-            self.feedback_message = (f"pour: the controller stopped at {poured:.2f} of {self.mass_g:.2f} g read "
-                                     f"({self.reagent.name} from {self.source.id})")
+            self.feedback_message = (
+                f"pour: the controller stopped at {poured:.2f} of {self.mass_g:.2f} g read "
+                f"({self.reagent.name} from {self.source.id})"
+            )
             return Status.FAILURE
-        self.feedback_message = (f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g"
-                                 + (": the controller stopped short)" if short else ")"))
+        self.feedback_message = f"poured {poured:.2f} g of {self.reagent.name} (target {self.mass_g:.2f} g" + (
+            ": the controller stopped short)" if short else ")"
+        )
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:

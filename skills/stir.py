@@ -59,7 +59,9 @@ class Stir(Skill):
                 self._spinning = True
             elif self._spinning and self.args["speed_rpm"] > 0 and speed < 0.2 * self.args["speed_rpm"]:
                 self.device.stop_stirrer()
-                self.feedback_message = f"stirrer stopped turning ({speed:g} rpm read, {self.args['speed_rpm']:g} rpm set)"
+                self.feedback_message = (
+                    f"stirrer stopped turning ({speed:g} rpm read, {self.args['speed_rpm']:g} rpm set)"
+                )
                 return Status.FAILURE
         if not self._spinning and self.elapsed() > self.args["spin_up"]:
             self.device.stop_stirrer()

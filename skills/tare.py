@@ -29,8 +29,11 @@ class Tare(Skill):
 
     def initialise(self) -> None:
         # the scale named, else the one under the vessel, else the balance, else the hotplate's scale
-        self.device = (self.context.scale_under(self.args["vessel"], self.args["device"], required=False)
-                       or self.context.capability("balance") or self.context.device(None, "scale"))
+        self.device = (
+            self.context.scale_under(self.args["vessel"], self.args["device"], required=False)
+            or self.context.capability("balance")
+            or self.context.device(None, "scale")
+        )
         self.resolution = self.args["resolution"]
         if self.resolution is None:
             self.resolution = self.device.resolution_g + 0.01  # one display step from zero (0.02 g, 1 g)

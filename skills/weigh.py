@@ -39,8 +39,9 @@ class Weigh(Skill):
 
     def initialise(self) -> None:
         # the scale named, else the one under the vessel, else the lab's balance
-        self.device = (self.context.scale_under(self.args["vessel"], self.args["device"], required=False)
-                       or self.context.device(None, "balance"))
+        self.device = self.context.scale_under(
+            self.args["vessel"], self.args["device"], required=False
+        ) or self.context.device(None, "balance")
         self._read_at = self.now()
         self.feedback_message = f"weighing on {self.device.device_id}"
 
@@ -55,8 +56,14 @@ class Weigh(Skill):
         weights = dict(self.get("weights") or {})
         weights[self.args["key"]] = reading.value
         self.set("weights", weights)
-        self.event("weight", device=self.device.device_id, key=self.args["key"], vessel=self.args["vessel"],
-                   value=reading.value, unit=reading.unit)
+        self.event(
+            "weight",
+            device=self.device.device_id,
+            key=self.args["key"],
+            vessel=self.args["vessel"],
+            value=reading.value,
+            unit=reading.unit,
+        )
         self.feedback_message = f"{self.args['key']}: {reading.value:.2f} {reading.unit}"
         return Status.SUCCESS
 
@@ -74,6 +81,8 @@ def read_stable(skill: Any, device, settle_s: float, since: float | None = None)
     if reading.status == "ok" and reading.stable:
         return reading, ""
     if waited > settle_s:
-        return None, (f"{device.device_id} did not settle within {settle_s:g} s "
-                      f"(last {reading.value:g} {reading.unit}, {reading.status})")
+        return None, (
+            f"{device.device_id} did not settle within {settle_s:g} s "
+            f"(last {reading.value:g} {reading.unit}, {reading.status})"
+        )
     return None

@@ -31,10 +31,19 @@ def test_paper_experiments_bind_to_paper_lab(lab, name):
 
 def test_solubility_shape_and_quantities():
     """Each solubility file: solute weighed into the dish, then water in a Monitor-ended Repeat."""
-    expected = {"solubility_nacl": ("sodium chloride", 12.0, 35.94), "solubility_sucrose": ("sucrose", 40.0, 203.9), "solubility_alum": ("potassium alum", 4.0, 11.63)}
+    expected = {
+        "solubility_nacl": ("sodium chloride", 12.0, 35.94),
+        "solubility_sucrose": ("sucrose", 40.0, 203.9),
+        "solubility_alum": ("potassium alum", 4.0, 11.63),
+    }
     for name, (solute, mass, solubility) in expected.items():
         add_solid, repeat = parse_file(tree_file(f"{name}.xdl")).steps
-        assert (add_solid.name, add_solid.reagent, add_solid.mass, add_solid.vessel) == ("AddSolid", solute, mass, "dish")
+        assert (add_solid.name, add_solid.reagent, add_solid.mass, add_solid.vessel) == (
+            "AddSolid",
+            solute,
+            mass,
+            "dish",
+        )
         add, stir, monitor = repeat.children
         assert (add.name, add.reagent, add.vessel) == ("Add", "water", "dish") and add.volume > 0
         assert monitor is repeat.monitor and monitor.quantity == "turbidity" and repeat.count is None
@@ -52,7 +61,12 @@ def test_recrystallisation_heats_dissolves_hot_then_cools(lab):
     assert sum(s.name == "Monitor" for s in steps) == 2
 
 
-def _bind_text(lab, procedure, hardware='<Component id="dish"/>', reagents='<Reagent name="water"/><Reagent name="potassium alum"/>'):
+def _bind_text(
+    lab,
+    procedure,
+    hardware='<Component id="dish"/>',
+    reagents='<Reagent name="water"/><Reagent name="potassium alum"/>',
+):
     text = f"<Synthesis>\n<Hardware>{hardware}</Hardware>\n<Reagents>{reagents}</Reagents>\n<Procedure>\n{procedure}\n</Procedure>\n</Synthesis>\n"
     return bind(parse_string(text, source="exp.xdl"), lab)
 
@@ -76,12 +90,16 @@ def test_hardware_map_maps_xdl_ids_onto_lab_objects(lab):
 
 
 def test_reagent_no_container_holds(lab):
-    (message,) = _refusals(lab, '<AddSolid vessel="dish" reagent="gold" mass="1 g"/>', reagents='<Reagent name="gold"/>')
-    assert message.startswith("exp.xdl:5:1: AddSolid: no container in lab paper_lab holds reagent \"gold\"")
+    (message,) = _refusals(
+        lab, '<AddSolid vessel="dish" reagent="gold" mass="1 g"/>', reagents='<Reagent name="gold"/>'
+    )
+    assert message.startswith('exp.xdl:5:1: AddSolid: no container in lab paper_lab holds reagent "gold"')
 
 
 def test_volume_beyond_capacity_and_stock(lab):
-    found = _refusals(lab, '<Add vessel="dish" reagent="water" volume="50 mL"/>\n<Add vessel="dish" reagent="water" volume="30 mL"/>')
+    found = _refusals(
+        lab, '<Add vessel="dish" reagent="water" volume="50 mL"/>\n<Add vessel="dish" reagent="water" volume="30 mL"/>'
+    )
     assert found == ["exp.xdl:6:1: Add: 30 mL more would fill dish to 80 mL; it holds at most 70 mL"]
     found = _refusals(lab, '<Repeat repeats="4"><Add vessel="dish" reagent="water" volume="40 mL"/></Repeat>')
     assert any("water_beaker holds 30 mL of water; 40 mL more is needed" in m for m in found)
@@ -92,7 +110,9 @@ def test_volume_beyond_capacity_and_stock(lab):
 def test_temperatures_the_hotplate_or_vessel_cannot_take(lab):
     (message,) = _refusals(lab, '<HeatChillToTemp vessel="dish" temp="150 °C"/>')
     assert message == "exp.xdl:5:1: HeatChillToTemp: temp 150 °C is above what dish takes (120 °C)"
-    hot_dish = dataclasses.replace(lab, vessels={**lab.vessels, "dish": dataclasses.replace(lab.vessels["dish"], max_temperature_c=500.0)})
+    hot_dish = dataclasses.replace(
+        lab, vessels={**lab.vessels, "dish": dataclasses.replace(lab.vessels["dish"], max_temperature_c=500.0)}
+    )
     (message,) = _refusals(hot_dish, '<HeatChill vessel="dish" temp="400 °C" time="1 min"/>')
     assert "above what hotplate reaches (340 °C)" in message
     (message,) = _refusals(lab, '<HeatChillToTemp vessel="dish" temp="5 °C"/>')
@@ -101,10 +121,16 @@ def test_temperatures_the_hotplate_or_vessel_cannot_take(lab):
 
 
 def test_heating_or_stirring_off_the_hotplate(lab):
-    found = _refusals(lab, '<HeatChillToTemp vessel="water_beaker" temp="50 °C"/>\n<Stir vessel="water_beaker" time="1 min"/>', hardware='<Component id="water_beaker"/>')
+    found = _refusals(
+        lab,
+        '<HeatChillToTemp vessel="water_beaker" temp="50 °C"/>\n<Stir vessel="water_beaker" time="1 min"/>',
+        hardware='<Component id="water_beaker"/>',
+    )
     assert found[0].startswith("exp.xdl:5:1: HeatChillToTemp: water_beaker stands on balance, not on a hotplate")
     assert found[1] == "exp.xdl:6:1: Stir: water_beaker stands on balance, not on a stirrer"
-    no_bar = dataclasses.replace(lab, vessels={**lab.vessels, "dish": dataclasses.replace(lab.vessels["dish"], stir_bar=False)})
+    no_bar = dataclasses.replace(
+        lab, vessels={**lab.vessels, "dish": dataclasses.replace(lab.vessels["dish"], stir_bar=False)}
+    )
     (message,) = _refusals(no_bar, '<Stir vessel="dish" time="1 min"/>')
     assert "dish has no stir bar" in message
 

@@ -26,16 +26,36 @@ def registry(chembt_registry):
 
 def make_plan():
     q0, q1 = np.zeros(7), np.full(7, 0.2)
-    return Plan("solubility test", "paper_lab", "panda7", 0, [
-        Goal(0, "Add water", [
-            Action("pick", {"vessel": "water_beaker"}, line_trajectory(q0, q1)),
-            Action("move", {"holding": "water_beaker", "constrained": True}, line_trajectory(q1, q0)),
-            Action("place", {"vessel": "water_beaker"}, line_trajectory(q0, q0, 0.1)),
-        ]),
-        Goal(1, "Dissolve", [Loop([Action("stir", {"speed_rpm": "300 rpm", "duration_s": "1 min"})],
-                                  Action("scripted", {"script": "S"}), max_iterations=7, name="until dissolved")]),
-        Goal(2, "Heat", [Action("heat", {"temperature_c": "60 °C"})]),
-    ])
+    return Plan(
+        "solubility test",
+        "paper_lab",
+        "panda7",
+        0,
+        [
+            Goal(
+                0,
+                "Add water",
+                [
+                    Action("pick", {"vessel": "water_beaker"}, line_trajectory(q0, q1)),
+                    Action("move", {"holding": "water_beaker", "constrained": True}, line_trajectory(q1, q0)),
+                    Action("place", {"vessel": "water_beaker"}, line_trajectory(q0, q0, 0.1)),
+                ],
+            ),
+            Goal(
+                1,
+                "Dissolve",
+                [
+                    Loop(
+                        [Action("stir", {"speed_rpm": "300 rpm", "duration_s": "1 min"})],
+                        Action("scripted", {"script": "S"}),
+                        max_iterations=7,
+                        name="until dissolved",
+                    )
+                ],
+            ),
+            Goal(2, "Heat", [Action("heat", {"temperature_c": "60 °C"})]),
+        ],
+    )
 
 
 def test_one_sequence_per_goal_with_decorated_leaves(lab, registry):
@@ -43,7 +63,11 @@ def test_one_sequence_per_goal_with_decorated_leaves(lab, registry):
     root = compile_plan(make_plan(), SkillContext(lab=lab), registry)
     assert [g.name for g in root.children] == ["step 0: Add water", "step 1: Dissolve", "step 2: Heat"]
     pick = root.children[0].children[0]
-    assert isinstance(pick, Retry) and isinstance(pick.decorated, RefineBeforeGrasp) and isinstance(pick.decorated.decorated, Timeout)
+    assert (
+        isinstance(pick, Retry)
+        and isinstance(pick.decorated, RefineBeforeGrasp)
+        and isinstance(pick.decorated.decorated, Timeout)
+    )
     assert pick.decorated.vessel == "water_beaker"
     assert pick.decorated.decorated.decorated.args["vessel"] == "water_beaker"
     loop = root.children[1].children[0]
@@ -69,13 +93,25 @@ def test_all_bad_actions_are_reported_together_with_their_step(lab, registry):
 
 def test_heat_refuses_a_setpoint_above_the_vessel_limit(lab, registry):
     limit = lab.vessels["dish"].max_temperature_c
-    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "Heat", [Action("heat", {"temperature_c": limit + 5, "vessel": "dish"})])])
+    plan = Plan(
+        "x",
+        "paper_lab",
+        "panda7",
+        0,
+        [Goal(0, "Heat", [Action("heat", {"temperature_c": limit + 5, "vessel": "dish"})])],
+    )
     with pytest.raises(InputError, match=f"above the vessel dish limit of {limit:g}"):
         compile_plan(plan, SkillContext(lab=lab), registry)
 
 
 def test_a_loop_condition_must_sense(lab, registry):
-    plan = Plan("x", "paper_lab", "panda7", 0, [Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("wait", {"duration_s": 1}))])])
+    plan = Plan(
+        "x",
+        "paper_lab",
+        "panda7",
+        0,
+        [Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("wait", {"duration_s": 1}))])],
+    )
     with pytest.raises(InputError, match="not a sensing skill"):
         compile_plan(plan, SkillContext(lab=lab), registry)
 
@@ -124,10 +160,16 @@ def test_a_loop_condition_used_alone_is_an_observation(tmp_path, lab, registry):
     from chembt.testing.fakes import FakeBackend
 
     clear_blackboard()
-    plan = Plan("x", "paper_lab", "panda7", 0, [
-        Goal(0, "reference", [Action("scripted", {"script": "F S"})]),
-        Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("scripted", {"script": "F S"}), 3)]),
-    ])
+    plan = Plan(
+        "x",
+        "paper_lab",
+        "panda7",
+        0,
+        [
+            Goal(0, "reference", [Action("scripted", {"script": "F S"})]),
+            Goal(0, "loop", [Loop([Action("wait", {"duration_s": 1})], Action("scripted", {"script": "F S"}), 3)]),
+        ],
+    )
     backend = FakeBackend()
     context = SkillContext(backend=backend, lab=lab)
     root = compile_plan(plan, context, registry)

@@ -59,7 +59,9 @@ def test_repeat_until_runs_rounds_until_the_condition_holds(context):
 
 
 def test_repeat_until_stops_at_its_maximum(context):
-    loop = RepeatUntil("loop", [scripted(context, "S", "body")], scripted(context, "F", "until"), context, max_iterations=3)
+    loop = RepeatUntil(
+        "loop", [scripted(context, "S", "body")], scripted(context, "F", "until"), context, max_iterations=3
+    )
     statuses = [tick(loop) for _ in range(3)]
     assert statuses == [Status.RUNNING, Status.RUNNING, Status.FAILURE]
     assert "not met after 3 rounds" in loop.feedback_message
@@ -109,7 +111,11 @@ def _shifted(lab, vessel, dx):
 
 @pytest.mark.parametrize(
     "dx, outcome, replans, status",
-    [(0.0005, "unchanged", 0, Status.SUCCESS), (0.02, "replanned", 1, Status.SUCCESS), (0.09, "out_of_bounds", 0, Status.FAILURE)],
+    [
+        (0.0005, "unchanged", 0, Status.SUCCESS),
+        (0.02, "replanned", 1, Status.SUCCESS),
+        (0.09, "out_of_bounds", 0, Status.FAILURE),
+    ],
 )
 def test_refine_before_grasp_replans_within_bounds_and_refuses_beyond(context, lab, dx, outcome, replans, status):
     events = []
@@ -162,8 +168,13 @@ def test_the_reason_follows_the_failing_path(context, tmp_path):
     import py_trees
 
     observation = py_trees.decorators.FailureIsSuccess(name="observe", child=scripted(context, "F", "reference"))
-    loop = RepeatUntil("until clear", [scripted(context, "S", "body")], scripted(context, "F", "until"), context, max_iterations=2)
+    loop = RepeatUntil(
+        "until clear", [scripted(context, "S", "body")], scripted(context, "F", "until"), context, max_iterations=2
+    )
     root = py_trees.composites.Sequence("run", memory=True, children=[observation, loop])
     outcome = Executive(root, context, SimClock(context.backend), RunRecord(tmp_path)).run()
     assert outcome.outcome == "aborted"
-    assert outcome.reason.startswith("until clear: condition not met after 2 rounds") and "(last: step 2: F)" in outcome.reason
+    assert (
+        outcome.reason.startswith("until clear: condition not met after 2 rounds")
+        and "(last: step 2: F)" in outcome.reason
+    )

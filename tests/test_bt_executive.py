@@ -40,12 +40,17 @@ def plan_of(*items, name="test"):
 
 
 def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_path):
-    plan = plan_of(Action("heat", {"temperature_c": "40 °C", "tolerance": "1 °C"}), Action("wait", {"duration_s": "30 s"}),
-                   Action("scripted", {"script": "S"}))
+    plan = plan_of(
+        Action("heat", {"temperature_c": "40 °C", "tolerance": "1 °C"}),
+        Action("wait", {"duration_s": "30 s"}),
+        Action("scripted", {"script": "S"}),
+    )
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "done" and outcome.exit_code == 0
     assert set(summary) == {"experiment", "outcome", "reason", "results", "sim_time_s", "wall_time_s"}
-    assert summary["experiment"] == "test" and summary["outcome"] == "done" and summary["results"] == {"scripted_ticks": 1}
+    assert (
+        summary["experiment"] == "test" and summary["outcome"] == "done" and summary["results"] == {"scripted_ticks": 1}
+    )
     assert summary["sim_time_s"] > 30 and summary["wall_time_s"] < summary["sim_time_s"]
     assert backend.steps == outcome.ticks - 1  # one control period per tick, none after the last
     times = [e["t"] for e in events]
@@ -61,7 +66,9 @@ def test_a_finished_run_reports_done_with_results_and_times(lab, registry, tmp_p
 
 
 def test_a_failed_tree_aborts_safely_with_the_failing_skill_named(lab, registry, tmp_path):
-    plan = plan_of(Action("stir", {"speed_rpm": "300 rpm", "continuous": True}), Action("scripted", {"script": "R R F"}))
+    plan = plan_of(
+        Action("stir", {"speed_rpm": "300 rpm", "continuous": True}), Action("scripted", {"script": "R R F"})
+    )
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "aborted" and outcome.exit_code == 4
     assert "scripted R R F: step 3: F" in summary["reason"]
@@ -72,7 +79,10 @@ def test_a_device_fault_mid_run_halts_safely_and_keeps_the_record(lab, registry,
     backend = FakeBackend()
     backend.fault_at = 12.0
     q0 = np.zeros(7)
-    plan = plan_of(Action("heat", {"temperature_c": "50 °C", "duration_s": "5 min"}), Action("move", {}, line_trajectory(q0, q0 + 0.1)))
+    plan = plan_of(
+        Action("heat", {"temperature_c": "50 °C", "duration_s": "5 min"}),
+        Action("move", {}, line_trajectory(q0, q0 + 0.1)),
+    )
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path, backend=backend)
     assert outcome.outcome == "aborted" and "DeviceError" in summary["reason"] and "link lost" in summary["reason"]
     hotplate = backend.devices["hotplate"]
@@ -106,7 +116,9 @@ class QuiescentWhenStill(FakeBackend):
 
 def test_a_quiescent_backend_is_ticked_at_its_idle_period_and_a_motion_at_the_control_period(lab, registry, tmp_path):
     q0 = np.zeros(7)
-    plan = plan_of(Action("wait", {"duration_s": "30 s"}), Action("move", {}, line_trajectory(q0, q0 + 0.1, duration=1.0)))
+    plan = plan_of(
+        Action("wait", {"duration_s": "30 s"}), Action("move", {}, line_trajectory(q0, q0 + 0.1, duration=1.0))
+    )
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path, backend=QuiescentWhenStill())
     assert outcome.outcome == "done" and summary["sim_time_s"] >= 31.0
     assert {dt for dt, following in backend.periods if following} == {0.01}  # a motion is followed closely
@@ -115,15 +127,20 @@ def test_a_quiescent_backend_is_ticked_at_its_idle_period_and_a_motion_at_the_co
 
 
 def test_ctrl_c_halts_safely(lab, registry, tmp_path):
-    plan = plan_of(Action("stir", {"speed_rpm": "300 rpm", "continuous": True}),
-                   Action("heat", {"temperature_c": "30 °C"}), Action("scripted", {"script": "R R ^C"}))
+    plan = plan_of(
+        Action("stir", {"speed_rpm": "300 rpm", "continuous": True}),
+        Action("heat", {"temperature_c": "30 °C"}),
+        Action("scripted", {"script": "R R ^C"}),
+    )
     outcome, summary, events, backend = run_plan(plan, lab, registry, tmp_path)
     assert outcome.outcome == "aborted" and summary["reason"] == "interrupted (Ctrl-C)"
     assert not backend.devices["hotplate"].stirring and not backend.devices["hotplate"].heating
 
 
 def test_a_run_that_never_ends_is_stopped_at_its_time_limit(lab, registry, tmp_path):
-    outcome, summary, _, _ = run_plan(plan_of(Action("scripted", {"script": "R"})), lab, registry, tmp_path, max_sim_time_s=2.0)
+    outcome, summary, _, _ = run_plan(
+        plan_of(Action("scripted", {"script": "R"})), lab, registry, tmp_path, max_sim_time_s=2.0
+    )
     assert outcome.outcome == "aborted" and "time limit of 2 s" in summary["reason"]
     assert 2.0 < outcome.sim_time_s < 2.1
 
@@ -176,7 +193,9 @@ def test_clocks(tmp_path):
     start = time.monotonic()
     for _ in range(1000):
         sim.advance(0.01)
-    assert backend.clock.now() == pytest.approx(10.0) and time.monotonic() - start < 1.0  # ten simulated seconds, no sleeping
+    assert (
+        backend.clock.now() == pytest.approx(10.0) and time.monotonic() - start < 1.0
+    )  # ten simulated seconds, no sleeping
     backend.real_time = True
     wall = clock_for(backend)
     assert isinstance(wall, WallClock)

@@ -27,8 +27,11 @@ PLUGIN = Path(__file__).parent / "plugins" / "chembt-legacy-skills"
 def legacy():
     sys.path.insert(0, str(PLUGIN))
     sys.modules.pop("chembt_legacy_skills.plate", None)
-    with pytest.warns(DeprecationWarning, match=r"skill log_plate: SkillManifest\(reads=\.\.\., writes=\.\.\.\) is deprecated; "
-                                                r"declare typed ports instead"):
+    with pytest.warns(
+        DeprecationWarning,
+        match=r"skill log_plate: SkillManifest\(reads=\.\.\., writes=\.\.\.\) is deprecated; "
+        r"declare typed ports instead",
+    ):
         module = importlib.import_module("chembt_legacy_skills.plate")
     yield module.LogPlate
     sys.path.remove(str(PLUGIN))
@@ -43,7 +46,9 @@ def test_it_runs_through_the_pytest_fixtures(legacy, skill_runner, sim_backend, 
     assert skill_context.backend is sim_backend and skill_context.lab is chembt_lab
     run = skill_runner(legacy, {"readings": 4, "period": 0.2})
     assert run.status == "SUCCESS" and run.message == "4 of 4 readings"
-    assert run.outcome.results["plate_c"] == pytest.approx(sim_backend.devices["hotplate"].read_plate_temperature().value, abs=2.0)
+    assert run.outcome.results["plate_c"] == pytest.approx(
+        sim_backend.devices["hotplate"].read_plate_temperature().value, abs=2.0
+    )
     progress = run.of_kind("progress")
     assert progress and progress[-1]["done"] == 4 and progress[-1]["unit"] == "readings"
     (logged,) = py_trees.blackboard.Blackboard.storage["/legacy/plate_log"]
@@ -55,9 +60,22 @@ def test_two_nodes_of_it_in_one_tree_keep_their_logs_apart_when_remapped(legacy,
 
     registry = discover()
     registry.add(legacy, package="chembt-legacy-skills")
-    plan = Plan("legacy", "paper_lab", "panda8", 0, [Goal(0, "log twice", [
-        Action("log_plate", {"readings": 1}, remap={"legacy_plate_log": "/first/log"}),
-        Action("log_plate", {"readings": 2}, remap={"legacy_plate_log": "/second/log"})])])
+    plan = Plan(
+        "legacy",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(
+                0,
+                "log twice",
+                [
+                    Action("log_plate", {"readings": 1}, remap={"legacy_plate_log": "/first/log"}),
+                    Action("log_plate", {"readings": 2}, remap={"legacy_plate_log": "/second/log"}),
+                ],
+            )
+        ],
+    )
     root = Compiler(skill_context, registry).compile(plan)
     run = run_skill(skill_context, root, record_dir=tmp_path / "rec")
     storage = py_trees.blackboard.Blackboard.storage

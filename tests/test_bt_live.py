@@ -19,10 +19,20 @@ from chembt.testing.fakes import FakeBackend, ScriptedSkill
 
 
 def plan():
-    return Plan("live test", "paper_lab", "panda7", 0, [
-        Goal(0, "stir", [Action("stir", {"speed_rpm": 300, "duration_s": 40})]),
-        Goal(1, "until clear", [Loop([Action("wait", {"duration_s": 2})], Action("scripted", {"script": "F S"}), 5, name="dissolve")]),
-    ])
+    return Plan(
+        "live test",
+        "paper_lab",
+        "panda7",
+        0,
+        [
+            Goal(0, "stir", [Action("stir", {"speed_rpm": 300, "duration_s": 40})]),
+            Goal(
+                1,
+                "until clear",
+                [Loop([Action("wait", {"duration_s": 2})], Action("scripted", {"script": "F S"}), 5, name="dissolve")],
+            ),
+        ],
+    )
 
 
 def build():
@@ -77,10 +87,17 @@ def decorated_tree(context, registry):
     """A run's shape: a finished step, a running step of retry > timeout > skill with a long name, a step to come."""
     long_name = "scripted " + "a very long node name that runs to a whole XDL line " * 3
     skill = ScriptedSkill(long_name, {"script": "R " * 400 + "S"}, context)
-    step1 = py_trees.composites.Sequence("step 1: move the dish", memory=True, children=[
-        Retry("retry x3", Timeout("timeout 18 s", skill, context, duration_s=18.0), context, attempts=3)])
-    step0 = py_trees.composites.Sequence("step 0: quick", memory=True, children=[ScriptedSkill("scripted quick", {"script": "R S"}, context)])
-    step2 = py_trees.composites.Sequence("step 2: " + "later " * 20, memory=True, children=[ScriptedSkill("scripted later", {"script": "S"}, context)])
+    step1 = py_trees.composites.Sequence(
+        "step 1: move the dish",
+        memory=True,
+        children=[Retry("retry x3", Timeout("timeout 18 s", skill, context, duration_s=18.0), context, attempts=3)],
+    )
+    step0 = py_trees.composites.Sequence(
+        "step 0: quick", memory=True, children=[ScriptedSkill("scripted quick", {"script": "R S"}, context)]
+    )
+    step2 = py_trees.composites.Sequence(
+        "step 2: " + "later " * 20, memory=True, children=[ScriptedSkill("scripted later", {"script": "S"}, context)]
+    )
     return py_trees.composites.Sequence("experiment", memory=True, children=[step0, step1, step2])
 
 
@@ -89,7 +106,9 @@ def test_the_live_view_draws_each_node_once_and_folds_what_is_not_running():
     backend = FakeBackend()
     context = SkillContext(backend=backend)
     root = decorated_tree(context, discover())
-    view = LiveView(root, console=Console(file=io.StringIO(), force_terminal=True, width=80, height=30, color_system=None))
+    view = LiveView(
+        root, console=Console(file=io.StringIO(), force_terminal=True, width=80, height=30, color_system=None)
+    )
     executive = type("E", (), {"clock": backend.clock})()
     for _ in range(300):  # 3 s: step 0 done, step 1's skill running under its retry and timeout
         root.tick_once()

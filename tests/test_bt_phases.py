@@ -47,8 +47,14 @@ class Check(Phase):
 
 
 class Counted(PhasedSkill):
-    manifest = SkillManifest(name="counted", description="count, then check", parameters={
-        "n": Param("integer", "ticks to count", default=3), "fail_first": Param("integer", "failures first", default=0)})
+    manifest = SkillManifest(
+        name="counted",
+        description="count, then check",
+        parameters={
+            "n": Param("integer", "ticks to count", default=3),
+            "fail_first": Param("integer", "failures first", default=0),
+        },
+    )
 
     def phases(self):
         return [Count("count", self), Check("check", self)]
@@ -69,7 +75,11 @@ def test_each_phase_is_a_status_change_and_the_ports_are_the_nodes_own(tmp_path)
     assert outcome.outcome == "done", outcome.reason
     assert skill.port("count") == 3 and other.port("count") == 2
     statuses = [(e["node"], e["status"]) for e in read_events(tmp_path / "rec") if e["kind"] == "status"]
-    assert statuses.index(("count", "SUCCESS")) < statuses.index(("check", "SUCCESS")) < statuses.index(("counted", "SUCCESS"))
+    assert (
+        statuses.index(("count", "SUCCESS"))
+        < statuses.index(("check", "SUCCESS"))
+        < statuses.index(("counted", "SUCCESS"))
+    )
     assert skill.feedback_message == "counted 3"  # the skill says what its phases said
 
 

@@ -48,16 +48,26 @@ def registry():
 
 def stand_goal(experiment, binding, names):
     """The goal of 'stir the salt's beaker for 20 s' (what a Stir step of it asks)."""
-    return [StepGoal(0, "mix nacl_beaker for 20 s", [Atom("stirred", (names.name("vessel", "nacl_beaker"),))], "stir",
-                     {"duration_s": 20.0, "speed_rpm": 300.0}, line=1)]
+    return [
+        StepGoal(
+            0,
+            "mix nacl_beaker for 20 s",
+            [Atom("stirred", (names.name("vessel", "nacl_beaker"),))],
+            "stir",
+            {"duration_s": 20.0, "speed_rpm": 300.0},
+            line=1,
+        )
+    ]
 
 
 @pytest.fixture
 def experiment(tmp_path):
     path = tmp_path / "stand.xdl"
-    path.write_text('<Synthesis><Hardware><Component id="nacl_beaker" type="beaker"/></Hardware>'
-                    '<Reagents><Reagent name="sodium chloride"/></Reagents>'
-                    '<Procedure><Wait time="20 s"/></Procedure></Synthesis>\n')
+    path.write_text(
+        '<Synthesis><Hardware><Component id="nacl_beaker" type="beaker"/></Hardware>'
+        '<Reagents><Reagent name="sodium chloride"/></Reagents>'
+        '<Procedure><Wait time="20 s"/></Procedure></Synthesis>\n'
+    )
     return parse_file(path)
 
 
@@ -91,7 +101,10 @@ def test_the_plugins_action_is_planned_and_run_in_simulation(registry, experimen
     plan = plan_experiment(experiment, lab, "panda8", time_budget=60.0, registry=registry, goals_of=stand_goal)
     (action,) = plan.actions()
     assert action.name == "let_stand"
-    assert action.args == {"vessel": "nacl_beaker", "duration_s": 20.0}  # bound by the manifest; the step's time handed over
+    assert action.args == {
+        "vessel": "nacl_beaker",
+        "duration_s": 20.0,
+    }  # bound by the manifest; the step's time handed over
     plan = Plan.from_json(json.loads(json.dumps(plan.to_json())))  # as `chembt plan --out` writes it
     with SimBackend(lab, seed=0) as backend:
         context = SkillContext(backend=backend, robot=load_robot("panda8"), lab=lab)
@@ -105,6 +118,7 @@ def test_the_plugins_action_is_planned_and_run_in_simulation(registry, experimen
 
 def test_a_goals_own_notes_stay_with_the_goal(registry, experiment):
     """Only the parameters the skill's manifest takes reach its action (a clearing goal's notes do not)."""
+
     def noted(experiment, binding, names):
         (goal,) = stand_goal(experiment, binding, names)
         goal.action, goal.params = "let_stand", {"duration_s": 5.0, "clears_the_way_to": "sucrose_beaker"}

@@ -35,7 +35,9 @@ def install(target: Path) -> dict:
 
 def chembt(args, target: Path, cwd: Path, timeout=240):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(target), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.run([sys.executable, "-m", "chembt", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "chembt", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def install_broken(target: Path) -> None:
@@ -61,8 +63,11 @@ def test_the_plugin_is_listed_with_its_package(installed, tmp_path):
     skills = {s["name"]: s for s in json.loads(done.stdout)["skills"]}
     assert skills["weigh_sample"]["package"] == "chembt-demo-skills"
     assert skills["weigh_sample"]["requires"] == ["balance"]
-    assert skills["weigh_sample"]["outputs"]["sample_g"] == {"key": "/results/sample_g", "type": "float",
-                                                             "doc": "the mean of the stable readings (g)"}
+    assert skills["weigh_sample"]["outputs"]["sample_g"] == {
+        "key": "/results/sample_g",
+        "type": "float",
+        "doc": "the mean of the stable readings (g)",
+    }
     assert skills["let_stand"]["pddl_action"] == "let_stand"  # a PDDL action the plugin brings (test_bt_plugin_pddl)
     assert {"pick", "place", "wait"} <= set(skills)  # the built-ins still load beside it
     done = chembt(["skills", "list"], installed, tmp_path)
@@ -71,10 +76,24 @@ def test_the_plugin_is_listed_with_its_package(installed, tmp_path):
 
 
 def test_a_tree_using_the_plugin_runs_on_the_simulated_lab(installed, tmp_path):
-    plan = {"experiment": "weigh with a plugin", "lab": "paper_lab", "robot": "panda8", "seed": 3, "goals": [
-        {"step": 0, "description": "zero the balance", "items": [{"type": "action", "name": "tare", "args": {"device": "balance"}}]},
-        {"step": 1, "description": "weigh", "items": [{"type": "action", "name": "weigh_sample", "args": {"readings": 4}}]},
-    ]}
+    plan = {
+        "experiment": "weigh with a plugin",
+        "lab": "paper_lab",
+        "robot": "panda8",
+        "seed": 3,
+        "goals": [
+            {
+                "step": 0,
+                "description": "zero the balance",
+                "items": [{"type": "action", "name": "tare", "args": {"device": "balance"}}],
+            },
+            {
+                "step": 1,
+                "description": "weigh",
+                "items": [{"type": "action", "name": "weigh_sample", "args": {"readings": 4}}],
+            },
+        ],
+    }
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     done = chembt(["run", "plan.json", "--seed", "3", "--record", "rec"], installed, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
@@ -87,8 +106,14 @@ def test_a_tree_using_the_plugin_runs_on_the_simulated_lab(installed, tmp_path):
 
 
 def test_without_the_plugin_the_plan_is_refused_naming_the_skill(tmp_path):
-    plan = {"experiment": "x", "lab": "paper_lab", "robot": "panda8", "goals": [
-        {"step": 0, "description": "weigh", "items": [{"type": "action", "name": "weigh_sample", "args": {}}]}]}
+    plan = {
+        "experiment": "x",
+        "lab": "paper_lab",
+        "robot": "panda8",
+        "goals": [
+            {"step": 0, "description": "weigh", "items": [{"type": "action", "name": "weigh_sample", "args": {}}]}
+        ],
+    }
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     done = chembt(["tree", "plan.json"], tmp_path / "nowhere", tmp_path)
     assert done.returncode == 2 and "no skill 'weigh_sample'" in done.stderr and "Traceback" not in done.stderr

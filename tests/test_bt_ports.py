@@ -78,7 +78,9 @@ def test_reads_and_writes_tuples_still_work_with_a_warning_that_says_what_to_cha
 def test_a_port_may_not_share_its_name_with_a_parameter():
     """In BT.CPP both are attributes of the node: port="{key}" would read as the parameter's value."""
     with pytest.raises(ValueError, match=r"skill clash: ports and parameters share the names \['vessel'\]"):
-        SkillManifest(name="clash", description="", parameters={"vessel": Param("vessel")}, inputs={"vessel": Port("/v")})
+        SkillManifest(
+            name="clash", description="", parameters={"vessel": Param("vessel")}, inputs={"vessel": Port("/v")}
+        )
     for entry in discover().entries.values():  # the built-in skills keep them apart
         assert not set(entry.cls.manifest.ports) & set(entry.cls.manifest.parameters), entry.name
 
@@ -105,9 +107,22 @@ def test_two_pours_in_one_tree_share_no_key_when_the_compiler_remaps_them():
         b.step(4.0)
         context = SkillContext(backend=b, robot=b.robot, lab=b.lab)
         pour = {"vessel": "water_beaker", "target": "dish", "pour_direction": direction, "scale": "hotplate"}
-        plan = Plan("two pours", "paper_lab", "panda8", 0, [Goal(0, "pour twice", [
-            Action("pour", pour | {"target_g": 4.0}, remap={"pours_last": "/step1/pour"}),
-            Action("pour", pour | {"target_g": 6.0}, remap={"pours_last": "/step2/pour"})])])
+        plan = Plan(
+            "two pours",
+            "paper_lab",
+            "panda8",
+            0,
+            [
+                Goal(
+                    0,
+                    "pour twice",
+                    [
+                        Action("pour", pour | {"target_g": 4.0}, remap={"pours_last": "/step1/pour"}),
+                        Action("pour", pour | {"target_g": 6.0}, remap={"pours_last": "/step2/pour"}),
+                    ],
+                )
+            ],
+        )
         root = Compiler(context).compile(plan)
         outcome = Executive(root, context, SimClock(b), RunRecord(None), experiment=plan.experiment).run()
         storage = py_trees.blackboard.Blackboard.storage
@@ -116,14 +131,21 @@ def test_two_pours_in_one_tree_share_no_key_when_the_compiler_remaps_them():
     assert "/pours/last" not in storage
     assert (first["target_g"], second["target_g"]) == (4.0, 6.0)
     assert storage["/pours/total"][("dish", "water")] == pytest.approx(first["reading_g"] + second["reading_g"])
-    assert storage["/fill"]["water_beaker"] == pytest.approx(150.0 - (first["reading_g"] + second["reading_g"]) / 0.9982, abs=1e-6)
+    assert storage["/fill"]["water_beaker"] == pytest.approx(
+        150.0 - (first["reading_g"] + second["reading_g"]) / 0.9982, abs=1e-6
+    )
 
 
 class Look(Skill):
     """Believes the vessel seen where ``x`` says (a stand-in for perception writing the belief)."""
 
-    manifest = SkillManifest(name="look", description="look", parameters={"vessel": Param("vessel"), "x": Param("length")},
-                             inputs={"scene": SCENE_PORT}, outputs={"scene": SCENE_PORT})
+    manifest = SkillManifest(
+        name="look",
+        description="look",
+        parameters={"vessel": Param("vessel"), "x": Param("length")},
+        inputs={"scene": SCENE_PORT},
+        outputs={"scene": SCENE_PORT},
+    )
 
     def update(self) -> Status:
         scene = self.get("scene")
@@ -143,7 +165,9 @@ def test_the_executive_installs_the_layout_belief_and_skills_update_it_through_t
     belief = current()
     assert isinstance(belief, SceneBelief)
     assert belief.source("dish") == "perception" and belief.pose("dish")[0, 3] == 0.5
-    assert belief.source("water_beaker") == "layout" and np.allclose(belief.pose("water_beaker"), lab.vessels["water_beaker"].pose)
+    assert belief.source("water_beaker") == "layout" and np.allclose(
+        belief.pose("water_beaker"), lab.vessels["water_beaker"].pose
+    )
     assert belief.to_json()["vessels"]["dish"]["source"] == "perception"
     seen = SceneBelief.from_lab(lab)
     seen.believe("water_beaker", lab.vessels["water_beaker"].pose, 0.0, "perception")  # a look-around's, say

@@ -37,7 +37,9 @@ def on_path(tmp_path, monkeypatch):
 
 
 def test_a_plugin_that_fails_to_import_is_named_and_others_still_load(on_path):
-    _fake_distribution(on_path, "broken-skills", "explode = broken_plugin:Explode\n", "broken_plugin", "raise RuntimeError('kaboom')\n")
+    _fake_distribution(
+        on_path, "broken-skills", "explode = broken_plugin:Explode\n", "broken_plugin", "raise RuntimeError('kaboom')\n"
+    )
     registry = discover()
     assert BUILT_INS <= set(registry.names())
     assert "explode" not in registry.names()
@@ -55,7 +57,9 @@ def test_a_name_clash_is_named_and_the_built_in_kept(on_path):
         class NotASkill:
             pass
     """
-    _fake_distribution(on_path, "clash-skills", "wait = clash_plugin:Wait\nodd = clash_plugin:NotASkill\n", "clash_plugin", code)
+    _fake_distribution(
+        on_path, "clash-skills", "wait = clash_plugin:Wait\nodd = clash_plugin:NotASkill\n", "clash_plugin", code
+    )
     registry = discover()
     assert registry.entries["wait"].package == "chembt"
     assert any("clash-skills" in p and "clashes" in p for p in registry.problems)

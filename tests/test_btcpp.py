@@ -50,7 +50,7 @@ def test_the_hotplate_check_runs_in_simulation(tmp_path, capsys):
 
 
 def test_nodes_map_onto_py_trees_and_chembts_decorators():
-    text = tree('''    <ReactiveSequence name="all">
+    text = tree("""    <ReactiveSequence name="all">
       <Fallback name="either">
         <Inverter><wait duration_s="1 s"/></Inverter>
         <ForceSuccess><wait duration_s="2 min"/></ForceSuccess>
@@ -60,7 +60,9 @@ def test_nodes_map_onto_py_trees_and_chembts_decorators():
       <RetryUntilSuccessful num_attempts="4"><Timeout msec="2500"><heat temperature_c="40 °C" active="false"/></Timeout></RetryUntilSuccessful>
       <RefineBeforeGrasp vessel="nacl_beaker"><pick vessel="nacl_beaker"/></RefineBeforeGrasp>
       <SubTree ID="other"/>
-    </ReactiveSequence>''') .replace("</root>", '  <BehaviorTree ID="other"><wait duration_s="3 s"/></BehaviorTree>\n</root>')
+    </ReactiveSequence>""").replace(
+        "</root>", '  <BehaviorTree ID="other"><wait duration_s="3 s"/></BehaviorTree>\n</root>'
+    )
     root = loads_tree(text, SkillContext(lab=LAB)).root
     assert isinstance(root, py_trees.composites.Sequence) and not root.memory
     fallback, parallel, repeat, retry, refine, other = root.children
@@ -78,7 +80,7 @@ def test_nodes_map_onto_py_trees_and_chembts_decorators():
 
 
 def test_every_problem_is_reported_at_its_file_line_and_column():
-    text = tree('''    <Sequence>
+    text = tree("""    <Sequence>
       <levitate height="2 m"/>
       <stir vessel="dish" speed_rpm="fast"/>
       <stir vessel="dish" speed_rpm="300 °C"/>
@@ -87,11 +89,13 @@ def test_every_problem_is_reported_at_its_file_line_and_column():
       <RetryUntilSuccessful num_attempts="0"><wait duration_s="1"/></RetryUntilSuccessful>
       <Timeout><wait duration_s="1"/></Timeout>
       <SubTree ID="nowhere"/>
-    </Sequence>''')
+    </Sequence>""")
     found = problems(text)
     assert any(p.startswith("t.xml:4:7: unknown node ID 'levitate'") and "stir" in p for p in found)
     assert any(p.startswith("t.xml:5:27: ") and "'speed_rpm'" in p and "'fast'" in p for p in found)
-    assert any(p.startswith("t.xml:6:27: ") and "speed_rpm" in p and "not a speed unit" in p for p in found)  # a bad unit
+    assert any(
+        p.startswith("t.xml:6:27: ") and "speed_rpm" in p and "not a speed unit" in p for p in found
+    )  # a bad unit
     assert any(p.startswith("t.xml:7:13: ") and "no vessel 'bucket'" in p for p in found)
     assert any(p.startswith("t.xml:7:29: ") and "no parameter 'colour'" in p for p in found)
     assert any(p.startswith("t.xml:8:13: ") and "{key} remaps a port" in p for p in found)
@@ -99,8 +103,13 @@ def test_every_problem_is_reported_at_its_file_line_and_column():
     assert any(p.startswith("t.xml:10:7: ") and "needs msec=" in p for p in found)
     assert any(p.startswith("t.xml:11:16: ") and "'nowhere'" in p for p in found)
     assert len(found) == 9
-    assert "which tree runs" in problems('<root BTCPP_format="4"><BehaviorTree ID="a"><wait duration_s="1"/></BehaviorTree>'
-                                         '<BehaviorTree ID="b"><wait duration_s="1"/></BehaviorTree></root>')[0]
+    assert (
+        "which tree runs"
+        in problems(
+            '<root BTCPP_format="4"><BehaviorTree ID="a"><wait duration_s="1"/></BehaviorTree>'
+            '<BehaviorTree ID="b"><wait duration_s="1"/></BehaviorTree></root>'
+        )[0]
+    )
     assert "expected <root>" in problems("<Synthesis/>")[0]
 
 
@@ -117,16 +126,30 @@ def test_a_port_is_remapped_with_braces():
     text = tree('    <observe_turbidity vessel="dish" procedure="none" history="{dish/history}"/>')
     node = loads_tree(text, SkillContext(lab=LAB)).root
     assert node.key("history") == "/dish/history" and node.key("weights") == "/procedure/weights"
-    assert "a port is bound to a blackboard key" in problems(tree('    <observe_turbidity vessel="dish" history="x"/>'))[0]
+    assert (
+        "a port is bound to a blackboard key" in problems(tree('    <observe_turbidity vessel="dish" history="x"/>'))[0]
+    )
 
 
 def quick_plan() -> Plan:
-    return Plan("round trip", "paper_lab", "panda8", 0, [
-        Goal(0, "stir and heat", [Action("stir", {"vessel": "dish", "speed_rpm": 250, "duration_s": 5}),
-                                  Action("heat", {"temperature_c": 30, "active": False}),
-                                  Action("wait", {"duration_s": 20})]),
-        Goal(1, "off", [Action("heat", {"off": True}), Action("stir", {"stop": True})]),
-    ])
+    return Plan(
+        "round trip",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(
+                0,
+                "stir and heat",
+                [
+                    Action("stir", {"vessel": "dish", "speed_rpm": 250, "duration_s": 5}),
+                    Action("heat", {"temperature_c": 30, "active": False}),
+                    Action("wait", {"duration_s": 20}),
+                ],
+            ),
+            Goal(1, "off", [Action("heat", {"off": True}), Action("stir", {"stop": True})]),
+        ],
+    )
 
 
 def test_a_compiled_plan_exported_as_btcpp_loads_back_and_runs():
@@ -146,9 +169,25 @@ def test_a_compiled_plan_exported_as_btcpp_loads_back_and_runs():
 
 
 def test_a_loop_and_phased_skills_round_trip_as_subtrees():
-    plan = Plan("loop", "paper_lab", "panda8", 0, [Goal(0, "until clear", [
-        Loop([Action("stir", {"vessel": "dish", "speed_rpm": 300, "duration_s": 30})],
-             Action("observe_turbidity", {"vessel": "dish", "procedure": "none", "frames": 2}), max_iterations=5)])])
+    plan = Plan(
+        "loop",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(
+                0,
+                "until clear",
+                [
+                    Loop(
+                        [Action("stir", {"vessel": "dish", "speed_rpm": 300, "duration_s": 30})],
+                        Action("observe_turbidity", {"vessel": "dish", "procedure": "none", "frames": 2}),
+                        max_iterations=5,
+                    )
+                ],
+            )
+        ],
+    )
     root = compile_plan(plan, SkillContext(lab=LAB))
     text = to_btcpp_xml(root, tree_id="loop")
     assert '<SubTree ID="observe_turbidity.none"' in text and '<BehaviorTree ID="observe_turbidity.none">' in text
@@ -156,7 +195,9 @@ def test_a_loop_and_phased_skills_round_trip_as_subtrees():
     loaded = loads_tree(text, SkillContext(lab=LAB)).root
     (loop,) = loaded.children[0].children
     assert isinstance(loop, RepeatUntil) and loop.max_iterations == 5
-    assert loop.until.args["frames"] == 2 and [c.name for c in loop.until.children] == [c.name for c in root.children[0].children[0].until.children]
+    assert loop.until.args["frames"] == 2 and [c.name for c in loop.until.children] == [
+        c.name for c in root.children[0].children[0].until.children
+    ]
 
 
 @pytest.mark.slow
@@ -201,7 +242,9 @@ def test_a_planned_experiment_exported_as_btcpp_runs_with_its_motions_planned_ag
     from chembt.chemistry import solubility_g_per_100g
 
     results = summary["results"]
-    assert results["solubility_g_per_100g"] == pytest.approx(solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10)
+    assert results["solubility_g_per_100g"] == pytest.approx(
+        solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10
+    )
     planned = [e for e in read_events(tmp_path / "rec") if e["kind"] == "motion_planned"]
     assert {e["skill"] for e in planned} >= {"pick", "place", "constrained_move"} and all(e["ok"] for e in planned)
 
@@ -226,4 +269,6 @@ def test_a_move_given_only_its_goal_plans_its_motion_when_it_runs(tmp_path):
     assert np.allclose(backend.arm.q, goal, atol=1e-3)
     (planned,) = [e for e in read_events(tmp_path / "rec") if e["kind"] == "motion_planned"]
     assert planned["ok"] and planned["skill"] == "constrained_move"
-    assert "give to=" in problems(tree('    <constrained_move name="nowhere"/>'))[0]  # no goal, no plan: refused at load
+    assert (
+        "give to=" in problems(tree('    <constrained_move name="nowhere"/>'))[0]
+    )  # no goal, no plan: refused at load

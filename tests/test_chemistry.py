@@ -2,7 +2,13 @@
 
 import pytest
 
-from chembt.chemistry import ALUM_HYDRATE_FACTOR, hydrate_per_free_water, saturation_mass_g, solubility_g_per_100g, substance
+from chembt.chemistry import (
+    ALUM_HYDRATE_FACTOR,
+    hydrate_per_free_water,
+    saturation_mass_g,
+    solubility_g_per_100g,
+    substance,
+)
 from chembt.errors import InputError
 
 FACTS = {

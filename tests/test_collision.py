@@ -138,8 +138,9 @@ def test_collision_checks_are_thread_safe(robot, lab):
     expected = [world.in_collision(q) for q in qs]
     assert 0 < sum(expected) < len(qs)
     with ThreadPoolExecutor(2) as pool:  # two threads walking the list in opposite orders
-        forward, backward = pool.map(lambda order: [world.in_collision(qs[i]) for i in order],
-                                     [range(300), range(299, -1, -1)])
+        forward, backward = pool.map(
+            lambda order: [world.in_collision(qs[i]) for i in order], [range(300), range(299, -1, -1)]
+        )
     assert forward == expected and backward[::-1] == expected
 
 
@@ -160,8 +161,12 @@ def test_agreement_with_pybullet_on_random_configurations(robot, lab):
     # that CollisionWorld leaves out (never close in its own sampling) is checked here too
     model = robot.model
     joint = {name: model.frames[model.getFrameId(name)].parentJoint for name in world.link_names}
-    apart = [(a, b) for i, a in enumerate(world.link_names) for b in world.link_names[i + 1:]
-             if joint[a] != joint[b] and model.parents[joint[a]] != joint[b] and model.parents[joint[b]] != joint[a]]
+    apart = [
+        (a, b)
+        for i, a in enumerate(world.link_names)
+        for b in world.link_names[i + 1 :]
+        if joint[a] != joint[b] and model.parents[joint[a]] != joint[b] and model.parents[joint[b]] != joint[a]
+    ]
     touching_at_home = reference.self_contacts(robot.home, apart)
     apart = [pair for pair in apart if pair not in touching_at_home]
     assert len(apart) > len(world.self_pairs)
@@ -188,8 +193,9 @@ def test_scene_is_expressed_in_the_robot_base_frame(lab):
     base = _translation(0.1, -0.05, 0.0)
     moved = dataclasses.replace(lab, robot=dataclasses.replace(lab.robot, base=base))
     world = CollisionWorld.from_lab(robot, moved)
-    np.testing.assert_allclose(world.pose("hotplate")[:3, 3],
-                               CollisionWorld.from_lab(robot, lab).pose("hotplate")[:3, 3] - [0.1, -0.05, 0.0])
+    np.testing.assert_allclose(
+        world.pose("hotplate")[:3, 3], CollisionWorld.from_lab(robot, lab).pose("hotplate")[:3, 3] - [0.1, -0.05, 0.0]
+    )
 
 
 def test_repeated_checks_do_not_accumulate_contacts(lab):

@@ -27,8 +27,22 @@ from chembt.control import (
 class DelayedScalePour:
     """A cylinder of liquid poured by tilting it, over a late, coarse scale."""
 
-    def __init__(self, rng, fill_ml=150.0, radius=0.035, height=0.095, delay=3.0, resolution=1.0,
-                 noise=0.3, tau=0.4, repose=0.0, density=1.0, flow_gain=1.0, granular_rate=None, wetting_head=0.0):
+    def __init__(
+        self,
+        rng,
+        fill_ml=150.0,
+        radius=0.035,
+        height=0.095,
+        delay=3.0,
+        resolution=1.0,
+        noise=0.3,
+        tau=0.4,
+        repose=0.0,
+        density=1.0,
+        flow_gain=1.0,
+        granular_rate=None,
+        wetting_head=0.0,
+    ):
         self.geometry = TiltVolumeModel(radius, height, fill_ml, repose_rad=repose, density_g_per_ml=density)
         self.volume = fill_ml
         self.radius = radius
@@ -115,7 +129,7 @@ def test_shaping_function_has_a_forward_and_a_backward_lobe():
 def test_shaping_lands_within_a_few_percent_on_a_late_coarse_scale(target):
     rng = np.random.default_rng(int(target))
     errors = []
-    for trial in range(3):
+    for _trial in range(3):
         # the controller is told 150 mL; the beaker really holds 145-155 mL and flows faster or slower
         bench = DelayedScalePour(rng, fill_ml=150.0 + rng.uniform(-5, 5), flow_gain=rng.uniform(0.75, 1.25))
         model = TiltVolumeModel(0.035, 0.095, 150.0)
@@ -134,9 +148,13 @@ def test_a_gram_past_a_meniscus_comes_out_near_a_gram():
     one that showed nothing, poured 2-3 g (the simulated sucrose runs' 2 g steps)."""
     rng = np.random.default_rng(3)
     poured = []
-    for trial in range(6):
-        bench = DelayedScalePour(rng, fill_ml=130.0 + rng.uniform(-3, 3), flow_gain=rng.uniform(0.8, 1.2),
-                                 wetting_head=rng.uniform(0.001, 0.002))
+    for _trial in range(6):
+        bench = DelayedScalePour(
+            rng,
+            fill_ml=130.0 + rng.uniform(-3, 3),
+            flow_gain=rng.uniform(0.8, 1.2),
+            wetting_head=rng.uniform(0.001, 0.002),
+        )
         ctrl = ShapingPourController(1.0, ScaleProfile.for_device("ika"), TiltVolumeModel(0.035, 0.095, 130.0))
         grams, _, cmd = run_pour(ctrl, bench)
         assert cmd.done, cmd
@@ -169,8 +187,9 @@ def test_shaping_on_the_balance_is_finer():
 def test_shaping_pours_a_granular_solid_past_its_angle_of_repose():
     rng = np.random.default_rng(11)
     repose = math.radians(34)
-    bench = DelayedScalePour(rng, fill_ml=50.0, radius=0.026, height=0.07, repose=repose + 0.03, density=1.2,
-                             granular_rate=20.0)
+    bench = DelayedScalePour(
+        rng, fill_ml=50.0, radius=0.026, height=0.07, repose=repose + 0.03, density=1.2, granular_rate=20.0
+    )
     model = TiltVolumeModel(0.026, 0.07, 50.0, repose_rad=repose, density_g_per_ml=1.2)
     poured, _, cmd = run_pour(ShapingPourController(20.0, ScaleProfile.for_device("ika"), model, law="granular"), bench)
     assert cmd.done
@@ -224,8 +243,20 @@ class LumpyBed(DelayedScalePour):
     the one it was told. ``deaf`` ignores the shaking (a bench on which it does nothing).
     """
 
-    def __init__(self, rng, static, drop, fill_g=90.0, radius=0.024, height=0.066, density=1.2, rate_g_s=40.0,
-                 creep_s=0.15, deaf=False, **scale):
+    def __init__(
+        self,
+        rng,
+        static,
+        drop,
+        fill_g=90.0,
+        radius=0.024,
+        height=0.066,
+        density=1.2,
+        rate_g_s=40.0,
+        creep_s=0.15,
+        deaf=False,
+        **scale,
+    ):
         super().__init__(rng, fill_ml=fill_g / density, radius=radius, height=height, density=density, **scale)
         self.static, self.drop, self.rate, self.creep_s, self.deaf = static, drop, rate_g_s, creep_s, deaf
         self.surface = 0.0  # the bed surface's angle to the vessel's cross-section
@@ -248,7 +279,10 @@ class LumpyBed(DelayedScalePour):
             self.poured += dv * self.density
 
 
-def granular_model(told_repose=math.radians(29.0), fill_g=90.0):
+TOLD_REPOSE_RAD = math.radians(29.0)
+
+
+def granular_model(told_repose=TOLD_REPOSE_RAD, fill_g=90.0):
     return TiltVolumeModel(0.024, 0.066, fill_g / 1.2, repose_rad=told_repose, density_g_per_ml=1.2)
 
 
@@ -318,6 +352,8 @@ def test_pd_runs_through_lumps_the_granular_mode_meters():
     model = granular_model()
     pd = make_controller("pd", target, "ika", model)
     pd_poured, _, _ = run_pour(pd, LumpyBed(rng, static, drop))
-    sh_poured, _, _ = run_pour(make_controller("shaping", target, "ika", model, law="granular"), LumpyBed(rng, static, drop))
+    sh_poured, _, _ = run_pour(
+        make_controller("shaping", target, "ika", model, law="granular"), LumpyBed(rng, static, drop)
+    )
     assert pd_poured - target > 5.0  # it tilts on for the 3 s the scale is late
     assert abs(sh_poured - target) <= 1.0

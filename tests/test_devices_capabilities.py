@@ -48,7 +48,11 @@ def test_a_polled_device_is_what_its_driver_is():
     for polled in (PolledHotplate(StandaloneHotplate(device_id="ika")), PolledBalance(StandaloneBalance())):
         try:
             driver = polled.driver
-            assert (polled.profile, polled.resolution_g, polled.label) == (driver.profile, driver.resolution_g, driver.label)
+            assert (polled.profile, polled.resolution_g, polled.label) == (
+                driver.profile,
+                driver.resolution_g,
+                driver.label,
+            )
             assert polled.read_weight().unit == "g"
         finally:
             polled.poller.stop()

@@ -9,8 +9,8 @@ from chembt.devices.emulators import Fault, FaultInjector, start_emulator
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.polled import PolledBalance, PolledHotplate
 from chembt.devices.sartorius import SartoriusEntris
-from chembt.errors import DeviceError
 from chembt.devices.settings import SerialSettings
+from chembt.errors import DeviceError
 
 FAST = SerialSettings(9600, 7, "E", 1, timeout_s=0.2)
 

@@ -50,15 +50,26 @@ def wait_for(condition, timeout=1.0):
 
 def changing_commands(events):
     """Commands that switch or set something (a dry run must send none)."""
-    return [e["command"] for e in events if e["kind"] == "device_command"
-            and not (e["command"].startswith(("IN_", "STATUS_")) or e["command"] in ("ESC P", "ESC x1_", "ESC x2_", "ESC x3_"))]
+    return [
+        e["command"]
+        for e in events
+        if e["kind"] == "device_command"
+        and not (
+            e["command"].startswith(("IN_", "STATUS_")) or e["command"] in ("ESC P", "ESC x1_", "ESC x2_", "ESC x3_")
+        )
+    ]
 
 
 def heat_plan(temperature_c):
-    return Plan("exp.xdl", "paper_lab", "panda8", goals=[
-        Goal(1, "heat the dish", [Action("heat", {"vessel": "dish", "temperature_c": temperature_c})]),
-        Goal(2, "dissolve", [Loop([Action("stir", {"speed_rpm": 300})], Action("observe_turbidity", {}))]),
-    ])
+    return Plan(
+        "exp.xdl",
+        "paper_lab",
+        "panda8",
+        goals=[
+            Goal(1, "heat the dish", [Action("heat", {"vessel": "dish", "temperature_c": temperature_c})]),
+            Goal(2, "dissolve", [Loop([Action("stir", {"speed_rpm": 300})], Action("observe_turbidity", {}))]),
+        ],
+    )
 
 
 def test_dry_run_checks_devices_camera_and_plan_and_changes_nothing(bench, camera_file):
@@ -104,6 +115,7 @@ def test_an_arm_without_franky_says_how_to_install_it(bench, camera_file):
     pytest.importorskip("chembt")
     try:
         import franky  # noqa: F401
+
         pytest.skip("franky is installed here")
     except ImportError:
         pass
@@ -163,9 +175,25 @@ def test_chembt_run_backend_real_dry_run_and_refusal(bench, camera_file, tmp_pat
     plan.write_text(json.dumps(heat_plan(80.0).to_json()), encoding="utf-8")
 
     def run(*extra):
-        return subprocess.run([sys.executable, "-m", "chembt", "run", str(plan), "--lab", str(layout),
-                               "--backend", "real", "--camera", camera_file, *extra],
-                              capture_output=True, text=True, timeout=120)
+        return subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "chembt",
+                "run",
+                str(plan),
+                "--lab",
+                str(layout),
+                "--backend",
+                "real",
+                "--camera",
+                camera_file,
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
 
     dry = run("--dry-run")
     assert dry.returncode == 0, dry.stderr
@@ -202,6 +230,10 @@ def test_leaving_the_bench_on_an_error_with_a_dead_hotplate_says_it_may_still_be
     notes = getattr(caught.value, "__notes__", [])
     if sys.version_info >= (3, 11):
         path = servers["hotplate"].path
-        assert len(notes) == 2 and all(n.startswith(f"warning: hotplate hotplate (port {path}) may still be ") and
-                             "stop command failed: DeviceError:" in n and "connection lost" in n for n in notes), notes
+        assert len(notes) == 2 and all(
+            n.startswith(f"warning: hotplate hotplate (port {path}) may still be ")
+            and "stop command failed: DeviceError:" in n
+            and "connection lost" in n
+            for n in notes
+        ), notes
         assert [n.split(" may still be ")[1].split(":")[0] for n in notes] == ["heating", "stirring"]  # not the balance

@@ -42,8 +42,10 @@ def sartorius_session(driver):
     return out
 
 
-SESSIONS = {"ika_session.jsonl": (IkaRetControlVisc, ika_session, {}),
-            "sartorius_22char_session.jsonl": (SartoriusEntris, sartorius_session, {"identifier": "N"})}
+SESSIONS = {
+    "ika_session.jsonl": (IkaRetControlVisc, ika_session, {}),
+    "sartorius_22char_session.jsonl": (SartoriusEntris, sartorius_session, {"identifier": "N"}),
+}
 
 
 @pytest.mark.parametrize("name", sorted(SESSIONS))
@@ -68,8 +70,11 @@ def record(name):
 
     cls, session, options = SESSIONS[name]
     traffic = []
-    server = start_emulator("ika" if cls is IkaRetControlVisc else "sartorius",
-                            on_traffic=lambda direction, data: traffic.append((direction, data)), **options)
+    server = start_emulator(
+        "ika" if cls is IkaRetControlVisc else "sartorius",
+        on_traffic=lambda direction, data: traffic.append((direction, data)),
+        **options,
+    )
     server.emulator.device.put(37.5 if cls is SartoriusEntris else 120.0)
     time.sleep(3.5 if cls is IkaRetControlVisc else 1.2)  # let the scale see the load
     driver = cls(server.path, settings=SETTINGS)

@@ -15,9 +15,9 @@ from chembt.bt.skill import SkillContext
 from chembt.devices.emulators import Fault, FaultInjector, start_emulator
 from chembt.devices.emulators.models import StandaloneHotplate
 from chembt.devices.ika import IkaRetControlVisc
+from chembt.devices.settings import SerialSettings
 from chembt.testing.fakes import FakeBackend
 from chembt.testing.runner import run_skill
-from chembt.devices.settings import SerialSettings
 
 FAST = SerialSettings(9600, 7, "E", 1, timeout_s=0.2)
 
@@ -42,8 +42,12 @@ def rig():
 
 
 def heat(backend, tmp_path):
-    return run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
-                     record_dir=tmp_path)
+    return run_skill(
+        SkillContext(backend=backend),
+        "heat",
+        {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
+        record_dir=tmp_path,
+    )
 
 
 def test_a_dropped_reply_is_retried_and_the_run_finishes(rig, tmp_path):
@@ -55,11 +59,14 @@ def test_a_dropped_reply_is_retried_and_the_run_finishes(rig, tmp_path):
     assert [f["fault"] for f in faults] == ["timeout"] and faults[0]["command"] == "IN_PV_1"
 
 
-@pytest.mark.parametrize("fault, message", [
-    (Fault("disconnect", "IN_PV_1", after=8), "connection lost while sending 'IN_PV_1'"),
-    (Fault("garble", "IN_PV_1", after=8, count=2), "unreadable reply"),
-    (Fault("drop", "IN_PV_1", after=8, count=2), "no reply within 0.2 s to 'IN_PV_1'"),
-])
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        (Fault("disconnect", "IN_PV_1", after=8), "connection lost while sending 'IN_PV_1'"),
+        (Fault("garble", "IN_PV_1", after=8, count=2), "unreadable reply"),
+        (Fault("drop", "IN_PV_1", after=8, count=2), "no reply within 0.2 s to 'IN_PV_1'"),
+    ],
+)
 def test_a_fault_a_retry_cannot_fix_aborts_safely_and_keeps_the_record(rig, tmp_path, fault, message):
     backend, server, model = rig(fault)
     run = heat(backend, tmp_path)

@@ -36,14 +36,22 @@ def dead_link() -> Fault:
 
 def test_an_abort_on_a_dead_link_reports_the_stops_that_could_not_be_sent(rig, tmp_path):
     backend, server, model = rig(dead_link())
-    run = run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
-                    record_dir=tmp_path)
+    run = run_skill(
+        SkillContext(backend=backend),
+        "heat",
+        {"temperature_c": 40.0, "tolerance": 1.0, "timeout": 600.0},
+        record_dir=tmp_path,
+    )
     assert run.outcome.outcome == "aborted"
     failures = run.outcome.stop_failures
     assert [(f.label, f.device_id, f.what, f.port) for f in failures] == [
-        ("hotplate", "hotplate", "heating", server.path), ("hotplate", "hotplate", "stirring", server.path)]
+        ("hotplate", "hotplate", "heating", server.path),
+        ("hotplate", "hotplate", "stirring", server.path),
+    ]
     assert all("connection lost while sending 'STOP_" in f.error for f in failures)
-    assert str(failures[0]).startswith(f"hotplate hotplate (port {server.path}) may still be heating: stop command failed: ")
+    assert str(failures[0]).startswith(
+        f"hotplate hotplate (port {server.path}) may still be heating: stop command failed: "
+    )
     assert model.heater_on  # true: the stop never reached it (its watchdog will, test_devices_run_faults)
     stop = [e for e in read_events(tmp_path) if e.get("kind") == "safe_stop"][-1]
     assert [f["what"] for f in stop["failed"]] == ["heating", "stirring"] and "may still be heating" in stop["what"]
@@ -51,8 +59,12 @@ def test_an_abort_on_a_dead_link_reports_the_stops_that_could_not_be_sent(rig, t
 
 def test_a_clean_stop_reports_nothing(rig, tmp_path):
     backend, server, model = rig(Fault("drop", "IN_PV_1", after=5))  # a retry fixes it
-    run = run_skill(SkillContext(backend=backend), "heat", {"temperature_c": 30.0, "tolerance": 1.0, "timeout": 600.0},
-                    record_dir=tmp_path)
+    run = run_skill(
+        SkillContext(backend=backend),
+        "heat",
+        {"temperature_c": 30.0, "tolerance": 1.0, "timeout": 600.0},
+        record_dir=tmp_path,
+    )
     assert run.outcome.outcome == "done" and run.outcome.stop_failures == []
     deadline = time.monotonic() + 2.0  # the emulator acts on STOP_1 on its own thread
     while model.heater_on and time.monotonic() < deadline:
@@ -71,7 +83,8 @@ def test_each_stop_is_tried_and_each_failure_named(monkeypatch):
     monkeypatch.setattr(hotplate, "stop_heater", relay_stuck)
     failures = backend.safe_stop()
     assert [(f.device_id, f.what, f.error) for f in failures] == [
-        ("hotplate", "heating", "DeviceError: hotplate (port fake): STOP_1 not acknowledged")]
+        ("hotplate", "heating", "DeviceError: hotplate (port fake): STOP_1 not acknowledged")
+    ]
     assert not hotplate.stirring  # the stirrer's stop still went out after the heater's failed
 
 
@@ -88,8 +101,9 @@ def test_an_arm_that_does_not_stop_is_reported_and_the_devices_are_still_stopped
     hotplate = backend.devices["hotplate"]
     hotplate.start_heater()
     failures = backend.safe_stop()
-    assert [str(f) for f in failures] == ["arm arm may still be moving: stop command failed: "
-                                          "DeviceError: arm at 172.16.0.2: no reply to the stop motion"]
+    assert [str(f) for f in failures] == [
+        "arm arm may still be moving: stop command failed: DeviceError: arm at 172.16.0.2: no reply to the stop motion"
+    ]
     assert not hotplate.heating
 
 
@@ -98,9 +112,19 @@ def test_the_command_line_names_the_device_that_may_still_be_on(rig, tmp_path, c
 
     backend, server, _model = rig(dead_link())
     monkeypatch.setattr(run_module, "make_backend", lambda args, lab, robot_name: backend)
-    plan = {"experiment": "dead link", "lab": "paper_lab", "robot": "panda7", "seed": 0,
-            "goals": [{"step": 0, "description": "heat", "items": [
-                {"type": "action", "name": "heat", "args": {"temperature_c": 40, "device": "hotplate"}}]}]}
+    plan = {
+        "experiment": "dead link",
+        "lab": "paper_lab",
+        "robot": "panda7",
+        "seed": 0,
+        "goals": [
+            {
+                "step": 0,
+                "description": "heat",
+                "items": [{"type": "action", "name": "heat", "args": {"temperature_c": 40, "device": "hotplate"}}],
+            }
+        ],
+    }
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     code = main(["run", str(tmp_path / "plan.json"), "--no-perception", "--record", str(tmp_path / "rec")])
     out, err = capsys.readouterr()
@@ -114,7 +138,9 @@ def test_a_dead_probe_is_an_error_not_a_temperature_of_none():
     clear_blackboard()
     lab = load_lab(tree_file("labs/paper_lab.yaml"))
     backend = FakeBackend()
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, SkillContext(backend=backend, lab=lab))
+    skill = ObserveTurbidity(
+        "observe", {"vessel": "dish", "procedure": "solubility"}, SkillContext(backend=backend, lab=lab)
+    )
     assert skill.temperature() == pytest.approx(22.0)
     backend.devices["hotplate"].fail_reads = True
     with pytest.raises(DeviceError, match="no reply to probe_temperature"):
@@ -125,6 +151,13 @@ def test_a_dead_probe_is_an_error_not_a_temperature_of_none():
 
 def test_stop_failure_is_plain_data():
     failure = StopFailure("hotplate", "ika", "heating", "DeviceError: gone", "/dev/ttyUSB0")
-    assert str(failure) == "hotplate ika (port /dev/ttyUSB0) may still be heating: stop command failed: DeviceError: gone"
-    assert failure.as_json() == {"label": "hotplate", "device": "ika", "port": "/dev/ttyUSB0", "what": "heating",
-                                 "error": "DeviceError: gone"}
+    assert (
+        str(failure) == "hotplate ika (port /dev/ttyUSB0) may still be heating: stop command failed: DeviceError: gone"
+    )
+    assert failure.as_json() == {
+        "label": "hotplate",
+        "device": "ika",
+        "port": "/dev/ttyUSB0",
+        "what": "heating",
+        "error": "DeviceError: gone",
+    }

@@ -9,8 +9,8 @@ import time
 from chembt.devices.emulators import serve_over_serial
 from chembt.devices.ika import IkaRetControlVisc
 from chembt.devices.sartorius import SartoriusEntris
-from chembt.testing.fakes import FakeBalance, FakeClock, FakeHotplate
 from chembt.devices.settings import SerialSettings
+from chembt.testing.fakes import FakeBalance, FakeClock, FakeHotplate
 
 FAST_IKA = SerialSettings(9600, 7, "E", 1, timeout_s=0.25)
 FAST_SBI = SerialSettings(9600, 7, "O", 1, timeout_s=0.25)

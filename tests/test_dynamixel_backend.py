@@ -36,20 +36,36 @@ def layout_with(tmp_path, robot_block: str):
 def test_layout_reads_robot_servo_with_defaults(tmp_path):
     lab = load_lab(layout_with(tmp_path, "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1}\n"))
     assert lab.robot.servo == ServoPort("/dev/ttyUSB1", 57600, 1, 0.1, lab.robot.servo.line)
-    lab = load_lab(layout_with(tmp_path, "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 1000000, "
-                                         "id: 3, timeout: 0.02 s}\n"))
+    lab = load_lab(
+        layout_with(
+            tmp_path,
+            "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 1000000, id: 3, timeout: 0.02 s}\n",
+        )
+    )
     assert (lab.robot.servo.baudrate, lab.robot.servo.id, lab.robot.servo.timeout_s) == (1000000, 3, 0.02)
     assert load_lab(PAPER_LAB).robot.servo is None  # the simulated lab needs none
 
 
-@pytest.mark.parametrize("block, message", [
-    ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 9601}\n", "robot.servo.baudrate: expected a Dynamixel baud rate"),
-    ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, id: 253}\n", "robot.servo.id: expected a Dynamixel ID from 0 to 252"),
-    ("robot:\n  model: panda8\n  servo: {baudrate: 57600}\n", "robot.servo.port: missing"),
-    ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, speed: 1}\n", "robot.servo.speed: unknown key"),
-    ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, timeout: 0 s}\n", "robot.servo.timeout: must be positive"),
-    ("robot:\n  model: panda7\n  servo: {port: /dev/ttyUSB1}\n", "robot.servo: only panda8 has a wrist servo"),
-])
+@pytest.mark.parametrize(
+    "block, message",
+    [
+        (
+            "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, baudrate: 9601}\n",
+            "robot.servo.baudrate: expected a Dynamixel baud rate",
+        ),
+        (
+            "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, id: 253}\n",
+            "robot.servo.id: expected a Dynamixel ID from 0 to 252",
+        ),
+        ("robot:\n  model: panda8\n  servo: {baudrate: 57600}\n", "robot.servo.port: missing"),
+        ("robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, speed: 1}\n", "robot.servo.speed: unknown key"),
+        (
+            "robot:\n  model: panda8\n  servo: {port: /dev/ttyUSB1, timeout: 0 s}\n",
+            "robot.servo.timeout: must be positive",
+        ),
+        ("robot:\n  model: panda7\n  servo: {port: /dev/ttyUSB1}\n", "robot.servo: only panda8 has a wrist servo"),
+    ],
+)
 def test_layout_errors_name_the_key_and_line(tmp_path, block, message):
     path = layout_with(tmp_path, block)
     with pytest.raises(InputError) as caught:
@@ -61,8 +77,11 @@ def test_layout_errors_name_the_key_and_line(tmp_path, block, message):
 @pytest.fixture
 def bench(tmp_path):
     """paper_lab (panda8) with its devices and the wrist servo on emulator ports."""
-    servers = {"hotplate": start_emulator("ika"), "balance": start_emulator("sartorius"),
-               "servo": start_emulator("dynamixel")}
+    servers = {
+        "hotplate": start_emulator("ika"),
+        "balance": start_emulator("sartorius"),
+        "servo": start_emulator("dynamixel"),
+    }
     lab = load_lab(PAPER_LAB)
     lab.devices = {k: dataclasses.replace(d, port=servers[k].path) for k, d in lab.devices.items()}
     lab.robot = dataclasses.replace(lab.robot, servo=ServoPort(servers["servo"].path, timeout_s=0.5))
@@ -212,15 +231,23 @@ def test_an_abort_stops_the_servo_with_its_torque_on(bench, tmp_path):
 
 
 def test_cli_emulate_dynamixel_and_probe(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "chembt", "emulate", "dynamixel", "--id", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "chembt", "emulate", "dynamixel", "--id", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         path = proc.stdout.readline().strip()
         assert path.startswith("/dev/"), proc.stderr.read()
 
         def probe(*extra):
-            return subprocess.run([sys.executable, "-m", "chembt", "devices", "probe", "--driver", "dynamixel",
-                                   "--port", path, *extra], capture_output=True, text=True, timeout=30)
+            return subprocess.run(
+                [sys.executable, "-m", "chembt", "devices", "probe", "--driver", "dynamixel", "--port", path, *extra],
+                capture_output=True,
+                text=True,
+                timeout=30,
+            )
 
         found = probe("--id", "2")
         assert found.returncode == 0, found.stderr
@@ -249,16 +276,44 @@ def test_chembt_run_dry_run_checks_panda8s_servo(bench, tmp_path):
     text = PAPER_LAB.read_text(encoding="utf-8")
     text = text.replace("port: sim", f"port: {servers['hotplate'].path}", 1)
     text = text.replace("port: sim", f"port: {servers['balance'].path}", 1)
-    text = text.replace("  model: panda8\n", f"  model: panda8\n  servo: {{port: {servers['servo'].path}, timeout: 0.5 s}}\n")
+    text = text.replace(
+        "  model: panda8\n", f"  model: panda8\n  servo: {{port: {servers['servo'].path}, timeout: 0.5 s}}\n"
+    )
     layout = tmp_path / "bench.yaml"
     layout.write_text(text, encoding="utf-8")
     from chembt.plan import Action, Goal, Plan
 
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps(Plan("e.xdl", "paper_lab", "panda8", goals=[
-        Goal(1, "heat", [Action("heat", {"vessel": "dish", "temperature_c": 80.0})])]).to_json()), encoding="utf-8")
-    dry = subprocess.run([sys.executable, "-m", "chembt", "run", str(plan), "--lab", str(layout), "--backend", "real",
-                          "--camera", camera, "--dry-run"], capture_output=True, text=True, timeout=120)
+    plan.write_text(
+        json.dumps(
+            Plan(
+                "e.xdl",
+                "paper_lab",
+                "panda8",
+                goals=[Goal(1, "heat", [Action("heat", {"vessel": "dish", "temperature_c": 80.0})])],
+            ).to_json()
+        ),
+        encoding="utf-8",
+    )
+    dry = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "chembt",
+            "run",
+            str(plan),
+            "--lab",
+            str(layout),
+            "--backend",
+            "real",
+            "--camera",
+            camera,
+            "--dry-run",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert dry.returncode == 0, dry.stderr
     assert f"ok   servo: XM540-W150 (model 1120) firmware 46 id 1 on {servers['servo'].path}" in dry.stdout
     assert not servers["servo"].emulator.device.torque  # a dry run only reads

@@ -3,7 +3,8 @@
 import math
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from chembt.devices import dynamixel as dxl
 from chembt.devices.emulators.dynamixel import DynamixelEmulator, ServoModel
@@ -78,6 +79,7 @@ def test_status_errors_and_hardware_bits_have_names():
 
 
 # --- the emulator's firmware, driven packet by packet on a manual clock ----------------------
+
 
 class ManualClock:
     def __init__(self):

@@ -40,7 +40,9 @@ def test_units_zero_direction_and_limits_follow_the_urdf():
     assert servo.velocity_units(1.0) == round(1.0 / (0.229 * 2 * math.pi / 60))  # 42
     assert servo.rad_s(42) == pytest.approx(42 * 0.229 * 2 * math.pi / 60)
     servo.direction = -1
-    assert servo.ticks(0.5) == 2048 - round(0.5 / dxl.RAD_PER_TICK) and servo.radians(servo.ticks(0.5)) == pytest.approx(0.5, abs=1e-3)
+    assert servo.ticks(0.5) == 2048 - round(0.5 / dxl.RAD_PER_TICK) and servo.radians(
+        servo.ticks(0.5)
+    ) == pytest.approx(0.5, abs=1e-3)
 
 
 def test_check_identifies_the_xm540_and_every_packet_reaches_on_event(emulated):
@@ -70,8 +72,10 @@ def test_a_servo_that_is_not_an_xm540_is_named(emulated):
         servo.close()
 
 
-@pytest.mark.parametrize("fault", [Fault("drop", "PING"), Fault("garble", "PING"), Fault("lose", "PING"),
-                                   Fault("late", "PING", delay_s=0.15)])
+@pytest.mark.parametrize(
+    "fault",
+    [Fault("drop", "PING"), Fault("garble", "PING"), Fault("lose", "PING"), Fault("late", "PING", delay_s=0.15)],
+)
 def test_one_lost_or_broken_reply_is_retried(emulated, fault):
     server = emulated(fault)
     events = []
@@ -106,7 +110,9 @@ def test_a_disconnect_is_an_error_and_a_wrong_speed_gets_no_answer(emulated):
     server = emulated(Fault("disconnect", "READ_128"))
     servo = WristServo(server.path)
     try:
-        with pytest.raises(DeviceError, match=f"on {server.path}: connection lost while sending 'READ present_velocity"):
+        with pytest.raises(
+            DeviceError, match=f"on {server.path}: connection lost while sending 'READ present_velocity"
+        ):
             servo.joint_state()
     finally:
         servo.close()
@@ -221,9 +227,17 @@ def test_eeprom_is_written_once_and_a_new_session_does_not_let_go(emulated):
         return [e["command"] for e in events if e["kind"] == "device_command" and e["command"].startswith("WRITE")]
 
     first = session()
-    assert {"WRITE torque_enable (64) = 0", "WRITE min_position_limit (52) = 744",
-            "WRITE max_position_limit (48) = 3352"} <= set(first)
+    assert {
+        "WRITE torque_enable (64) = 0",
+        "WRITE min_position_limit (52) = 744",
+        "WRITE max_position_limit (48) = 3352",
+    } <= set(first)
     second = session()  # the limits are already there and the torque on: no EEPROM write, no torque off
-    assert not [c for c in second if c.startswith(("WRITE torque_enable (64) = 0", "WRITE min_", "WRITE max_",
-                                                   "WRITE drive_mode", "WRITE operating_mode"))]
+    assert not [
+        c
+        for c in second
+        if c.startswith(
+            ("WRITE torque_enable (64) = 0", "WRITE min_", "WRITE max_", "WRITE drive_mode", "WRITE operating_mode")
+        )
+    ]
     assert server.emulator.device.torque

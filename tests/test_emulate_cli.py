@@ -18,8 +18,12 @@ def emulator():
     procs = []
 
     def start(*args):
-        proc = subprocess.Popen([sys.executable, "-m", "chembt", "emulate", *args],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "chembt", "emulate", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         procs.append(proc)
         path = proc.stdout.readline().strip()
         assert path.startswith("/dev/"), proc.stderr.read()
@@ -77,11 +81,14 @@ def test_emulate_with_faults_and_a_recording(emulator, tmp_path):
     assert lines[2] == {"t": lines[2]["t"], "dir": "tx", "data": "IKARET \r\n"}  # ... answered once
 
 
-@pytest.mark.parametrize("args, message", [
-    (["emulate", "ika", "--fault", "explode"], "fault kind 'explode'"),
-    (["emulate", "ika", "--drop-rate", "2"], "--drop-rate 2"),
-    (["devices", "probe", "--driver", "ika", "--port", "/dev/no-such-port"], "/dev/no-such-port"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["emulate", "ika", "--fault", "explode"], "fault kind 'explode'"),
+        (["emulate", "ika", "--drop-rate", "2"], "--drop-rate 2"),
+        (["devices", "probe", "--driver", "ika", "--port", "/dev/no-such-port"], "/dev/no-such-port"),
+    ],
+)
 def test_bad_input_is_a_clear_error(args, message):
     result = chembt(*args)
     assert result.returncode in (2, 4) and message in result.stderr and "Traceback" not in result.stderr

@@ -9,8 +9,8 @@ import pytest
 from chembt.devices import namur
 from chembt.devices.emulators import Fault, FaultInjector, start_emulator
 from chembt.devices.ika import IkaRetControlVisc
-from chembt.errors import DeviceError, InputError
 from chembt.devices.settings import SerialSettings
+from chembt.errors import DeviceError, InputError
 
 FAST = SerialSettings(baudrate=9600, bytesize=7, parity="E", stopbits=1, timeout_s=0.25)
 

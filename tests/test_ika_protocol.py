@@ -17,7 +17,10 @@ class ManualClock:
 def test_commands_end_with_space_cr_lf_and_watchdog_values_are_attached():
     assert namur.command("IN_PV_1") == b"IN_PV_1 \r\n"
     assert namur.command("OUT_SP_1", 60) == b"OUT_SP_1 60 \r\n"
-    assert namur.command("OUT_SP_1", 60.25) == b"OUT_SP_1 60.2 \r\n" or namur.command("OUT_SP_1", 60.25) == b"OUT_SP_1 60.3 \r\n"
+    assert (
+        namur.command("OUT_SP_1", 60.25) == b"OUT_SP_1 60.2 \r\n"
+        or namur.command("OUT_SP_1", 60.25) == b"OUT_SP_1 60.3 \r\n"
+    )
     assert namur.command("OUT_WD1@", 30) == b"OUT_WD1@30 \r\n"
     assert namur.command("OUT_SP_12@", 25) == b"OUT_SP_12@25 \r\n"
     with pytest.raises(ValueError):

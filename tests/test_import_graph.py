@@ -109,16 +109,27 @@ def cycles(edges) -> list[list[str]]:
 def test_no_cycle_between_subpackages():
     edges = import_edges()
     found = cycles(edges)
-    where = [f"{a} -> {b}: {', '.join(sites[:3])}" for component in found for (a, b), sites in sorted(edges.items())
-             if a in component and b in component]
-    assert not found, "import cycles between chembt's subpackages: " + "; ".join(
-        " <-> ".join(c) for c in found) + "\n" + "\n".join(where)
+    where = [
+        f"{a} -> {b}: {', '.join(sites[:3])}"
+        for component in found
+        for (a, b), sites in sorted(edges.items())
+        if a in component and b in component
+    ]
+    assert not found, (
+        "import cycles between chembt's subpackages: "
+        + "; ".join(" <-> ".join(c) for c in found)
+        + "\n"
+        + "\n".join(where)
+    )
 
 
 def test_drivers_import_nothing_of_backends_layouts_or_the_simulator():
     edges = import_edges()
-    bad = {f"devices -> {b}": sites for (a, b), sites in edges.items()
-           if a == "devices" and b in ("backends", "world", "sim")}
+    bad = {
+        f"devices -> {b}": sites
+        for (a, b), sites in edges.items()
+        if a == "devices" and b in ("backends", "world", "sim")
+    }
     assert not bad, bad
 
 
@@ -129,9 +140,13 @@ def test_the_capabilities_import_no_driver_simulator_backend_or_executive():
 
 def test_the_walk_finds_a_cycle_hidden_inside_a_function(tmp_path):
     package = tmp_path / "chembt"
-    for name, text in {"__init__.py": "", "a/__init__.py": "import chembt.b\n",
-                       "b/__init__.py": "def later():\n    from chembt.a import x\n", "c.py": "from . import a\n",
-                       "d.py": "from chembt import c\n"}.items():
+    for name, text in {
+        "__init__.py": "",
+        "a/__init__.py": "import chembt.b\n",
+        "b/__init__.py": "def later():\n    from chembt.a import x\n",
+        "c.py": "from . import a\n",
+        "d.py": "from chembt import c\n",
+    }.items():
         (package / name).parent.mkdir(parents=True, exist_ok=True)
         (package / name).write_text(text)
     edges = import_edges(package)

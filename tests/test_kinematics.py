@@ -43,7 +43,11 @@ def test_fk_agrees_with_pybullet(robot):
 
 @pytest.mark.parametrize("with_tool", [False, True])
 def test_jacobian_matches_finite_differences(robot, with_tool):
-    tool = T_tcp_grasped(0.03) @ np.array([[1, 0, 0, 0.01], [0, 1, 0, 0.02], [0, 0, 1, -0.04], [0, 0, 0, 1.0]]) if with_tool else None
+    tool = (
+        T_tcp_grasped(0.03) @ np.array([[1, 0, 0, 0.01], [0, 1, 0, 0.02], [0, 0, 1, -0.04], [0, 0, 0, 1.0]])
+        if with_tool
+        else None
+    )
     rng = np.random.default_rng(2)
     h = 1e-7
     for _ in range(10):
@@ -86,7 +90,7 @@ def test_ik_returns_distinct_solutions(robot):
     for i, a in enumerate(solutions):
         assert robot.within_limits(a)
         np.testing.assert_allclose(robot.fk(a), target, atol=1e-5)
-        for b in solutions[i + 1:]:
+        for b in solutions[i + 1 :]:
             assert np.linalg.norm(a - b) > DISTINCT_RAD
 
 
@@ -164,8 +168,9 @@ def test_upright_transport_goals_with_manipulability():
     tool = T_tcp_grasped(0.035)
     target = np.eye(4)
     target[:3, 3] = [0.5, 0.15, 0.3]
-    solutions = robot.ik(target, "tcp", tool=tool, upright_tolerance=0.1, objective="manipulability",
-                         n_solutions=3, rng=3, timeout=2.0)
+    solutions = robot.ik(
+        target, "tcp", tool=tool, upright_tolerance=0.1, objective="manipulability", n_solutions=3, rng=3, timeout=2.0
+    )
     assert len(solutions) == 3
     scores = [robot.manipulability(q, "tcp", tool) for q in solutions]
     assert scores == sorted(scores, reverse=True)

@@ -72,7 +72,9 @@ def test_all_errors_are_collected(tmp_path):
 
 
 def test_unknown_keys_and_unquoted_yaml_booleans(tmp_path):
-    text = (BASE % ("250 mL", "10 mL")).replace("    pose: {xy: [0.4, 0.1]}", "    pose: {xy: [0.4, 0.1]}\n    on: plate\n    colour: red")
+    text = (BASE % ("250 mL", "10 mL")).replace(
+        "    pose: {xy: [0.4, 0.1]}", "    pose: {xy: [0.4, 0.1]}\n    on: plate\n    colour: red"
+    )
     with pytest.raises(InputError) as err:
         _load(tmp_path, text)
     assert "YAML read a bare on/off/yes/no as a boolean" in str(err.value)

@@ -38,8 +38,16 @@ def scene():
 
 
 def upright_config(robot, grasp, position, seed, near=None):
-    sols = robot.ik(pose(position), "tcp", n_solutions=1, objective="manipulability" if near is None else "pose",
-                    upright_tolerance=0.05, tool=grasp.T_tcp_grasped, rng=seed, q_seed=near)
+    sols = robot.ik(
+        pose(position),
+        "tcp",
+        n_solutions=1,
+        objective="manipulability" if near is None else "pose",
+        upright_tolerance=0.05,
+        tool=grasp.T_tcp_grasped,
+        rng=seed,
+        q_seed=near,
+    )
     assert sols, f"no IK at {position}"
     return sols[0]
 
@@ -87,8 +95,9 @@ def test_failure_reasons(scene):
     planner = MotionPlanner(robot, world, rng=2)
     q0 = upright_config(robot, grasp, [0.45, 0.1, 0.25], 3)
     rng = np.random.default_rng(0)
-    down = next(q for q in (robot.random_configuration(rng) for _ in range(200))
-                if robot.fk(q, "tcp")[2, 3] < -0.05)  # the hand under the table top
+    down = next(
+        q for q in (robot.random_configuration(rng) for _ in range(200)) if robot.fk(q, "tcp")[2, 3] < -0.05
+    )  # the hand under the table top
     assert world.in_collision(down)
     assert planner.plan_to_config(down, [q0]).reason is Reason.START_IN_COLLISION
     assert planner.plan_to_config(q0, [down]).reason is Reason.GOAL_IN_COLLISION
@@ -133,21 +142,56 @@ def test_prm_roadmap_is_reused_until_the_scene_changes(scene):
 def test_bench_tool_json_and_dump(tmp_path):
     out = tmp_path / "bench.json"
     dump = tmp_path / "dump"
-    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "bench_constrained.py"), "--robot", "panda8",
-                           "--scenario", "1", "--trials", "2", "--seed", "0", "--json", str(out), "--dump", str(dump)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "bench_constrained.py"),
+            "--robot",
+            "panda8",
+            "--scenario",
+            "1",
+            "--trials",
+            "2",
+            "--seed",
+            "0",
+            "--json",
+            str(out),
+            "--dump",
+            str(dump),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "plan success" in proc.stdout
     figures = json.loads(out.read_text())
-    for key in ("robot", "scenario", "trials", "ik_success", "plan_success", "median_plan_time_s",
-                "p95_plan_time_s", "max_tilt_rad"):
+    for key in (
+        "robot",
+        "scenario",
+        "trials",
+        "ik_success",
+        "plan_success",
+        "median_plan_time_s",
+        "p95_plan_time_s",
+        "max_tilt_rad",
+    ):
         assert key in figures
     assert figures["robot"] == "panda8" and figures["trials"] == 2
     files = sorted(dump.glob("*.json"))
     assert len(files) == round(2 * figures["plan_success"])
     if files:
         data = json.loads(files[0].read_text())
-        assert set(data) >= {"robot", "urdf", "joint_names", "dt", "positions", "link", "upright_axis_in_link", "tolerance_rad"}
+        assert set(data) >= {
+            "robot",
+            "urdf",
+            "joint_names",
+            "dt",
+            "positions",
+            "link",
+            "upright_axis_in_link",
+            "tolerance_rad",
+        }
         assert Path(data["urdf"]).is_absolute() and Path(data["urdf"]).is_file()
         assert len(data["positions"][0]) == len(data["joint_names"]) == 8
         assert recheck_tilt_with_pybullet(data) <= data["tolerance_rad"]

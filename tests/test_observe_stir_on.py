@@ -67,9 +67,19 @@ def observe(dish: SlowDish):
     proc = start_solubility("nacl", dish.solute_g, 21.0, 0.02, prior=True)
     proc.observe(dish.water_g - 1.0, 230.0, 21.0)  # the round before: milky
     storage["/procedure/solubility"] = proc
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "nacl",
-                                         "solute_g": dish.solute_g, "frames": 3, "settle_s": 0.5, "restir_s": 30.0},
-                             SkillContext(backend=dish, lab=lab))
+    skill = ObserveTurbidity(
+        "observe",
+        {
+            "vessel": "dish",
+            "procedure": "solubility",
+            "solute": "nacl",
+            "solute_g": dish.solute_g,
+            "frames": 3,
+            "settle_s": 0.5,
+            "restir_s": 30.0,
+        },
+        SkillContext(backend=dish, lab=lab),
+    )
     skill.setup()
     while True:
         skill.tick_once()

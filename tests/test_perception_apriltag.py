@@ -21,7 +21,7 @@ def render_tag(tag_id, size_m, T_camera_tag, noise=2.0, rng=None, shape=(480, 64
     px = 800  # texture pixels for the black square (8 cells of 100 px incl. the black border cells)
     border = px // 4
     tex = np.full((px + 2 * border, px + 2 * border), 255, np.uint8)
-    tex[border:border + px, border:border + px] = cv2.aruco.generateImageMarker(DICT, tag_id, px)
+    tex[border : border + px, border : border + px] = cv2.aruco.generateImageMarker(DICT, tag_id, px)
     # texture pixel (u, v) -> tag-plane point: x = (u - c) * s, y = (c - v) * s
     s = size_m / px
     c = (px + 2 * border) / 2.0
@@ -41,7 +41,9 @@ def render_tag(tag_id, size_m, T_camera_tag, noise=2.0, rng=None, shape=(480, 64
 def _pose(distance, tilt_deg, yaw_deg, offset=(0.0, 0.0)):
     T = np.eye(4)
     # tag faces the camera (its z towards -camera z), tilted and turned
-    T[:3, :3] = _rot([1, 0, 0], math.pi) @ _rot([1, 0, 0], math.radians(tilt_deg)) @ _rot([0, 0, 1], math.radians(yaw_deg))
+    T[:3, :3] = (
+        _rot([1, 0, 0], math.pi) @ _rot([1, 0, 0], math.radians(tilt_deg)) @ _rot([0, 0, 1], math.radians(yaw_deg))
+    )
     T[:3, 3] = [offset[0], offset[1], distance]
     return T
 

@@ -3,13 +3,13 @@
 import math
 
 import numpy as np
+from test_perception_apriltag import K, render_tag
 
 from chembt.perception.scene import Observation, SceneEstimator
 from chembt.perception.views import look_at, tag_views, tcp_for_camera
 from chembt.resources import tree_file
 from chembt.world.layout import load_lab, pose_matrix
 from chembt.world.markers import tag_pose_in_vessel
-from test_perception_apriltag import K, render_tag
 
 
 def _moved(pose, dx, dy, dyaw):
@@ -40,7 +40,9 @@ def test_an_outlier_view_is_rejected():
     est = SceneEstimator(lab)
     good = lab.vessels["nacl_beaker"].pose
     for dx in (0.0, 0.001, -0.001, 0.0005):
-        est.observations.setdefault("nacl_beaker", []).append(Observation("nacl_beaker", _moved(good, dx, 0, 0), 0.4, 0.3, 0.0))
+        est.observations.setdefault("nacl_beaker", []).append(
+            Observation("nacl_beaker", _moved(good, dx, 0, 0), 0.4, 0.3, 0.0)
+        )
     est.observations["nacl_beaker"].append(Observation("nacl_beaker", _moved(good, 0.05, 0.02, 0), 0.4, 0.3, 0.0))
     found = est.estimate("nacl_beaker")
     assert found.n_rejected == 1 and found.n_views == 4

@@ -35,9 +35,11 @@ def test_bad_lab_exits_2(capsys, tmp_path):
 
 def test_unplannable_step_exits_2_with_line(capsys, tmp_path):
     xdl = tmp_path / "evap.xdl"
-    xdl.write_text('<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>\n'
-                   '<Reagents><Reagent name="water"/></Reagents><Procedure>\n'
-                   '<Evaporate vessel="dish" pressure="50 mbar" time="10 min"/></Procedure></Synthesis>\n')
+    xdl.write_text(
+        '<Synthesis><Hardware><Component id="dish" type="petri_dish"/></Hardware>\n'
+        '<Reagents><Reagent name="water"/></Reagents><Procedure>\n'
+        '<Evaporate vessel="dish" pressure="50 mbar" time="10 min"/></Procedure></Synthesis>\n'
+    )
     code, _, err = run_cli(capsys, str(xdl))
     assert code == 2
     assert "evap.xdl:3" in err and "Evaporate: paper_lab has no rotary evaporator" in err
@@ -69,6 +71,8 @@ def test_unreachable_stock_exits_3_naming_goal_and_reasons(capsys, tmp_path):
 def test_cli_subprocess_bad_input_has_no_traceback(tmp_path):
     bad = tmp_path / "bad.xdl"
     bad.write_text("<Synthesis><Procedure>")
-    proc = subprocess.run([sys.executable, "-m", "chembt", "plan", str(bad)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "chembt", "plan", str(bad)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     assert "bad.xdl" in proc.stderr and "Traceback" not in proc.stderr

@@ -41,7 +41,11 @@ def assert_arm_path_is_continuous(actions):
             assert np.allclose(start, last, atol=1e-5), f"{action.name} starts where the arm is not"
         if action.trajectory is not None:
             assert np.allclose(action.trajectory.positions[0], start, atol=1e-5)
-            assert np.allclose(action.trajectory.positions[-1], end if action.name == "move" else action.trajectory.positions[-1], atol=1e-5)
+            assert np.allclose(
+                action.trajectory.positions[-1],
+                end if action.name == "move" else action.trajectory.positions[-1],
+                atol=1e-5,
+            )
         last = end
 
 

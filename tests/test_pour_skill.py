@@ -50,8 +50,17 @@ def test_pour_water_into_the_dish_on_the_late_ika_scale(controller):
         direction = held_over_the_tared_dish(b, "water_beaker")
         q_start = b.arm.joint_state().positions.copy()
         before = b.truth.contents("dish")["mass_g"]
-        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": target, "controller": controller,
-                              "pour_direction": direction}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        skill = Pour(
+            "pour",
+            {
+                "vessel": "water_beaker",
+                "target": "dish",
+                "target_g": target,
+                "controller": controller,
+                "pour_direction": direction,
+            },
+            SkillContext(backend=b, robot=b.robot, lab=b.lab),
+        )
         assert tick(b, skill) == py_trees.common.Status.SUCCESS
         b.step(3.0)
         poured = b.truth.contents("dish")["mass_g"] - before
@@ -84,8 +93,17 @@ def test_a_pour_that_runs_out_of_time_fails_naming_what_was_read():
     clear_blackboard()
     with SimBackend(LAB, seed=0) as b:
         direction = held_over_the_tared_dish(b, "alum_beaker")
-        skill = Pour("pour", {"vessel": "alum_beaker", "target": "dish", "target_g": 2.0, "pour_direction": direction,
-                              "time_limit_s": 3.0}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        skill = Pour(
+            "pour",
+            {
+                "vessel": "alum_beaker",
+                "target": "dish",
+                "target_g": 2.0,
+                "pour_direction": direction,
+                "time_limit_s": 3.0,
+            },
+            SkillContext(backend=b, robot=b.robot, lab=b.lab),
+        )
         status = tick(b, skill)
         read = py_trees.blackboard.Blackboard.storage["/pours/last"]["reading_g"]
     assert read < 2.0 - 0.3 and status == py_trees.common.Status.FAILURE
@@ -100,8 +118,11 @@ def test_salt_is_poured_shaken_and_lands_within_a_digit():
     with SimBackend(LAB, seed=1) as b:
         direction = held_over_the_tared_dish(b, "nacl_beaker")
         before = b.truth.contents("dish")["mass_g"]
-        skill = Pour("pour", {"vessel": "nacl_beaker", "target": "dish", "target_g": target, "pour_direction": direction},
-                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        skill = Pour(
+            "pour",
+            {"vessel": "nacl_beaker", "target": "dish", "target_g": target, "pour_direction": direction},
+            SkillContext(backend=b, robot=b.robot, lab=b.lab),
+        )
         q0 = np.array(b.arm.joint_state().positions)
         assert tick(b, skill) == py_trees.common.Status.SUCCESS
         b.step(3.0)
@@ -133,9 +154,16 @@ def test_a_pour_the_controller_stops_short_fails_unless_it_is_a_procedures_incre
     with SimBackend(LAB, seed=0) as b:
         direction = held_over_the_tared_dish(b, "water_beaker")
         if increment:
-            py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {"vessel": "dish", "reagent": "water", "g": 1.0}
-        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 4.0, "pour_direction": direction},
-                     SkillContext(backend=b, robot=b.robot, lab=b.lab))
+            py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {
+                "vessel": "dish",
+                "reagent": "water",
+                "g": 1.0,
+            }
+        skill = Pour(
+            "pour",
+            {"vessel": "water_beaker", "target": "dish", "target_g": 4.0, "pour_direction": direction},
+            SkillContext(backend=b, robot=b.robot, lab=b.lab),
+        )
         status = tick(b, skill)
     if increment:
         assert status == py_trees.common.Status.SUCCESS and "the controller stopped short" in skill.feedback_message
@@ -162,10 +190,23 @@ def test_a_timed_out_pour_does_not_fail_the_next_run_of_the_same_node(monkeypatc
     monkeypatch.setattr(pour_module, "make_controller", lambda *a, **k: next(controllers))
     with SimBackend(LAB, seed=0) as b:
         direction = held_over_the_tared_dish(b, "water_beaker")
-        py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {"vessel": "dish", "reagent": "water", "g": 1.0}
+        py_trees.blackboard.Blackboard.storage["/procedure/next_increment"] = {
+            "vessel": "dish",
+            "reagent": "water",
+            "g": 1.0,
+        }
         context = SkillContext(backend=b, robot=b.robot, lab=b.lab)
-        skill = Pour("pour", {"vessel": "water_beaker", "target": "dish", "target_g": 4.0, "pour_direction": direction,
-                              "time_limit_s": 2.0}, context)
+        skill = Pour(
+            "pour",
+            {
+                "vessel": "water_beaker",
+                "target": "dish",
+                "target_g": 4.0,
+                "pour_direction": direction,
+                "time_limit_s": 2.0,
+            },
+            context,
+        )
         node = Retry("retry", skill, context, attempts=2)
         status = tick(b, node)
     assert skill.runs == 2, "the first run should have timed out, the second poured"

@@ -46,8 +46,9 @@ def run_procedure(solute_g, solubility, rng, pour_sd=0.1, policy=None, expected=
     raise AssertionError("never dissolved")
 
 
-@pytest.mark.parametrize("solute_g, solubility, prior", [(5.0, 35.9, 35.9), (20.0, 203.9, 190.0), (3.0, 11.6, 12.5),
-                                                        (5.0, 35.9, None)])
+@pytest.mark.parametrize(
+    "solute_g, solubility, prior", [(5.0, 35.9, 35.9), (20.0, 203.9, 190.0), (3.0, 11.6, 12.5), (5.0, 35.9, None)]
+)
 def test_adaptive_increments_measure_within_two_percent(solute_g, solubility, prior):
     """With a handbook prior (here off by up to 7 %) or without one: the answer is measured."""
     rng = np.random.default_rng(0)
@@ -68,7 +69,9 @@ def test_fixed_ten_gram_increments_are_what_the_adaptive_policy_beats():
     paper = IncrementPolicy(first_fraction=10.0, first_max_g=10.0, growth=1.0, near_drop=2.0, min_increment_g=10.0)
     fixed = run_procedure(5.0, 35.9, rng, policy=paper)
     adaptive = run_procedure(5.0, 35.9, rng)
-    assert error_pct(adaptive.result()["solubility_g_per_100g"], 35.9) < error_pct(fixed.result()["solubility_g_per_100g"], 35.9)
+    assert error_pct(adaptive.result()["solubility_g_per_100g"], 35.9) < error_pct(
+        fixed.result()["solubility_g_per_100g"], 35.9
+    )
     assert fixed.observations[1].water_g - fixed.observations[0].water_g == pytest.approx(10.0, abs=0.5)
 
 
@@ -76,7 +79,9 @@ def test_increments_shrink_once_the_turbidity_falls():
     proc = SolubilityProcedure("nacl", 10.0)
     first = proc.next_increment_g
     assert first == pytest.approx(1.0)
-    assert SolubilityProcedure("nacl", 10.0, expected_g_per_100g=36.0).next_increment_g == pytest.approx(0.8 * 1000 / 36.0)
+    assert SolubilityProcedure("nacl", 10.0, expected_g_per_100g=36.0).next_increment_g == pytest.approx(
+        0.8 * 1000 / 36.0
+    )
     proc.observe(3.0, 230.0)
     proc.observe(6.0, 229.5)
     assert proc.next_increment_g == pytest.approx(first * 1.5)  # still saturated: grow
@@ -103,8 +108,15 @@ def test_a_solution_that_was_never_milky_ends_on_a_long_plateau():
 
 def test_the_clear_plateau_starts_where_the_readings_reach_the_clear_level():
     proc = SolubilityProcedure("nacl", 6.21)
-    for water, value in [(14.27, 107.7), (15.01, 105.7), (15.80, 98.7), (16.62, 87.3), (17.47, 50.5), (18.34, 51.6),
-                         (19.23, 51.9)]:
+    for water, value in [
+        (14.27, 107.7),
+        (15.01, 105.7),
+        (15.80, 98.7),
+        (16.62, 87.3),
+        (17.47, 50.5),
+        (18.34, 51.6),
+        (19.23, 51.9),
+    ]:
         proc.observe(water, value)
     assert proc.dissolved
     assert proc.interval_g() == (16.62, 17.47)  # 50.5 -> 51.6 is 2.2 %, noise of a clear dish, not dissolving
@@ -127,8 +139,17 @@ def test_result_arithmetic_and_bad_input():
 
 def test_recrystallisation_report_sees_dissolving_hot_and_crystals_cooling():
     m = RecrystallisationMonitor()
-    for t, (phase, value, temp) in enumerate([("heating", 225, 30), ("hot", 150, 55), ("hot", 70, 60), ("hot", 69.5, 60),
-                                              ("cooling", 70, 45), ("cooling", 95, 30), ("cooling", 140, 22)]):
+    for t, (phase, value, temp) in enumerate(
+        [
+            ("heating", 225, 30),
+            ("hot", 150, 55),
+            ("hot", 70, 60),
+            ("hot", 69.5, 60),
+            ("cooling", 70, 45),
+            ("cooling", 95, 30),
+            ("cooling", 140, 22),
+        ]
+    ):
         m.observe(phase, value, temp, float(t))
     report = m.report()
     assert report["dissolved_hot"] and report["crystals_observed"]
@@ -145,9 +166,23 @@ def test_recrystallisation_report_sees_dissolving_hot_and_crystals_cooling():
 def test_a_milky_slurry_drifting_a_few_percent_lower_is_not_dissolved():
     """Alum dissolves slowly: its slurry drifts from 157 to 140 and stays flat there, far above the clear level (~60)."""
     proc = SolubilityProcedure("alum", 8.0, expected_g_per_100g=12.7)
-    readings = [(0.0, 156.6), (1.9, 154.3), (3.9, 151.5), (5.9, 151.5), (7.9, 152.7), (9.8, 148.8), (12.0, 154.0),
-                (14.1, 152.2), (16.1, 145.9), (18.3, 144.4), (20.4, 146.3), (22.5, 140.3), (24.6, 140.8), (26.8, 141.4),
-                (28.9, 139.9)]
+    readings = [
+        (0.0, 156.6),
+        (1.9, 154.3),
+        (3.9, 151.5),
+        (5.9, 151.5),
+        (7.9, 152.7),
+        (9.8, 148.8),
+        (12.0, 154.0),
+        (14.1, 152.2),
+        (16.1, 145.9),
+        (18.3, 144.4),
+        (20.4, 146.3),
+        (22.5, 140.3),
+        (24.6, 140.8),
+        (26.8, 141.4),
+        (28.9, 139.9),
+    ]
     assert not any(proc.observe(water, value, 22.0) for water, value in readings)
 
 
@@ -170,7 +205,9 @@ class SlowSlurry:
         m_sat = self.solubility * self.water / 100.0
         for _ in range(int(seconds / dt)):
             excess = self.solute_g - m_sat
-            self.solid = max(self.solid - self.k * self.solid ** (2 / 3) * (self.solid - excess) / m_sat * dt, max(excess, 0.0))
+            self.solid = max(
+                self.solid - self.k * self.solid ** (2 / 3) * (self.solid - excess) / m_sat * dt, max(excess, 0.0)
+            )
 
     def look(self, frames=5):
         opacity = 1.0 - math.exp(-5.0 * math.sqrt(self.solid / max(self.water, 1e-6)))
@@ -269,8 +306,13 @@ def test_the_last_milligrams_of_a_solution_about_to_clear_count_as_clear():
 
 def test_an_observation_still_clearing_at_the_stirring_limit_counts_as_clear():
     proc = SolubilityProcedure("nacl", 6.5, expected_g_per_100g=36.0)
-    for water, value, clearing in [(14.1, 115.0, False), (16.3, 103.0, False), (18.5, 80.0, True), (20.8, 55.3, False),
-                                   (23.0, 55.0, False)]:
+    for water, value, clearing in [
+        (14.1, 115.0, False),
+        (16.3, 103.0, False),
+        (18.5, 80.0, True),
+        (20.8, 55.3, False),
+        (23.0, 55.0, False),
+    ]:
         proc.observe(water, value, 21.0, spread=0.4, clearing=clearing)
     assert proc.dissolved
     assert proc.interval_g() == (16.3, 18.5)
@@ -323,7 +365,10 @@ def test_an_unweighed_start_is_reconstructed_from_the_first_pours_reading():
 
 
 def test_the_solute_mass_trusts_the_balance_then_the_pours_then_the_layout():
-    weights = {solid_weight_key("sodium chloride", "before"): 412.35, solid_weight_key("sodium chloride", "after"): 407.12}
+    weights = {
+        solid_weight_key("sodium chloride", "before"): 412.35,
+        solid_weight_key("sodium chloride", "after"): 407.12,
+    }
     poured = poured_into({("dish", "sodium chloride"): 6.0, ("dish", "water"): 3.0, ("other", "sucrose"): 9.0}, "dish")
     assert poured == {"sodium chloride": 6.0, "water": 3.0}
     by_difference = solute_mass("dish", None, None, weights, poured, {})
@@ -340,7 +385,11 @@ def test_the_solute_mass_trusts_the_balance_then_the_pours_then_the_layout():
 
 def test_the_handbook_prior_and_the_literature_comparison():
     proc = start_solubility("nacl", 5.0, 21.0, 0.02, prior=True)
-    assert proc.solute == "nacl" and proc.phase == "fine" and proc.next_increment_g == pytest.approx(0.8 * 500 / 35.98, rel=0.01)
+    assert (
+        proc.solute == "nacl"
+        and proc.phase == "fine"
+        and proc.next_increment_g == pytest.approx(0.8 * 500 / 35.98, rel=0.01)
+    )
     assert start_solubility("nacl", 5.0, 21.0, 0.02, prior=False).phase == "coarse"
     result = with_literature({"solute": "nacl", "temperature_c": 25.0, "solubility_g_per_100g": 36.0})
     assert result["literature_g_per_100g"] == pytest.approx(36.0, abs=0.3) and result["error_pct"] < 1.0

@@ -79,7 +79,9 @@ def test_pybullet_loads_the_same_urdf_with_the_same_joints(robot):
     client = p.connect(p.DIRECT)
     try:
         body = p.loadURDF(str(robot.urdf_path), useFixedBase=True, physicsClientId=client)
-        infos = [p.getJointInfo(body, j, physicsClientId=client) for j in range(p.getNumJoints(body, physicsClientId=client))]
+        infos = [
+            p.getJointInfo(body, j, physicsClientId=client) for j in range(p.getNumJoints(body, physicsClientId=client))
+        ]
         movable = {i[1].decode(): (i[8], i[9]) for i in infos if i[2] != p.JOINT_FIXED}
         assert set(movable) == set(robot.joint_names) | set(robot.finger_joint_names)
         for k, name in enumerate(robot.joint_names):
@@ -105,7 +107,8 @@ def test_panda8_approaches_horizontally_with_the_flange_down():
     offset = flange[:3, :3].T @ (tcp[:3, 3] - flange[:3, 3])
     assert offset[2] == pytest.approx(robot_urdf.SERVO.axis_below_flange_m, abs=1e-9)
     assert np.hypot(offset[0], offset[1]) == pytest.approx(
-        robot_urdf.SERVO.horn_to_hand_m + robot_urdf.TCP_OFFSET_M, abs=1e-9)
+        robot_urdf.SERVO.horn_to_hand_m + robot_urdf.TCP_OFFSET_M, abs=1e-9
+    )
 
 
 def test_panda8_servo_tilts_a_side_grasped_vessel_by_its_angle():

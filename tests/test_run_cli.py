@@ -13,8 +13,13 @@ from chembt.cli import main
 
 
 def write_plan(path, *goals, experiment="cli test"):
-    plan = {"experiment": experiment, "lab": "paper_lab", "robot": "panda8", "seed": 0,
-            "goals": [{"step": i, "description": d, "items": items} for i, (d, items) in enumerate(goals)]}
+    plan = {
+        "experiment": experiment,
+        "lab": "paper_lab",
+        "robot": "panda8",
+        "seed": 0,
+        "goals": [{"step": i, "description": d, "items": items} for i, (d, items) in enumerate(goals)],
+    }
     path.write_text(json.dumps(plan))
     return str(path)
 
@@ -35,20 +40,37 @@ def test_run_a_plan_to_done(tmp_path, capsys):
 def test_the_result_line_names_the_solubility_against_the_handbook_or_the_crystals():
     from chembt.cli.run import result_line
 
-    solubility = {"solute": "sucrose", "solubility_g_per_100g": 192.484, "temperature_c": 22.05,
-                  "literature_g_per_100g": 207.167, "error_pct": 7.087}
-    assert result_line({"solubility": solubility}) == \
-        "192.48 g sucrose per 100 g water at 22.1 °C (literature 207.17, error 7.1 %)"
+    solubility = {
+        "solute": "sucrose",
+        "solubility_g_per_100g": 192.484,
+        "temperature_c": 22.05,
+        "literature_g_per_100g": 207.167,
+        "error_pct": 7.087,
+    }
+    assert (
+        result_line({"solubility": solubility})
+        == "192.48 g sucrose per 100 g water at 22.1 °C (literature 207.17, error 7.1 %)"
+    )
     coarse = solubility | {"water_g": 15.0, "water_source": "the pours' readings (the dish's scale)"}
     assert result_line({"solubility": coarse}).endswith("; water 15.00 g from the pours' readings (the dish's scale)")
-    report = {"dissolved_hot": True, "dissolved_at_c": 61.3, "crystals_observed": False, "crystals_at_c": None,
-              "turbidity_rise_pct": None}
-    assert result_line({"recrystallisation": report}) == "recrystallisation: dissolved hot at 61.3 °C, no crystals observed"
+    report = {
+        "dissolved_hot": True,
+        "dissolved_at_c": 61.3,
+        "crystals_observed": False,
+        "crystals_at_c": None,
+        "turbidity_rise_pct": None,
+    }
+    assert (
+        result_line({"recrystallisation": report})
+        == "recrystallisation: dissolved hot at 61.3 °C, no crystals observed"
+    )
     assert result_line({"turbidity": 60.1}) is None  # nothing measured to report
 
 
 def test_an_aborted_run_exits_4_and_keeps_its_record(tmp_path, capsys):
-    plan = write_plan(tmp_path / "plan.json", ("heat the empty dish", [action("heat", temperature_c=40, probe_check=20)]))
+    plan = write_plan(
+        tmp_path / "plan.json", ("heat the empty dish", [action("heat", temperature_c=40, probe_check=20)])
+    )
     assert main(["run", plan, "--record", str(tmp_path / "rec")]) == 4
     err = capsys.readouterr().err
     assert "aborted safely" in err and "is the probe in the medium?" in err and "Traceback" not in err
@@ -108,8 +130,12 @@ def test_bad_experiment_and_lab_exit_2(tmp_path, capsys):
 
 
 def test_tree_formats(tmp_path, capsys):
-    plan = write_plan(tmp_path / "plan.json", ("stir", [action("stir", speed_rpm=250, duration_s=5)]),
-                      ("wait", [action("wait", duration_s=3)]), experiment="two steps")
+    plan = write_plan(
+        tmp_path / "plan.json",
+        ("stir", [action("stir", speed_rpm=250, duration_s=5)]),
+        ("wait", [action("wait", duration_s=3)]),
+        experiment="two steps",
+    )
     assert main(["tree", plan]) == 0
     assert "step 1: wait" in capsys.readouterr().out
     assert main(["tree", plan, "--format", "btcpp-xml"]) == 0
@@ -125,9 +151,15 @@ def test_tree_of_a_btcpp_file_shows_the_phases_and_exports_again(tmp_path, capsy
     assert main(["tree", str(tree_file("move_beaker.xml"))]) == 0
     out = capsys.readouterr().out
     assert "look again at nacl_beaker" in out and "close and check the grasp" in out and "retreat" in out
-    assert main(["tree", str(tree_file("move_beaker.xml")), "--format", "btcpp-xml", "--out", str(tmp_path / "again.xml")]) == 0
+    assert (
+        main(["tree", str(tree_file("move_beaker.xml")), "--format", "btcpp-xml", "--out", str(tmp_path / "again.xml")])
+        == 0
+    )
     xml = ET.parse(tmp_path / "again.xml").getroot()
-    assert xml.get("main_tree_to_execute") == "move_beaker" and xml.find(".//SubTree[@ID='pick']").get("vessel") == "nacl_beaker"
+    assert (
+        xml.get("main_tree_to_execute") == "move_beaker"
+        and xml.find(".//SubTree[@ID='pick']").get("vessel") == "nacl_beaker"
+    )
     assert main(["tree", str(tmp_path / "again.xml")]) == 0  # what it exports loads again
     assert "close and check the grasp" in capsys.readouterr().out
 
@@ -140,13 +172,19 @@ def test_skills_list(capsys):
 
 
 def test_ctrl_c_halts_a_run_safely(tmp_path):
-    plan = write_plan(tmp_path / "plan.json", ("heat and wait", [action("heat", temperature_c=50, active=False),
-                                                                   action("wait", duration_s=36000)]))
+    plan = write_plan(
+        tmp_path / "plan.json",
+        ("heat and wait", [action("heat", temperature_c=50, active=False), action("wait", duration_s=36000)]),
+    )
     # the run must hear Ctrl-C even where pytest itself was started in the background (a shell's `&` makes its
     # children ignore SIGINT, and Python then installs no handler: the run went on to its 6 h limit)
-    proc = subprocess.Popen([sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "chembt", "run", plan, "--record", str(tmp_path / "rec")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     events = tmp_path / "rec" / "events.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (events.exists() and '"wait 36000 s"' in events.read_text()):

@@ -10,8 +10,13 @@ import pytest
 @pytest.mark.slow
 def test_chembt_run_with_no_options(tmp_path):
     # no options but the record folder and a bound on the run clock that keeps a failing run short
-    done = subprocess.run([sys.executable, "-m", "chembt", "run", "--record", str(tmp_path / "rec"), "--max-sim-time", "3600"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [sys.executable, "-m", "chembt", "run", "--record", str(tmp_path / "rec"), "--max-sim-time", "3600"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
     assert summary["outcome"] == "done" and summary["experiment"]

@@ -8,8 +8,8 @@ import pytest
 from chembt.devices import sbi
 from chembt.devices.emulators import Fault, FaultInjector, make_emulator, start_emulator
 from chembt.devices.sartorius import SartoriusEntris
-from chembt.errors import DeviceError
 from chembt.devices.settings import SerialSettings
+from chembt.errors import DeviceError
 
 
 class ManualClock:
@@ -30,24 +30,35 @@ def test_print_lines_are_16_and_22_characters_byte_exact():
     assert sbi.format_reading(math.nan, status="overload", identifier="N").startswith(b"Stat  ")
 
 
-@pytest.mark.parametrize("raw, value, unit, stable, status", [
-    (b"+    12.34 g  \r\n", 12.34, "g", True, "ok"),
-    (b"+    12.34    \r\n", 12.34, "", False, "ok"),
-    (b"-     3.10 g  \r\n", -3.1, "g", True, "ok"),
-    (b"N     +    12.34 g  \r\n", 12.34, "g", True, "ok"),
-    (b"      High    \r\n", None, "", False, "overload"),
-    (b"       Low    \r\n", None, "", False, "underload"),
-    (b"       Err    \r\n", None, "", False, "error"),
-    (b"Stat         Err    \r\n", None, "", False, "error"),
-])
+@pytest.mark.parametrize(
+    "raw, value, unit, stable, status",
+    [
+        (b"+    12.34 g  \r\n", 12.34, "g", True, "ok"),
+        (b"+    12.34    \r\n", 12.34, "", False, "ok"),
+        (b"-     3.10 g  \r\n", -3.1, "g", True, "ok"),
+        (b"N     +    12.34 g  \r\n", 12.34, "g", True, "ok"),
+        (b"      High    \r\n", None, "", False, "overload"),
+        (b"       Low    \r\n", None, "", False, "underload"),
+        (b"       Err    \r\n", None, "", False, "error"),
+        (b"Stat         Err    \r\n", None, "", False, "error"),
+    ],
+)
 def test_print_lines_parse(raw, value, unit, stable, status):
     line = sbi.parse_reading(raw)
     assert (line.unit, line.stable, line.status) == (unit, stable, status)
     assert math.isnan(line.value) if value is None else line.value == pytest.approx(value)
 
 
-@pytest.mark.parametrize("raw", [b"+    12.34 g\r\n", b"+   1\xa32.34 g  \r\n", b"+    12.3? g  \r\n",
-                                 b"*    12.34 g  \r\n", b"+    12.34 g  \n\r"])
+@pytest.mark.parametrize(
+    "raw",
+    [
+        b"+    12.34 g\r\n",
+        b"+   1\xa32.34 g  \r\n",
+        b"+    12.3? g  \r\n",
+        b"*    12.34 g  \r\n",
+        b"+    12.34 g  \n\r",
+    ],
+)
 def test_broken_print_lines_are_value_errors(raw):
     with pytest.raises(ValueError):
         sbi.parse_reading(raw)

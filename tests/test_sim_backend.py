@@ -1,7 +1,5 @@
 """SimBackend end to end: the arm, grasps that hold or fail, a pour into the dish, spills, scales, camera."""
 
-import math
-
 import cv2
 import numpy as np
 import pytest
@@ -208,7 +206,9 @@ def panda7():
 
 
 def detect(rgb):
-    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), cv2.aruco.DetectorParameters())
+    detector = cv2.aruco.ArucoDetector(
+        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), cv2.aruco.DetectorParameters()
+    )
     corners, ids, _ = detector.detectMarkers(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     return {} if ids is None else {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
 
@@ -303,8 +303,12 @@ def test_same_seed_same_run_other_seed_other_bench():
             hotplate.set_stir_speed(300)
             hotplate.start_stirrer()
             b.step(3.0)
-            return [balance.read().value, hotplate.read_weight().value, hotplate.read_stir_speed().value,
-                    *b.truth.vessel_pose("nacl_beaker")[:2, 3]]
+            return [
+                balance.read().value,
+                hotplate.read_weight().value,
+                hotplate.read_stir_speed().value,
+                *b.truth.vessel_pose("nacl_beaker")[:2, 3],
+            ]
 
     assert readings(11) == readings(11)
     assert readings(11) != readings(12)
@@ -330,7 +334,9 @@ def test_an_unchanged_scene_is_rendered_once_and_a_change_is_seen(panda7, monkey
     first, second = panda7.camera.capture().rgb, panda7.camera.capture().rgb
     assert len(renders) == 1
     assert not np.array_equal(first, second)  # the sensor's noise is per frame
-    assert np.corrcoef(first.ravel().astype(float), second.ravel().astype(float))[0, 1] > 0.9  # same scene, other flicker
+    assert (
+        np.corrcoef(first.ravel().astype(float), second.ravel().astype(float))[0, 1] > 0.9
+    )  # same scene, other flicker
     contents = panda7._physics.vessels["dish"].contents  # something visible changes (test only)
     contents.solids["nacl"] = contents.solids.get("nacl", 0.0) + 3.0
     contents.liquids["water"] = contents.liquids.get("water", 0.0) + 20.0

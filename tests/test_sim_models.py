@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from chembt.sim.contents import Portion, VesselContents
-from chembt.sim.flow import G, GranularPour, LiquidPour, Lip, beverloo_rate_kg_s, weir_flow_m3s
+from chembt.sim.flow import G, GranularPour, Lip, LiquidPour, beverloo_rate_kg_s, weir_flow_m3s
 from chembt.sim.geometry import surface_height, tilt_of, volume_below
 from chembt.sim.scales import DelayedScale, SettlingBalance
 from chembt.sim.thermal import HotplateThermal
@@ -45,15 +45,17 @@ def test_weir_flow_is_the_notch_formula_while_only_the_spout_runs():
     # upright-equivalent surface 3 mm above the spout crest but under the rim
     z0, t, cos = LIP.crest_m + 0.001, 0.0, 1.0
     q = weir_flow_m3s(z0, t, cos, LIP, 0.61)
-    assert q == pytest.approx(0.61 * 2 / 3 * 0.012 * math.sqrt(2 * G) * 0.001 ** 1.5, rel=1e-9)
+    assert q == pytest.approx(0.61 * 2 / 3 * 0.012 * math.sqrt(2 * G) * 0.001**1.5, rel=1e-9)
     assert weir_flow_m3s(LIP.crest_m - 0.001, 0.0, 1.0, LIP, 0.61) == 0.0
     # once the surface is over the plain rim too, more runs than the spout alone carries
-    assert weir_flow_m3s(LIP.height_m + 0.002, 0.0, 1.0, LIP, 0.61) > 0.61 * 2 / 3 * 0.012 * math.sqrt(2 * G) * 0.004 ** 1.5
+    assert (
+        weir_flow_m3s(LIP.height_m + 0.002, 0.0, 1.0, LIP, 0.61) > 0.61 * 2 / 3 * 0.012 * math.sqrt(2 * G) * 0.004**1.5
+    )
 
 
 def test_liquid_starts_only_when_the_free_surface_reaches_the_lip():
     volume = 150e-6
-    h_c = volume / (math.pi * LIP.radius_m ** 2)
+    h_c = volume / (math.pi * LIP.radius_m**2)
     theta_lip = math.atan((LIP.crest_m - h_c) / LIP.radius_m)  # surface meets the spout crest
     pour = LiquidPour(0.61, wetting_head_m=0.001)
     out, head = pour.step(volume, up_tilted(theta_lip - 0.02), LIP, 0.01)
@@ -98,15 +100,23 @@ def test_a_shaken_bed_trickles_with_the_tilt_and_a_still_one_avalanches():
     rho = 1200.0
 
     def bed():
-        return GranularPour(math.radians(32), math.radians(28.5), 0.58, 1.5, 0.4e-3,
-                            agitation_scale=0.15, creep_s=0.2, agitation_threshold=0.03)
+        return GranularPour(
+            math.radians(32),
+            math.radians(28.5),
+            0.58,
+            1.5,
+            0.4e-3,
+            agitation_scale=0.15,
+            creep_s=0.2,
+            agitation_threshold=0.03,
+        )
 
     shaken = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.4) * 1000.0  # g
     still = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.0) * 1000.0
     faint = _step_tilt_and_hold(bed(), 50e-6, rho, lip, 0.02) * 1000.0
     flowing = shaken[shaken > 0.01]
     assert len(flowing) > 20 and flowing.max() < 2.5  # a trickle of about 1.5 g per step
-    middle = flowing[len(flowing) // 4: 3 * len(flowing) // 4]
+    middle = flowing[len(flowing) // 4 : 3 * len(flowing) // 4]
     assert middle.max() / middle.min() < 1.5  # steady: what leaves follows the tilt
     lumps = still[still > 0.01]
     assert len(lumps) < len(flowing) / 3 and lumps.max() > 3.0 * flowing.max()
@@ -201,7 +211,9 @@ def test_hotplate_ramp_is_bounded_and_medium_lags():
 
 
 def test_ika_scale_is_late_filtered_and_quantised():
-    scale = DelayedScale(delay_s=3.0, filter_s=0.5, noise_g=0.3, stir_noise_g_per_krpm=0.0, rng=np.random.default_rng(0))
+    scale = DelayedScale(
+        delay_s=3.0, filter_s=0.5, noise_g=0.3, stir_noise_g_per_krpm=0.0, rng=np.random.default_rng(0)
+    )
     readings = []
     for k in range(1000):
         t = k * 0.01

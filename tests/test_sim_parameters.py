@@ -54,7 +54,7 @@ def test_vessel_poses_move_at_most_3_cm_and_never_overlap(lab, draws):
             centres[vid] = lab.vessels[vid].pose[:2, 3] + [off["dx_m"], off["dy_m"]]
         ids = list(centres)
         for i, a in enumerate(ids):
-            for b in ids[i + 1:]:
+            for b in ids[i + 1 :]:
                 assert np.linalg.norm(centres[a] - centres[b]) > lab.vessels[a].radius_m + lab.vessels[b].radius_m
     assert max(math.hypot(o["dx_m"], o["dy_m"]) for d in draws for o in d["poses"].values()) > 0.02
 

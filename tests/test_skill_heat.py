@@ -26,7 +26,9 @@ def test_a_probe_not_in_the_medium_is_reported(skill_runner):
 
 def test_heat_on_the_probe_holds_then_switches_off(skill_context, skill_runner):
     skill_context.backend = FakeBackend()
-    run = skill_runner("heat", {"temperature_c": "35 °C", "tolerance": "0.5 °C", "duration_s": "20 s"}, context=skill_context)
+    run = skill_runner(
+        "heat", {"temperature_c": "35 °C", "tolerance": "0.5 °C", "duration_s": "20 s"}, context=skill_context
+    )
     assert run.status == "SUCCESS" and "held 20 s" in run.message
     heater = [e["command"] for e in run.of_kind("command") if "heater" in e["command"]]
     assert heater[:2] == ["start_heater", "stop_heater"]
@@ -46,7 +48,9 @@ def test_heat_times_out_and_switches_the_heater_off(skill_context, skill_runner)
 
 def test_start_and_stop_heating_in_the_background(skill_context, skill_runner):
     backend = skill_context.backend = FakeBackend()
-    run = skill_runner("heat", {"temperature_c": "60 °C", "active": False, "stir_speed_rpm": 300}, context=skill_context)
+    run = skill_runner(
+        "heat", {"temperature_c": "60 °C", "active": False, "stir_speed_rpm": 300}, context=skill_context
+    )
     assert run.status == "SUCCESS" and run.sim_time_s < 0.05
     commands = [e["command"] for e in run.of_kind("command")]
     assert commands[:4] == ["set_temperature", "start_heater", "set_stir_speed", "start_stirrer"]

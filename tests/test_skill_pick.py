@@ -42,13 +42,27 @@ def test_pick_carry_place_on_the_simulator(skill_context, skill_runner, sim_back
     from chembt.bt.executive import Executive
     from chembt.bt.record import RunRecord
 
-    plan = Plan("pick and place", "paper_lab", "panda8", 0, [Goal(0, "move the salt", [
-        Action("move", {}, m["to_pre"]),
-        Action("pick", {"vessel": "nacl_beaker", "lift_trajectory": m["lift"].to_json()}, m["approach"]),
-        Action("move", {"constrained": False, "holding": "nacl_beaker"}, m["carry"]),
-        Action("move", {"constrained": False, "holding": "nacl_beaker"}, m["back"]),
-        Action("place", {"vessel": "nacl_beaker", "retreat_trajectory": m["retreat"].to_json()}, m["descend"]),
-    ])])
+    plan = Plan(
+        "pick and place",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(
+                0,
+                "move the salt",
+                [
+                    Action("move", {}, m["to_pre"]),
+                    Action("pick", {"vessel": "nacl_beaker", "lift_trajectory": m["lift"].to_json()}, m["approach"]),
+                    Action("move", {"constrained": False, "holding": "nacl_beaker"}, m["carry"]),
+                    Action("move", {"constrained": False, "holding": "nacl_beaker"}, m["back"]),
+                    Action(
+                        "place", {"vessel": "nacl_beaker", "retreat_trajectory": m["retreat"].to_json()}, m["descend"]
+                    ),
+                ],
+            )
+        ],
+    )
     from chembt.cli.run import make_planner
 
     skill_context.planner = planner = make_planner(skill_context.robot, chembt_lab, seed=0)
@@ -119,4 +133,3 @@ def test_a_pick_that_holds_only_retries_its_lift(skill_context, skill_runner):
             break
     assert pick.status.name == "FAILURE" and pick.reached == "after" and backend.gripper.holding()
     assert pick.resume_phase() == "move2"  # a Retry would redo the lift, not reopen the hand
-

@@ -9,7 +9,9 @@ from chembt.plan import Action, Goal, Plan
 
 @pytest.mark.slow
 @pytest.mark.chembt_seed(0)
-def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context, skill_runner, sim_backend, chembt_lab, tmp_path):
+def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(
+    skill_context, skill_runner, sim_backend, chembt_lab, tmp_path
+):
     """The plan believes the layout's nominal pose; the simulator put the beaker elsewhere (by seed)."""
     from chembt.bt.clock import SimClock
     from chembt.bt.compiler import compile_plan
@@ -28,10 +30,26 @@ def test_refine_before_grasp_finds_the_moved_vessel_and_grasps_it(skill_context,
     look = skill_runner("look_around", {})
     assert look.status == "SUCCESS", look.message
     m = grasp_motions(sim_backend, skill_context.robot, chembt_lab, "nacl_beaker", nominal)
-    plan = Plan("refine", "paper_lab", "panda8", 0, [Goal(0, "pick the salt", [
-        Action("move", {}, m["to_pre"]),
-        Action("pick", {"vessel": "nacl_beaker", "pose": nominal.tolist(), "lift_trajectory": m["lift"].to_json()}, m["approach"]),
-    ])])
+    plan = Plan(
+        "refine",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(
+                0,
+                "pick the salt",
+                [
+                    Action("move", {}, m["to_pre"]),
+                    Action(
+                        "pick",
+                        {"vessel": "nacl_beaker", "pose": nominal.tolist(), "lift_trajectory": m["lift"].to_json()},
+                        m["approach"],
+                    ),
+                ],
+            )
+        ],
+    )
     root = compile_plan(plan, skill_context)
     outcome = Executive(root, skill_context, SimClock(sim_backend), RunRecord(tmp_path)).run()
     assert outcome.outcome == "done", outcome.reason

@@ -26,8 +26,11 @@ def test_stir_left_on(skill_runner, sim_backend):
 
 def test_a_stirrer_that_does_not_turn_fails_with_the_read_back(skill_context, skill_runner, monkeypatch):
     backend = FakeBackend()
-    monkeypatch.setattr(backend.devices["hotplate"], "read_stir_speed",
-                        lambda: __import__("chembt.backends.base", fromlist=["Reading"]).Reading(0.0, "rpm"))
+    monkeypatch.setattr(
+        backend.devices["hotplate"],
+        "read_stir_speed",
+        lambda: __import__("chembt.backends.base", fromlist=["Reading"]).Reading(0.0, "rpm"),
+    )
     skill_context.backend = backend
     run = skill_runner("stir", {"speed_rpm": "400 rpm", "duration_s": "1 min"}, context=skill_context)
     assert run.status == "FAILURE" and "stirrer not turning" in run.message and "400 rpm" in run.message

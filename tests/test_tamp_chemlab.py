@@ -63,7 +63,9 @@ def test_grasp_ik_puts_the_vessel_frame_on_its_axis_upright(bench):
     lifted = robot.fk(q_lift.q, "tcp")[:3, 3] - robot.fk(path.q_grasp, "tcp")[:3, 3]
     assert lifted[2] == pytest.approx(LIFT_M, abs=2e-3)
     assert not cs.model.static_world.in_collision(q_pre.q)
-    assert path.approach.positions[0] == pytest.approx(q_pre.q) and path.approach.positions[-1] == pytest.approx(path.q_grasp)
+    assert path.approach.positions[0] == pytest.approx(q_pre.q) and path.approach.positions[-1] == pytest.approx(
+        path.q_grasp
+    )
 
 
 def test_pour_pose_holds_the_lip_over_the_dish_with_room_to_tilt(bench):
@@ -94,7 +96,11 @@ def test_placements_are_free_and_graspable(bench):
         x, y = pose.T[:2, 3]
         for other, T in scene.poses.items():
             if other != "nacl_beaker":
-                gap = np.hypot(x - T[0, 3], y - T[1, 3]) - lab.vessels[other].radius_m - lab.vessels["nacl_beaker"].radius_m
+                gap = (
+                    np.hypot(x - T[0, 3], y - T[1, 3])
+                    - lab.vessels[other].radius_m
+                    - lab.vessels["nacl_beaker"].radius_m
+                )
                 assert gap > 0.05
         assert not any(near_device(d, x, y, lab.vessels["nacl_beaker"].radius_m) for d in lab.devices.values())
 
@@ -134,12 +140,16 @@ def test_spots_on_the_balance_leave_the_beaker_and_the_water_graspable(bench):
     (pose,) = samples(cs.placements.sample("nacl_beaker", "balance"), 1)[0]
     r = lab.vessels["nacl_beaker"].radius_m
     local = np.linalg.inv(balance.pose) @ np.r_[pose.T[:2, 3], 0.0, 1.0]
-    assert abs(local[0]) + r <= balance.size_m[0] / 2 and abs(local[1]) + r <= balance.size_m[1] / 2  # all of it on the top
+    assert (
+        abs(local[0]) + r <= balance.size_m[0] / 2 and abs(local[1]) + r <= balance.size_m[1] / 2
+    )  # all of it on the top
     assert pose.T[2, 3] == pytest.approx(balance.top_height_m)
     water = scene.poses["water_beaker"]
     gap = np.hypot(*(pose.T[:2, 3] - water[:2, 3])) - r - lab.vessels["water_beaker"].radius_m
     assert gap >= DEVICE_CLEARANCE_M
-    assert cs.ik.graspable_at("nacl_beaker", pose) and cs.placements.still_graspable("water_beaker", "nacl_beaker", pose)
+    assert cs.ik.graspable_at("nacl_beaker", pose) and cs.placements.still_graspable(
+        "water_beaker", "nacl_beaker", pose
+    )
     assert np.allclose(scene.poses["nacl_beaker"], lab.vessels["nacl_beaker"].pose)  # the scene is left as it was
 
 
@@ -155,8 +165,18 @@ def test_each_stream_is_served_by_one_sampler(bench):
     """The wiring: every declared stream has exactly one sampler, with its cost and output prefix."""
     cs, _, _, _ = bench
     samplers, costs, prefixes = wire(cs.providers())
-    assert set(samplers) == {"sample-grasp", "sample-placement", "sample-placement-on", "inverse-kinematics", "sample-pour",
-                             "sample-view", "plan-free-motion", "plan-holding-motion", "test-cfree-traj", "test-cfree-pose"}
+    assert set(samplers) == {
+        "sample-grasp",
+        "sample-placement",
+        "sample-placement-on",
+        "inverse-kinematics",
+        "sample-pour",
+        "sample-view",
+        "plan-free-motion",
+        "plan-holding-motion",
+        "test-cfree-traj",
+        "test-cfree-pose",
+    }
     assert samplers["sample-grasp"] == cs.grasps.sample and samplers["test-cfree-pose"] == cs.collisions.test_cfree_pose
     assert costs["inverse-kinematics"] < costs["plan-free-motion"]  # IK before motions
     assert prefixes["sample-grasp"] == "g" and "test-cfree-traj" not in prefixes

@@ -34,6 +34,7 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
     def one(kind, **info):
         def sampler(*args):
             yield tuple(Token(kind, **info, args=args) for kind in kind.split(","))
+
         return sampler
 
     def placement(v, s):
@@ -47,7 +48,12 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
         yield (Token("conf"), Token("conf"), Token("path", vessel=v, pose=p))
 
     def cfree_traj(t, v2, p2):
-        if blocked_by and getattr(t, "info", {}).get("vessel") == blocked_by[0] and v2 == blocked_by[1] and p2.info.get("start"):
+        if (
+            blocked_by
+            and getattr(t, "info", {}).get("vessel") == blocked_by[0]
+            and v2 == blocked_by[1]
+            and p2.info.get("start")
+        ):
             return
         yield ()
 
@@ -72,11 +78,29 @@ def symbolic_samplers(blocked_by=None, placements_fail=False):
 def bench(samplers, blocker=False, balance=False):
     domain = load_domain(domain_file("chemlab/domain.pddl"))
     streams = load_streams(domain_file("chemlab/streams.pddl"), samplers)
-    objects = {"dish": "dish", "salt": "salt", "hotplate": "hotplate", "table": "table", "r_salt": "salt",
-               "q0": Token("conf"), "p_dish": Token("pose", start=True), "p_salt": Token("pose", start=True)}
-    facts = {Atom("handempty"), Atom("canmove"), Atom("atconf", ("q0",)), Atom("conf", ("q0",)), Atom("freeconf", ("q0",)),
-             Atom("surface", ("table",)), Atom("device", ("hotplate",)), Atom("scale", ("hotplate",)),
-             Atom("stirrer", ("hotplate",)), Atom("reagent", ("r_salt",)), Atom("contains", ("salt", "r_salt"))}
+    objects = {
+        "dish": "dish",
+        "salt": "salt",
+        "hotplate": "hotplate",
+        "table": "table",
+        "r_salt": "salt",
+        "q0": Token("conf"),
+        "p_dish": Token("pose", start=True),
+        "p_salt": Token("pose", start=True),
+    }
+    facts = {
+        Atom("handempty"),
+        Atom("canmove"),
+        Atom("atconf", ("q0",)),
+        Atom("conf", ("q0",)),
+        Atom("freeconf", ("q0",)),
+        Atom("surface", ("table",)),
+        Atom("device", ("hotplate",)),
+        Atom("scale", ("hotplate",)),
+        Atom("stirrer", ("hotplate",)),
+        Atom("reagent", ("r_salt",)),
+        Atom("contains", ("salt", "r_salt")),
+    }
     vessels = {"dish": ("p_dish", "hotplate", False), "salt": ("p_salt", "table", True)}
     if blocker:
         objects["jar"], objects["p_jar"] = "jar", Token("pose", start=True)
@@ -85,7 +109,12 @@ def bench(samplers, blocker=False, balance=False):
         objects["balance"] = "balance"
         facts |= {Atom("device", ("balance",)), Atom("scale", ("balance",)), Atom("balance", ("balance",))}
     for v, (p, support, movable) in vessels.items():
-        facts |= {Atom("vessel", (v,)), Atom("pose", (v, p)), Atom("atpose", (v, p)), Atom("supported", (v, p, support))}
+        facts |= {
+            Atom("vessel", (v,)),
+            Atom("pose", (v, p)),
+            Atom("atpose", (v, p)),
+            Atom("supported", (v, p, support)),
+        }
         if movable:
             facts.add(Atom("movable", (v,)))
     return domain, streams, objects, facts
@@ -125,7 +154,9 @@ def test_blocker_is_moved_out_of_the_way_first():
 
 
 def test_blocker_with_nowhere_to_go_gives_no_plan_with_reasons():
-    domain, streams, objects, facts = bench(symbolic_samplers(blocked_by=("salt", "jar"), placements_fail=True), blocker=True)
+    domain, streams, objects, facts = bench(
+        symbolic_samplers(blocked_by=("salt", "jar"), placements_fail=True), blocker=True
+    )
     focus = POUR_FOCUS | {Atom("active", ("jar",)), Atom("blocker", ("jar",))}
     planner = FocusedPlanner(domain, streams, objects)
     planner.options.time_budget_s = 20

@@ -38,9 +38,17 @@ def blocks_world(fail_rate=0.3, seed=0, goal_region=(10.0, 12.5), blocker_at=10.
 
     streams = load_streams(DATA / "streams.pddl", {"sample-pose": sample_pose, "test-cfree": test_cfree})
     objects = {"a": ("a", 1.0), "b": ("b", 0.9), "table": (0.0, 10.0), "goal": goal_region, "pa": 0.0, "pb": blocker_at}
-    init = {Atom("block", ("a",)), Atom("block", ("b",)), Atom("region", ("table",)), Atom("region", ("goal",)),
-            Atom("pose", ("a", "pa")), Atom("pose", ("b", "pb")), Atom("atpose", ("a", "pa")), Atom("atpose", ("b", "pb")),
-            Atom("handempty")}
+    init = {
+        Atom("block", ("a",)),
+        Atom("block", ("b",)),
+        Atom("region", ("table",)),
+        Atom("region", ("goal",)),
+        Atom("pose", ("a", "pa")),
+        Atom("pose", ("b", "pb")),
+        Atom("atpose", ("a", "pa")),
+        Atom("atpose", ("b", "pb")),
+        Atom("handempty"),
+    }
     return load_domain(DATA / "domain.pddl"), streams, objects, init, calls
 
 
@@ -51,7 +59,7 @@ def final_layout(planner, state):
 def assert_no_overlap(planner, objects, state):
     layout = final_layout(planner, state)
     spans = sorted((pos, pos + objects[b][1]) for b, pos in layout.items())
-    for (s1, e1), (s2, e2) in zip(spans, spans[1:]):
+    for (_, e1), (s2, _) in zip(spans, spans[1:]):
         assert e1 <= s2 + 1e-12, f"blocks overlap: {spans}"
 
 
@@ -69,7 +77,9 @@ def test_parse_domain_and_replay():
 
 def test_holds_reports_support_of_forall():
     state = State({Atom("atpose", ("b", "pb")), Atom("cfree", ("a", "p", "b", "pb"))})
-    formula = parse_domain(DATA.joinpath("domain.pddl").read_text()).actions["place"].ground(("a", "p", "r")).precondition
+    formula = (
+        parse_domain(DATA.joinpath("domain.pddl").read_text()).actions["place"].ground(("a", "p", "r")).precondition
+    )
     ok, support = holds(formula.parts[2], state, ["a", "b", "p", "pb", "r"])
     assert ok and support == {Atom("cfree", ("a", "p", "b", "pb"))}
     ok, _ = holds(And((Atom("atpose", ("b", "pb")), Not(Atom("atpose", ("b", "pb"))))), state, [])
@@ -77,12 +87,19 @@ def test_holds_reports_support_of_forall():
 
 
 def test_domain_errors_name_the_line():
-    with pytest.raises(InputError, match=r"x.pddl:3: action go: expected logical operator or predicate name \(got nope\)"):
-        parse_domain("(define (domain d)\n (:predicates (at ?x))\n (:action go :parameters (?x) :precondition (nope ?x) :effect (at ?x)))", "x.pddl")
+    with pytest.raises(
+        InputError, match=r"x.pddl:3: action go: expected logical operator or predicate name \(got nope\)"
+    ):
+        parse_domain(
+            "(define (domain d)\n (:predicates (at ?x))\n (:action go :parameters (?x) :precondition (nope ?x) :effect (at ?x)))",
+            "x.pddl",
+        )
     with pytest.raises(InputError, match=r"x.pddl:2: '\(' is never closed"):
         parse_domain("(define (domain d)\n (:predicates (at ?x)", "x.pddl")
     with pytest.raises(InputError, match="s.pddl:2: stream s: certified facts use"):
-        parse_stream_declarations("(define (stream x)\n (:stream s :inputs (?a) :domain (p ?a) :outputs (?b) :certified (q ?c)))", "s.pddl")
+        parse_stream_declarations(
+            "(define (stream x)\n (:stream s :inputs (?a) :domain (p ?a) :outputs (?b) :certified (q ?c)))", "s.pddl"
+        )
 
 
 def test_fast_downwards_parser_reads_the_domain_in_negation_normal_form():
@@ -96,14 +113,32 @@ def test_fast_downwards_parser_reads_the_domain_in_negation_normal_form():
     assert not ok  # c at pc is not known to be clear
 
 
-@pytest.mark.parametrize("body, message", [
-    ("(:action go :parameters (?x) :precondition (at ?x ?x) :effect (at ?x))", r"x.pddl:3: action go: predicate 'at' of arity 1 used with 2"),
-    ("(:action go :parameters (?x) :precondition (at ?y) :effect (at ?x))", r"x.pddl:3: action go: undefined variable \(got \?y\)"),
-    ("(:action go :parameters (?x - thing) :precondition (at ?x) :effect (at ?x))", r"x.pddl:3: action go: typed \?x - thing is not supported"),
-    ("(:action go :parameters (?x) :precondition (at ?x) :effect (when (at ?x) (not (at ?x))))", r"x.pddl:3: action go: effects must be atoms"),
-    ("(:action go :parameters (?x) :precondition (at ?x) :effect (and (at ?x) (increase (total-cost) 1)))", r"x.pddl:3: action go: action costs"),
-    ("(:derived (at ?x) (at ?x))", r"x.pddl:3: :derived is not supported"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        (
+            "(:action go :parameters (?x) :precondition (at ?x ?x) :effect (at ?x))",
+            r"x.pddl:3: action go: predicate 'at' of arity 1 used with 2",
+        ),
+        (
+            "(:action go :parameters (?x) :precondition (at ?y) :effect (at ?x))",
+            r"x.pddl:3: action go: undefined variable \(got \?y\)",
+        ),
+        (
+            "(:action go :parameters (?x - thing) :precondition (at ?x) :effect (at ?x))",
+            r"x.pddl:3: action go: typed \?x - thing is not supported",
+        ),
+        (
+            "(:action go :parameters (?x) :precondition (at ?x) :effect (when (at ?x) (not (at ?x))))",
+            r"x.pddl:3: action go: effects must be atoms",
+        ),
+        (
+            "(:action go :parameters (?x) :precondition (at ?x) :effect (and (at ?x) (increase (total-cost) 1)))",
+            r"x.pddl:3: action go: action costs",
+        ),
+        ("(:derived (at ?x) (at ?x))", r"x.pddl:3: :derived is not supported"),
+    ],
+)
 def test_what_the_model_cannot_replay_is_refused_at_its_line(body, message):
     text = f"(define (domain d)\n (:predicates (at ?x))\n {body})"
     with pytest.raises(InputError, match=message):
@@ -117,8 +152,10 @@ def test_unbound_sampler_is_an_error():
 
 def test_fast_downward_solves_and_reports_unsolvable():
     domain = (DATA / "domain.pddl").read_text()
-    problem = ("(define (problem p) (:domain blocks1d) (:objects a p q r) (:init (block a) (atpose a p) (handempty)"
-               " (contained a q r) (pose a q)) (:goal (in a r)))")
+    problem = (
+        "(define (problem p) (:domain blocks1d) (:objects a p q r) (:init (block a) (atpose a p) (handempty)"
+        " (contained a q r) (pose a q)) (:goal (in a r)))"
+    )
     result = fd.solve(domain, problem)
     assert result.plan == [("pick", ("a", "p")), ("place", ("a", "q", "r"))]
     impossible = problem.replace("(contained a q r)", "")

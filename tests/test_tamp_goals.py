@@ -30,7 +30,9 @@ def test_solubility_is_a_pour_then_a_loop(lab):
     # the solid's stock is weighed on the balance before and after its pour
     assert [g.action for g in (before, after)] == ["weigh", "weigh"]
     assert before.atoms == after.atoms == [Atom("weighed", ("nacl_beaker",)), Atom("handempty")]
-    assert before.params == {"key": "solid:sodium chloride:before"} and after.params == {"key": "solid:sodium chloride:after"}
+    assert before.params == {"key": "solid:sodium chloride:before"} and after.params == {
+        "key": "solid:sodium chloride:after"
+    }
     assert Atom("puton", ("nacl_beaker", "balance")) in before.focus and not after.focus  # read where the pour left it
     assert before.weighing is solid.weighing is after.weighing
     assert solid.weighing.balance == "balance" and solid.weighing.stock == "nacl_beaker"
@@ -144,9 +146,16 @@ def kinds(goals):
 
 
 def test_transfer_pours_vessel_to_vessel_by_volume_or_mass(lab):
-    by_volume, by_mass = bench_goals(lab, '<Transfer from_vessel="water_beaker" to_vessel="dish" volume="5 mL"/>\n'
-                                          '<Transfer from_vessel="water_beaker" to_vessel="dish" amount="3 g"/>')
-    assert by_volume.action == "pour" and by_volume.params == {"reagent": "water", "target_ml": 5.0, "target_g": pytest.approx(4.99)}
+    by_volume, by_mass = bench_goals(
+        lab,
+        '<Transfer from_vessel="water_beaker" to_vessel="dish" volume="5 mL"/>\n'
+        '<Transfer from_vessel="water_beaker" to_vessel="dish" amount="3 g"/>',
+    )
+    assert by_volume.action == "pour" and by_volume.params == {
+        "reagent": "water",
+        "target_ml": 5.0,
+        "target_g": pytest.approx(4.99),
+    }
     assert by_volume.atoms == [Atom("added", ("r_water", "dish")), Atom("handempty")]
     assert Atom("pourable", ("water_beaker", "dish")) in by_volume.focus
     assert by_mass.params == {"reagent": "water", "target_g": 3.0}
@@ -159,10 +168,16 @@ def test_transfer_from_a_vessel_pours_what_was_poured_into_it(lab):
     carried = copy.copy(lab)  # a dish that may be carried (the paper's may not: max_carry 0 mL)
     carried.vessels = dict(lab.vessels, dish=dataclasses.replace(lab.vessels["dish"], max_carry_ml=50.0))
     salt = '<Reagent name="sodium chloride" solid="true"/>'
-    *_, back = bench_goals(carried, '<AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/>\n'
-                                      '<Add vessel="dish" reagent="water" volume="5 mL"/>\n'
-                                      '<Transfer from_vessel="dish" to_vessel="water_beaker" volume="2 mL"/>', WATER + salt)
-    assert back.params["reagent"] == "water" and Atom("pourable", ("dish", "water_beaker")) in back.focus  # the liquid, not the salt
+    *_, back = bench_goals(
+        carried,
+        '<AddSolid vessel="dish" reagent="sodium chloride" mass="1 g"/>\n'
+        '<Add vessel="dish" reagent="water" volume="5 mL"/>\n'
+        '<Transfer from_vessel="dish" to_vessel="water_beaker" volume="2 mL"/>',
+        WATER + salt,
+    )
+    assert (
+        back.params["reagent"] == "water" and Atom("pourable", ("dish", "water_beaker")) in back.focus
+    )  # the liquid, not the salt
 
 
 @pytest.mark.parametrize(
@@ -201,7 +216,9 @@ def test_an_amount_that_cannot_be_weighed_is_an_error_at_its_line(lab, add, mess
 
 
 def test_dissolve_pours_heats_when_hot_and_stirs(lab):
-    cold = bench_goals(lab, '<Dissolve vessel="dish" solvent="water" volume="10 mL" time="2 min" stir_speed="300 rpm"/>')
+    cold = bench_goals(
+        lab, '<Dissolve vessel="dish" solvent="water" volume="10 mL" time="2 min" stir_speed="300 rpm"/>'
+    )
     assert kinds(cold) == ["pour", "stir"] and cold[1].params == {"speed_rpm": 300.0, "duration_s": 120.0}
     hot = bench_goals(lab, '<Dissolve vessel="dish" solvent="water" volume="10 mL" temp="50 °C" time="60 s"/>')
     assert kinds(hot) == ["pour", "heat", "stir"]
@@ -210,9 +227,12 @@ def test_dissolve_pours_heats_when_hot_and_stirs(lab):
 
 
 def test_heat_steps_and_stir_steps(lab):
-    goals = bench_goals(lab, '<StartHeatChill vessel="dish" temp="40 °C"/>\n<HeatChill vessel="dish" temp="45 °C" time="5 min"/>\n'
-                             '<HeatChillToTemp vessel="dish" temp="50 °C" stir="false"/>\n<StopHeatChill vessel="dish"/>\n'
-                             '<StartStir vessel="dish"/>\n<Stir vessel="dish" time="30 s"/>\n<StopStir vessel="dish"/>\n<Wait time="10 s"/>')
+    goals = bench_goals(
+        lab,
+        '<StartHeatChill vessel="dish" temp="40 °C"/>\n<HeatChill vessel="dish" temp="45 °C" time="5 min"/>\n'
+        '<HeatChillToTemp vessel="dish" temp="50 °C" stir="false"/>\n<StopHeatChill vessel="dish"/>\n'
+        '<StartStir vessel="dish"/>\n<Stir vessel="dish" time="30 s"/>\n<StopStir vessel="dish"/>\n<Wait time="10 s"/>',
+    )
     start, hold, to_temp, stop, start_stir, stir, stop_stir, wait = goals
     assert start.params == {"temperature_c": 40.0, "active": False}  # goes on at once
     assert hold.params == {"temperature_c": 45.0, "active": True, "stir_speed_rpm": 250.0, "duration_s": 300.0}
@@ -223,8 +243,11 @@ def test_heat_steps_and_stir_steps(lab):
 
 
 def test_recrystallize_heats_until_dissolved_cools_and_watches_the_crystals(lab):
-    goals = bench_goals(lab, '<Recrystallize vessel="dish" solvent="water" solvent_volume="10 mL" dissolve_temp="60 °C" '
-                             'crystallize_temp="30 °C" time="20 min"/>')
+    goals = bench_goals(
+        lab,
+        '<Recrystallize vessel="dish" solvent="water" solvent_volume="10 mL" dissolve_temp="60 °C" '
+        'crystallize_temp="30 °C" time="20 min"/>',
+    )
     assert kinds(goals) == ["pour", "heat", "loop", "heat", "heat", "loop"]
     pour, heat, dissolving, off, cool, crystals = goals
     assert pour.params["target_ml"] == 10.0 and heat.params["temperature_c"] == 60.0
@@ -236,7 +259,9 @@ def test_recrystallize_heats_until_dissolved_cools_and_watches_the_crystals(lab)
 
 
 def test_crystallize_cools_a_heated_vessel_or_only_watches(lab):
-    after_heat = bench_goals(lab, '<HeatChillToTemp vessel="dish" temp="60 °C"/>\n<Crystallize vessel="dish" temp="30 °C" time="5 min"/>')
+    after_heat = bench_goals(
+        lab, '<HeatChillToTemp vessel="dish" temp="60 °C"/>\n<Crystallize vessel="dish" temp="30 °C" time="5 min"/>'
+    )
     assert kinds(after_heat) == ["heat", "heat", "heat", "wait", "loop"]
     assert after_heat[1].params == {"off": True} and after_heat[2].params["active"] is False
     assert after_heat[4].until.params["until"] == "crystals"

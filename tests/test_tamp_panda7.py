@@ -85,8 +85,13 @@ def test_panda7_weighs_the_salt_by_difference():
     the water beaker, found no upright carry there within the weighing's budget (30 s), and weighed the salt by the
     dish's 1 g pour reading instead (12 g to +-0.5 g: 4 %)."""
 
-    plan = plan_experiment(parse_file(tree_file("solubility_nacl.xdl")), load_lab(tree_file("labs/paper_lab.yaml")),
-                           "panda7", seed=1, time_budget=120)
+    plan = plan_experiment(
+        parse_file(tree_file("solubility_nacl.xdl")),
+        load_lab(tree_file("labs/paper_lab.yaml")),
+        "panda7",
+        seed=1,
+        time_budget=120,
+    )
     weighing = plan.stats["solute_weighing"]["sodium chloride"]
     assert weighing["by"] == "difference on the balance", weighing
     assert "weigh" in [a.name for a in plan.actions()]

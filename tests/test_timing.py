@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 
 from chembt.motion.checks import check_trajectory, trajectory_derivatives
-from chembt.motion.timing import (CONTROL_DT, FREE_SCALE, LIQUID_SCALE, LimitScale, TimingError, deduplicate,
-                                  densify, time_path)
+from chembt.motion.timing import (
+    CONTROL_DT,
+    FREE_SCALE,
+    LIQUID_SCALE,
+    LimitScale,
+    TimingError,
+    deduplicate,
+    densify,
+    time_path,
+)
 from chembt.motion.trajectory import Trajectory
 from chembt.robots import load_robot
 
@@ -98,7 +106,9 @@ def test_check_trajectory_finds_violations(robot):
     assert all(v.time_s is not None and str(v) for v in found)
     beyond = traj.positions.copy()
     beyond[-1, 3] = robot.upper[3] + 0.01
-    found = check_trajectory(robot, None, Trajectory(traj.joint_names, traj.dt, beyond, meta=traj.meta), constrained=False)
+    found = check_trajectory(
+        robot, None, Trajectory(traj.joint_names, traj.dt, beyond, meta=traj.meta), constrained=False
+    )
     assert found[0].kind == "position_limit" and found[0].index == len(beyond) - 1
     other = Trajectory([f"j{i}" for i in range(robot.dof)], traj.dt, traj.positions)
     assert check_trajectory(robot, None, other, constrained=False)[0].kind == "joint_names"

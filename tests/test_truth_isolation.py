@@ -23,7 +23,10 @@ def forbidden_imports(source: str, filename: str) -> list[str]:
             names = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names = [node.module] + [f"{node.module}.{alias.name}" for alias in node.names]
-        elif isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) in ("import_module", "__import__"):
+        elif isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) in (
+            "import_module",
+            "__import__",
+        ):
             names = [arg.value for arg in node.args[:1] if isinstance(arg, ast.Constant) and isinstance(arg.value, str)]
         for name in names:
             if any(name == f or name.startswith(f + ".") for f in FORBIDDEN):
@@ -42,14 +45,17 @@ def test_no_skill_or_executive_module_imports_the_simulator():
     assert not problems, "ground truth reachable from controllers:\n" + "\n".join(problems)
 
 
-@pytest.mark.parametrize("source", [
-    "import chembt.sim.truth",
-    "from chembt.sim import SimBackend",
-    "from chembt.sim.truth import SimTruth",
-    "from chembt import sim",
-    "import importlib\nimportlib.import_module('chembt.sim.truth')",
-    "from chembt.backends.sim import SimBackend",
-])
+@pytest.mark.parametrize(
+    "source",
+    [
+        "import chembt.sim.truth",
+        "from chembt.sim import SimBackend",
+        "from chembt.sim.truth import SimTruth",
+        "from chembt import sim",
+        "import importlib\nimportlib.import_module('chembt.sim.truth')",
+        "from chembt.backends.sim import SimBackend",
+    ],
+)
 def test_the_check_catches_every_import_form(source):
     assert forbidden_imports(source, "x.py")
 

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
-import cv2
-
 from chembt.errors import InputError
-from chembt.perception.turbidity import DissolutionMonitor, detect_dish, measure_turbidity, square_around, Circle
+from chembt.perception.turbidity import Circle, DissolutionMonitor, detect_dish, measure_turbidity, square_around
 
 
 def dish_image(rng, turbid: float, centre=(330, 250), radius=120, bubbles=0, light=1.0, noise=4.0):

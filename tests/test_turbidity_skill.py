@@ -66,7 +66,14 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved():
     storage = py_trees.blackboard.Blackboard.storage
     storage["/procedure/weights"] = {"start": 300.0}
     storage["/procedure/solubility"] = start_solubility("nacl", 5.0, 21.0, 0.02, prior=True)
-    args = {"vessel": "dish", "procedure": "solubility", "solute": "nacl", "solute_g": 5.0, "frames": 2, "settle_s": 0.5}
+    args = {
+        "vessel": "dish",
+        "procedure": "solubility",
+        "solute": "nacl",
+        "solute_g": 5.0,
+        "frames": 2,
+        "settle_s": 0.5,
+    }
     first = storage["/procedure/solubility"].next_increment_g
     assert first == pytest.approx(0.8 * 500 / 35.98, rel=0.01)  # the handbook prior at 21 °C
     statuses = []
@@ -86,8 +93,14 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved():
     assert storage["/results/solubility_g_per_100g"] == result["solubility_g_per_100g"]
     # next to it the handbook's figure at the measured temperature, and the error against it
     literature = solubility_g_per_100g("nacl", result["temperature_c"])
-    assert storage["/results/literature_g_per_100g"] == result["literature_g_per_100g"] == pytest.approx(literature, abs=1e-3)
-    assert result["error_pct"] == pytest.approx(100 * abs(result["solubility_g_per_100g"] - literature) / literature, abs=1e-3)
+    assert (
+        storage["/results/literature_g_per_100g"]
+        == result["literature_g_per_100g"]
+        == pytest.approx(literature, abs=1e-3)
+    )
+    assert result["error_pct"] == pytest.approx(
+        100 * abs(result["solubility_g_per_100g"] - literature) / literature, abs=1e-3
+    )
 
 
 def test_the_solute_poured_under_its_xdl_name_is_found_by_its_substance_name():
@@ -109,6 +122,8 @@ def test_plain_rule_compares_successive_observations():
     backend.camera = camera
     context = SkillContext(backend=backend)
     args = {"vessel": "dish", "procedure": "none", "frames": 2, "settle_s": 0.1}
-    assert run(backend, ObserveTurbidity("look", args, context)) == py_trees.common.Status.FAILURE  # nothing to compare yet
+    assert (
+        run(backend, ObserveTurbidity("look", args, context)) == py_trees.common.Status.FAILURE
+    )  # nothing to compare yet
     assert run(backend, ObserveTurbidity("look", args, context)) == py_trees.common.Status.SUCCESS
     assert len(py_trees.blackboard.Blackboard.storage["/turbidity/history"]) == 2

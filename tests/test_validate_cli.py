@@ -59,8 +59,16 @@ BOMB = (
         (bytes(range(256)) * 4, "1:1", "binary data (a NUL byte), not XDL text"),
         (tree_file("solubility_nacl.xdl").read_bytes()[:900], None, "truncated?"),
         (BOMB, "2:1", "<!DOCTYPE> is not allowed in XDL"),
-        ("<Synthesis><Procedure>" + "<Repeat>" * 3000 + "</Repeat>" * 3000 + "</Procedure></Synthesis>", "1:", "nested too deeply"),
-        ("<Synthesis>\n<Procedure>\n<Mix vessel='x'/>\n</Procedure>\n</Synthesis>", "3:1", "Mix is not a valid step type."),
+        (
+            "<Synthesis><Procedure>" + "<Repeat>" * 3000 + "</Repeat>" * 3000 + "</Procedure></Synthesis>",
+            "1:",
+            "nested too deeply",
+        ),
+        (
+            "<Synthesis>\n<Procedure>\n<Mix vessel='x'/>\n</Procedure>\n</Synthesis>",
+            "3:1",
+            "Mix is not a valid step type.",
+        ),
     ],
     ids=["empty", "binary", "truncated", "entity-bomb", "deep-nesting", "unknown-step"],
 )
@@ -94,7 +102,10 @@ def test_every_error_of_a_file_is_printed(capsys, tmp_path):
 
 
 def test_lab_misfit_and_bad_layout(capsys, tmp_path):
-    path = _write(tmp_path, '<Synthesis><Hardware><Component id="dish"/></Hardware><Reagents/><Procedure>\n<HeatChillToTemp vessel="dish" temp="200 °C"/></Procedure></Synthesis>')
+    path = _write(
+        tmp_path,
+        '<Synthesis><Hardware><Component id="dish"/></Hardware><Reagents/><Procedure>\n<HeatChillToTemp vessel="dish" temp="200 °C"/></Procedure></Synthesis>',
+    )
     code, _, err = validate(capsys, path, "--lab", LAB)
     assert code == 2 and err.startswith(f"{path}:2:1: HeatChillToTemp: temp 200 °C is above what dish takes")
     code, _, err = validate(capsys, path, "--lab", tmp_path / "no_lab.yaml")
@@ -104,7 +115,9 @@ def test_lab_misfit_and_bad_layout(capsys, tmp_path):
 def test_console_command_in_a_subprocess(tmp_path):
     bad = _write(tmp_path, b"\xff\xfe\x00<<<")
     for args, expected in (([str(tree_file("solubility_alum.xdl")), "--lab", LAB], 0), ([str(bad)], 2)):
-        done = subprocess.run([sys.executable, "-m", "chembt", "validate", *args], capture_output=True, text=True, timeout=60)
+        done = subprocess.run(
+            [sys.executable, "-m", "chembt", "validate", *args], capture_output=True, text=True, timeout=60
+        )
         assert done.returncode == expected, done.stderr
         assert "Traceback" not in done.stdout + done.stderr
     assert "not valid" in done.stderr

@@ -50,7 +50,10 @@ def test_the_weigh_skill_waits_for_a_stable_reading_and_keeps_it_under_its_key(b
     assert weigh(backend, context, solid_weight_key("sodium chloride", "before"), 412.347) == Status.SUCCESS
     assert backend.clock.now() - t0 >= 0.6  # not before the balance said stable
     weights = storage["/procedure/weights"]
-    assert weights == {"start": 300.0, "solid:sodium chloride:before": pytest.approx(412.35)}  # the water's reading is kept
+    assert weights == {
+        "start": 300.0,
+        "solid:sodium chloride:before": pytest.approx(412.35),
+    }  # the water's reading is kept
 
 
 def test_a_balance_that_never_settles_fails_the_weighing(bench):
@@ -68,7 +71,9 @@ def test_the_solute_is_what_the_stock_lost_to_the_hundredth_of_a_gram(bench):
     weigh(backend, context, solid_weight_key("sodium chloride", "after"), 407.12)
     # the IKA under the dish read the same pour as 6 g (1 g steps, late)
     storage["/pours/total"] = {("dish", "sodium chloride"): 6.0}
-    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context)
+    skill = ObserveTurbidity(
+        "observe", {"vessel": "dish", "procedure": "solubility", "solute": "sodium chloride"}, context
+    )
     name, mass, source = astuple(skill.phase(JudgeSolubility).solute())
     assert (name, mass) == ("nacl", pytest.approx(5.23))
     assert source["solute_source"] == "balance, by difference (0.01 g)"
@@ -85,8 +90,13 @@ def test_without_both_readings_the_pours_reading_is_the_mass(bench):
 
 
 def test_weight_keys_pair_up_by_reagent():
-    weights = {"start": 300.0, solid_weight_key("sucrose", "before"): 80.0, solid_weight_key("sucrose", "after"): 75.5,
-               solid_weight_key("potassium alum", "before"): 60.0, "solid:odd": 1.0}
+    weights = {
+        "start": 300.0,
+        solid_weight_key("sucrose", "before"): 80.0,
+        solid_weight_key("sucrose", "after"): 75.5,
+        solid_weight_key("potassium alum", "before"): 60.0,
+        "solid:odd": 1.0,
+    }
     found = solid_by_difference(weights)
     assert list(found) == ["sucrose"] and found["sucrose"].mass_g == pytest.approx(4.5)
     with pytest.raises(ValueError):

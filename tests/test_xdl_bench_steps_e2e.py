@@ -17,8 +17,23 @@ from chembt.resources import tree_file
 @pytest.mark.slow
 def test_every_executable_step_runs_on_the_simulated_paper_bench(tmp_path):
     record = tmp_path / "rec"
-    done = subprocess.run([sys.executable, "-m", "chembt", "run", str(tree_file("bench_steps_alum.xdl")), "--record", str(record),
-                           "--max-sim-time", "7200"], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "chembt",
+            "run",
+            str(tree_file("bench_steps_alum.xdl")),
+            "--record",
+            str(record),
+            "--max-sim-time",
+            "7200",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     check_record(record)
 
@@ -40,8 +55,16 @@ def check_record(record):
     assert all(abs(e["reading_g"] - e["target_g"]) < 1.5 for e in of("pour_done"))
     # the alum weighed by difference, unless the planner found no room on the balance in its time (then: the pour's reading)
     assert [e["key"] for e in of("weight")] in ([], ["solid:potassium alum:before", "solid:potassium alum:after"])
-    assert [e["setpoint_c"] for e in of("heat_start")][:5] == [35.0, 35.0, 35.0, 35.0, 60.0]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
-    assert [e["speed_rpm"] for e in of("stir_start")][:2] == [200.0, 300.0] and of("stir_stop")  # StartStir ... StopStir
+    assert [e["setpoint_c"] for e in of("heat_start")][:5] == [
+        35.0,
+        35.0,
+        35.0,
+        35.0,
+        60.0,
+    ]  # StartHeatChill, Dissolve, HeatChill, HeatChillToTemp, Recrystallize
+    assert [e["speed_rpm"] for e in of("stir_start")][:2] == [200.0, 300.0] and of(
+        "stir_stop"
+    )  # StartStir ... StopStir
     assert len(of("heat_stop")) >= 3  # StopHeatChill; Recrystallize and Crystallize switch the heater off to cool
     recrystallisation = summary["results"]["recrystallisation"]
     assert recrystallisation["dissolved_hot"] and recrystallisation["crystals_observed"]

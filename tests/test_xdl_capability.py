@@ -48,7 +48,11 @@ def test_a_reason_for_every_step_that_cannot_run(lab):
         ("Filter", 7, "Filter: paper_lab has no filter"),
         ("Evaporate", 8, "Evaporate: paper_lab has no rotary evaporator"),
         ("Add", 9, "Add: 2 eq needs the amount one equivalent stands for; give a mass, a volume or moles"),
-        ("Transfer", 10, 'Transfer: volume="all": this bench pours a measured amount; give the volume or the mass to pour'),
+        (
+            "Transfer",
+            10,
+            'Transfer: volume="all": this bench pours a measured amount; give the volume or the mass to pour',
+        ),
         ("Repeat", 11, "Repeat: its step WashSolid at line 11 cannot run here"),
         ("Stir", 11, ""),
         ("WashSolid", 11, "WashSolid: paper_lab has no filter"),
@@ -62,7 +66,10 @@ def test_a_reason_for_every_step_that_cannot_run(lab):
 def test_the_reason_follows_the_lab(lab):
     bare = copy.copy(lab)
     bare.devices = {k: d for k, d in lab.devices.items() if "hotplate" not in d.roles}
-    text = MIXED.replace('<Stir vessel="dish" time="1 min"/>\n  </Procedure>', '<HeatChill vessel="dish" temp="50 °C" time="1 min"/>\n  </Procedure>')
+    text = MIXED.replace(
+        '<Stir vessel="dish" time="1 min"/>\n  </Procedure>',
+        '<HeatChill vessel="dish" temp="50 °C" time="1 min"/>\n  </Procedure>',
+    )
     last = reasons(text, bare)[-1]
     assert last[0] == "HeatChill" and last[2] == "HeatChill: paper_lab has no hotplate (heater)"
 
@@ -97,19 +104,31 @@ def test_validate_with_a_lab_says_per_step_why_not(capsys, tmp_path):
     assert code == 2 and "Traceback" not in out + err
     lines = out.splitlines()
     assert lines[0].startswith(f"{path}: valid XDL; checked against lab paper_lab")
-    assert any(line.startswith(" 7  Filter vessel=filter") and line.endswith("!! cannot run: Filter: paper_lab has no filter") for line in lines)
+    assert any(
+        line.startswith(" 7  Filter vessel=filter") and line.endswith("!! cannot run: Filter: paper_lab has no filter")
+        for line in lines
+    )
     assert any(line.startswith(" 6  Add vessel=dish reagent=water volume=10 mL  => dish") for line in lines)
     assert f"{path}:8:5: Evaporate: paper_lab has no rotary evaporator" in err.splitlines()
     assert err.splitlines()[-1] == "7 errors: 8 of 13 steps cannot run on paper_lab"
 
 
 def test_validate_says_what_the_lab_lacks_for_a_step_it_could_do(capsys, tmp_path):
-    text = MIXED.replace("<Reagent name=\"sodium chloride\" solid=\"true\"/>", "<Reagent name=\"sodium chloride\" solid=\"true\"/><Reagent name=\"urea\"/>")
-    text = text.replace('<Stir vessel="dish" time="1 min"/>\n  </Procedure>', '<AddSolid vessel="dish" reagent="urea" mass="1 g"/>\n  </Procedure>')
+    text = MIXED.replace(
+        '<Reagent name="sodium chloride" solid="true"/>',
+        '<Reagent name="sodium chloride" solid="true"/><Reagent name="urea"/>',
+    )
+    text = text.replace(
+        '<Stir vessel="dish" time="1 min"/>\n  </Procedure>',
+        '<AddSolid vessel="dish" reagent="urea" mass="1 g"/>\n  </Procedure>',
+    )
     code = main(["validate", str(write(tmp_path, text)), "--lab", LAB])
     out, err = capsys.readouterr()
     assert code == 2 and 'reagent "urea"' in err
-    assert any('!! cannot run: AddSolid: no container in lab paper_lab holds reagent "urea"' in line for line in out.splitlines())
+    assert any(
+        '!! cannot run: AddSolid: no container in lab paper_lab holds reagent "urea"' in line
+        for line in out.splitlines()
+    )
 
 
 def test_validate_with_a_lab_where_everything_runs(capsys):

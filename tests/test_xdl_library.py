@@ -68,14 +68,16 @@ def test_property_kinds_follow_the_reference_types_and_units(name, reference_typ
 
 def test_the_refused_chemputerxdl_forms_parse():
     """The issue's list: WashSolid repeat, Dry vacuum_pressure, Wait queue, Evacuate, CMove, empty attributes."""
-    exp = parse_string(xdl("""
+    exp = parse_string(
+        xdl("""
       <WashSolid vessel="filter" solvent="ether" volume="15 mL" repeat="3" stir="solvent"/>
       <Dry vessel="filter" vacuum_pressure="50mbar" time="2 h"/>
       <Wait time="5 min" queue="reactor_queue"/>
       <Evacuate vessel="reactor" evacuations="5"/>
       <CMove from_vessel="flask" to_vessel="reactor" volume="5 mL"/>
       <Separate purpose="extract" from_vessel="reactor" separation_vessel="flask" to_vessel="rotavap" product_bottom="False" solvent=""/>
-    """))
+    """)
+    )
     wash, dry, wait, evacuate, cmove, separate = exp.steps
     assert (wash.repeat, wash.stir, wash.volume) == (3, "solvent", 15.0)
     assert dry.vacuum_pressure == 50.0 and dry.time == 7200.0
@@ -93,7 +95,9 @@ def test_an_empty_mandatory_attribute_is_missing():
 def test_a_step_that_several_implementations_define_takes_either_mandatory_set():
     chemputer, xdl2 = parse_string(xdl('<Filter filter_vessel="filter"/>\n<Filter vessel="filter"/>')).steps
     assert chemputer.vessel == xdl2.vessel == "filter"
-    assert errors(xdl("<Filter/>")) == ['t.xdl:5:1: Filter: missing mandatory attribute "vessel" (a vessel id declared in <Hardware>)']
+    assert errors(xdl("<Filter/>")) == [
+        't.xdl:5:1: Filter: missing mandatory attribute "vessel" (a vessel id declared in <Hardware>)'
+    ]
 
 
 @pytest.mark.parametrize(

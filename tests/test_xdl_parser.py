@@ -13,8 +13,14 @@ def xdl(procedure: str, hardware="reactor dish", reagents="water,salt", extra=""
     comps = "\n".join(f'    <Component id="{c}" type="reactor"/>' for c in hardware.split())
     reags = "\n".join(f'    <Reagent name="{r}"/>' for r in reagents.split(",") if r)
     return (
-        "<Synthesis>\n  <Hardware>\n" + comps + "\n  </Hardware>\n  <Reagents>\n" + reags
-        + "\n  </Reagents>\n" + extra + "  <Procedure>\n" + textwrap.indent(textwrap.dedent(procedure).strip(), "    ")
+        "<Synthesis>\n  <Hardware>\n"
+        + comps
+        + "\n  </Hardware>\n  <Reagents>\n"
+        + reags
+        + "\n  </Reagents>\n"
+        + extra
+        + "  <Procedure>\n"
+        + textwrap.indent(textwrap.dedent(procedure).strip(), "    ")
         + "\n  </Procedure>\n</Synthesis>\n"
     )
 
@@ -49,7 +55,15 @@ def test_add_values_are_normalised_to_standard_units(attrs, field, value):
 
 @pytest.mark.parametrize(
     "text, value",
-    [("60°C", 60.0), ("60 °C", 60.0), ("70.0 °C", 70.0), ("333.15 K", 60.0), ("140 F", 60.0), ("-20°C", -20.0), ("150", 150.0)],
+    [
+        ("60°C", 60.0),
+        ("60 °C", 60.0),
+        ("70.0 °C", 70.0),
+        ("333.15 K", 60.0),
+        ("140 F", 60.0),
+        ("-20°C", -20.0),
+        ("150", 150.0),
+    ],
 )
 def test_temperatures(text, value):
     exp = parse_string(xdl(f'<HeatChillToTemp vessel="reactor" temp="{text}"/>'))
@@ -79,7 +93,9 @@ def test_amount_forms_and_transfer_all():
 
 
 def test_defaults_from_chemputerxdl():
-    exp = parse_string(xdl('<Dissolve vessel="reactor" solvent="water" volume="10 mL"/><Stir vessel="dish" time="1 min"/>'))
+    exp = parse_string(
+        xdl('<Dissolve vessel="reactor" solvent="water" volume="10 mL"/><Stir vessel="dish" time="1 min"/>')
+    )
     dissolve, stir = exp.steps
     assert (dissolve.time, dissolve.temp, dissolve.stir_speed) == (1200.0, 25.0, 400.0)
     assert stir.stir_speed == 250.0 and stir.time == 60.0
@@ -124,7 +140,9 @@ def test_parameters_by_id_and_param_prefix():
     <Parameter id="v_add" type="volume" value="5 mL"/>
   </Parameters>
 """
-    exp = parse_string(xdl('<Wait time="t_react"/><Add vessel="reactor" reagent="water" param.volume="v_add"/>', extra=params))
+    exp = parse_string(
+        xdl('<Wait time="t_react"/><Add vessel="reactor" reagent="water" param.volume="v_add"/>', extra=params)
+    )
     assert exp.steps[0].time == 7200.0 and exp.steps[1].volume == 5.0
     assert exp.parameters["t_react"].value == 7200.0
 
@@ -200,22 +218,34 @@ def test_reference_wording_with_line_and_column():
 @pytest.mark.parametrize(
     "step, expected",
     [
-        ('<Add vessel="reactor" reagent="water" volume="-5 mL"/>', 'Add: Value "-5 mL" does not match "volume" prop limit. Expected a volume such as "10 mL" (it cannot be negative).'),
+        (
+            '<Add vessel="reactor" reagent="water" volume="-5 mL"/>',
+            'Add: Value "-5 mL" does not match "volume" prop limit. Expected a volume such as "10 mL" (it cannot be negative).',
+        ),
         ('<Add vessel="reactor" reagent="water" volume="5 g"/>', 'does not match "volume" prop limit'),
         ('<HeatChillToTemp vessel="reactor" temp="-300 °C"/>', "below absolute zero"),
         ('<Stir vessel="reactor" time="soon"/>', 'Expected a time such as "20 min"'),
         ('<Stir vessel="reactor"/>', 'Stir: missing mandatory attribute "time"'),
         ('<Add vessel="reactor" reagent="water" stir="maybe" volume="1"/>', 'Expected "true" or "false"'),
         ('<Add vessel="reactor" reagent="water"/>', "Add: say how much to add"),
-        ('<Repeat repeats="2"><Wait time="1"/><Monitor quantity="pH"/></Repeat>', "cannot have both repeats and a measurement"),
+        (
+            '<Repeat repeats="2"><Wait time="1"/><Monitor quantity="pH"/></Repeat>',
+            "cannot have both repeats and a measurement",
+        ),
         ("<Repeat></Repeat>", "Repeat: No children specified."),
         ('<Repeat><Wait time="1"/></Repeat>', "would never end"),
         ('<Await pid="x"/>', 'no <Async pid="x">'),
         ('<Wait time="1"><Wait time="2"/></Wait>', "cannot contain other elements"),
         ('<Monitor vessel="reactor" quantity="turbidity" threshold="150 %"/>', 'does not match "threshold" prop limit'),
         ('<Wait param.time="nope"/>', '"nope" used as parameter in procedure but not declared'),
-        ('<Stir vessel="reactor" time="1" purpose="fun"/>', 'Stir: Value "fun" does not match "purpose" prop limit. Expecting one of "dissolve".'),
-        ('<Separate purpose="mix" from_vessel="reactor" separation_vessel="dish" to_vessel="dish"/>', 'Expecting one of "extract" or "wash".'),
+        (
+            '<Stir vessel="reactor" time="1" purpose="fun"/>',
+            'Stir: Value "fun" does not match "purpose" prop limit. Expecting one of "dissolve".',
+        ),
+        (
+            '<Separate purpose="mix" from_vessel="reactor" separation_vessel="dish" to_vessel="dish"/>',
+            'Expecting one of "extract" or "wash".',
+        ),
     ],
 )
 def test_bad_values_and_structure(step, expected):

@@ -97,7 +97,9 @@ def test_fuzz_random_bytes(data):
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, len(VALID)), st.integers(0, 40), st.binary(max_size=12)), min_size=1, max_size=6))
+@given(
+    st.lists(st.tuples(st.integers(0, len(VALID)), st.integers(0, 40), st.binary(max_size=12)), min_size=1, max_size=6)
+)
 def test_fuzz_mutations_of_a_valid_file(edits):
     data = bytearray(VALID)
     for position, cut, insert in edits:
@@ -107,7 +109,20 @@ def test_fuzz_mutations_of_a_valid_file(edits):
 
 
 _TAGS = sorted(STEP_TYPES) + ["Prep", "Banana"]
-_ATTRS = ["vessel", "reagent", "volume", "mass", "time", "temp", "repeats", "pid", "quantity", "x.role", "param.time", "stir"]
+_ATTRS = [
+    "vessel",
+    "reagent",
+    "volume",
+    "mass",
+    "time",
+    "temp",
+    "repeats",
+    "pid",
+    "quantity",
+    "x.role",
+    "param.time",
+    "stir",
+]
 _VALUES = ["dish", "water", "10 mL", "-1", "5 g", "60°C", "all", "true", "", "2h", "1e999", "NaN", "t", "solvent"]
 
 

@@ -63,9 +63,17 @@ def test_chemputerxdl_idioms():
     assert steps(name, "Add")[4].volume == 5400.0  # "5.4L"
     assert [s.temp for s in steps(name, "HeatChillToTemp")] == [45.0, -40.0]  # bare numbers are °C
     wash = steps(name, "WashSolid")[0]
-    assert (wash.repeat, wash.stir, wash.stir_time, wash.vacuum_time, wash.stir_speed) == (3, "solvent", 300.0, 60.0, 800.0)
+    assert (wash.repeat, wash.stir, wash.stir_time, wash.vacuum_time, wash.stir_speed) == (
+        3,
+        "solvent",
+        300.0,
+        60.0,
+        800.0,
+    )
     assert [s.vacuum_pressure for s in steps(name, "Dry")] == [None, 50.0, 100.0]
-    assert steps(name, "FilterThrough")[0].through_cartridge == "cartridge_celite_A"  # an internal property the file carries
+    assert (
+        steps(name, "FilterThrough")[0].through_cartridge == "cartridge_celite_A"
+    )  # an internal property the file carries
     assert steps(name, "Evaporate")[0].pressure == 750.0
     assert steps("chemputerxdl_dry_in_filter.xdl", "Dry")[0].vessel == "filter"  # filter_vessel, an older spelling
     assert steps("chemputerxdl_dry_in_filter.xdl", "WashSolid")[0].volume == 20.0  # ChemputerXDL's default
@@ -74,7 +82,10 @@ def test_chemputerxdl_idioms():
     cmove = steps("chemputerxdl_backbone_moves.xdl", "CMove")
     assert [(m.volume, m.repeats) for m in cmove] == [(10.0, 1), (5.0, 2)]
     evacuate = steps("chemputerxdl_evacuate.xdl", "Evacuate")
-    assert [(e.evacuations, e.vacuum_pressure, e.after_inert_gas_wait_time) for e in evacuate] == [(3, 50.0, 60.0), (5, 20.0, 30.0)]
+    assert [(e.evacuations, e.vacuum_pressure, e.after_inert_gas_wait_time) for e in evacuate] == [
+        (3, 50.0, 60.0),
+        (5, 20.0, 30.0),
+    ]
     reactor = parse_file(STYLES / "chemputerxdl_backbone_moves.xdl").hardware["reactor"]
     assert reactor.type == "ChemputerReactor" and reactor.properties["max_volume"] == "100"
 
@@ -87,4 +98,7 @@ def test_a_typo_in_such_a_file_is_still_an_error_at_its_line(tmp_path):
         parse_file(broken)
     [diagnostic] = info.value.diagnostics
     assert diagnostic.location.line == 24
-    assert diagnostic.message == "evacuation is not a valid attribute for Evacuate. (evacuation: did you mean evacuations?)"
+    assert (
+        diagnostic.message
+        == "evacuation is not a valid attribute for Evacuate. (evacuation: did you mean evacuations?)"
+    )

@@ -87,10 +87,20 @@ def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_
     record = {"positions": [p.tolist() for p in positions], "queries": [], "restarts": 0}
     for attempt in range(restarts + 1):
         record["restarts"] = attempt
-        starts = [q for objective in ("manipulability", "pose")
-                  for q in robot.ik(pose_of(positions[0]), "tcp", n_solutions=3, objective=objective,
-                                    upright_tolerance=BAND_FRACTION * TOLERANCE_RAD, tool=grasp.T_tcp_grasped,
-                                    rng=rng, timeout=0.5)]
+        starts = [
+            q
+            for objective in ("manipulability", "pose")
+            for q in robot.ik(
+                pose_of(positions[0]),
+                "tcp",
+                n_solutions=3,
+                objective=objective,
+                upright_tolerance=BAND_FRACTION * TOLERANCE_RAD,
+                tool=grasp.T_tcp_grasped,
+                rng=rng,
+                timeout=0.5,
+            )
+        ]
         # the arm would stand at the start after a grasp planned the same way: the best
         # manipulability that is not pinned at a joint limit
         starts = clear_of_limits_first(robot, [q for q in starts if not world.in_collision(q)])
@@ -104,15 +114,29 @@ def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_
         ok = True
         for goal in positions[1:]:
             t0 = time.perf_counter()
-            result = planner.plan_to_pose(q, goal, frame="tcp", tool=grasp.T_tcp_grasped, constrained=True,
-                                          tolerance=TOLERANCE_RAD, time_budget=time_budget)
+            result = planner.plan_to_pose(
+                q,
+                goal,
+                frame="tcp",
+                tool=grasp.T_tcp_grasped,
+                constrained=True,
+                tolerance=TOLERANCE_RAD,
+                time_budget=time_budget,
+            )
             elapsed = time.perf_counter() - t0
-            record["queries"].append({"ok": result.ok, "reason": result.reason.value, "time_s": elapsed,
-                                      "plan_time_s": result.stats.get("plan_time_s"),
-                                      "max_tilt_rad": result.stats.get("max_tilt_rad"),
-                                      "duration_s": result.stats.get("duration_s"), "message": result.message,
-                                      "roadmap_milestones": result.stats.get("roadmap_milestones_after"),
-                                      "planner": result.stats.get("planner")})
+            record["queries"].append(
+                {
+                    "ok": result.ok,
+                    "reason": result.reason.value,
+                    "time_s": elapsed,
+                    "plan_time_s": result.stats.get("plan_time_s"),
+                    "max_tilt_rad": result.stats.get("max_tilt_rad"),
+                    "duration_s": result.stats.get("duration_s"),
+                    "message": result.message,
+                    "roadmap_milestones": result.stats.get("roadmap_milestones_after"),
+                    "planner": result.stats.get("planner"),
+                }
+            )
             if not result.ok:
                 ok = False
                 record["reason"] = result.reason.value
@@ -128,10 +152,16 @@ def run_trial(planner, robot, world, grasp, positions, rng, restarts: int, time_
 
 
 def dump_trajectory(directory: Path, name: str, robot, traj, tolerance: float) -> None:
-    data = {"robot": robot.name, "urdf": str(Path(robot.urdf_path).resolve()), "joint_names": list(traj.joint_names),
-            "dt": traj.dt, "positions": np.round(traj.positions, 9).tolist(), "link": traj.meta.get("link", "tcp"),
-            "upright_axis_in_link": list(traj.meta.get("upright_axis_in_link", [1.0, 0.0, 0.0])),
-            "tolerance_rad": tolerance}
+    data = {
+        "robot": robot.name,
+        "urdf": str(Path(robot.urdf_path).resolve()),
+        "joint_names": list(traj.joint_names),
+        "dt": traj.dt,
+        "positions": np.round(traj.positions, 9).tolist(),
+        "link": traj.meta.get("link", "tcp"),
+        "upright_axis_in_link": list(traj.meta.get("upright_axis_in_link", [1.0, 0.0, 0.0])),
+        "tolerance_rad": tolerance,
+    }
     (directory / f"{name}.json").write_text(json.dumps(data))
 
 
@@ -142,8 +172,11 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--planner", choices=["auto", "rrtconnect", "prmstar"], default="auto")
-    parser.add_argument("--no-line", action="store_true",
-                        help="OMPL only: skip the projected straight line tried first (it answers most bench queries)")
+    parser.add_argument(
+        "--no-line",
+        action="store_true",
+        help="OMPL only: skip the projected straight line tried first (it answers most bench queries)",
+    )
     parser.add_argument("--time-budget", type=float, default=4.0, help="seconds per query (IK retries included)")
     parser.add_argument("--restarts", type=int, default=2, help="scenario 2: restarts from step 1 after a failed step")
     parser.add_argument("--only", type=int, nargs="*", help="run only these trial numbers (debugging)")
@@ -166,17 +199,27 @@ def main(argv=None) -> int:
         rng = np.random.default_rng([args.seed, trial])  # each trial reproducible on its own
         planner.rng = rng
         positions = sample_positions(rng, n_points)
-        record, trajectories = run_trial(planner, robot, world, grasp, positions, rng,
-                                         0 if args.scenario == 1 else args.restarts, args.time_budget)
+        record, trajectories = run_trial(
+            planner, robot, world, grasp, positions, rng, 0 if args.scenario == 1 else args.restarts, args.time_budget
+        )
         for k, traj in enumerate(trajectories):
             tilts.append(max_tilt(robot, traj))
             if args.dump:
-                dump_trajectory(args.dump, f"{args.robot}_s{args.scenario}_trial{trial:03d}_step{k}", robot, traj, TOLERANCE_RAD)
+                dump_trajectory(
+                    args.dump, f"{args.robot}_s{args.scenario}_trial{trial:03d}_step{k}", robot, traj, TOLERANCE_RAD
+                )
         records.append(record)
-        print(f"trial {trial:3d}: {record['reason']:<20s} " +
-              " ".join(f"{q['time_s']:.2f}s" + ("" if q["ok"] else f"({q['reason']})")
-                 + (f"[{q['roadmap_milestones']} milestones]" if q["roadmap_milestones"] is not None else "")
-                 for q in record["queries"]), file=sys.stderr, flush=True)
+        print(
+            f"trial {trial:3d}: {record['reason']:<20s} "
+            + " ".join(
+                f"{q['time_s']:.2f}s"
+                + ("" if q["ok"] else f"({q['reason']})")
+                + (f"[{q['roadmap_milestones']} milestones]" if q["roadmap_milestones"] is not None else "")
+                for q in record["queries"]
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
 
     times = np.array([q["time_s"] for r in records for q in r["queries"]])
     durations = np.array([q["duration_s"] for r in records for q in r["queries"] if q["ok"]])
@@ -198,19 +241,31 @@ def main(argv=None) -> int:
         "planner": args.planner,
         "line_first": not args.no_line,
         # which answered: the projected straight line (tried first) or the OMPL planner
-        "answered_by": {name: sum(q.get("planner") == name for r in records for q in r["queries"] if q["ok"])
-                        for name in sorted({q.get("planner") for r in records for q in r["queries"] if q["ok"]} - {None})},
-        "failures": {reason: sum(r["reason"] == reason for r in records) for reason in sorted({r["reason"] for r in records}) if reason != "ok"},
+        "answered_by": {
+            name: sum(q.get("planner") == name for r in records for q in r["queries"] if q["ok"])
+            for name in sorted({q.get("planner") for r in records for q in r["queries"] if q["ok"]} - {None})
+        },
+        "failures": {
+            reason: sum(r["reason"] == reason for r in records)
+            for reason in sorted({r["reason"] for r in records})
+            if reason != "ok"
+        },
     }
-    rows = [("robot", args.robot), ("scenario", args.scenario), ("trials", len(records)),
-            ("IK success", f"{100 * figures['ik_success']:.0f} %"), ("plan success", f"{100 * figures['plan_success']:.0f} %"),
-            ("median planning time", f"{figures['median_plan_time_s']:.3f} s" if len(times) else "-"),
-            ("95th pct planning time", f"{figures['p95_plan_time_s']:.3f} s" if len(times) else "-"),
-            ("largest tilt on trajectories", f"{figures['max_tilt_rad']:.4f} rad" if tilts else "-"),
-            ("median line + OMPL time", f"{figures['median_ompl_time_s']:.3f} s" if len(planning) else "-"),
-            ("median trajectory duration", f"{figures['median_trajectory_duration_s']:.2f} s" if len(durations) else "-"),
-            ("restarts (scenario 2)", figures["restarts"]),
-            ("answered by", ", ".join(f"{k} {v}" for k, v in figures["answered_by"].items()) or "-"), ("failures", figures["failures"] or "none")]
+    rows = [
+        ("robot", args.robot),
+        ("scenario", args.scenario),
+        ("trials", len(records)),
+        ("IK success", f"{100 * figures['ik_success']:.0f} %"),
+        ("plan success", f"{100 * figures['plan_success']:.0f} %"),
+        ("median planning time", f"{figures['median_plan_time_s']:.3f} s" if len(times) else "-"),
+        ("95th pct planning time", f"{figures['p95_plan_time_s']:.3f} s" if len(times) else "-"),
+        ("largest tilt on trajectories", f"{figures['max_tilt_rad']:.4f} rad" if tilts else "-"),
+        ("median line + OMPL time", f"{figures['median_ompl_time_s']:.3f} s" if len(planning) else "-"),
+        ("median trajectory duration", f"{figures['median_trajectory_duration_s']:.2f} s" if len(durations) else "-"),
+        ("restarts (scenario 2)", figures["restarts"]),
+        ("answered by", ", ".join(f"{k} {v}" for k, v in figures["answered_by"].items()) or "-"),
+        ("failures", figures["failures"] or "none"),
+    ]
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"{key:<{width}}  {value}")

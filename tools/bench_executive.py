@@ -19,10 +19,16 @@ from chembt.plan import Action, Goal, Plan
 
 
 def bench_plan(seconds: float) -> Plan:
-    return Plan("bench", "paper_lab", "panda8", 0, [
-        Goal(0, "wait", [Action("wait", {"duration_s": seconds / 2})]),
-        Goal(1, "stir", [Action("stir", {"speed_rpm": 300, "duration_s": seconds / 2})]),
-    ])
+    return Plan(
+        "bench",
+        "paper_lab",
+        "panda8",
+        0,
+        [
+            Goal(0, "wait", [Action("wait", {"duration_s": seconds / 2})]),
+            Goal(1, "stir", [Action("stir", {"speed_rpm": 300, "duration_s": seconds / 2})]),
+        ],
+    )
 
 
 def run_on(backend, lab, seconds: float) -> dict:
@@ -31,9 +37,14 @@ def run_on(backend, lab, seconds: float) -> dict:
     start = time.perf_counter()
     outcome = Executive(root, context, SimClock(backend), RunRecord(None)).run()
     wall = time.perf_counter() - start
-    return {"outcome": outcome.outcome, "ticks": outcome.ticks, "sim_time_s": round(outcome.sim_time_s, 3),
-            "wall_time_s": round(wall, 3), "us_per_tick": round(1e6 * wall / outcome.ticks, 1),
-            "real_time_factor": round(outcome.sim_time_s / wall, 1)}
+    return {
+        "outcome": outcome.outcome,
+        "ticks": outcome.ticks,
+        "sim_time_s": round(outcome.sim_time_s, 3),
+        "wall_time_s": round(wall, 3),
+        "us_per_tick": round(1e6 * wall / outcome.ticks, 1),
+        "real_time_factor": round(outcome.sim_time_s / wall, 1),
+    }
 
 
 def main(argv=None) -> int:
@@ -60,11 +71,21 @@ def main(argv=None) -> int:
             backend.close()
     print(f"{'backend':40} {'ticks':>8} {'sim s':>8} {'wall s':>8} {'us/tick':>8} {'x real time':>12}")
     for name, r in rows.items():
-        print(f"{name:40} {r['ticks']:>8} {r['sim_time_s']:>8.1f} {r['wall_time_s']:>8.2f} {r['us_per_tick']:>8.1f} {r['real_time_factor']:>12.1f}")
+        print(
+            f"{name:40} {r['ticks']:>8} {r['sim_time_s']:>8.1f} {r['wall_time_s']:>8.2f} {r['us_per_tick']:>8.1f} {r['real_time_factor']:>12.1f}"
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"machine": f"{platform.machine()}, {platform.python_version()}", "seconds": args.seconds,
-                       "seed": args.seed, "results": rows}, fh, indent=2)
+            json.dump(
+                {
+                    "machine": f"{platform.machine()}, {platform.python_version()}",
+                    "seconds": args.seconds,
+                    "seed": args.seed,
+                    "results": rows,
+                },
+                fh,
+                indent=2,
+            )
     return 0
 
 

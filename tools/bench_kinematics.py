@@ -37,7 +37,6 @@ from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 from chembt.robots import ROBOT_NAMES, T_tcp_grasped, load_robot  # noqa: E402
 from chembt.world.layout import load_lab  # noqa: E402
 
-
 # x, y, z bounds (m, base frame) of the upright-grasp targets: over the table in front of the arm
 UPRIGHT_VOLUME = (np.array([0.30, -0.35, 0.10]), np.array([0.65, 0.35, 0.40]))
 
@@ -142,22 +141,30 @@ def main(argv=None) -> int:
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
     results = {name: bench_robot(name, lab, args.trials, args.seed) for name in args.robots}
 
-    header = (f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'upr ok':>7s} {'upr med':>8s} {'manip':>7s} "
-              f"{'FK+J':>7s} {'coll':>7s} {'cpu':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}")
+    header = (
+        f"{'robot':8s} {'IK ok':>7s} {'IK med':>8s} {'IK p95':>8s} {'upr ok':>7s} {'upr med':>8s} {'manip':>7s} "
+        f"{'FK+J':>7s} {'coll':>7s} {'cpu':>7s} {'free':>7s} {'+self':>7s} {'pb diff':>8s}"
+    )
     print(header)
-    print(f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'%':>7s} {'ms':>8s} {'ms':>7s} {'us':>7s} {'us':>7s} {'us':>7s} "
-          f"{'us':>7s} {'us':>7s} {'%':>8s}")
+    print(
+        f"{'':8s} {'%':>7s} {'ms':>8s} {'ms':>8s} {'%':>7s} {'ms':>8s} {'ms':>7s} {'us':>7s} {'us':>7s} {'us':>7s} "
+        f"{'us':>7s} {'us':>7s} {'%':>8s}"
+    )
     for name, r in results.items():
-        print(f"{name:8s} {100 * r['ik_success']:7.1f} {r['ik_median_ms']:8.2f} {r['ik_p95_ms']:8.2f} "
-              f"{100 * r['ik_upright_success']:7.1f} {r['ik_upright_median_ms']:8.2f} {r['ik_manipulability_median_ms']:7.1f} "
-              f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_cpu_us']:7.1f} "
-              f"{r['collision_check_free_us']:7.1f} "
-              f"{r['collision_check_with_self_us']:7.1f} {100 * r['pybullet_disagreement']:8.2f}")
-    print(f"(IK targets: FK of {args.trials} random configurations; 'upr': {args.trials} positions over the bench "
-          f"{UPRIGHT_VOLUME[0].tolist()}..{UPRIGHT_VOLUME[1].tolist()} m with a side-grasped beaker upright within 0.1 rad, "
-          f"any yaw; seed {args.seed}; collision: lab {lab.name}, "
-          f"median of single calls over random configurations ('cpu': this thread's CPU time); "
-          f"'free': collision-free ones only; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
+        print(
+            f"{name:8s} {100 * r['ik_success']:7.1f} {r['ik_median_ms']:8.2f} {r['ik_p95_ms']:8.2f} "
+            f"{100 * r['ik_upright_success']:7.1f} {r['ik_upright_median_ms']:8.2f} {r['ik_manipulability_median_ms']:7.1f} "
+            f"{r['fk_jacobian_us']:7.1f} {r['collision_check_us']:7.1f} {r['collision_check_cpu_us']:7.1f} "
+            f"{r['collision_check_free_us']:7.1f} "
+            f"{r['collision_check_with_self_us']:7.1f} {100 * r['pybullet_disagreement']:8.2f}"
+        )
+    print(
+        f"(IK targets: FK of {args.trials} random configurations; 'upr': {args.trials} positions over the bench "
+        f"{UPRIGHT_VOLUME[0].tolist()}..{UPRIGHT_VOLUME[1].tolist()} m with a side-grasped beaker upright within 0.1 rad, "
+        f"any yaw; seed {args.seed}; collision: lab {lab.name}, "
+        f"median of single calls over random configurations ('cpu': this thread's CPU time); "
+        f"'free': collision-free ones only; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+    )
     if args.json:
         machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
         for figures in results.values():

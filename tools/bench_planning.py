@@ -59,12 +59,16 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--experiments", nargs="*", help="experiment names (default: every trees/*.xdl)")
     parser.add_argument("--labs", nargs="*", default=list(LABS), help="lab layouts under trees/labs (default: both)")
-    parser.add_argument("--configs", nargs="*", default=list(CONFIGS), choices=list(CONFIGS), help="planner configurations")
+    parser.add_argument(
+        "--configs", nargs="*", default=list(CONFIGS), choices=list(CONFIGS), help="planner configurations"
+    )
     parser.add_argument("--robot", default="panda8", choices=("panda7", "panda8"))
     parser.add_argument("--seed", type=int, default=0, help="first seed; repeat k uses seed + k")
     parser.add_argument("--repeats", type=int, default=1, help="runs per cell (the median is reported)")
     parser.add_argument("--time-budget", type=float, default=120.0, help="planning time limit per run (s)")
-    parser.add_argument("--whole-command", action="store_true", help="also time `chembt plan` in a fresh process ('all' only)")
+    parser.add_argument(
+        "--whole-command", action="store_true", help="also time `chembt plan` in a fresh process ('all' only)"
+    )
     parser.add_argument("--json", metavar="OUT", help="write the results as JSON")
     args = parser.parse_args(argv)
 
@@ -79,12 +83,26 @@ def main(argv=None) -> int:
                 for k in range(args.repeats):
                     t0 = time.perf_counter()
                     try:
-                        plan = plan_experiment(experiment, lab, args.robot, seed=args.seed + k, time_budget=args.time_budget,
-                                               options=PlannerOptions(**CONFIGS[config]))
-                        runs.append({"ok": True, "time_s": time.perf_counter() - t0, "stats": plan.stats,
-                                     "actions": len(plan.actions())})
+                        plan = plan_experiment(
+                            experiment,
+                            lab,
+                            args.robot,
+                            seed=args.seed + k,
+                            time_budget=args.time_budget,
+                            options=PlannerOptions(**CONFIGS[config]),
+                        )
+                        runs.append(
+                            {
+                                "ok": True,
+                                "time_s": time.perf_counter() - t0,
+                                "stats": plan.stats,
+                                "actions": len(plan.actions()),
+                            }
+                        )
                     except ChembtError as exc:
-                        runs.append({"ok": False, "time_s": time.perf_counter() - t0, "reason": str(exc).splitlines()[0]})
+                        runs.append(
+                            {"ok": False, "time_s": time.perf_counter() - t0, "reason": str(exc).splitlines()[0]}
+                        )
                 row = _summarise(name, lab_name, config, runs)
                 results.append(row)
                 _print_row(row)
@@ -95,8 +113,13 @@ def main(argv=None) -> int:
     print()
     _print_table(results)
     if args.json:
-        out = {"machine": f"{platform.machine()}, {_cores()} cores, {platform.python_implementation()} {platform.python_version()}",
-               "robot": args.robot, "seed": args.seed, "repeats": args.repeats, "results": results}
+        out = {
+            "machine": f"{platform.machine()}, {_cores()} cores, {platform.python_implementation()} {platform.python_version()}",
+            "robot": args.robot,
+            "seed": args.seed,
+            "repeats": args.repeats,
+            "results": results,
+        }
         Path(args.json).write_text(json.dumps(out, indent=1))
         print(f"wrote {args.json}")
     return 0
@@ -105,14 +128,28 @@ def main(argv=None) -> int:
 def _summarise(name, lab, config, runs) -> dict:
     times = [r["time_s"] for r in runs]
     ok = [r for r in runs if r["ok"]]
-    row = {"experiment": name, "lab": lab, "config": config, "runs": len(runs), "solved": len(ok),
-           "median_s": round(statistics.median(times), 3), "min_s": round(min(times), 3), "max_s": round(max(times), 3),
-           "times_s": [round(t, 3) for t in times]}
+    row = {
+        "experiment": name,
+        "lab": lab,
+        "config": config,
+        "runs": len(runs),
+        "solved": len(ok),
+        "median_s": round(statistics.median(times), 3),
+        "min_s": round(min(times), 3),
+        "max_s": round(max(times), 3),
+        "times_s": [round(t, 3) for t in times],
+    }
     if ok:
         stats = ok[0]["stats"]
-        row.update({"fd_calls": stats.get("fd_calls", 0), "stream_calls": stats.get("stream_calls", 0),
-                    "motion_plans": stats.get("motion_plans", 0), "actions": ok[0]["actions"],
-                    "blockers_moved": stats.get("blockers_moved", [])})
+        row.update(
+            {
+                "fd_calls": stats.get("fd_calls", 0),
+                "stream_calls": stats.get("stream_calls", 0),
+                "motion_plans": stats.get("motion_plans", 0),
+                "actions": ok[0]["actions"],
+                "blockers_moved": stats.get("blockers_moved", []),
+            }
+        )
     failed = [r for r in runs if not r["ok"]]
     if failed:
         row["reason"] = failed[0]["reason"]
@@ -123,20 +160,43 @@ def _whole_command(name, lab, args) -> dict:
     """`chembt plan` in a fresh interpreter, as a user types it."""
     times, solved = [], 0
     for k in range(args.repeats):
-        cmd = [sys.executable, "-m", "chembt", "plan", str(tree_file(f"{name}.xdl")), "--lab", str(tree_file(f"labs/{lab}.yaml")),
-               "--robot", args.robot, "--seed", str(args.seed + k), "--quiet"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "chembt",
+            "plan",
+            str(tree_file(f"{name}.xdl")),
+            "--lab",
+            str(tree_file(f"labs/{lab}.yaml")),
+            "--robot",
+            args.robot,
+            "--seed",
+            str(args.seed + k),
+            "--quiet",
+        ]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         times.append(time.perf_counter() - t0)
         solved += proc.returncode == 0
-    return {"experiment": name, "lab": lab, "config": "whole-command", "runs": len(times), "solved": solved,
-            "median_s": round(statistics.median(times), 3), "min_s": round(min(times), 3), "max_s": round(max(times), 3),
-            "times_s": [round(t, 3) for t in times]}
+    return {
+        "experiment": name,
+        "lab": lab,
+        "config": "whole-command",
+        "runs": len(times),
+        "solved": solved,
+        "median_s": round(statistics.median(times), 3),
+        "min_s": round(min(times), 3),
+        "max_s": round(max(times), 3),
+        "times_s": [round(t, 3) for t in times],
+    }
 
 
 def _print_row(row) -> None:
-    print(f"{row['experiment']:<24} {row['lab']:<18} {row['config']:<15} {row['solved']}/{row['runs']} "
-          f"median {row['median_s']:.2f} s" + (f"  ({row['reason']})" if row.get("reason") else ""), flush=True)
+    print(
+        f"{row['experiment']:<24} {row['lab']:<18} {row['config']:<15} {row['solved']}/{row['runs']} "
+        f"median {row['median_s']:.2f} s" + (f"  ({row['reason']})" if row.get("reason") else ""),
+        flush=True,
+    )
 
 
 def _print_table(results) -> None:
@@ -144,8 +204,10 @@ def _print_table(results) -> None:
     print(head)
     print("-" * len(head))
     for r in results:
-        print(f"{r['experiment']:<24} {r['lab']:<18} {r['config']:<15} {r['solved']:>3}/{r['runs']:<2} {r['median_s']:>9.2f} "
-              f"{r['min_s']:>7.2f} {r['max_s']:>7.2f} {r.get('fd_calls', ''):>4} {r.get('stream_calls', ''):>7} {r.get('motion_plans', ''):>7}")
+        print(
+            f"{r['experiment']:<24} {r['lab']:<18} {r['config']:<15} {r['solved']:>3}/{r['runs']:<2} {r['median_s']:>9.2f} "
+            f"{r['min_s']:>7.2f} {r['max_s']:>7.2f} {r.get('fd_calls', ''):>4} {r.get('stream_calls', ''):>7} {r.get('motion_plans', ''):>7}"
+        )
 
 
 def _cores() -> int:

@@ -56,10 +56,14 @@ def tracking(servo: WristServo, duration_s: float, amplitude: float) -> dict:
         time.sleep(0.005)
     settled_s = servo._now() - start - duration_s
     errors = np.abs(errors)
-    return {"peak_velocity_rad_s": amplitude * np.pi / (2 * duration_s), "max_error_rad": float(errors.max()),
-            "rms_error_rad": float(np.sqrt(np.mean(errors ** 2))), "settled_after_end_s": settled_s,
-            "end_error_rad": abs(servo.joint_state()[0] - amplitude),
-            "goals_per_s": (servo.goals_sent - sent) / (duration_s + settled_s)}
+    return {
+        "peak_velocity_rad_s": amplitude * np.pi / (2 * duration_s),
+        "max_error_rad": float(errors.max()),
+        "rms_error_rad": float(np.sqrt(np.mean(errors**2))),
+        "settled_after_end_s": settled_s,
+        "end_error_rad": abs(servo.joint_state()[0] - amplitude),
+        "goals_per_s": (servo.goals_sent - sent) / (duration_s + settled_s),
+    }
 
 
 def main(argv=None) -> int:
@@ -70,9 +74,12 @@ def main(argv=None) -> int:
     server = start_emulator("dynamixel")
     servo = WristServo(server.path)
     try:
-        figures = {"ping_ms": round_trips(servo.servo.ping, args.repeats),
-                   "state_read_ms": round_trips(servo.joint_state, args.repeats),
-                   "follow_slow": tracking(servo, 2.0, 1.0), "follow_fast": tracking(servo, 1.0, 1.2)}
+        figures = {
+            "ping_ms": round_trips(servo.servo.ping, args.repeats),
+            "state_read_ms": round_trips(servo.joint_state, args.repeats),
+            "follow_slow": tracking(servo, 2.0, 1.0),
+            "follow_fast": tracking(servo, 1.0, 1.2),
+        }
     finally:
         servo.close()
         server.stop()

@@ -28,7 +28,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from chembt.resources import tree_file  # noqa: E402
 from chembt.sim import SimBackend  # noqa: E402
 from chembt.sim.scripted import (  # noqa: E402
-    CONTROL_PERIOD_S, approach_and_close, joint_move, moved, release_and_retreat, run_for, side_grasp_tcp, solve_ik,
+    CONTROL_PERIOD_S,
+    approach_and_close,
+    joint_move,
+    moved,
+    release_and_retreat,
+    run_for,
+    side_grasp_tcp,
+    solve_ik,
 )
 
 LAB = tree_file("labs/paper_lab.yaml")
@@ -45,7 +52,9 @@ def stable_weight(device, backend, timeout_s: float = 8.0) -> float:
     return reading.value
 
 
-def pour_into_dish(backend, vessel_id: str, target_g: float, first_tilt: float, pour_angle: float, creep: float = 0.08) -> float:
+def pour_into_dish(
+    backend, vessel_id: str, target_g: float, first_tilt: float, pour_angle: float, creep: float = 0.08
+) -> float:
     """Carry ``vessel_id`` over the dish and pour about ``target_g`` by pulses; return the scale's figure."""
     lab = backend.lab
     vessel = lab.vessels[vessel_id]
@@ -160,12 +169,18 @@ def scripted_solubility(seed: int, solute: str) -> dict:
     wall = time.perf_counter() - wall0
     truth = backend.truth.contents("dish")
     result = {
-        "seed": seed, "solute": solute, "increments": increments, "images": images,
-        "solid_g_scale": solid, "water_g_scale": water,
+        "seed": seed,
+        "solute": solute,
+        "increments": increments,
+        "images": images,
+        "solid_g_scale": solid,
+        "water_g_scale": water,
         "solid_g_true": truth["solids_g"].get(solute, 0.0) + truth["dissolved_g"].get(solute, 0.0),
         "water_g_true": truth["liquids_ml"].get("water", 0.0) * 0.9982,
         "spilled_g": backend.truth.spilled_total_g(),
-        "sim_time_s": backend.clock.now(), "wall_time_s": wall, "build_s": build_s,
+        "sim_time_s": backend.clock.now(),
+        "wall_time_s": wall,
+        "build_s": build_s,
         "step_wall_s": backend.timing["wall_time_s"],
     }
     result["speedup"] = result["sim_time_s"] / wall

@@ -72,5 +72,7 @@ def bare() -> float:
 if __name__ == "__main__":
     nodes = len(list(experiment_like().iterate()))
     for _ in range(3):
-        print(f"{nodes} nodes: BehaviourTree.tick {with_tree(py_trees.trees.BehaviourTree):.1f} us, "
-              f"RunTree.tick {with_tree(RunTree):.1f} us, bare root.tick loop {bare():.1f} us")
+        print(
+            f"{nodes} nodes: BehaviourTree.tick {with_tree(py_trees.trees.BehaviourTree):.1f} us, "
+            f"RunTree.tick {with_tree(RunTree):.1f} us, bare root.tick loop {bare():.1f} us"
+        )

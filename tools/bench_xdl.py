@@ -77,12 +77,22 @@ def main(argv=None) -> int:
     rows = [measure(n, args.repeat, lab) for n in args.steps]
     print(f"{'steps':>6} {'nested':>7} {'KiB':>7} {'parse s':>9} {'validate s':>11} {'with lab s':>11}")
     for row in rows:
-        print(f"{row['steps']:>6} {row['nested_steps']:>7} {row['kib']:>7} {row['parse_s']:>9.4f} {row['validate_s']:>11.4f} "
-              f"{row['with_lab_s']:>11.4f}")
+        print(
+            f"{row['steps']:>6} {row['nested_steps']:>7} {row['kib']:>7} {row['parse_s']:>9.4f} {row['validate_s']:>11.4f} "
+            f"{row['with_lab_s']:>11.4f}"
+        )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as out:
-            json.dump({"machine": platform.platform(), "python": platform.python_version(), "repeat": args.repeat, "rows": rows},
-                      out, indent=1)
+            json.dump(
+                {
+                    "machine": platform.platform(),
+                    "python": platform.python_version(),
+                    "repeat": args.repeat,
+                    "rows": rows,
+                },
+                out,
+                indent=1,
+            )
     return 0
 
 

@@ -48,7 +48,19 @@ def one_run(experiment: str, robot: str, seed: int, timeout_s: float) -> dict:
     xdl = REPO / "trees" / f"{experiment}.xdl"
     with tempfile.TemporaryDirectory(prefix="chembt-eval-") as tmp:
         record = Path(tmp) / "record"
-        cmd = [sys.executable, "-m", "chembt", "run", str(xdl), "--seed", str(seed), "--robot", robot, "--record", str(record)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "chembt",
+            "run",
+            str(xdl),
+            "--seed",
+            str(seed),
+            "--robot",
+            robot,
+            "--record",
+            str(record),
+        ]
         t0 = time.perf_counter()
         exit_code, peak_rss_mib, _, stderr = supervise(cmd, Path(tmp), timeout_s)  # the child's own peak memory
         wall = time.perf_counter() - t0
@@ -73,10 +85,16 @@ def one_run(experiment: str, robot: str, seed: int, timeout_s: float) -> dict:
         measured = float(results["solubility_g_per_100g"])
         temperature = float(results.get("temperature_c") or 20.0)
         literature = solubility_g_per_100g(SOLUTES[experiment], temperature)
-        row.update(solubility_g_per_100g=measured, literature_g_per_100g=round(literature, 3), temperature_c=temperature,
-                   error_pct=round(100.0 * abs(measured - literature) / literature, 3))
+        row.update(
+            solubility_g_per_100g=measured,
+            literature_g_per_100g=round(literature, 3),
+            temperature_c=temperature,
+            error_pct=round(100.0 * abs(measured - literature) / literature, 3),
+        )
         detail = results.get("solubility") or {}  # how it was measured: where an error comes from
-        row.update({key: detail[key] for key in ("solute_g", "water_g", "water_interval_g", "increments") if key in detail})
+        row.update(
+            {key: detail[key] for key in ("solute_g", "water_g", "water_interval_g", "increments") if key in detail}
+        )
     elif experiment in SOLUTES and row["success"]:
         row.update(success=False, reason="done but no solubility in the results")
     if experiment == "recrystallization_alum" and row["success"]:
@@ -103,28 +121,48 @@ def main(argv=None) -> int:
     # seed by seed: a batch stopped early has every experiment and robot for the seeds it ran
     jobs = [(e, r, s) for s in range(args.seed, args.seed + args.runs) for e in experiments for r in robots]
     rows = []
-    engine_jobs = [Job(f"{e} {r} {s}", one_run, (e, r, s, args.timeout), timeout_s=args.timeout + 120.0, fresh_process=False)
-                   for e, r, s in jobs]
+    engine_jobs = [
+        Job(f"{e} {r} {s}", one_run, (e, r, s, args.timeout), timeout_s=args.timeout + 120.0, fresh_process=False)
+        for e, r, s in jobs
+    ]
     with Engine(workers=None if args.address else max(1, args.jobs), address=args.address) as engine:
         # each run is printed and saved as it finishes: a batch stopped early still reports what it ran
         for result in engine.run(engine_jobs):
             experiment, robot, seed = result.key.split()
-            row = result.value if result.ok else {
-                "experiment": experiment, "robot": robot, "seed": int(seed), "exit_code": None, "success": False,
-                "reason": result.error, "error_pct": None, "planning_time_s": None, "wall_time_s": round(result.wall_s, 2),
-                "sim_time_s": None, "peak_rss_mib": None}
+            row = (
+                result.value
+                if result.ok
+                else {
+                    "experiment": experiment,
+                    "robot": robot,
+                    "seed": int(seed),
+                    "exit_code": None,
+                    "success": False,
+                    "reason": result.error,
+                    "error_pct": None,
+                    "planning_time_s": None,
+                    "wall_time_s": round(result.wall_s, 2),
+                    "sim_time_s": None,
+                    "peak_rss_mib": None,
+                }
+            )
             row["attempts"] = result.attempts
             rows.append(row)
             err = "" if row["error_pct"] is None else f", error {row['error_pct']:.2f} %"
-            print(f"{row['experiment']} {row['robot']} seed {row['seed']}: "
-                  f"{'ok' if row['success'] else 'FAILED ' + row['reason'][:100]}{err} ({row['wall_time_s']:.0f} s wall)",
-                  file=sys.stderr, flush=True)
+            print(
+                f"{row['experiment']} {row['robot']} seed {row['seed']}: "
+                f"{'ok' if row['success'] else 'FAILED ' + row['reason'][:100]}{err} ({row['wall_time_s']:.0f} s wall)",
+                file=sys.stderr,
+                flush=True,
+            )
             if args.json:
                 Path(args.json).write_text(json.dumps({"results": rows}, indent=1))
     rows.sort(key=lambda row: (experiments.index(row["experiment"]), robots.index(row["robot"]), row["seed"]))
 
-    print(f"{'experiment':<24} {'robot':<7} {'runs':>4} {'success':>8} {'mean err %':>10} {'max err %':>9} "
-          f"{'plan s':>7} {'wall s':>7} {'x real':>7} {'peak MiB':>9}")
+    print(
+        f"{'experiment':<24} {'robot':<7} {'runs':>4} {'success':>8} {'mean err %':>10} {'max err %':>9} "
+        f"{'plan s':>7} {'wall s':>7} {'x real':>7} {'peak MiB':>9}"
+    )
     for e in experiments:
         for r in robots:
             sel = [row for row in rows if row["experiment"] == e and row["robot"] == r]
@@ -135,10 +173,12 @@ def main(argv=None) -> int:
             rss = [row["peak_rss_mib"] for row in sel if row["peak_rss_mib"]]
             med = lambda xs: sorted(xs)[len(xs) // 2] if xs else None  # noqa: E731
             fmt = lambda v, f="{:.2f}": "-" if v is None else f.format(v)  # noqa: E731
-            print(f"{e:<24} {r:<7} {len(sel):>4} {sum(x['success'] for x in sel) / max(len(sel), 1):>8.0%} "
-                  f"{fmt(sum(errs) / len(errs) if errs else None):>10} {fmt(max(errs) if errs else None):>9} "
-                  f"{fmt(med(plans)):>7} {fmt(med(walls), '{:.0f}'):>7} {fmt(med(speed), '{:.1f}'):>7} "
-                  f"{fmt(max(rss) if rss else None, '{:.0f}'):>9}")
+            print(
+                f"{e:<24} {r:<7} {len(sel):>4} {sum(x['success'] for x in sel) / max(len(sel), 1):>8.0%} "
+                f"{fmt(sum(errs) / len(errs) if errs else None):>10} {fmt(max(errs) if errs else None):>9} "
+                f"{fmt(med(plans)):>7} {fmt(med(walls), '{:.0f}'):>7} {fmt(med(speed), '{:.1f}'):>7} "
+                f"{fmt(max(rss) if rss else None, '{:.0f}'):>9}"
+            )
     failures = [row for row in rows if not row["success"]]
     for row in failures:
         print(f"  failed: {row['experiment']} {row['robot']} seed {row['seed']}: {row['reason'][:160]}")

@@ -76,14 +76,20 @@ def pose_errors(seed: int, lab_path: str) -> list[dict]:
                     image = backend.camera.capture()
                     intr = backend.camera.intrinsics()
                     single = SceneEstimator(lab)  # what perception makes of this one image
-                    dets = single.add_image(image.rgb, intr.K, intr.dist, backend.camera.pose(), image.stamp)
+                    single.add_image(image.rgb, intr.K, intr.dist, backend.camera.pose(), image.stamp)
                     obs = single.observations.get(vid)
                     if not obs:
                         continue
                     truth = backend.truth.vessel_pose(vid)
                     truth_tag = truth @ tag_pose_in_vessel(vessel)
                     est = obs[0].T_world_vessel
-                    yaw_err = math.degrees(abs(math.remainder(math.atan2(est[1, 0], est[0, 0]) - math.atan2(truth[1, 0], truth[0, 0]), 2 * math.pi)))
+                    yaw_err = math.degrees(
+                        abs(
+                            math.remainder(
+                                math.atan2(est[1, 0], est[0, 0]) - math.atan2(truth[1, 0], truth[0, 0]), 2 * math.pi
+                            )
+                        )
+                    )
                     row.update(
                         detected=True,
                         measured_distance_m=obs[0].distance_m,
@@ -108,7 +114,9 @@ def whole_run(seed: int, experiment: str, refine: bool, robot: str | None) -> di
         if robot:
             cmd += ["--robot", robot]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, cwd=REPO, env={**os.environ, "PYTHONWARNINGS": "ignore"}
+        )
         wall = time.perf_counter() - t0
         summary_path = Path(record) / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
@@ -127,9 +135,16 @@ def whole_run(seed: int, experiment: str, refine: bool, robot: str | None) -> di
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, default=5, help="seeded labs for the pose-error part (default 5)")
-    parser.add_argument("--runs", type=int, default=50, help="seeded whole runs with and without refinement (default 50; 0 skips)")
-    parser.add_argument("--runs-without", type=int, default=None, metavar="N",
-                        help="of those, the first N also without refinement (default: all of them)")
+    parser.add_argument(
+        "--runs", type=int, default=50, help="seeded whole runs with and without refinement (default 50; 0 skips)"
+    )
+    parser.add_argument(
+        "--runs-without",
+        type=int,
+        default=None,
+        metavar="N",
+        help="of those, the first N also without refinement (default: all of them)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes: local Ray workers (default 2)")
     parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
@@ -166,17 +181,38 @@ def _whole_runs(engine, args, progress) -> list[dict]:
     """Each seed with and then without refinement, interleaved, so that a batch stopped early
     still compares the two on the same seeds; every finished run is printed and saved at once."""
     without = _runs_without(args)
-    jobs = [(args.seed + k, refine) for k in range(max(args.runs, 0)) for refine in (True, False) if refine or k < without]
+    jobs = [
+        (args.seed + k, refine) for k in range(max(args.runs, 0)) for refine in (True, False) if refine or k < without
+    ]
     runs = []
-    for result in engine.run([Job(f"{seed} {refine}", whole_run, (seed, args.experiment, refine, args.robot),
-                                  fresh_process=False) for seed, refine in jobs]):
+    for result in engine.run(
+        [
+            Job(f"{seed} {refine}", whole_run, (seed, args.experiment, refine, args.robot), fresh_process=False)
+            for seed, refine in jobs
+        ]
+    ):
         seed, refine = result.key.split()
-        r = result.value if result.ok else {"seed": int(seed), "refinement": refine == "True", "exit_code": None,
-                                            "success": False, "reason": result.error, "wall_time_s": result.wall_s,
-                                            "sim_time_s": None, "error_pct": None}
+        r = (
+            result.value
+            if result.ok
+            else {
+                "seed": int(seed),
+                "refinement": refine == "True",
+                "exit_code": None,
+                "success": False,
+                "reason": result.error,
+                "wall_time_s": result.wall_s,
+                "sim_time_s": None,
+                "error_pct": None,
+            }
+        )
         runs.append(r)
-        print(f"run seed {r['seed']} {'with' if r['refinement'] else 'without'} refinement: "
-              f"{'ok' if r['success'] else 'FAILED ' + r['reason'][:100]} ({r['wall_time_s']:.0f} s wall)", file=sys.stderr, flush=True)
+        print(
+            f"run seed {r['seed']} {'with' if r['refinement'] else 'without'} refinement: "
+            f"{'ok' if r['success'] else 'FAILED ' + r['reason'][:100]} ({r['wall_time_s']:.0f} s wall)",
+            file=sys.stderr,
+            flush=True,
+        )
         progress(runs)
     return runs
 
@@ -230,13 +266,17 @@ def _print(out, rows, runs, args) -> None:
     fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
     for d in DISTANCES:
         b = out["by_distance"][f"{d:.2f}"]
-        print(f"{d:>8.2f}m {b['detected']:>9.0%} {fmt(b['median_position_error_mm']):>10} {fmt(b['p95_position_error_mm']):>8} "
-              f"{fmt(b['median_angle_error_deg']):>11} {fmt(b['p95_angle_error_deg']):>8}")
+        print(
+            f"{d:>8.2f}m {b['detected']:>9.0%} {fmt(b['median_position_error_mm']):>10} {fmt(b['p95_position_error_mm']):>8} "
+            f"{fmt(b['median_angle_error_deg']):>11} {fmt(b['p95_angle_error_deg']):>8}"
+        )
     if runs:
         print(f"\nwhole runs of {Path(args.experiment).name}, poses perturbed up to 3 cm")
         for refine in (True, False):
             sel = [r for r in runs if r["refinement"] == refine]
-            print(f"  {'with' if refine else 'without'} refinement: {sum(r['success'] for r in sel)}/{len(sel)} succeeded")
+            print(
+                f"  {'with' if refine else 'without'} refinement: {sum(r['success'] for r in sel)}/{len(sel)} succeeded"
+            )
             for r in sel:
                 if not r["success"]:
                     print(f"    seed {r['seed']}: {r['reason'][:120]}")

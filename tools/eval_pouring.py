@@ -55,9 +55,19 @@ def lab_for(scale: str, material: str, workdir: Path):
         water = by_id["water_beaker"]
         water.pop("stands_on", None)
         water["pose"] = {"xy": [0.40, 0.12]}  # on the table beside the balance
-        vessels.append({"id": RECEIVER, "kind": "beaker", "radius": "55 mm", "height": "80 mm", "wall": "2 mm",
-                        "capacity": "700 mL", "max_carry": "0 mL", "tag": {"id": 9, "size": "25 mm"},
-                        "stands_on": "balance"})
+        vessels.append(
+            {
+                "id": RECEIVER,
+                "kind": "beaker",
+                "radius": "55 mm",
+                "height": "80 mm",
+                "wall": "2 mm",
+                "capacity": "700 mL",
+                "max_carry": "0 mL",
+                "tag": {"id": 9, "size": "25 mm"},
+                "stands_on": "balance",
+            }
+        )
     path = workdir / f"eval_pouring_{scale}_{material}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return load_lab(path)
@@ -84,14 +94,21 @@ def hold_over(backend, source: str, target: str, tilt: float | None = None, clea
     lift[2, 3] += 0.15
     joint_move(backend, solve_ik(backend, lift), 0.4)
     base = backend.lab.robot.base
-    T_tcp_vessel = np.linalg.inv(base @ backend.robot.fk(backend.arm.joint_state().positions, "tcp")) @ backend.truth.vessel_pose(source)
+    T_tcp_vessel = np.linalg.inv(
+        base @ backend.robot.fk(backend.arm.joint_state().positions, "tcp")
+    ) @ backend.truth.vessel_pose(source)
     if tilt is None:
         tilt = 1.05 if v.contents.liquids else 1.5
     t = backend.truth.vessel_pose(target)[:3, 3]
     tv = backend.lab.vessels[target]
     over = lift.copy()
     over[:3, 3] = [t[0], t[1], t[2] + tv.height_m + clearance + 0.5 * v.height_m]
-    rim = np.array([[v.radius_m * np.cos(a), v.radius_m * np.sin(a), v.height_m, 1.0] for a in np.linspace(0, 2 * np.pi, 72, endpoint=False)])
+    rim = np.array(
+        [
+            [v.radius_m * np.cos(a), v.radius_m * np.sin(a), v.height_m, 1.0]
+            for a in np.linspace(0, 2 * np.pi, 72, endpoint=False)
+        ]
+    )
     for _ in range(3):  # move the upright pose until the tilted lip is over the target's centre
         q = _with_room(backend, over, tilt)
         q_tilted = q.copy()
@@ -99,7 +116,7 @@ def hold_over(backend, source: str, target: str, tilt: float | None = None, clea
         T_vessel = base @ backend.robot.fk(q_tilted, "tcp") @ T_tcp_vessel
         points = (T_vessel @ rim.T).T
         lip = points[int(np.argmin(points[:, 2]))]
-        over[:2, 3] += (t[:2] - lip[:2])
+        over[:2, 3] += t[:2] - lip[:2]
     joint_move(backend, _with_room(backend, over, tilt), 0.4)
     return -1.0
 
@@ -146,8 +163,18 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
         before = backend.truth.contents(target)["mass_g"]
         # what the robot believes is in the source: the layout's nominal contents
         context = SkillContext(backend=backend, robot=backend.robot, lab=backend.lab)
-        skill = Pour("pour", {"vessel": source, "target": target, "target_g": target_g, "controller": controller,
-                              "pour_direction": direction, "scale": device.device_id}, context)
+        skill = Pour(
+            "pour",
+            {
+                "vessel": source,
+                "target": target,
+                "target_g": target_g,
+                "controller": controller,
+                "pour_direction": direction,
+                "scale": device.device_id,
+            },
+            context,
+        )
         skill.setup()
         start = backend.clock.now()
         status = py_trees.common.Status.RUNNING
@@ -162,9 +189,19 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
         poured = backend.truth.contents(target)["mass_g"] - before
         spilled = backend.truth.spilled_total_g()
     error = poured - target_g
-    return {"material": material, "controller": controller, "scale": scale, "target_g": target_g,
-            "poured_g": round(poured, 4), "error_g": round(error, 4), "rel_error_pct": round(100.0 * abs(error) / target_g, 3),
-            "time_s": round(elapsed, 3), "seed": seed, "status": status.name.lower(), "spilled_g": round(spilled, 4)}
+    return {
+        "material": material,
+        "controller": controller,
+        "scale": scale,
+        "target_g": target_g,
+        "poured_g": round(poured, 4),
+        "error_g": round(error, 4),
+        "rel_error_pct": round(100.0 * abs(error) / target_g, 3),
+        "time_s": round(elapsed, 3),
+        "seed": seed,
+        "status": status.name.lower(),
+        "spilled_g": round(spilled, 4),
+    }
 
 
 def summarise(results: list[dict]) -> list[dict]:
@@ -176,19 +213,34 @@ def summarise(results: list[dict]) -> list[dict]:
         err = np.array([r["error_g"] for r in rs])
         rel = np.array([r["rel_error_pct"] for r in rs])
         tt = np.array([r["time_s"] for r in rs])
-        rows.append({"material": material, "controller": controller, "scale": scale, "target_g": target, "n": len(rs),
-                     "error_mean_g": float(err.mean()), "error_std_g": float(err.std()),
-                     "rel_error_mean_pct": float(rel.mean()), "rel_error_std_pct": float(rel.std()),
-                     "time_mean_s": float(tt.mean()), "time_max_s": float(tt.max())})
+        rows.append(
+            {
+                "material": material,
+                "controller": controller,
+                "scale": scale,
+                "target_g": target,
+                "n": len(rs),
+                "error_mean_g": float(err.mean()),
+                "error_std_g": float(err.std()),
+                "rel_error_mean_pct": float(rel.mean()),
+                "rel_error_std_pct": float(rel.std()),
+                "time_mean_s": float(tt.mean()),
+                "time_max_s": float(tt.max()),
+            }
+        )
     return rows
 
 
 def print_table(rows: list[dict], results: list[dict]) -> None:
-    print(f"{'material':8} {'ctrl':8} {'scale':8} {'target':>6} {'n':>3} {'error g':>15} {'rel err %':>15} {'time s':>8}")
+    print(
+        f"{'material':8} {'ctrl':8} {'scale':8} {'target':>6} {'n':>3} {'error g':>15} {'rel err %':>15} {'time s':>8}"
+    )
     for r in rows:
-        print(f"{r['material']:8} {r['controller']:8} {r['scale']:8} {r['target_g']:6.0f} {r['n']:3d} "
-              f"{r['error_mean_g']:+7.2f} +- {r['error_std_g']:5.2f} {r['rel_error_mean_pct']:7.2f} +- {r['rel_error_std_pct']:5.2f} "
-              f"{r['time_mean_s']:8.1f}")
+        print(
+            f"{r['material']:8} {r['controller']:8} {r['scale']:8} {r['target_g']:6.0f} {r['n']:3d} "
+            f"{r['error_mean_g']:+7.2f} +- {r['error_std_g']:5.2f} {r['rel_error_mean_pct']:7.2f} +- {r['rel_error_std_pct']:5.2f} "
+            f"{r['time_mean_s']:8.1f}"
+        )
     print()
     print("overall (all targets):")
     keys = sorted({(r["material"], r["controller"], r["scale"]) for r in results})
@@ -198,8 +250,10 @@ def print_table(rows: list[dict], results: list[dict]) -> None:
         err = np.array([abs(r["error_g"]) for r in rs])
         fifty = [r["time_s"] for r in rs if r["target_g"] == 50]
         t50 = f"{np.mean(fifty):.1f} s" if fifty else "-"
-        print(f"  {m:6} {c:8} {s:8}: |error| {err.mean():.2f} +- {err.std():.2f} g, relative error {rel.mean():.2f} +- {rel.std():.2f} %, "
-              f"50 g in {t50}")
+        print(
+            f"  {m:6} {c:8} {s:8}: |error| {err.mean():.2f} +- {err.std():.2f} g, relative error {rel.mean():.2f} +- {rel.std():.2f} %, "
+            f"50 g in {t50}"
+        )
 
 
 def plot(rows: list[dict], path: Path) -> None:
@@ -219,10 +273,24 @@ def plot(rows: list[dict], path: Path) -> None:
         for i, c in enumerate(controllers):
             rs = {r["target_g"]: r for r in sel if r["controller"] == c}
             xs = np.array(targets) + (i - (len(controllers) - 1) / 2) * width
-            ax.bar(xs, [rs[t]["error_mean_g"] for t in targets], width * 0.9, yerr=[rs[t]["error_std_g"] for t in targets],
-                   capsize=3, label=f"{c}: error", alpha=0.75)
-            ax2.errorbar(targets, [rs[t]["rel_error_mean_pct"] for t in targets], yerr=[rs[t]["rel_error_std_pct"] for t in targets],
-                         marker="o", capsize=3, label=f"{c}: relative error", linestyle="-" if c == "shaping" else "--")
+            ax.bar(
+                xs,
+                [rs[t]["error_mean_g"] for t in targets],
+                width * 0.9,
+                yerr=[rs[t]["error_std_g"] for t in targets],
+                capsize=3,
+                label=f"{c}: error",
+                alpha=0.75,
+            )
+            ax2.errorbar(
+                targets,
+                [rs[t]["rel_error_mean_pct"] for t in targets],
+                yerr=[rs[t]["rel_error_std_pct"] for t in targets],
+                marker="o",
+                capsize=3,
+                label=f"{c}: relative error",
+                linestyle="-" if c == "shaping" else "--",
+            )
         ax.axhline(0.0, color="black", linewidth=0.6)
         ax.set_xlabel("target (g)")
         ax.set_ylabel("error: poured - target (g)")
@@ -248,7 +316,9 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=10, help="seeded runs per configuration (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
-    parser.add_argument("--png", type=Path, default=Path("eval_pouring.png"), help="the figure (default eval_pouring.png)")
+    parser.add_argument(
+        "--png", type=Path, default=Path("eval_pouring.png"), help="the figure (default eval_pouring.png)"
+    )
     parser.add_argument("--materials", default="water,salt")
     parser.add_argument("--controllers", default="shaping,pd")
     parser.add_argument("--scales", default="ika,balance")
@@ -269,19 +339,33 @@ def main(argv=None) -> int:
     except ValueError:
         parser.error("--targets: a comma-separated list of masses in g")
     wall = time.time()
-    configs = [(material, controller, scale, target, args.seed + k) for material in materials for scale in scales
-               for controller in controllers for target in targets for k in range(args.trials)]
+    configs = [
+        (material, controller, scale, target, args.seed + k)
+        for material in materials
+        for scale in scales
+        for controller in controllers
+        for target in targets
+        for k in range(args.trials)
+    ]
     jobs = [Job(str(i), pour_in_tempdir, config) for i, config in enumerate(configs)]
     done = {}
     with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as engine:
         for result in engine.run(jobs):
             material, controller, scale, target, seed = configs[int(result.key)]
             if not result.ok:
-                print(f"  {material} {controller} {scale} {target:g} g seed {seed}: FAILED {result.error}", file=sys.stderr, flush=True)
+                print(
+                    f"  {material} {controller} {scale} {target:g} g seed {seed}: FAILED {result.error}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 continue
             r = done[int(result.key)] = result.value
-            print(f"  {material} {controller} {scale} {target:g} g seed {seed}: poured {r['poured_g']:.2f} g "
-                  f"({r['error_g']:+.2f}) in {r['time_s']:.1f} s", file=sys.stderr, flush=True)
+            print(
+                f"  {material} {controller} {scale} {target:g} g seed {seed}: poured {r['poured_g']:.2f} g "
+                f"({r['error_g']:+.2f}) in {r['time_s']:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
     results = [done[i] for i in sorted(done)]
     rows = summarise(results)
     print_table(rows, results)

@@ -149,8 +149,14 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
         if verbose:
             print(f"    weighed {weights_so_far():.2f} g; pouring the solute", file=sys.stderr, flush=True)
         for attempt in range(3):  # a solid leaves in lumps or not at all: top up until the dish has most of it
-            run_skill(backend, Pour(f"pour solute {attempt + 1}", {"vessel": beaker, "target": "dish",
-                                                                  "target_g": solute_target, "pour_direction": direction}, ctx))
+            run_skill(
+                backend,
+                Pour(
+                    f"pour solute {attempt + 1}",
+                    {"vessel": beaker, "target": "dish", "target_g": solute_target, "pour_direction": direction},
+                    ctx,
+                ),
+            )
             if hotplate.read_weight().value >= 0.7 * solute_target:
                 break
         put_back(backend, beaker, T)
@@ -160,8 +166,14 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
 
         weights = py_trees.blackboard.Blackboard.storage["/procedure/weights"]
         solute_g = weights["solute_before"] - weights["solute_after"]
-        observe_args = {"vessel": "dish", "procedure": "solubility", "solute": solute, "solute_g": solute_g,
-                        "balance": "balance", "prior": prior}
+        observe_args = {
+            "vessel": "dish",
+            "procedure": "solubility",
+            "solute": solute,
+            "solute_g": solute_g,
+            "balance": "balance",
+            "prior": prior,
+        }
         rounds, dissolved, status = 0, False, "ok"
         # the procedure, started before the first increment so that the first one is its own
         temperature = hotplate.read_probe_temperature().value
@@ -181,17 +193,22 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
             args = {"vessel": "water_beaker", "target": "dish", "pour_direction": direction, "target_g": 2.0}
             run_skill(backend, Pour(f"pour water {rounds}", args, ctx))
             put_back(backend, "water_beaker", T)
-            run_skill(backend, Stir(f"stir {rounds}", {"vessel": "dish", "speed_rpm": 600.0, "duration_s": stir_s}, ctx))
+            run_skill(
+                backend, Stir(f"stir {rounds}", {"vessel": "dish", "speed_rpm": 600.0, "duration_s": stir_s}, ctx)
+            )
             view_dish(backend)
             outcome = run_skill(backend, ObserveTurbidity(f"observe {rounds}", observe_args, ctx), limit_s=1800.0)
             dissolved = outcome == py_trees.common.Status.SUCCESS
             if verbose:
                 obs = proc.observations[-1] if proc.observations else None
                 truth = backend.truth.contents("dish")
-                print(f"    round {rounds}: water {obs.water_g if obs else float('nan'):.2f} g (truth {truth['liquid_ml']:.2f} mL), "
-                      f"turbidity {obs.turbidity if obs else float('nan'):.1f}, undissolved {truth['solid_g']:.3f} g, "
-                      f"next {proc.next_increment_g:.2f} g, t={backend.clock.now():.0f} s, wall {time.time() - wall:.0f} s",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"    round {rounds}: water {obs.water_g if obs else float('nan'):.2f} g (truth {truth['liquid_ml']:.2f} mL), "
+                    f"turbidity {obs.turbidity if obs else float('nan'):.1f}, undissolved {truth['solid_g']:.3f} g, "
+                    f"next {proc.next_increment_g:.2f} g, t={backend.clock.now():.0f} s, wall {time.time() - wall:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
         proc = storage.get("/procedure/solubility")
         truth_dish = backend.truth.contents("dish")
         spilled = backend.truth.spilled_total_g()
@@ -202,14 +219,24 @@ def one_run(solute: str, seed: int, workdir: Path, prior: bool, stir_s: float, v
     temperature = (result or {}).get("temperature_c") or 20.0
     literature = solubility_g_per_100g(solute, temperature)
     measured = result["solubility_g_per_100g"] if result else float("nan")
-    return {"solute": solute, "seed": seed, "solute_g": round(solute_g, 4),
-            "water_g": result["water_g"] if result else None, "temperature_c": temperature,
-            "solubility_g_per_100g": measured, "literature_g_per_100g": round(literature, 3),
-            "error_pct": round(error_pct(measured, literature), 3) if result else None,
-            "rounds": rounds, "status": status, "water_interval_g": result["water_interval_g"] if result else None,
-            "true_solute_g": round(truth_dish["solid_g"] + truth_dish["dissolved_total_g"], 4),
-            "true_water_g": round(truth_dish["liquid_ml"], 4),
-            "spilled_g": round(spilled, 4), "sim_time_s": round(sim_s, 1), "wall_time_s": round(time.time() - wall, 1)}
+    return {
+        "solute": solute,
+        "seed": seed,
+        "solute_g": round(solute_g, 4),
+        "water_g": result["water_g"] if result else None,
+        "temperature_c": temperature,
+        "solubility_g_per_100g": measured,
+        "literature_g_per_100g": round(literature, 3),
+        "error_pct": round(error_pct(measured, literature), 3) if result else None,
+        "rounds": rounds,
+        "status": status,
+        "water_interval_g": result["water_interval_g"] if result else None,
+        "true_solute_g": round(truth_dish["solid_g"] + truth_dish["dissolved_total_g"], 4),
+        "true_water_g": round(truth_dish["liquid_ml"], 4),
+        "spilled_g": round(spilled, 4),
+        "sim_time_s": round(sim_s, 1),
+        "wall_time_s": round(time.time() - wall, 1),
+    }
 
 
 def run_in_tempdir(solute: str, seed: int, prior: bool, stir_s: float, verbose: bool) -> dict:
@@ -221,7 +248,9 @@ def run_in_tempdir(solute: str, seed: int, prior: bool, stir_s: float, verbose: 
 def weights_so_far() -> float:
     import py_trees
 
-    return float(py_trees.blackboard.Blackboard.storage.get("/procedure/weights", {}).get("solute_before", float("nan")))
+    return float(
+        py_trees.blackboard.Blackboard.storage.get("/procedure/weights", {}).get("solute_before", float("nan"))
+    )
 
 
 def main(argv=None) -> int:
@@ -242,8 +271,11 @@ def main(argv=None) -> int:
             parser.error(f"unknown solute {s!r} (nacl, sucrose, alum)")
     if args.trials < 1:
         parser.error("--trials must be at least 1")
-    configs = [(solute, args.seed + k, not args.no_prior, args.stir_s, args.verbose) for solute in solutes
-               for k in range(args.trials)]
+    configs = [
+        (solute, args.seed + k, not args.no_prior, args.stir_s, args.verbose)
+        for solute in solutes
+        for k in range(args.trials)
+    ]
     done = {}
     with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as engine:
         for result in engine.run([Job(str(i), run_in_tempdir, config) for i, config in enumerate(configs)]):
@@ -252,16 +284,24 @@ def main(argv=None) -> int:
                 print(f"  {solute} seed {seed}: FAILED {result.error}", file=sys.stderr, flush=True)
                 continue
             r = done[int(result.key)] = result.value
-            print(f"  {solute} seed {r['seed']}: {r['solute_g']:.3f} g in {r['water_g']} g water at {r['temperature_c']} °C -> "
-                  f"{r['solubility_g_per_100g']:.2f} (lit. {r['literature_g_per_100g']:.2f}, {r['error_pct']} %) "
-                  f"in {r['rounds']} rounds, {r['wall_time_s']:.0f} s wall", file=sys.stderr, flush=True)
+            print(
+                f"  {solute} seed {r['seed']}: {r['solute_g']:.3f} g in {r['water_g']} g water at {r['temperature_c']} °C -> "
+                f"{r['solubility_g_per_100g']:.2f} (lit. {r['literature_g_per_100g']:.2f}, {r['error_pct']} %) "
+                f"in {r['rounds']} rounds, {r['wall_time_s']:.0f} s wall",
+                file=sys.stderr,
+                flush=True,
+            )
     results = [done[i] for i in sorted(done)]
-    print(f"{'solute':8} {'seed':>4} {'solute g':>9} {'water g':>9} {'T °C':>6} {'solubility':>10} {'literature':>10} {'error %':>8} {'rounds':>6}")
+    print(
+        f"{'solute':8} {'seed':>4} {'solute g':>9} {'water g':>9} {'T °C':>6} {'solubility':>10} {'literature':>10} {'error %':>8} {'rounds':>6}"
+    )
     for r in results:
         water = "-" if r["water_g"] is None else f"{r['water_g']:.3f}"
         err = "-" if r["error_pct"] is None else f"{r['error_pct']:.2f}"
-        print(f"{r['solute']:8} {r['seed']:4d} {r['solute_g']:9.3f} {water:>9} {r['temperature_c']:6.1f} "
-              f"{r['solubility_g_per_100g']:10.2f} {r['literature_g_per_100g']:10.2f} {err:>8} {r['rounds']:6d}")
+        print(
+            f"{r['solute']:8} {r['seed']:4d} {r['solute_g']:9.3f} {water:>9} {r['temperature_c']:6.1f} "
+            f"{r['solubility_g_per_100g']:10.2f} {r['literature_g_per_100g']:10.2f} {err:>8} {r['rounds']:6d}"
+        )
     print()
     for solute in solutes:
         errs = [r["error_pct"] for r in results if r["solute"] == solute and r["error_pct"] is not None]
@@ -270,7 +310,16 @@ def main(argv=None) -> int:
         mean = f"{np.mean(errs):.2f} +- {np.std(errs):.2f} %" if errs else "-"
         print(f"  {solute:8}: mean error {mean} ({done}/{n} dissolved)")
     if args.json:
-        keys = ("solute", "seed", "solute_g", "water_g", "temperature_c", "solubility_g_per_100g", "literature_g_per_100g", "error_pct")
+        keys = (
+            "solute",
+            "seed",
+            "solute_g",
+            "water_g",
+            "temperature_c",
+            "solubility_g_per_100g",
+            "literature_g_per_100g",
+            "error_pct",
+        )
         out = [{k: r[k] for k in keys} | {k: v for k, v in r.items() if k not in keys} for r in results]
         args.json.write_text(json.dumps({"results": out}, indent=1) + "\n", encoding="utf-8")
         print(f"json: {args.json}")

@@ -85,11 +85,31 @@ _DEPRECATED = {
 def __getattr__(name: str):
     if name in _DEPRECATED:
         cls, instead = _DEPRECATED[name]
-        warnings.warn(f"chembt.backends.base.{name} is deprecated: {instead} (skills: ask the SkillContext, "
-                      "e.g. context.scale_under(vessel))", DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"chembt.backends.base.{name} is deprecated: {instead} (skills: ask the SkillContext, "
+            "e.g. context.scale_under(vessel))",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return cls
     raise AttributeError(f"module 'chembt.backends.base' has no attribute {name!r}")
 
 
-__all__ = ["Arm", "Backend", "Camera", "CameraIntrinsics", "Clock", "Device", "EventSink", "Gripper", "Image",
-           "JointState", "Reading", "Scale", "Stirrer", "StopFailure", "TemperatureController", "clip_region"]
+__all__ = [
+    "Arm",
+    "Backend",
+    "Camera",
+    "CameraIntrinsics",
+    "Clock",
+    "Device",
+    "EventSink",
+    "Gripper",
+    "Image",
+    "JointState",
+    "Reading",
+    "Scale",
+    "Stirrer",
+    "StopFailure",
+    "TemperatureController",
+    "clip_region",
+]

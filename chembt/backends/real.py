@@ -64,8 +64,10 @@ def _hotplate_limits(lab) -> dict[str, tuple[float, str]]:
     for device in lab.devices.values():
         if device.model != "ika_ret_control_visc":
             continue
-        limit = (device.max_temperature_c if device.max_temperature_c is not None else 340.0,
-                 f"devices.{device.id}.max_temperature")
+        limit = (
+            device.max_temperature_c if device.max_temperature_c is not None else 340.0,
+            f"devices.{device.id}.max_temperature",
+        )
         for vessel in lab.vessels.values():
             if vessel.support == device.id and vessel.max_temperature_c < limit[0]:
                 limit = (vessel.max_temperature_c, f"vessels.{vessel.id}.max_temperature")
@@ -79,9 +81,14 @@ def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict
     ``polled`` wraps each driver so its readings are polled on a thread and reads return at
     once (chembt.devices.polled), as a run needs; checks read synchronously.
     """
-    problems = [Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.port"),
-                           f"the real backend needs a serial port for {device.id!r}, not 'sim'")
-                for device in lab.devices.values() if device.port == "sim" and device.sila is None]
+    problems = [
+        Diagnostic(
+            Location(str(lab.path), device.line, key=f"devices.{device.id}.port"),
+            f"the real backend needs a serial port for {device.id!r}, not 'sim'",
+        )
+        for device in lab.devices.values()
+        if device.port == "sim" and device.sila is None
+    ]
     if problems:
         raise InputError(problems)
     limits = _hotplate_limits(lab)
@@ -91,22 +98,45 @@ def open_devices(lab, clock: Clock, on_event=None, polled: bool = False) -> dict
             if device.sila is not None:  # its SiLA 2 server, through the same capabilities (chembt.sila.client)
                 from chembt.sila.client import open_sila_device  # sila2 only for layouts that name a server
 
-                driver = open_sila_device(device.id, device.model, device.sila.host, device.sila.port, device.sila.ca,
-                                          device.sila.insecure, limits.get(device.id, (None,))[0], clock, on_event)
-                driver = (PolledHotplate if device.model == "ika_ret_control_visc" else PolledBalance)(driver) \
-                    if polled else driver
+                driver = open_sila_device(
+                    device.id,
+                    device.model,
+                    device.sila.host,
+                    device.sila.port,
+                    device.sila.ca,
+                    device.sila.insecure,
+                    limits.get(device.id, (None,))[0],
+                    clock,
+                    on_event,
+                )
+                driver = (
+                    (PolledHotplate if device.model == "ika_ret_control_visc" else PolledBalance)(driver)
+                    if polled
+                    else driver
+                )
             elif device.model == "ika_ret_control_visc":
-                driver = IkaRetControlVisc(device.port, settings=device.serial, device_id=device.id,
-                                           max_temperature_c=limits[device.id][0], clock=clock, on_event=on_event)
+                driver = IkaRetControlVisc(
+                    device.port,
+                    settings=device.serial,
+                    device_id=device.id,
+                    max_temperature_c=limits[device.id][0],
+                    clock=clock,
+                    on_event=on_event,
+                )
                 driver.limit_source = limits[device.id][1]
                 driver = PolledHotplate(driver) if polled else driver
             elif device.model == "sartorius_entris":
-                driver = SartoriusEntris(device.port, settings=device.serial, device_id=device.id,
-                                         clock=clock, on_event=on_event)
+                driver = SartoriusEntris(
+                    device.port, settings=device.serial, device_id=device.id, clock=clock, on_event=on_event
+                )
                 driver = PolledBalance(driver) if polled else driver
             else:
-                raise InputError(Diagnostic(Location(str(lab.path), device.line, key=f"devices.{device.id}.model"),
-                                            f"no real driver for model {device.model!r}"))
+                raise InputError(
+                    Diagnostic(
+                        Location(str(lab.path), device.line, key=f"devices.{device.id}.model"),
+                        f"no real driver for model {device.model!r}",
+                    )
+                )
             opened[device.id] = driver
     except ChembtError:
         for driver in opened.values():
@@ -181,7 +211,7 @@ def check_plan_temperatures(lab, plan) -> list[Check]:
     checks = []
     for goal in plan.goals:
         for item in goal.items:
-            for action in ([item] if hasattr(item, "args") else [*item.body, item.until]):
+            for action in [item] if hasattr(item, "args") else [*item.body, item.until]:
                 vessel = lab.vessels.get(action.args.get("vessel"))
                 if vessel is not None:
                     limit = (vessel.max_temperature_c, f"vessels.{vessel.id}.max_temperature")
@@ -191,8 +221,13 @@ def check_plan_temperatures(lab, plan) -> list[Check]:
                 for key, value in action.args.items():
                     if "temperature" in key and isinstance(value, (int, float)):
                         ok = value <= limit[0]
-                        checks.append(Check(f"plan {goal.step}: {action.name}", ok,
-                                            f"{key} {value:g} °C {'within' if ok else 'above'} {limit[0]:g} °C ({limit[1]})"))
+                        checks.append(
+                            Check(
+                                f"plan {goal.step}: {action.name}",
+                                ok,
+                                f"{key} {value:g} °C {'within' if ok else 'above'} {limit[0]:g} °C ({limit[1]})",
+                            )
+                        )
     return checks
 
 
@@ -215,9 +250,13 @@ class RealBackend(Backend):
     def __init__(self, lab, robot_ip: str | None = None, camera_source=0, on_event=None, polled: bool = True):
         servo_port = lab.robot.servo
         if lab.robot.model == "panda8" and servo_port is None and robot_ip is not None:
-            raise InputError(Diagnostic(Location(str(lab.path), key="robot.servo"),
-                                        "robot.model panda8 needs robot.servo: {port, baudrate, id} for the "
-                                        "Dynamixel wrist servo that drives its 8th joint"))
+            raise InputError(
+                Diagnostic(
+                    Location(str(lab.path), key="robot.servo"),
+                    "robot.model panda8 needs robot.servo: {port, baudrate, id} for the "
+                    "Dynamixel wrist servo that drives its 8th joint",
+                )
+            )
         self.lab = lab
         self.clock = WallClock()
         self.devices = open_devices(lab, self.clock, on_event, polled=polled)
@@ -233,8 +272,11 @@ class RealBackend(Backend):
             except DeviceError as exc:
                 self.arm_error = str(exc)
             if self.arm is not None and self.robot.dof == 8:
-                self.arm = Panda8Arm(self.arm, self.servo, self.clock, self.robot.joint_names) \
-                    if self.servo is not None else None
+                self.arm = (
+                    Panda8Arm(self.arm, self.servo, self.clock, self.robot.joint_names)
+                    if self.servo is not None
+                    else None
+                )
                 self.arm_error = self.arm_error if self.arm is not None else f"servo: {self.servo_error}"
         else:
             self.arm_error = "no robot address given"
@@ -266,8 +308,14 @@ class RealBackend(Backend):
                 try:
                     state = self.arm.joint_state()
                     inside = self.robot.within_limits(state.positions[: self.robot.dof], tolerance=1e-3)
-                    checks.append(Check("arm", inside, f"{len(state.positions)} joints at "
-                                        f"{np.round(state.positions, 3).tolist()}" + ("" if inside else " (outside limits)")))
+                    checks.append(
+                        Check(
+                            "arm",
+                            inside,
+                            f"{len(state.positions)} joints at "
+                            f"{np.round(state.positions, 3).tolist()}" + ("" if inside else " (outside limits)"),
+                        )
+                    )
                 except Exception as exc:  # franky errors are not ChembtErrors
                     checks.append(Check("arm", False, f"no joint state ({exc})"))
         error = failed(checks)
@@ -333,6 +381,21 @@ def dry_run(lab, plan=None, camera_source=0, on_event=None) -> list[Check]:
 
 
 # FRANKY_HINT, import_franky, waypoint_samples and the driver classes are re-exported for code that imported them here
-__all__ = ["Check", "RealBackend", "WallClock", "FrankyArm", "FrankyGripper", "OpenCVCamera", "Panda8Arm",
-           "FRANKY_HINT", "import_franky", "waypoint_samples",
-           "dry_run", "open_devices", "open_servo", "check_devices", "check_servo", "check_plan_temperatures"]
+__all__ = [
+    "Check",
+    "RealBackend",
+    "WallClock",
+    "FrankyArm",
+    "FrankyGripper",
+    "OpenCVCamera",
+    "Panda8Arm",
+    "FRANKY_HINT",
+    "import_franky",
+    "waypoint_samples",
+    "dry_run",
+    "open_devices",
+    "open_servo",
+    "check_devices",
+    "check_servo",
+    "check_plan_temperatures",
+]

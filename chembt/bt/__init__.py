@@ -29,6 +29,25 @@ from chembt.bt.registry import Registry, discover
 from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillContext, SkillManifest, result_port
 
 __all__ = [
-    "Skill", "SkillManifest", "Param", "Port", "result_port", "PddlBinding", "SkillContext", "SceneBelief", "SCENE_KEY", "Registry", "discover", "compile_plan", "to_unicode",
-    "to_dot", "to_btcpp_xml", "Executive", "RunOutcome", "RunRecord", "SimClock", "WallClock", "clock_for",
+    "Skill",
+    "SkillManifest",
+    "Param",
+    "Port",
+    "result_port",
+    "PddlBinding",
+    "SkillContext",
+    "SceneBelief",
+    "SCENE_KEY",
+    "Registry",
+    "discover",
+    "compile_plan",
+    "to_unicode",
+    "to_dot",
+    "to_btcpp_xml",
+    "Executive",
+    "RunOutcome",
+    "RunRecord",
+    "SimClock",
+    "WallClock",
+    "clock_for",
 ]

@@ -118,8 +118,12 @@ class SceneBelief:
 
     def to_json(self) -> dict:
         """For the record: positions rounded to 0.1 mm, with time and source."""
-        out: dict = {"vessels": {vid: {"xyz": b.pose[:3, 3].round(4).tolist(), "time_s": round(b.time_s, 3), "source": b.source}
-                                 for vid, b in self.vessels.items()}}
+        out: dict = {
+            "vessels": {
+                vid: {"xyz": b.pose[:3, 3].round(4).tolist(), "time_s": round(b.time_s, 3), "source": b.source}
+                for vid, b in self.vessels.items()
+            }
+        }
         if self.held is not None:
             out["held"] = {"vessel": self.held.vessel, "time_s": round(self.held.time_s, 3), "source": self.held.source}
         return out

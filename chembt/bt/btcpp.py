@@ -56,8 +56,16 @@ from chembt.xdl.source import Source, parse_source, read_bytes
 
 REMAP = re.compile(r"^\{\s*([A-Za-z_/][\w/.\-]*)\s*\}$")
 CONTROLS = ("Sequence", "SequenceWithMemory", "ReactiveSequence", "Fallback", "ReactiveFallback", "Parallel")
-DECORATORS = ("RetryUntilSuccessful", "Timeout", "Repeat", "Inverter", "ForceSuccess", "ForceFailure", "RepeatUntil",
-              "RefineBeforeGrasp")
+DECORATORS = (
+    "RetryUntilSuccessful",
+    "Timeout",
+    "Repeat",
+    "Inverter",
+    "ForceSuccess",
+    "ForceFailure",
+    "RepeatUntil",
+    "RefineBeforeGrasp",
+)
 GENERIC = ("Action", "Condition", "Control", "Decorator")  # BT.CPP v3's <Action ID="..."/>
 IGNORED = ("TreeNodesModel",)
 SUMMARY = re.compile(r"^\d+ samples, [\d.]+ s$")  # what the exporter writes in place of a trajectory
@@ -87,8 +95,9 @@ def load_tree(path: str | Path, context: SkillContext | None = None, registry: R
     return Loader(parse_source(read_bytes(path), name), context, registry).load()
 
 
-def loads_tree(text: str, context: SkillContext | None = None, registry: Registry | None = None,
-               name: str = "<tree>") -> LoadedTree:
+def loads_tree(
+    text: str, context: SkillContext | None = None, registry: Registry | None = None, name: str = "<tree>"
+) -> LoadedTree:
     """As :func:`load_tree`, from the XML text."""
     return Loader(parse_source(text, name), context, registry).load()
 
@@ -109,7 +118,9 @@ class Loader:
     def load(self) -> LoadedTree:
         root = self.source.root
         if root.tag != "root":
-            raise InputError(self._diag(root, f"not a BehaviorTree.CPP file: the root element is <{root.tag}>, expected <root>"))
+            raise InputError(
+                self._diag(root, f"not a BehaviorTree.CPP file: the root element is <{root.tag}>, expected <root>")
+            )
         fmt = root.get("BTCPP_format")
         if fmt is not None and fmt not in ("3", "4"):
             self._problem(root, f"BTCPP_format {fmt!r}: chembt reads formats 3 and 4", "BTCPP_format")
@@ -123,8 +134,10 @@ class Loader:
                 else:
                     self.trees[tree_id] = element
             elif element.tag not in IGNORED:
-                self._problem(element, f"<{element.tag}> is not part of a BT.CPP file here (expected <BehaviorTree> "
-                                       "or <TreeNodesModel>)")
+                self._problem(
+                    element,
+                    f"<{element.tag}> is not part of a BT.CPP file here (expected <BehaviorTree> or <TreeNodesModel>)",
+                )
         main = self._main(root)
         node = None
         if main is not None:
@@ -137,15 +150,21 @@ class Loader:
         wanted = root.get("main_tree_to_execute")
         if wanted:
             if wanted not in self.trees:
-                self._problem(root, f"main_tree_to_execute {wanted!r}: no BehaviorTree with that ID "
-                                    f"(trees: {', '.join(self.trees) or 'none'})", "main_tree_to_execute")
+                self._problem(
+                    root,
+                    f"main_tree_to_execute {wanted!r}: no BehaviorTree with that ID "
+                    f"(trees: {', '.join(self.trees) or 'none'})",
+                    "main_tree_to_execute",
+                )
                 return None
             return wanted
         # a skill's phases exported beside the main tree are not candidates
         candidates = [t for t in self.trees if self._phased_skill(t) is None]
         if len(candidates) == 1:
             return candidates[0]
-        self._problem(root, "which tree runs? set main_tree_to_execute" if candidates else "the file holds no BehaviorTree")
+        self._problem(
+            root, "which tree runs? set main_tree_to_execute" if candidates else "the file holds no BehaviorTree"
+        )
         return None
 
     def _tree(self, tree_id: str):
@@ -177,8 +196,11 @@ class Loader:
         if self.registry.find(tag) is not None:
             return self._skill(tag, element)
         known = ", ".join([*CONTROLS, *DECORATORS, "SubTree"])
-        self._problem(element, f"unknown node ID {tag!r}: not a skill ({', '.join(self.registry.names()) or 'none'}) "
-                               f"nor a control node or decorator ({known})")
+        self._problem(
+            element,
+            f"unknown node ID {tag!r}: not a skill ({', '.join(self.registry.names()) or 'none'}) "
+            f"nor a control node or decorator ({known})",
+        )
         return None
 
     def _children(self, element) -> list:
@@ -204,7 +226,9 @@ class Loader:
         if success is None or failure is None:
             return None
         if failure != 1:
-            self._problem(element, f"failure_count {failure}: chembt's Parallel fails when one child fails (1)", "failure_count")
+            self._problem(
+                element, f"failure_count {failure}: chembt's Parallel fails when one child fails (1)", "failure_count"
+            )
             return None
         policy: py_trees.common.ParallelPolicy.Base
         if success in (-1, len(children)):
@@ -212,13 +236,20 @@ class Loader:
         elif success == 1:
             policy = py_trees.common.ParallelPolicy.SuccessOnOne()
         else:
-            self._problem(element, f"success_count {success}: chembt's Parallel succeeds on all (-1) or one (1)", "success_count")
+            self._problem(
+                element, f"success_count {success}: chembt's Parallel succeeds on all (-1) or one (1)", "success_count"
+            )
             return None
         return py_trees.composites.Parallel(name=name, policy=policy, children=children)
 
     def _decorator(self, tag: str, element):
-        params = {"RetryUntilSuccessful": {"num_attempts"}, "Timeout": {"msec"}, "Repeat": {"num_cycles"},
-                  "RepeatUntil": {"max_iterations"}, "RefineBeforeGrasp": {"vessel", "bound_m"}}.get(tag, set())
+        params = {
+            "RetryUntilSuccessful": {"num_attempts"},
+            "Timeout": {"msec"},
+            "Repeat": {"num_cycles"},
+            "RepeatUntil": {"max_iterations"},
+            "RefineBeforeGrasp": {"vessel", "bound_m"},
+        }.get(tag, set())
         self._check_attributes(element, {"name"} | params)
         kids = list(_elements(element))
         if len(kids) != 1:
@@ -253,7 +284,9 @@ class Loader:
             self._problem(element, "RefineBeforeGrasp needs vessel= (the vessel looked at again)")
             return None
         if lab is not None and vessel not in lab.vessels:
-            self._problem(element, f"no vessel {vessel!r} in lab {lab.name} (vessels: {', '.join(lab.vessels)})", "vessel")
+            self._problem(
+                element, f"no vessel {vessel!r} in lab {lab.name} (vessels: {', '.join(lab.vessels)})", "vessel"
+            )
             return None
         bound = self._number(element, "bound_m", minimum=0.0, default=0.05)
         return None if bound is None else RefineBeforeGrasp(name, child, context, vessel=vessel, bound_m=bound)
@@ -269,7 +302,9 @@ class Loader:
             return None
         until = nodes[-1]
         if not isinstance(until, Skill):
-            self._problem(list(_elements(child_element))[-1], "RepeatUntil's condition (the round's last node) must be a skill")
+            self._problem(
+                list(_elements(child_element))[-1], "RepeatUntil's condition (the round's last node) must be a skill"
+            )
             return None
         return RepeatUntil(name, nodes[:-1], until, self.context, max_iterations=rounds)
 
@@ -285,7 +320,9 @@ class Loader:
             self._problem(element, f"SubTree {tree_id!r}: no BehaviorTree or skill with that ID", "ID")
             return None
         if tree_id in self._expanding:
-            self._problem(element, f"SubTree {tree_id!r} contains itself ({' -> '.join([*self._expanding, tree_id])})", "ID")
+            self._problem(
+                element, f"SubTree {tree_id!r} contains itself ({' -> '.join([*self._expanding, tree_id])})", "ID"
+            )
             return None
         self._check_attributes(element, {"ID", "name", "_autoremap"})
         return self._tree(tree_id)
@@ -312,8 +349,12 @@ class Loader:
             if braces:
                 if attribute not in manifest.ports:
                     kind = "a parameter: give it a value" if attribute in manifest.parameters else "no port of it"
-                    self._problem(element, f"{attribute}={text!r}: {{key}} remaps a port, and {attribute!r} is {kind} "
-                                           f"(ports of {manifest.name}: {', '.join(manifest.ports) or 'none'})", attribute)
+                    self._problem(
+                        element,
+                        f"{attribute}={text!r}: {{key}} remaps a port, and {attribute!r} is {kind} "
+                        f"(ports of {manifest.name}: {', '.join(manifest.ports) or 'none'})",
+                        attribute,
+                    )
                     continue
                 remap[attribute] = braces.group(1)
                 continue
@@ -323,12 +364,19 @@ class Loader:
                 continue  # the exporter's summary of a planned motion: the skill plans it again at run time
             if param is None:
                 if attribute in manifest.ports:
-                    self._problem(element, f"{attribute}={text!r}: a port is bound to a blackboard key, "
-                                           f'written {attribute}="{{key}}"', attribute)
+                    self._problem(
+                        element,
+                        f'{attribute}={text!r}: a port is bound to a blackboard key, written {attribute}="{{key}}"',
+                        attribute,
+                    )
                 else:
-                    self._problem(element, f"skill {manifest.name} has no parameter {attribute!r} (parameters: "
-                                           f"{', '.join(manifest.parameters) or 'none'}; ports: "
-                                           f"{', '.join(manifest.ports) or 'none'})", attribute)
+                    self._problem(
+                        element,
+                        f"skill {manifest.name} has no parameter {attribute!r} (parameters: "
+                        f"{', '.join(manifest.parameters) or 'none'}; ports: "
+                        f"{', '.join(manifest.ports) or 'none'})",
+                        attribute,
+                    )
                 continue
             try:
                 value = _value(param.kind, text)
@@ -361,7 +409,9 @@ class Loader:
                 self._problem(element, diagnostic.message)
             return None
         skill.plan_before = tuple(self._earlier)  # what check() knows of the tree before it, as for a plan
-        self._earlier.append(Action(manifest.name, {k: v for k, v in validated.items() if k in args}))  # in standard units
+        self._earlier.append(
+            Action(manifest.name, {k: v for k, v in validated.items() if k in args})
+        )  # in standard units
         for problem in skill.check():
             self._problem(element, f"skill {manifest.name}: {problem}")
         skill.plan_args = dict(args)
@@ -376,13 +426,18 @@ class Loader:
     def _check_attributes(self, element, allowed: set[str]) -> None:
         for attribute in element.attrib:
             if attribute not in allowed:
-                self._problem(element, f"<{element.tag}> has no attribute {attribute!r} (attributes: "
-                                       f"{', '.join(sorted(allowed))})", attribute)
+                self._problem(
+                    element,
+                    f"<{element.tag}> has no attribute {attribute!r} (attributes: {', '.join(sorted(allowed))})",
+                    attribute,
+                )
 
     def _integer(self, element, attribute: str, default, minimum: int | None = None) -> int | None:
         return self._numeric(element, attribute, int, "an integer", default, minimum)
 
-    def _number(self, element, attribute: str, minimum: float | None = None, default: float | None = None) -> float | None:
+    def _number(
+        self, element, attribute: str, minimum: float | None = None, default: float | None = None
+    ) -> float | None:
         return self._numeric(element, attribute, float, "a number", default, minimum)
 
     def _numeric(self, element, attribute: str, parse, what: str, default, minimum):

@@ -36,7 +36,9 @@ from chembt.units import STANDARD_UNITS
 class Compiler:
     """Builds trees from plans with one registry and one context."""
 
-    def __init__(self, context: SkillContext | None = None, registry: Registry | None = None, source: str | None = None):
+    def __init__(
+        self, context: SkillContext | None = None, registry: Registry | None = None, source: str | None = None
+    ):
         self.context = context if context is not None else SkillContext()
         self.registry = registry if registry is not None else discover()
         self.source = source  # the plan's or experiment's file, for error locations
@@ -55,7 +57,11 @@ class Compiler:
                 node = self._item(item, f"{where}, item {i}")
                 if node is not None:
                     children.append(node)
-            goals.append(py_trees.composites.Sequence(name=f"step {goal.step}: {goal.description}", memory=True, children=children))
+            goals.append(
+                py_trees.composites.Sequence(
+                    name=f"step {goal.step}: {goal.description}", memory=True, children=children
+                )
+            )
         if self._problems:
             raise InputError(self._problems)
         return py_trees.composites.Sequence(name=plan.experiment or "experiment", memory=True, children=goals)
@@ -75,7 +81,10 @@ class Compiler:
             body = [self._action(a, f"{where} (loop body {j})") for j, a in enumerate(item.body, start=1)]
             until = self._action(item.until, f"{where} (loop condition)", decorate=False)
             if until is not None and not until_is_sensing(until):
-                self._problem(where, f"loop condition {item.until.name!r} is not a sensing skill (it writes nothing and reads no device)")
+                self._problem(
+                    where,
+                    f"loop condition {item.until.name!r} is not a sensing skill (it writes nothing and reads no device)",
+                )
             if until is None or any(b is None for b in body):
                 return None
             try:
@@ -134,8 +143,9 @@ class Compiler:
         vessel_param = cls.grasps
         if vessel_param and args.get(vessel_param):
             belief_key = skill.ports.get("scene", SCENE_KEY)  # the grasp's own belief, remapped or not
-            node = RefineBeforeGrasp(f"refine {args[vessel_param]}", node, self.context, vessel=args[vessel_param],
-                                     belief_key=belief_key)
+            node = RefineBeforeGrasp(
+                f"refine {args[vessel_param]}", node, self.context, vessel=args[vessel_param], belief_key=belief_key
+            )
         attempts = int(self.context.options.get("attempts", cls.attempts)) if cls.attempts > 1 else 1
         if attempts > 1:
             node = Retry(f"retry x{attempts}", node, self.context, attempts=attempts)
@@ -155,7 +165,9 @@ class Compiler:
         return Diagnostic(Location(file=self.source, key=str(diagnostic.location)), diagnostic.message)
 
 
-def compile_plan(plan: Plan, context: SkillContext | None = None, registry: Registry | None = None, source: str | None = None):
+def compile_plan(
+    plan: Plan, context: SkillContext | None = None, registry: Registry | None = None, source: str | None = None
+):
     """The behaviour tree of ``plan`` (raises InputError listing every bad action)."""
     return Compiler(context, registry, source).compile(plan)
 
@@ -231,18 +243,26 @@ def to_btcpp_xml(root, tree_id: str = "experiment") -> str:
         action = ET.SubElement(model, "SubTree" if issubclass(cls, PhasedSkill) else "Action", {"ID": name})
         for key, param in cls.manifest.parameters.items():
             attrs = {"name": key, "type": "std::string" if param.unit is None else "double"}
-            default = None if param.required or isinstance(param.default, (list, np.ndarray)) else _port_value(param.default)
+            default = (
+                None if param.required or isinstance(param.default, (list, np.ndarray)) else _port_value(param.default)
+            )
             if default is not None:
                 attrs["default"] = default
             doc = param.doc + (f" [{param.unit}]" if param.unit else "")
             ET.SubElement(action, "input_port", attrs).text = doc.strip()
         for pname, out in cls.manifest.outputs.items():
-            ET.SubElement(action, "output_port", {"name": pname, "default": "{" + out.key.lstrip("/") + "}",
-                                                  "type": out.type_name()}).text = out.doc or out.key
+            ET.SubElement(
+                action,
+                "output_port",
+                {"name": pname, "default": "{" + out.key.lstrip("/") + "}", "type": out.type_name()},
+            ).text = out.doc or out.key
         for pname, inp in cls.manifest.inputs.items():
             if pname not in cls.manifest.outputs:
-                ET.SubElement(action, "input_port", {"name": pname, "default": "{" + inp.key.lstrip("/") + "}",
-                                                     "type": inp.type_name()}).text = inp.doc or inp.key
+                ET.SubElement(
+                    action,
+                    "input_port",
+                    {"name": pname, "default": "{" + inp.key.lstrip("/") + "}", "type": inp.type_name()},
+                ).text = inp.doc or inp.key
     ET.indent(xml_root)
     return ET.tostring(xml_root, encoding="unicode") + "\n"
 

@@ -89,8 +89,16 @@ class RefineBeforeGrasp(_RunDecorator):
     periods); the grasp starts when it is done.
     """
 
-    def __init__(self, name: str, child, context: SkillContext, vessel: str, tolerance_m: float = 0.002, bound_m: float = 0.05,
-                 belief_key: str = SCENE_KEY):
+    def __init__(
+        self,
+        name: str,
+        child,
+        context: SkillContext,
+        vessel: str,
+        tolerance_m: float = 0.002,
+        bound_m: float = 0.05,
+        belief_key: str = SCENE_KEY,
+    ):
         super().__init__(name, child, context)
         self.vessel = vessel
         self.tolerance_m = float(tolerance_m)
@@ -141,7 +149,13 @@ class RefineBeforeGrasp(_RunDecorator):
             return
         replanned = [s.name for s in leaves(self.decorated) if s.replan(f"{self.vessel} moved {shift * 1000:.1f} mm")]
         self.feedback_message = f"{self.vessel} moved {shift * 1000:.1f} mm: approach replanned"
-        self.event("refine", vessel=self.vessel, outcome="replanned" if replanned else "moved", shift_m=shift, replanned=replanned)
+        self.event(
+            "refine",
+            vessel=self.vessel,
+            outcome="replanned" if replanned else "moved",
+            shift_m=shift,
+            replanned=replanned,
+        )
 
     def tick(self):
         if self.status != Status.RUNNING:
@@ -197,7 +211,14 @@ class RepeatUntil(_RunDecorator):
     skills that adapt per round (a shrinking increment).
     """
 
-    def __init__(self, name: str, body: list, until: py_trees.behaviour.Behaviour, context: SkillContext, max_iterations: int = 20):
+    def __init__(
+        self,
+        name: str,
+        body: list,
+        until: py_trees.behaviour.Behaviour,
+        context: SkillContext,
+        max_iterations: int = 20,
+    ):
         if max_iterations < 1:
             raise ValueError("RepeatUntil needs max_iterations >= 1")
         self.until = until

@@ -178,7 +178,9 @@ class Executive:
             return
         self._progress_at[key] = (now, node.progress)
         done, total, unit = node.progress
-        self.record.event("progress", node=node.name, skill=node.manifest.name, run=node.runs, done=done, total=total, unit=unit)
+        self.record.event(
+            "progress", node=node.name, skill=node.manifest.name, run=node.runs, done=done, total=total, unit=unit
+        )
 
     def _sweep_interrupted(self) -> None:
         """Nodes stopped by a parent (a timeout, a halt) are not visited: note them too."""
@@ -228,13 +230,20 @@ class Executive:
         try:
             self.setup()
         except ChembtError as exc:  # nothing has moved: the record says why and is closed, the error is the caller's
-            problems = [str(d) for d in exc.diagnostics] if isinstance(exc, InputError) else [f"{type(exc).__name__}: {exc}"]
+            problems = (
+                [str(d) for d in exc.diagnostics] if isinstance(exc, InputError) else [f"{type(exc).__name__}: {exc}"]
+            )
             self.record.event("setup_failed", problems=problems)
             self.record.close()
             raise
         if backend is not None:
             backend.set_event_sink(self.record.device_sink)
-        self.record.event("run_start", experiment=self.experiment, control_period_s=self.control_period, simulated=self.clock.simulated)
+        self.record.event(
+            "run_start",
+            experiment=self.experiment,
+            control_period_s=self.control_period,
+            simulated=self.clock.simulated,
+        )
         outcome, reason = "aborted", ""
         try:
             while self._end is None:
@@ -259,10 +268,13 @@ class Executive:
             self.record.write_plots()
         except Exception as exc:  # a plot must never lose the summary
             self.record.event("plot_failed", reason=f"{type(exc).__name__}: {exc}")
-        self.record.event("run_end", outcome=outcome, reason=reason, ticks=self.ticks, sim_time_s=sim_time, wall_time_s=wall)
+        self.record.event(
+            "run_end", outcome=outcome, reason=reason, ticks=self.ticks, sim_time_s=sim_time, wall_time_s=wall
+        )
         self.record.close()
-        result = RunOutcome(outcome, reason, found, sim_time, wall, self.ticks, self.record.directory, summary,
-                            self.stop_failures)
+        result = RunOutcome(
+            outcome, reason, found, sim_time, wall, self.ticks, self.record.directory, summary, self.stop_failures
+        )
         if self.view is not None:
             self.view.close(result)
         return result
@@ -282,17 +294,24 @@ class Executive:
             try:
                 self.root.stop(Status.INVALID)  # each running skill's terminate() leaves its hardware safe
             except Exception as exc:
-                self.record.event("fault", reason=f"while interrupting the tree: {type(exc).__name__}: {exc}", source="halt")
+                self.record.event(
+                    "fault", reason=f"while interrupting the tree: {type(exc).__name__}: {exc}", source="halt"
+                )
             self._sweep_interrupted()
         try:
             self.tree.shutdown()
         except Exception as exc:
-            self.record.event("fault", reason=f"while shutting the tree down: {type(exc).__name__}: {exc}", source="halt")
+            self.record.event(
+                "fault", reason=f"while shutting the tree down: {type(exc).__name__}: {exc}", source="halt"
+            )
         self.stop_failures = []
         if backend is not None:
             self.stop_failures = list(backend.safe_stop() or [])  # the stops that failed: those parts may still be on
-            what = ("; ".join(map(str, self.stop_failures)) if self.stop_failures
-                    else "heaters and stirrers off, arm stopped")
+            what = (
+                "; ".join(map(str, self.stop_failures))
+                if self.stop_failures
+                else "heaters and stirrers off, arm stopped"
+            )
             self.record.event("safe_stop", outcome=outcome, what=what, failed=[f.as_json() for f in self.stop_failures])
 
 

@@ -66,8 +66,13 @@ def concatenate(first: Trajectory, second: Trajectory) -> Trajectory:
         raise ValueError("trajectories to join must share joints and period")
     if np.max(np.abs(first.positions[-1] - second.positions[0])) > START_TOLERANCE_RAD:
         raise ValueError("the second trajectory does not start where the first ends")
-    return Trajectory(list(first.joint_names), first.dt, np.vstack([first.positions, second.positions[1:]]),
-                      np.vstack([first.velocities, second.velocities[1:]]), dict(second.meta, joined=True))
+    return Trajectory(
+        list(first.joint_names),
+        first.dt,
+        np.vstack([first.positions, second.positions[1:]]),
+        np.vstack([first.velocities, second.velocities[1:]]),
+        dict(second.meta, joined=True),
+    )
 
 
 def starts_here(arm, trajectory: Trajectory) -> bool:

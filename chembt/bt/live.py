@@ -86,7 +86,12 @@ class PlainProgress:
                 word = "condition met" if status == Status.SUCCESS else "condition not met yet"
                 word += f" (round {loop.iteration} of at most {loop.max_iterations})"
             self._line(t, f"  {node.name}: {word}{message}")
-        elif not isinstance(node, Skill) and status == Status.RUNNING and node.feedback_message and type(node).__name__ in ("Retry", "RepeatUntil"):
+        elif (
+            not isinstance(node, Skill)
+            and status == Status.RUNNING
+            and node.feedback_message
+            and type(node).__name__ in ("Retry", "RepeatUntil")
+        ):
             self._line(t, f"  {node.name}: {node.feedback_message}")
 
     def update(self, executive) -> None:
@@ -103,7 +108,10 @@ class PlainProgress:
                 self._line(executive.clock.now(), f"  {skill.name}: {_fmt_progress(progress)}")
 
     def close(self, outcome) -> None:
-        self._line(outcome.sim_time_s, f"{outcome.outcome}: {outcome.reason} (sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)")
+        self._line(
+            outcome.sim_time_s,
+            f"{outcome.outcome}: {outcome.reason} (sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)",
+        )
 
 
 class LiveView:
@@ -208,7 +216,9 @@ class LiveView:
         text = Text(f"{MARKS[status]} {shown.name}", style=STYLES[status])
         if amount and not bar:  # the numbers before the message: the message is what gets cut
             text.append(f"  {amount}", style="cyan")
-        text.append(suffix, style="dim" if status == Status.RUNNING else STYLES[status])  # before the message, which gets cut
+        text.append(
+            suffix, style="dim" if status == Status.RUNNING else STYLES[status]
+        )  # before the message, which gets cut
         message = shown.feedback_message or node.feedback_message
         if message and status != Status.INVALID:
             text.append(f"  {message}", style="italic")
@@ -217,8 +227,11 @@ class LiveView:
             return text
         grid = Table.grid(padding=(0, 1))
         grid.add_column(width=room, no_wrap=True)
-        grid.add_row(text, ProgressBar(total=float(progress[1]), completed=float(min(progress[0], progress[1])), width=self.bar_width),
-                     Text(amount, style="cyan"))
+        grid.add_row(
+            text,
+            ProgressBar(total=float(progress[1]), completed=float(min(progress[0], progress[1])), width=self.bar_width),
+            Text(amount, style="cyan"),
+        )
         return grid
 
     def close(self, outcome) -> None:
@@ -228,8 +241,10 @@ class LiveView:
         self.live.update(self.render(), refresh=True)
         self.live.stop()
         style = "green" if outcome.outcome == "done" else "bold red"
-        self.console.print(f"[{style}]{outcome.outcome}[/{style}]: {outcome.reason} "
-                           f"(sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)")
+        self.console.print(
+            f"[{style}]{outcome.outcome}[/{style}]: {outcome.reason} "
+            f"(sim {outcome.sim_time_s:.1f} s, wall {outcome.wall_time_s:.1f} s)"
+        )
 
 
 def _decorated_leaf(node):

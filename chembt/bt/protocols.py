@@ -10,7 +10,7 @@ Stirrer, Scale).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -38,13 +38,24 @@ class BackendLike(Protocol):
 class RobotModel(Protocol):
     """The arm's kinematics (chembt.robots): forward kinematics, Jacobian, IK, limits."""
 
-    dof: int
     lower: np.ndarray
     upper: np.ndarray
-    joint_names: Sequence[str]
+    joint_names: list[str]
+
+    @property
+    def dof(self) -> int: ...
 
     def fk(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray: ...
     def jacobian(self, q: np.ndarray, frame: str = "tcp") -> np.ndarray: ...
+    def ik(
+        self,
+        target: np.ndarray,
+        frame: str = "tcp",
+        q_seed: np.ndarray | None = None,
+        n_solutions: int = 1,
+        *args: Any,
+        **options: Any,
+    ) -> list[np.ndarray]: ...
 
 
 @runtime_checkable

@@ -71,7 +71,9 @@ def check_record_dir(directory: str | Path) -> Path:
     if path.exists() and not path.is_dir():
         raise InputError(f"--record {path}: not a directory")
     if (path / "events.jsonl").exists():
-        raise InputError(f"--record {path}: it already holds a run's record (events.jsonl); give a new directory or remove it")
+        raise InputError(
+            f"--record {path}: it already holds a run's record (events.jsonl); give a new directory or remove it"
+        )
     return path
 
 
@@ -123,7 +125,9 @@ class RunRecord:
     def wall_time_s(self) -> float:
         return time.monotonic() - self._wall_start
 
-    def write_summary(self, experiment: str, outcome: str, reason: str, results: dict, sim_time_s: float, wall_time_s: float, **extra) -> dict:
+    def write_summary(
+        self, experiment: str, outcome: str, reason: str, results: dict, sim_time_s: float, wall_time_s: float, **extra
+    ) -> dict:
         if outcome not in OUTCOMES:
             raise ValueError(f"outcome must be one of {OUTCOMES}")
         summary = {
@@ -157,7 +161,13 @@ class RunRecord:
             for i, (node, points) in enumerate(pours.items()):
                 t = [p["t"] for p in points]
                 line = ax.plot(t, [p["done"] for p in points], label=f"{node} reading")[0]
-                ax.plot(t, [p["total"] for p in points], "--", color=line.get_color(), label=f"{node} target" if i < 6 else None)
+                ax.plot(
+                    t,
+                    [p["total"] for p in points],
+                    "--",
+                    color=line.get_color(),
+                    label=f"{node} target" if i < 6 else None,
+                )
             ax.set_xlabel("run time (s)")
             ax.set_ylabel(f"poured ({pours[next(iter(pours))][0].get('unit', 'g')})")
             ax.set_title("Pours: reading and target")
@@ -170,7 +180,10 @@ class RunRecord:
             written.append(path)
         if self.turbidity:
             water = self.water_added_at([e["t"] for e in self.turbidity])
-            xs = [e.get("water_added_g", w) if e.get("water_added_g") is not None else w for e, w in zip(self.turbidity, water)]
+            xs = [
+                e.get("water_added_g", w) if e.get("water_added_g") is not None else w
+                for e, w in zip(self.turbidity, water)
+            ]
             fig, ax = plt.subplots(figsize=(6, 4))
             ax.plot(xs, [e["value"] for e in self.turbidity], "o-")
             ax.set_xlabel("water added (g)")
@@ -221,8 +234,16 @@ def tree_nodes(root) -> list[dict]:
 
     def visit(node, parent) -> None:
         manifest = getattr(node, "manifest", None)
-        out.append({"id": node_id(node), "name": node.name, "type": type(node).__name__,
-                    "parent": parent, "skill": getattr(manifest, "name", None), "until": id(node) in conditions})
+        out.append(
+            {
+                "id": node_id(node),
+                "name": node.name,
+                "type": type(node).__name__,
+                "parent": parent,
+                "skill": getattr(manifest, "name", None),
+                "until": id(node) in conditions,
+            }
+        )
         for child in node.children:
             visit(child, node_id(node))
 

@@ -46,11 +46,25 @@ from chembt.units import STANDARD_UNITS, UnitError, parse_quantity
 if TYPE_CHECKING:  # the layout's types, for annotations only (chembt.world imports nothing of chembt.bt)
     from chembt.world.layout import Lab
 
-CAPABILITIES = ("arm", "gripper", "hotplate", "balance", "camera", "planner", "temperature_controller", "stirrer",
-                "scale")
+CAPABILITIES = (
+    "arm",
+    "gripper",
+    "hotplate",
+    "balance",
+    "camera",
+    "planner",
+    "temperature_controller",
+    "stirrer",
+    "scale",
+)
 # what SkillContext.device(None, kind) and capability(kind) look for (chembt.capabilities)
-DEVICE_KINDS = {"hotplate": TemperatureController, "temperature_controller": TemperatureController,
-                "stirrer": Stirrer, "scale": Scale, "balance": Scale}
+DEVICE_KINDS = {
+    "hotplate": TemperatureController,
+    "temperature_controller": TemperatureController,
+    "stirrer": Stirrer,
+    "scale": Scale,
+    "balance": Scale,
+}
 SCENE_KEY = "/scene"  # where the executive keeps the SceneBelief (chembt.bt.belief, which imports this module)
 STANDS_ON_TOLERANCE_M = 0.03  # a vessel believed this close to a device's top stands on it
 # kinds that are not physical quantities
@@ -186,7 +200,9 @@ class SkillManifest:
                 f"skill {self.name}: SkillManifest(reads=..., writes=...) is deprecated; declare typed ports instead: "
                 f"inputs={{'fill': Port('/fill', dict)}}, outputs={{'poured_g': result_port('poured_g', float)}} "
                 "(from chembt.bt import Port, result_port), read with self.get(port), write with self.set(port, value)",
-                DeprecationWarning, stacklevel=3)
+                DeprecationWarning,
+                stacklevel=3,
+            )
             for key in self.reads:
                 inputs.setdefault(port_name(key), Port(key))
             for key in self.writes:
@@ -206,7 +222,9 @@ class SkillManifest:
         if self.pddl is not None:
             unknown_args = sorted(set(self.pddl.args) - set(self.parameters))
             if unknown_args:
-                raise ValueError(f"skill {self.name}: the PDDL binding names parameters it does not have: {unknown_args}")
+                raise ValueError(
+                    f"skill {self.name}: the PDDL binding names parameters it does not have: {unknown_args}"
+                )
 
     @property
     def ports(self) -> dict[str, Port]:
@@ -401,14 +419,16 @@ class SkillContext:
         vessel stands, or None when not ``required``."""
         return self._for_vessel(Scale, "scale", vessel_id, device_id, required, fallback=False)
 
-    def temperature_controller_for(self, vessel_id: str | None = None, device_id: str | None = None,
-                                   required: bool = True) -> TemperatureController | None:
+    def temperature_controller_for(
+        self, vessel_id: str | None = None, device_id: str | None = None, required: bool = True
+    ) -> TemperatureController | None:
         """The temperature controller ``vessel_id`` stands on, else the lab's one (``device_id``
         names it instead); None when the lab has none and it is not ``required``."""
         return self._for_vessel(TemperatureController, "temperature controller", vessel_id, device_id, required)
 
-    def stirrer_for(self, vessel_id: str | None = None, device_id: str | None = None,
-                    required: bool = True) -> Stirrer | None:
+    def stirrer_for(
+        self, vessel_id: str | None = None, device_id: str | None = None, required: bool = True
+    ) -> Stirrer | None:
         """The stirrer ``vessel_id`` stands on, else the lab's one (``device_id`` names it instead);
         None when the lab has none and it is not ``required``."""
         return self._for_vessel(Stirrer, "stirrer", vessel_id, device_id, required)
@@ -440,7 +460,10 @@ class SkillContext:
         capability = DEVICE_KINDS[kind]
         found = [d for d in self._devices().values() if isinstance(d, capability)]
         if kind == "balance":  # a scale on its own, the finest first
-            found = sorted((d for d in found if not isinstance(d, TemperatureController)), key=lambda d: d.resolution_g)
+            found = sorted(
+                (d for d in found if not isinstance(d, TemperatureController)),
+                key=lambda d: float(getattr(d, "resolution_g", 0.0)),
+            )
         return found
 
     def _for_vessel(self, capability, what: str, vessel_id, device_id, required: bool, fallback: bool = True):
@@ -497,8 +520,14 @@ class Skill(py_trees.behaviour.Behaviour):
     grasps: ClassVar[str | None] = None  # the parameter naming the vessel grasped: RefineBeforeGrasp
     plan_before: tuple = ()  # the plan's actions before this node (set by the compiler, for check())
 
-    def __init__(self, name: str, args: dict | None = None, context: SkillContext | None = None, trajectory=None,
-                 remap: Mapping[str, str] | None = None):
+    def __init__(
+        self,
+        name: str,
+        args: dict | None = None,
+        context: SkillContext | None = None,
+        trajectory=None,
+        remap: Mapping[str, str] | None = None,
+    ):
         super().__init__(name=name)
         self.context = context if context is not None else SkillContext()
         self.args = self.manifest.validate(args or {}, lab=self.context.lab, where=name)
@@ -535,22 +564,30 @@ class Skill(py_trees.behaviour.Behaviour):
         try:
             return self.ports[port]
         except KeyError:
-            raise KeyError(f"skill {self.manifest.name} declares no port {port!r} (ports: {', '.join(self.ports) or 'none'})") from None
+            raise KeyError(
+                f"skill {self.manifest.name} declares no port {port!r} (ports: {', '.join(self.ports) or 'none'})"
+            ) from None
 
     def get(self, port: str, default=None):
         """The value on input ``port``; ``default`` when nothing is there yet."""
         if port not in self.manifest.inputs:
-            raise KeyError(f"skill {self.manifest.name} declares no input port {port!r} (inputs: {', '.join(self.manifest.inputs) or 'none'})")
+            raise KeyError(
+                f"skill {self.manifest.name} declares no input port {port!r} (inputs: {', '.join(self.manifest.inputs) or 'none'})"
+            )
         return self._value(self.ports[port], default)
 
     def set(self, port: str, value) -> None:
         """Write ``value`` to output ``port`` (a TypeError names the port when the type is wrong)."""
         declared = self.manifest.outputs.get(port)
         if declared is None:
-            raise KeyError(f"skill {self.manifest.name} declares no output port {port!r} (outputs: {', '.join(self.manifest.outputs) or 'none'})")
+            raise KeyError(
+                f"skill {self.manifest.name} declares no output port {port!r} (outputs: {', '.join(self.manifest.outputs) or 'none'})"
+            )
         if not declared.accepts(value):
-            raise TypeError(f"skill {self.manifest.name} ({self.name}): port {port!r} takes {declared.type_name()}, "
-                            f"got {type(value).__name__}")
+            raise TypeError(
+                f"skill {self.manifest.name} ({self.name}): port {port!r} takes {declared.type_name()}, "
+                f"got {type(value).__name__}"
+            )
         self._bb.set(self.ports[port], value, overwrite=True)
 
     def _value(self, key: str, default):
@@ -663,7 +700,7 @@ def port_name(key: str) -> str:
 def results() -> dict:
     """Every value under ``/results`` on the blackboard, keyed without the prefix."""
     prefix = RESULTS + "/"
-    return {k[len(prefix):]: v for k, v in py_trees.blackboard.Blackboard.storage.items() if k.startswith(prefix)}
+    return {k[len(prefix) :]: v for k, v in py_trees.blackboard.Blackboard.storage.items() if k.startswith(prefix)}
 
 
 def clear_blackboard() -> None:

@@ -43,15 +43,22 @@ class Backend(abc.ABC):
 
     def hotplate(self):
         """Deprecated: the lab's first hotplate."""
-        warnings.warn("Backend.hotplate() is deprecated: use context.temperature_controller_for(vessel) or "
-                      "context.stirrer_for(vessel) in a skill, or backend.with_capability(TemperatureController)",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "Backend.hotplate() is deprecated: use context.temperature_controller_for(vessel) or "
+            "context.stirrer_for(vessel) in a skill, or backend.with_capability(TemperatureController)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return self.first(TemperatureController, "hotplate")
 
     def balance(self):
         """Deprecated: the lab's finest scale that is not part of a hotplate."""
-        warnings.warn("Backend.balance() is deprecated: use context.scale_under(vessel) in a skill, or "
-                      "backend.with_capability(Scale)", DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "Backend.balance() is deprecated: use context.scale_under(vessel) in a skill, or "
+            "backend.with_capability(Scale)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         found = [d for d in self.with_capability(Scale) if not isinstance(d, TemperatureController)]
         if not found:
             raise DeviceError("this lab has no balance")
@@ -88,8 +95,15 @@ def stop_devices(devices: dict) -> list[StopFailure]:
         try:
             failures += device.safe_off() or []
         except Exception as exc:  # reported, not raised: every other device must still be stopped
-            failures.append(StopFailure(getattr(device, "label", "device"), device_id, "on",
-                                        f"{type(exc).__name__}: {exc}", getattr(device, "port", None)))
+            failures.append(
+                StopFailure(
+                    getattr(device, "label", "device"),
+                    device_id,
+                    "on",
+                    f"{type(exc).__name__}: {exc}",
+                    getattr(device, "port", None),
+                )
+            )
     return failures
 
 

@@ -187,8 +187,15 @@ def stop_everything(device) -> list[StopFailure]:
             try:
                 getattr(device, command)()
             except Exception as exc:  # any failure is reported, never raised: the other stops must still run
-                failures.append(StopFailure(getattr(device, "label", "device"), device.device_id, what,
-                                            f"{type(exc).__name__}: {exc}", getattr(device, "port", None)))
+                failures.append(
+                    StopFailure(
+                        getattr(device, "label", "device"),
+                        device.device_id,
+                        what,
+                        f"{type(exc).__name__}: {exc}",
+                        getattr(device, "port", None),
+                    )
+                )
     return failures
 
 

@@ -119,7 +119,13 @@ class StopFailure:
         return f"{self.label} {self.device_id}{where} may still be {self.what}: stop command failed: {self.error}"
 
     def as_json(self) -> dict:
-        return {"label": self.label, "device": self.device_id, "port": self.port, "what": self.what, "error": self.error}
+        return {
+            "label": self.label,
+            "device": self.device_id,
+            "port": self.port,
+            "what": self.what,
+            "error": self.error,
+        }
 
 
 def clip_region(x0: int, y0: int, x1: int, y1: int, width: int, height: int) -> tuple[int, int, int, int]:

@@ -19,9 +19,11 @@ from chembt.errors import InputError
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("devices", help="talk to lab devices over serial")
     sub = parser.add_subparsers(dest="devices_command", metavar="ACTION")
-    probe = sub.add_parser("probe", help="identify a device and print its readings as JSON",
-                           description="Identify a device and print its readings as JSON. "
-                                       "Exit 4 when it does not answer.")
+    probe = sub.add_parser(
+        "probe",
+        help="identify a device and print its readings as JSON",
+        description="Identify a device and print its readings as JSON. Exit 4 when it does not answer.",
+    )
     probe.add_argument("--driver", required=True, choices=("ika", "sartorius", "dynamixel"))
     probe.add_argument("--port", required=True, help="serial port path or pyserial URL")
     probe.add_argument("--baudrate", type=int, help="default: the device's (9600; dynamixel 57600)")
@@ -38,8 +40,11 @@ def _settings(args: argparse.Namespace):
     if args.timeout is not None and args.timeout <= 0:
         raise InputError(f"--timeout {args.timeout:g} must be positive")
     base = {"ika": namur.SETTINGS, "sartorius": sbi.SETTINGS, "dynamixel": dynamixel.SETTINGS}[args.driver]
-    given = {key: getattr(args, key) for key in ("baudrate", "bytesize", "parity", "stopbits")
-             if getattr(args, key) is not None}
+    given = {
+        key: getattr(args, key)
+        for key in ("baudrate", "bytesize", "parity", "stopbits")
+        if getattr(args, key) is not None
+    }
     timeout = args.timeout if args.timeout is not None else (base.timeout_s if args.driver == "dynamixel" else 1.0)
     return replace(base, timeout_s=timeout, **given)
 

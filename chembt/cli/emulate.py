@@ -21,26 +21,41 @@ from chembt.errors import InputError
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "emulate", help="serve an IKA, Sartorius or Dynamixel emulator on a pseudo-terminal",
+        "emulate",
+        help="serve an IKA, Sartorius or Dynamixel emulator on a pseudo-terminal",
         description="Serve a byte-exact device emulator on a pseudo-terminal. Prints the port's "
-                    "path on the first line and serves until stopped (Ctrl-C or SIGTERM).")
-    parser.add_argument("device", choices=("ika", "sartorius", "dynamixel"),
-                        help="which device to emulate (dynamixel: panda8's XM540-W150 wrist servo)")
-    parser.add_argument("--no-space", action="store_true",
-                        help="ika: end replies with CR LF only, as some firmware does")
-    parser.add_argument("--identifier", choices=("N", "G"),
-                        help="sartorius: 22-character lines with this identifier (default 16)")
-    parser.add_argument("--baudrate", type=int,
-                        help="the device's speed; a driver at another speed gets no answer "
-                             "(default 9600; dynamixel 57600)")
+        "path on the first line and serves until stopped (Ctrl-C or SIGTERM).",
+    )
+    parser.add_argument(
+        "device",
+        choices=("ika", "sartorius", "dynamixel"),
+        help="which device to emulate (dynamixel: panda8's XM540-W150 wrist servo)",
+    )
+    parser.add_argument(
+        "--no-space", action="store_true", help="ika: end replies with CR LF only, as some firmware does"
+    )
+    parser.add_argument(
+        "--identifier", choices=("N", "G"), help="sartorius: 22-character lines with this identifier (default 16)"
+    )
+    parser.add_argument(
+        "--baudrate",
+        type=int,
+        help="the device's speed; a driver at another speed gets no answer (default 9600; dynamixel 57600)",
+    )
     parser.add_argument("--id", type=int, default=1, help="dynamixel: the servo's ID (default 1)")
-    parser.add_argument("--fault", action="append", default=[], metavar="SPEC",
-                        help="KIND[:COMMAND][:after=N][:count=N][:delay=S]; KIND is drop, garble, late, "
-                             "lose or disconnect (repeatable); dynamixel commands: PING, READ_<address>, "
-                             "WRITE_<address>")
+    parser.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="KIND[:COMMAND][:after=N][:count=N][:delay=S]; KIND is drop, garble, late, "
+        "lose or disconnect (repeatable); dynamixel commands: PING, READ_<address>, "
+        "WRITE_<address>",
+    )
     for kind, done in (("drop", "dropped"), ("garble", "garbled"), ("late", "delayed")):
-        parser.add_argument(f"--{kind}-rate", type=float, default=0.0, metavar="P",
-                            help=f"probability that a reply is {done}")
+        parser.add_argument(
+            f"--{kind}-rate", type=float, default=0.0, metavar="P", help=f"probability that a reply is {done}"
+        )
     parser.add_argument("--late-s", type=float, default=2.0, help="delay of a late reply (s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random faults")
     parser.add_argument("--record", metavar="FILE", help="write the traffic as JSON lines to FILE")
@@ -79,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
 
     def on_traffic(direction: str, data: bytes) -> None:
-        record.write(json.dumps({"t": round(time.monotonic() - started, 4), "dir": direction,
-                                 "data": data.decode("latin-1")}) + "\n")
+        record.write(
+            json.dumps({"t": round(time.monotonic() - started, 4), "dir": direction, "data": data.decode("latin-1")})
+            + "\n"
+        )
         record.flush()
 
     stop = threading.Event()

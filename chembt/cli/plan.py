@@ -22,20 +22,24 @@ from chembt.xdl import parse_file
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("plan", help="plan an experiment (task and motion planning)",
-                                   description="Plan every step of an XDL experiment on a lab bench.")
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan an experiment (task and motion planning)",
+        description="Plan every step of an XDL experiment on a lab bench.",
+    )
     parser.add_argument("experiment", help="the experiment, an XDL file")
     parser.add_argument("--lab", help="lab layout YAML (default: the paper's bench, trees/labs/paper_lab.yaml)")
     parser.add_argument("--robot", choices=("panda7", "panda8"), help="robot model (default: the layout's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every sampler (default 0)")
     parser.add_argument("--out", help="write the plan as JSON here")
-    parser.add_argument("--time-budget", type=float, default=120.0, metavar="S", help="planning time limit in seconds (default 120)")
+    parser.add_argument(
+        "--time-budget", type=float, default=120.0, metavar="S", help="planning time limit in seconds (default 120)"
+    )
     parser.add_argument("--quiet", action="store_true", help="print only the summary line")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-
 
     experiment = parse_file(args.experiment)
     lab = load_lab(args.lab or tree_file(DEFAULT_LAB))
@@ -45,14 +49,18 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(Diagnostic(Location(key="--time-budget"), "must be a positive number of seconds"))
     out = Path(args.out) if args.out else None
     if out is not None and out.is_dir():
-        raise InputError(Diagnostic(Location(file=str(out)), "--out names a directory; give a file name such as plan.json"))
+        raise InputError(
+            Diagnostic(Location(file=str(out)), "--out names a directory; give a file name such as plan.json")
+        )
     plan = plan_experiment(experiment, lab, robot, seed=args.seed, time_budget=args.time_budget)
     if not args.quiet:
         print(format_plan(plan))
     stats = plan.stats
-    print(f"planned {len(plan.actions())} actions for {len(plan.goals)} goals in {stats.get('planning_time_s', 0):.2f} s "
-          f"({stats.get('fd_calls', 0)} Fast Downward calls, {stats.get('stream_calls', 0)} stream evaluations, "
-          f"{stats.get('motion_plans', 0)} motions planned)")
+    print(
+        f"planned {len(plan.actions())} actions for {len(plan.goals)} goals in {stats.get('planning_time_s', 0):.2f} s "
+        f"({stats.get('fd_calls', 0)} Fast Downward calls, {stats.get('stream_calls', 0)} stream evaluations, "
+        f"{stats.get('motion_plans', 0)} motions planned)"
+    )
     if out is not None:
         try:
             out.write_text(json.dumps(plan.to_json()))

@@ -58,30 +58,50 @@ def add_parser(subparsers) -> None:
         "tree and run it. Exit 0 done, 2 bad input, 3 no plan, 4 aborted safely.",
     )
     add_input_arguments(parser)
-    parser.add_argument("--backend", choices=("sim", "real"), default="sim", help="the simulated lab (default) or the real bench")
+    parser.add_argument(
+        "--backend", choices=("sim", "real"), default="sim", help="the simulated lab (default) or the real bench"
+    )
     parser.add_argument("--record", metavar="DIR", help="where the run record goes (default: runs/<timestamp>/)")
     parser.add_argument("--live", action="store_true", help="show the tree with statuses and progress bars as it runs")
     parser.add_argument("--gui", action="store_true", help="open the pybullet window (simulation only)")
     parser.add_argument("--view", action="store_true", help="serve a live 3-D view of the run on localhost (viser)")
     parser.add_argument("--port", type=int, default=8080, metavar="N", help="the --view server's port (default 8080)")
-    parser.add_argument("--max-sim-time", type=float, metavar="S", default=6 * 3600.0,
-                        help="abort a run that takes longer than this on its clock (default 6 h)")
-    parser.add_argument("--attempts", type=int, metavar="N", help="attempts of each motion before giving up (default 3)")
+    parser.add_argument(
+        "--max-sim-time",
+        type=float,
+        metavar="S",
+        default=6 * 3600.0,
+        help="abort a run that takes longer than this on its clock (default 6 h)",
+    )
+    parser.add_argument(
+        "--attempts", type=int, metavar="N", help="attempts of each motion before giving up (default 3)"
+    )
     parser.add_argument("--robot-ip", metavar="IP", help="the Panda's address (real backend)")
     parser.add_argument("--camera", metavar="SOURCE", default="0", help="OpenCV camera index or URL (real backend)")
-    parser.add_argument("--dry-run", action="store_true", help="real backend: check devices, camera and the plan, move nothing")
-    parser.add_argument("--no-perception", action="store_true",
-                        help="plan on the layout's nominal poses and grasp without looking again (no AprilTag look-around)")
-    parser.add_argument("--no-refine", action="store_true",
-                        help="look around before planning, but grasp without looking again (RefineBeforeGrasp off)")
+    parser.add_argument(
+        "--dry-run", action="store_true", help="real backend: check devices, camera and the plan, move nothing"
+    )
+    parser.add_argument(
+        "--no-perception",
+        action="store_true",
+        help="plan on the layout's nominal poses and grasp without looking again (no AprilTag look-around)",
+    )
+    parser.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="look around before planning, but grasp without looking again (RefineBeforeGrasp off)",
+    )
     parser.set_defaults(func=run)
 
 
 def add_input_arguments(parser) -> None:
     """The experiment, lab, robot and seed: shared by ``chembt run`` and ``chembt tree``."""
-    parser.add_argument("experiment", nargs="?", metavar="EXP.xdl",
-                        help="an XDL experiment, a plan JSON, or (chembt run) a BT.CPP tree XML "
-                             "(default: trees/solubility_nacl.xdl)")
+    parser.add_argument(
+        "experiment",
+        nargs="?",
+        metavar="EXP.xdl",
+        help="an XDL experiment, a plan JSON, or (chembt run) a BT.CPP tree XML (default: trees/solubility_nacl.xdl)",
+    )
     parser.add_argument("--lab", metavar="LAB.yaml", help="the lab layout (default: trees/labs/paper_lab.yaml)")
     parser.add_argument("--robot", choices=("panda7", "panda8"), help="the robot (default: the lab's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the planner and the simulated lab (default 0)")
@@ -120,7 +140,9 @@ def load_inputs(args, plan_now: bool = True):
         except json.JSONDecodeError as exc:
             raise InputError(Diagnostic(Location(str(source), exc.lineno, exc.colno), f"not JSON: {exc.msg}")) from None
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise InputError(Diagnostic(Location(str(source)), f"not a chembt plan: {type(exc).__name__}: {exc}")) from None
+            raise InputError(
+                Diagnostic(Location(str(source)), f"not a chembt plan: {type(exc).__name__}: {exc}")
+            ) from None
         lab = load_lab(resolve_lab_path(args.lab, plan.lab))
         return plan, lab, str(source)
     from chembt.world.capability import require_executable
@@ -198,8 +220,14 @@ def run(args) -> int:
         children = [] if perception is None else [registry.get("look_around").cls("look around", {}, context)]
         return py_trees.composites.Sequence(name=str(loaded.path), memory=True, children=[*children, steps])
 
-    outcome = execute(args, lab, robot_name, build, experiment=plan.experiment if plan else str(loaded.path),
-                      plan_seed=args.seed if plan is not None else None)
+    outcome = execute(
+        args,
+        lab,
+        robot_name,
+        build,
+        experiment=plan.experiment if plan else str(loaded.path),
+        plan_seed=args.seed if plan is not None else None,
+    )
     if planning and planning[0].error is not None:
         raise planning[0].error  # no plan (exit 3) or a plan that does not compile (exit 2); the record is kept
     return report(outcome)
@@ -210,7 +238,9 @@ def run_tree_file(args) -> int:
     lab = load_lab(resolve_lab_path(args.lab))
     robot_name = args.robot or lab.robot.model
     registry = discover()
-    shown = load_tree(args.experiment, SkillContext(lab=lab), registry)  # every problem at file:line, exit 2, nothing started
+    shown = load_tree(
+        args.experiment, SkillContext(lab=lab), registry
+    )  # every problem at file:line, exit 2, nothing started
 
     def build(context, registry, perception):
         return load_tree(args.experiment, context, registry).root
@@ -233,18 +263,34 @@ def execute(args, lab, robot_name: str, build, experiment: str, plan_seed: int |
         planner = make_planner(robot, lab, plan_seed)
         perception = None if args.no_perception else make_perception(backend, lab, robot, planner)
         options = {"attempts": args.attempts} if args.attempts else {}
-        context = SkillContext(backend=backend, robot=robot, planner=planner, lab=lab, record=record, options=options,
-                               perception=None if args.no_refine else perception)
+        context = SkillContext(
+            backend=backend,
+            robot=robot,
+            planner=planner,
+            lab=lab,
+            record=record,
+            options=options,
+            perception=None if args.no_refine else perception,
+        )
         registry = discover()
         for problem in registry.problems:  # a broken plugin is named; the others still load
             print(f"warning: {problem}", file=sys.stderr)
             record.event("plugin_problem", message=problem)
         root = build(context, registry, perception)
         view = run_views(args, root, record, backend, robot, lab, robot_name)
-        outcome = Executive(root, context, clock_for(backend), record, experiment=experiment, view=view,
-                            max_sim_time_s=args.max_sim_time).run()
+        outcome = Executive(
+            root,
+            context,
+            clock_for(backend),
+            record,
+            experiment=experiment,
+            view=view,
+            max_sim_time_s=args.max_sim_time,
+        ).run()
     except BaseException:
-        warn_still_on(backend.safe_stop())  # planning or compiling failed, or Ctrl-C before the tree ran: still leave it safe
+        warn_still_on(
+            backend.safe_stop()
+        )  # planning or compiling failed, or Ctrl-C before the tree ran: still leave it safe
         record.close()
         raise
     finally:
@@ -261,8 +307,11 @@ def report(outcome) -> int:
     if line:
         print(f"result: {line}")
     if outcome.outcome != "done":
-        how = ("safely (heaters and stirrers off, arm stopped)" if not outcome.stop_failures
-               else "but some stop commands failed (see the warnings: those parts may still be on)")
+        how = (
+            "safely (heaters and stirrers off, arm stopped)"
+            if not outcome.stop_failures
+            else "but some stop commands failed (see the warnings: those parts may still be on)"
+        )
         raise AbortedError(f"run aborted {how}: {outcome.reason}; record kept in {outcome.record_dir}")
     return 0
 
@@ -275,9 +324,18 @@ def warn_still_on(failures) -> None:
 
 def plan_fields(plan, lab, robot_name: str, args, backend, perception) -> dict:
     """The run record's ``plan`` event."""
-    return dict(experiment=plan.experiment, lab=lab.name, robot=robot_name, seed=args.seed, backend=args.backend,
-                goals=len(plan.goals), actions=len(plan.actions()), stats=plan.stats,
-                parameters=getattr(backend, "parameters", None), perception=perception is not None)
+    return dict(
+        experiment=plan.experiment,
+        lab=lab.name,
+        robot=robot_name,
+        seed=args.seed,
+        backend=args.backend,
+        goals=len(plan.goals),
+        actions=len(plan.actions()),
+        stats=plan.stats,
+        parameters=getattr(backend, "parameters", None),
+        perception=perception is not None,
+    )
 
 
 class PlanSteps(py_trees.behaviour.Behaviour):
@@ -289,7 +347,9 @@ class PlanSteps(py_trees.behaviour.Behaviour):
     after the safe halt (exit 3 or 2).
     """
 
-    def __init__(self, experiment, lab, robot_name: str, args, source: str, context: SkillContext, registry, perception):
+    def __init__(
+        self, experiment, lab, robot_name: str, args, source: str, context: SkillContext, registry, perception
+    ):
         super().__init__(name="plan")
         self.experiment, self.lab, self.robot_name, self.args, self.source = experiment, lab, robot_name, args, source
         self.context, self.registry, self.perception = context, registry, perception
@@ -315,8 +375,9 @@ class PlanSteps(py_trees.behaviour.Behaviour):
             for node in goal.iterate():
                 node.setup()
             parent.add_child(goal)
-        self.context.record.event("plan", **plan_fields(plan, self.lab, self.robot_name, self.args, self.context.backend,
-                                                        self.perception))
+        self.context.record.event(
+            "plan", **plan_fields(plan, self.lab, self.robot_name, self.args, self.context.backend, self.perception)
+        )
         self.feedback_message = f"{len(plan.goals)} steps, {len(plan.actions())} actions"
         return Status.SUCCESS
 
@@ -350,11 +411,16 @@ def result_line(results: dict) -> str | None:
         return line
     recrystallisation = results.get("recrystallisation")
     if recrystallisation:
+
         def at(key):
             return "" if recrystallisation.get(key) is None else f" at {recrystallisation[key]:.1f} °C"
 
         hot = "dissolved hot" + at("dissolved_at_c") if recrystallisation.get("dissolved_hot") else "not dissolved hot"
-        cold = "crystals observed" + at("crystals_at_c") if recrystallisation.get("crystals_observed") else "no crystals observed"
+        cold = (
+            "crystals observed" + at("crystals_at_c")
+            if recrystallisation.get("crystals_observed")
+            else "no crystals observed"
+        )
         rise = recrystallisation.get("turbidity_rise_pct")
         return f"recrystallisation: {hot}, {cold}" + ("" if rise is None else f" (turbidity +{rise:.0f} %)")
     return None

@@ -17,8 +17,11 @@ from chembt.bt.registry import discover
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("skills", help="list the skill plugins found (entry points chembt.skills)",
-                                   description="List the skill plugins registered under the chembt.skills entry points.")
+    parser = subparsers.add_parser(
+        "skills",
+        help="list the skill plugins found (entry points chembt.skills)",
+        description="List the skill plugins registered under the chembt.skills entry points.",
+    )
     sub = parser.add_subparsers(dest="skills_command", metavar="ACTION")
     listing = sub.add_parser("list", help="every skill with its package and manifest summary")
     listing.add_argument("--json", action="store_true", help="as JSON")
@@ -30,8 +33,6 @@ def add_parser(subparsers) -> None:
 
 
 def run_list(args) -> int:
-
-
 
     registry = discover()
     if args.json:
@@ -55,7 +56,6 @@ def run_list(args) -> int:
 
 def run_show(args) -> int:
 
-
     registry = discover()
     entry = registry.get(args.name)
     print(json.dumps(_as_dict(entry), indent=2, ensure_ascii=False))
@@ -76,8 +76,15 @@ def _as_dict(entry) -> dict:
         "inputs": {k: {"key": p.key, "type": p.type_name(), "doc": p.doc} for k, p in m.inputs.items()},
         "outputs": {k: {"key": p.key, "type": p.type_name(), "doc": p.doc} for k, p in m.outputs.items()},
         "parameters": {
-            k: {"kind": p.kind, "unit": p.unit, "default": None if p.required else _plain(p.default), "required": p.required,
-                "minimum": p.minimum, "maximum": p.maximum, "doc": p.doc}
+            k: {
+                "kind": p.kind,
+                "unit": p.unit,
+                "default": None if p.required else _plain(p.default),
+                "required": p.required,
+                "minimum": p.minimum,
+                "maximum": p.maximum,
+                "doc": p.doc,
+            }
             for k, p in m.parameters.items()
         },
     }

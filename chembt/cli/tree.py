@@ -25,8 +25,12 @@ def add_parser(subparsers) -> None:
         "Exit 0, 2 bad input, 3 no plan.",
     )
     add_input_arguments(parser)
-    parser.add_argument("--format", choices=("unicode", "dot", "btcpp-xml"), default="unicode",
-                        help="indented text (default), Graphviz dot, or BehaviorTree.CPP v4 XML")
+    parser.add_argument(
+        "--format",
+        choices=("unicode", "dot", "btcpp-xml"),
+        default="unicode",
+        help="indented text (default), Graphviz dot, or BehaviorTree.CPP v4 XML",
+    )
     parser.add_argument("--out", metavar="FILE", help="write to FILE instead of standard output")
     parser.set_defaults(func=run)
 
@@ -39,8 +43,11 @@ def run(args) -> int:
         plan, lab, source = load_inputs(args)
         root, name = compile_plan(plan, SkillContext(lab=lab), source=source), plan.experiment or "experiment"
     tree_id = "".join(c if c.isalnum() or c in "_-" else "_" for c in name)
-    text = {"unicode": lambda: to_unicode(root) + "\n", "dot": lambda: to_dot(root) + "\n",
-            "btcpp-xml": lambda: to_btcpp_xml(root, tree_id=tree_id)}[args.format]()
+    text = {
+        "unicode": lambda: to_unicode(root) + "\n",
+        "dot": lambda: to_dot(root) + "\n",
+        "btcpp-xml": lambda: to_btcpp_xml(root, tree_id=tree_id),
+    }[args.format]()
     if args.out:
         Path(args.out).write_text(text, encoding="utf-8")
     else:

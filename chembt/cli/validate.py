@@ -29,7 +29,11 @@ def add_parser(subparsers) -> None:
         "file:line: message. Exit 0 valid (and executable on the lab), 2 otherwise.",
     )
     parser.add_argument("experiment", metavar="EXP.xdl", help="the XDL file to check")
-    parser.add_argument("--lab", metavar="LAB.yaml", help="a lab layout to check the experiment against (e.g. trees/labs/paper_lab.yaml)")
+    parser.add_argument(
+        "--lab",
+        metavar="LAB.yaml",
+        help="a lab layout to check the experiment against (e.g. trees/labs/paper_lab.yaml)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -48,13 +52,11 @@ def run(args) -> int:
     try:
         experiment = parse_file(args.experiment)
         if args.lab:
-
             lab = load_lab(args.lab)
     except InputError as exc:
         _report(exc.diagnostics, "not valid")
         return 2
     if lab is not None:
-
         verdicts = {id(v.step): v for v in executability(experiment, lab)}
         try:
             binding = bind(experiment, lab, skip=[v.step for v in verdicts.values() if not v.executable])
@@ -78,9 +80,10 @@ def run(args) -> int:
                 line += f"  => {mapped}"
         print(line)
     if lab is not None:
-
-        problems = [Diagnostic(Location(experiment.path, v.step.line, v.step.col), v.reason)
-                    for v in not_executable(experiment, lab)]
+        problems = [
+            Diagnostic(Location(experiment.path, v.step.line, v.step.col), v.reason)
+            for v in not_executable(experiment, lab)
+        ]
         problems = sorted(problems + lab_problems, key=lambda d: (d.location.line or 0, d.location.column or 0))
         if problems:
             cannot = sum(1 for v in verdicts.values() if not v.executable)
@@ -108,8 +111,10 @@ def _per_step(diagnostics, experiment, lab, verdicts) -> list:
             messages = [f'{s.name}: {lab.name} has no vessel "{by_component[line]}"' for s in concerned]
         else:
             concerned = [steps_at[line]] if line in steps_at else []
-            messages = [diagnostic.message if diagnostic.message.startswith(s.name) else f"{s.name}: {diagnostic.message}"
-                        for s in concerned]
+            messages = [
+                diagnostic.message if diagnostic.message.startswith(s.name) else f"{s.name}: {diagnostic.message}"
+                for s in concerned
+            ]
         for step, message in zip(concerned, messages):
             if verdicts[id(step)].executable:
                 verdicts[id(step)] = Verdict(step, message)

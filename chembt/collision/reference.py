@@ -31,13 +31,18 @@ class PybulletReference:
         self.scene: dict[str, int] = {}
         for name, kind, dims, pose in world.scene_objects():
             if kind == "box":
-                shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[d / 2 for d in dims], physicsClientId=self.client)
+                shape = p.createCollisionShape(
+                    p.GEOM_BOX, halfExtents=[d / 2 for d in dims], physicsClientId=self.client
+                )
             elif kind == "cylinder":
-                shape = p.createCollisionShape(p.GEOM_CYLINDER, radius=dims[0], height=dims[1], physicsClientId=self.client)
+                shape = p.createCollisionShape(
+                    p.GEOM_CYLINDER, radius=dims[0], height=dims[1], physicsClientId=self.client
+                )
             else:
                 raise ValueError(f"no pybullet counterpart for scene shape {kind!r}")
-            self.scene[name] = p.createMultiBody(0, shape, -1, pose[:3, 3].tolist(), quaternion_xyzw(pose[:3, :3]),
-                                                 physicsClientId=self.client)
+            self.scene[name] = p.createMultiBody(
+                0, shape, -1, pose[:3, 3].tolist(), quaternion_xyzw(pose[:3, :3]), physicsClientId=self.client
+            )
 
     def close(self) -> None:
         self.p.disconnect(self.client)
@@ -47,13 +52,16 @@ class PybulletReference:
         for name, value in zip(self.robot.joint_names, q):
             p.resetJointState(self.body, self.joint_index[name], float(value), physicsClientId=self.client)
         for name in self.robot.finger_joint_names:
-            p.resetJointState(self.body, self.joint_index[name], self.robot.finger_position, physicsClientId=self.client)
+            p.resetJointState(
+                self.body, self.joint_index[name], self.robot.finger_position, physicsClientId=self.client
+            )
 
     def link_pose(self, link: str) -> np.ndarray:
         """World pose of a URDF link's frame as pybullet computes it."""
         p = self.p
-        state = p.getLinkState(self.body, self.link_index[link], computeForwardKinematics=True,
-                               physicsClientId=self.client)
+        state = p.getLinkState(
+            self.body, self.link_index[link], computeForwardKinematics=True, physicsClientId=self.client
+        )
         T = np.eye(4)
         T[:3, :3] = np.reshape(p.getMatrixFromQuaternion(state[5]), (3, 3))
         T[:3, 3] = state[4]
@@ -78,8 +86,9 @@ class PybulletReference:
         self.set_configuration(q)
         found = set()
         for a, b in pairs:
-            points = p.getClosestPoints(self.body, self.body, 0.0, self.link_index[a], self.link_index[b],
-                                        physicsClientId=self.client)
+            points = p.getClosestPoints(
+                self.body, self.body, 0.0, self.link_index[a], self.link_index[b], physicsClientId=self.client
+            )
             if any(point[8] <= 0.0 for point in points):
                 found.add((a, b))
         return found

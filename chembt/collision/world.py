@@ -263,11 +263,18 @@ class CollisionWorld:
 
     def _is_allowed(self, a: str, b: str, a_is_robot: bool) -> bool:
         group = ATTACHED if a == ATTACHED else ROBOT
-        return (frozenset((a, b)) in self._allowed or (a_is_robot and frozenset((group, b)) in self._allowed))
+        return frozenset((a, b)) in self._allowed or (a_is_robot and frozenset((group, b)) in self._allowed)
 
     # -- the held object -----------------------------------------------------------------
-    def attach(self, name: str, T_grasped_object, geometry=None, T_tcp_grasped=None, frame: str = "tcp",
-               allowed_links=FINGER_LINKS) -> None:
+    def attach(
+        self,
+        name: str,
+        T_grasped_object,
+        geometry=None,
+        T_tcp_grasped=None,
+        frame: str = "tcp",
+        allowed_links=FINGER_LINKS,
+    ) -> None:
         """Hang an object from the hand: its centre at T_tcp_grasped @ T_grasped_object in ``frame``.
 
         ``geometry`` is ("cylinder", (radius, height)) or ("box", (x, y, z)); when None the
@@ -299,8 +306,12 @@ class CollisionWorld:
         T_grasped_centre[2, 3] += vessel.height_m / 2
         if vessel.id in self._scene:
             self.remove(vessel.id)
-        self.attach(vessel.id, T_grasped_centre, ("cylinder", (vessel.radius_m, vessel.height_m)),
-                    T_tcp_grasped=grasp.T_tcp_grasped)
+        self.attach(
+            vessel.id,
+            T_grasped_centre,
+            ("cylinder", (vessel.radius_m, vessel.height_m)),
+            T_tcp_grasped=grasp.T_tcp_grasped,
+        )
 
     @property
     def attached(self) -> str | None:
@@ -378,8 +389,11 @@ class CollisionWorld:
 
     def _self_pairs_cache(self) -> Path:
         urdf = Path(self.robot.urdf_path)
-        key = hashlib.sha256(urdf.read_bytes() + Path(geometry.__file__).read_bytes()
-                             + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()).hexdigest()[:16]
+        key = hashlib.sha256(
+            urdf.read_bytes()
+            + Path(geometry.__file__).read_bytes()
+            + repr((SELF_SAMPLES, SAMPLE_CLEARANCE_M, FINGER_LINKS)).encode()
+        ).hexdigest()[:16]
         return urdf.with_name(f"{urdf.stem}-self-pairs-{key}.json")
 
     def _rebuild(self) -> _Plan:

@@ -18,8 +18,9 @@ from chembt.control.pouring import (
 )
 
 
-def make_controller(kind: str, target_g: float, scale: ScaleProfile | str = "ika",
-                    model: TiltVolumeModel | None = None, **params) -> PourController:
+def make_controller(
+    kind: str, target_g: float, scale: ScaleProfile | str = "ika", model: TiltVolumeModel | None = None, **params
+) -> PourController:
     """A controller by name ("shaping" or "pd"); ``params`` override the tuning defaults."""
     if isinstance(scale, str):
         scale = ScaleProfile.for_device(scale)

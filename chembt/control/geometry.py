@@ -28,8 +28,9 @@ class TiltVolumeModel:
     liquid); ``density_g_per_ml`` converts to mass (bulk density for a powder).
     """
 
-    def __init__(self, radius_m: float, height_m: float, fill_ml: float, repose_rad: float = 0.0,
-                 density_g_per_ml: float = 1.0):
+    def __init__(
+        self, radius_m: float, height_m: float, fill_ml: float, repose_rad: float = 0.0, density_g_per_ml: float = 1.0
+    ):
         if radius_m <= 0 or height_m <= 0:
             raise ValueError("vessel radius and height must be positive")
         self.radius_m = float(radius_m)

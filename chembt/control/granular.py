@@ -43,7 +43,9 @@ class GranularParams:
     """Tuning of the granular mode (documented defaults, tuned in simulation)."""
 
     kp: float = 0.95  # share of the remaining error a calibrated burst aims to pour
-    kp_first: float = 0.7  # before any flow was weighed: share of it a burst may pour if the onset is the earliest plausible
+    kp_first: float = (
+        0.7  # before any flow was weighed: share of it a burst may pour if the onset is the earliest plausible
+    )
     onset_spread_rad: float = 0.11  # how much earlier than modelled the bed may flow (repose +-5 deg, fill)
     approach_margin_rad: float = 0.04  # approach fast to this far before the earliest plausible onset
     trickle_rate: float = 0.3  # rad/s: the fastest shaken tilt (the creep follows it within a fraction of a second)
@@ -70,8 +72,9 @@ class GranularPourController(PourController):
 
     name = "shaping"
 
-    def __init__(self, target_g: float, scale: ScaleProfile, model: TiltVolumeModel,
-                 params: GranularParams | None = None):
+    def __init__(
+        self, target_g: float, scale: ScaleProfile, model: TiltVolumeModel, params: GranularParams | None = None
+    ):
         super().__init__(target_g, scale)
         self.params = params or GranularParams()
         self.model = model
@@ -120,12 +123,14 @@ class GranularPourController(PourController):
         quiet_since = end + self.scale.delay_s + p.landing_s
         if t >= quiet_since + p.quiet_s and self.weighed:
             later = [v - self.tare_g for s, v in self.raw_readings if s > end]
-            if later and all(abs(v - self.weighed_g) <= p.quiet_band * self.scale.resolution_g + p.quiet_g for v in later):
+            if later and all(
+                abs(v - self.weighed_g) <= p.quiet_band * self.scale.resolution_g + p.quiet_g for v in later
+            ):
                 return self.weighed_g
         if t >= quiet_since + p.steady_s:
             recent = [v - self.tare_g for s, v in self.raw_readings if s >= t - p.steady_s]
             if len(recent) >= 3 and max(recent) - min(recent) <= p.steady_digits * self.scale.resolution_g + p.quiet_g:
-                tail = recent[len(recent) // 2:]
+                tail = recent[len(recent) // 2 :]
                 return sum(tail) / len(tail)
         since = quiet_since + self.scale.settle_s
         values = [v - self.tare_g for s, v in self.raw_readings if s >= since]

@@ -82,7 +82,9 @@ class ShapingParams:
     lobe_s: float = 0.4  # forward lobe of s(t)
     hold_s: float = 0.6  # at the peak, for the big bursts only
     max_hold_s: float = 4.0  # a burst that must pour much holds its peak up to this long
-    first_hold_s: float = 3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
+    first_hold_s: float = (
+        3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
+    )
     hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds ...
     hold_min_digits: float = 3.0  # ... unless it pours less than this many scale digits before any flow was seen: it
     # never holds (a meniscus lets go at grams a second once it breaks, where the law said a trickle: held, 1 g poured 2-3 g)
@@ -98,7 +100,9 @@ class ShapingParams:
     static_cap: float = 1.5  # once calibrated: the peak never passes where a still vessel pours this many wants
     lip_uncertainty_rad: float = 0.04  # how much earlier than modelled the lip may be (fill +-3 %, spout depth)
     probe_step_rad: float = 0.03  # before any flow was seen: the largest advance past the previous peak
-    small_probe_step_rad: float = 0.015  # ... for a burst of a few digits (past a meniscus' break a few mrad pour grams)
+    small_probe_step_rad: float = (
+        0.015  # ... for a burst of a few digits (past a meniscus' break a few mrad pour grams)
+    )
     min_step_rad: float = 0.002
     min_burst_g: float = 0.05
     tolerance_g: float = 0.3  # done when the settled reading is within this of the target
@@ -207,11 +211,14 @@ class PDPourController(PourController):
 
     name = "pd"
 
-    def __init__(self, target_g: float, scale: ScaleProfile, params: PDParams | None = None,
-                 approach_tilt: float = 0.0):
+    def __init__(
+        self, target_g: float, scale: ScaleProfile, params: PDParams | None = None, approach_tilt: float = 0.0
+    ):
         super().__init__(target_g, scale)
         self.params = params or PDParams()
-        self.approach_tilt = approach_tilt  # tilt to reach fast first (just before the lip), as the shaping controller does
+        self.approach_tilt = (
+            approach_tilt  # tilt to reach fast first (just before the lip), as the shaping controller does
+        )
 
     def update(self, t, reading_value, reading_stamp, tilt):
         p = self.params
@@ -303,8 +310,14 @@ class ShapingPourController(PourController):
 
     name = "shaping"
 
-    def __init__(self, target_g: float, scale: ScaleProfile, model: TiltVolumeModel,
-                 params: ShapingParams | None = None, law: str = "liquid"):
+    def __init__(
+        self,
+        target_g: float,
+        scale: ScaleProfile,
+        model: TiltVolumeModel,
+        params: ShapingParams | None = None,
+        law: str = "liquid",
+    ):
         super().__init__(target_g, scale)
         self.params = params or ShapingParams()
         self.model = model
@@ -365,8 +378,10 @@ class ShapingPourController(PourController):
             return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
 
         # what is still to pour, not the want (a stall grows the want; a meniscus is no smaller for it)
-        small = (min(want_g, self.target_g - self.predictor.estimate_g()) < p.hold_min_digits * self.scale.resolution_g
-                 and not self.calibrated)
+        small = (
+            min(want_g, self.target_g - self.predictor.estimate_g()) < p.hold_min_digits * self.scale.resolution_g
+            and not self.calibrated
+        )
         lo = max(lip - tilt, 0.0)
         hi = max(p.max_tilt - tilt, lo)
         if not self.calibrated:
@@ -381,7 +396,10 @@ class ShapingPourController(PourController):
         else:
             # a wrong flow gain must not pour much in one burst: a still vessel at the peak
             # would not pour more than ``static_cap`` wants
-            static = self.model.tilt_for_poured(self.predictor.estimate_g() + p.static_cap * want_g) - self.predictor.offset_rad
+            static = (
+                self.model.tilt_for_poured(self.predictor.estimate_g() + p.static_cap * want_g)
+                - self.predictor.offset_rad
+            )
             hi = min(hi, max(static - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         if pours(make(hi)) < want_g:
             if small:
@@ -444,10 +462,14 @@ class ShapingPourController(PourController):
         if self.calibrated and len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
             # (only once flow has been seen: blind bursts after a stall would pass a meniscus' break unseen)
             return self._new_burst(t, tilt, error, self.calibrated)
-        if (not self.observations and len(self.bursts) == 1 and error > p.early_fraction * self.target_g
-                and self._large()
-                and self.reading_g >= p.early_fit_digits * self.scale.resolution_g
-                and t >= last.end + self.scale.delay_s + p.early_wait_s):
+        if (
+            not self.observations
+            and len(self.bursts) == 1
+            and error > p.early_fraction * self.target_g
+            and self._large()
+            and self.reading_g >= p.early_fit_digits * self.scale.resolution_g
+            and t >= last.end + self.scale.delay_s + p.early_wait_s
+        ):
             # the first burst's flow has (mostly) shown, late, before the scale has settled: what it shows
             # had poured ``delay`` ago; fit the lip to that (the gain keeps its prior) and pour on
             self.predictor.fit([(self.reading_stamp - self.scale.delay_s, self.reading_g)])
@@ -471,7 +493,10 @@ class ShapingPourController(PourController):
         remaining = self.target_g - measured
         if remaining <= done_tolerance(p.tolerance_g, self.target_g, self.scale):
             return self._returning(tilt, p.max_rate)
-        if len(self.observations) >= 2 and measured - self.observations[-2][1] < p.stall_digits * self.scale.resolution_g:
+        if (
+            len(self.observations) >= 2
+            and measured - self.observations[-2][1] < p.stall_digits * self.scale.resolution_g
+        ):
             self.stalls += 1  # the last top-up poured nothing the scale could tell (a meniscus holds a small one)
         else:
             self.stalls = 0

@@ -58,8 +58,14 @@ def weir_ml_per_s(excess_ml: float, tilt: float, radius_m: float) -> float:
 class FlowPredictor:
     """Estimates the mass poured by now from late readings and the tilt history."""
 
-    def __init__(self, model: TiltVolumeModel, law: str = "liquid", delay_s: float = 3.0,
-                 resolution_g: float = 1.0, gain: float = 1.0):
+    def __init__(
+        self,
+        model: TiltVolumeModel,
+        law: str = "liquid",
+        delay_s: float = 3.0,
+        resolution_g: float = 1.0,
+        gain: float = 1.0,
+    ):
         if law not in LAWS:
             raise ValueError(f"unknown flow law {law!r} (expected one of {', '.join(LAWS)})")
         self.model = model
@@ -191,8 +197,9 @@ class FlowPredictor:
                     hi = self.offset_rad
             self.offset_rad = 0.5 * (lo + hi)
             predicted = self._simulate_history(times)
-            cost = sum((p - g) ** 2 for p, (_, g) in zip(predicted, observations)
-                       if g >= GAIN_FIT_DIGITS * self.resolution_g)
+            cost = sum(
+                (p - g) ** 2 for p, (_, g) in zip(predicted, observations) if g >= GAIN_FIT_DIGITS * self.resolution_g
+            )
             if best is None or cost < best[0]:
                 best = (cost, gain, self.offset_rad)
         _, self.gain, self.offset_rad = best

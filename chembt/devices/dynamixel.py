@@ -43,10 +43,18 @@ INSTRUCTIONS = {PING: "PING", READ: "READ", WRITE: "WRITE", REBOOT: "REBOOT", ST
 
 # status packet error byte: bit 7 is the hardware alert, bits 0-6 the instruction's result
 ALERT = 0x80
-ERRORS = {1: "Result Fail", 2: "Instruction Error", 3: "CRC Error", 4: "Data Range Error",
-          5: "Data Length Error", 6: "Data Limit Error", 7: "Access Error"}
-RESULT_FAIL, INSTRUCTION_ERROR, CRC_ERROR, DATA_RANGE_ERROR, DATA_LENGTH_ERROR, DATA_LIMIT_ERROR, \
-    ACCESS_ERROR = range(1, 8)
+ERRORS = {
+    1: "Result Fail",
+    2: "Instruction Error",
+    3: "CRC Error",
+    4: "Data Range Error",
+    5: "Data Length Error",
+    6: "Data Limit Error",
+    7: "Access Error",
+}
+RESULT_FAIL, INSTRUCTION_ERROR, CRC_ERROR, DATA_RANGE_ERROR, DATA_LENGTH_ERROR, DATA_LIMIT_ERROR, ACCESS_ERROR = range(
+    1, 8
+)
 # Hardware Error Status (70) bits
 HARDWARE_ERRORS = {0: "input voltage", 2: "overheating", 3: "motor encoder", 4: "electrical shock", 5: "overload"}
 
@@ -209,26 +217,29 @@ class Register:
         return int.from_bytes(data[: self.size], "little", signed=self.signed)
 
 
-CONTROL_TABLE = {r.name: r for r in (
-    Register("model_number", 0, 2, writable=False, eeprom=True),
-    Register("firmware_version", 6, 1, writable=False, eeprom=True),
-    Register("id", 7, 1, eeprom=True),
-    Register("baud_rate", 8, 1, eeprom=True),
-    Register("drive_mode", 10, 1, eeprom=True),
-    Register("operating_mode", 11, 1, eeprom=True),
-    Register("velocity_limit", 44, 4, eeprom=True),
-    Register("max_position_limit", 48, 4, eeprom=True),
-    Register("min_position_limit", 52, 4, eeprom=True),
-    Register("torque_enable", 64, 1),
-    Register("hardware_error_status", 70, 1, writable=False),
-    Register("goal_velocity", 104, 4, signed=True),
-    Register("profile_acceleration", 108, 4),
-    Register("profile_velocity", 112, 4),
-    Register("goal_position", 116, 4, signed=True),
-    Register("moving", 122, 1, writable=False),
-    Register("present_velocity", 128, 4, signed=True, writable=False),
-    Register("present_position", 132, 4, signed=True, writable=False),
-)}
+CONTROL_TABLE = {
+    r.name: r
+    for r in (
+        Register("model_number", 0, 2, writable=False, eeprom=True),
+        Register("firmware_version", 6, 1, writable=False, eeprom=True),
+        Register("id", 7, 1, eeprom=True),
+        Register("baud_rate", 8, 1, eeprom=True),
+        Register("drive_mode", 10, 1, eeprom=True),
+        Register("operating_mode", 11, 1, eeprom=True),
+        Register("velocity_limit", 44, 4, eeprom=True),
+        Register("max_position_limit", 48, 4, eeprom=True),
+        Register("min_position_limit", 52, 4, eeprom=True),
+        Register("torque_enable", 64, 1),
+        Register("hardware_error_status", 70, 1, writable=False),
+        Register("goal_velocity", 104, 4, signed=True),
+        Register("profile_acceleration", 108, 4),
+        Register("profile_velocity", 112, 4),
+        Register("goal_position", 116, 4, signed=True),
+        Register("moving", 122, 1, writable=False),
+        Register("present_velocity", 128, 4, signed=True, writable=False),
+        Register("present_position", 132, 4, signed=True, writable=False),
+    )
+}
 CONTROL_TABLE_END = 136  # one past the last byte chembt uses
 
 
@@ -258,8 +269,16 @@ class Dynamixel(SerialDriver, Emitter):
     bit makes the driver read Hardware Error Status and name it.
     """
 
-    def __init__(self, port: str, servo_id: int = 1, settings: SerialSettings | None = None,
-                 device_id: str = "servo", clock=None, on_event=None, serial_factory=None):
+    def __init__(
+        self,
+        port: str,
+        servo_id: int = 1,
+        settings: SerialSettings | None = None,
+        device_id: str = "servo",
+        clock=None,
+        on_event=None,
+        serial_factory=None,
+    ):
         if not 0 <= int(servo_id) <= MAX_ID:
             raise DeviceError(f"servo id {servo_id} is not between 0 and {MAX_ID}")
         self.device_id = device_id
@@ -283,25 +302,39 @@ class Dynamixel(SerialDriver, Emitter):
     def _exchange(self, instruction: int, params: bytes, command: str, alert_ok: bool = False) -> Packet:
         packet = self.link.transact(instruction_packet(self.servo_id, instruction, params), command, self._parse)
         if packet.error & 0x7F:
-            self._emit("device_fault", port=self.port, command=command, fault="status_error",
-                       error=describe_error(packet.error))
+            self._emit(
+                "device_fault",
+                port=self.port,
+                command=command,
+                fault="status_error",
+                error=describe_error(packet.error),
+            )
             raise DeviceError(f"{self.label} on {self.port}: {command} answered {describe_error(packet.error)}")
         if packet.error & ALERT and not alert_ok:
-            self.hardware_error = self.read_block("hardware_error_status", "hardware_error_status",
-                                                  alert_ok=True)["hardware_error_status"]
-            self._emit("device_fault", port=self.port, command=command, fault="hardware_error",
-                       hardware_error=describe_hardware_error(self.hardware_error))
-            raise DeviceError(f"{self.label} on {self.port}: hardware error "
-                              f"({describe_hardware_error(self.hardware_error)}) after {command}; the servo "
-                              "has switched its torque off: power it off and on (or REBOOT) before going on")
+            self.hardware_error = self.read_block("hardware_error_status", "hardware_error_status", alert_ok=True)[
+                "hardware_error_status"
+            ]
+            self._emit(
+                "device_fault",
+                port=self.port,
+                command=command,
+                fault="hardware_error",
+                hardware_error=describe_hardware_error(self.hardware_error),
+            )
+            raise DeviceError(
+                f"{self.label} on {self.port}: hardware error "
+                f"({describe_hardware_error(self.hardware_error)}) after {command}; the servo "
+                "has switched its torque off: power it off and on (or REBOOT) before going on"
+            )
         return packet
 
     def ping(self) -> tuple[int, int]:
         """(model number, firmware version) from the PING status."""
         packet = self._exchange(PING, b"", "PING")
         if len(packet.params) != 3:
-            raise DeviceError(f"{self.label} on {self.port}: PING status has {len(packet.params)} "
-                              "parameters, expected 3")
+            raise DeviceError(
+                f"{self.label} on {self.port}: PING status has {len(packet.params)} parameters, expected 3"
+            )
         return int.from_bytes(packet.params[:2], "little"), packet.params[2]
 
     def read_block(self, first: str, last: str, alert_ok: bool = False) -> dict[str, int]:
@@ -309,13 +342,16 @@ class Dynamixel(SerialDriver, Emitter):
         a, b = CONTROL_TABLE[first], CONTROL_TABLE[last]
         length = b.address + b.size - a.address
         command = f"READ {first} ({a.address})" if a is b else f"READ {first}..{last} ({a.address}+{length})"
-        packet = self._exchange(READ, a.address.to_bytes(2, "little") + length.to_bytes(2, "little"), command,
-                                alert_ok)
+        packet = self._exchange(READ, a.address.to_bytes(2, "little") + length.to_bytes(2, "little"), command, alert_ok)
         if len(packet.params) != length:
-            raise DeviceError(f"{self.label} on {self.port}: {command} returned {len(packet.params)} bytes, "
-                              f"expected {length}")
-        return {r.name: r.decode(packet.params[r.address - a.address:])
-                for r in CONTROL_TABLE.values() if a.address <= r.address and r.address + r.size <= a.address + length}
+            raise DeviceError(
+                f"{self.label} on {self.port}: {command} returned {len(packet.params)} bytes, expected {length}"
+            )
+        return {
+            r.name: r.decode(packet.params[r.address - a.address :])
+            for r in CONTROL_TABLE.values()
+            if a.address <= r.address and r.address + r.size <= a.address + length
+        }
 
     def read(self, name: str) -> int:
         return self.read_block(name, name)[name]
@@ -362,9 +398,18 @@ class WristServo(Emitter):
 
     joint_name = "servo_joint"
 
-    def __init__(self, port: str, servo_id: int = 1, settings: SerialSettings | None = None, clock=None,
-                 on_event=None, zero_tick: int = TICKS_PER_TURN // 2, direction: int = 1,
-                 stream_dt_s: float = STREAM_DT_S, serial_factory=None):
+    def __init__(
+        self,
+        port: str,
+        servo_id: int = 1,
+        settings: SerialSettings | None = None,
+        clock=None,
+        on_event=None,
+        zero_tick: int = TICKS_PER_TURN // 2,
+        direction: int = 1,
+        stream_dt_s: float = STREAM_DT_S,
+        serial_factory=None,
+    ):
         if direction not in (1, -1):
             raise DeviceError(f"servo direction {direction!r} is not +1 or -1")
         self.device_id = "servo"
@@ -376,8 +421,15 @@ class WristServo(Emitter):
         self.stream_dt_s = stream_dt_s
         self._clock = clock
         self._t0 = time.monotonic()
-        self.servo = Dynamixel(port, servo_id, settings, device_id="servo", clock=clock, on_event=self._deliver,
-                               serial_factory=serial_factory)
+        self.servo = Dynamixel(
+            port,
+            servo_id,
+            settings,
+            device_id="servo",
+            clock=clock,
+            on_event=self._deliver,
+            serial_factory=serial_factory,
+        )
         self.servo._t0 = self._t0  # without a clock, both stamp from the same origin
         self.port = port
         self.mode: int | None = None  # the operating mode chembt set (None: not yet configured)
@@ -436,8 +488,10 @@ class WristServo(Emitter):
         model, firmware = self.servo.ping()
         number = self.servo.read("model_number")
         if model != MODEL_XM540_W150 or number != MODEL_XM540_W150:
-            raise DeviceError(f"{self.servo.label} on {self.port}: model number {number} (PING said {model}), "
-                              f"expected {MODEL_XM540_W150} for an XM540-W150")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: model number {number} (PING said {model}), "
+                f"expected {MODEL_XM540_W150} for an XM540-W150"
+            )
         return f"XM540-W150 (model {number}) firmware {firmware} id {self.servo.servo_id}"
 
     def check(self) -> str:
@@ -445,12 +499,16 @@ class WristServo(Emitter):
         identity = self.identify()
         hardware = self.servo.read("hardware_error_status")
         if hardware:
-            raise DeviceError(f"{self.servo.label} on {self.port}: hardware error "
-                              f"({describe_hardware_error(hardware)}); power-cycle or REBOOT it first")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: hardware error "
+                f"({describe_hardware_error(hardware)}); power-cycle or REBOOT it first"
+            )
         q, _, _ = self.joint_state()
         if not self.lower - 1e-3 <= q <= self.upper + 1e-3:
-            raise DeviceError(f"{self.servo.label} on {self.port}: servo_joint at {q:.3f} rad is outside "
-                              f"{self.lower:g}..{self.upper:g} rad")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: servo_joint at {q:.3f} rad is outside "
+                f"{self.lower:g}..{self.upper:g} rad"
+            )
         torque = self.servo.read("torque_enable")
         return f"{identity} on {self.port}: {q:.3f} rad, torque {'on' if torque else 'off'}"
 
@@ -514,14 +572,18 @@ class WristServo(Emitter):
             if abs(v) <= 0.05:
                 return
             if time.monotonic() >= deadline:
-                raise DeviceError(f"{self.servo.label} on {self.port}: will not change operating mode "
-                                  f"{current} -> {mode} while turning at {v:.2f} rad/s")
+                raise DeviceError(
+                    f"{self.servo.label} on {self.port}: will not change operating mode "
+                    f"{current} -> {mode} while turning at {v:.2f} rad/s"
+                )
             time.sleep(0.01)  # wall time: this is the real servo (or its emulator) coming to rest
 
     def _check_position(self, q: float) -> None:
         if not self.lower - 1e-6 <= q <= self.upper + 1e-6:
-            raise DeviceError(f"{self.servo.label} on {self.port}: servo_joint goal {q:.3f} rad is outside "
-                              f"{self.lower:g}..{self.upper:g} rad")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: servo_joint goal {q:.3f} rad is outside "
+                f"{self.lower:g}..{self.upper:g} rad"
+            )
 
     def move_to(self, q: float) -> None:
         """One goal position (position mode, the profile limits apply)."""
@@ -538,8 +600,12 @@ class WristServo(Emitter):
         self.stream_error = None
         self._stop_stream.clear()
         start = self._now() if start is None else start
-        self._stream = threading.Thread(target=self._run_stream, args=(np.asarray(times, float), positions, start),
-                                        name=f"servo stream {self.port}", daemon=True)
+        self._stream = threading.Thread(
+            target=self._run_stream,
+            args=(np.asarray(times, float), positions, start),
+            name=f"servo stream {self.port}",
+            daemon=True,
+        )
         self._stream.start()
 
     def _set_profile_acceleration(self, rad_s2: float) -> None:
@@ -553,9 +619,11 @@ class WristServo(Emitter):
         position mode (which may wait for it to stand still), before anything else moves."""
         positions = np.asarray(positions, float)
         if positions.size and not (positions.min() >= self.lower - 1e-6 and positions.max() <= self.upper + 1e-6):
-            raise DeviceError(f"{self.servo.label} on {self.port}: the trajectory takes servo_joint to "
-                              f"{positions.min():.3f}..{positions.max():.3f} rad, outside "
-                              f"{self.lower:g}..{self.upper:g} rad")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: the trajectory takes servo_joint to "
+                f"{positions.min():.3f}..{positions.max():.3f} rad, outside "
+                f"{self.lower:g}..{self.upper:g} rad"
+            )
         self.stop_stream()
         self._configure(POSITION_MODE)
 
@@ -581,9 +649,11 @@ class WristServo(Emitter):
                         break
                     settle_until = settle_until or t + SETTLE_TIMEOUT_S
                     if t > settle_until:
-                        raise DeviceError(f"{self.servo.label} on {self.port}: servo_joint did not reach "
-                                          f"{end:.3f} rad within {SETTLE_TIMEOUT_S:g} s of the trajectory's end "
-                                          f"(at {position:.3f} rad)")
+                        raise DeviceError(
+                            f"{self.servo.label} on {self.port}: servo_joint did not reach "
+                            f"{end:.3f} rad within {SETTLE_TIMEOUT_S:g} s of the trajectory's end "
+                            f"(at {position:.3f} rad)"
+                        )
                 self._stop_stream.wait(max(0.0, self.stream_dt_s - (self._now() - start - t)))
             self._set_profile_acceleration(self.acceleration_limit)
         except DeviceError as exc:
@@ -604,8 +674,10 @@ class WristServo(Emitter):
         """Goal velocity (rad/s) in velocity mode; held until changed. Not beyond the joint's
         velocity limit, and never further out past a position limit."""
         if abs(v) > self.velocity_limit + 1e-9:
-            raise DeviceError(f"{self.servo.label} on {self.port}: servo_joint velocity {v:.3f} rad/s is beyond "
-                              f"its {self.velocity_limit:g} rad/s limit")
+            raise DeviceError(
+                f"{self.servo.label} on {self.port}: servo_joint velocity {v:.3f} rad/s is beyond "
+                f"its {self.velocity_limit:g} rad/s limit"
+            )
         self.stop_stream()
         self._configure(VELOCITY_MODE)
         if self._too_near_a_limit(self._recent_state()[0], v):
@@ -671,16 +743,36 @@ def probe_servo(port: str, servo_id: int = 1, settings: SerialSettings | None = 
         values = servo.servo.read_block("torque_enable", "present_position")
         mode = servo.servo.read("operating_mode")
         q, v, _ = servo.joint_state()
-        return {"driver": "dynamixel", "port": port, "identity": identity,
-                "readings": {"position": {"value": round(q, 6), "unit": "rad", "ticks": values["present_position"]},
-                             "velocity": {"value": round(v, 6), "unit": "rad/s", "raw": values["present_velocity"]},
-                             "operating_mode": {VELOCITY_MODE: "velocity", POSITION_MODE: "position"}.get(mode, mode),
-                             "torque_enabled": bool(values["torque_enable"]),
-                             "hardware_error": describe_hardware_error(values["hardware_error_status"])}}
+        return {
+            "driver": "dynamixel",
+            "port": port,
+            "identity": identity,
+            "readings": {
+                "position": {"value": round(q, 6), "unit": "rad", "ticks": values["present_position"]},
+                "velocity": {"value": round(v, 6), "unit": "rad/s", "raw": values["present_velocity"]},
+                "operating_mode": {VELOCITY_MODE: "velocity", POSITION_MODE: "position"}.get(mode, mode),
+                "torque_enabled": bool(values["torque_enable"]),
+                "hardware_error": describe_hardware_error(values["hardware_error_status"]),
+            },
+        }
     finally:
         servo.close()
 
 
-__all__ = ["CONTROL_TABLE", "Dynamixel", "MODEL_XM540_W150", "Packet", "Register", "SETTINGS", "WristServo",
-           "crc16", "instruction_packet", "parse_packet", "probe_servo", "split_packet", "status_packet",
-           "stuff", "unstuff"]
+__all__ = [
+    "CONTROL_TABLE",
+    "Dynamixel",
+    "MODEL_XM540_W150",
+    "Packet",
+    "Register",
+    "SETTINGS",
+    "WristServo",
+    "crc16",
+    "instruction_packet",
+    "parse_packet",
+    "probe_servo",
+    "split_packet",
+    "status_packet",
+    "stuff",
+    "unstuff",
+]

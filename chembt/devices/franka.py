@@ -67,8 +67,9 @@ class FrankyArm(Arm):
 
     def joint_state(self) -> JointState:
         state = self._robot.current_joint_state
-        return JointState(self.joint_names, np.asarray(state.position, float), np.asarray(state.velocity, float),
-                          self._clock.now())
+        return JointState(
+            self.joint_names, np.asarray(state.position, float), np.asarray(state.velocity, float), self._clock.now()
+        )
 
     def follow(self, trajectory: TimedTrajectory) -> None:
         if tuple(trajectory.joint_names[:7]) != self.joint_names[:7]:
@@ -79,8 +80,10 @@ class FrankyArm(Arm):
         if np.max(np.abs(np.asarray(trajectory.positions[0]) - start)) > 0.01:
             raise DeviceError("arm: the trajectory does not start at the arm's configuration (> 0.01 rad)")
         f = self._franky
-        waypoints = [f.JointWaypoint(f.JointState(q.tolist(), v.tolist()), minimum_time=f.Duration(ms))
-                     for q, v, ms in waypoint_samples(trajectory)]
+        waypoints = [
+            f.JointWaypoint(f.JointState(q.tolist(), v.tolist()), minimum_time=f.Duration(ms))
+            for q, v, ms in waypoint_samples(trajectory)
+        ]
         self._emit("arm_follow", duration_s=trajectory.duration, waypoints=len(waypoints), stamp=self._clock.now())
         self._robot.move(f.JointWaypointMotion(waypoints), asynchronous=True)
 
@@ -89,8 +92,9 @@ class FrankyArm(Arm):
 
     def set_joint_velocities(self, velocities: np.ndarray) -> None:
         f = self._franky
-        self._robot.move(f.JointVelocityMotion(np.asarray(velocities, float).tolist(), duration=f.Duration(100)),
-                         asynchronous=True)
+        self._robot.move(
+            f.JointVelocityMotion(np.asarray(velocities, float).tolist(), duration=f.Duration(100)), asynchronous=True
+        )
 
     def stop(self) -> None:
         self._robot.move(self._franky.JointStopMotion(), asynchronous=True)

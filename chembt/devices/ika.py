@@ -32,10 +32,19 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
     profile = "ika"
     limit_source: str | None = None  # the layout key its max_temperature_c comes from (set by the real backend)
 
-    def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "hotplate",
-                 max_temperature_c: float | None = None, clock: Clock | None = None,
-                 on_event=None, regulate_on: str = "probe", watchdog_s: int = 30,
-                 safe_temperature_c: float = 25.0, serial_factory=None):
+    def __init__(
+        self,
+        port: str,
+        settings: SerialSettings | None = None,
+        device_id: str = "hotplate",
+        max_temperature_c: float | None = None,
+        clock: Clock | None = None,
+        on_event=None,
+        regulate_on: str = "probe",
+        watchdog_s: int = 30,
+        safe_temperature_c: float = 25.0,
+        serial_factory=None,
+    ):
         if regulate_on not in ("probe", "plate"):
             raise InputError(f"{device_id}: regulate_on must be 'probe' or 'plate', not {regulate_on!r}")
         self.device_id = device_id
@@ -72,6 +81,7 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
 
     def identify(self) -> str:
         """``"IKARET 1102"``: the device's name and firmware version, as it reports them."""
+
         def text(c: str) -> str:
             return self.link.transact(namur.command(c), c, lambda raw: namur.parse_text(raw, c))
 
@@ -82,13 +92,19 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
 
     def _check_range(self, what: str, value: float, low: float, high: float, limit_name: str) -> None:
         if not low <= value <= high:
-            raise InputError(f"{self.device_id} on {self.port}: {what} {value:g} is outside "
-                             f"{low:g}..{high:g} ({limit_name})")
+            raise InputError(
+                f"{self.device_id} on {self.port}: {what} {value:g} is outside {low:g}..{high:g} ({limit_name})"
+            )
 
     def set_temperature(self, celsius: float) -> None:
         """Write the setpoint and read it back; a mismatch is written once more, then an error."""
-        self._check_range("temperature setpoint", float(celsius), namur.TEMPERATURE_RANGE_C[0],
-                          self.max_temperature_c, "the plate's or vessel's max_temperature_c")
+        self._check_range(
+            "temperature setpoint",
+            float(celsius),
+            namur.TEMPERATURE_RANGE_C[0],
+            self.max_temperature_c,
+            "the plate's or vessel's max_temperature_c",
+        )
         self._write_verified(f"OUT_SP_{self._channel}", f"IN_SP_{self._channel}", self._channel, float(celsius))
 
     def set_stir_speed(self, rpm: float) -> None:
@@ -102,13 +118,19 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
                 echoed = self._read_value(inp, channel)
             if abs(echoed - value) <= _SETPOINT_TOLERANCE:
                 return
-        raise DeviceError(f"{self.device_id} on {self.port}: setpoint {out} {namur.format_number(value)} "
-                          f"reads back as {echoed:g}")
+        raise DeviceError(
+            f"{self.device_id} on {self.port}: setpoint {out} {namur.format_number(value)} reads back as {echoed:g}"
+        )
 
     # --- heater, motor, watchdog -------------------------------------------------------
 
-    def arm_watchdog(self, timeout_s: int | None = None, mode: int = 1,
-                     safe_temperature_c: float | None = None, safe_speed_rpm: float = 0.0) -> None:
+    def arm_watchdog(
+        self,
+        timeout_s: int | None = None,
+        mode: int = 1,
+        safe_temperature_c: float | None = None,
+        safe_speed_rpm: float = 0.0,
+    ) -> None:
         """Arm the device's watchdog: with no command for ``timeout_s`` the device itself
         switches heater and motor off (mode 1) or falls back to the safe values (mode 2).
 
@@ -124,15 +146,17 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
         for name, value in (("OUT_SP_12@", safe_t), ("OUT_SP_42@", float(round(safe_speed_rpm)))):
             echo = self.link.transact(namur.command(name, value), name, namur.parse_echo)
             if abs(echo - value) > _SETPOINT_TOLERANCE:
-                raise DeviceError(f"{self.device_id} on {self.port}: {name}{namur.format_number(value)} "
-                                  f"echoed {echo:g}")
+                raise DeviceError(
+                    f"{self.device_id} on {self.port}: {name}{namur.format_number(value)} echoed {echo:g}"
+                )
         if not self._reset_done:  # a watchdog tripped in an earlier session blocks START until RESET
             self._send("RESET")
             self._reset_done = True
         self._send(f"OUT_WD{mode}@", timeout_s)
         self.watchdog_armed = True
-        self._emit("device_watchdog", mode=mode, timeout_s=timeout_s, safe_temperature_c=safe_t,
-                   safe_speed_rpm=safe_speed_rpm)
+        self._emit(
+            "device_watchdog", mode=mode, timeout_s=timeout_s, safe_temperature_c=safe_t, safe_speed_rpm=safe_speed_rpm
+        )
 
     def keepalive(self) -> None:
         """Talk to the device often enough that an armed watchdog does not trip.
@@ -181,9 +205,11 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
 
     def read_setpoints(self) -> dict:
         """What the device holds as its targets (IN_SP_1, IN_SP_2, IN_SP_4)."""
-        return {"probe_c": self._read_value("IN_SP_1", namur.PROBE),
-                "plate_c": self._read_value("IN_SP_2", namur.PLATE),
-                "speed_rpm": self._read_value("IN_SP_4", namur.SPEED)}
+        return {
+            "probe_c": self._read_value("IN_SP_1", namur.PROBE),
+            "plate_c": self._read_value("IN_SP_2", namur.PLATE),
+            "speed_rpm": self._read_value("IN_SP_4", namur.SPEED),
+        }
 
     def status_word(self) -> int:
         """The scale's STATUS_90 word (bits in chembt.devices.namur)."""
@@ -203,4 +229,3 @@ class IkaRetControlVisc(SerialDriver, Device, TemperatureController, Stirrer, Sc
 
     def tare_done(self) -> bool:
         return bool(self.status_word() >> namur.STATUS_TARE_DONE & 1)
-

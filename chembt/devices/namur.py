@@ -103,7 +103,7 @@ def split_command(line: bytes) -> tuple[str, list[str]] | None:
     name, params = words[0], words[1:]
     if "@" in name:
         at = name.index("@")
-        name, attached = name[: at + 1], name[at + 1:]
+        name, attached = name[: at + 1], name[at + 1 :]
         params = ([attached] if attached else []) + params
     return name, params
 

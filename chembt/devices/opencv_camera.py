@@ -28,8 +28,10 @@ class OpenCVCamera(Camera):
             raise DeviceError(f"camera {self.source!r}: no frame")
         rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
         if rgb.shape[:2] != (self.spec.height, self.spec.width):
-            raise DeviceError(f"camera {self.source!r}: frames are {rgb.shape[1]}x{rgb.shape[0]}, "
-                              f"the layout says {self.spec.width}x{self.spec.height}")
+            raise DeviceError(
+                f"camera {self.source!r}: frames are {rgb.shape[1]}x{rgb.shape[0]}, "
+                f"the layout says {self.spec.width}x{self.spec.height}"
+            )
         return Image(rgb, self._clock.now())
 
     def intrinsics(self) -> CameraIntrinsics:

@@ -33,18 +33,29 @@ class Panda8Arm(Arm):
     def joint_state(self) -> JointState:
         state = self.arm7.joint_state()
         q8, v8, _ = self.servo.joint_state()
-        return JointState(self.joint_names, np.append(np.asarray(state.positions, float)[:7], q8),
-                          np.append(np.asarray(state.velocities, float)[:7], v8), self._clock.now())
+        return JointState(
+            self.joint_names,
+            np.append(np.asarray(state.positions, float)[:7], q8),
+            np.append(np.asarray(state.velocities, float)[:7], v8),
+            self._clock.now(),
+        )
 
     def follow(self, trajectory: TimedTrajectory) -> None:
         if tuple(trajectory.joint_names) != self.joint_names:
             raise DeviceError(f"arm: trajectory joints {trajectory.joint_names} are not {self.joint_names}")
         q8 = self.servo.joint_state()[0]
         if abs(float(trajectory.positions[0, 7]) - q8) > 0.01:
-            raise DeviceError(f"arm: the trajectory starts servo_joint at {trajectory.positions[0, 7]:.3f} rad, "
-                              f"the servo is at {q8:.3f} rad (> 0.01 rad)")
-        arm_part = Trajectory(list(self.joint_names[:7]), trajectory.dt, trajectory.positions[:, :7],
-                              trajectory.velocities[:, :7], dict(trajectory.meta))
+            raise DeviceError(
+                f"arm: the trajectory starts servo_joint at {trajectory.positions[0, 7]:.3f} rad, "
+                f"the servo is at {q8:.3f} rad (> 0.01 rad)"
+            )
+        arm_part = Trajectory(
+            list(self.joint_names[:7]),
+            trajectory.dt,
+            trajectory.positions[:, :7],
+            trajectory.velocities[:, :7],
+            dict(trajectory.meta),
+        )
         times = np.arange(len(trajectory.positions)) * trajectory.dt
         self.servo.prepare_follow(trajectory.positions[:, 7])  # any mode change before the arm moves
         self.arm7.follow(arm_part)

@@ -108,8 +108,16 @@ class PolledHotplate(_Polled, Device, TemperatureController, Stirrer, Scale):
     """An IKA driver whose temperatures, speed and weight are polled every ``period_s``."""
 
     def __init__(self, driver, period_s: float = 0.5):
-        self._start(driver, {"plate": driver.read_plate_temperature, "probe": driver.read_probe_temperature,
-                             "speed": driver.read_stir_speed, "weight": driver.read_weight}, period_s)
+        self._start(
+            driver,
+            {
+                "plate": driver.read_plate_temperature,
+                "probe": driver.read_probe_temperature,
+                "speed": driver.read_stir_speed,
+                "weight": driver.read_weight,
+            },
+            period_s,
+        )
 
     @property
     def max_temperature_c(self) -> float:  # type: ignore[override]  # read through to the driver; nothing assigns it on the wrapper

@@ -21,8 +21,15 @@ class SartoriusEntris(SerialDriver, Device, Scale):
     resolution_g = 0.01
     profile = "balance"
 
-    def __init__(self, port: str, settings: SerialSettings | None = None, device_id: str = "balance",
-                 clock: Clock | None = None, on_event=None, serial_factory=None):
+    def __init__(
+        self,
+        port: str,
+        settings: SerialSettings | None = None,
+        device_id: str = "balance",
+        clock: Clock | None = None,
+        on_event=None,
+        serial_factory=None,
+    ):
         self.device_id = device_id
         self._open(port, settings or sbi.SETTINGS, f"Sartorius balance '{device_id}'", clock, on_event, serial_factory)
 
@@ -34,9 +41,11 @@ class SartoriusEntris(SerialDriver, Device, Scale):
 
     def identity(self) -> dict:
         """Model, serial number and software version as the balance reports them."""
-        return {"model": self._ask("model", sbi.parse_text),
-                "serial": self._ask("serial", sbi.parse_text),
-                "software": self._ask("software", sbi.parse_text)}
+        return {
+            "model": self._ask("model", sbi.parse_text),
+            "serial": self._ask("serial", sbi.parse_text),
+            "software": self._ask("software", sbi.parse_text),
+        }
 
     def identify(self) -> str:
         ident = self.identity()
@@ -45,10 +54,18 @@ class SartoriusEntris(SerialDriver, Device, Scale):
     def read(self) -> Reading:
         """One print line: the weight, ``stable`` False while settling, status for High/Low/Err."""
         line: sbi.BalanceLine = self._ask("print", sbi.parse_reading)
-        reading = Reading(value=line.value, unit=line.unit or "g", stable=line.stable,
-                          stamp=self._now(), status=line.status)
-        self._emit("device_reading", quantity="weight", value=line.value, unit=reading.unit,
-                   stable=line.stable, status=line.status, identifier=line.identifier)
+        reading = Reading(
+            value=line.value, unit=line.unit or "g", stable=line.stable, stamp=self._now(), status=line.status
+        )
+        self._emit(
+            "device_reading",
+            quantity="weight",
+            value=line.value,
+            unit=reading.unit,
+            stable=line.stable,
+            status=line.status,
+            identifier=line.identifier,
+        )
         return reading
 
     def read_weight(self) -> Reading:

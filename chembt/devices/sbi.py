@@ -23,8 +23,16 @@ CRLF = b"\r\n"
 SETTINGS = SerialSettings(baudrate=9600, bytesize=7, parity="O", stopbits=1, timeout_s=1.0)
 
 COMMANDS = {
-    "print": b"P", "tare_zero": b"T", "tare": b"U", "zero": b"V", "restart": b"S",
-    "lock": b"O", "unlock": b"R", "model": b"x1_", "serial": b"x2_", "software": b"x3_",
+    "print": b"P",
+    "tare_zero": b"T",
+    "tare": b"U",
+    "zero": b"V",
+    "restart": b"S",
+    "lock": b"O",
+    "unlock": b"R",
+    "model": b"x1_",
+    "serial": b"x2_",
+    "software": b"x3_",
 }
 REPLYING = {"print", "model", "serial", "software"}
 # value field word -> Reading.status
@@ -48,8 +56,14 @@ class BalanceLine:
     identifier: str = ""
 
 
-def format_reading(value: float, unit: str = "g", stable: bool = True, status: str = "ok",
-                   decimals: int = 2, identifier: str | None = None) -> bytes:
+def format_reading(
+    value: float,
+    unit: str = "g",
+    stable: bool = True,
+    status: str = "ok",
+    decimals: int = 2,
+    identifier: str | None = None,
+) -> bytes:
     """The balance's print line: 16 characters, or 22 with ``identifier`` (e.g. "N")."""
     if status != "ok":
         sign, field, unit_field = " ", WORDS.get(status, "Err"), "   "

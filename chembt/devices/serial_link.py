@@ -20,8 +20,13 @@ from chembt.capabilities.protocols import Emitter
 from chembt.devices.settings import SerialSettings
 from chembt.errors import DeviceError
 
-_PARITIES = {"N": serial.PARITY_NONE, "E": serial.PARITY_EVEN, "O": serial.PARITY_ODD,
-             "M": serial.PARITY_MARK, "S": serial.PARITY_SPACE}
+_PARITIES = {
+    "N": serial.PARITY_NONE,
+    "E": serial.PARITY_EVEN,
+    "O": serial.PARITY_ODD,
+    "M": serial.PARITY_MARK,
+    "S": serial.PARITY_SPACE,
+}
 # what a dead port raises: pyserial's own error, the OS's, or termios' (a flush on a cut pty)
 _LINK_ERRORS = (serial.SerialException, OSError, termios.error)
 _POLL_S = 0.005  # how long one low-level read may block while a reply is awaited
@@ -36,16 +41,26 @@ def serial_options(settings: SerialSettings) -> dict:
         raise DeviceError(f"bytesize {settings.bytesize!r} is not 5, 6, 7 or 8")
     if settings.stopbits not in (1, 1.5, 2):
         raise DeviceError(f"stopbits {settings.stopbits!r} is not 1, 1.5 or 2")
-    return {"baudrate": int(settings.baudrate), "bytesize": int(settings.bytesize),
-            "parity": parity, "stopbits": settings.stopbits}
+    return {
+        "baudrate": int(settings.baudrate),
+        "bytesize": int(settings.bytesize),
+        "parity": parity,
+        "stopbits": settings.stopbits,
+    }
 
 
 class SerialLink:
     """A request/reply channel on one port, shared by the NAMUR and SBI drivers."""
 
-    def __init__(self, port: str, settings: SerialSettings, device: str,
-                 emit: Callable[..., None], retries: int = 1,
-                 serial_factory: Callable[..., serial.SerialBase] = serial.serial_for_url):
+    def __init__(
+        self,
+        port: str,
+        settings: SerialSettings,
+        device: str,
+        emit: Callable[..., None],
+        retries: int = 1,
+        serial_factory: Callable[..., serial.SerialBase] = serial.serial_for_url,
+    ):
         self.port = port
         self.settings = settings
         self.device = device
@@ -54,8 +69,9 @@ class SerialLink:
         self._emit = emit
         self.lock = threading.RLock()  # one exchange at a time (a poller thread may share the port)
         try:
-            self._serial = serial_factory(port, timeout=_POLL_S, write_timeout=max(1.0, self.timeout_s),
-                                          **serial_options(settings))
+            self._serial = serial_factory(
+                port, timeout=_POLL_S, write_timeout=max(1.0, self.timeout_s), **serial_options(settings)
+            )
         except (*_LINK_ERRORS, ValueError) as exc:
             raise DeviceError(f"{device}: cannot open serial port {port}: {exc}") from None
 
@@ -102,12 +118,12 @@ class SerialLink:
                     return raw
             elif time.monotonic() >= deadline:
                 if buffer:
-                    self._emit("device_reply", port=self.port, command=command,
-                               raw=self.render(bytes(buffer)), complete=False)
+                    self._emit(
+                        "device_reply", port=self.port, command=command, raw=self.render(bytes(buffer)), complete=False
+                    )
                 return None
 
-    def transact(self, payload: bytes, command: str, parse: Callable[[bytes], object],
-                 terminator: bytes = b"\n"):
+    def transact(self, payload: bytes, command: str, parse: Callable[[bytes], object], terminator: bytes = b"\n"):
         """Send, await the reply and parse it; one retry on silence or garbage, then DeviceError.
 
         A retry is safe here because every transaction that uses it only reads (or sets a
@@ -129,10 +145,15 @@ class SerialLink:
                 return parse(raw)
             except ValueError as exc:
                 problem = f"unreadable reply {raw!r} ({exc})"
-                self._emit("device_fault", port=self.port, command=command, fault="garbled",
-                           attempt=attempt + 1, raw=raw.decode("ascii", "replace"))
-        raise DeviceError(f"{self.device} on {self.port}: {problem} to {command!r} "
-                          f"(tried {1 + self.retries} times)")
+                self._emit(
+                    "device_fault",
+                    port=self.port,
+                    command=command,
+                    fault="garbled",
+                    attempt=attempt + 1,
+                    raw=raw.decode("ascii", "replace"),
+                )
+        raise DeviceError(f"{self.device} on {self.port}: {problem} to {command!r} (tried {1 + self.retries} times)")
 
     def close(self) -> None:
         try:
@@ -149,8 +170,9 @@ class SerialDriver(Emitter):
     ``_emit`` sends the event to ``on_event``.
     """
 
-    def _open(self, port: str, settings: SerialSettings, label: str, clock=None, on_event=None,
-              serial_factory=None) -> None:
+    def _open(
+        self, port: str, settings: SerialSettings, label: str, clock=None, on_event=None, serial_factory=None
+    ) -> None:
         self.port = port
         self.on_event = on_event
         self._clock = clock

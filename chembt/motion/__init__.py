@@ -30,10 +30,19 @@ from chembt.motion.trajectory import Trajectory
 # Everything else loads on first use: OMPL and scipy take a second to import, and code that
 # only needs the Trajectory type (backends, plans) should not pay for them.
 _LAZY = {
-    "Violation": "checks", "check_path": "checks", "check_trajectory": "checks", "max_tilt": "checks",
-    "MotionPlanner": "planner", "MotionResult": "planner", "Reason": "planner",
-    "CONTROL_DT": "timing", "FREE_SCALE": "timing", "LIQUID_SCALE": "timing", "LimitScale": "timing",
-    "TimingError": "timing", "time_path": "timing",
+    "Violation": "checks",
+    "check_path": "checks",
+    "check_trajectory": "checks",
+    "max_tilt": "checks",
+    "MotionPlanner": "planner",
+    "MotionResult": "planner",
+    "Reason": "planner",
+    "CONTROL_DT": "timing",
+    "FREE_SCALE": "timing",
+    "LIQUID_SCALE": "timing",
+    "LimitScale": "timing",
+    "TimingError": "timing",
+    "time_path": "timing",
 }
 
 

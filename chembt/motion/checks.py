@@ -49,8 +49,16 @@ def _first(kind, mask_or_values, limit, message, dt=None) -> list[Violation]:
     if len(bad) == 0:
         return []
     i = int(bad[0])
-    return [Violation(kind, i, None if dt is None else i * dt, float(values[i]), float(limit),
-                      f"{message} ({len(bad)} samples; first {values[i]:.4g} > {limit:.4g})")]
+    return [
+        Violation(
+            kind,
+            i,
+            None if dt is None else i * dt,
+            float(values[i]),
+            float(limit),
+            f"{message} ({len(bad)} samples; first {values[i]:.4g} > {limit:.4g})",
+        )
+    ]
 
 
 def _limit_violations(robot, q: np.ndarray, dt: float | None) -> list[Violation]:
@@ -69,7 +77,9 @@ tilt between two evaluated samples exceeds theirs by at most half this step; the
 subtracts that from the tolerance, which makes skipping samples exact, not a guess."""
 
 
-def _tilt_violations(upright: UprightAxis, q: np.ndarray, tolerance: float, dt: float | None) -> tuple[list[Violation], float]:
+def _tilt_violations(
+    upright: UprightAxis, q: np.ndarray, tolerance: float, dt: float | None
+) -> tuple[list[Violation], float]:
     steps = np.concatenate([[0.0], np.abs(np.diff(q, axis=0)).sum(axis=1)]) if len(q) > 1 else np.zeros(1)
     indices, travelled = [0], 0.0
     for i in range(1, len(q)):
@@ -83,7 +93,9 @@ def _tilt_violations(upright: UprightAxis, q: np.ndarray, tolerance: float, dt: 
     return _first("tilt", tilts, bound, "vessel tilted beyond tolerance", dt), float(tilts.max(initial=0.0))
 
 
-def _collision_violations(world, q: np.ndarray, dt: float | None, stride_rad: float = PATH_RESOLUTION_RAD) -> list[Violation]:
+def _collision_violations(
+    world, q: np.ndarray, dt: float | None, stride_rad: float = PATH_RESOLUTION_RAD
+) -> list[Violation]:
     """Check states spaced at most stride_rad apart in every joint (and both ends)."""
     if world is None:
         return []
@@ -95,7 +107,11 @@ def _collision_violations(world, q: np.ndarray, dt: float | None, stride_rad: fl
         indices.append(len(q) - 1)
     for i in indices:
         if world.in_collision(q[i]):
-            return [Violation("collision", i, None if dt is None else i * dt, 1.0, 0.0, "arm or carried vessel in collision")]
+            return [
+                Violation(
+                    "collision", i, None if dt is None else i * dt, 1.0, 0.0, "arm or carried vessel in collision"
+                )
+            ]
     return []
 
 
@@ -104,9 +120,18 @@ def resample_path(path: np.ndarray, resolution: float = PATH_RESOLUTION_RAD) -> 
     return densify(np.asarray(path, dtype=float), resolution) if len(path) > 1 else np.asarray(path, dtype=float)
 
 
-def check_path(robot, world, path, constrained: bool, tolerance: float = 0.1, *,
-               frame: str = VESSEL_FRAME, axis=VESSEL_AXIS_IN_TCP, resolution: float = PATH_RESOLUTION_RAD,
-               collisions: bool = True) -> list[Violation]:
+def check_path(
+    robot,
+    world,
+    path,
+    constrained: bool,
+    tolerance: float = 0.1,
+    *,
+    frame: str = VESSEL_FRAME,
+    axis=VESSEL_AXIS_IN_TCP,
+    resolution: float = PATH_RESOLUTION_RAD,
+    collisions: bool = True,
+) -> list[Violation]:
     """Limits, tilt (if constrained) and collisions along a path at ``resolution``."""
     q = resample_path(np.asarray(path, dtype=float), resolution)
     out = _limit_violations(robot, q, None)
@@ -127,14 +152,31 @@ def trajectory_derivatives(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np
     return vel, acc, jerk
 
 
-def check_trajectory(robot, world, traj: Trajectory, constrained: bool, tolerance: float = 0.1, *,
-                     frame: str = VESSEL_FRAME, axis=VESSEL_AXIS_IN_TCP, scale=None) -> list[Violation]:
+def check_trajectory(
+    robot,
+    world,
+    traj: Trajectory,
+    constrained: bool,
+    tolerance: float = 0.1,
+    *,
+    frame: str = VESSEL_FRAME,
+    axis=VESSEL_AXIS_IN_TCP,
+    scale=None,
+) -> list[Violation]:
     """Every sample of a timed trajectory: limits (position, and velocity, acceleration and
     jerk scaled by ``scale`` or the trajectory's own ``meta["limit_scale"]``, else the full
     limits), tilt when ``constrained``, collisions at :data:`PATH_RESOLUTION_RAD` spacing."""
     if list(traj.joint_names) != list(robot.joint_names):
-        return [Violation("joint_names", 0, 0.0, 0.0, 0.0,
-                          f"trajectory is for joints {traj.joint_names}, robot has {robot.joint_names}")]
+        return [
+            Violation(
+                "joint_names",
+                0,
+                0.0,
+                0.0,
+                0.0,
+                f"trajectory is for joints {traj.joint_names}, robot has {robot.joint_names}",
+            )
+        ]
     if scale is None and "limit_scale" in traj.meta:
         scale = LimitScale(*traj.meta["limit_scale"])
     limits = as_scale(scale if scale is not None else 1.0)

@@ -186,8 +186,17 @@ class MotionPlanner:
     the constraint (see ``_projected_line``), unless a query names its planner.
     """
 
-    def __init__(self, robot, collision_world, rng=None, *, planner: str = "auto", frame: str = VESSEL_FRAME,
-                 vessel_axis=VESSEL_AXIS_IN_TCP, line_first: bool = True):
+    def __init__(
+        self,
+        robot,
+        collision_world,
+        rng=None,
+        *,
+        planner: str = "auto",
+        frame: str = VESSEL_FRAME,
+        vessel_axis=VESSEL_AXIS_IN_TCP,
+        line_first: bool = True,
+    ):
         if planner not in ("auto", "rrtconnect", "prmstar"):
             raise ValueError(f"planner must be 'auto', 'rrtconnect' or 'prmstar', got {planner!r}")
         self.robot = robot
@@ -221,9 +230,18 @@ class MotionPlanner:
         return self._spaces[key]
 
     # ---- queries -----------------------------------------------------------------------
-    def plan_to_config(self, q_start, q_goals, *, constrained: bool = False, tolerance: float = 0.1,
-                       time_budget: float = 2.0, carrying_liquid: bool | None = None,
-                       planner: str | None = None, simplify: bool = True) -> MotionResult:
+    def plan_to_config(
+        self,
+        q_start,
+        q_goals,
+        *,
+        constrained: bool = False,
+        tolerance: float = 0.1,
+        time_budget: float = 2.0,
+        carrying_liquid: bool | None = None,
+        planner: str | None = None,
+        simplify: bool = True,
+    ) -> MotionResult:
         """A timed, checked motion from q_start to any of q_goals (one (n,) or a list)."""
         t0 = time.perf_counter()
         carrying_liquid = constrained if carrying_liquid is None else carrying_liquid
@@ -243,10 +261,14 @@ class MotionPlanner:
 
         # the start
         if not self._within_limits(q_start):
-            return MotionResult.failure(Reason.START_OUT_OF_LIMITS, f"start {np.round(q_start, 4).tolist()} is outside the joint limits")
+            return MotionResult.failure(
+                Reason.START_OUT_OF_LIMITS, f"start {np.round(q_start, 4).tolist()} is outside the joint limits"
+            )
         if constrained and upright.tilt(q_start) > tolerance:
-            return MotionResult.failure(Reason.START_VIOLATES_CONSTRAINT,
-                                        f"the vessel is tilted {upright.tilt(q_start):.3f} rad at the start (tolerance {tolerance} rad)")
+            return MotionResult.failure(
+                Reason.START_VIOLATES_CONSTRAINT,
+                f"the vessel is tilted {upright.tilt(q_start):.3f} rad at the start (tolerance {tolerance} rad)",
+            )
         if self.world.in_collision(q_start):
             return MotionResult.failure(Reason.START_IN_COLLISION, "the start configuration is in collision")
 
@@ -264,10 +286,16 @@ class MotionPlanner:
                 kept.append(g)
         if not kept:
             worst = max(counts, key=counts.get)
-            reason = {"limits": Reason.GOAL_OUT_OF_LIMITS, "tilt": Reason.GOAL_VIOLATES_CONSTRAINT,
-                      "collision": Reason.GOAL_IN_COLLISION}[worst]
-            return MotionResult.failure(reason, f"no valid goal among {len(goals)}: {counts['limits']} outside the limits, "
-                                        f"{counts['tilt']} tilted beyond {tolerance} rad, {counts['collision']} in collision")
+            reason = {
+                "limits": Reason.GOAL_OUT_OF_LIMITS,
+                "tilt": Reason.GOAL_VIOLATES_CONSTRAINT,
+                "collision": Reason.GOAL_IN_COLLISION,
+            }[worst]
+            return MotionResult.failure(
+                reason,
+                f"no valid goal among {len(goals)}: {counts['limits']} outside the limits, "
+                f"{counts['tilt']} tilted beyond {tolerance} rad, {counts['collision']} in collision",
+            )
 
         # OMPL works on the constraint band: project the ends onto it, link them afterwards
         start_ompl = self._onto_band(space, q_start)
@@ -275,8 +303,10 @@ class MotionPlanner:
         goals_ompl = [(g, p) for g, p in goals_ompl if p is not None]
         if start_ompl is None or not goals_ompl:
             what = "start" if start_ompl is None else "goal"
-            return MotionResult.failure(Reason.START_VIOLATES_CONSTRAINT if what == "start" else Reason.GOAL_VIOLATES_CONSTRAINT,
-                                        f"the {what} could not be projected onto the upright constraint within the joint limits and free space")
+            return MotionResult.failure(
+                Reason.START_VIOLATES_CONSTRAINT if what == "start" else Reason.GOAL_VIOLATES_CONSTRAINT,
+                f"the {what} could not be projected onto the upright constraint within the joint limits and free space",
+            )
 
         which = self._choose_planner(space, planner or self.default_planner)
         info: dict = {}
@@ -299,11 +329,20 @@ class MotionPlanner:
             remaining = max(0.0, time_budget - (time.perf_counter() - t0))
             solved = self._solve(space, which, start_ompl, [p for _, p in goals_ompl], remaining, simplify, info)
         plan_time = time.perf_counter() - t0
-        stats = {"planner": which, "constrained": constrained, "tolerance_rad": tolerance,
-                 "goal_candidates": len(kept), "plan_time_s": plan_time, **info}
+        stats = {
+            "planner": which,
+            "constrained": constrained,
+            "tolerance_rad": tolerance,
+            "goal_candidates": len(kept),
+            "plan_time_s": plan_time,
+            **info,
+        }
         if solved is None:
-            return MotionResult.failure(Reason.NO_PATH, f"{which} found no {'upright ' if constrained else ''}path "
-                                        f"in {time_budget:.2f} s", **stats)
+            return MotionResult.failure(
+                Reason.NO_PATH,
+                f"{which} found no {'upright ' if constrained else ''}path in {time_budget:.2f} s",
+                **stats,
+            )
         states = solved
         # which goal was reached: link the exact original goal (and start) to the path
         reached = min(range(len(goals_ompl)), key=lambda k: float(np.linalg.norm(goals_ompl[k][1] - states[-1])))
@@ -315,36 +354,76 @@ class MotionPlanner:
 
         # collisions are checked once, on the timed trajectory: that is the motion the arm
         # makes (OMPL already checked its states and geodesic steps)
-        violations = check_path(self.robot, self.world, path, constrained, tolerance, frame=self.frame,
-                                axis=self.vessel_axis, collisions=False)
+        violations = check_path(
+            self.robot,
+            self.world,
+            path,
+            constrained,
+            tolerance,
+            frame=self.frame,
+            axis=self.vessel_axis,
+            collisions=False,
+        )
         if violations:
-            return MotionResult(False, Reason.PATH_INVALID, "planned path failed its check: " + "; ".join(map(str, violations)),
-                                path, None, stats)
+            return MotionResult(
+                False,
+                Reason.PATH_INVALID,
+                "planned path failed its check: " + "; ".join(map(str, violations)),
+                path,
+                None,
+                stats,
+            )
         t1 = time.perf_counter()
-        meta = {"constrained": constrained, "tolerance_rad": tolerance, "link": self.frame,
-                "upright_axis_in_link": self.vessel_axis.tolist(),
-                "carrying_liquid": carrying_liquid, "planner": which}
+        meta = {
+            "constrained": constrained,
+            "tolerance_rad": tolerance,
+            "link": self.frame,
+            "upright_axis_in_link": self.vessel_axis.tolist(),
+            "carrying_liquid": carrying_liquid,
+            "planner": which,
+        }
         try:
             traj = time_path(self.robot, path, carrying_liquid=carrying_liquid, meta=meta)
         except TimingError as exc:
             return MotionResult(False, Reason.TIMING_INFEASIBLE, f"could not time the path: {exc}", path, None, stats)
         stats["timing_time_s"] = time.perf_counter() - t1
         t2 = time.perf_counter()
-        violations = check_trajectory(self.robot, self.world, traj, constrained, tolerance, frame=self.frame, axis=self.vessel_axis)
+        violations = check_trajectory(
+            self.robot, self.world, traj, constrained, tolerance, frame=self.frame, axis=self.vessel_axis
+        )
         stats["check_time_s"] = time.perf_counter() - t2
         stats["duration_s"] = traj.duration
         if constrained:
             stats["max_tilt_rad"] = max_tilt(self.robot, traj, self.frame, self.vessel_axis)
         if violations:
-            return MotionResult(False, Reason.TRAJECTORY_INVALID, "timed trajectory failed its check: " + "; ".join(map(str, violations)),
-                                path, traj, stats)
+            return MotionResult(
+                False,
+                Reason.TRAJECTORY_INVALID,
+                "timed trajectory failed its check: " + "; ".join(map(str, violations)),
+                path,
+                traj,
+                stats,
+            )
         stats["total_time_s"] = time.perf_counter() - t0
         return MotionResult(True, Reason.OK, f"{which}: {len(path)} states, {traj.duration:.2f} s", path, traj, stats)
 
-    def plan_to_pose(self, q_start, target, *, frame: str = "grasped", constrained: bool = True,
-                     objective: str | None = None, upright: bool | None = None, tolerance: float = 0.1,
-                     n_candidates: int = 3, attempts: int = 4, time_budget: float = 2.0,
-                     carrying_liquid: bool | None = None, planner: str | None = None, **ik_options) -> MotionResult:
+    def plan_to_pose(
+        self,
+        q_start,
+        target,
+        *,
+        frame: str = "grasped",
+        constrained: bool = True,
+        objective: str | None = None,
+        upright: bool | None = None,
+        tolerance: float = 0.1,
+        n_candidates: int = 3,
+        attempts: int = 4,
+        time_budget: float = 2.0,
+        carrying_liquid: bool | None = None,
+        planner: str | None = None,
+        **ik_options,
+    ) -> MotionResult:
         """Plan to a pose of ``frame`` ("grasped" or "tcp"): a 4x4 target, or a position.
 
         The paper's algorithm 2: IK with random restarts gives several goal candidates
@@ -370,7 +449,9 @@ class MotionPlanner:
             T = target
             upright = constrained if upright is None else upright
         else:
-            return MotionResult.failure(Reason.INVALID_INPUT, f"target must be a 4x4 pose or a position, got shape {target.shape}")
+            return MotionResult.failure(
+                Reason.INVALID_INPUT, f"target must be a 4x4 pose or a position, got shape {target.shape}"
+            )
         upright_tolerance = BAND_FRACTION * tolerance if upright else None
         last = None
         ik_found = 0
@@ -382,13 +463,37 @@ class MotionPlanner:
             # the solution IK reaches from the start itself is the one most likely on the same
             # connected piece of the constraint manifold; the others (best manipulability
             # first for transport) widen the choice when it is not
-            candidates = self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=1, objective="pose",
-                                       upright_tolerance=upright_tolerance, rng=self.rng, max_restarts=0, **ik_options)
-            more = self.robot.ik(T, frame=frame, q_seed=q_start, n_solutions=n_candidates, objective=objective,
-                                 upright_tolerance=upright_tolerance, rng=self.rng, **ik_options)
+            candidates = self.robot.ik(
+                T,
+                frame=frame,
+                q_seed=q_start,
+                n_solutions=1,
+                objective="pose",
+                upright_tolerance=upright_tolerance,
+                rng=self.rng,
+                max_restarts=0,
+                **ik_options,
+            )
+            more = self.robot.ik(
+                T,
+                frame=frame,
+                q_seed=q_start,
+                n_solutions=n_candidates,
+                objective=objective,
+                upright_tolerance=upright_tolerance,
+                rng=self.rng,
+                **ik_options,
+            )
             if objective != "pose":  # manipulability ascent often ends pinned at a limit: add plain solutions
-                more += self.robot.ik(T, frame=frame, n_solutions=n_candidates, objective="pose",
-                                      upright_tolerance=upright_tolerance, rng=self.rng, **ik_options)
+                more += self.robot.ik(
+                    T,
+                    frame=frame,
+                    n_solutions=n_candidates,
+                    objective="pose",
+                    upright_tolerance=upright_tolerance,
+                    rng=self.rng,
+                    **ik_options,
+                )
             for q in more:
                 if all(np.linalg.norm(q - c) > 1e-3 for c in candidates):
                     candidates.append(q)
@@ -396,16 +501,30 @@ class MotionPlanner:
             ik_time = time.perf_counter() - t_ik
             ik_found += len(candidates)
             if not candidates:
-                last = MotionResult.failure(Reason.NO_IK, f"no IK solution for the {frame} frame at "
-                                            f"{np.round(T[:3, 3], 3).tolist()}", ik_time_s=ik_time)
+                last = MotionResult.failure(
+                    Reason.NO_IK,
+                    f"no IK solution for the {frame} frame at {np.round(T[:3, 3], 3).tolist()}",
+                    ik_time_s=ik_time,
+                )
                 continue
             # an even share of what is left: when RRTConnect is stuck, the goals are usually on
             # another piece of the constraint manifold, and fresh IK candidates help more than time
             share = max(0.05, (time_budget - (time.perf_counter() - t0)) / (max(1, attempts) - attempt))
-            last = self.plan_to_config(q_start, candidates, constrained=constrained, tolerance=tolerance,
-                                       time_budget=share, carrying_liquid=carrying_liquid, planner=planner)
+            last = self.plan_to_config(
+                q_start,
+                candidates,
+                constrained=constrained,
+                tolerance=tolerance,
+                time_budget=share,
+                carrying_liquid=carrying_liquid,
+                planner=planner,
+            )
             last.stats["ik_time_s"] = ik_time
-            if last.ok or last.reason not in (Reason.NO_PATH, Reason.GOAL_IN_COLLISION, Reason.GOAL_VIOLATES_CONSTRAINT):
+            if last.ok or last.reason not in (
+                Reason.NO_PATH,
+                Reason.GOAL_IN_COLLISION,
+                Reason.GOAL_VIOLATES_CONSTRAINT,
+            ):
                 break
         last.stats["attempts"] = attempt + 1
         last.stats["ik_candidates"] = ik_found
@@ -425,8 +544,9 @@ class MotionPlanner:
             return None
         return projected
 
-    def _projected_line(self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray,
-                        deadline: float = math.inf) -> np.ndarray | None:
+    def _projected_line(
+        self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray, deadline: float = math.inf
+    ) -> np.ndarray | None:
         """The straight joint-space line from q_start to q_goal, each PROJECTION_DELTA step
         projected onto the constraint band, or None where a projection fails, leaves the
         limits or free space, or jumps (the projected curve must stay a continuous path).
@@ -453,8 +573,9 @@ class MotionPlanner:
         states.append(q_goal)
         return np.array(states)
 
-    def _raised_carry(self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray,
-                      deadline: float = math.inf) -> np.ndarray | None:
+    def _raised_carry(
+        self, space: _Space, q_start: np.ndarray, q_goal: np.ndarray, deadline: float = math.inf
+    ) -> np.ndarray | None:
         """Lift the held vessel straight up, carry it across, lower it: three projected lines
         through the ends raised by one of ``RAISES_M`` (IK seeded at each end), or None.
 
@@ -508,8 +629,11 @@ class MotionPlanner:
         """
         if requested != "auto":
             return requested
-        if (space.roadmap is not None and space.roadmap_scene == self._scene_key()
-                and space.roadmap.milestoneCount() <= ROADMAP_REUSE_LIMIT):
+        if (
+            space.roadmap is not None
+            and space.roadmap_scene == self._scene_key()
+            and space.roadmap.milestoneCount() <= ROADMAP_REUSE_LIMIT
+        ):
             return "prmstar"
         return "rrtconnect"
 

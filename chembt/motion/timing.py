@@ -221,11 +221,16 @@ def time_path(
     limits_per = []
     for i0, i1 in sections:
         sl = slice(i0, i1)
-        limits_per.append(_section_limits(d1[sl].reshape(-1, q.shape[1]), d2[sl].reshape(-1, q.shape[1]),
-                                          d3[sl].reshape(-1, q.shape[1]), v, a, j))
+        limits_per.append(
+            _section_limits(
+                d1[sl].reshape(-1, q.shape[1]), d2[sl].reshape(-1, q.shape[1]), d3[sl].reshape(-1, q.shape[1]), v, a, j
+            )
+        )
     pieces = _time_sections(s, sections, limits_per)
     if pieces is None:  # chaining failed: one section with the whole path's limits
-        whole = _section_limits(d1.reshape(-1, q.shape[1]), d2.reshape(-1, q.shape[1]), d3.reshape(-1, q.shape[1]), v, a, j)
+        whole = _section_limits(
+            d1.reshape(-1, q.shape[1]), d2.reshape(-1, q.shape[1]), d3.reshape(-1, q.shape[1]), v, a, j
+        )
         traj = _ruckig_section(length, 0.0, 0.0, *whole)
         if traj is None:
             raise TimingError("Ruckig left the path")
@@ -271,7 +276,9 @@ def _time_sections(s, sections, limits_per):
         for k in range(n - 1, -1, -1):  # braking into the next boundary
             boundary[k] = min(boundary[k], np.sqrt(boundary[k + 1] ** 2 + 2 * factor * limits_per[k][1] * lengths[k]))
         for k in range(n):  # speeding up from the previous boundary
-            boundary[k + 1] = min(boundary[k + 1], np.sqrt(boundary[k] ** 2 + 2 * factor * limits_per[k][1] * lengths[k]))
+            boundary[k + 1] = min(
+                boundary[k + 1], np.sqrt(boundary[k] ** 2 + 2 * factor * limits_per[k][1] * lengths[k])
+            )
         pieces = []
         for k, (i0, _i1) in enumerate(sections):
             traj = _ruckig_section(lengths[k], boundary[k], boundary[k + 1], *limits_per[k])

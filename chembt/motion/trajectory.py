@@ -33,7 +33,11 @@ class Trajectory:
         if self.dt <= 0:
             raise ValueError("dt must be positive")
         if self.velocities is None:
-            self.velocities = np.gradient(self.positions, self.dt, axis=0) if len(self.positions) > 1 else np.zeros_like(self.positions)
+            self.velocities = (
+                np.gradient(self.positions, self.dt, axis=0)
+                if len(self.positions) > 1
+                else np.zeros_like(self.positions)
+            )
         else:
             self.velocities = np.asarray(self.velocities, dtype=float)
 
@@ -78,8 +82,13 @@ class Trajectory:
 def reversed_trajectory(trajectory: Trajectory) -> Trajectory:
     """The same path run backwards with the same timing: positions reversed, velocities negated
     (meta ``reversed`` toggles, so reversing twice gives the original back)."""
-    return Trajectory(list(trajectory.joint_names), trajectory.dt, trajectory.positions[::-1].copy(),
-                      -np.asarray(trajectory.velocities)[::-1].copy(), dict(trajectory.meta, reversed=not trajectory.meta.get("reversed", False)))
+    return Trajectory(
+        list(trajectory.joint_names),
+        trajectory.dt,
+        trajectory.positions[::-1].copy(),
+        -np.asarray(trajectory.velocities)[::-1].copy(),
+        dict(trajectory.meta, reversed=not trajectory.meta.get("reversed", False)),
+    )
 
 
 def joint_line(q_a, q_b, step_rad: float = 0.01) -> np.ndarray:

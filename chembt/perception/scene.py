@@ -74,7 +74,9 @@ class SceneEstimator:
         self._tag_sizes = {tag: v.tag_size_m for tag, v in self._by_tag.items()}
         self._T_tag_vessel = {tag: np.linalg.inv(tag_pose_in_vessel(v)) for tag, v in self._by_tag.items()}
 
-    def add_image(self, rgb: np.ndarray, K: np.ndarray, dist: np.ndarray | None, T_world_camera: np.ndarray, stamp: float = 0.0) -> list[TagDetection]:
+    def add_image(
+        self, rgb: np.ndarray, K: np.ndarray, dist: np.ndarray | None, T_world_camera: np.ndarray, stamp: float = 0.0
+    ) -> list[TagDetection]:
         """Detect the lab's tags in one image taken from ``T_world_camera``; returns the detections used."""
         used = []
         for det in detect_tags(rgb, K, dist, tag_sizes=self._tag_sizes):
@@ -83,13 +85,23 @@ class SceneEstimator:
             vessel = self._by_tag[det.tag_id]
             T_tag_vessel = self._T_tag_vessel[det.tag_id]
             # of the candidate poses, the one that leaves the vessel most nearly upright
-            seen = max((T_world_camera @ T_c for T_c, _ in det.candidates or [(det.T_camera_tag, 0.0)]),
-                       key=lambda T_tag: (T_tag @ T_tag_vessel)[2, 2])
+            seen = max(
+                (T_world_camera @ T_c for T_c, _ in det.candidates or [(det.T_camera_tag, 0.0)]),
+                key=lambda T_tag: (T_tag @ T_tag_vessel)[2, 2],
+            )
             raw = seen @ T_tag_vessel
             T = _upright_about_tag(raw, T_tag_vessel)
             self.observations.setdefault(vessel.id, []).append(
-                Observation(vessel.id, T, det.distance_m, det.reprojection_error_px, stamp,
-                            math.acos(np.clip(raw[2, 2], -1, 1)), seen))
+                Observation(
+                    vessel.id,
+                    T,
+                    det.distance_m,
+                    det.reprojection_error_px,
+                    stamp,
+                    math.acos(np.clip(raw[2, 2], -1, 1)),
+                    seen,
+                )
+            )
             used.append(det)
         return used
 
@@ -114,7 +126,9 @@ class SceneEstimator:
         yaw = math.atan2(weights @ np.sin(yaws), weights @ np.cos(yaws))
         tilts = [o.tilt_rad for o in kept]
         spread = float(np.sqrt(np.mean(np.sum((positions[keep] - position) ** 2, axis=1))))
-        return VesselEstimate(vessel_id, pose_matrix(position, yaw), len(kept), int((~keep).sum()), spread, float(np.mean(tilts)))
+        return VesselEstimate(
+            vessel_id, pose_matrix(position, yaw), len(kept), int((~keep).sum()), spread, float(np.mean(tilts))
+        )
 
     def estimates(self) -> dict[str, VesselEstimate]:
         return {vid: est for vid in self.observations if (est := self.estimate(vid)) is not None}

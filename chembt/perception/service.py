@@ -35,8 +35,16 @@ class Perception:
     to views are free (unconstrained) moves, so the gripper must be empty.
     """
 
-    def __init__(self, backend, robot, planner, lab, estimator: SceneEstimator | None = None,
-                 ik_candidates: int = 3, time_budget_s: float = 1.0):
+    def __init__(
+        self,
+        backend,
+        robot,
+        planner,
+        lab,
+        estimator: SceneEstimator | None = None,
+        ik_candidates: int = 3,
+        time_budget_s: float = 1.0,
+    ):
         self.backend = backend
         self.robot = robot
         self.planner = planner
@@ -85,7 +93,9 @@ class Perception:
         if close:
             for vid in vessel_ids:
                 self.estimator.forget(vid)
-        return Look(self.backend, self.estimator, views, self.move_camera, wanted=tuple(vessel_ids), min_views=min_views)
+        return Look(
+            self.backend, self.estimator, views, self.move_camera, wanted=tuple(vessel_ids), min_views=min_views
+        )
 
     def look_around(self, vessel_ids, min_views: int = 3, max_sim_s: float = 300.0) -> LookReport:
         """Drive a look at every vessel in ``vessel_ids`` to its end (before planning)."""

@@ -58,8 +58,9 @@ def detect_dish(rgb: np.ndarray, min_radius_px: int | None = None, max_radius_px
     hi = int(max_radius_px) if max_radius_px else min(h, w) // 2
     best: Circle | None = None
     for param2 in (30, 22, 15):  # relax the accumulator threshold on low-contrast images
-        circles = cv2.HoughCircles(gray, cv2.HOUGH_GRADIENT, dp=1, minDist=float(h), param1=50, param2=param2,
-                                   minRadius=lo, maxRadius=hi)
+        circles = cv2.HoughCircles(
+            gray, cv2.HOUGH_GRADIENT, dp=1, minDist=float(h), param1=50, param2=param2, minRadius=lo, maxRadius=hi
+        )
         if circles is not None and len(circles[0]):
             x, y, r = max(circles[0], key=lambda c: c[2])
             best = Circle(float(x), float(y), float(r))
@@ -79,8 +80,13 @@ def square_around(circle: Circle, shape: tuple[int, ...]) -> tuple[int, int, int
     return x0, y0, x1, y1
 
 
-def measure_turbidity(rgb: np.ndarray, circle: Circle | None = None, stamp: float = 0.0,
-                      min_radius_px: int | None = None, max_radius_px: int | None = None) -> TurbidityMeasurement:
+def measure_turbidity(
+    rgb: np.ndarray,
+    circle: Circle | None = None,
+    stamp: float = 0.0,
+    min_radius_px: int | None = None,
+    max_radius_px: int | None = None,
+) -> TurbidityMeasurement:
     """Turbidity of the dish in ``rgb``; raises InputError when no dish is found."""
     if circle is None:
         circle = detect_dish(rgb, min_radius_px, max_radius_px)

@@ -125,7 +125,7 @@ class Look:
         return self.estimator.missing(self.wanted)
 
     def tick(self) -> str:
-        """"running", "success" (all wanted vessels seen) or "failure" (views exhausted)."""
+        """ "running", "success" (all wanted vessels seen) or "failure" (views exhausted)."""
         arm, clock = self.backend.arm, self.backend.clock
         if self.satisfied():
             return "success"

@@ -17,18 +17,32 @@ beaker on the balance, cross-checked against the pours' readings) is
 
 from chembt.procedures.recrystallisation import RecrystallisationMonitor
 from chembt.procedures.solubility import (
-                                          IncrementPolicy,
-                                          Observation,
-                                          SolubilityProcedure,
-                                          StirOn,
-                                          error_pct,
-                                          relative_change,
-                                          solubility_g_per_100g,
-                                          start_solubility,
-                                          with_literature,
+    IncrementPolicy,
+    Observation,
+    SolubilityProcedure,
+    StirOn,
+    error_pct,
+    relative_change,
+    solubility_g_per_100g,
+    start_solubility,
+    with_literature,
 )
 from chembt.procedures.weighing import SoluteMass, WaterWeighing, poured_into, solute_mass, water_by_difference
 
-__all__ = ["IncrementPolicy", "Observation", "RecrystallisationMonitor", "SolubilityProcedure", "SoluteMass", "StirOn",
-           "WaterWeighing", "error_pct", "poured_into", "relative_change", "solubility_g_per_100g", "solute_mass",
-           "start_solubility", "water_by_difference", "with_literature"]
+__all__ = [
+    "IncrementPolicy",
+    "Observation",
+    "RecrystallisationMonitor",
+    "SolubilityProcedure",
+    "SoluteMass",
+    "StirOn",
+    "WaterWeighing",
+    "error_pct",
+    "poured_into",
+    "relative_change",
+    "solubility_g_per_100g",
+    "solute_mass",
+    "start_solubility",
+    "water_by_difference",
+    "with_literature",
+]

@@ -27,7 +27,9 @@ class RecrystallisationMonitor:
             raise InputError(f"recrystallisation: phase must be one of {', '.join(PHASES)}, got {phase!r}")
         if not math.isfinite(turbidity):
             raise InputError(f"recrystallisation: turbidity must be a number, got {turbidity!r}")
-        self.observations.append({"phase": phase, "turbidity": float(turbidity), "temperature_c": temperature_c, "t": float(t)})
+        self.observations.append(
+            {"phase": phase, "turbidity": float(turbidity), "temperature_c": temperature_c, "t": float(t)}
+        )
 
     def _hot(self) -> list[dict]:
         return [o for o in self.observations if o["phase"] in ("heating", "hot")]
@@ -71,7 +73,9 @@ class RecrystallisationMonitor:
         hot = self._hot()
         return {
             "dissolved_hot": clear is not None,
-            "dissolved_at_c": next((o["temperature_c"] for o in hot if clear is not None and o["turbidity"] <= clear * 1.02), None),
+            "dissolved_at_c": next(
+                (o["temperature_c"] for o in hot if clear is not None and o["turbidity"] <= clear * 1.02), None
+            ),
             "clear_turbidity": clear,
             "crystals_observed": crystals is not None,
             "crystals_at_c": crystals["temperature_c"] if crystals else None,

@@ -57,7 +57,9 @@ class IncrementPolicy:
     clear_band: float = 2.0  # the clear plateau reaches back to readings within this many thresholds of the last
     clear_fraction: float = 0.1  # ... or this close to it, as a share of the way up to the most turbid reading (the
     # last milligrams of a solution about to clear; a slurry short of water keeps far more solid than that)
-    long_plateau: int = 3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
+    long_plateau: int = (
+        3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
+    )
     # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
     prior_fraction: float = 0.8  # with an expected solubility: the first increment's share of the expected water
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
@@ -103,8 +105,14 @@ class SolubilityProcedure:
             self.next_increment_g = min(max(p.first_fraction * self.solute_g, p.first_min_g), p.first_max_g)
 
     # -- feeding it -------------------------------------------------------------------
-    def observe(self, water_g: float, turbidity: float, temperature_c: float | None = None, spread: float = 0.0,
-                clearing: bool = False) -> bool:
+    def observe(
+        self,
+        water_g: float,
+        turbidity: float,
+        temperature_c: float | None = None,
+        spread: float = 0.0,
+        clearing: bool = False,
+    ) -> bool:
         """One observation after stirring: total water added so far (g) and the turbidity (with its standard
         error ``spread`` where known; ``clearing``: it was still falling when the stirring on ran out of time).
         True once dissolved."""
@@ -113,8 +121,10 @@ class SolubilityProcedure:
         if not math.isfinite(turbidity):
             raise InputError(f"solubility: turbidity must be a number, got {turbidity!r}")
         if self.observations and water_g < self.observations[-1].water_g - 0.05:
-            raise InputError(f"solubility: water went down from {self.observations[-1].water_g:.2f} g to {water_g:.2f} g "
-                             "(weighing by difference needs the beaker back on the balance)")
+            raise InputError(
+                f"solubility: water went down from {self.observations[-1].water_g:.2f} g to {water_g:.2f} g "
+                "(weighing by difference needs the beaker back on the balance)"
+            )
         spread = float(spread) if spread is not None and math.isfinite(spread) and spread > 0 else 0.0
         self.observations.append(Observation(float(water_g), float(turbidity), temperature_c, spread, bool(clearing)))
         self._decide()
@@ -142,14 +152,16 @@ class SolubilityProcedure:
         obs = self.observations
         if len(obs) < n + 1:
             return False
-        return all(self._unchanged(a, b) for a, b in zip(obs[-n - 1:-1], obs[-n:]))
+        return all(self._unchanged(a, b) for a, b in zip(obs[-n - 1 : -1], obs[-n:]))
 
     def _tolerance(self, a: Observation, b: Observation, base: float) -> float:
         """Relative change that two readings may differ by and still be "the same": ``base``, or their noise."""
         return max(base, self.policy.noise_sigmas * math.hypot(a.spread, b.spread) / max(abs(a.turbidity), 1e-9))
 
     def _unchanged(self, a: Observation, b: Observation) -> bool:
-        return abs(b.turbidity - a.turbidity) / max(abs(a.turbidity), 1e-9) < self._tolerance(a, b, self.policy.threshold)
+        return abs(b.turbidity - a.turbidity) / max(abs(a.turbidity), 1e-9) < self._tolerance(
+            a, b, self.policy.threshold
+        )
 
     def relative_change(self) -> float | None:
         if len(self.observations) < 2:
@@ -161,8 +173,11 @@ class SolubilityProcedure:
         p = self.policy
         drop = self.drop()
         flat = len(self.observations) >= 2 and self._unchanged(self.observations[-2], self.observations[-1])
-        if flat and self.water_added_g > 0 and (
-                drop >= p.clear_drop or (drop >= p.very_near_drop and self._flat_for(p.long_plateau))):
+        if (
+            flat
+            and self.water_added_g > 0
+            and (drop >= p.clear_drop or (drop >= p.very_near_drop and self._flat_for(p.long_plateau)))
+        ):
             self.dissolved = True
             self.phase = "done"
             self.next_increment_g = 0.0
@@ -200,9 +215,11 @@ class SolubilityProcedure:
         i = len(obs) - 1
         # a clear solution's readings scatter a little more than the rule's step (and than their noise)
         contrast = max(self.peak_turbidity - final.turbidity, 1e-9)
-        while i > 0 and (abs(obs[i - 1].turbidity - final.turbidity) / max(abs(final.turbidity), 1e-9) < self._tolerance(
-                final, obs[i - 1], p.clear_band * p.threshold)
-                or (obs[i - 1].turbidity - final.turbidity) / contrast < p.clear_fraction):
+        while i > 0 and (
+            abs(obs[i - 1].turbidity - final.turbidity) / max(abs(final.turbidity), 1e-9)
+            < self._tolerance(final, obs[i - 1], p.clear_band * p.threshold)
+            or (obs[i - 1].turbidity - final.turbidity) / contrast < p.clear_fraction
+        ):
             i -= 1
         while i > 0 and obs[i - 1].clearing:  # still clearing at its limit: it would have cleared, given time
             i -= 1
@@ -267,10 +284,13 @@ class StirOn:
                 return 0.0
             peak = max(proc.peak_turbidity, turbidity)
             clearing = (peak - turbidity) / max(abs(peak), 1e-9) > proc.policy.near_drop or self._fell_since_last_water(
-                proc.observations[-1], turbidity, standard_error)
+                proc.observations[-1], turbidity, standard_error
+            )
         else:
             # the fall since the last look, or since the one before it (two steps see a slow fall through the scatter)
-            clearing = any(self._falling(self.looks[-1 - back], self.looks[-1]) for back in (1, 2) if len(self.looks) > back)
+            clearing = any(
+                self._falling(self.looks[-1 - back], self.looks[-1]) for back in (1, 2) if len(self.looks) > back
+            )
         at_limit = self.stirred_s + 1e-9 >= self.max_total_s
         if at_limit and len(self.looks) > 1:
             # the whole limit spent clearing: still falling, or fallen to near the clear level (a slurry's fall dies away)
@@ -295,14 +315,17 @@ class StirOn:
         if last.water_g <= 0.0:
             return False
         fall = last.turbidity - turbidity
-        return (fall / max(abs(last.turbidity), 1e-9) > self.first_fall
-                and fall > self.noise_sigmas * math.hypot(last.spread, max(float(standard_error), 0.0)))
+        return fall / max(abs(last.turbidity), 1e-9) > self.first_fall and fall > self.noise_sigmas * math.hypot(
+            last.spread, max(float(standard_error), 0.0)
+        )
 
     def _falling(self, earlier: tuple[float, float, float], later: tuple[float, float, float]) -> bool:
         (t0, v0, e0), (t1, v1, e1) = earlier, later
         fall = v0 - v1
         minutes = max(t1 - t0, 1e-6) / 60.0
-        return fall / max(abs(v0), 1e-9) / minutes > self.min_fall_per_min and fall > self.noise_sigmas * math.hypot(e0, e1)
+        return fall / max(abs(v0), 1e-9) / minutes > self.min_fall_per_min and fall > self.noise_sigmas * math.hypot(
+            e0, e1
+        )
 
 
 def solubility_g_per_100g(solute_g: float, water_g: float) -> float:
@@ -316,8 +339,9 @@ def error_pct(measured: float, literature: float) -> float:
     return 100.0 * abs(measured - literature) / literature
 
 
-def start_solubility(solute: str, solute_g: float, temperature_c: float | None, threshold: float,
-                     prior: bool) -> SolubilityProcedure:
+def start_solubility(
+    solute: str, solute_g: float, temperature_c: float | None, threshold: float, prior: bool
+) -> SolubilityProcedure:
     """A solubility procedure for ``solute_g`` of ``solute``; with ``prior``, started near the handbook's figure."""
     expected = None
     if prior:
@@ -325,8 +349,9 @@ def start_solubility(solute: str, solute_g: float, temperature_c: float | None, 
             expected = handbook_solubility(solute, temperature_c if temperature_c is not None else 20.0)
         except InputError:
             expected = None
-    return SolubilityProcedure(substance(solute).name, solute_g, IncrementPolicy(threshold=threshold),
-                               expected_g_per_100g=expected)
+    return SolubilityProcedure(
+        substance(solute).name, solute_g, IncrementPolicy(threshold=threshold), expected_g_per_100g=expected
+    )
 
 
 def with_literature(result: dict) -> dict:

@@ -52,7 +52,7 @@ def solid_by_difference(weights: dict) -> dict[str, WeighedSolid]:
     for key, value in (weights or {}).items():
         if not isinstance(key, str) or not key.startswith(PREFIX):
             continue
-        reagent, _, when = key[len(PREFIX):].rpartition(":")
+        reagent, _, when = key[len(PREFIX) :].rpartition(":")
         if reagent and when in WHEN and isinstance(value, (int, float)):
             found.setdefault(reagent, {})[when] = float(value)
     return {r: WeighedSolid(r, w["before"], w["after"]) for r, w in found.items() if len(w) == 2}
@@ -69,7 +69,9 @@ class WaterWeighing:
     disagreement: str | None = None  # set when the balance no longer sees the beaker: the pours' readings are used
 
 
-def water_by_difference(start_g: float | None, reading_g: float, poured_g: float | None, balance: str = "the balance") -> WaterWeighing:
+def water_by_difference(
+    start_g: float | None, reading_g: float, poured_g: float | None, balance: str = "the balance"
+) -> WaterWeighing:
     """Water added = what the water beaker lost on the balance, unless the pours' readings disagree.
 
     ``poured_g`` is what the pours of water read in all (None: no pour left its reading).
@@ -82,8 +84,10 @@ def water_by_difference(start_g: float | None, reading_g: float, poured_g: float
     start = reading_g + poured if reconstructed else float(start_g)
     by_difference = max(start - reading_g, 0.0)
     if poured_g is not None and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
-        why = (f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
-               f"the water beaker is not on {balance}")
+        why = (
+            f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
+            f"the water beaker is not on {balance}"
+        )
         return WaterWeighing(poured, start, reconstructed, by_difference, why)
     return WaterWeighing(by_difference, start, reconstructed, by_difference)
 
@@ -104,8 +108,14 @@ class SoluteMass:
     source: dict = field(default_factory=dict)  # "solute_source" and what it was measured from
 
 
-def solute_mass(vessel: str, solute: str | None, solute_g: float | None, weights: dict, poured: dict[str, float],
-                layout_solids: dict[str, float]) -> SoluteMass:
+def solute_mass(
+    vessel: str,
+    solute: str | None,
+    solute_g: float | None,
+    weights: dict,
+    poured: dict[str, float],
+    layout_solids: dict[str, float],
+) -> SoluteMass:
     """The solute in ``vessel`` and its mass, most precise first: the ``solute_g`` given, the stock
     weighed by difference on the balance (0.01 g), the pours' own readings (the scale under the dish,
     1 g), the lab layout. ``poured`` is :func:`poured_into`'s answer; names may be the XDL's
@@ -124,9 +134,16 @@ def solute_mass(vessel: str, solute: str | None, solute_g: float | None, weights
     if solute_g is not None:
         return SoluteMass(name, float(solute_g), {"solute_source": "solute_g argument"})
     if weighed is not None and weighed.mass_g > 0:
-        return SoluteMass(name, weighed.mass_g, {"solute_source": BY_DIFFERENCE, "solute_before_g": weighed.before_g,
-                                                 "solute_after_g": weighed.after_g,
-                                                 "solute_pour_reading_g": None if by_name is None else round(by_name, 3)})
+        return SoluteMass(
+            name,
+            weighed.mass_g,
+            {
+                "solute_source": BY_DIFFERENCE,
+                "solute_before_g": weighed.before_g,
+                "solute_after_g": weighed.after_g,
+                "solute_pour_reading_g": None if by_name is None else round(by_name, 3),
+            },
+        )
     if by_name:
         return SoluteMass(name, float(by_name), {"solute_source": "pour reading (the scale under the dish)"})
     layout = {substance(k).name: v for k, v in (layout_solids or {}).items()}.get(name)

@@ -52,7 +52,9 @@ def T_tcp_grasped(radius_m: float, height_m: float = 0.0, depth_m: float = 0.0) 
     if radius_m <= 0:
         raise ValueError(f"vessel radius must be positive, got {radius_m}")
     if 2 * radius_m > MAX_OPENING_M:
-        raise ValueError(f"a vessel of radius {radius_m:.3f} m is wider than the gripper's {MAX_OPENING_M:.2f} m opening")
+        raise ValueError(
+            f"a vessel of radius {radius_m:.3f} m is wider than the gripper's {MAX_OPENING_M:.2f} m opening"
+        )
     T = np.eye(4)
     T[:3, :3] = R_TCP_GRASPED
     T[:3, 3] = [0.0, 0.0, depth_m]

@@ -74,8 +74,16 @@ def _tilt_error(a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, float]:
 class IKProblem:
     """One IK query bound to a robot's model and the calling thread's pinocchio Data."""
 
-    def __init__(self, robot, target, frame, tool, upright_tolerance,
-                 position_tolerance=POSITION_TOLERANCE_M, rotation_tolerance=ROTATION_TOLERANCE_RAD):
+    def __init__(
+        self,
+        robot,
+        target,
+        frame,
+        tool,
+        upright_tolerance,
+        position_tolerance=POSITION_TOLERANCE_M,
+        rotation_tolerance=ROTATION_TOLERANCE_RAD,
+    ):
         self.robot = robot
         self.model = robot.model
         self.data = robot._data()
@@ -246,9 +254,22 @@ class IKProblem:
         return q, self.manipulability(q)
 
 
-def solve(robot, target, frame="tcp", *, tool=None, q_seed=None, n_solutions=1, objective="pose",
-          upright_tolerance=None, rng=None, timeout=0.1, max_restarts=None,
-          position_tolerance=POSITION_TOLERANCE_M, rotation_tolerance=ROTATION_TOLERANCE_RAD):
+def solve(
+    robot,
+    target,
+    frame="tcp",
+    *,
+    tool=None,
+    q_seed=None,
+    n_solutions=1,
+    objective="pose",
+    upright_tolerance=None,
+    rng=None,
+    timeout=0.1,
+    max_restarts=None,
+    position_tolerance=POSITION_TOLERANCE_M,
+    rotation_tolerance=ROTATION_TOLERANCE_RAD,
+):
     """Solve IK for ``robot``; see :meth:`chembt.robots.Robot.ik`."""
     if objective not in ("pose", "manipulability"):
         raise ValueError(f"unknown IK objective {objective!r}: expected 'pose' or 'manipulability'")

@@ -88,8 +88,10 @@ class Robot:
             name = FRAME_ALIASES.get(frame, frame)
             if not self.model.existFrame(name):
                 if frame == "grasped":
-                    raise ValueError("frame 'grasped' is the TCP with a tool offset: pass frame='tcp', "
-                                     "tool=chembt.robots.T_tcp_grasped(radius)")
+                    raise ValueError(
+                        "frame 'grasped' is the TCP with a tool offset: pass frame='tcp', "
+                        "tool=chembt.robots.T_tcp_grasped(radius)"
+                    )
                 raise ValueError(f"{self.name} has no frame {frame!r}")
             fid = self.model.getFrameId(name)
             self._frame_ids[frame] = fid
@@ -138,21 +140,43 @@ class Robot:
         q = self._q(q)
         return bool(np.all(q >= self.lower - tolerance) and np.all(q <= self.upper + tolerance))
 
-    def ik(self, target, frame: str = "tcp", q_seed=None, n_solutions: int = 1, objective: str = "pose",
-           upright_tolerance: float | None = None, rng=None, timeout: float = 0.1, *,
-           tool: np.ndarray | None = None, max_restarts: int | None = None,
-           position_tolerance: float = _ik.POSITION_TOLERANCE_M,
-           rotation_tolerance: float = _ik.ROTATION_TOLERANCE_RAD) -> list[np.ndarray]:
+    def ik(
+        self,
+        target,
+        frame: str = "tcp",
+        q_seed=None,
+        n_solutions: int = 1,
+        objective: str = "pose",
+        upright_tolerance: float | None = None,
+        rng=None,
+        timeout: float = 0.1,
+        *,
+        tool: np.ndarray | None = None,
+        max_restarts: int | None = None,
+        position_tolerance: float = _ik.POSITION_TOLERANCE_M,
+        rotation_tolerance: float = _ik.ROTATION_TOLERANCE_RAD,
+    ) -> list[np.ndarray]:
         """Up to ``n_solutions`` distinct joint configurations putting ``frame`` (+ ``tool``) at target.
 
         objective "pose" (ordered by distance to q_seed) or "manipulability" (best first).
         ``upright_tolerance`` (rad): only the target's position and z axis count, yaw free.
         An empty list means no solution within ``timeout`` seconds / ``max_restarts``.
         """
-        return _ik.solve(self, target, frame, tool=tool, q_seed=q_seed, n_solutions=n_solutions,
-                         objective=objective, upright_tolerance=upright_tolerance, rng=rng, timeout=timeout,
-                         max_restarts=max_restarts, position_tolerance=position_tolerance,
-                         rotation_tolerance=rotation_tolerance)
+        return _ik.solve(
+            self,
+            target,
+            frame,
+            tool=tool,
+            q_seed=q_seed,
+            n_solutions=n_solutions,
+            objective=objective,
+            upright_tolerance=upright_tolerance,
+            rng=rng,
+            timeout=timeout,
+            max_restarts=max_restarts,
+            position_tolerance=position_tolerance,
+            rotation_tolerance=rotation_tolerance,
+        )
 
     # -- side grasps ----------------------------------------------------------------------
     @property

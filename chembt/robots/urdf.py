@@ -141,8 +141,16 @@ def _box_link(robot, name: str, size, centre, mass: float) -> None:
     _sub(inertial, "origin", xyz=_fmt(centre), rpy="0 0 0")
     _sub(inertial, "mass", value=f"{mass:.6g}")
     a, b, c = size
-    _sub(inertial, "inertia", ixx=f"{mass * (b * b + c * c) / 12:.6g}", ixy="0", ixz="0",
-         iyy=f"{mass * (a * a + c * c) / 12:.6g}", iyz="0", izz=f"{mass * (a * a + b * b) / 12:.6g}")
+    _sub(
+        inertial,
+        "inertia",
+        ixx=f"{mass * (b * b + c * c) / 12:.6g}",
+        ixy="0",
+        ixz="0",
+        iyy=f"{mass * (a * a + c * c) / 12:.6g}",
+        iyz="0",
+        izz=f"{mass * (a * a + b * b) / 12:.6g}",
+    )
     for tag in ("visual", "collision"):
         element = _sub(link, tag)
         _sub(element, "origin", xyz=_fmt(centre), rpy="0 0 0")
@@ -159,7 +167,7 @@ def _edit(tree: etree._ElementTree, name: str, mesh_root: Path) -> None:
     for mesh in robot.iter("mesh"):
         filename = mesh.get("filename")
         if filename.startswith("package://"):
-            filename = filename[len("package://"):]
+            filename = filename[len("package://") :]
         mesh.set("filename", str((mesh_root / filename).resolve()))
     joints = {j.get("name"): j for j in robot.findall("joint")}
     for i, joint_name in enumerate(ARM_JOINTS):
@@ -195,8 +203,14 @@ def _edit(tree: etree._ElementTree, name: str, mesh_root: Path) -> None:
         _sub(joint8, "parent", link="servo")
         _sub(joint8, "child", link="servo_horn")
         _sub(joint8, "axis", xyz="0 0 1")
-        _sub(joint8, "limit", effort="7.3", lower=f"{SERVO.lower:.10g}", upper=f"{SERVO.upper:.10g}",
-             velocity=f"{SERVO.velocity:.10g}")
+        _sub(
+            joint8,
+            "limit",
+            effort="7.3",
+            lower=f"{SERVO.lower:.10g}",
+            upper=f"{SERVO.upper:.10g}",
+            velocity=f"{SERVO.velocity:.10g}",
+        )
         hand_joint.find("parent").set("link", "servo_horn")
         hand_joint.find("origin").set("xyz", _fmt((0, 0, SERVO.horn_to_hand_m)))
         hand_joint.find("origin").set("rpy", "0 0 0")

@@ -64,6 +64,7 @@ SETTLE_MAX_TILT_RAD = math.radians(15.0)
 
 SUPERSAMPLE = 2  # rendered pixels per image pixel along each axis (see SimCamera)
 
+
 class SimClock(Clock):
     """Simulated time: advances only when the backend steps."""
 
@@ -93,27 +94,37 @@ class SimArm(Arm):
 
     def follow(self, trajectory: TimedTrajectory) -> None:
         if tuple(trajectory.joint_names) != self.joint_names:
-            raise DeviceError(f"arm: trajectory joints {list(trajectory.joint_names)} are not this arm's {list(self.joint_names)}")
+            raise DeviceError(
+                f"arm: trajectory joints {list(trajectory.joint_names)} are not this arm's {list(self.joint_names)}"
+            )
         gap = np.abs(trajectory.positions[0] - self.q)
         if gap.max() > START_TOLERANCE_RAD:
             j = int(gap.argmax())
-            raise DeviceError(f"arm: trajectory starts {gap[j]:.3f} rad from the current configuration at {self.joint_names[j]} "
-                              f"(at most {START_TOLERANCE_RAD} rad)")
+            raise DeviceError(
+                f"arm: trajectory starts {gap[j]:.3f} rad from the current configuration at {self.joint_names[j]} "
+                f"(at most {START_TOLERANCE_RAD} rad)"
+            )
         low = trajectory.positions < self.robot.lower - LIMIT_TOLERANCE_RAD
         high = trajectory.positions > self.robot.upper + LIMIT_TOLERANCE_RAD
         if low.any() or high.any():
             i, j = np.argwhere(low | high)[0]
-            raise DeviceError(f"arm: trajectory leaves the limits of {self.joint_names[j]} at t = {i * trajectory.dt:.2f} s "
-                              f"({trajectory.positions[i, j]:.3f} rad)")
+            raise DeviceError(
+                f"arm: trajectory leaves the limits of {self.joint_names[j]} at t = {i * trajectory.dt:.2f} s "
+                f"({trajectory.positions[i, j]:.3f} rad)"
+            )
         fast = np.abs(trajectory.velocities) > VELOCITY_TOLERANCE * self.robot.velocity_limits
         if fast.any():
             i, j = np.argwhere(fast)[0]
-            raise DeviceError(f"arm: trajectory exceeds the velocity limit of {self.joint_names[j]} at t = {i * trajectory.dt:.2f} s "
-                              f"({trajectory.velocities[i, j]:.2f} rad/s, limit {self.robot.velocity_limits[j]:.2f})")
+            raise DeviceError(
+                f"arm: trajectory exceeds the velocity limit of {self.joint_names[j]} at t = {i * trajectory.dt:.2f} s "
+                f"({trajectory.velocities[i, j]:.2f} rad/s, limit {self.robot.velocity_limits[j]:.2f})"
+            )
         self._trajectory = trajectory
         self._t = 0.0
         self._velocity[:] = 0.0
-        self._emit("command", command="follow", duration_s=trajectory.duration, samples=len(trajectory), stamp=self.clock.now())
+        self._emit(
+            "command", command="follow", duration_s=trajectory.duration, samples=len(trajectory), stamp=self.clock.now()
+        )
 
     def is_following(self) -> bool:
         return self._trajectory is not None
@@ -125,7 +136,9 @@ class SimArm(Arm):
         fast = np.abs(v) > VELOCITY_TOLERANCE * self.robot.velocity_limits
         if fast.any():
             j = int(np.argmax(fast))
-            raise DeviceError(f"arm: {v[j]:.2f} rad/s exceeds the velocity limit of {self.joint_names[j]} ({self.robot.velocity_limits[j]:.2f})")
+            raise DeviceError(
+                f"arm: {v[j]:.2f} rad/s exceeds the velocity limit of {self.joint_names[j]} ({self.robot.velocity_limits[j]:.2f})"
+            )
         self._trajectory = None
         self._velocity = v.copy()
 
@@ -152,7 +165,9 @@ class SimArm(Arm):
             stopped = clipped != q
             if stopped.any():
                 self._velocity[stopped] = 0.0
-                self._emit("limit", joints=[self.joint_names[j] for j in np.flatnonzero(stopped)], stamp=self.clock.now())
+                self._emit(
+                    "limit", joints=[self.joint_names[j] for j in np.flatnonzero(stopped)], stamp=self.clock.now()
+                )
             self.q = clipped
             self.qd = self._velocity.copy()
             self.moved = True
@@ -187,7 +202,9 @@ class SimGripper(Gripper):
             outcome = None  # already holding: squeeze on
         self._pending = outcome
         self._target = 0.0
-        self._stop_at = outcome.width_m if outcome is not None and outcome.vessel_id else (self._held_width if self._held else 0.0)
+        self._stop_at = (
+            outcome.width_m if outcome is not None and outcome.vessel_id else (self._held_width if self._held else 0.0)
+        )
         if outcome is not None:
             self._reason = outcome.reason
         self._emit("command", command="close", stamp=self._b.clock.now())
@@ -282,9 +299,18 @@ class SimCamera(Camera):
 class SimBackend(Backend):
     """The simulated lab built from ``lab`` (a Lab or a layout path), randomised by ``seed``."""
 
-    def __init__(self, lab, robot=None, seed: int = 0, gui: bool = False, devices_over_serial: bool = False,
-                 control_period: float = 0.01, idle_period: float = IDLE_TICK_S, faults: dict | None = None,
-                 devices_over_sila: bool = False):
+    def __init__(
+        self,
+        lab,
+        robot=None,
+        seed: int = 0,
+        gui: bool = False,
+        devices_over_serial: bool = False,
+        control_period: float = 0.01,
+        idle_period: float = IDLE_TICK_S,
+        faults: dict | None = None,
+        devices_over_sila: bool = False,
+    ):
         if not isinstance(lab, Lab):
             lab = load_lab(Path(lab))
         self.lab = lab
@@ -312,7 +338,9 @@ class SimBackend(Backend):
         if devices_over_sila:  # the serial drivers behind in-process SiLA 2 servers, reached through SiLA 2 clients
             from chembt.sila.loopback import serve_locally  # sila2 only when asked for
 
-            self.devices, _, stop = serve_locally(self.devices, {d: self.lab.devices[d].model for d in self.devices}, self.clock)
+            self.devices, _, stop = serve_locally(
+                self.devices, {d: self.lab.devices[d].model for d in self.devices}, self.clock
+            )
             self._servers.append(stop)
         self._collision_events: list[dict] = []
         self._steps = 0
@@ -341,13 +369,28 @@ class SimBackend(Backend):
             rng = np.random.default_rng(np.random.SeedSequence([self.seed, 13, len(twins)]))
             if device.model == "ika_ret_control_visc":
                 th = self.parameters["thermal"]
-                thermal = HotplateThermal(th["ambient_c"], th["plate_ramp_c_per_s"], th["plate_to_medium_w_per_k"], th["medium_loss_w_per_k"])
+                thermal = HotplateThermal(
+                    th["ambient_c"], th["plate_ramp_c_per_s"], th["plate_to_medium_w_per_k"], th["medium_loss_w_per_k"]
+                )
                 sc = self.parameters["ika_scale"]
-                scale = DelayedScale(sc["delay_s"], sc["filter_s"], sc["noise_g"], sc["stir_noise_g_per_krpm"], rng=rng, initial_load_g=load)
-                twins[did] = SimHotplate(did, self.clock, thermal, scale, rng, th["probe_offset_c"], device.max_temperature_c)
+                scale = DelayedScale(
+                    sc["delay_s"],
+                    sc["filter_s"],
+                    sc["noise_g"],
+                    sc["stir_noise_g_per_krpm"],
+                    rng=rng,
+                    initial_load_g=load,
+                )
+                twins[did] = SimHotplate(
+                    did, self.clock, thermal, scale, rng, th["probe_offset_c"], device.max_temperature_c
+                )
             elif device.model == "sartorius_entris":
                 bc = self.parameters["balance"]
-                twins[did] = SimBalance(did, self.clock, SettlingBalance(bc["delay_s"], bc["settle_s"], bc["noise_g"], rng=rng, initial_load_g=load))
+                twins[did] = SimBalance(
+                    did,
+                    self.clock,
+                    SettlingBalance(bc["delay_s"], bc["settle_s"], bc["noise_g"], rng=rng, initial_load_g=load),
+                )
         return twins
 
     def _serial_devices(self) -> dict:
@@ -359,7 +402,9 @@ class SimBackend(Backend):
             device = self.lab.devices[did]
             if device.model == "ika_ret_control_visc":
                 assert isinstance(twin, SimHotplate)  # _make_twins made a hotplate twin for this model
-                devices[did] = IkaRetControlVisc(port, device.serial, device_id=did, max_temperature_c=twin.max_temperature_c, clock=self.clock)
+                devices[did] = IkaRetControlVisc(
+                    port, device.serial, device_id=did, max_temperature_c=twin.max_temperature_c, clock=self.clock
+                )
             else:
                 devices[did] = SartoriusEntris(port, device.serial, device_id=did, clock=self.clock)
         return devices
@@ -373,7 +418,11 @@ class SimBackend(Backend):
             remaining = dt
             while remaining > 1e-12:
                 limit = IDLE_SUBSTEP_S if self._idle() else MAX_SUBSTEP_S
-                h = remaining if remaining <= limit * (1 + 1e-9) else min(limit, remaining / math.ceil(remaining / limit))
+                h = (
+                    remaining
+                    if remaining <= limit * (1 + 1e-9)
+                    else min(limit, remaining / math.ceil(remaining / limit))
+                )
                 self._substep(h)
                 remaining -= h
         for device in self.devices.values():  # drivers feed their device's watchdog, as RealBackend.step does;
@@ -387,8 +436,13 @@ class SimBackend(Backend):
     def _idle(self) -> bool:
         """Nothing moves and nothing is in flight: the slow models (heat, dissolution, scales) take longer steps."""
         arm = self.arm
-        return (arm._trajectory is None and not np.any(arm._velocity) and not self.gripper.is_moving()
-                and self.gripper._held is None and not self._physics.parcels)
+        return (
+            arm._trajectory is None
+            and not np.any(arm._velocity)
+            and not self.gripper.is_moving()
+            and self.gripper._held is None
+            and not self._physics.parcels
+        )
 
     def _substep(self, dt: float) -> None:
         self.clock.t += dt
@@ -425,7 +479,11 @@ class SimBackend(Backend):
                 twin.medium_c = vp.contents.temperature_c if vp is not None and vp.contents.liquid_ml() > 0 else None
         self._steps += 1
         if moved and self._steps % COLLISION_CHECK_EVERY == 0:
-            hits = [h for h in self._world.robot_contacts(ignore={held} if held else set()) if h["distance_m"] < -CONTACT_DEPTH_M]
+            hits = [
+                h
+                for h in self._world.robot_contacts(ignore={held} if held else set())
+                if h["distance_m"] < -CONTACT_DEPTH_M
+            ]
             if held is not None:
                 hits += self._world.vessel_contacts(held, margin=-CONTACT_DEPTH_M)
             for hit in hits:
@@ -479,13 +537,24 @@ class SimBackend(Backend):
         bubbles = None
         for vid, vp in physics.vessels.items():
             c = vp.contents
-            world.set_contents_look(vid, physics.surface_height(vid), cam.contents_rgba(c.solid_g(), c.liquid_ml(), vp.suspension))
+            world.set_contents_look(
+                vid, physics.surface_height(vid), cam.contents_rgba(c.solid_g(), c.liquid_ml(), vp.suspension)
+            )
             for did, twin in self._twins.items():
                 if hasattr(twin, "stir_rpm") and vp.support == did and vp.vessel.stir_bar and c.liquid_ml() > 0:
-                    bubbles = cam.bubble_points(self._rng, world.vessel_poses[vid], physics.surface_height(vid), vp.lip.radius_m, twin.stir_rpm, BUBBLES)
+                    bubbles = cam.bubble_points(
+                        self._rng,
+                        world.vessel_poses[vid],
+                        physics.surface_height(vid),
+                        vp.lip.radius_m,
+                        twin.stir_rpm,
+                        BUBBLES,
+                    )
         world.show_bubbles(bubbles)
         light = dict(self.parameters["lighting"])
-        rgb = world.render(width * SUPERSAMPLE, height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light)
+        rgb = world.render(
+            width * SUPERSAMPLE, height * SUPERSAMPLE, cam.view_matrix(T_world_camera), projection, light
+        )
         if SUPERSAMPLE > 1:
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
         return cam.add_sensor_noise(rgb, self._rng, light["flicker"], light["noise_dn"])

@@ -60,7 +60,9 @@ def contents_rgba(solid_g: float, liquid_ml: float, suspension: float) -> list[f
     return [float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0]
 
 
-def bubble_points(rng: np.random.Generator, T_vessel: np.ndarray, surface_z: float, radius: float, rpm: float, count: int) -> np.ndarray | None:
+def bubble_points(
+    rng: np.random.Generator, T_vessel: np.ndarray, surface_z: float, radius: float, rpm: float, count: int
+) -> np.ndarray | None:
     """Where stirring bubbles show on the surface this frame (more at higher speed)."""
     if rpm < 100 or surface_z <= 0:
         return None

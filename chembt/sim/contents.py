@@ -117,7 +117,11 @@ class VesselContents(Portion):
         c_self, c_in = self.heat_capacity(), portion.heat_capacity()
         if c_self + c_in > 0:
             self.temperature_c = (c_self * self.temperature_c + c_in * portion.temperature_c) / (c_self + c_in)
-        for src, dst in ((portion.liquids, self.liquids), (portion.solids, self.solids), (portion.dissolved, self.dissolved)):
+        for src, dst in (
+            (portion.liquids, self.liquids),
+            (portion.solids, self.solids),
+            (portion.dissolved, self.dissolved),
+        ):
             for name, amount in src.items():
                 dst[name] = dst.get(name, 0.0) + amount
 
@@ -136,11 +140,18 @@ class VesselContents(Portion):
             temperature = min(max(self.temperature_c, s.solubility_table[0][0]), s.solubility_table[-1][0])
             m_sat = saturation_mass_g(name, water, temperature)
             if dissolved < m_sat and solid > 0:
-                rate = DISSOLUTION_K * RELATIVE_RATE.get(name, 1.0) * rate_scale * (1.0 + max(stir_rpm, 0.0) / STIR_REFERENCE_RPM)
+                rate = (
+                    DISSOLUTION_K
+                    * RELATIVE_RATE.get(name, 1.0)
+                    * rate_scale
+                    * (1.0 + max(stir_rpm, 0.0) / STIR_REFERENCE_RPM)
+                )
                 dm = rate * solid ** (2.0 / 3.0) * (1.0 - dissolved / m_sat) * dt
                 dm = min(dm, solid, m_sat - dissolved)
             elif dissolved > m_sat:
-                dm = -CRYSTALLISATION_K * crystallisation_scale * (dissolved - m_sat) * (1.0 + solid ** (2.0 / 3.0)) * dt
+                dm = (
+                    -CRYSTALLISATION_K * crystallisation_scale * (dissolved - m_sat) * (1.0 + solid ** (2.0 / 3.0)) * dt
+                )
                 dm = max(dm, m_sat - dissolved)
             else:
                 continue

@@ -28,8 +28,16 @@ class SimHotplate(Device, TemperatureController, Stirrer, Scale):
     resolution_g = 1.0
     profile = "ika"
 
-    def __init__(self, device_id: str, clock, thermal: HotplateThermal, scale: DelayedScale,
-                 rng: np.random.Generator, probe_offset_c: float = 0.0, max_temperature_c: float | None = None):
+    def __init__(
+        self,
+        device_id: str,
+        clock,
+        thermal: HotplateThermal,
+        scale: DelayedScale,
+        rng: np.random.Generator,
+        probe_offset_c: float = 0.0,
+        max_temperature_c: float | None = None,
+    ):
         self.device_id = device_id
         self.clock = clock
         self.thermal = thermal
@@ -57,7 +65,9 @@ class SimHotplate(Device, TemperatureController, Stirrer, Scale):
     def set_temperature(self, celsius: float) -> None:
         celsius = float(celsius)
         if not 0.0 <= celsius <= self.max_temperature_c:
-            raise DeviceError(f"{self.device_id}: temperature setpoint {celsius:g} °C is outside 0-{self.max_temperature_c:g} °C")
+            raise DeviceError(
+                f"{self.device_id}: temperature setpoint {celsius:g} °C is outside 0-{self.max_temperature_c:g} °C"
+            )
         self.thermal.setpoint_c = celsius
         self._emit("command", command="set_temperature", value=celsius, unit="°C", stamp=self.clock.now())
 
@@ -72,7 +82,9 @@ class SimHotplate(Device, TemperatureController, Stirrer, Scale):
     def set_stir_speed(self, rpm: float) -> None:
         rpm = float(rpm)
         if not STIR_MIN_RPM <= rpm <= STIR_MAX_RPM:
-            raise DeviceError(f"{self.device_id}: stir speed {rpm:g} rpm is outside {STIR_MIN_RPM:g}-{STIR_MAX_RPM:g} rpm")
+            raise DeviceError(
+                f"{self.device_id}: stir speed {rpm:g} rpm is outside {STIR_MIN_RPM:g}-{STIR_MAX_RPM:g} rpm"
+            )
         self.stir_setpoint_rpm = rpm
         self._emit("command", command="set_stir_speed", value=rpm, unit="rpm", stamp=self.clock.now())
 
@@ -86,7 +98,15 @@ class SimHotplate(Device, TemperatureController, Stirrer, Scale):
 
     def _reading(self, quantity: str, value: float, unit: str, stable: bool = True, status: str = "ok") -> Reading:
         reading = Reading(float(value), unit, stable, self.clock.now(), status)
-        self._emit("reading", quantity=quantity, value=reading.value, unit=unit, stable=stable, status=status, stamp=reading.stamp)
+        self._emit(
+            "reading",
+            quantity=quantity,
+            value=reading.value,
+            unit=unit,
+            stable=stable,
+            status=status,
+            stamp=reading.stamp,
+        )
         return reading
 
     def read_plate_temperature(self) -> Reading:
@@ -136,7 +156,9 @@ class SimBalance(Device, Scale):
     def read(self) -> Reading:
         value, stable, status = self.scale.read()
         reading = Reading(value, "g", stable, self.clock.now(), status)
-        self._emit("reading", quantity="weight", value=value, unit="g", stable=stable, status=status, stamp=reading.stamp)
+        self._emit(
+            "reading", quantity="weight", value=value, unit="g", stable=stable, status=status, stamp=reading.stamp
+        )
         return reading
 
     def read_weight(self) -> Reading:

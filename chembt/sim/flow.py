@@ -62,14 +62,14 @@ def weir_flow_m3s(z0: float, t: float, cos_tilt: float, lip: Lip, c_d: float) ->
     head_notch = (z0 + t * r - lip.crest_m) * cos_tilt
     if head_notch <= 0.0:
         return 0.0
-    q = k * lip.spout_width_m * head_notch ** 1.5
+    q = k * lip.spout_width_m * head_notch**1.5
     half = wet_half_angle(z0, t, r, lip.height_m)
     notch_half = min(0.5 * lip.spout_width_m / r, math.pi)
     if half > notch_half:
         phi = np.linspace(notch_half, half, _RIM_SAMPLES)
         heads = np.clip((z0 + t * r * np.cos(phi) - lip.height_m) * cos_tilt, 0.0, None)
         # both sides of the notch: 2 * integral of h^1.5 r dphi
-        q += k * 2.0 * r * float(np.trapezoid(heads ** 1.5, phi))
+        q += k * 2.0 * r * float(np.trapezoid(heads**1.5, phi))
     return q
 
 
@@ -94,7 +94,7 @@ class LiquidPour:
         if cos_tilt < INVERTED_COS:
             # on its side or upside down: it empties through the whole mouth as an orifice
             self.flowing = True
-            q = self.c_d * math.pi * lip.radius_m ** 2 * math.sqrt(2.0 * G * lip.radius_m)
+            q = self.c_d * math.pi * lip.radius_m**2 * math.sqrt(2.0 * G * lip.radius_m)
             return min(volume_m3, q * dt), lip.radius_m
         t, _ = tilt_of(up_in_vessel)
         z0 = surface_height(volume_m3, t, lip.radius_m)
@@ -117,7 +117,7 @@ def beverloo_rate_kg_s(aperture_m: float, bulk_density_kg_m3: float, grain_m: fl
     free = aperture_m - k * grain_m
     if free <= 0.0:
         return 0.0
-    return c * bulk_density_kg_m3 * math.sqrt(G) * free ** 2.5
+    return c * bulk_density_kg_m3 * math.sqrt(G) * free**2.5
 
 
 @dataclass
@@ -136,8 +136,15 @@ class GranularPour:
     sliding: bool = False
     avalanches: int = 0
 
-    def step(self, bulk_volume_m3: float, bulk_density_kg_m3: float, up_in_vessel: np.ndarray, lip: Lip, dt: float,
-             agitation: float = 0.0) -> float:
+    def step(
+        self,
+        bulk_volume_m3: float,
+        bulk_density_kg_m3: float,
+        up_in_vessel: np.ndarray,
+        lip: Lip,
+        dt: float,
+        agitation: float = 0.0,
+    ) -> float:
         """Bulk volume (m^3) leaving during dt; ``agitation`` is the vessel's shaking (peak acceleration / g)."""
         up = np.asarray(up_in_vessel, dtype=float)
         if bulk_volume_m3 <= 0.0:
@@ -155,13 +162,18 @@ class GranularPour:
             self.sliding = True
         elif shaken > 0.0 and slope > self.dynamic_repose_rad:
             # creep: the shaken surface relaxes towards the dynamic angle; what rises above the lip flows
-            relaxed = self.dynamic_repose_rad + (slope - self.dynamic_repose_rad) * math.exp(-shaken * dt / self.creep_s)
+            relaxed = self.dynamic_repose_rad + (slope - self.dynamic_repose_rad) * math.exp(
+                -shaken * dt / self.creep_s
+            )
             self.normal = _rotate_towards(self.normal, up, relaxed)
             self.sliding = True
         if self.normal[2] < INVERTED_COS:
             # the bed's surface stands along the vessel's axis: grains leave through the whole mouth
             self.sliding = True
-            rate = beverloo_rate_kg_s(2.0 * lip.radius_m, bulk_density_kg_m3, self.grain_m, self.c, self.k) / bulk_density_kg_m3
+            rate = (
+                beverloo_rate_kg_s(2.0 * lip.radius_m, bulk_density_kg_m3, self.grain_m, self.c, self.k)
+                / bulk_density_kg_m3
+            )
             return min(bulk_volume_m3, rate * dt)
         if not self.sliding:
             return 0.0

@@ -35,7 +35,7 @@ def volume_below(z0: float, t: float, r: float) -> float:
 
     def F(x: float) -> float:
         w = math.sqrt(max(r * r - x * x, 0.0))
-        return z0 * (x * w + r * r * math.asin(max(-1.0, min(1.0, x / r)))) - (2.0 / 3.0) * t * w ** 3
+        return z0 * (x * w + r * r * math.asin(max(-1.0, min(1.0, x / r)))) - (2.0 / 3.0) * t * w**3
 
     return F(r) - F(a)
 

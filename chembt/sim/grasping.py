@@ -47,15 +47,21 @@ def try_grasp(T_world_tcp: np.ndarray, vessels: dict, poses: dict[str, np.ndarra
         u = c[:2] / c_xy
         offset = abs(p[0] * u[1] - p[1] * u[0])  # distance of the closing line from the axis
         if offset > MAX_OFFSET_FRACTION * R:
-            reasons.append(f"{vid}: closing line {1000 * offset:.1f} mm off its axis (at most {1000 * MAX_OFFSET_FRACTION * R:.1f} mm); it slips out")
+            reasons.append(
+                f"{vid}: closing line {1000 * offset:.1f} mm off its axis (at most {1000 * MAX_OFFSET_FRACTION * R:.1f} mm); it slips out"
+            )
             continue
         if not MIN_HEIGHT_M <= p[2] <= vessel.height_m - RIM_CLEARANCE_M:
-            reasons.append(f"{vid}: grasp height {1000 * p[2]:.1f} mm is outside its wall ({1000 * MIN_HEIGHT_M:.0f}-{1000 * (vessel.height_m - RIM_CLEARANCE_M):.0f} mm)")
+            reasons.append(
+                f"{vid}: grasp height {1000 * p[2]:.1f} mm is outside its wall ({1000 * MIN_HEIGHT_M:.0f}-{1000 * (vessel.height_m - RIM_CLEARANCE_M):.0f} mm)"
+            )
             continue
         chord = 2.0 * math.sqrt(R * R - offset * offset) / c_xy
         along = -(p[0] * u[0] + p[1] * u[1]) / c_xy  # the axis' position along the closing line
         if abs(along) + 0.5 * chord > 0.5 * opening_m:
-            reasons.append(f"{vid}: {1000 * chord:.0f} mm wide and {1000 * along:.0f} mm off centre, more than the {1000 * opening_m:.0f} mm opening takes")
+            reasons.append(
+                f"{vid}: {1000 * chord:.0f} mm wide and {1000 * along:.0f} mm off centre, more than the {1000 * opening_m:.0f} mm opening takes"
+            )
             continue
         centred = T_v.copy()
         centred[:3, 3] = T_v[:3, 3] - along * closing_world  # squeezed to the middle of the fingers

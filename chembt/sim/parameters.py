@@ -44,13 +44,16 @@ def draw_parameters(lab, seed: int) -> dict:
     }
     params["repose_deg"] = {
         name: float(s.angle_of_repose_deg + rng.uniform(-REPOSE_SPREAD_DEG, REPOSE_SPREAD_DEG))
-        for name, s in SUBSTANCES.items() if s.angle_of_repose_deg is not None
+        for name, s in SUBSTANCES.items()
+        if s.angle_of_repose_deg is not None
     }
     params["avalanche_drop_deg"] = float(rng.uniform(2.0, 5.0))
     params["dissolution"] = {"rate_scale": spread(1.0, 0.25), "crystallisation_scale": spread(1.0, 0.25)}
     params["lips"] = {
         vid: {
-            "spout_width_m": float(rng.uniform(0.008, 0.016) if v.kind in ("beaker", "flask") else rng.uniform(0.004, 0.008)),
+            "spout_width_m": float(
+                rng.uniform(0.008, 0.016) if v.kind in ("beaker", "flask") else rng.uniform(0.004, 0.008)
+            ),
             "spout_depth_m": float(rng.uniform(0.0005, 0.003) if v.kind == "beaker" else rng.uniform(0.0, 0.0005)),
             "wetting_head_m": float(rng.uniform(0.0005, 0.002)),
         }
@@ -125,5 +128,9 @@ def _draw_poses(lab, rng) -> dict:
             d = np.zeros(2)
             centre = v.pose[:2, 3]
         placed.append((centre, v.radius_m))
-        offsets[vid] = {"dx_m": float(d[0]), "dy_m": float(d[1]), "dyaw_rad": float(math.radians(rng.uniform(-YAW_SPREAD_DEG, YAW_SPREAD_DEG)))}
+        offsets[vid] = {
+            "dx_m": float(d[0]),
+            "dy_m": float(d[1]),
+            "dyaw_rad": float(math.radians(rng.uniform(-YAW_SPREAD_DEG, YAW_SPREAD_DEG))),
+        }
     return offsets

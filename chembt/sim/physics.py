@@ -66,8 +66,14 @@ class SpillRecord:
     while_held: bool
 
     def as_dict(self) -> dict:
-        return {"t": self.t, "from": self.source, "mass_g": self.mass_g, "substances": self.substances,
-                "at": self.at, "while_held": self.while_held}
+        return {
+            "t": self.t,
+            "from": self.source,
+            "mass_g": self.mass_g,
+            "substances": self.substances,
+            "at": self.at,
+            "while_held": self.while_held,
+        }
 
 
 @dataclass
@@ -108,16 +114,30 @@ class LabPhysics:
                 else:
                     contents.solids[substance(name).name] = amount
             lp = params["lips"][vid]
-            lip = Lip(inner_radius(v), v.height_m - min(v.wall_m, 0.3 * v.height_m), lp["spout_width_m"], lp["spout_depth_m"])
+            lip = Lip(
+                inner_radius(v), v.height_m - min(v.wall_m, 0.3 * v.height_m), lp["spout_width_m"], lp["spout_depth_m"]
+            )
             solid = next(iter(contents.solids), None)
             s = substance(solid) if solid else None
             repose = params["repose_deg"].get(s.name, 35.0) if s else 35.0
             shaking = params.get("agitation", {})
-            granular = GranularPour(math.radians(repose), math.radians(repose - params["avalanche_drop_deg"]),
-                                    flow["beverloo_c"], flow["beverloo_k"], (s.grain_diameter_m if s else 0.5e-3),
-                                    **{k: shaking[k] for k in ("agitation_scale", "creep_s", "agitation_threshold") if k in shaking})
-            self.vessels[vid] = VesselPhysics(v, contents, lip, LiquidPour(flow["weir_cd"], lp["wetting_head_m"]),
-                                              granular, glass_mass_g(v), v.support)
+            granular = GranularPour(
+                math.radians(repose),
+                math.radians(repose - params["avalanche_drop_deg"]),
+                flow["beverloo_c"],
+                flow["beverloo_k"],
+                (s.grain_diameter_m if s else 0.5e-3),
+                **{k: shaking[k] for k in ("agitation_scale", "creep_s", "agitation_threshold") if k in shaking},
+            )
+            self.vessels[vid] = VesselPhysics(
+                v,
+                contents,
+                lip,
+                LiquidPour(flow["weir_cd"], lp["wetting_head_m"]),
+                granular,
+                glass_mass_g(v),
+                v.support,
+            )
         self.parcels: list[Parcel] = []
         self.spills: list[SpillRecord] = []
         self.spilled: dict[str, float] = {}
@@ -214,14 +234,18 @@ class LabPhysics:
 
     def _overfull(self, vp: VesselPhysics) -> bool:
         volume = vp.contents.liquid_ml() * 1e-6
-        return volume > math.pi * vp.lip.radius_m ** 2 * vp.lip.crest_m
+        return volume > math.pi * vp.lip.radius_m**2 * vp.lip.crest_m
 
     def _emit_stream(self, t, vid, T, up, portion, speed, held, poses) -> None:
         vp = self.vessels[vid]
         slope, d = tilt_of(up if portion.liquids else vp.granular.normal)
         if slope < 1e-9:
             d = np.array([1.0, 0.0])
-        lip_point = T[:3, :3] @ np.array([vp.lip.radius_m * d[0], vp.lip.radius_m * d[1], vp.vessel.height_m - vp.lip.spout_depth_m]) + T[:3, 3]
+        lip_point = (
+            T[:3, :3]
+            @ np.array([vp.lip.radius_m * d[0], vp.lip.radius_m * d[1], vp.vessel.height_m - vp.lip.spout_depth_m])
+            + T[:3, 3]
+        )
         outward = T[:3, :3] @ np.array([d[0], d[1], 0.0])
         outward[2] = 0.0
         norm = np.linalg.norm(outward)
@@ -229,7 +253,9 @@ class LabPhysics:
         target, landing, fall_s = self._landing(vid, lip_point, outward * speed, poses)
         self.parcels.append(Parcel(t + fall_s, vid, portion, target, landing, held))
 
-    def _landing(self, source: str, start: np.ndarray, velocity: np.ndarray, poses) -> tuple[str | None, np.ndarray, float]:
+    def _landing(
+        self, source: str, start: np.ndarray, velocity: np.ndarray, poses
+    ) -> tuple[str | None, np.ndarray, float]:
         best = None
         for vid, vp in self.vessels.items():
             if vid == source:
@@ -312,7 +338,9 @@ class LabPhysics:
         for device_id, thermal in hotplates.items():
             vp = self.vessel_on(device_id)
             medium = vp.contents if vp is not None and vp.contents.heat_capacity() > 0 else None
-            new = thermal.step(dt, None if medium is None else medium.temperature_c, 0.0 if medium is None else medium.heat_capacity())
+            new = thermal.step(
+                dt, None if medium is None else medium.temperature_c, 0.0 if medium is None else medium.heat_capacity()
+            )
             if medium is not None:
                 medium.temperature_c = new
                 on_plate[vp.vessel.id] = device_id

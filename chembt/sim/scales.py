@@ -47,9 +47,17 @@ class _History:
 
 
 class DelayedScale:
-    def __init__(self, delay_s: float, filter_s: float, noise_g: float, stir_noise_g_per_krpm: float,
-                 resolution_g: float = 1.0, capacity_g: float = 5000.0, rng: np.random.Generator | None = None,
-                 initial_load_g: float = 0.0):
+    def __init__(
+        self,
+        delay_s: float,
+        filter_s: float,
+        noise_g: float,
+        stir_noise_g_per_krpm: float,
+        resolution_g: float = 1.0,
+        capacity_g: float = 5000.0,
+        rng: np.random.Generator | None = None,
+        initial_load_g: float = 0.0,
+    ):
         self.history = _History(delay_s, initial_load_g)
         self.filter_s = filter_s
         self.noise_g = noise_g
@@ -93,8 +101,16 @@ class DelayedScale:
 
 
 class SettlingBalance:
-    def __init__(self, delay_s: float, settle_s: float, noise_g: float, resolution_g: float = 0.01,
-                 capacity_g: float = 2200.0, rng: np.random.Generator | None = None, initial_load_g: float = 0.0):
+    def __init__(
+        self,
+        delay_s: float,
+        settle_s: float,
+        noise_g: float,
+        resolution_g: float = 0.01,
+        capacity_g: float = 2200.0,
+        rng: np.random.Generator | None = None,
+        initial_load_g: float = 0.0,
+    ):
         self.history = _History(delay_s, initial_load_g)
         # critically damped: the error after a step is (1 + w t) e^(-w t); 1e-4 relative at settle_s
         self.omega = 11.6 / settle_s

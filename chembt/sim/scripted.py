@@ -35,8 +35,9 @@ def joint_move(backend, q_goal, speed: float = 0.6) -> None:
 
 def solve_ik(backend, T_world_tcp: np.ndarray) -> np.ndarray:
     q_seed = backend.arm.joint_state().positions
-    solutions = backend.robot.ik(np.linalg.inv(backend.lab.robot.base) @ T_world_tcp, "tcp", q_seed=q_seed,
-                                 n_solutions=1, timeout=1.0, rng=0)
+    solutions = backend.robot.ik(
+        np.linalg.inv(backend.lab.robot.base) @ T_world_tcp, "tcp", q_seed=q_seed, n_solutions=1, timeout=1.0, rng=0
+    )
     if not solutions:
         raise RuntimeError(f"no IK solution for the TCP at {np.round(T_world_tcp[:3, 3], 3).tolist()}")
     return solutions[0]

@@ -50,15 +50,23 @@ class HotplateThermal:
         else:
             # passive cooling towards the room, never below the heater's target when heating
             floor = target if self.heating else self.ambient_c
-            self.plate_c = max(floor, self.plate_c - (self.plate_c - self.ambient_c) * dt / PLATE_COOL_TAU_S) if self.plate_c > floor else self.plate_c
+            self.plate_c = (
+                max(floor, self.plate_c - (self.plate_c - self.ambient_c) * dt / PLATE_COOL_TAU_S)
+                if self.plate_c > floor
+                else self.plate_c
+            )
         if medium_c is None:
             return None
         capacity = medium_heat_capacity + VESSEL_GLASS_HEAT_CAPACITY_J_PER_K
-        flux = self.plate_to_medium_w_per_k * (self.plate_c - medium_c) - self.medium_loss_w_per_k * (medium_c - self.ambient_c)
+        flux = self.plate_to_medium_w_per_k * (self.plate_c - medium_c) - self.medium_loss_w_per_k * (
+            medium_c - self.ambient_c
+        )
         return medium_c + flux * dt / capacity
 
 
-def relax_to_room(temperature_c: float, ambient_c: float, heat_capacity: float, dt: float, loss_w_per_k: float = 0.3) -> float:
+def relax_to_room(
+    temperature_c: float, ambient_c: float, heat_capacity: float, dt: float, loss_w_per_k: float = 0.3
+) -> float:
     """A vessel off the hotplate drifts to room temperature."""
     capacity = heat_capacity + VESSEL_GLASS_HEAT_CAPACITY_J_PER_K
     return temperature_c - loss_w_per_k * (temperature_c - ambient_c) * dt / capacity

@@ -24,7 +24,7 @@ class SimTruth:
         return {vid: T.copy() for vid, T in self._b._world.vessel_poses.items()}
 
     def support(self, vessel_id: str) -> str | None:
-        """"table", a device id, None while held, "floor" after a fall."""
+        """ "table", a device id, None while held, "floor" after a fall."""
         return self._b._physics.vessels[vessel_id].support
 
     def held_vessel(self) -> str | None:
@@ -74,7 +74,9 @@ class SimTruth:
     def total_mass_g(self) -> float:
         """Everything in vessels, in flight and spilled: constant unless something is wrong."""
         physics = self._b._physics
-        return float(sum(vp.contents.mass_g() for vp in physics.vessels.values()) + self.in_flight_g() + self.spilled_total_g())
+        return float(
+            sum(vp.contents.mass_g() for vp in physics.vessels.values()) + self.in_flight_g() + self.spilled_total_g()
+        )
 
     def avalanches(self, vessel_id: str) -> int:
         return self._b._physics.vessels[vessel_id].granular.avalanches

@@ -75,8 +75,14 @@ class SimWorld:
         self.lab = lab
         self.robot = robot
         self.gui = gui
-        if gui and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise InputError("simulator: the pybullet GUI (--gui) needs a display and DISPLAY is not set; run without --gui")
+        if (
+            gui
+            and sys.platform.startswith("linux")
+            and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        ):
+            raise InputError(
+                "simulator: the pybullet GUI (--gui) needs a display and DISPLAY is not set; run without --gui"
+            )
         try:
             with _quiet_stdout():
                 self.p = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
@@ -91,8 +97,12 @@ class SimWorld:
         self._build_table()
         for device in lab.devices.values():
             self._build_device(device)
-        self.robot_id = self.p.loadURDF(str(robot.urdf_path), basePosition=list(lab.robot.base[:3, 3]),
-                                        baseOrientation=quaternion_xyzw(lab.robot.base[:3, :3]), useFixedBase=True)
+        self.robot_id = self.p.loadURDF(
+            str(robot.urdf_path),
+            basePosition=list(lab.robot.base[:3, 3]),
+            baseOrientation=quaternion_xyzw(lab.robot.base[:3, :3]),
+            useFixedBase=True,
+        )
         self.base_link = self.p.getBodyInfo(self.robot_id)[0].decode()
         self.joint_index: dict[str, int] = {}
         self.link_index: dict[str, int] = {}
@@ -144,22 +154,38 @@ class SimWorld:
         self._box(device.id, [w / 2, d / 2, h / 2], list(centre), q, HOTPLATE_RGBA if is_hotplate else BALANCE_RGBA)
         top = device.top_center()
         radius = min(w, d) * (0.45 if is_hotplate else 0.35)
-        disk = self.p.createVisualShape(pybullet.GEOM_CYLINDER, radius=radius, length=0.002, rgbaColor=PLATE_TOP_RGBA if is_hotplate else PAN_RGBA)
-        self.bodies[f"{device.id}/top"] = self.p.createMultiBody(0, -1, disk, basePosition=list(top - [0, 0, 0.0009]), baseOrientation=q)
+        disk = self.p.createVisualShape(
+            pybullet.GEOM_CYLINDER, radius=radius, length=0.002, rgbaColor=PLATE_TOP_RGBA if is_hotplate else PAN_RGBA
+        )
+        self.bodies[f"{device.id}/top"] = self.p.createMultiBody(
+            0, -1, disk, basePosition=list(top - [0, 0, 0.0009]), baseOrientation=q
+        )
 
     def _build_vessel(self, vessel, pose: np.ndarray) -> None:
-        visual = self.p.createVisualShape(pybullet.GEOM_MESH, fileName=str(meshes.open_vessel_obj(vessel.radius_m, vessel.height_m, vessel.wall_m)),
-                                          rgbaColor=GLASS_RGBA)
-        collision = self.p.createCollisionShape(pybullet.GEOM_CYLINDER, radius=vessel.radius_m, height=vessel.height_m,
-                                                collisionFramePosition=[0, 0, vessel.height_m / 2])
-        self.vessel_ids[vessel.id] = self.p.createMultiBody(0, collision, visual, basePosition=list(pose[:3, 3]),
-                                                            baseOrientation=quaternion_xyzw(pose[:3, :3]))
+        visual = self.p.createVisualShape(
+            pybullet.GEOM_MESH,
+            fileName=str(meshes.open_vessel_obj(vessel.radius_m, vessel.height_m, vessel.wall_m)),
+            rgbaColor=GLASS_RGBA,
+        )
+        collision = self.p.createCollisionShape(
+            pybullet.GEOM_CYLINDER,
+            radius=vessel.radius_m,
+            height=vessel.height_m,
+            collisionFramePosition=[0, 0, vessel.height_m / 2],
+        )
+        self.vessel_ids[vessel.id] = self.p.createMultiBody(
+            0, collision, visual, basePosition=list(pose[:3, 3]), baseOrientation=quaternion_xyzw(pose[:3, :3])
+        )
         inner = max(vessel.radius_m - vessel.wall_m, 0.5 * vessel.radius_m) * 0.985
-        disk = self.p.createVisualShape(pybullet.GEOM_CYLINDER, radius=inner, length=0.0015, rgbaColor=[0.3, 0.35, 0.4, 1])
+        disk = self.p.createVisualShape(
+            pybullet.GEOM_CYLINDER, radius=inner, length=0.0015, rgbaColor=[0.3, 0.35, 0.4, 1]
+        )
         self.content_ids[vessel.id] = self.p.createMultiBody(0, -1, disk, basePosition=HIDDEN)
         if vessel.tag_id is not None:
             side = printed_size_m(vessel.tag_size_m)
-            quad = self.p.createVisualShape(pybullet.GEOM_MESH, fileName=str(meshes.tag_quad_obj(side)), rgbaColor=[1, 1, 1, 1])
+            quad = self.p.createVisualShape(
+                pybullet.GEOM_MESH, fileName=str(meshes.tag_quad_obj(side)), rgbaColor=[1, 1, 1, 1]
+            )
             tag_body = self.p.createMultiBody(0, -1, quad, basePosition=HIDDEN)
             texture = self.p.loadTexture(str(meshes.tag_texture_png(vessel.tag_id)))
             self.p.changeVisualShape(tag_body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1])
@@ -184,10 +210,14 @@ class SimWorld:
 
     def set_vessel_pose(self, vid: str, T: np.ndarray) -> None:
         self.vessel_poses[vid] = T.copy()
-        pybullet.resetBasePositionAndOrientation(self.vessel_ids[vid], T[:3, 3].tolist(), quaternion_xyzw(T[:3, :3]), physicsClientId=self.cid)
+        pybullet.resetBasePositionAndOrientation(
+            self.vessel_ids[vid], T[:3, 3].tolist(), quaternion_xyzw(T[:3, :3]), physicsClientId=self.cid
+        )
         if vid in self.tag_ids:
             Tt = T @ self.tag_offsets[vid]
-            pybullet.resetBasePositionAndOrientation(self.tag_ids[vid], Tt[:3, 3].tolist(), quaternion_xyzw(Tt[:3, :3]), physicsClientId=self.cid)
+            pybullet.resetBasePositionAndOrientation(
+                self.tag_ids[vid], Tt[:3, 3].tolist(), quaternion_xyzw(Tt[:3, :3]), physicsClientId=self.cid
+            )
         self._place_contents(vid)
 
     def set_contents_look(self, vid: str, surface_height: float, rgba) -> None:
@@ -246,9 +276,14 @@ class SimWorld:
 
     def _scene_key(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> bytes:
         """What a rendered image depends on exactly: camera, light, arm, vessel poses, bubbles (contents: _looks_alike)."""
-        parts = [np.array([width, height], dtype=np.int64).tobytes(), np.asarray(view, dtype=float).tobytes(),
-                 np.asarray(projection, dtype=float).tobytes(), repr(sorted(light.items())).encode(), self._arm_look,
-                 self._bubbles_look]
+        parts = [
+            np.array([width, height], dtype=np.int64).tobytes(),
+            np.asarray(view, dtype=float).tobytes(),
+            np.asarray(projection, dtype=float).tobytes(),
+            repr(sorted(light.items())).encode(),
+            self._arm_look,
+            self._bubbles_look,
+        ]
         parts += [vid.encode() + T.tobytes() for vid, T in sorted(self.vessel_poses.items())]
         return hashlib.blake2b(b"|".join(parts), digest_size=16).digest()
 
@@ -258,7 +293,10 @@ class SimWorld:
             return False
         for vid, now in self._contents_looks.items():
             then = kept[vid]
-            if abs(now[0] - then[0]) > LOOK_HEIGHT_TOLERANCE_M or np.max(np.abs(now[1:] - then[1:])) > LOOK_COLOUR_TOLERANCE:
+            if (
+                abs(now[0] - then[0]) > LOOK_HEIGHT_TOLERANCE_M
+                or np.max(np.abs(now[1:] - then[1:])) > LOOK_COLOUR_TOLERANCE
+            ):
                 return False
         return True
 
@@ -280,11 +318,20 @@ class SimWorld:
         self._render_cache = (key, {vid: look.copy() for vid, look in self._contents_looks.items()}, rgb)
         return rgb.copy()
 
-    def _render_uncached(self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict) -> np.ndarray:
+    def _render_uncached(
+        self, width: int, height: int, view: np.ndarray, projection: np.ndarray, light: dict
+    ) -> np.ndarray:
         _, _, rgba, _, _ = self.p.getCameraImage(
-            width, height, viewMatrix=view.T.flatten().tolist(), projectionMatrix=projection.T.flatten().tolist(),
-            renderer=pybullet.ER_TINY_RENDERER, shadow=0, lightDirection=list(light["direction"]),
-            lightAmbientCoeff=light["ambient"], lightDiffuseCoeff=light["diffuse"], lightSpecularCoeff=light["specular"],
+            width,
+            height,
+            viewMatrix=view.T.flatten().tolist(),
+            projectionMatrix=projection.T.flatten().tolist(),
+            renderer=pybullet.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=list(light["direction"]),
+            lightAmbientCoeff=light["ambient"],
+            lightDiffuseCoeff=light["diffuse"],
+            lightSpecularCoeff=light["specular"],
         )
         return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
 

@@ -27,10 +27,12 @@ from chembt.errors import ChembtError
 
 # lama-first (the driver's alias, written out): lazy greedy best-first search with FF and
 # landmarks, the first plan it finds. Our problems are small; we want a plan quickly.
-LAMA_FIRST = ("--search",
-              "let(hlm,eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),cost_type=one),"
-              "let(hff,eval_modify_costs(ff(),cost_type=one),"
-              "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))")
+LAMA_FIRST = (
+    "--search",
+    "let(hlm,eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),cost_type=one),"
+    "let(hff,eval_modify_costs(ff(),cost_type=one),"
+    "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))",
+)
 DEFAULT_SEARCH = LAMA_FIRST
 
 
@@ -61,7 +63,9 @@ def downward_dir() -> Path:
     raise PlannerUnavailable("up-fast-downward is installed but its downward/builds/release/bin is missing")
 
 
-def solve(domain_text: str, problem_text: str, timeout_s: float = 60.0, search: tuple[str, ...] = DEFAULT_SEARCH) -> FDResult:
+def solve(
+    domain_text: str, problem_text: str, timeout_s: float = 60.0, search: tuple[str, ...] = DEFAULT_SEARCH
+) -> FDResult:
     """Run Fast Downward on a domain and a problem (PDDL text); parse the plan it writes."""
     start = time.perf_counter()
     bin_dir = downward_dir() / "builds" / "release" / "bin"
@@ -72,19 +76,38 @@ def solve(domain_text: str, problem_text: str, timeout_s: float = 60.0, search: 
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_text)
         (work / "problem.pddl").write_text(problem_text)
-        translate = [sys.executable, "-S", "-m", "fast_downward.translate", "domain.pddl", "problem.pddl", "--sas-file", "output.sas"]
+        translate = [
+            sys.executable,
+            "-S",
+            "-m",
+            "fast_downward.translate",
+            "domain.pddl",
+            "problem.pddl",
+            "--sas-file",
+            "output.sas",
+        ]
         search_cmd = [str(bin_dir / "downward"), *search, "--internal-plan-file", "sas_plan"]
         log = ""
         try:
-            proc = subprocess.run(translate, cwd=work, env=env, capture_output=True, text=True, timeout=deadline - time.perf_counter())
+            proc = subprocess.run(
+                translate, cwd=work, env=env, capture_output=True, text=True, timeout=deadline - time.perf_counter()
+            )
             log += proc.stdout + proc.stderr
             if proc.returncode != 0:
                 if proc.returncode == 10:  # the translator proved the task unsolvable
                     return FDResult(None, time.perf_counter() - start, log)
-                raise RuntimeError(f"Fast Downward's translator failed with exit code {proc.returncode}:\n{log[-2000:]}")
+                raise RuntimeError(
+                    f"Fast Downward's translator failed with exit code {proc.returncode}:\n{log[-2000:]}"
+                )
             with open(work / "output.sas") as sas:
-                proc = subprocess.run(search_cmd, cwd=work, stdin=sas, capture_output=True, text=True,
-                                      timeout=max(deadline - time.perf_counter(), 0.1))
+                proc = subprocess.run(
+                    search_cmd,
+                    cwd=work,
+                    stdin=sas,
+                    capture_output=True,
+                    text=True,
+                    timeout=max(deadline - time.perf_counter(), 0.1),
+                )
             log += proc.stdout + proc.stderr
         except subprocess.TimeoutExpired:
             return FDResult(None, time.perf_counter() - start, log + "\nFast Downward timed out", timed_out=True)

@@ -109,9 +109,16 @@ class FocusedPlanner:
     samplers understand). Samplers get values; the planner keeps names.
     """
 
-    def __init__(self, domain: Domain, streams: list[Stream], objects: dict[str, Any], options: FocusedOptions | None = None,
-                 planner: Callable[..., fd.FDResult] = fd.solve, discover: Callable[[], set[Atom]] | None = None,
-                 relevant: Callable[[set[Atom], Formula], set[Atom]] | None = None):
+    def __init__(
+        self,
+        domain: Domain,
+        streams: list[Stream],
+        objects: dict[str, Any],
+        options: FocusedOptions | None = None,
+        planner: Callable[..., fd.FDResult] = fd.solve,
+        discover: Callable[[], set[Atom]] | None = None,
+        relevant: Callable[[set[Atom], Formula], set[Atom]] | None = None,
+    ):
         bad = [n for n in objects if not is_valid_name(n) or is_placeholder(n)]
         if bad:
             raise ValueError(f"object names must be PDDL names (lower case, letters, digits, _ and -): {bad}")
@@ -204,14 +211,18 @@ class FocusedPlanner:
 
     def failure_reasons(self) -> dict[str, str]:
         """The last reasons each stream gave for failing, most frequent first."""
-        return {name: "; ".join(f"{r} (x{n})" for r, n in counts.most_common(3)) for name, counts in self.reasons.items()}
+        return {
+            name: "; ".join(f"{r} (x{n})" for r, n in counts.most_common(3)) for name, counts in self.reasons.items()
+        }
 
     # -------------------------------------------------------------- planning
 
     def _plan(self, facts: set[Atom], objects: list[str], goal: Formula, start: float):
         problem = Problem("p", self.domain, objects, facts, goal)
         remaining = self.options.time_budget_s - (time.perf_counter() - start)
-        result = self.planner(self.domain.text, problem.pddl(), timeout_s=max(remaining, 1.0), search=self.options.fd_search)
+        result = self.planner(
+            self.domain.text, problem.pddl(), timeout_s=max(remaining, 1.0), search=self.options.fd_search
+        )
         self.stats["fd_calls"] += 1
         self.stats["fd_time_s"] += result.time_s  # type: ignore[assignment]  # typeshed types Counter's values int; the timing is a float
         self.stats["fd_max_facts"] = max(self.stats["fd_max_facts"], len(facts))
@@ -269,10 +280,18 @@ class FocusedPlanner:
                     if effect.predicate != target.predicate:
                         continue
                     binding: dict[str, str] = {}
-                    if not all(binding.setdefault(v, x) == x for v, x in zip(effect.args, target.args) if v.startswith("?")):
+                    if not all(
+                        binding.setdefault(v, x) == x for v, x in zip(effect.args, target.args) if v.startswith("?")
+                    ):
                         continue
-                    positives = tuple(a.substitute(binding) for a in conjuncts(action.precondition) if isinstance(a, Atom) and a.predicate != "=")
-                    for full in _join(positives, {p: state.by_predicate(p) for p in {a.predicate for a in positives}}, binding):
+                    positives = tuple(
+                        a.substitute(binding)
+                        for a in conjuncts(action.precondition)
+                        if isinstance(a, Atom) and a.predicate != "="
+                    )
+                    for full in _join(
+                        positives, {p: state.by_predicate(p) for p in {a.predicate for a in positives}}, binding
+                    ):
                         if any(p not in full for p in action.parameters):
                             continue
                         args = tuple(full[p] for p in action.parameters)
@@ -340,7 +359,9 @@ class FocusedPlanner:
 
     # -------------------------------------------------------------- stream plans
 
-    def _stream_plan(self, steps, facts: set[Atom], producers: dict[Atom, OptimisticInstance]) -> list[OptimisticInstance]:
+    def _stream_plan(
+        self, steps, facts: set[Atom], producers: dict[Atom, OptimisticInstance]
+    ) -> list[OptimisticInstance]:
         """The optimistic instances the plan's steps rely on, each after those it needs."""
         needed: dict[int, OptimisticInstance] = {}
         order: list[OptimisticInstance] = []
@@ -367,7 +388,9 @@ class FocusedPlanner:
         done: set[int] = set()
         ordered = []
         while remaining:
-            ready = [i for i in remaining if all(id(made_by[d]) in done for d in i.domain if d in made_by and d not in facts)]
+            ready = [
+                i for i in remaining if all(id(made_by[d]) in done for d in i.domain if d in made_by and d not in facts)
+            ]
             best = min(ready, key=lambda i: (i.stream.cost, i.complexity))
             ordered.append(best)
             done.add(id(best))
@@ -414,7 +437,9 @@ class FocusedPlanner:
             return None
         values = tuple(item)
         if len(values) != len(stream.outputs):
-            raise ValueError(f"stream {stream.name} yielded {len(values)} values, declares {len(stream.outputs)} outputs")
+            raise ValueError(
+                f"stream {stream.name} yielded {len(values)} values, declares {len(stream.outputs)} outputs"
+            )
         names = []
         for value in values:
             self._counter[stream.prefix] += 1

@@ -101,7 +101,11 @@ class Weighing:
         """What the plan's stats say about it."""
         if self.balance is None:
             return {"by": "pour reading (the scale under the target)", "why": self.why}
-        out = {"by": "difference on the balance", "stock": names.ident(self.stock), "balance": names.ident(self.balance)}
+        out = {
+            "by": "difference on the balance",
+            "stock": names.ident(self.stock),
+            "balance": names.ident(self.balance),
+        }
         if self.left_on_balance:
             out["left_on_balance"] = self.left_on_balance
         if self.left_off_balance:
@@ -184,7 +188,9 @@ class _Builder:
         self.diagnostics: list[Diagnostic] = []
 
     def error(self, step, message: str) -> None:
-        self.diagnostics.append(Diagnostic(Location(self.experiment.path, step.line, getattr(step, "col", None)), message))
+        self.diagnostics.append(
+            Diagnostic(Location(self.experiment.path, step.line, getattr(step, "col", None)), message)
+        )
 
     def vessel(self, step, xdl_id: str | None) -> str | None:
         if xdl_id is None:
@@ -228,9 +234,16 @@ class _Builder:
         def weigh(when: str) -> StepGoal:
             # before: the stock may be carried onto the balance; after: it is read where the pour left it
             focus = [Atom("active", (stock,)), Atom("puton", (stock, balance))] if when == "before" else []
-            return StepGoal(pour.step, f"weigh {lab_stock} on {balances[0]} {when} pouring {reagent}",
-                            [Atom("weighed", (stock,)), Atom("handempty")], "weigh",
-                            {"key": solid_weight_key(reagent, when)}, pour.line, focus, weighing)
+            return StepGoal(
+                pour.step,
+                f"weigh {lab_stock} on {balances[0]} {when} pouring {reagent}",
+                [Atom("weighed", (stock,)), Atom("handempty")],
+                "weigh",
+                {"key": solid_weight_key(reagent, when)},
+                pour.line,
+                focus,
+                weighing,
+            )
 
         return [weigh("before"), pour, weigh("after")]
 
@@ -241,7 +254,9 @@ class _Builder:
             if vessel is None:
                 return None
             if step.reagent not in self.binding.reagents:
-                self.error(step, f'{step.name}: no container in lab {self.binding.lab.name} holds reagent "{step.reagent}"')
+                self.error(
+                    step, f'{step.name}: no container in lab {self.binding.lab.name} holds reagent "{step.reagent}"'
+                )
                 return None
             params = self.quantity(step, step.reagent)
             if params is None:
@@ -255,18 +270,41 @@ class _Builder:
                 return None
             reagent = self.stock_in(self.names.ident(source)) or self.liquid_in(source)
             if reagent is None:
-                self.error(step, f"Transfer: nothing known is in {step.from_vessel} to pour (no stock of the lab, nothing poured in before)")
+                self.error(
+                    step,
+                    f"Transfer: nothing known is in {step.from_vessel} to pour (no stock of the lab, nothing poured in before)",
+                )
                 return None
             params = self.quantity(step, reagent)
-            return self.pour(step, index, text, self.names.ident(source), reagent, target, params) if params is not None else None
+            return (
+                self.pour(step, index, text, self.names.ident(source), reagent, target, params)
+                if params is not None
+                else None
+            )
         if isinstance(step, S.Stir):
             vessel = self.vessel(step, step.vessel)
-            return StepGoal(index, text, [Atom("stirred", (vessel,))], "stir",
-                                       {"speed_rpm": step.stir_speed, "duration_s": step.time}, step.line) if vessel is not None else None
+            return (
+                StepGoal(
+                    index,
+                    text,
+                    [Atom("stirred", (vessel,))],
+                    "stir",
+                    {"speed_rpm": step.stir_speed, "duration_s": step.time},
+                    step.line,
+                )
+                if vessel is not None
+                else None
+            )
         if isinstance(step, (S.StartStir, S.StopStir)):
             vessel = self.vessel(step, step.vessel)
-            params = {"speed_rpm": step.stir_speed, "continuous": True} if isinstance(step, S.StartStir) else {"stop": True}
-            return StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line) if vessel is not None else None
+            params = (
+                {"speed_rpm": step.stir_speed, "continuous": True} if isinstance(step, S.StartStir) else {"stop": True}
+            )
+            return (
+                StepGoal(index, text, [Atom("stirred", (vessel,))], "stir", params, step.line)
+                if vessel is not None
+                else None
+            )
         if isinstance(step, (S.HeatChillToTemp, S.StartHeatChill, S.HeatChill)):
             vessel = self.vessel(step, step.vessel)
             # StartHeatChill sets the heater going and goes on; the others wait for the temperature
@@ -278,12 +316,20 @@ class _Builder:
                 params["duration_s"] = step.time
             if vessel is not None and step.temp is not None:
                 self.follow_heat(vessel, float(step.temp))
-            return StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line) if vessel is not None else None
+            return (
+                StepGoal(index, text, [Atom("heated", (vessel,))], "heat", params, step.line)
+                if vessel is not None
+                else None
+            )
         if isinstance(step, S.StopHeatChill):
             vessel = self.vessel(step, step.vessel)
             if vessel in self.heat_phase:
                 self.heat_phase[vessel] = "cooling"
-            return StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line) if vessel is not None else None
+            return (
+                StepGoal(index, text, [Atom("heated", (vessel,))], "heat", {"off": True}, step.line)
+                if vessel is not None
+                else None
+            )
         if isinstance(step, S.Wait):
             return StepGoal(index, text, [Atom("waited")], "wait", {"duration_s": step.time}, step.line)
         if isinstance(step, S.Monitor):
@@ -293,10 +339,22 @@ class _Builder:
                 self.error(step, reason)
                 return None
             params = {"threshold": step.threshold}
-            return StepGoal(index, text, [Atom("observed", (vessel,)), Atom("handempty")], "observe_turbidity",
-                                       {k: v for k, v in params.items() if v is not None}, step.line,
-                                       [Atom("observable", (vessel,))]) if vessel is not None else None
-        self.error(step, step_reason(step, self.binding.lab, self.experiment) or f"{step.name} cannot be planned on this bench")
+            return (
+                StepGoal(
+                    index,
+                    text,
+                    [Atom("observed", (vessel,)), Atom("handempty")],
+                    "observe_turbidity",
+                    {k: v for k, v in params.items() if v is not None},
+                    step.line,
+                    [Atom("observable", (vessel,))],
+                )
+                if vessel is not None
+                else None
+            )
+        self.error(
+            step, step_reason(step, self.binding.lab, self.experiment) or f"{step.name} cannot be planned on this bench"
+        )
         return None
 
     def pour(self, step, index: int, text: str, stock_lab_id: str, reagent: str, vessel: str, params: dict) -> StepGoal:
@@ -337,8 +395,11 @@ class _Builder:
             return {"target_g": round(float(mass), 6)}
         if isinstance(volume, (int, float)):
             return {"target_ml": round(float(volume), 6), "target_g": round(float(volume) * self.density(reagent), 6)}
-        self.error(step, step_reason(step, self.binding.lab, self.experiment)
-                   or f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)")
+        self.error(
+            step,
+            step_reason(step, self.binding.lab, self.experiment)
+            or f"{step.name}: give a mass or a volume to pour (the robot weighs what it pours)",
+        )
         return None
 
     def expand(self, step) -> list | None:
@@ -351,7 +412,9 @@ class _Builder:
             add = S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.volume, amount=step.amount, **at)
             steps = [add]
             if step.temp is not None and step.temp > HOT_ABOVE_C:
-                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=step.temp, stir=True, stir_speed=step.stir_speed, **at))
+                steps.append(
+                    S.HeatChillToTemp(vessel=step.vessel, temp=step.temp, stir=True, stir_speed=step.stir_speed, **at)
+                )
             return steps + [S.Stir(vessel=step.vessel, time=step.time, stir_speed=step.stir_speed, **at)]
         if isinstance(step, S.Recrystallize):
             steps = []
@@ -359,9 +422,16 @@ class _Builder:
                 steps.append(S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.solvent_volume, **at))
             hot = step.dissolve_temp is not None and step.dissolve_temp > HOT_ABOVE_C
             if hot:
-                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=step.dissolve_temp, stir=True,
-                                               stir_speed=DISSOLVE_STIR_RPM, **at))
-            steps.append(self.observe_loop(step, S.Stir(vessel=step.vessel, time=STIR_PERIOD_S, stir_speed=DISSOLVE_STIR_RPM, **at)))
+                steps.append(
+                    S.HeatChillToTemp(
+                        vessel=step.vessel, temp=step.dissolve_temp, stir=True, stir_speed=DISSOLVE_STIR_RPM, **at
+                    )
+                )
+            steps.append(
+                self.observe_loop(
+                    step, S.Stir(vessel=step.vessel, time=STIR_PERIOD_S, stir_speed=DISSOLVE_STIR_RPM, **at)
+                )
+            )
             return steps + self.cool_and_watch(step, step.crystallize_temp, None, hot, at)
         if isinstance(step, S.Crystallize):
             vessel = self.names.name("vessel", self.binding.vessels.get(step.vessel, step.vessel))
@@ -377,15 +447,20 @@ class _Builder:
         if heated:
             steps.append(S.StopHeatChill(vessel=step.vessel, **at))
             if temp is not None:
-                steps.append(S.HeatChillToTemp(vessel=step.vessel, temp=temp, active=False, continue_heatchill=False,
-                                               stir=False, **at))
+                steps.append(
+                    S.HeatChillToTemp(
+                        vessel=step.vessel, temp=temp, active=False, continue_heatchill=False, stir=False, **at
+                    )
+                )
         if wait_s:
             steps.append(S.Wait(time=wait_s, **at))
         iterations = OBSERVE_MAX
         if isinstance(step, S.Recrystallize) and step.time:
             iterations = max(1, int(step.time // WAIT_PERIOD_S))
         if getattr(step, "stir", False):  # Crystallize stir="true": stirred between the looks
-            between = S.Stir(vessel=step.vessel, time=WAIT_PERIOD_S, stir_speed=step.stir_speed or DISSOLVE_STIR_RPM, **at)
+            between = S.Stir(
+                vessel=step.vessel, time=WAIT_PERIOD_S, stir_speed=step.stir_speed or DISSOLVE_STIR_RPM, **at
+            )
         else:
             between = S.Wait(time=WAIT_PERIOD_S, **at)
         return steps + [self.observe_loop(step, between, iterations)]
@@ -393,13 +468,17 @@ class _Builder:
     @staticmethod
     def observe_loop(step, body, iterations: int = OBSERVE_MAX):
         at = {"line": step.line, "col": step.col, "section": step.section}
-        monitor = S.Monitor(vessel=step.vessel, quantity="turbidity", threshold=OBSERVE_THRESHOLD, max_repeats=iterations, **at)
+        monitor = S.Monitor(
+            vessel=step.vessel, quantity="turbidity", threshold=OBSERVE_THRESHOLD, max_repeats=iterations, **at
+        )
         return S.Repeat(body=[body, monitor], **at)
 
     def follow_heat(self, vessel: str, setpoint_c: float) -> None:
         """A setpoint above the last one heats the vessel; one below it (or the same, once switched off) lets it cool."""
         previous = self.setpoint.get(vessel)
-        cooler = previous is not None and (setpoint_c < previous or (setpoint_c == previous and self.heat_phase.get(vessel) == "cooling"))
+        cooler = previous is not None and (
+            setpoint_c < previous or (setpoint_c == previous and self.heat_phase.get(vessel) == "cooling")
+        )
         self.heat_phase[vessel] = "cooling" if cooler else "hot"
         self.setpoint[vessel] = setpoint_c
 
@@ -453,7 +532,9 @@ class _Builder:
             return []
         if monitor is not None:
             if not isinstance(monitor, S.Monitor):
-                self.error(monitor, f"{monitor.name} cannot end a Repeat on this bench (use Monitor quantity=\"turbidity\")")
+                self.error(
+                    monitor, f'{monitor.name} cannot end a Repeat on this bench (use Monitor quantity="turbidity")'
+                )
                 return []
             until = self.simple(monitor, index)
             body = [g for s in body_steps for g in self.plain(s, index)]

@@ -83,7 +83,7 @@ def _parse_error(source: str, text: str, exc: ParseError) -> InputError:
     lines = str(exc).splitlines()
     context = [ln.lstrip("\t->") for ln in lines if ln.startswith("\t->") or ln.startswith("Parsing ")]
     said = [ln for ln in lines if not (ln.startswith("\t->") or ln.startswith("Parsing "))]
-    got = next((ln[len("Got: "):] for ln in said if ln.startswith("Got: ")), None)
+    got = next((ln[len("Got: ") :] for ln in said if ln.startswith("Got: ")), None)
     message = " ".join(ln for ln in said if not ln.startswith(("Got: ", "Syntax: "))).strip() or "cannot be parsed"
     message = message[0].lower() + message[1:]
     if got is not None:
@@ -341,8 +341,18 @@ def parse_domain(text: str, source: str = "<domain>") -> Domain:
         if key in (":types", ":derived", ":functions"):
             raise pddl_error(source, _keyword_line(text, key), f"{key} is not supported by chembt's PDDL model")
     try:
-        (name, _requirements, _types, _type_dict, constants, predicates, _predicate_dict, _functions,
-         actions, _axioms) = parsing_functions.parse_domain_pddl(parsing_functions.Context(), lisp)
+        (
+            name,
+            _requirements,
+            _types,
+            _type_dict,
+            constants,
+            predicates,
+            _predicate_dict,
+            _functions,
+            actions,
+            _axioms,
+        ) = parsing_functions.parse_domain_pddl(parsing_functions.Context(), lisp)
     except ParseError as exc:
         raise _parse_error(source, text, exc) from None
     schemas = {}
@@ -361,7 +371,9 @@ def _keyword_line(text: str, keyword: str) -> int | None:
 def _untyped(names, what: str, source: str, line: int | None) -> tuple[str, ...]:
     for item in names:
         if item.type_name != "object":
-            raise pddl_error(source, line, f"{what}: typed {item.name} - {item.type_name} is not supported: use type predicates")
+            raise pddl_error(
+                source, line, f"{what}: typed {item.name} - {item.type_name} is not supported: use type predicates"
+            )
     return tuple(item.name for item in names)
 
 
@@ -374,7 +386,9 @@ def _action_schema(action, text: str, source: str) -> ActionSchema:
     delete: list[Atom] = []
     for effect in action.effects:
         if effect.parameters or not isinstance(effect.condition, fd.Truth):
-            raise pddl_error(source, line, f"action {action.name}: effects must be atoms or (not atom), not conditional or universal")
+            raise pddl_error(
+                source, line, f"action {action.name}: effects must be atoms or (not atom), not conditional or universal"
+            )
         atom = Atom(effect.literal.predicate, tuple(effect.literal.args))
         (delete if effect.literal.negated else add).append(atom)
     precondition = _formula(action.precondition, f"action {action.name}", source, line)
@@ -447,7 +461,9 @@ class PlanStep:
     support: set[Atom] = field(default_factory=set)
 
 
-def replay(domain: Domain, init: State, plan: list[tuple[str, tuple[str, ...]]], objects: list[str]) -> tuple[list[PlanStep], State]:
+def replay(
+    domain: Domain, init: State, plan: list[tuple[str, tuple[str, ...]]], objects: list[str]
+) -> tuple[list[PlanStep], State]:
     """Apply a plan from ``init``; raise ValueError at the first step whose precondition fails."""
     state = init
     steps = []

@@ -34,8 +34,24 @@ from chembt.xdl.model import Experiment
 
 DOMAIN = "chemlab/domain.pddl"
 STREAMS = "chemlab/streams.pddl"
-SCENE_PREDICATES = {"vessel", "movable", "device", "scale", "balance", "stirrer", "heater", "reagent", "surface",
-                    "pose", "supported", "conf", "freeconf", "graspconf", "grasp", "viewconf"}
+SCENE_PREDICATES = {
+    "vessel",
+    "movable",
+    "device",
+    "scale",
+    "balance",
+    "stirrer",
+    "heater",
+    "reagent",
+    "surface",
+    "pose",
+    "supported",
+    "conf",
+    "freeconf",
+    "graspconf",
+    "grasp",
+    "viewconf",
+}
 """Facts kept when stream results are *not* reused across goals: types, and what the scene's objects are."""
 WEIGH_BUDGET_S = 30.0
 """The most planning time the stock's trip onto the balance may take before the solid is
@@ -78,9 +94,17 @@ class _Context:
     registry: Registry = field(default_factory=Registry)  # the skills whose manifests bind the PDDL actions
 
 
-def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget: float = 120.0,
-                    options: PlannerOptions | None = None, poses: dict | None = None, registry: Registry | None = None,
-                    goals_of=goals_from_experiment) -> Plan:
+def plan_experiment(
+    experiment,
+    lab,
+    robot_name: str,
+    seed: int = 0,
+    time_budget: float = 120.0,
+    options: PlannerOptions | None = None,
+    poses: dict | None = None,
+    registry: Registry | None = None,
+    goals_of=goals_from_experiment,
+) -> Plan:
     """Plan every step of ``experiment`` in ``lab`` for robot ``robot_name``.
 
     ``poses`` (vessel id -> 4x4 bottom-centre pose, e.g. from perception) override the
@@ -101,8 +125,9 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
     registry = registry if registry is not None else discover()
     domain = domain_with_fragments(domain_file(DOMAIN), registry)
     streams = load_streams(domain_file(STREAMS), *wire(samplers.providers()))
-    ctx = _Context(experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget,
-                   registry=registry)
+    ctx = _Context(
+        experiment, lab, robot, names, scene, samplers, domain, streams, options, start + time_budget, registry=registry
+    )
     objects, ctx.state = _initial_problem(ctx, binding)
     ctx.planner = _new_planner(ctx, objects)
     plan = Plan(experiment=str(experiment.path), lab=lab.name, robot=robot_name, seed=seed)
@@ -116,8 +141,20 @@ def plan_experiment(experiment, lab, robot_name: str, seed: int = 0, time_budget
             plan.goals.extend(_plan_weighing(ctx, goal))
         else:
             for clearing in _clearing_goals(ctx, goal):
-                plan.goals.append(Goal(goal.step, clearing.description, _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing)))))
-            plan.goals.append(Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms + _staying(ctx, goal), goal, _label(ctx, goal)))))
+                plan.goals.append(
+                    Goal(
+                        goal.step,
+                        clearing.description,
+                        _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))),
+                    )
+                )
+            plan.goals.append(
+                Goal(
+                    goal.step,
+                    goal.description,
+                    _items(_solve(ctx, goal.atoms + _staying(ctx, goal), goal, _label(ctx, goal))),
+                )
+            )
         if isinstance(goal, StepGoal) and goal.weighing is not None:
             weighings[goal.weighing.reagent] = goal.weighing.summary(names)
         goal_times.append(round(time.perf_counter() - t0, 3))
@@ -176,10 +213,21 @@ def _initial_problem(ctx: _Context, binding) -> tuple[dict, set[Atom]]:
 
 def _new_planner(ctx: _Context, objects: dict) -> FocusedPlanner:
     opts = ctx.options
-    focused = FocusedOptions(time_budget_s=max(1.0, ctx.deadline - time.perf_counter()), initial_complexity=opts.initial_complexity,
-                             cheap_streams_first=opts.cheap_streams_first, algorithm=opts.algorithm, one_step=opts.one_step)
-    return FocusedPlanner(ctx.domain, ctx.streams, objects, focused, discover=lambda: _blocker_facts(ctx),
-                          relevant=_relevant_facts if opts.prune_confs else None)
+    focused = FocusedOptions(
+        time_budget_s=max(1.0, ctx.deadline - time.perf_counter()),
+        initial_complexity=opts.initial_complexity,
+        cheap_streams_first=opts.cheap_streams_first,
+        algorithm=opts.algorithm,
+        one_step=opts.one_step,
+    )
+    return FocusedPlanner(
+        ctx.domain,
+        ctx.streams,
+        objects,
+        focused,
+        discover=lambda: _blocker_facts(ctx),
+        relevant=_relevant_facts if opts.prune_confs else None,
+    )
 
 
 def _relevant_facts(facts: set[Atom], goal) -> set[Atom]:
@@ -207,7 +255,12 @@ def _relevant_facts(facts: set[Atom], goal) -> set[Atom]:
     dropped = confs - keep
     trajs = {a.args[1] for p in ("freemotion", "holdingmotion") for a in by.get(p, ())}
     trajs |= {a.args[5] for a in by.get("kin", ())}
-    kept_trajs = {a.args[1] for p in ("freemotion", "holdingmotion") for a in by.get(p, ()) if a.args[0] in keep and a.args[2] in keep}
+    kept_trajs = {
+        a.args[1]
+        for p in ("freemotion", "holdingmotion")
+        for a in by.get(p, ())
+        if a.args[0] in keep and a.args[2] in keep
+    }
     kept_trajs |= {a.args[5] for a in by.get("kin", ()) if a.args[3] in keep and a.args[4] in keep}
     dropped |= trajs - kept_trajs
     if not dropped:
@@ -243,8 +296,17 @@ def _clearing_goals(ctx: _Context, goal: StepGoal) -> list[StepGoal]:
         for blocker in sorted(blockers):
             n = ctx.names.name("vessel", blocker)
             here = next(a for a in ctx.state if a.predicate == "atpose" and a.args[0] == n)
-            out.append(StepGoal(goal.step, f"move {blocker} out of the way of {stock}", [Atom("handempty"), Not(here)],
-                                "place", {"clears_the_way_to": stock}, goal.line, [Atom("active", (n,)), Atom("blocker", (n,))]))
+            out.append(
+                StepGoal(
+                    goal.step,
+                    f"move {blocker} out of the way of {stock}",
+                    [Atom("handempty"), Not(here)],
+                    "place",
+                    {"clears_the_way_to": stock},
+                    goal.line,
+                    [Atom("active", (n,)), Atom("blocker", (n,))],
+                )
+            )
     return out
 
 
@@ -263,13 +325,23 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
     if goal.params["key"].endswith(":after"):
         return [Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label)))] + _put_back(ctx, goal)
     state, scene_poses, q = set(ctx.state), {k: v.copy() for k, v in ctx.scene.poses.items()}, ctx.scene.q.copy()
-    weighing.home = next((a for a in sorted(state, key=str) if a.predicate == "atpose" and a.args[0] == weighing.stock), None)
+    weighing.home = next(
+        (a for a in sorted(state, key=str) if a.predicate == "atpose" and a.args[0] == weighing.stock), None
+    )
     weighing.standing = tuple(a for a in _standing_on(state, weighing.balance) if a.args[0] != weighing.stock)
     out = []
     try:
         for clearing in _clearing_goals(ctx, goal):
-            out.append(Goal(goal.step, clearing.description, _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing)))))
-        out.append(Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S))))
+            out.append(
+                Goal(
+                    goal.step,
+                    clearing.description,
+                    _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))),
+                )
+            )
+        out.append(
+            Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S)))
+        )
     except NoPlanError as exc:
         if ctx.deadline - time.perf_counter() <= 0:
             raise
@@ -279,7 +351,11 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
         ctx.samplers.scene_updated()
         weighing.balance = None
         reasons = getattr(exc, "reasons", None) or {}
-        why = reasons.get("sample-placement-on") or "; ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) or str(exc).splitlines()[0]
+        why = (
+            reasons.get("sample-placement-on")
+            or "; ".join(f"{k}: {v}" for k, v in sorted(reasons.items()))
+            or str(exc).splitlines()[0]
+        )
         weighing.why = f"no plan to set {ctx.names.ident(weighing.stock)} on the balance: {why}"
         return []
     return out
@@ -302,8 +378,15 @@ def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
     out: list[Goal] = []
     if home is not None and home not in ctx.state:
         stock = ctx.names.ident(weighing.stock)
-        back = StepGoal(goal.step, f"put {stock} back where it stood", [home, Atom("handempty")], "place", {}, goal.line,
-                        [Atom("active", (weighing.stock,))])
+        back = StepGoal(
+            goal.step,
+            f"put {stock} back where it stood",
+            [home, Atom("handempty")],
+            "place",
+            {},
+            goal.line,
+            [Atom("active", (weighing.stock,))],
+        )
         planned, why = _try_put_back(ctx, back)
         if planned is None:
             weighing.left_on_balance = why
@@ -313,8 +396,15 @@ def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
         if there in ctx.state:
             continue
         vessel = ctx.names.ident(there.args[0])
-        back = StepGoal(goal.step, f"put {vessel} back on {ctx.names.ident(weighing.balance)}", [there, Atom("handempty")],
-                        "place", {}, goal.line, [Atom("active", (there.args[0],))])
+        back = StepGoal(
+            goal.step,
+            f"put {vessel} back on {ctx.names.ident(weighing.balance)}",
+            [there, Atom("handempty")],
+            "place",
+            {},
+            goal.line,
+            [Atom("active", (there.args[0],))],
+        )
         planned, why = _try_put_back(ctx, back)
         if planned is None:
             weighing.left_off_balance = f"{vessel}: {why}"
@@ -326,7 +416,11 @@ def _put_back(ctx: _Context, goal: StepGoal) -> list[Goal]:
 def _try_put_back(ctx: _Context, back: StepGoal) -> tuple[Goal | None, str]:
     """The plan of one put-back goal, or None and the reason when it cannot be planned within its budget."""
     try:
-        return Goal(back.step, back.description, _items(_solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S))), ""
+        return Goal(
+            back.step,
+            back.description,
+            _items(_solve(ctx, back.atoms, back, _label(ctx, back), budget_s=WEIGH_BUDGET_S)),
+        ), ""
     except NoPlanError as exc:
         if ctx.deadline - time.perf_counter() <= 0:
             raise
@@ -363,7 +457,9 @@ def _items(actions: list[Action]) -> list[Item]:
     return [*actions]
 
 
-def _solve(ctx: _Context, atoms: list[Atom | Not], goal: StepGoal | None, label: str, budget_s: float | None = None) -> list[Action]:
+def _solve(
+    ctx: _Context, atoms: list[Atom | Not], goal: StepGoal | None, label: str, budget_s: float | None = None
+) -> list[Action]:
     """Plan from the current state to ``atoms`` (within ``budget_s`` when given); update the state and the scene; return actions."""
     remaining = ctx.deadline - time.perf_counter()
     if remaining <= 0:
@@ -403,8 +499,10 @@ def _plan_loop(ctx: _Context, goal: LoopGoal) -> list[Goal]:
         raise NoPlanError(f"no plan for {label}: the loop's observation did not end the body")
     body.extend(observe[:-1])
     loop = Loop(body=body, until=observe[-1], max_iterations=goal.max_iterations, name=goal.description)
-    return [Goal(goal.step, f"{goal.description}: reference observation", _items(reference)),
-            Goal(goal.step, goal.description, [loop])]
+    return [
+        Goal(goal.step, f"{goal.description}: reference observation", _items(reference)),
+        Goal(goal.step, goal.description, [loop]),
+    ]
 
 
 # ------------------------------------------------------------------ plan actions
@@ -419,7 +517,11 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     """
     entry = ctx.registry.find(name)
     if entry is None or entry.cls.manifest.pddl is None:
-        why = "no skill implements it" if entry is None else f"skill {entry.name} declares no PddlBinding (SkillManifest(pddl=...))"
+        why = (
+            "no skill implements it"
+            if entry is None
+            else f"skill {entry.name} declares no PddlBinding (SkillManifest(pddl=...))"
+        )
         raise InputError(f"PDDL action {name}: {why}; skills: {', '.join(ctx.registry.names()) or 'none'}")
     manifest = entry.cls.manifest
     schema = ctx.domain.actions[name]
@@ -428,8 +530,9 @@ def _to_action(ctx: _Context, name: str, args: tuple[str, ...], goal: StepGoal |
     action_args = {key: _plan_data(_bound_value(expr, bound, where)) for key, expr in manifest.pddl.args.items()}
     trajectory = _bound_value(manifest.pddl.trajectory, bound, where) if manifest.pddl.trajectory is not None else None
     first = goal.atoms[0] if goal is not None and goal.atoms else None  # the fact a goal achieves comes first
-    achieves = goal is not None and (goal.action == name or isinstance(first, Atom) and any(
-        a.predicate == first.predicate for a in schema.add))
+    achieves = goal is not None and (
+        goal.action == name or isinstance(first, Atom) and any(a.predicate == first.predicate for a in schema.add)
+    )
     if achieves:  # the parameters its skill takes (a goal's own notes, such as what a clearing is for, stay with it)
         action_args |= {k: v for k, v in goal.params.items() if k in manifest.parameters}
     return Action(name, action_args, trajectory)
@@ -485,22 +588,32 @@ def domain_with_fragments(base: str | Path, registry: Registry):
         try:
             fragment = path.read_text()
         except OSError as exc:
-            raise InputError(Diagnostic(Location(file=str(path)), f"skill {entry.name}: cannot read its PDDL fragment: {exc.strerror}")) from None
+            raise InputError(
+                Diagnostic(
+                    Location(file=str(path)), f"skill {entry.name}: cannot read its PDDL fragment: {exc.strerror}"
+                )
+            ) from None
         for head, body, line in _sections(fragment):
             if head == ":predicates":
-                predicates.append(body[len("(:predicates"):-1])
+                predicates.append(body[len("(:predicates") : -1])
             elif head == ":action":
                 actions.append(body)
             else:
-                raise InputError(Diagnostic(Location(file=str(path), line=line),
-                                            f"a PDDL fragment holds (:predicates ...) and (:action ...) only, not {head}"))
+                raise InputError(
+                    Diagnostic(
+                        Location(file=str(path), line=line),
+                        f"a PDDL fragment holds (:predicates ...) and (:action ...) only, not {head}",
+                    )
+                )
         sources.append(str(path))
     domain = parse_domain(text, str(base))
     if not predicates and not actions:
         return domain
     taken = [name for name in map(_action_name, actions) if name in domain.actions]
     if taken:
-        raise InputError(f"PDDL fragments ({', '.join(sources[1:])}) redefine the base domain's action(s) {', '.join(taken)}")
+        raise InputError(
+            f"PDDL fragments ({', '.join(sources[1:])}) redefine the base domain's action(s) {', '.join(taken)}"
+        )
     return parse_domain(_merge(text, predicates, actions), " + ".join(sources))
 
 
@@ -532,7 +645,7 @@ def _sections(text: str):
         elif c == ")":
             depth -= 1
             if depth == 0 and start is not None:
-                body = text[start:i + 1]
+                body = text[start : i + 1]
                 yield body[1:].split(None, 1)[0].lower(), body, start_line
                 start = None
         i += 1

@@ -103,12 +103,27 @@ class StreamDeclaration:
 def parse_stream_declarations(text: str, source: str = "<streams>") -> list[StreamDeclaration]:
     """PDDLStream's ``(define (stream NAME) (:stream ...) ...)``, read by Fast Downward's lisp parser."""
     define = parse_lisp(text, source)
-    if not define or define[0] != "define" or len(define) < 2 or not isinstance(define[1], list) or define[1][:1] != ["stream"]:
+    if (
+        not define
+        or define[0] != "define"
+        or len(define) < 2
+        or not isinstance(define[1], list)
+        or define[1][:1] != ["stream"]
+    ):
         raise pddl_error(source, 1, "a stream file holds one (define (stream NAME) ...)")
     out = []
     for section in define[2:]:
-        if not isinstance(section, list) or section[:1] != [":stream"] or len(section) < 2 or not isinstance(section[1], str):
-            raise pddl_error(source, None, f"expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...), got {_lisp(section)}")
+        if (
+            not isinstance(section, list)
+            or section[:1] != [":stream"]
+            or len(section) < 2
+            or not isinstance(section[1], str)
+        ):
+            raise pddl_error(
+                source,
+                None,
+                f"expected (:stream NAME :inputs ... :domain ... :outputs ... :certified ...), got {_lisp(section)}",
+            )
         name = section[1]
         line = block_line(text, ":stream", name)
         fields: dict[str, Any] = {}
@@ -136,13 +151,23 @@ def parse_stream_declarations(text: str, source: str = "<streams>") -> list[Stre
                 raise pddl_error(source, line, f"stream {name}: {key} must be a conjunction of atoms")  # noqa: B023
             return tuple(atoms)
 
-        decl = StreamDeclaration(name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), line)
+        decl = StreamDeclaration(
+            name, var_list(":inputs"), conj(":domain"), var_list(":outputs"), conj(":certified"), line
+        )
         unknown = {a for atom in decl.domain for a in atom.args if a.startswith("?")} - set(decl.inputs)
         if unknown:
             raise pddl_error(source, decl.line, f"stream {name}: domain uses {sorted(unknown)} that are not inputs")
-        unknown = {a for atom in decl.certified for a in atom.args if a.startswith("?")} - set(decl.inputs) - set(decl.outputs)
+        unknown = (
+            {a for atom in decl.certified for a in atom.args if a.startswith("?")}
+            - set(decl.inputs)
+            - set(decl.outputs)
+        )
         if unknown:
-            raise pddl_error(source, decl.line, f"stream {name}: certified facts use {sorted(unknown)} that are neither inputs nor outputs")
+            raise pddl_error(
+                source,
+                decl.line,
+                f"stream {name}: certified facts use {sorted(unknown)} that are neither inputs nor outputs",
+            )
         out.append(decl)
     return out
 
@@ -168,24 +193,51 @@ def _lisp(item) -> str:
     return "(" + " ".join(_lisp(i) for i in item) + ")" if isinstance(item, list) else str(item)
 
 
-def load_streams(path: str | Path, samplers: dict[str, Sampler], costs: dict[str, float] | None = None, prefixes: dict[str, str] | None = None) -> list[Stream]:
+def load_streams(
+    path: str | Path,
+    samplers: dict[str, Sampler],
+    costs: dict[str, float] | None = None,
+    prefixes: dict[str, str] | None = None,
+) -> list[Stream]:
     """Stream declarations from a file, each bound to the sampler of the same name."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise InputError(Diagnostic(Location(file=str(path)), f"cannot read the stream declarations: {exc.strerror}")) from None
+        raise InputError(
+            Diagnostic(Location(file=str(path)), f"cannot read the stream declarations: {exc.strerror}")
+        ) from None
     return bind_streams(parse_stream_declarations(text, str(path)), samplers, costs, prefixes, source=str(path))
 
 
-def bind_streams(declarations: list[StreamDeclaration], samplers: dict[str, Sampler], costs: dict[str, float] | None = None,
-                 prefixes: dict[str, str] | None = None, source: str = "<streams>") -> list[Stream]:
+def bind_streams(
+    declarations: list[StreamDeclaration],
+    samplers: dict[str, Sampler],
+    costs: dict[str, float] | None = None,
+    prefixes: dict[str, str] | None = None,
+    source: str = "<streams>",
+) -> list[Stream]:
     costs = costs or {}
     prefixes = prefixes or {}
     missing = [d for d in declarations if d.name not in samplers]
     if missing:
-        raise InputError([Diagnostic(Location(file=source, line=d.line), f"stream {d.name} has no sampler bound to it") for d in missing])
+        raise InputError(
+            [
+                Diagnostic(Location(file=source, line=d.line), f"stream {d.name} has no sampler bound to it")
+                for d in missing
+            ]
+        )
     return [
-        Stream(d.name, d.inputs, d.domain, d.outputs, d.certified, samplers[d.name], costs.get(d.name, 1.0), prefixes.get(d.name, d.outputs[0][1:2] if d.outputs else "t"), d.line)
+        Stream(
+            d.name,
+            d.inputs,
+            d.domain,
+            d.outputs,
+            d.certified,
+            samplers[d.name],
+            costs.get(d.name, 1.0),
+            prefixes.get(d.name, d.outputs[0][1:2] if d.outputs else "t"),
+            d.line,
+        )
         for d in declarations
     ]

@@ -268,7 +268,11 @@ import py_trees as _py_trees  # noqa: E402
 
 from chembt.bt.skill import Param, Skill, SkillManifest, result_port  # noqa: E402
 
-_STATUS = {"R": _py_trees.common.Status.RUNNING, "S": _py_trees.common.Status.SUCCESS, "F": _py_trees.common.Status.FAILURE}
+_STATUS = {
+    "R": _py_trees.common.Status.RUNNING,
+    "S": _py_trees.common.Status.SUCCESS,
+    "F": _py_trees.common.Status.FAILURE,
+}
 
 
 class ScriptedSkill(Skill):
@@ -279,8 +283,10 @@ class ScriptedSkill(Skill):
     manifest = SkillManifest(
         name="scripted",
         description="a test double following a script of statuses",
-        parameters={"script": Param("text", "space-separated statuses one tick after another, e.g. 'R R F R S'"),
-                    "sensing": Param("bool", "counts as a sensing skill", default=True)},
+        parameters={
+            "script": Param("text", "space-separated statuses one tick after another, e.g. 'R R F R S'"),
+            "sensing": Param("bool", "counts as a sensing skill", default=True),
+        },
         requires=("camera",),
         outputs={"scripted_ticks": result_port("scripted_ticks", int)},
     )

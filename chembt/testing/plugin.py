@@ -28,7 +28,9 @@ from chembt.world.layout import load_lab
 
 
 def pytest_configure(config) -> None:
-    config.addinivalue_line("markers", "chembt_lab(path): the lab layout (under trees/ or a path) the chembt fixtures build")
+    config.addinivalue_line(
+        "markers", "chembt_lab(path): the lab layout (under trees/ or a path) the chembt fixtures build"
+    )
     config.addinivalue_line("markers", "chembt_seed(n): the seed of the simulated lab the chembt fixtures build")
 
 
@@ -86,7 +88,13 @@ def skill_runner(skill_context, tmp_path):
 
     def run(skill, args=None, max_sim_time_s: float = 600.0, trajectory=None, context=None):
         count["n"] += 1
-        return run_skill(context or skill_context, skill, args, record_dir=tmp_path / f"record{count['n']}",
-                         max_sim_time_s=max_sim_time_s, trajectory=trajectory)
+        return run_skill(
+            context or skill_context,
+            skill,
+            args,
+            record_dir=tmp_path / f"record{count['n']}",
+            max_sim_time_s=max_sim_time_s,
+            trajectory=trajectory,
+        )
 
     return run

@@ -33,8 +33,15 @@ class SkillRun:
         return [e for e in self.events if e.get("kind") == kind]
 
 
-def run_skill(context: SkillContext, skill, args: dict | None = None, record_dir: str | Path | None = None,
-              max_sim_time_s: float = 600.0, trajectory=None, registry=None) -> SkillRun:
+def run_skill(
+    context: SkillContext,
+    skill,
+    args: dict | None = None,
+    record_dir: str | Path | None = None,
+    max_sim_time_s: float = 600.0,
+    trajectory=None,
+    registry=None,
+) -> SkillRun:
     """Run ``skill`` (a registered name, a Skill class, or a built tree) to its end.
 
     A name or class is built and decorated exactly as the compiler does for a plan action
@@ -53,7 +60,8 @@ def run_skill(context: SkillContext, skill, args: dict | None = None, record_dir
     else:
         root = node = skill
     record = RunRecord(record_dir)
-    outcome = Executive(root, context, SimClock(context.backend), record, experiment=f"skill {node.name}",
-                        max_sim_time_s=max_sim_time_s).run()
+    outcome = Executive(
+        root, context, SimClock(context.backend), record, experiment=f"skill {node.name}", max_sim_time_s=max_sim_time_s
+    ).run()
     events = read_events(record_dir) if record_dir is not None else []
     return SkillRun(node.status.name, node.feedback_message, outcome, events, node)

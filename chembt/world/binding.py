@@ -130,7 +130,10 @@ class _Binder:
         if container is None or container not in self.lab.vessels:
             stocks = ", ".join(f'"{name}"' for name in sorted(self.lab.reagents)) or "none"
             if reagent not in self.reagents.values():
-                self.error(step, f'{step.name}: no container in lab {self.lab.name} holds reagent "{reagent}" (it has {stocks})')
+                self.error(
+                    step,
+                    f'{step.name}: no container in lab {self.lab.name} holds reagent "{reagent}" (it has {stocks})',
+                )
             self.reagents.setdefault(reagent, "")
             return None
         self.reagents[reagent] = container
@@ -202,22 +205,36 @@ class _Binder:
         if needs_heater:
             if device is None or "hotplate" not in device.roles:
                 heaters = ", ".join(d.id for d in self.lab.devices_with_role("hotplate")) or "none"
-                self.error(step, f"{step.name}: {vessel.id} stands on {vessel.support}, not on a hotplate (hotplates: {heaters}); it cannot be heated or cooled there")
+                self.error(
+                    step,
+                    f"{step.name}: {vessel.id} stands on {vessel.support}, not on a hotplate (hotplates: {heaters}); it cannot be heated or cooled there",
+                )
                 return
             binding.device = device.id
             active = getattr(step, "active", True)
             for attribute, temp in temperatures.items():
                 if device.max_temperature_c is not None and temp > device.max_temperature_c:
-                    self.error(step, f"{step.name}: {attribute} {temp:g} °C is above what {device.id} reaches ({device.max_temperature_c:g} °C)")
+                    self.error(
+                        step,
+                        f"{step.name}: {attribute} {temp:g} °C is above what {device.id} reaches ({device.max_temperature_c:g} °C)",
+                    )
                 if temp > vessel.max_temperature_c:
-                    self.error(step, f"{step.name}: {attribute} {temp:g} °C is above what {vessel.id} takes ({vessel.max_temperature_c:g} °C)")
+                    self.error(
+                        step,
+                        f"{step.name}: {attribute} {temp:g} °C is above what {vessel.id} takes ({vessel.max_temperature_c:g} °C)",
+                    )
                 if active and temp < ROOM_TEMPERATURE_C and isinstance(step, _HEATING_STEPS):
-                    self.error(step, f"{step.name}: {attribute} {temp:g} °C is below room temperature; {device.id} heats only (use active=\"false\" to let it cool, to no lower than room temperature)")
+                    self.error(
+                        step,
+                        f'{step.name}: {attribute} {temp:g} °C is below room temperature; {device.id} heats only (use active="false" to let it cool, to no lower than room temperature)',
+                    )
         if stirs:
             if device is None or "stirrer" not in device.roles:
                 self.error(step, f"{step.name}: {vessel.id} stands on {vessel.support}, not on a stirrer")
             elif not vessel.stir_bar:
-                self.error(step, f"{step.name}: {vessel.id} has no stir bar (set stir_bar: true in the layout if it has one)")
+                self.error(
+                    step, f"{step.name}: {vessel.id} has no stir bar (set stir_bar: true in the layout if it has one)"
+                )
             else:
                 binding.device = binding.device or device.id
 
@@ -248,7 +265,10 @@ class _Binder:
         if target is not None and volume:
             after = self.liquid[target.id] + volume
             if after > target.capacity_ml + 1e-9:
-                self.error(step, f"{step.name}: {volume:g} mL more would fill {target.id} to {after:g} mL; it holds at most {target.capacity_ml:g} mL")
+                self.error(
+                    step,
+                    f"{step.name}: {volume:g} mL more would fill {target.id} to {after:g} mL; it holds at most {target.capacity_ml:g} mL",
+                )
             self.liquid[target.id] = after
         if target is not None and mass:
             self.solid[target.id] += mass
@@ -260,13 +280,22 @@ class _Binder:
     def take(self, step: S.Step, source: Vessel, volume: float | None, mass: float | None, what: str) -> None:
         if volume:
             if source.max_carry_ml < self.liquid[source.id] - 1e-9:
-                self.error(step, f"{step.name}: {source.id} holds {self.liquid[source.id]:g} mL, more than may be carried ({source.max_carry_ml:g} mL), so it cannot be poured from")
+                self.error(
+                    step,
+                    f"{step.name}: {source.id} holds {self.liquid[source.id]:g} mL, more than may be carried ({source.max_carry_ml:g} mL), so it cannot be poured from",
+                )
             if volume > self.liquid[source.id] + 1e-9:
-                self.error(step, f"{step.name}: {source.id} holds {self.liquid[source.id]:g} mL of {what}; {volume:g} mL more is needed")
+                self.error(
+                    step,
+                    f"{step.name}: {source.id} holds {self.liquid[source.id]:g} mL of {what}; {volume:g} mL more is needed",
+                )
             self.liquid[source.id] = max(0.0, self.liquid[source.id] - volume)
         if mass:
             if mass > self.solid[source.id] + 1e-9:
-                self.error(step, f"{step.name}: {source.id} holds {self.solid[source.id]:g} g of {what}; {mass:g} g more is needed")
+                self.error(
+                    step,
+                    f"{step.name}: {source.id} holds {self.solid[source.id]:g} g of {what}; {mass:g} g more is needed",
+                )
             self.solid[source.id] = max(0.0, self.solid[source.id] - mass)
 
 

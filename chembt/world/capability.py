@@ -72,8 +72,10 @@ def _amount_reason(step: S.Step, experiment: Experiment) -> str:
         reagent = experiment.reagents.get(getattr(step, "reagent", None) or getattr(step, "solvent", None) or "")
         if reagent is None or not (reagent.molecular_weight or reagent.concentration):
             name = reagent.name if reagent else "the reagent"
-            return (f'{step.name}: {amount} of "{name}" cannot be weighed: declare its molecular_weight '
-                    "(or, for a solution, its concentration) in <Reagents>")
+            return (
+                f'{step.name}: {amount} of "{name}" cannot be weighed: declare its molecular_weight '
+                "(or, for a solution, its concentration) in <Reagents>"
+            )
     return ""
 
 
@@ -89,7 +91,11 @@ def _written_reason(step: S.Step, experiment: Experiment) -> str:
             return "Transfer: give the volume (or amount) to pour"
         if step.amount is not None and step.amount.kind not in ("mass", "volume"):
             return f"Transfer: {step.amount}: this bench pours by volume or mass"
-    if name == "Dissolve" and step.volume is None and (step.amount is None or step.amount.kind not in ("mass", "volume")):
+    if (
+        name == "Dissolve"
+        and step.volume is None
+        and (step.amount is None or step.amount.kind not in ("mass", "volume"))
+    ):
         return "Dissolve: give the solvent's volume (this bench pours a measured amount)"
     if name == "Crystallize" and (step.ramp_time is not None or step.ramp_temp is not None):
         return "Crystallize: ramp_time/ramp_temp: this bench's hotplate cannot follow a temperature ramp"
@@ -115,8 +121,11 @@ def _equipment_reason(step: S.Step, lab: Lab) -> str:
     hot = any((getattr(step, a, None) or 0.0) > HOT_ABOVE_C for a in ("temp", "dissolve_temp"))
     if name in _HEATS or (name in ("Dissolve", "Recrystallize") and hot):
         wanted.append(("hotplate", "hotplate (heater)"))
-    stirred = name in _STIRS or (name in ("HeatChill", "HeatChillToTemp") and step.stir) or (
-        name == "Crystallize" and step.stir)
+    stirred = (
+        name in _STIRS
+        or (name in ("HeatChill", "HeatChillToTemp") and step.stir)
+        or (name == "Crystallize" and step.stir)
+    )
     if stirred:
         wanted.append(("stirrer", "stirrer"))
     pours = name in _POURS or (name == "Recrystallize" and step.solvent)
@@ -177,5 +186,9 @@ def require_executable(experiment: Experiment, lab: Lab) -> None:
     """InputError listing every step ``lab`` cannot execute (at its line), or nothing."""
     problems = not_executable(experiment, lab)
     if problems:
-        raise InputError([Diagnostic(Location(experiment.path, v.step.line, v.step.col), f"cannot run on {lab.name}: {v.reason}")
-                          for v in problems])
+        raise InputError(
+            [
+                Diagnostic(Location(experiment.path, v.step.line, v.step.col), f"cannot run on {lab.name}: {v.reason}")
+                for v in problems
+            ]
+        )

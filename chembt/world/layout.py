@@ -231,7 +231,9 @@ class _Reader:
                 self.error(_join(keypath, key), "missing")
         return data
 
-    def quantity(self, data: dict, key: str, keypath: str, kind: str, default=None, minimum: float | None = 0.0, positive=False):
+    def quantity(
+        self, data: dict, key: str, keypath: str, kind: str, default=None, minimum: float | None = 0.0, positive=False
+    ):
         if key not in data:
             return default
         try:
@@ -274,7 +276,9 @@ class _Reader:
             return default
         value = data[key]
         if not isinstance(value, (list, tuple)) or len(value) != n:
-            self.error(_join(keypath, key), f"expected a list of {n} values such as [0.4, -0.2{', 0.0' if n == 3 else ''}]")
+            self.error(
+                _join(keypath, key), f"expected a list of {n} values such as [0.4, -0.2{', 0.0' if n == 3 else ''}]"
+            )
             return default
         out = []
         for i, item in enumerate(value):
@@ -413,7 +417,10 @@ def _servo(r: _Reader, data, model: str | None) -> ServoPort | None:
     port = r.text(data, "port", kp)
     baud = r.number(data, "baudrate", kp, default=57600, integer=True)
     if baud not in DYNAMIXEL_BAUD_RATES:
-        r.error(f"{kp}.baudrate", f"expected a Dynamixel baud rate ({', '.join(map(str, DYNAMIXEL_BAUD_RATES))}), got {baud!r}")
+        r.error(
+            f"{kp}.baudrate",
+            f"expected a Dynamixel baud rate ({', '.join(map(str, DYNAMIXEL_BAUD_RATES))}), got {baud!r}",
+        )
     servo_id = r.number(data, "id", kp, default=1, integer=True)
     if not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
         r.error(f"{kp}.id", f"expected a Dynamixel ID from 0 to 252, got {servo_id!r}")
@@ -438,7 +445,18 @@ def _camera(r: _Reader, data) -> CameraSpec:
     near = r.quantity(data, "near", kp, "length", default=0.05, positive=True)
     far = r.quantity(data, "far", kp, "length", default=3.0, positive=True)
     link = r.text(data, "link", kp, default="tcp")
-    return CameraSpec(width, height, float(fx), float(fy), float(cx), float(cy), link, pose_matrix(xyz or (0.0, 0.0, 0.0), yaw, rpy), near, far)
+    return CameraSpec(
+        width,
+        height,
+        float(fx),
+        float(fy),
+        float(cx),
+        float(cy),
+        link,
+        pose_matrix(xyz or (0.0, 0.0, 0.0), yaw, rpy),
+        near,
+        far,
+    )
 
 
 def _devices(r: _Reader, data) -> dict[str, Device]:
@@ -448,8 +466,12 @@ def _devices(r: _Reader, data) -> dict[str, Device]:
     devices: dict[str, Device] = {}
     for i, item in enumerate(data):
         kp = f"devices[{i}]"
-        item = r.mapping(item, kp, {"id", "model", "port", "serial", "pose", "size", "max_temperature", "sila"},
-                         {"id", "model", "pose", "size"})
+        item = r.mapping(
+            item,
+            kp,
+            {"id", "model", "port", "serial", "pose", "size", "max_temperature", "sila"},
+            {"id", "model", "pose", "size"},
+        )
         did = r.text(item, "id", kp)
         model = r.text(item, "model", kp, choices=tuple(DEVICE_MODELS))
         port = item.get("port", "sim")
@@ -533,7 +555,21 @@ def _vessels(r: _Reader, data, devices: dict[str, Device]) -> dict[str, Vessel]:
         return {}
     vessels: dict[str, Vessel] = {}
     tags: dict[int, str] = {}
-    allowed = {"id", "kind", "radius", "height", "wall", "capacity", "max_carry", "tag", "stands_on", "pose", "contents", "max_temperature", "stir_bar"}
+    allowed = {
+        "id",
+        "kind",
+        "radius",
+        "height",
+        "wall",
+        "capacity",
+        "max_carry",
+        "tag",
+        "stands_on",
+        "pose",
+        "contents",
+        "max_temperature",
+        "stir_bar",
+    }
     for i, item in enumerate(data):
         kp = f"vessels[{i}]"
         item = r.mapping(item, kp, allowed, {"id", "kind", "radius", "height", "capacity"})
@@ -556,7 +592,10 @@ def _vessels(r: _Reader, data, devices: dict[str, Device]) -> dict[str, Vessel]:
             tags[tag_id] = vid
         support = item.get("stands_on", "table")
         if support != "table" and support not in devices:
-            r.error(f"{kp}.stands_on", f'expected "table" or a device id ({", ".join(devices) or "none declared"}), got {support!r}')
+            r.error(
+                f"{kp}.stands_on",
+                f'expected "table" or a device id ({", ".join(devices) or "none declared"}), got {support!r}',
+            )
             support = "table"
         base_z = 0.0 if support == "table" else devices[support].top_height_m
         xyz, yaw, rpy = r.pose(item.get("pose", {}), f"{kp}.pose", default_xyz=(0.0, 0.0, base_z))

@@ -192,8 +192,16 @@ def _build(name: str, reference: dict | None, extra: dict, needs: str | None = N
         default = over["default"] if "default" in over else typed_default(name, prop, entry.get("default"), kind)
         if isinstance(default, str) and "default" in over:
             default = typed_default(name, prop, default, kind) if kind != V.TEXT else default
-        props[prop] = PropertySpec(prop, kind, default, tuple(over.get("aliases", ())), tuple(over.get("choices", ())),
-                                   bool(entry.get("internal")), tuple(entry.get("defined_by", ())), entry["type"])
+        props[prop] = PropertySpec(
+            prop,
+            kind,
+            default,
+            tuple(over.get("aliases", ())),
+            tuple(over.get("choices", ())),
+            bool(entry.get("internal")),
+            tuple(entry.get("defined_by", ())),
+            entry["type"],
+        )
         required = entry.get("mandatory") and not entry.get("internal")
         if over.get("required") is not None:
             required = over["required"]
@@ -207,8 +215,16 @@ def _build(name: str, reference: dict | None, extra: dict, needs: str | None = N
         default = over.get("default")
         if isinstance(default, str) and kind != V.TEXT:
             default = typed_default(name, prop, default, kind)
-        props[prop] = PropertySpec(prop, kind, default, tuple(over.get("aliases", ())), tuple(over.get("choices", ())),
-                                   False, ("chembt",), over.get("reference_type", ""))
+        props[prop] = PropertySpec(
+            prop,
+            kind,
+            default,
+            tuple(over.get("aliases", ())),
+            tuple(over.get("choices", ())),
+            False,
+            ("chembt",),
+            over.get("reference_type", ""),
+        )
         if over.get("required"):
             for implementation in mandatory or {"chembt": []}:
                 mandatory.setdefault(implementation, []).append(prop)
@@ -218,13 +234,22 @@ def _build(name: str, reference: dict | None, extra: dict, needs: str | None = N
                 del props[alias]
                 mandatory = {k: [prop if p == alias else p for p in v] for k, v in mandatory.items()}
     mandatory = {k: list(dict.fromkeys(v)) for k, v in mandatory.items()}
-    defined = sorted({d for p in props.values() for d in p.defined_by if d != "chembt"}) or [extra.get("origin", "chembt")]
+    defined = sorted({d for p in props.values() for d in p.defined_by if d != "chembt"}) or [
+        extra.get("origin", "chembt")
+    ]
     for implementation in defined:  # an implementation that requires nothing of this step
         if implementation not in mandatory and any(implementation in p.defined_by for p in props.values()):
             mandatory[implementation] = []
     container = any(e["type"] in CONTAINER_TYPES for e in (reference or {}).get("properties", {}).values())
-    return StepSpec(name, props, {k: tuple(v) for k, v in mandatory.items()}, tuple(defined),
-                    container or bool(extra.get("container")), extra.get("needs", needs), extra.get("origin", "XDL"))
+    return StepSpec(
+        name,
+        props,
+        {k: tuple(v) for k, v in mandatory.items()},
+        tuple(defined),
+        container or bool(extra.get("container")),
+        extra.get("needs", needs),
+        extra.get("origin", "XDL"),
+    )
 
 
 @functools.cache
@@ -241,10 +266,14 @@ def load(path: str = str(TABLE_PATH)) -> tuple[dict[str, StepSpec], dict[str, Pr
     for name in list(reference) + [n for n in chembt["steps"] if n not in reference]:
         if name in declarations:
             continue
-        needs = next((what for prefix, what in chembt.get("needs_by_prefix", {}).items() if name.startswith(prefix)), None)
+        needs = next(
+            (what for prefix, what in chembt.get("needs_by_prefix", {}).items() if name.startswith(prefix)), None
+        )
         steps[name] = _build(name, reference.get(name), chembt["steps"].get(name, {}), needs)
     platform = {
-        prop: PropertySpec(prop, over.get("kind", V.TEXT), None, (), (), False, tuple(over.get("defined_by", ("platform",))))
+        prop: PropertySpec(
+            prop, over.get("kind", V.TEXT), None, (), (), False, tuple(over.get("defined_by", ("platform",)))
+        )
         for prop, over in chembt.get("platform_attributes", {}).items()
     }
     return steps, platform, declarations
@@ -262,4 +291,3 @@ def main(argv: list[str] | None = None) -> int:
     count = sum(len(s.properties) for s in steps.values())
     print(f"{len(steps)} steps, {count} properties, {len(platform)} platform attributes ({TABLE_PATH.name})")
     return 0
-

@@ -43,8 +43,17 @@ SECTIONS = ("Prep", "Reaction", "Workup", "Purification")
 _SYNTHESIS_PARTS = ("Metadata", "Hardware", "Reagents", "Parameters", "Procedure")
 _SYNTHESIS_ATTRIBUTES = {"id", "name", "graph_sha256", "logging_level", "version", "comment"}
 _REAGENT_ATTRIBUTES = set(DECLARATIONS["Reagent"]["properties"]) | {
-    "id", "solid", "comment", "smiles", "last_minute_addition", "last_minute_addition_volume",
-    "incompatible_reagents", "cleaning_solvent", "amount", "mass", "volume",
+    "id",
+    "solid",
+    "comment",
+    "smiles",
+    "last_minute_addition",
+    "last_minute_addition_volume",
+    "incompatible_reagents",
+    "cleaning_solvent",
+    "amount",
+    "mass",
+    "volume",
 }  # fmt: skip  (the reference's Reagent properties, and what ChemputerXDL and older files add)
 _PARAMETER_ATTRIBUTES = {"id", "type", "value", "min", "max", "comment", "units"}
 REAGENT_ROLES = ("solvent", "reagent", "catalyst", "substrate", "acid", "base", "activating-agent")
@@ -188,7 +197,9 @@ class _Parser:
     def _synthesis(self, element: etree._Element, experiment: Experiment) -> None:
         # Any attribute: a platform keeps its settings here (ChemputerXDL's auto_clean,
         # filter_dead_volume_method, ...), as the reference reads them.
-        experiment.metadata.update({f"synthesis.{k}": v for k, v in element.attrib.items() if k not in _SYNTHESIS_ATTRIBUTES})
+        experiment.metadata.update(
+            {f"synthesis.{k}": v for k, v in element.attrib.items() if k not in _SYNTHESIS_ATTRIBUTES}
+        )
         parts = self._parts(element, "Synthesis", _SYNTHESIS_PARTS)
         if "Metadata" in parts:
             experiment.metadata.update({k: v for k, v in parts["Metadata"].attrib.items() if v.strip()})
@@ -227,10 +238,16 @@ class _Parser:
                 self.error(child, 'Component has no "id": every piece of hardware needs one')
                 continue
             if ident in components:
-                self.error(child, f'duplicate id "{ident}" in <Hardware> (first declared at line {components[ident].line})', "id")
+                self.error(
+                    child,
+                    f'duplicate id "{ident}" in <Hardware> (first declared at line {components[ident].line})',
+                    "id",
+                )
                 continue
             properties = {k: v for k, v in child.attrib.items() if k not in ("id", "type", "chemical") and v.strip()}
-            components[ident] = Component(ident, child.get("type") or None, child.get("chemical") or None, line, properties)
+            components[ident] = Component(
+                ident, child.get("type") or None, child.get("chemical") or None, line, properties
+            )
         return components
 
     def _reagents(self, element: etree._Element | None) -> dict[str, Reagent]:
@@ -248,9 +265,13 @@ class _Parser:
                 self.error(child, 'Reagent has no "name" (or "id"): every reagent needs one')
                 continue
             if name in reagents:
-                self.error(child, f'duplicate reagent "{name}" in <Reagents> (first declared at line {reagents[name].line})')
+                self.error(
+                    child, f'duplicate reagent "{name}" in <Reagents> (first declared at line {reagents[name].line})'
+                )
                 continue
-            reagent = Reagent(name, line, role=_value(child, "role"), properties={k: v for k, v in child.attrib.items() if v.strip()})
+            reagent = Reagent(
+                name, line, role=_value(child, "role"), properties={k: v for k, v in child.attrib.items() if v.strip()}
+            )
             if reagent.role is not None:
                 try:
                     reagent.role = V.convert("Reagent", "role", reagent.role, V.TEXT, REAGENT_ROLES)
@@ -259,10 +280,16 @@ class _Parser:
             if _value(child, "solid") is not None:
                 reagent.solid = V.parse_bool(child.get("solid"))
                 if reagent.solid is None:
-                    self.error(child, f'Reagent: Value "{child.get("solid")}" does not match "solid" prop limit. Expected "true" or "false".', "solid")
+                    self.error(
+                        child,
+                        f'Reagent: Value "{child.get("solid")}" does not match "solid" prop limit. Expected "true" or "false".',
+                        "solid",
+                    )
             reagent.density = self._ratio(child, "density", ("g/mL", "g/ml", "g/cm3", "kg/L", "kg/l"), "1.0 g/mL")
             reagent.molecular_weight = self._ratio(child, "molecular_weight", ("g/mol",), "58.44 g/mol")
-            reagent.concentration = self._ratio(child, "concentration", ("M", "mol/L", "mol/l", "mmol/mL", "mmol/ml"), "1.0 mol/L")
+            reagent.concentration = self._ratio(
+                child, "concentration", ("M", "mol/L", "mol/l", "mmol/mL", "mmol/ml"), "1.0 mol/L"
+            )
             reagents[name] = reagent
         return reagents
 
@@ -273,7 +300,11 @@ class _Parser:
             return None
         match = re.fullmatch(r"\s*((?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S*)\s*", text)
         if not match or (match.group(2) and match.group(2) not in units):
-            self.error(element, f'Reagent: Value "{text}" does not match "{prop}" prop limit. Expected a value such as "{example}".', prop)
+            self.error(
+                element,
+                f'Reagent: Value "{text}" does not match "{prop}" prop limit. Expected a value such as "{example}".',
+                prop,
+            )
             return None
         return float(match.group(1))
 
@@ -292,7 +323,9 @@ class _Parser:
                 self.error(child, 'Parameter has no "id"')
                 continue
             if ident in parameters:
-                self.error(child, f'duplicate parameter "{ident}" (first declared at line {parameters[ident].line})', "id")
+                self.error(
+                    child, f'duplicate parameter "{ident}" (first declared at line {parameters[ident].line})', "id"
+                )
                 continue
             ptype = child.get("type")
             kind = _PARAMETER_KINDS.get((ptype or "str").strip().lower())
@@ -353,7 +386,7 @@ class _Parser:
             bindings[name] = text
             if name == "comment" or name in ("equiv_reference", "equiv_amount"):
                 continue
-            key = name[len("param."):] if name.startswith("param.") else name
+            key = name[len("param.") :] if name.startswith("param.") else name
             if name.startswith("param."):
                 text = self._parameter_text(element, name, text, scope)
                 if text is None:
@@ -434,17 +467,29 @@ class _Parser:
         parameter = scope.parameters.get(ident.strip())
         if parameter is None:
             if required:
-                self.error(element, f'"{ident}" used as parameter in procedure but not declared in <Parameters> section of XDL', attribute)
+                self.error(
+                    element,
+                    f'"{ident}" used as parameter in procedure but not declared in <Parameters> section of XDL',
+                    attribute,
+                )
                 return None
             return self._UNSET
         if parameter.text is None:
-            self.error(element, f'parameter "{parameter.id}" has no value: give it one in <Parameters> or where the Blueprint is used', attribute)
+            self.error(
+                element,
+                f'parameter "{parameter.id}" has no value: give it one in <Parameters> or where the Blueprint is used',
+                attribute,
+            )
         return parameter.text
 
-    def _resolve(self, element, attribute: str, value: str, names: dict[str, str], what: str, section: str) -> str | None:
+    def _resolve(
+        self, element, attribute: str, value: str, names: dict[str, str], what: str, section: str
+    ) -> str | None:
         if value in names:
             return names[value]
-        self.error(element, f'"{value}" used as {what} in procedure but not declared in <{section}> section of XDL', attribute)
+        self.error(
+            element, f'"{value}" used as {what} in procedure but not declared in <{section}> section of XDL', attribute
+        )
         return None
 
     def _step(self, element: etree._Element, scope: _Scope, section: str | None) -> Step | None:
@@ -454,7 +499,9 @@ class _Parser:
         cls = STEP_TYPES.get(tag)
         if cls is None:
             if tag in SECTIONS:
-                self.error(element, f"<{tag}> is a section: it goes directly inside <Procedure>, not inside a step or section")
+                self.error(
+                    element, f"<{tag}> is a section: it goes directly inside <Procedure>, not inside a step or section"
+                )
             else:
                 known = list(STEP_TYPES) + list(self.state.blueprints)
                 self.error(element, f"{tag} is not a valid step type.{_did_you_mean(tag, known)}")
@@ -497,7 +544,7 @@ class _Parser:
         for name, text in element.attrib.items():
             attribute = name
             if name.startswith("param."):
-                name = name[len("param."):]
+                name = name[len("param.") :]
                 if not text.strip():
                     continue
                 text = self._parameter_text(element, attribute, text, scope)
@@ -510,7 +557,9 @@ class _Parser:
                 continue
             field_name = spellings.get(name)
             if field_name is None:
-                self.error(element, f"{name} is not a valid attribute for {tag}.{_did_you_mean(name, spellings)}", attribute)
+                self.error(
+                    element, f"{name} is not a valid attribute for {tag}.{_did_you_mean(name, spellings)}", attribute
+                )
                 ok = False
                 continue
             if not text.strip():
@@ -569,7 +618,10 @@ class _Parser:
         matches: dict[str, list[str]] = {}
         for var, specs in loop_variables.items():
             if var in scope.vessels or var in scope.reagents or var in scope.parameters:
-                self.error(element, f"{var} used as a general variable in Repeat but also found as an id in Reagents, Parameters or Hardware.")
+                self.error(
+                    element,
+                    f"{var} used as a general variable in Repeat but also found as an id in Reagents, Parameters or Hardware.",
+                )
                 continue
             matches[var] = self._loop_matches(specs)
             if not matches[var]:
@@ -629,4 +681,3 @@ def parse(source: Source) -> Experiment:
 
 def parse_bytes(data: bytes | str, name: str) -> Experiment:
     return parse(parse_source(data, name))
-

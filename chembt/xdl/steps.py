@@ -40,7 +40,12 @@ from chembt.xdl.values import AMOUNT, INT, REAGENT, TEXT, VESSEL, VOLUME_OR_ALL,
 
 
 def attr(
-    kind: str, default: Any = None, *, required: bool = False, aliases: tuple[str, ...] = (), choices: tuple[str, ...] = ()
+    kind: str,
+    default: Any = None,
+    *,
+    required: bool = False,
+    aliases: tuple[str, ...] = (),
+    choices: tuple[str, ...] = (),
 ) -> Any:
     """Declare a step attribute: its kind (see :mod:`chembt.xdl.values`), default, mandatory-ness.
 
@@ -54,6 +59,7 @@ def attr(
 
 _SPECS, PLATFORM_ATTRIBUTES, DECLARATIONS = load()
 """The step table: tag -> StepSpec; the attributes any step may carry; Reagent and Metadata."""
+
 
 @dataclass(kw_only=True)
 class Step:
@@ -105,11 +111,19 @@ class Step:
 
     def vessels(self) -> dict[str, str]:
         """Attribute -> Hardware id, for every vessel this step touches."""
-        return {n: getattr(self, n) for n, f in self.attributes().items() if f.metadata["kind"] == VESSEL and getattr(self, n)}
+        return {
+            n: getattr(self, n)
+            for n, f in self.attributes().items()
+            if f.metadata["kind"] == VESSEL and getattr(self, n)
+        }
 
     def reagents(self) -> dict[str, str]:
         """Attribute -> reagent name, for every reagent this step uses."""
-        return {n: getattr(self, n) for n, f in self.attributes().items() if f.metadata["kind"] == REAGENT and getattr(self, n)}
+        return {
+            n: getattr(self, n)
+            for n, f in self.attributes().items()
+            if f.metadata["kind"] == REAGENT and getattr(self, n)
+        }
 
     @property
     def children(self) -> list[Step]:
@@ -269,9 +283,13 @@ def _generate(spec: StepSpec) -> type[Step]:
     fields = [_declare(p) for p in ordered if p.name not in PLATFORM_ATTRIBUTES]
     base = Block if spec.container else Step
     doc = f"{spec.name} ({', '.join(spec.defined_by)}): generated from the step table."
-    return dataclasses.make_dataclass(spec.name, fields, bases=(base,), kw_only=True,
-                                      namespace={"name": spec.name, "origin": spec.origin, "__doc__": doc,
-                                                 "__module__": __name__})
+    return dataclasses.make_dataclass(
+        spec.name,
+        fields,
+        bases=(base,),
+        kw_only=True,
+        namespace={"name": spec.name, "origin": spec.origin, "__doc__": doc, "__module__": __name__},
+    )
 
 
 def _classes() -> dict[str, type[Step]]:

@@ -35,8 +35,10 @@ _CYCLE = (
     '<HeatChillToTemp vessel="dish" temp="{temp} °C" stir="true" />',
     '<Transfer from_vessel="water_beaker" to_vessel="dish" volume="{ml} mL" />',
     '<Wait time="{s} s" comment="" />',
-    ('<Repeat>\n      <Stir vessel="dish" time="60 s" />\n'
-     '      <Monitor vessel="dish" quantity="turbidity" threshold="2 %" max_repeats="5" />\n    </Repeat>'),
+    (
+        '<Repeat>\n      <Stir vessel="dish" time="60 s" />\n'
+        '      <Monitor vessel="dish" quantity="turbidity" threshold="2 %" max_repeats="5" />\n    </Repeat>'
+    ),
     '<WashSolid vessel="filter" solvent="water" volume="{ml} mL" repeat="2" stir="solvent" />',
     '<StopHeatChill vessel="dish" />',
     '<Dissolve vessel="dish" solvent="water" volume="{ml} mL" temp="40 °C" time="1 min" />',

@@ -129,8 +129,14 @@ def convert(step: str, prop: str, text: str, kind: str, choices: tuple[str, ...]
         if choices:
             folded = {choice.casefold(): choice for choice in choices}
             if raw.casefold() not in folded:
-                listed = ", ".join(f'"{c}"' for c in choices[:-1]) + f' or "{choices[-1]}"' if len(choices) > 1 else f'"{choices[0]}"'
-                raise ValueProblem(f'{step}: Value "{text}" does not match "{prop}" prop limit. Expecting one of {listed}.')
+                listed = (
+                    ", ".join(f'"{c}"' for c in choices[:-1]) + f' or "{choices[-1]}"'
+                    if len(choices) > 1
+                    else f'"{choices[0]}"'
+                )
+                raise ValueProblem(
+                    f'{step}: Value "{text}" does not match "{prop}" prop limit. Expecting one of {listed}.'
+                )
             return folded[raw.casefold()]
         return raw
     if kind == BOOL:

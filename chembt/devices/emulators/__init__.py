@@ -16,8 +16,15 @@ from chembt.devices.emulators.models import StandaloneBalance, StandaloneHotplat
 from chembt.devices.emulators.pty import PtyServer, serve_over_serial
 from chembt.devices.emulators.sartorius import SbiEmulator
 
-__all__ = ["Fault", "FaultInjector", "PtyServer", "parse_fault_spec", "serve_over_serial", "start_emulator",
-           "make_emulator"]
+__all__ = [
+    "Fault",
+    "FaultInjector",
+    "PtyServer",
+    "parse_fault_spec",
+    "serve_over_serial",
+    "start_emulator",
+    "make_emulator",
+]
 
 
 def make_emulator(kind: str, device=None, clock=None, **options):
@@ -33,8 +40,9 @@ def make_emulator(kind: str, device=None, clock=None, **options):
     raise ValueError(f"no emulator for {kind!r}: expected ika, sartorius or dynamixel")
 
 
-def start_emulator(kind: str, device=None, faults: FaultInjector | None = None, clock=None,
-                   on_traffic=None, **options) -> PtyServer:
+def start_emulator(
+    kind: str, device=None, faults: FaultInjector | None = None, clock=None, on_traffic=None, **options
+) -> PtyServer:
     """A started :class:`PtyServer` for ``kind``; its ``path`` is the port to open."""
     server = PtyServer(make_emulator(kind, device, clock, **options), faults, on_traffic=on_traffic)
     server.start()

@@ -76,8 +76,11 @@ class ServoModel:
             change = max(-amax * h, min(amax * h, wanted - self.velocity))
             self.velocity += change
             self.position += self.velocity * h
-            if self.mode != dxl.VELOCITY_MODE and abs(self.goal_position - self.position) < 0.5 \
-                    and abs(self.velocity) < amax * h * 2:
+            if (
+                self.mode != dxl.VELOCITY_MODE
+                and abs(self.goal_position - self.position) < 0.5
+                and abs(self.velocity) < amax * h * 2
+            ):
                 self.position, self.velocity = float(self.goal_position), 0.0
 
 
@@ -86,9 +89,16 @@ class DynamixelEmulator:
 
     protocol = "dynamixel"
 
-    def __init__(self, device: ServoModel | None = None, servo_id: int = 1, firmware: int = 46,
-                 model_number: int = dxl.MODEL_XM540_W150, settings=None,
-                 clock: Callable[[], float] | None = None, lock: threading.Lock | None = None):
+    def __init__(
+        self,
+        device: ServoModel | None = None,
+        servo_id: int = 1,
+        firmware: int = 46,
+        model_number: int = dxl.MODEL_XM540_W150,
+        settings=None,
+        clock: Callable[[], float] | None = None,
+        lock: threading.Lock | None = None,
+    ):
         self.clock = clock or time.monotonic
         self.device = device or ServoModel(self.clock)
         self.servo_id = servo_id
@@ -96,9 +106,17 @@ class DynamixelEmulator:
         self.settings = settings or dxl.SETTINGS  # the pty server answers only at this speed
         self.lock = lock or threading.Lock()
         self.memory = bytearray(dxl.CONTROL_TABLE_END)
-        defaults = {"model_number": model_number, "firmware_version": firmware, "id": servo_id,
-                    "baud_rate": 1, "drive_mode": 0, "operating_mode": dxl.POSITION_MODE,
-                    "velocity_limit": 230, "max_position_limit": 4095, "min_position_limit": 0}
+        defaults = {
+            "model_number": model_number,
+            "firmware_version": firmware,
+            "id": servo_id,
+            "baud_rate": 1,
+            "drive_mode": 0,
+            "operating_mode": dxl.POSITION_MODE,
+            "velocity_limit": 230,
+            "max_position_limit": 4095,
+            "min_position_limit": 0,
+        }
         for name, value in defaults.items():
             self._store(name, value)
         self._store("goal_position", self.device.goal_position)
@@ -117,11 +135,11 @@ class DynamixelEmulator:
     # --- memory --------------------------------------------------------------------------------
     def _store(self, name: str, value: int) -> None:
         register = dxl.CONTROL_TABLE[name]
-        self.memory[register.address: register.address + register.size] = register.encode(value)
+        self.memory[register.address : register.address + register.size] = register.encode(value)
 
     def value(self, name: str) -> int:
         register = dxl.CONTROL_TABLE[name]
-        return register.decode(bytes(self.memory[register.address:]))
+        return register.decode(bytes(self.memory[register.address :]))
 
     def _refresh(self) -> None:
         d = self.device
@@ -151,7 +169,9 @@ class DynamixelEmulator:
             except ValueError:
                 self.crc_errors += 1
                 name = "CRC"
-                reply = dxl.status_packet(self.servo_id, self._error(dxl.CRC_ERROR)) if servo_id == self.servo_id else None
+                reply = (
+                    dxl.status_packet(self.servo_id, self._error(dxl.CRC_ERROR)) if servo_id == self.servo_id else None
+                )
                 out.append((name, reply if arrives is None or arrives(name) else None))
                 continue
             if packet.instruction == dxl.STATUS or packet.servo_id not in (self.servo_id, dxl.BROADCAST_ID):
@@ -199,7 +219,7 @@ class DynamixelEmulator:
             address, length = int.from_bytes(p[:2], "little"), int.from_bytes(p[2:4], "little")
             if address + length > len(self.memory) or length == 0:
                 return dxl.DATA_RANGE_ERROR, b""
-            return 0, bytes(self.memory[address: address + length])
+            return 0, bytes(self.memory[address : address + length])
         if packet.instruction == dxl.WRITE:
             if len(p) < 3:
                 return dxl.DATA_LENGTH_ERROR, b""
@@ -239,7 +259,7 @@ class DynamixelEmulator:
             setattr(d, register.name, value)
         elif register.name in ("id", "baud_rate"):
             return dxl.ACCESS_ERROR if register.name == "id" else 0  # chembt never renumbers the servo
-        self.memory[address: address + register.size] = data
+        self.memory[address : address + register.size] = data
         return 0
 
     def poll(self) -> None:

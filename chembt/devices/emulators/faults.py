@@ -50,8 +50,13 @@ class Decision:
 class FaultInjector:
     """Applies the rules and rates to each command's reply."""
 
-    def __init__(self, faults: list[Fault] | None = None, rates: dict[str, float] | None = None,
-                 seed: int = 0, late_s: float = 2.0):
+    def __init__(
+        self,
+        faults: list[Fault] | None = None,
+        rates: dict[str, float] | None = None,
+        seed: int = 0,
+        late_s: float = 2.0,
+    ):
         self.faults = list(faults or [])
         self.rates = dict(rates or {})
         for kind in self.rates:
@@ -119,7 +124,12 @@ def parse_fault_spec(text: str) -> Fault:
     if unknown:
         raise ValueError(f"fault {text!r}: unknown option {sorted(unknown)[0]!r} (after, count, delay)")
     try:
-        return Fault(parts[0], command, after=int(options.get("after", 0)), count=int(options.get("count", 1)),
-                     delay_s=float(options.get("delay", 2.0)))
+        return Fault(
+            parts[0],
+            command,
+            after=int(options.get("after", 0)),
+            count=int(options.get("count", 1)),
+            delay_s=float(options.get("delay", 2.0)),
+        )
     except ValueError as exc:
         raise ValueError(f"fault {text!r}: {exc}") from None

@@ -26,9 +26,16 @@ class NamurEmulator:
 
     protocol = "namur"
 
-    def __init__(self, device: NamurDevice, name: str = "IKARET", version: str = "1102",
-                 space_before_crlf: bool = True, clock: Callable[[], float] | None = None,
-                 lock: threading.Lock | None = None, settings=None):
+    def __init__(
+        self,
+        device: NamurDevice,
+        name: str = "IKARET",
+        version: str = "1102",
+        space_before_crlf: bool = True,
+        clock: Callable[[], float] | None = None,
+        lock: threading.Lock | None = None,
+        settings=None,
+    ):
         self.device = device
         self.settings = settings or namur.SETTINGS  # the pty server answers only at this speed
         self.name, self.version = name, version

@@ -24,10 +24,18 @@ class StandaloneHotplate(Device, TemperatureController, Stirrer, Scale):
     resolution_g = 1.0
     profile = "ika"
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic, device_id: str = "hotplate",
-                 plate_tau_s: float = 40.0, probe_tau_s: float = 90.0, max_ramp_c_per_s: float = 2.0,
-                 speed_ramp_rpm_per_s: float = 300.0, scale_delay_s: float = 3.0,
-                 scale_capacity_g: float = 5000.0, max_temperature_c: float = 340.0):
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.monotonic,
+        device_id: str = "hotplate",
+        plate_tau_s: float = 40.0,
+        probe_tau_s: float = 90.0,
+        max_ramp_c_per_s: float = 2.0,
+        speed_ramp_rpm_per_s: float = 300.0,
+        scale_delay_s: float = 3.0,
+        scale_capacity_g: float = 5000.0,
+        max_temperature_c: float = 340.0,
+    ):
         self.device_id = device_id
         self.max_temperature_c = max_temperature_c
         self._clock = clock
@@ -125,9 +133,17 @@ class StandaloneBalance(Device, Scale):
     label = "balance"
     profile = "balance"
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic, device_id: str = "balance",
-                 capacity_g: float = 220.0, settle_s: float = 1.0, resolution_g: float = 0.01,
-                 model: str = "BCE224I-1S", serial: str = "0039201234", software: str = "00-38-02"):
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.monotonic,
+        device_id: str = "balance",
+        capacity_g: float = 220.0,
+        settle_s: float = 1.0,
+        resolution_g: float = 0.01,
+        model: str = "BCE224I-1S",
+        serial: str = "0039201234",
+        software: str = "00-38-02",
+    ):
         self.device_id = device_id
         self._clock = clock
         self.capacity_g, self.settle_s, self.resolution_g = capacity_g, settle_s, resolution_g

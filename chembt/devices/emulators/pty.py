@@ -21,15 +21,17 @@ from chembt.devices.emulators.faults import FaultInjector
 from chembt.devices.emulators.ika import NamurDevice, NamurEmulator
 from chembt.devices.emulators.sartorius import SbiEmulator
 
-_BAUDS = {getattr(termios, f"B{rate}"): rate for rate in
-          (150, 300, 600, 1200, 1800, 2400, 4800, 9600, 19200, 38400, 57600, 115200) if hasattr(termios, f"B{rate}")}
+_BAUDS = {
+    getattr(termios, f"B{rate}"): rate
+    for rate in (150, 300, 600, 1200, 1800, 2400, 4800, 9600, 19200, 38400, 57600, 115200)
+    if hasattr(termios, f"B{rate}")
+}
 
 
 class PtyServer:
     """``PtyServer(emulator).start()`` -> the slave's path (``/dev/pts/N``); ``stop()`` ends it."""
 
-    def __init__(self, emulator, faults: FaultInjector | None = None, poll_s: float = 0.01,
-                 on_traffic=None):
+    def __init__(self, emulator, faults: FaultInjector | None = None, poll_s: float = 0.01, on_traffic=None):
         self.emulator = emulator
         self.faults = faults or FaultInjector()
         self.poll_s = poll_s

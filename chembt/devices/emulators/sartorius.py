@@ -19,14 +19,24 @@ class SbiEmulator:
 
     protocol = "sbi"
 
-    def __init__(self, device: Scale, identifier: str | None = None, decimals: int = 2,
-                 identity: dict | None = None, settings=None,
-                 clock: Callable[[], float] | None = None, lock: threading.Lock | None = None):
+    def __init__(
+        self,
+        device: Scale,
+        identifier: str | None = None,
+        decimals: int = 2,
+        identity: dict | None = None,
+        settings=None,
+        clock: Callable[[], float] | None = None,
+        lock: threading.Lock | None = None,
+    ):
         self.device = device
         self.identifier = identifier
         self.decimals = decimals
-        self.identity = identity or getattr(device, "ident", None) or {
-            "model": "BCE224I-1S", "serial": "0000000000", "software": "00-00-00"}
+        self.identity = (
+            identity
+            or getattr(device, "ident", None)
+            or {"model": "BCE224I-1S", "serial": "0000000000", "software": "00-00-00"}
+        )
         self.settings = settings or sbi.SETTINGS  # the pty server answers only at this speed
         self.clock = clock or time.monotonic
         self.lock = lock or threading.Lock()
@@ -37,8 +47,10 @@ class SbiEmulator:
     def receive(self, data: bytes, arrives=None) -> list[tuple[str, bytes | None]]:
         """Every complete command -> (name, reply or None); ``arrives(name)`` False loses it."""
         self._buffer += data
-        return [(name, self.handle(name) if arrives is None or arrives(name) else None)
-                for name in sbi.split_commands(self._buffer)]
+        return [
+            (name, self.handle(name) if arrives is None or arrives(name) else None)
+            for name in sbi.split_commands(self._buffer)
+        ]
 
     def handle(self, name: str) -> bytes | None:
         with self.lock:
@@ -51,8 +63,9 @@ class SbiEmulator:
     def _dispatch(self, name: str) -> bytes | None:
         if name == "print":
             reading = self.device.read_weight()
-            return sbi.format_reading(reading.value, reading.unit, reading.stable, reading.status,
-                                      self.decimals, self.identifier)
+            return sbi.format_reading(
+                reading.value, reading.unit, reading.stable, reading.status, self.decimals, self.identifier
+            )
         if name in ("model", "serial", "software"):
             return sbi.format_text(self.identity[name])
         if name in ("tare", "tare_zero"):

@@ -87,6 +87,21 @@ class ChemlabSamplers:
 
 
 __all__ = [
-    "ChemlabSamplers", "SceneModel", "Scene", "Pose", "Grasp", "Conf", "PickPath", "Motion", "TOLERANCE_RAD", "MOTION_BUDGET_S",
-    "GraspSampler", "PlacementSampler", "IKSampler", "PourSampler", "ViewSampler", "MotionSampler", "CollisionTests",
+    "ChemlabSamplers",
+    "SceneModel",
+    "Scene",
+    "Pose",
+    "Grasp",
+    "Conf",
+    "PickPath",
+    "Motion",
+    "TOLERANCE_RAD",
+    "MOTION_BUDGET_S",
+    "GraspSampler",
+    "PlacementSampler",
+    "IKSampler",
+    "PourSampler",
+    "ViewSampler",
+    "MotionSampler",
+    "CollisionTests",
 ]

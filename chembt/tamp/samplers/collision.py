@@ -18,8 +18,10 @@ class CollisionTests:
         self.model = model
 
     def provides(self) -> list[Provided]:
-        return [Provided("test-cfree-traj", self.test_cfree_traj, cost=0.2),
-                Provided("test-cfree-pose", self.test_cfree_pose, cost=0.05)]
+        return [
+            Provided("test-cfree-traj", self.test_cfree_traj, cost=0.2),
+            Provided("test-cfree-pose", self.test_cfree_pose, cost=0.05),
+        ]
 
     def test_cfree_traj(self, path, other_id: str, pose: Pose):
         """The arm (and what it holds) along ``path`` stays clear of ``other_id`` standing at ``pose``."""
@@ -28,8 +30,14 @@ class CollisionTests:
             yield ()
             return
         self.model.blockers.add(other_id)
-        what = "approach to " + path.vessel if isinstance(path, PickPath) else ("carrying " + path.holding if path.holding else "free motion")
-        yield StreamFailure(f"{what} hits {other_id} at {np.round(pose.T[:2, 3], 3).tolist()} ({', '.join('-'.join(c) for c in hit)})")
+        what = (
+            "approach to " + path.vessel
+            if isinstance(path, PickPath)
+            else ("carrying " + path.holding if path.holding else "free motion")
+        )
+        yield StreamFailure(
+            f"{what} hits {other_id} at {np.round(pose.T[:2, 3], 3).tolist()} ({', '.join('-'.join(c) for c in hit)})"
+        )
 
     def hit(self, path, other_id: str, T_other: np.ndarray) -> list | None:
         """The contacts where ``path`` (a PickPath or a Motion) first meets movable vessel

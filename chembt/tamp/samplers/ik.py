@@ -61,7 +61,10 @@ class IKSampler:
                     failures.append("no IK for the pre-grasp or lift")
                     continue
                 q_pre, q_lift = pre[0], lift[0]
-                if np.max(np.abs(q_pre - q_grasp)) > MAX_PRE_JUMP_RAD or np.max(np.abs(q_lift - q_grasp)) > MAX_LIFT_JUMP_RAD:
+                if (
+                    np.max(np.abs(q_pre - q_grasp)) > MAX_PRE_JUMP_RAD
+                    or np.max(np.abs(q_lift - q_grasp)) > MAX_LIFT_JUMP_RAD
+                ):
                     failures.append("pre-grasp or lift flips the arm")
                     continue
                 approach_path = joint_line(q_pre, q_grasp)
@@ -72,14 +75,20 @@ class IKSampler:
                     continue
                 # the vessel leaves its support during the first centimetre of the lift:
                 # check it clear of everything from there on
-                airborne = lift_path[int(len(lift_path) * AIRBORNE_FROM):]
+                airborne = lift_path[int(len(lift_path) * AIRBORNE_FROM) :]
                 if not model.holding_clear(airborne, vessel_id, grasp):
                     failures.append(f"lift at yaw {math.degrees(yaw):.0f} deg collides with the fixed scene")
                     continue
                 try:
-                    approach_traj = time_path(model.robot, approach_path, meta={"kind": "approach", "vessel": vessel_id})
-                    lift_traj = time_path(model.robot, lift_path, carrying_liquid=vessel.contents.liquid_ml > 0,
-                                          meta={"kind": "lift", "vessel": vessel_id})
+                    approach_traj = time_path(
+                        model.robot, approach_path, meta={"kind": "approach", "vessel": vessel_id}
+                    )
+                    lift_traj = time_path(
+                        model.robot,
+                        lift_path,
+                        carrying_liquid=vessel.contents.liquid_ml > 0,
+                        meta={"kind": "lift", "vessel": vessel_id},
+                    )
                 except TimingError as exc:  # report, try the next candidate
                     failures.append(f"timing: {exc}")
                     continue
@@ -97,12 +106,16 @@ class IKSampler:
         # (fewest first): the task planner moves those, and more samples blocked by the
         # same vessels would only cost it planning rounds.
         offered = set()
-        for blockers, sample in sorted(((self.collisions.blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])):
+        for blockers, sample in sorted(
+            ((self.collisions.blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])
+        ):
             if blockers not in offered:
                 offered.add(blockers)
                 sample[2].blockers = blockers
                 yield sample
-        yield StreamFailure(f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK"))
+        yield StreamFailure(
+            f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK")
+        )
 
     def clear_of_scene(self, checks, vessel_id: str, grasp: Grasp) -> bool:
         """Whether an approach-and-lift misses every other vessel where it stands now."""

@@ -21,13 +21,19 @@ class MotionSampler:
         self.model = model
         self.motion_budget_s = motion_budget_s
         rng = model.rng
-        self.static_planner = MotionPlanner(model.robot, model.static_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect")
-        self.scene_planner = MotionPlanner(model.robot, model.scene_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect")
+        self.static_planner = MotionPlanner(
+            model.robot, model.static_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect"
+        )
+        self.scene_planner = MotionPlanner(
+            model.robot, model.scene_world, rng=int(rng.integers(1 << 30)), planner="rrtconnect"
+        )
         self._motions: dict[tuple, list] = {}  # (id q1, id q2, id grasp) -> motions planned
 
     def provides(self) -> list[Provided]:
-        return [Provided("plan-free-motion", self.plan_free, cost=5.0, prefix="t"),
-                Provided("plan-holding-motion", self.plan_holding, cost=6.0, prefix="t")]
+        return [
+            Provided("plan-free-motion", self.plan_free, cost=5.0, prefix="t"),
+            Provided("plan-holding-motion", self.plan_holding, cost=6.0, prefix="t"),
+        ]
 
     def scene_changed(self) -> None:
         """The scene world's vessels moved: its planner's roadmaps are stale."""
@@ -39,9 +45,18 @@ class MotionSampler:
             return
         yield from self._planned_backwards(q1, q2, None)
         for attempt in self._attempts():
-            result = attempt(lambda planner, budget: planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=budget))
+            result = attempt(
+                lambda planner, budget: planner.plan_to_config(q1.q, q2.q, constrained=False, time_budget=budget)
+            )
             if result.ok:
-                yield (self._remember(q1, q2, None, Motion(result.trajectory, None, None, False, thinned_path(result.trajectory.positions))),)
+                yield (
+                    self._remember(
+                        q1,
+                        q2,
+                        None,
+                        Motion(result.trajectory, None, None, False, thinned_path(result.trajectory.positions)),
+                    ),
+                )
             else:
                 yield StreamFailure(f"free motion: {result.reason.value}: {result.message}")
 
@@ -61,8 +76,9 @@ class MotionSampler:
             world.attach_vessel(vessel, grasp.side)
             planner.scene_changed()
             try:
-                return planner.plan_to_config(q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD,
-                                              time_budget=budget, carrying_liquid=liquid)
+                return planner.plan_to_config(
+                    q1.q, q2.q, constrained=filled, tolerance=TOLERANCE_RAD, time_budget=budget, carrying_liquid=liquid
+                )
             finally:
                 world.detach()
                 if had:
@@ -75,7 +91,9 @@ class MotionSampler:
                 motion = Motion(result.trajectory, vessel_id, grasp, filled, thinned_path(result.trajectory.positions))
                 yield (self._remember(q1, q2, grasp, motion),)
             else:
-                yield StreamFailure(f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}")
+                yield StreamFailure(
+                    f"{'upright ' if filled else ''}motion holding {vessel_id}: {result.reason.value}: {result.message}"
+                )
 
     def _record(self, result) -> None:
         stats = self.model.stats
@@ -91,14 +109,20 @@ class MotionSampler:
         stats = self.model.stats
         for motion in list(self._motions.get((id(q2), id(q1), id(grasp)), ())):
             stats["motions_reversed"] = stats.get("motions_reversed", 0) + 1
-            backwards = Motion(reversed_trajectory(motion.trajectory), motion.holding, motion.grasp, motion.constrained,
-                               None if motion.check_states is None else motion.check_states[::-1].copy())
+            backwards = Motion(
+                reversed_trajectory(motion.trajectory),
+                motion.holding,
+                motion.grasp,
+                motion.constrained,
+                None if motion.check_states is None else motion.check_states[::-1].copy(),
+            )
             yield (self._remember(q1, q2, grasp, backwards),)
 
     def _attempts(self):
         """How a motion is sought, one stream call each: among the vessels as they stand
         (a short try, then a longer one: sampling-based planners fail at random), then
         against the fixed scene only (a path the collision tests may find blocked)."""
+
         def among_vessels(plan):
             result = plan(self.scene_planner, self.motion_budget_s / 3)
             self._record(result)

@@ -32,8 +32,10 @@ class PlacementSampler:
         self.ik = ik
 
     def provides(self) -> list[Provided]:
-        return [Provided("sample-placement", self.sample, cost=0.1, prefix="p"),
-                Provided("sample-placement-on", self.sample, cost=0.1, prefix="p")]
+        return [
+            Provided("sample-placement", self.sample, cost=0.1, prefix="p"),
+            Provided("sample-placement-on", self.sample, cost=0.1, prefix="p"),
+        ]
 
     def sample(self, vessel_id: str, surface: str):
         """Free spots on the table within reach, clear of devices and of vessels where they stand
@@ -51,17 +53,25 @@ class PlacementSampler:
         tx0, tx1 = table.center_xy[0] - table.size_m[0] / 2, table.center_xy[0] + table.size_m[0] / 2
         ty0, ty1 = table.center_xy[1] - table.size_m[1] / 2, table.center_xy[1] + table.size_m[1] / 2
         r = vessel.radius_m + 0.02
-        spots = [(x, y) for x in np.arange(x0, x1 + 1e-9, PLACEMENT_STEP_M) for y in np.arange(y0, y1 + 1e-9, PLACEMENT_STEP_M)
-                 if tx0 + r <= x <= tx1 - r and ty0 + r <= y <= ty1 - r
-                 and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
-                 and not any(near_device(d, x, y, r) for d in lab.devices.values())]
+        spots = [
+            (x, y)
+            for x in np.arange(x0, x1 + 1e-9, PLACEMENT_STEP_M)
+            for y in np.arange(y0, y1 + 1e-9, PLACEMENT_STEP_M)
+            if tx0 + r <= x <= tx1 - r
+            and ty0 + r <= y <= ty1 - r
+            and PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]
+            and not any(near_device(d, x, y, r) for d in lab.devices.values())
+        ]
         here = model.scene.poses[vessel_id][:2, 3]
         model.rng.shuffle(spots)
         spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
         tried = 0
         for x, y in spots:
-            if any(in_the_way(x, y, r, T[:3, 3], lab.vessels[o].radius_m, o in model.movable, o in model.keep_clear)
-                   for o, T in model.scene.poses.items() if o != vessel_id):
+            if any(
+                in_the_way(x, y, r, T[:3, 3], lab.vessels[o].radius_m, o in model.movable, o in model.keep_clear)
+                for o, T in model.scene.poses.items()
+                if o != vessel_id
+            ):
                 continue
             pose = Pose(vessel_id, frame((float(x), float(y), 0.0)))
             tried += 1
@@ -95,11 +105,16 @@ class PlacementSampler:
                 x, y = (device.pose @ np.array([lx, ly, 0.0, 1.0]))[:2]
                 if not PLACEMENT_REACH_M[0] <= math.hypot(x, y) <= PLACEMENT_REACH_M[1]:
                     continue
-                room = min((math.hypot(x - T[0, 3], y - T[1, 3]) - r - vessels[o].radius_m for o, T in others), default=1.0)
+                room = min(
+                    (math.hypot(x - T[0, 3], y - T[1, 3]) - r - vessels[o].radius_m for o, T in others), default=1.0
+                )
                 if room < DEVICE_CLEARANCE_M:
                     continue
-                if any(in_the_way(x, y, r + 0.02, T[:3, 3], vessels[o].radius_m, o in model.movable, o in model.keep_clear)
-                       for o, T in others if o not in sharing):
+                if any(
+                    in_the_way(x, y, r + 0.02, T[:3, 3], vessels[o].radius_m, o in model.movable, o in model.keep_clear)
+                    for o, T in others
+                    if o not in sharing
+                ):
                     continue
                 spots.append((float(x), float(y)))
         # the nearest to where the vessel stands first (a short carry: panda7 found no upright carry to
@@ -110,12 +125,18 @@ class PlacementSampler:
         for x, y in spots:
             pose = Pose(vessel_id, frame((x, y, top)))
             tried += 1
-            if self.ik.graspable_at(vessel_id, pose) and all(self.still_graspable(o, vessel_id, pose) for o in sorted(sharing & model.movable)):
+            if self.ik.graspable_at(vessel_id, pose) and all(
+                self.still_graspable(o, vessel_id, pose) for o in sorted(sharing & model.movable)
+            ):
                 yield (pose,)
             elif tried % 4 == 0:
-                yield StreamFailure(f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
-                                    f"({tried} tried)")
-        yield StreamFailure(f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {tried} tried)")
+                yield StreamFailure(
+                    f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
+                    f"({tried} tried)"
+                )
+        yield StreamFailure(
+            f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {tried} tried)"
+        )
 
     def still_graspable(self, other_id: str, vessel_id: str, pose: Pose) -> bool:
         """Whether ``other_id`` can still be picked up where it stands with ``vessel_id`` set down at ``pose``."""
@@ -131,8 +152,11 @@ class PlacementSampler:
 def stands_on(device, T: np.ndarray) -> bool:
     """Whether a vessel with bottom pose ``T`` stands on ``device``'s top."""
     local = np.linalg.inv(device.pose) @ np.array([T[0, 3], T[1, 3], 0.0, 1.0])
-    return (abs(local[0]) <= device.size_m[0] / 2 and abs(local[1]) <= device.size_m[1] / 2
-            and abs(T[2, 3] - device.top_height_m) < 0.01)
+    return (
+        abs(local[0]) <= device.size_m[0] / 2
+        and abs(local[1]) <= device.size_m[1] / 2
+        and abs(T[2, 3] - device.top_height_m) < 0.01
+    )
 
 
 def in_the_way(x, y, r, other, other_r, movable: bool = True, wide: bool = False) -> bool:

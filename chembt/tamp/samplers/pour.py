@@ -94,8 +94,12 @@ class PourSampler:
         last = len(q) - 1
         T_tcp_grasped = grasp.side.T_tcp_grasped
         rim_h = vessel.height_m - grasp.side.height_m  # the rim above the grasped frame
-        rim = np.array([[vessel.radius_m * math.cos(a), vessel.radius_m * math.sin(a), rim_h, 1.0]
-                        for a in np.linspace(0.0, 2.0 * math.pi, RIM_POINTS, endpoint=False)])
+        rim = np.array(
+            [
+                [vessel.radius_m * math.cos(a), vessel.radius_m * math.sin(a), rim_h, 1.0]
+                for a in np.linspace(0.0, 2.0 * math.pi, RIM_POINTS, endpoint=False)
+            ]
+        )
         T_target = T_grasped.copy()
         for _ in range(3):
             q_tilted = np.array(q, dtype=float)

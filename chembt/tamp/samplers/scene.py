@@ -46,7 +46,10 @@ class Grasp:
     side: SideGrasp
 
     def to_json(self):
-        return {"height_m": round(self.side.height_m, 4), "T_tcp_grasped": np.round(self.side.T_tcp_grasped, 6).tolist()}
+        return {
+            "height_m": round(self.side.height_m, 4),
+            "T_tcp_grasped": np.round(self.side.T_tcp_grasped, 6).tolist(),
+        }
 
 
 @dataclass(eq=False)
@@ -100,12 +103,17 @@ class Scene:
         chosen = {vid: np.array(v.pose, dtype=float) for vid, v in lab.vessels.items()}
         for vid, T in (poses or {}).items():
             chosen[vid] = np.asarray(T, dtype=float)
-        return cls(chosen, np.asarray(q, dtype=float),
-                   {vid: dict(v.contents.liquids) for vid, v in lab.vessels.items()},
-                   {vid: dict(v.contents.solids) for vid, v in lab.vessels.items()})
+        return cls(
+            chosen,
+            np.asarray(q, dtype=float),
+            {vid: dict(v.contents.liquids) for vid, v in lab.vessels.items()},
+            {vid: dict(v.contents.solids) for vid, v in lab.vessels.items()},
+        )
 
     def filled(self, vessel_id: str) -> bool:
-        return any(v > 0 for v in self.liquids[vessel_id].values()) or any(v > 0 for v in self.solids[vessel_id].values())
+        return any(v > 0 for v in self.liquids[vessel_id].values()) or any(
+            v > 0 for v in self.solids[vessel_id].values()
+        )
 
     def liquid(self, vessel_id: str) -> bool:
         return any(v > 0 for v in self.liquids[vessel_id].values())
@@ -164,7 +172,9 @@ class SceneModel:
     # -- IK and validity, for every sampler --------------------------------------------
 
     def ik(self, T_world_tcp: np.ndarray, seed: np.ndarray, n: int = 1) -> list[np.ndarray]:
-        return self.robot.ik(T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05)
+        return self.robot.ik(
+            T_world_tcp, "tcp", q_seed=seed, n_solutions=n, objective="pose", rng=self.rng, timeout=0.05
+        )
 
     def side_grasp_ik(self, T_world_tcp: np.ndarray, n: int = 1) -> list[np.ndarray]:
         """Configurations holding a side grasp at ``T_world_tcp``, all on the robot's side-grasp
@@ -172,8 +182,15 @@ class SceneModel:
         robot = self.robot
         if not robot.side_grasp_branch_matters:
             return self.ik(T_world_tcp, robot.home, n)
-        candidates = robot.ik(T_world_tcp, "tcp", q_seed=robot.side_grasp_seed(T_world_tcp), n_solutions=n + SPARE_IK_SOLUTIONS,
-                              objective="pose", rng=self.rng, timeout=0.08)
+        candidates = robot.ik(
+            T_world_tcp,
+            "tcp",
+            q_seed=robot.side_grasp_seed(T_world_tcp),
+            n_solutions=n + SPARE_IK_SOLUTIONS,
+            objective="pose",
+            rng=self.rng,
+            timeout=0.08,
+        )
         return [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
 
     def valid(self, q: np.ndarray, world=None) -> bool:

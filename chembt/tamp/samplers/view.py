@@ -35,8 +35,17 @@ class ViewSampler:
             T_camera = np.eye(4)
             T_camera[:3, :3] = LOOKING_DOWN
             T_camera[:3, 3] = top + np.array([0.0, 0.0, height])
-            solutions = model.robot.ik(T_camera, "tcp", q_seed=model.robot.home, n_solutions=3, objective="manipulability",
-                                       upright_tolerance=0.03, tool=camera.T_link_camera, rng=model.rng, timeout=0.08)
+            solutions = model.robot.ik(
+                T_camera,
+                "tcp",
+                q_seed=model.robot.home,
+                n_solutions=3,
+                objective="manipulability",
+                upright_tolerance=0.03,
+                tool=camera.T_link_camera,
+                rng=model.rng,
+                timeout=0.08,
+            )
             for q in solutions:
                 if model.valid(q, model.scene_world):
                     yield (Conf(q, f"view {vessel_id}"),)
