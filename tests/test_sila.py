@@ -71,12 +71,30 @@ def served(tmp_path):
     port = _free_pair()
     certs = tmp_path / "certs"
     lab = tmp_path / "lab.yaml"  # the dish may take 80 °C: below the standard feature's 90 °C
-    lab.write_text(LAB.read_text(encoding="utf-8").replace("max_temperature: 120 °C", "max_temperature: 80 °C"),
-                   encoding="utf-8")
-    process = subprocess.Popen([sys.executable, "-m", "chembt", "sila", "serve", str(lab), "--emulate",
-                                "--port", str(port), "--cert-dir", str(certs),
-                                "--fault", "hotplate=disconnect:IN_PV_90:after=2"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    lab.write_text(
+        LAB.read_text(encoding="utf-8").replace("max_temperature: 120 °C", "max_temperature: 80 °C"), encoding="utf-8"
+    )
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "chembt",
+            "sila",
+            "serve",
+            str(lab),
+            "--emulate",
+            "--port",
+            str(port),
+            "--cert-dir",
+            str(certs),
+            "--fault",
+            "hotplate=disconnect:IN_PV_90:after=2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     try:
         lines = _wait_for_lines(process, 2)
         yield port, certs, lines, process
@@ -91,8 +109,12 @@ def served(tmp_path):
 def test_serve_drives_the_serial_ports_of_the_layout(tmp_path):
     """Without --emulate: the layout's serial ports (here two ``chembt emulate`` processes' pseudo-terminals,
     as a real bench's USB adapters would be) are driven by the real drivers behind the servers."""
-    emulators = [subprocess.Popen([sys.executable, "-m", "chembt", "emulate", kind], stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True) for kind in ("ika", "sartorius")]
+    emulators = [
+        subprocess.Popen(
+            [sys.executable, "-m", "chembt", "emulate", kind], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for kind in ("ika", "sartorius")
+    ]
     server = None
     try:
         ika_port, balance_port = (_wait_for_lines(e, 1)[0].strip() for e in emulators)
@@ -102,13 +124,19 @@ def test_serve_drives_the_serial_ports_of_the_layout(tmp_path):
         lab = tmp_path / "lab.yaml"
         lab.write_text(text, encoding="utf-8")
         port = _free_pair()
-        server = subprocess.Popen([sys.executable, "-m", "chembt", "sila", "serve", str(lab), "--port", str(port),
-                                   "--insecure"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        server = subprocess.Popen(
+            [sys.executable, "-m", "chembt", "sila", "serve", str(lab), "--port", str(port), "--insecure"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         lines = _wait_for_lines(server, 2)
         assert f"on {ika_port})" in lines[0] and f"on {balance_port})" in lines[1] and "(insecure)" in lines[0]
         hotplate = SilaClient("127.0.0.1", port, insecure=True)
         balance = SilaClient("127.0.0.1", port + 1, insecure=True)
-        assert hotplate.DeviceIdentity.Port.get() == ika_port and hotplate.DeviceIdentity.Identity.get().startswith("IKA")
+        assert hotplate.DeviceIdentity.Port.get() == ika_port and hotplate.DeviceIdentity.Identity.get().startswith(
+            "IKA"
+        )
         assert balance.Weighing.ReadWeight().Status == "ok" and balance.Weighing.Resolution.get() == pytest.approx(0.01)
         hotplate.close()
         balance.close()
@@ -139,9 +167,14 @@ def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
     balance = SilaClient("127.0.0.1", port + 1, root_certs=(certs / "balance.pem").read_bytes())
     # the features: SiLAService and the standard's temperature controller beside chembt's own
     features = set(hotplate.SiLAService.ImplementedFeatures.get())
-    assert {"org.silastandard/core/SiLAService/v1", "org.silastandard/examples/TemperatureController/v1",
-            "org.chembt/devices/HeaterControl/v1", "org.chembt/devices/Stirrer/v1",
-            "org.chembt/devices/Weighing/v1", "org.chembt/devices/Watchdog/v1"} <= features
+    assert {
+        "org.silastandard/core/SiLAService/v1",
+        "org.silastandard/examples/TemperatureController/v1",
+        "org.chembt/devices/HeaterControl/v1",
+        "org.chembt/devices/Stirrer/v1",
+        "org.chembt/devices/Weighing/v1",
+        "org.chembt/devices/Watchdog/v1",
+    } <= features
     assert "TemperatureController" not in " ".join(balance.SiLAService.ImplementedFeatures.get())
     assert hotplate.DeviceIdentity.Identity.get().startswith("IKARET")
     # the hotplate's limit is the dish's (80 °C), not the plate's 340 °C: refused before anything is sent
@@ -149,7 +182,9 @@ def test_the_sila2_client_drives_chembt_sila_serve_emulate(served):
     with pytest.raises(DefinedExecutionError) as refused:
         hotplate.HeaterControl.SetTargetTemperature(85.0)
     assert refused.value.identifier == "SetpointRefused" and "80" in refused.value.message
-    assert _finished(hotplate.TemperatureController.ControlTemperature(85.0 + KELVIN_OFFSET)) == "TemperatureNotReachable"
+    assert (
+        _finished(hotplate.TemperatureController.ControlTemperature(85.0 + KELVIN_OFFSET)) == "TemperatureNotReachable"
+    )
     with pytest.raises(ValidationError):  # the standard feature's own range ends at 363 K
         hotplate.TemperatureController.ControlTemperature(95.0 + KELVIN_OFFSET)
     # the standard's command: a target next to the probe's temperature is reached at once
@@ -197,8 +232,9 @@ def test_a_hung_server_is_a_device_error_within_the_calls_deadline(served):
     from chembt.sila.client import SilaConnection
 
     port, certs, _, process = served
-    balance = SilaConnection("balance", "127.0.0.1", port + 1, certs / "balance.pem", label="balance",
-                             call_timeout_s=2.0)
+    balance = SilaConnection(
+        "balance", "127.0.0.1", port + 1, certs / "balance.pem", label="balance", call_timeout_s=2.0
+    )
     process.send_signal(signal.SIGSTOP)  # the server hangs: nothing answers, nothing closes the connection
     try:
         start = time.monotonic()
@@ -215,8 +251,10 @@ def test_a_hung_server_is_a_device_error_within_the_calls_deadline(served):
 def local_devices():
     """An IKA and a Sartorius emulator behind their drivers, served on SiLA 2 in this process."""
     ika, sartorius = start_emulator("ika"), start_emulator("sartorius")
-    drivers = {"hotplate": IkaRetControlVisc(ika.path, max_temperature_c=120.0),
-               "balance": SartoriusEntris(sartorius.path)}
+    drivers = {
+        "hotplate": IkaRetControlVisc(ika.path, max_temperature_c=120.0),
+        "balance": SartoriusEntris(sartorius.path),
+    }
     clients, servers, stop = serve_locally(drivers, {"hotplate": "ika_ret_control_visc", "balance": "sartorius_entris"})
     try:
         yield clients, servers, ika
@@ -234,7 +272,12 @@ def test_the_sila_clients_are_the_capabilities_the_skills_use(local_devices):
     assert isinstance(hotplate, SilaHotplate) and isinstance(balance, SilaBalance)
     assert all(isinstance(hotplate, c) for c in (TemperatureController, Stirrer, Scale))
     assert isinstance(balance, Scale) and not isinstance(balance, TemperatureController)
-    assert (hotplate.resolution_g, hotplate.profile, balance.resolution_g, balance.profile) == (1.0, "ika", 0.01, "balance")
+    assert (hotplate.resolution_g, hotplate.profile, balance.resolution_g, balance.profile) == (
+        1.0,
+        "ika",
+        0.01,
+        "balance",
+    )
     assert hotplate.max_temperature_c == pytest.approx(120.0)
     events = []
     hotplate.on_event = events.append
@@ -286,8 +329,9 @@ def test_a_client_refuses_what_its_own_layout_forbids_below_the_servers_limit(lo
     clients, servers, _ = local_devices
     from chembt.sila.client import open_sila_device
 
-    strict = open_sila_device("hotplate", "ika_ret_control_visc", "127.0.0.1", servers[0].port, servers[0].ca_path,
-                              max_temperature_c=80.0)
+    strict = open_sila_device(
+        "hotplate", "ika_ret_control_visc", "127.0.0.1", servers[0].port, servers[0].ca_path, max_temperature_c=80.0
+    )
     try:
         assert strict.max_temperature_c == pytest.approx(80.0)
         with pytest.raises(InputError, match="above 80"):
@@ -347,20 +391,31 @@ def test_a_layout_names_a_device_by_its_sila_server(tmp_path):
     assert lab.devices["hotplate"].sila is None
 
 
-@pytest.mark.parametrize("sila, message", [
-    ("sila: {host: 127.0.0.1, port: 70000, insecure: true}", "devices[1].sila.port: expected a TCP port"),
-    ("sila: {host: lab-pc, port: 50100, insecure: true}", "devices[1].sila.insecure: insecure is allowed only on localhost"),
-    ("sila: {host: 127.0.0.1, port: 50100}", "devices[1].sila: expected ca"),
-    ("sila: {host: 127.0.0.1, port: 50100, insecure: yes please}", "devices[1].sila.insecure: expected true or false"),
-    ("sila: {port: 50100, insecure: true}", "devices[1].sila"),
-    ("sila: {host: 127.0.0.1, port: 50100, insecure: true, tls: on}", "devices[1].sila"),
-    ("sila: {host: 127.0.0.1, port: 50100, insecure: true}", "not both"),
-])
+@pytest.mark.parametrize(
+    "sila, message",
+    [
+        ("sila: {host: 127.0.0.1, port: 70000, insecure: true}", "devices[1].sila.port: expected a TCP port"),
+        (
+            "sila: {host: lab-pc, port: 50100, insecure: true}",
+            "devices[1].sila.insecure: insecure is allowed only on localhost",
+        ),
+        ("sila: {host: 127.0.0.1, port: 50100}", "devices[1].sila: expected ca"),
+        (
+            "sila: {host: 127.0.0.1, port: 50100, insecure: yes please}",
+            "devices[1].sila.insecure: expected true or false",
+        ),
+        ("sila: {port: 50100, insecure: true}", "devices[1].sila"),
+        ("sila: {host: 127.0.0.1, port: 50100, insecure: true, tls: on}", "devices[1].sila"),
+        ("sila: {host: 127.0.0.1, port: 50100, insecure: true}", "not both"),
+    ],
+)
 def test_bad_sila_entries_name_the_file_and_line(tmp_path, sila, message):
     path = _layout_with(tmp_path, sila)
     if message == "not both":  # the balance keeps a serial port beside its server
-        text = path.read_text(encoding="utf-8").replace("    port: sim\n    serial: {baudrate: 9600, bytesize: 8",
-                                                        "    port: /dev/ttyUSB0\n    serial: {baudrate: 9600, bytesize: 8")
+        text = path.read_text(encoding="utf-8").replace(
+            "    port: sim\n    serial: {baudrate: 9600, bytesize: 8",
+            "    port: /dev/ttyUSB0\n    serial: {baudrate: 9600, bytesize: 8",
+        )
         path.write_text(text, encoding="utf-8")
     with pytest.raises(InputError) as bad:
         load_lab(path)
@@ -401,7 +456,9 @@ def test_the_real_backend_composes_a_device_from_its_sila_server(tmp_path, local
         assert polled["balance"].read_weight().status == "ok" and hotplate.read_probe_temperature().unit == "°C"
         hotplate.keepalive()
         hotplate.drain_events()
-        assert any(e["kind"] == "device_command" and e["command"] == "HeaterControl.SetTargetTemperature" for e in events)
+        assert any(
+            e["kind"] == "device_command" and e["command"] == "HeaterControl.SetTargetTemperature" for e in events
+        )
     finally:
         for device in polled.values():
             device.close()
@@ -416,14 +473,17 @@ def test_a_taken_port_is_refused_not_shared(local_devices, capsys):
     assert f"cannot serve 'hotplate' on 127.0.0.1:{servers[0].port}" in err and "another server" in err
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--emulate", "--insecure", "--host", "10.1.2.3"], "--insecure is allowed only on localhost"),
-    (["--fault", "hotplate=drop"], "--fault needs --emulate"),
-    (["--emulate", "--host", "0.0.0.0"], "give the address clients dial"),
-    (["--emulate", "--fault", "stirrer=drop"], "expected DEVICE=SPEC with DEVICE one of hotplate, balance"),
-    (["--emulate", "--port", "0"], "--port 0"),
-    ([], "needs a serial port for 'hotplate', not 'sim'"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--emulate", "--insecure", "--host", "10.1.2.3"], "--insecure is allowed only on localhost"),
+        (["--fault", "hotplate=drop"], "--fault needs --emulate"),
+        (["--emulate", "--host", "0.0.0.0"], "give the address clients dial"),
+        (["--emulate", "--fault", "stirrer=drop"], "expected DEVICE=SPEC with DEVICE one of hotplate, balance"),
+        (["--emulate", "--port", "0"], "--port 0"),
+        ([], "needs a serial port for 'hotplate', not 'sim'"),
+    ],
+)
 def test_bad_serve_input_exits_2_with_a_message(extra, message, capsys):
     from chembt.cli import main
 
@@ -478,7 +538,9 @@ def test_a_whole_simulated_run_reaches_its_hotplate_and_balance_through_sila(tmp
     summary = json.loads((record / "summary.json").read_text())
     assert summary["outcome"] == "done"
     results = summary["results"]
-    assert results["solubility_g_per_100g"] == pytest.approx(solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10)
+    assert results["solubility_g_per_100g"] == pytest.approx(
+        solubility_g_per_100g("nacl", results["temperature_c"]), rel=0.10
+    )
     events = [json.loads(line) for line in (record / "events.jsonl").read_text().splitlines()]
     over = [e for e in events if str(e.get("port", "")).startswith("sila://")]
     assert {e["device"] for e in over} == {"hotplate", "balance"}

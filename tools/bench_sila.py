@@ -46,7 +46,10 @@ COMMANDS = (  # (device, what, call)
 
 def _drivers():
     ika, sartorius = start_emulator("ika"), start_emulator("sartorius")
-    drivers = {"hotplate": IkaRetControlVisc(ika.path, max_temperature_c=120.0), "balance": SartoriusEntris(sartorius.path)}
+    drivers = {
+        "hotplate": IkaRetControlVisc(ika.path, max_temperature_c=120.0),
+        "balance": SartoriusEntris(sartorius.path),
+    }
     return drivers, (ika, sartorius)
 
 
@@ -63,7 +66,10 @@ def _time(call, device, n: int) -> list[float]:
 
 def _summary(samples: list[float]) -> dict:
     ordered = sorted(samples)
-    return {"median_ms": round(statistics.median(ordered), 3), "p95_ms": round(ordered[int(0.95 * (len(ordered) - 1))], 3)}
+    return {
+        "median_ms": round(statistics.median(ordered), 3),
+        "p95_ms": round(ordered[int(0.95 * (len(ordered) - 1))], 3),
+    }
 
 
 def command_latency(n: int) -> list[dict]:
@@ -75,10 +81,13 @@ def command_latency(n: int) -> list[dict]:
     rows = []
     try:
         for device, what, call in COMMANDS:
-            row = {"device": device, "command": what,
-                   "serial": _summary(_time(call, direct[device], n)),
-                   "sila_tls": _summary(_time(call, clients[device], n)),
-                   "sila_insecure": _summary(_time(call, plain[device], n))}
+            row = {
+                "device": device,
+                "command": what,
+                "serial": _summary(_time(call, direct[device], n)),
+                "sila_tls": _summary(_time(call, clients[device], n)),
+                "sila_insecure": _summary(_time(call, plain[device], n)),
+            }
             row["added_ms"] = round(row["sila_tls"]["median_ms"] - row["serial"]["median_ms"], 3)
             rows.append(row)
     finally:
@@ -100,8 +109,13 @@ def whole_run(over: str) -> dict:
     from chembt.sim import SimBackend
 
     def make_backend(args, lab, robot_name):
-        return SimBackend(lab, robot=robot_name, seed=args.seed, devices_over_serial=over == "serial",
-                          devices_over_sila=over == "sila")
+        return SimBackend(
+            lab,
+            robot=robot_name,
+            seed=args.seed,
+            devices_over_serial=over == "serial",
+            devices_over_sila=over == "sila",
+        )
 
     original = run_cli.make_backend
     run_cli.make_backend = make_backend
@@ -113,10 +127,16 @@ def whole_run(over: str) -> dict:
     finally:
         run_cli.make_backend = original
     summary = json.loads((record / "summary.json").read_text())
-    return {"over": over, "exit": code, "outcome": summary["outcome"], "command_wall_s": round(wall, 1),
-            "stepping_wall_s": round(summary.get("wall_time_s", float("nan")), 1),
-            "sim_time_s": round(summary.get("sim_time_s", float("nan")), 1),
-            "solubility_g_per_100g": summary.get("results", {}).get("solubility_g_per_100g"), "record": str(record)}
+    return {
+        "over": over,
+        "exit": code,
+        "outcome": summary["outcome"],
+        "command_wall_s": round(wall, 1),
+        "stepping_wall_s": round(summary.get("wall_time_s", float("nan")), 1),
+        "sim_time_s": round(summary.get("sim_time_s", float("nan")), 1),
+        "solubility_g_per_100g": summary.get("results", {}).get("solubility_g_per_100g"),
+        "record": str(record),
+    }
 
 
 def whole_run_in_a_process(over: str) -> dict:
@@ -142,14 +162,20 @@ def main(argv=None) -> int:
     print(f"{'device':9} {'command':24} {'serial ms':>14} {'SiLA 2 TLS ms':>14} {'insecure ms':>14} {'added ms':>9}")
     print(f"{'':9} {'':24} {'median / p95':>14} {'median / p95':>14} {'median / p95':>14} {'(median)':>9}")
     for row in result["commands"]:
-        cells = [f"{row[k]['median_ms']:6.2f} / {row[k]['p95_ms']:5.2f}" for k in ("serial", "sila_tls", "sila_insecure")]
-        print(f"{row['device']:9} {row['command']:24} {cells[0]:>14} {cells[1]:>14} {cells[2]:>14} {row['added_ms']:9.2f}")
+        cells = [
+            f"{row[k]['median_ms']:6.2f} / {row[k]['p95_ms']:5.2f}" for k in ("serial", "sila_tls", "sila_insecure")
+        ]
+        print(
+            f"{row['device']:9} {row['command']:24} {cells[0]:>14} {cells[1]:>14} {cells[2]:>14} {row['added_ms']:9.2f}"
+        )
     if args.whole_run:
         result["runs"] = [whole_run_in_a_process("serial"), whole_run_in_a_process("sila")]
         print(f"\n{'devices over':13} {'outcome':8} {'command s':>10} {'stepping s':>11} {'sim s':>8} {'g/100 g':>8}")
         for run in result["runs"]:
-            print(f"{run['over']:13} {run['outcome']:8} {run['command_wall_s']:10.1f} {run['stepping_wall_s']:11.1f} "
-                  f"{run['sim_time_s']:8.1f} {run['solubility_g_per_100g'] or float('nan'):8.2f}")
+            print(
+                f"{run['over']:13} {run['outcome']:8} {run['command_wall_s']:10.1f} {run['stepping_wall_s']:11.1f} "
+                f"{run['sim_time_s']:8.1f} {run['solubility_g_per_100g'] or float('nan'):8.2f}"
+            )
         serial, sila = result["runs"]
         result["run_wall_ratio"] = round(sila["command_wall_s"] / serial["command_wall_s"], 3)
         print(f"SiLA 2 run / serial run (command wall time): {result['run_wall_ratio']:.2f}")

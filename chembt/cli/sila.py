@@ -29,24 +29,46 @@ EMULATORS = {"ika_ret_control_visc": "ika", "sartorius_entris": "sartorius"}
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("sila", help="SiLA 2: serve the bench's instruments as SiLA 2 servers",
-                                   description="SiLA 2 (the lab-automation standard) for chembt's instruments.")
+    parser = subparsers.add_parser(
+        "sila",
+        help="SiLA 2: serve the bench's instruments as SiLA 2 servers",
+        description="SiLA 2 (the lab-automation standard) for chembt's instruments.",
+    )
     sub = parser.add_subparsers(dest="sila_command", metavar="COMMAND", required=True)
-    serve = sub.add_parser("serve", help="each instrument of LAB.yaml as a SiLA 2 server",
-                           description=__doc__.split("\n\n", 1)[1])
+    serve = sub.add_parser(
+        "serve", help="each instrument of LAB.yaml as a SiLA 2 server", description=__doc__.split("\n\n", 1)[1]
+    )
     serve.add_argument("lab", metavar="LAB.yaml", help="the lab layout whose devices are served")
-    serve.add_argument("--emulate", action="store_true",
-                       help="serve the byte-exact emulators (on pseudo-terminals in this process), not the serial ports")
-    serve.add_argument("--host", default="127.0.0.1",
-                       help="the address the servers listen on and clients dial (default 127.0.0.1)")
-    serve.add_argument("--port", type=int, default=50052, metavar="N",
-                       help="the first server's port; the next device gets N+1, and so on (default 50052)")
+    serve.add_argument(
+        "--emulate",
+        action="store_true",
+        help="serve the byte-exact emulators (on pseudo-terminals in this process), not the serial ports",
+    )
+    serve.add_argument(
+        "--host", default="127.0.0.1", help="the address the servers listen on and clients dial (default 127.0.0.1)"
+    )
+    serve.add_argument(
+        "--port",
+        type=int,
+        default=50052,
+        metavar="N",
+        help="the first server's port; the next device gets N+1, and so on (default 50052)",
+    )
     serve.add_argument("--insecure", action="store_true", help="no TLS (localhost only)")
-    serve.add_argument("--cert-dir", default="sila-certs", metavar="DIR",
-                       help="where each server's certificate goes as <device id>.pem (default ./sila-certs)")
-    serve.add_argument("--fault", action="append", default=[], metavar="DEVICE=SPEC",
-                       help="with --emulate: an emulator fault for DEVICE, SPEC as in 'chembt emulate --fault' "
-                            "(e.g. hotplate=disconnect:IN_PV_90:after=2); repeatable")
+    serve.add_argument(
+        "--cert-dir",
+        default="sila-certs",
+        metavar="DIR",
+        help="where each server's certificate goes as <device id>.pem (default ./sila-certs)",
+    )
+    serve.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="DEVICE=SPEC",
+        help="with --emulate: an emulator fault for DEVICE, SPEC as in 'chembt emulate --fault' "
+        "(e.g. hotplate=disconnect:IN_PV_90:after=2); repeatable",
+    )
     serve.add_argument("--discovery", action="store_true", help="announce the servers by SiLA Server Discovery (mDNS)")
     serve.add_argument("--verbose", action="store_true", help="log every SiLA 2 call and error (sila2's log)")
     serve.set_defaults(func=run_serve)
@@ -69,11 +91,13 @@ def _checked(args) -> None:
     if not 0 < args.port < 65536:
         raise InputError(f"--port {args.port}: expected a TCP port (1 to 65535)")
     if args.insecure and not is_local(args.host):
-        raise InputError(f"--insecure is allowed only on localhost, not on --host {args.host}: "
-                         "SiLA 2 servers on a network use TLS")
+        raise InputError(
+            f"--insecure is allowed only on localhost, not on --host {args.host}: SiLA 2 servers on a network use TLS"
+        )
     if args.host in ("0.0.0.0", "::", "") and not args.insecure:
-        raise InputError(f"--host {args.host!r}: give the address clients dial (the generated certificate names it), "
-                         "not a wildcard")
+        raise InputError(
+            f"--host {args.host!r}: give the address clients dial (the generated certificate names it), not a wildcard"
+        )
     if args.fault and not args.emulate:
         raise InputError("--fault needs --emulate (faults are injected into the emulators)")
 
@@ -103,13 +127,23 @@ def run_serve(args: argparse.Namespace) -> int:
         else:
             lab = replace(lab, devices=serial)
         drivers = open_devices(lab, WallClock(), polled=False)
-        served = serve_drivers(drivers, {did: d.model for did, d in serial.items()}, args.host, args.port,
-                               insecure=args.insecure, cert_dir=Path(args.cert_dir), discovery=args.discovery,
-                               verbose=args.verbose)
+        served = serve_drivers(
+            drivers,
+            {did: d.model for did, d in serial.items()},
+            args.host,
+            args.port,
+            insecure=args.insecure,
+            cert_dir=Path(args.cert_dir),
+            discovery=args.discovery,
+            verbose=args.verbose,
+        )
         for server in served:
             print(server.describe(), flush=True)
-        print(f"serving {len(served)} SiLA 2 server(s){' over the emulators' if args.emulate else ''}; "
-              "Ctrl-C to stop", file=sys.stderr, flush=True)
+        print(
+            f"serving {len(served)} SiLA 2 server(s){' over the emulators' if args.emulate else ''}; Ctrl-C to stop",
+            file=sys.stderr,
+            flush=True,
+        )
         while not stop.wait(0.2):
             broken = next((e for e in emulators if e.error is not None), None)
             if broken is not None:

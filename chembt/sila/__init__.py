@@ -21,6 +21,8 @@ if "google.protobuf" in sys.modules:
     from google.protobuf.internal import api_implementation
 
     if api_implementation.Type() != "python":
-        raise ChembtError("SiLA 2 needs protobuf's pure-Python implementation, but protobuf was imported before "
-                          "sila2 (by Ray?): set PROTOCOL_BUFFERS_PYTHON_IMPLEMENTATION=python before starting")
+        raise ChembtError(
+            "SiLA 2 needs protobuf's pure-Python implementation, but protobuf was imported before "
+            "sila2 (by Ray?): set PROTOCOL_BUFFERS_PYTHON_IMPLEMENTATION=python before starting"
+        )
 os.environ.setdefault("PROTOCOL_BUFFERS_PYTHON_IMPLEMENTATION", "python")

@@ -41,13 +41,17 @@ def _address(host: str) -> str:
         return host
     except ValueError:
         try:
-            return socket.getaddrinfo(host, None, socket.AF_INET)[0][4][0]
+            return str(socket.getaddrinfo(host, None, socket.AF_INET)[0][4][0])
         except OSError as exc:
             raise DeviceError(f"SiLA 2 server {host}: cannot resolve the name ({exc})") from None
 
 
-class _CallDetails(collections.namedtuple("_CallDetails", ("method", "timeout", "metadata", "credentials",
-                                                            "wait_for_ready", "compression")), grpc.ClientCallDetails):
+class _CallDetails(
+    collections.namedtuple(
+        "_CallDetails", ("method", "timeout", "metadata", "credentials", "wait_for_ready", "compression")
+    ),
+    grpc.ClientCallDetails,
+):
     pass
 
 
@@ -60,8 +64,14 @@ class _Deadline(grpc.UnaryUnaryClientInterceptor):
 
     def intercept_unary_unary(self, continuation, details, request):
         if details.timeout is None:
-            details = _CallDetails(details.method, self.seconds, details.metadata, details.credentials,
-                                   getattr(details, "wait_for_ready", None), getattr(details, "compression", None))
+            details = _CallDetails(
+                details.method,
+                self.seconds,
+                details.metadata,
+                details.credentials,
+                getattr(details, "wait_for_ready", None),
+                getattr(details, "compression", None),
+            )
         return continuation(details, request)
 
 
@@ -76,15 +86,25 @@ def _with_deadline(client: SilaClient, seconds: float) -> None:
 class SilaConnection:
     """A SiLA 2 client connected to one instrument's server, whose calls raise chembt's errors."""
 
-    def __init__(self, device_id: str, host: str, port: int, ca: str | Path | None = None,
-                 insecure: bool = False, label: str = "device", call_timeout_s: float = CALL_TIMEOUT_S):
+    def __init__(
+        self,
+        device_id: str,
+        host: str,
+        port: int,
+        ca: str | Path | None = None,
+        insecure: bool = False,
+        label: str = "device",
+        call_timeout_s: float = CALL_TIMEOUT_S,
+    ):
         self.device_id, self.host, self.port, self.label = device_id, host, int(port), label
         self.where = f"SiLA 2 server {host}:{port}"
         if insecure and not is_local(host):
             raise InputError(f"{device_id}: sila.insecure is allowed only on localhost, not on {host!r}")
         if not insecure and ca is None:
-            raise InputError(f"{device_id}: sila needs ca (the server's certificate, e.g. the .pem that "
-                             f"'chembt sila serve' writes) or insecure: true on localhost")
+            raise InputError(
+                f"{device_id}: sila needs ca (the server's certificate, e.g. the .pem that "
+                f"'chembt sila serve' writes) or insecure: true on localhost"
+            )
         root = None
         if ca is not None:
             try:
@@ -128,13 +148,26 @@ class _SilaPart(Device):
 
     def _reading(self, quantity: str, value: float, unit: str, stable: bool = True, status: str = "ok") -> Reading:
         reading = Reading(value=float(value), unit=unit, stable=stable, stamp=self.clock.now(), status=status)
-        self._emit("device_reading", quantity=quantity, value=float(value), unit=unit, stable=stable, status=status,
-                   port=self.port, stamp=reading.stamp)
+        self._emit(
+            "device_reading",
+            quantity=quantity,
+            value=float(value),
+            unit=unit,
+            stable=stable,
+            status=status,
+            port=self.port,
+            stamp=reading.stamp,
+        )
         return reading
 
     def _command(self, feature: str, command: str, *args) -> None:
-        self._emit("device_command", port=self.port, command=f"{feature}.{command}", raw=" ".join(map(str, args)),
-                   stamp=self.clock.now())
+        self._emit(
+            "device_command",
+            port=self.port,
+            command=f"{feature}.{command}",
+            raw=" ".join(map(str, args)),
+            stamp=self.clock.now(),
+        )
         self.connection.call(feature, command, *args)
 
     def identify(self) -> str:
@@ -150,8 +183,10 @@ class SilaTemperatureController(_SilaPart, TemperatureController):
 
     def set_temperature(self, celsius: float) -> None:
         if float(celsius) > self.max_temperature_c:
-            raise InputError(f"{self.device_id} via {self.connection.where}: temperature setpoint {float(celsius):g} "
-                             f"is above {self.max_temperature_c:g} (the plate's or vessel's max_temperature_c)")
+            raise InputError(
+                f"{self.device_id} via {self.connection.where}: temperature setpoint {float(celsius):g} "
+                f"is above {self.max_temperature_c:g} (the plate's or vessel's max_temperature_c)"
+            )
         self._command("HeaterControl", "SetTargetTemperature", float(celsius))
 
     def start_heater(self) -> None:
@@ -161,10 +196,14 @@ class SilaTemperatureController(_SilaPart, TemperatureController):
         self._command("HeaterControl", "StopHeater")
 
     def read_probe_temperature(self) -> Reading:
-        return self._reading("probe_temperature", self.connection.call("HeaterControl", "ProbeTemperature", get=True), "°C")
+        return self._reading(
+            "probe_temperature", self.connection.call("HeaterControl", "ProbeTemperature", get=True), "°C"
+        )
 
     def read_plate_temperature(self) -> Reading:
-        return self._reading("plate_temperature", self.connection.call("HeaterControl", "PlateTemperature", get=True), "°C")
+        return self._reading(
+            "plate_temperature", self.connection.call("HeaterControl", "PlateTemperature", get=True), "°C"
+        )
 
 
 class SilaStirrer(_SilaPart, Stirrer):
@@ -200,8 +239,13 @@ class SilaHotplate(SilaTemperatureController, SilaStirrer, SilaScale):
 
     label = "hotplate"
 
-    def __init__(self, connection: SilaConnection, max_temperature_c: float | None = None,
-                 clock: Clock | None = None, on_event=None):
+    def __init__(
+        self,
+        connection: SilaConnection,
+        max_temperature_c: float | None = None,
+        clock: Clock | None = None,
+        on_event=None,
+    ):
         _open(self, connection, clock, on_event)
         served = float(connection.call("HeaterControl", "MaxTemperature", get=True))
         self.max_temperature_c = min(served, max_temperature_c) if max_temperature_c is not None else served
@@ -240,8 +284,10 @@ def _open(part: _SilaPart, connection: SilaConnection, clock: Clock | None, on_e
     missing = set(FEATURES[part.label]) - connection.features()
     if missing:
         connection.close()
-        raise DeviceError(f"{part.label} {connection.device_id!r}: {connection.where} lacks the features "
-                          f"{', '.join(sorted(missing))} (is it a chembt sila server for a {part.label}?)")
+        raise DeviceError(
+            f"{part.label} {connection.device_id!r}: {connection.where} lacks the features "
+            f"{', '.join(sorted(missing))} (is it a chembt sila server for a {part.label}?)"
+        )
     part.connection = connection
     part.device_id = connection.device_id
     part.port = f"sila://{connection.host}:{connection.port}"
@@ -249,10 +295,20 @@ def _open(part: _SilaPart, connection: SilaConnection, clock: Clock | None, on_e
     part.on_event = on_event
 
 
-def open_sila_device(device_id: str, model: str, host: str, port: int, ca=None, insecure: bool = False,
-                     max_temperature_c: float | None = None, clock: Clock | None = None, on_event=None):
+def open_sila_device(
+    device_id: str,
+    model: str,
+    host: str,
+    port: int,
+    ca=None,
+    insecure: bool = False,
+    max_temperature_c: float | None = None,
+    clock: Clock | None = None,
+    on_event=None,
+):
     """The SiLA 2 client for a layout's device entry: a hotplate for the IKA model, else a balance."""
     if model == "ika_ret_control_visc":
-        return SilaHotplate(SilaConnection(device_id, host, port, ca, insecure, "hotplate"), max_temperature_c,
-                            clock, on_event)
+        return SilaHotplate(
+            SilaConnection(device_id, host, port, ca, insecure, "hotplate"), max_temperature_c, clock, on_event
+        )
     return SilaBalance(SilaConnection(device_id, host, port, ca, insecure, "balance"), clock, on_event)

@@ -17,16 +17,21 @@ from chembt.sila.client import open_sila_device
 from chembt.sila.server import ServedDevice, free_port, serve_drivers
 
 
-def serve_locally(drivers: dict, models: dict[str, str], clock=None, host: str = "127.0.0.1",
-                  insecure: bool = False) -> tuple[dict, list[ServedDevice], Callable[[], None]]:
+def serve_locally(
+    drivers: dict, models: dict[str, str], clock=None, host: str = "127.0.0.1", insecure: bool = False
+) -> tuple[dict, list[ServedDevice], Callable[[], None]]:
     """``(clients by device id, servers, stop)``: one server per driver on free localhost ports;
     ``stop()`` stops the servers and closes the drivers (the clients close themselves)."""
     cert_dir = None if insecure else Path(tempfile.mkdtemp(prefix="chembt-sila-"))
     served = []
     for device_id, driver in drivers.items():
-        served += serve_drivers({device_id: driver}, models, host, free_port(host), insecure=insecure, cert_dir=cert_dir)
-    clients = {s.device_id: open_sila_device(s.device_id, s.model, host, s.port, s.ca_path, insecure,
-                                             clock=clock) for s in served}
+        served += serve_drivers(
+            {device_id: driver}, models, host, free_port(host), insecure=insecure, cert_dir=cert_dir
+        )
+    clients = {
+        s.device_id: open_sila_device(s.device_id, s.model, host, s.port, s.ca_path, insecure, clock=clock)
+        for s in served
+    }
 
     def stop() -> None:
         for server in served:

@@ -187,9 +187,11 @@ class TemperatureControllerImpl(_Implementation):
         target = float(TargetTemperature) - KELVIN_OFFSET
         limit = float(self.access.driver.max_temperature_c)
         if target > limit:
-            raise DefinedExecutionError(errors["TemperatureNotReachable"],
-                                        f"{self.access.where}: {target:.1f} °C is above the limit {limit:g} °C "
-                                        f"of the device and the vessels on it; nothing was sent")
+            raise DefinedExecutionError(
+                errors["TemperatureNotReachable"],
+                f"{self.access.where}: {target:.1f} °C is above the limit {limit:g} °C "
+                f"of the device and the vessels on it; nothing was sent",
+            )
         with self.access.lock:  # gRPC threads: the latest command's number, taken atomically
             self._generation += 1
             mine = self._generation
@@ -200,8 +202,9 @@ class TemperatureControllerImpl(_Implementation):
         start = self._read()
         while self._running:
             if self._generation != mine:
-                raise DefinedExecutionError(errors["ControlInterrupted"],
-                                            f"{self.access.where}: a later ControlTemperature took over")
+                raise DefinedExecutionError(
+                    errors["ControlInterrupted"], f"{self.access.where}: a later ControlTemperature took over"
+                )
             now = self._read()
             if abs(now - target) <= CONTROL_TOLERANCE_C:
                 instance.progress = 1.0
@@ -299,8 +302,10 @@ class ServedDevice:
 
     def describe(self) -> str:
         how = f"TLS, trust {self.ca_path}" if self.secure else "insecure"
-        return (f"{self.device_id} ({self.model} on {self.access.driver.port}): SiLA 2 server on "
-                f"{self.host}:{self.port} ({how}); features {', '.join(self.features)}")
+        return (
+            f"{self.device_id} ({self.model} on {self.access.driver.port}): SiLA 2 server on "
+            f"{self.host}:{self.port} ({how}); features {', '.join(self.features)}"
+        )
 
     def stop(self) -> None:
         if self.server.running:
@@ -322,24 +327,40 @@ def check_port_free(host: str, port: int, device_id: str) -> None:
         with socket.socket(family, kind, proto) as probe:
             probe.bind(address)
     except OSError as exc:
-        raise InputError(f"cannot serve {device_id!r} on {host}:{port}: {exc.strerror or exc} "
-                         f"(another server on that port?)") from None
+        raise InputError(
+            f"cannot serve {device_id!r} on {host}:{port}: {exc.strerror or exc} (another server on that port?)"
+        ) from None
 
 
-def serve_driver(driver, model: str, host: str, port: int, *, insecure: bool = False,
-                 cert_dir: Path | None = None, discovery: bool = False, verbose: bool = False) -> ServedDevice:
+def serve_driver(
+    driver,
+    model: str,
+    host: str,
+    port: int,
+    *,
+    insecure: bool = False,
+    cert_dir: Path | None = None,
+    discovery: bool = False,
+    verbose: bool = False,
+) -> ServedDevice:
     """Start a SiLA 2 server for ``driver`` on ``host:port``; bad input is an InputError."""
     if insecure and not is_local(host):
-        raise InputError(f"--insecure is allowed only on localhost, not on {host!r}: "
-                         f"SiLA 2 servers on a network use TLS")
+        raise InputError(
+            f"--insecure is allowed only on localhost, not on {host!r}: SiLA 2 servers on a network use TLS"
+        )
     if not 0 < port < 65536:
         raise InputError(f"port {port} for {driver.device_id!r} is not a TCP port (1 to 65535)")
     check_port_free(host, port, driver.device_id)
-    server = SilaServer(server_name=f"chembt {driver.device_id}"[:255], server_type=SERVER_TYPES.get(model, "ChembtDevice"),
-                        server_description=f"chembt's {getattr(driver, 'label', 'device')} {driver.device_id!r} "
-                                           f"({model}) on {driver.port}",
-                        server_version=__version__, server_vendor_url="https://github.com/chembt/chembt",
-                        max_grpc_workers=8, max_child_task_workers=8)
+    server = SilaServer(
+        server_name=f"chembt {driver.device_id}"[:255],
+        server_type=SERVER_TYPES.get(model, "ChembtDevice"),
+        server_description=f"chembt's {getattr(driver, 'label', 'device')} {driver.device_id!r} "
+        f"({model}) on {driver.port}",
+        server_version=__version__,
+        server_vendor_url="https://github.com/chembt/chembt",
+        max_grpc_workers=8,
+        max_child_task_workers=8,
+    )
     access = DeviceAccess(driver, model)
     served = implementations(server, access)
     quiet_logs(served, logging.INFO if verbose else logging.CRITICAL)
@@ -360,8 +381,16 @@ def serve_driver(driver, model: str, host: str, port: int, *, insecure: bool = F
         raise InputError(f"cannot serve {driver.device_id!r} on {host}:{port}: {exc} (port in use?)") from None
     except OSError as exc:
         raise InputError(f"cannot serve {driver.device_id!r} on {host}:{port}: {exc}") from None
-    return ServedDevice(driver.device_id, model, host, port, server, access, ca_path,
-                        [implementation.fdl.fully_qualified_identifier for implementation in served])
+    return ServedDevice(
+        driver.device_id,
+        model,
+        host,
+        port,
+        server,
+        access,
+        ca_path,
+        [implementation.fdl.fully_qualified_identifier for implementation in served],
+    )
 
 
 def serve_drivers(drivers: dict, models: dict[str, str], host: str, first_port: int, **options) -> list[ServedDevice]:
