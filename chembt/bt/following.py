@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from chembt.motion.trajectory import Trajectory
+from chembt.robots import side_grasp
 
 START_TOLERANCE_RAD = 1e-3  # what the backends accept as "starts at the current configuration"
 TRACKING_TOLERANCE_RAD = 0.1
@@ -111,7 +112,6 @@ def attach_held(context, vessel_id: str, grasp: dict | None = None) -> None:
     lab = context.lab
     if world is None or lab is None or vessel_id not in lab.vessels or getattr(world, "attached", None):
         return
-    from chembt.robots import side_grasp
 
     vessel = lab.vessels[vessel_id]
     height = float((grasp or {}).get("height_m", 0.5 * vessel.height_m))

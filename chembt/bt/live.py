@@ -16,6 +16,12 @@ import time
 
 from py_trees.common import Status
 from py_trees.decorators import Decorator
+from rich.console import Console
+from rich.live import Live
+from rich.progress_bar import ProgressBar
+from rich.table import Table
+from rich.text import Text
+from rich.tree import Tree
 
 from chembt.bt.skill import Skill
 
@@ -128,8 +134,6 @@ class LiveView:
     bar_width = 20
 
     def __init__(self, root, stream=None, console=None):
-        from rich.console import Console
-        from rich.live import Live
 
         self.root = root
         self.console = console or Console(file=stream if stream is not None else sys.stdout)
@@ -168,7 +172,6 @@ class LiveView:
         self.live.update(self.render(), refresh=True)
 
     def render(self):
-        from rich.tree import Tree
 
         width = self.console.width
         tree = Tree(self._label(self.root, 0, width, suffix=f"  t = {self.sim_time:.1f} s"))
@@ -199,9 +202,6 @@ class LiveView:
         return f"  {word}{took}"
 
     def _label(self, node, depth: int, width: int, suffix: str = "", shown=None):
-        from rich.progress_bar import ProgressBar
-        from rich.table import Table
-        from rich.text import Text
 
         status = node.status
         room = max(8, width - self.indent * depth - 1)

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from chembt.errors import InputError
+
 OUTCOMES = ("done", "aborted")
 
 
@@ -65,7 +67,6 @@ def jsonable(value):
 
 def check_record_dir(directory: str | Path) -> Path:
     """A directory for one run's record: new, or without a record in it (two runs' events must never mix)."""
-    from chembt.errors import InputError
 
     path = Path(directory)
     if path.exists() and not path.is_dir():

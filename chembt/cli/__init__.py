@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from chembt import __version__
@@ -78,7 +79,6 @@ def console_main() -> None:
     modules down; that is noise to a user. Everything chembt writes is flushed and closed
     by then, so we leave with os._exit and the exit code.
     """
-    import os
 
     code = main()
     sys.stdout.flush()

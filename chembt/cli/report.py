@@ -7,6 +7,8 @@ self-contained (no network). Exit 0, 2 when the folder holds no record.
 
 from __future__ import annotations
 
+from chembt.report import write_report
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +23,6 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from chembt.report import write_report
 
     print(f"report: {write_report(args.path, args.out)}")
     return 0

@@ -46,6 +46,7 @@ from chembt.sim import SimBackend
 from chembt.tamp import plan_experiment
 from chembt.view.run import run_views, write_report_of
 from chembt.world.binding import bind
+from chembt.world.capability import require_executable
 from chembt.world.layout import load_lab
 from chembt.xdl import parse_file
 
@@ -145,7 +146,6 @@ def load_inputs(args, plan_now: bool = True):
             ) from None
         lab = load_lab(resolve_lab_path(args.lab, plan.lab))
         return plan, lab, str(source)
-    from chembt.world.capability import require_executable
 
     experiment = parse_file(source)
     lab = load_lab(resolve_lab_path(args.lab))

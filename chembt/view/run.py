@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from chembt.bt.live import ViewGroup, make_view
+from chembt.report import write_report
 from chembt.view.state import StateSampler
 
 
@@ -26,7 +27,6 @@ def run_views(args, root, record, backend, robot, lab, robot_name: str):
 
 def write_report_of(record_dir) -> None:
     """report.html into the record; a report that fails is a warning, never a lost run."""
-    from chembt.report import write_report
 
     if record_dir is None:
         return

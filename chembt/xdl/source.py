@@ -14,6 +14,7 @@ line and column of each element and of each attribute.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 from dataclasses import dataclass, field
@@ -75,7 +76,6 @@ class Source:
         return self.location(element).line
 
     def _location_at(self, offset: int) -> Location:
-        import bisect
 
         index = bisect.bisect_right(self._line_starts, offset) - 1
         return Location(self.name, index + 1, offset - self._line_starts[index] + 1)
