@@ -159,6 +159,11 @@ def test_the_page_shows_outcome_results_truth_steps_tree_timeline_and_plots(tmp_
     )
     assert "Against the simulator's truth" in text
     assert {k: (m, t) for k, m, t in truth_rows(SUMMARY)} == {"solute_g": (10.5, 10.47), "water_g": (30.0, 29.9)}
+    with_drawn = {
+        **SUMMARY,
+        "simulation": {"seed": 3, "parameters": {"thermal": {"probe_offset_c": 0.4}}, "truth": SUMMARY["simulation"]},
+    }
+    assert truth_rows(with_drawn) == truth_rows(SUMMARY)  # the seed and what was drawn are not results
     assert "+0.030 (+0.29 %)" in text  # solute: measured 10.5 against the truth 10.47
     assert text.count('id="node-') == 6 and "2 starts" in text  # the retried move started twice
     timeline = text[text.index('<section id="timeline"') : text.index('<section id="plots"')]

@@ -10,6 +10,8 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from chembt.cli import main
+from chembt.resources import tree_file
+from chembt.world.layout import load_lab
 
 
 def write_plan(path, *goals, experiment="cli test"):
@@ -35,6 +37,26 @@ def test_run_a_plan_to_done(tmp_path, capsys):
     assert "step 0: stir" in out and "stir 250 rpm 5 s: done" in out and "done: every step finished" in out
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
     assert summary["outcome"] == "done" and summary["experiment"] == "cli test"
+    # the simulator's truth goes in a block of its own after the run: the seed and what was drawn, not results
+    simulation = summary["simulation"]
+    assert simulation["seed"] == 0 and "thermal" in simulation["parameters"]
+    assert "truth" not in simulation  # a stir measures nothing
+    assert "simulation" not in summary["results"]
+
+
+def test_the_simulation_block_holds_the_true_solubility_at_the_true_temperature():
+    from chembt.chemistry import solubility_g_per_100g
+    from chembt.sim import SimBackend
+
+    backend = SimBackend(load_lab(tree_file("labs/paper_lab.yaml")), seed=3)
+    try:
+        offset = backend.parameters["thermal"]["probe_offset_c"]
+        results = {"temperature_c": 21.0, "solubility_g_per_100g": 35.0, "solubility": {"solute": "sodium chloride"}}
+        truth = backend.truth.simulation_block(results)["truth"]
+    finally:
+        backend.close()
+    assert truth["temperature_c"] == round(21.0 - offset, 2)
+    assert truth["solubility_g_per_100g"] == round(solubility_g_per_100g("sodium chloride", 21.0 - offset), 4)
 
 
 def test_the_result_line_names_the_solubility_against_the_handbook_or_the_crystals():

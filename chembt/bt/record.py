@@ -146,6 +146,16 @@ class RunRecord:
             os.replace(tmp, self.directory / "summary.json")
         return summary
 
+    def add_to_summary(self, key: str, value) -> None:
+        """Add ``key`` to a written summary.json (the simulator's truth goes in after the run, apart from results)."""
+        if self.directory is None or not (self.directory / "summary.json").exists():
+            return
+        summary = json.loads((self.directory / "summary.json").read_text(encoding="utf-8"))
+        summary[key] = jsonable(value)
+        tmp = self.directory / "summary.json.tmp"
+        tmp.write_text(json.dumps(summary, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+        os.replace(tmp, self.directory / "summary.json")
+
     def write_plots(self) -> list[Path]:
         """The PNG plots for what this run did (none when it poured and observed nothing)."""
         if self.directory is None:

@@ -287,6 +287,9 @@ def execute(args, lab, robot_name: str, build, experiment: str, plan_seed: int |
             view=view,
             max_sim_time_s=args.max_sim_time,
         ).run()
+        truth = getattr(backend, "truth", None)  # the simulator's: for evaluation, never seen by the run
+        if truth is not None:
+            record.add_to_summary("simulation", truth.simulation_block(outcome.results))
     except BaseException:
         warn_still_on(
             backend.safe_stop()

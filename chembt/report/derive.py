@@ -254,8 +254,12 @@ def flat_results(results: dict, prefix: str = "") -> dict[str, object]:
 
 
 def truth_rows(summary: dict) -> list[tuple[str, object, object]]:
-    """(quantity, measured, simulator's truth) for each number of the summary's ``simulation`` block."""
-    truth = summary.get("simulation")
+    """(quantity, measured, simulator's truth) for each number of the ``simulation`` block's ``truth``.
+
+    A block without a ``truth`` part is compared whole (its seed and drawn parameters are not results).
+    """
+    block = summary.get("simulation")
+    truth = block.get("truth", block) if isinstance(block, dict) else None
     if not isinstance(truth, dict):
         return []
     measured = flat_results(summary.get("results") or {})

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from chembt.chemistry import solubility_g_per_100g
+
 
 class SimTruth:
     def __init__(self, backend):
@@ -101,3 +103,24 @@ class SimTruth:
     @property
     def parameters(self) -> dict:
         return self._b.parameters
+
+    # -- the run's truth, for its record -------------------------------------------------------
+    def simulation_block(self, results: dict) -> dict:
+        """summary.json's ``simulation`` block, written after the run for evaluation only.
+
+        The seed, the parameters drawn, and the truth of what the run measured: the solubility
+        of its solute at the dish's true temperature when the probe read what the run reports
+        (the reported temperature less the probe's drawn offset).
+        """
+        block: dict = {"seed": self._b.seed, "parameters": self._b.parameters}
+        solubility = results.get("solubility") if isinstance(results.get("solubility"), dict) else {}
+        reported = results.get("temperature_c", solubility.get("temperature_c"))
+        solute = solubility.get("solute")
+        if solute and reported is not None:
+            offset = float((self._b.parameters.get("thermal") or {}).get("probe_offset_c", 0.0))
+            true_c = float(reported) - offset
+            block["truth"] = {
+                "solubility_g_per_100g": round(solubility_g_per_100g(solute, true_c), 4),
+                "temperature_c": round(true_c, 2),
+            }
+        return block
