@@ -103,6 +103,11 @@ def fake_run(payload, timeout_s):
             "error_pct": 0.08,
             "solubility": {"solute": "nacl", "solute_g": 12.0, "water_g": 33.3},
         },
+        "simulation": {  # as chembt run writes it after a simulated run (chembt.sim.truth)
+            "seed": payload["seed"],
+            "parameters": {"thermal": {"probe_offset_c": 0.2}},
+            "truth": {"solubility_g_per_100g": solubility_g_per_100g("nacl", 21.0 - 0.2), "temperature_c": 20.8},
+        },
     }
     events = "\n".join(json.dumps({"t": float(i), "kind": "status"}) for i in range(3))
     events += "\n" + json.dumps({"t": 3.0, "kind": "plan", "parameters": {"thermal": {"probe_offset_c": 0.2}}}) + "\n"

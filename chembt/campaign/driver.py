@@ -31,7 +31,7 @@ from chembt.campaign.report import write_report
 from chembt.campaign.runs import execute_run, run_payload
 from chembt.campaign.spec import CampaignSpec, Fault, RunSpec
 from chembt.campaign.store import CampaignStore, Status
-from chembt.chemistry import canonical_name, solubility_g_per_100g
+from chembt.chemistry import canonical_name
 from chembt.errors import Diagnostic, InputError, Location
 
 TIMEOUT_MARGIN_S = 60.0  # the engine's own limit, past the run's (which the task enforces itself)
@@ -77,18 +77,6 @@ def record_complete(files: dict[str, bytes]) -> tuple[bool, str]:
     return True, ""
 
 
-def _probe_offset(files: dict[str, bytes]) -> float | None:
-    """The simulated probe's drawn offset, from the record's plan event (the simulator's parameters)."""
-    for line in files.get("events.jsonl", b"").decode("utf-8", "replace").splitlines():
-        if '"kind": "plan"' in line:
-            try:
-                params = json.loads(line).get("parameters") or {}
-            except json.JSONDecodeError:
-                return None
-            return (params.get("thermal") or {}).get("probe_offset_c")
-    return None
-
-
 def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[str, bytes]]:
     """The run's row for results.csv and the record files to store."""
     row = {
@@ -132,7 +120,7 @@ def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[s
     if solubility.get("solute"):
         row["solute"] = canonical_name(solubility["solute"])
         row["solute_g"], row["water_g"] = solubility.get("solute_g"), solubility.get("water_g")
-        truth = _truth(row["solute"], row.get("temperature_c"), _probe_offset(files))
+        truth = ((summary.get("simulation") or {}).get("truth") or {}).get("solubility_g_per_100g")
         if truth is not None and row.get("solubility_g_per_100g") is not None:
             row["truth_g_per_100g"] = round(truth, 4)
             row["truth_error_pct"] = round(100.0 * abs(row["solubility_g_per_100g"] - truth) / truth, 3)
@@ -156,16 +144,6 @@ def make_row(run: RunSpec, run_id: str, result: JobResult) -> tuple[dict, dict[s
     else:
         row["ok"] = outcome == "done" and complete
     return row, files
-
-
-def _truth(solute: str, temperature_c, probe_offset_c) -> float | None:
-    if temperature_c is None:
-        return None
-    true_t = float(temperature_c) - (probe_offset_c or 0.0)
-    try:
-        return solubility_g_per_100g(solute, true_t)
-    except InputError:
-        return None
 
 
 def _progress(console: Console) -> Progress:
