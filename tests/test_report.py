@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from chembt.chemistry import solubility_g_per_100g
 from chembt.cli import main
 from chembt.errors import InputError
 from chembt.report import (
@@ -23,6 +24,7 @@ from chembt.report.derive import (
     truth_rows,
     turbidity_points,
 )
+from chembt.report.page import reference_of
 
 RECORD = Path(__file__).parent / "data" / "nacl_record"
 
@@ -236,3 +238,14 @@ def test_chembt_report_writes_the_page_and_refuses_what_is_no_record(tmp_path, c
     (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty")]) == 2
     assert "neither a run record" in capsys.readouterr().err
+
+
+def test_a_bench_result_is_compared_with_the_handbook_and_a_simulated_one_with_its_truth():
+    """No simulation block (a real bench): the handbook at the temperature measured; in simulation the seed's truth;
+    a substance without a curve (a new compound): no reference, no error."""
+    measured = {"solute": "nacl", "solubility_g_per_100g": 36.5, "temperature_c": 20.0}
+    handbook = solubility_g_per_100g("nacl", 20.0)
+    assert reference_of({}, measured) == (pytest.approx(handbook), pytest.approx(100.0 * (36.5 - handbook) / handbook))
+    simulated = {"simulation": {"truth": {"solubility_g_per_100g": 33.0}}}
+    assert reference_of(simulated, measured) == (33.0, pytest.approx(100.0 * 3.5 / 33.0))
+    assert reference_of({}, {**measured, "solute": "mystery"}) == (None, None)

@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from chembt.chemistry import solubility_g_per_100g, substance
 from chembt.errors import Diagnostic, InputError, Location
 from chembt.report.derive import (
     FAULT_KINDS,
@@ -153,14 +154,30 @@ def reference_of(summary: dict, solubility: dict) -> tuple:
     """What a measured solubility is compared with, and the error against it (%).
 
     In simulation the sample's own truth (summary.json's ``simulation`` block, written after the
-    run), since the simulated sample deviates from the handbook as a real batch would; else a
-    literature figure the results carry, if any.
+    run), since the simulated sample deviates from the handbook as a real batch would. On a real
+    bench the handbook's curve (chembt/substances.yaml) at the temperature measured, where the
+    substance has one: the page is read after the run, so the comparison cannot steer the search.
+    Records written before the blind search carry their own literature figure, which is kept.
     """
-    truth = ((summary.get("simulation") or {}).get("truth") or {}).get("solubility_g_per_100g")
     measured = solubility.get("solubility_g_per_100g")
-    if truth and measured is not None:
-        return float(truth), 100.0 * (float(measured) - float(truth)) / float(truth)
-    return solubility.get("literature_g_per_100g"), solubility.get("error_pct")
+    truth = ((summary.get("simulation") or {}).get("truth") or {}).get("solubility_g_per_100g")
+    reference = truth or solubility.get("literature_g_per_100g") or handbook_of(solubility)
+    if reference and isinstance(measured, (int, float)):
+        return float(reference), 100.0 * (float(measured) - float(reference)) / float(reference)
+    return reference, None
+
+
+def handbook_of(solubility: dict) -> float | None:
+    """The handbook's g per 100 g water for the result's solute and temperature, or None (no curve, out of range)."""
+    solute, temperature = solubility.get("solute"), solubility.get("temperature_c")
+    if not solute or not isinstance(temperature, (int, float)):
+        return None
+    try:
+        if not substance(solute).has_curve:
+            return None
+        return solubility_g_per_100g(solute, float(temperature))
+    except InputError:
+        return None
 
 
 def results_section(run: Run) -> str:
@@ -201,7 +218,7 @@ def results_section(run: Run) -> str:
     for key, value in flat_results({k: v for k, v in results.items() if k != "solubility" and k not in shown}).items():
         if key.count(".") <= 1:
             rows.append((key, value, None, None))
-    head = "<tr><th>quantity</th><th>measured</th><th>reference (simulated truth or literature)</th><th></th></tr>"
+    head = "<tr><th>quantity</th><th>measured</th><th>reference (simulated truth, or the handbook)</th><th></th></tr>"
     body = "".join(
         f'<tr><td>{esc(k)}</td><td class="num">{esc(fmt(m, 3))}</td><td class="num">{esc(fmt(lit, 3))}</td>'
         f"<td>{esc(fmt(note)) if note is not None else ''}</td></tr>"
