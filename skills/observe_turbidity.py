@@ -64,6 +64,7 @@ from chembt.procedures import (
     water_by_difference,
 )
 from skills.heat import HEAT_SETPOINT_PORT
+from skills.tare import ZEROED_PORT
 from skills.weigh import read_stable
 
 __all__ = ["ObserveTurbidity", "start_solubility", "dish_region"]
@@ -159,6 +160,8 @@ class ObserveTurbidity(PhasedSkill):
             "scene": SCENE_PORT,
             "heat_setpoint": HEAT_SETPOINT_PORT,
             "dish_loss": Port("/procedure/dish_loss", DishLoss, "the water the dish lost (its own scale)"),
+            "zeroed": ZEROED_PORT,
+            "pours_last": Port("/pours/last", dict, "the last pour: target, reagent, done_s"),
         },
         outputs={
             "solubility": Port("/procedure/solubility", SolubilityProcedure),
@@ -586,7 +589,7 @@ class JudgeSolubility(TurbidityPhase):
         turbidity, poured = self.get("turbidity"), self.get("water_g")
         loss = skill.read("/procedure/dish_loss") or DishLoss()
         dish = self.get("dish_g")
-        lost = loss.add(poured, dish) if dish is not None else loss.loss_g
+        lost = loss.add(self.now(), poured, dish, self.zeroed_at(), self.wet_since())
         skill.write("/procedure/dish_loss", loss)
         water = max(poured - lost, 0.0) if poured > 0 else poured
         proc = skill.read("/procedure/solubility")
@@ -598,6 +601,8 @@ class JudgeSolubility(TurbidityPhase):
             )
             skill.write("/procedure/solute_source", solute.source)
             self.event("solute", solute=solute.name, solute_g=solute.mass_g, **solute.source)
+        if len(loss.looks) == len(proc.observations) + 1:  # the fit over every look revises the earlier looks' water
+            proc.revise_losses(loss.losses()[:-1])
         dissolved = proc.observe(
             water,
             turbidity,
@@ -614,6 +619,8 @@ class JudgeSolubility(TurbidityPhase):
             water_added_g=poured,
             water_in_dish_g=water,
             dish_g=dish,
+            loss_rate_g_per_min=round(60.0 * loss.rate_g_per_s, 5),
+            loss_se_g=loss.loss_se_at(self.now()),
             vessel=vessel,
             temperature_c=temperature,
             dissolved=dissolved,
@@ -646,6 +653,19 @@ class JudgeSolubility(TurbidityPhase):
             f"turbidity {turbidity:.1f} after {water:.2f} g water: not dissolved, next {proc.next_increment_g:.2f} g"
         )
         return Status.FAILURE
+
+    def zeroed_at(self) -> float | None:
+        """When the dish's scale was last tared (the tare skill's ``/scales/zeroed``; None: not seen)."""
+        scale = self.context.scale_under(self.args["vessel"], required=False)
+        zeroed = self.skill.read("/scales/zeroed") or {}
+        return None if scale is None else zeroed.get(scale.device_id)
+
+    def wet_since(self) -> float | None:
+        """When the last pour of water into the dish ended (the pour's record; None: unknown)."""
+        last = self.skill.read("/pours/last") or {}
+        if last.get("target") != self.args["vessel"] or last.get("done_s") is None:
+            return None
+        return float(last["done_s"]) if substance(last.get("reagent") or "water").name == "water" else None
 
     def dish_room_g(self, solute) -> float | None:
         """The most water the dish takes with the solute in it: 90 % of its capacity less the solid's volume."""

@@ -484,6 +484,7 @@ class Pour(Skill):
             "target_g": self.mass_g,
             "reading_g": poured,
             "time_s": self.elapsed(),
+            "done_s": self.now(),  # when the target got it (a scale read across steps dates its contents by it)
             "scale": self.scale_device.device_id,
             "controller": self.args["controller"],
         }

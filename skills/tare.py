@@ -2,15 +2,20 @@
 
 A scale that does not settle at zero within ``settle`` fails the skill with its last
 reading (something still moving on the pan, a draught, a broken load cell).
+
+When it zeroed each scale goes on the blackboard (``/scales/zeroed``: device id -> time s): a measurement
+that reads one scale across many steps (the solubility search's dish, :class:`chembt.procedures.DishLoss`)
+must know where its zero changed.
 """
 
 from __future__ import annotations
 
 from py_trees.common import Status
 
-from chembt.bt.skill import Param, PddlBinding, Skill, SkillManifest
+from chembt.bt.skill import Param, PddlBinding, Port, Skill, SkillManifest
 
 READ_PERIOD_S = 0.5
+ZEROED_PORT = Port("/scales/zeroed", dict, "device id -> when that scale was last tared (s, the run's clock)")
 
 
 class Tare(Skill):
@@ -23,6 +28,8 @@ class Tare(Skill):
             "settle": Param("time", "longest wait for a stable zero", default=15.0, minimum=0.5),
             "resolution": Param("mass", "how close to zero counts as zero", default=None, minimum=0.0),
         },
+        inputs={"zeroed": ZEROED_PORT},
+        outputs={"zeroed": ZEROED_PORT},
         pddl_action="tare",
         pddl=PddlBinding(args={"device": "?s", "vessel": "?d"}),
     )
@@ -38,6 +45,7 @@ class Tare(Skill):
         if self.resolution is None:
             self.resolution = self.device.resolution_g + 0.01  # one display step from zero (0.02 g, 1 g)
         self.device.tare()
+        self.set("zeroed", dict(self.get("zeroed") or {}) | {self.device.device_id: self.now()})
         self.event("tare", device=self.device.device_id, vessel=self.args["vessel"])
         self._read_at = self.now() + READ_PERIOD_S
         self.feedback_message = f"taring {self.device.device_id}"

@@ -17,6 +17,7 @@ import pytest
 
 from chembt.errors import InputError
 from chembt.procedures import (
+    DishLoss,
     IncrementPolicy,
     RecrystallisationMonitor,
     SolubilityProcedure,
@@ -468,3 +469,119 @@ def test_a_hot_dish_losing_water_gets_it_back_on_top_of_each_increment():
     result = proc.result()
     assert result["solubility_g_per_100g"] == pytest.approx(truth, rel=0.01)
     assert result["evaporated_g"] > 5.0  # what was poured would have been far off
+
+
+# -- the water the dish lost, from its own scale (DishLoss) -----------------------------------------------------
+
+
+class FakeDishScale:
+    """The dish on its own 1 g scale, the balance weighing what each pour took from the water beaker: a round is
+    a pour (0.5-3 g, a quarter of the way in) and a look at its end (a stirred read, ``sd`` g of noise); the dish
+    loses ``loss_per_round`` g of water a round to the air from the first pour on. ``retare``: the scale is zeroed
+    before each pour (the old plan), its zero off by a reading's noise."""
+
+    ROUND_S = 180.0
+
+    def __init__(self, seed, loss_per_round, sd=0.5, solute_g=5.0, retare=False):
+        self.rng = np.random.default_rng(seed)
+        self.rate = loss_per_round / self.ROUND_S
+        self.sd, self.solute_g, self.retare = sd, solute_g, retare
+        self.t = self.poured = 0.0
+        self.wet_since = self.zeroed_at = None
+        self.zero = 0.0  # the gross load the display reads zero at
+        self.dish = DishLoss()
+        self.dish.add(self.t, 0.0, self.reading(), zeroed_at_s=None)  # the look at the dry solute
+
+    def water(self, t):
+        return self.poured - (0.0 if self.wet_since is None else self.rate * (t - self.wet_since))
+
+    def reading(self):
+        return self.solute_g + self.water(self.t) - self.zero + self.rng.normal(0.0, self.sd)
+
+    def round(self):
+        """One pour and one look; the error of the water counted in the dish (g)."""
+        duration = self.ROUND_S * self.rng.uniform(0.7, 1.6)
+        pour_at = self.t + 0.25 * duration
+        if self.retare:
+            self.zero = self.solute_g + self.water(pour_at) + self.rng.normal(0.0, self.sd)
+            self.zeroed_at = pour_at - 5.0
+        self.wet_since = pour_at if self.wet_since is None else self.wet_since
+        self.poured += self.rng.uniform(0.5, 3.0)
+        self.t += duration
+        lost = self.dish.add(self.t, self.poured, self.reading(), self.zeroed_at, pour_at)
+        return (self.poured - lost) - self.water(self.t)
+
+
+@pytest.mark.parametrize("loss_per_round", [0.05, 1.0])  # 20 °C (mostly the scale's noise), 50 °C (the signal)
+def test_one_zero_for_the_search_counts_the_water_within_half_a_gram(loss_per_round):
+    """The dish's scale keeps one zero for the whole search: each look's reading is an independent measurement
+    of what the dish holds, and the fit over all looks finds the loss within half a gram after 30 rounds (per-look
+    noise 0.5 g, 10 seeds) where summing 30 round-by-round differences walks off by ~2.7 g."""
+    errors, losses = [], []
+    for seed in range(10):
+        scale = FakeDishScale(seed, loss_per_round)
+        error = [scale.round() for _ in range(30)][-1]
+        errors.append(error)
+        losses.append((scale.dish.loss_g, scale.poured - scale.water(scale.t)))
+    assert max(abs(e) for e in errors) < 0.5, errors
+    assert all(abs(found - true) < 0.5 for found, true in losses), losses
+    assert abs(float(np.mean(errors))) < 0.2  # evaporation does not bias it
+
+
+def test_a_scale_zeroed_before_each_pour_walks_as_the_old_sum_did():
+    """A plan that tares before every pour: each zero starts a new constant (the tare a reading of 0), so the
+    estimate is built of round-by-round differences again and walks off by grams over 30 rounds (what one zero
+    for the search removes); the re-zeros are still seen (the loss is not the whole of the water poured)."""
+    errors = []
+    for seed in range(10):
+        scale = FakeDishScale(seed, 0.05, retare=True)
+        errors.append([scale.round() for _ in range(30)][-1])
+        assert len(scale.dish.zeros) == 30
+    assert float(np.std(errors)) > 1.5 and max(abs(e) for e in errors) < 10.0, errors
+
+
+def test_the_dish_never_gains_water_of_itself():
+    """Readings that scatter above what was poured say the loss is nothing, not negative."""
+    dish = DishLoss()
+    dish.add(0.0, 0.0, 5.0)
+    for k, reading in enumerate([7.4, 9.6, 11.9, 14.5], start=1):  # 2 g a round poured, the dish reads ever more
+        assert dish.add(100.0 * k, 2.0 * k, reading + 5.0) == 0.0
+    assert dish.rate_g_per_s == 0.0 and dish.losses() == [0.0] * 5
+    assert DishLoss().add(0.0, 3.0, None) == 0.0  # no reading: nothing known lost
+
+
+def test_a_hot_dish_measured_by_its_one_zero_gives_the_solubility():
+    """50 °C: the dish loses ~1 g a round. The search fed by the dish's scale (one zero, 0.5 g per look) with every
+    look's water revised as the fit over all looks improves ends within 1.5 % of the truth."""
+    errors = []
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        solute_g, truth, rate = 10.0, 37.0, 1.0 / 180.0
+        proc, dish = SolubilityProcedure("nacl", solute_g), DishLoss()
+        t = poured = 0.0
+        wet = None
+        dish.add(t, 0.0, solute_g + rng.normal(0, 0.5))
+        proc.observe(0.0, 235.0, 50.0)
+        for _ in range(80):
+            wet = t + 30.0 if wet is None else wet
+            poured += proc.next_increment_g
+            t += 180.0
+            in_dish = poured - rate * (t - wet)
+            lost = dish.add(t, poured, solute_g + in_dish + rng.normal(0, 0.5), None, wet)
+            proc.revise_losses(dish.losses()[:-1])
+            water = poured - lost
+            if proc.observe(water, turbidity(solute_g, in_dish, truth, rng), 50.0, 0.3, evaporated_g=lost):
+                break
+        assert proc.dissolved
+        errors.append(error_pct(proc.result()["solubility_g_per_100g"], truth))
+    assert max(abs(e) for e in errors) < 1.5, errors
+
+
+def test_revised_losses_keep_what_was_poured_and_need_one_per_look():
+    proc = SolubilityProcedure("nacl", 5.0)
+    proc.observe(0.0, 200.0)
+    proc.observe(4.0, 190.0, evaporated_g=0.5)
+    proc.revise_losses([0.3, 0.2])  # nothing poured at the dry look: nothing lost there
+    assert [(o.water_g, o.evaporated_g) for o in proc.observations] == [(0.0, 0.0), (pytest.approx(4.3), 0.2)]
+    with pytest.raises(InputError, match="one per look"):
+        proc.revise_losses([0.1])

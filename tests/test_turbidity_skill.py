@@ -25,12 +25,22 @@ class DishCamera(base.Camera):
     def __init__(self, clock, lab):
         self.clock = clock
         self.solute_g = 5.0
-        self.water_g = 0.0
+        self.water_g = 0.0  # poured in
         self.rng = np.random.default_rng(0)
+        self.evaporation_g_per_s = 0.0  # the open dish loses water to the air, from the first water on
+        self.wet_since: float | None = None
+
+    def lost_g(self) -> float:
+        """What has evaporated by now."""
+        return 0.0 if self.wet_since is None else self.evaporation_g_per_s * (self.clock.now() - self.wet_since)
+
+    def water_now(self) -> float:
+        return max(self.water_g - self.lost_g(), 0.0)
 
     def turbid(self) -> float:
-        undissolved = max(self.solute_g - SOLUBILITY * self.water_g / 100.0, 0.0)
-        return 1.0 - math.exp(-5.0 * math.sqrt(undissolved / max(self.water_g, 1e-6)))
+        """A layer of crystals as Beer-Lambert sees it (a finite slope at no solid, as the simulator renders it)."""
+        undissolved = max(self.solute_g - SOLUBILITY * self.water_now() / 100.0, 0.0)
+        return 1.0 - math.exp(-1.0 * undissolved)
 
     def capture(self) -> base.Image:
         return base.Image(dish_image(self.rng, self.turbid(), bubbles=3), self.clock.now())
@@ -53,11 +63,13 @@ def run(backend, skill, limit=600.0):
         assert backend.clock.now() - start < limit
 
 
-def dithered(plate, rng):
-    """The dish's 1 g scale with the vibration of the stirring bar on its display (the simulator's IKA has it)."""
+def dithered(plate, rng, camera=None):
+    """The dish's 1 g scale with the vibration of the stirring bar on its display (the simulator's IKA has it),
+    less what ``camera``'s dish has evaporated."""
 
     def read_weight():
-        value = float(round(plate.weight - plate.offset + rng.normal(0.0, 0.6 if plate.stirring else 0.05)))
+        load = plate.weight - (camera.lost_g() if camera is not None else 0.0)
+        value = float(round(load - plate.offset + rng.normal(0.0, 0.6 if plate.stirring else 0.05)))
         return base.Reading(value, "g", True, plate.clock.now())
 
     plate.read_weight = read_weight
@@ -67,7 +79,8 @@ def dithered(plate, rng):
 def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
     """Blind (the search starts from a look at the dry solute) or from the chemist's estimate (here 17 % low):
     the answer is measured, and no handbook figure is in the results. The dish loses 0.1 g of water a round to
-    the air: its own scale (zeroed before each pour) says how much, and the answer counts the water left."""
+    the air: its own scale (one zero for the whole search, as the plan tares it once) says how much, and the answer
+    counts the water left."""
     clear_blackboard()
     lab = load_lab(tree_file("labs/paper_lab.yaml"))
     backend = FakeBackend()
@@ -79,7 +92,8 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
     storage = py_trees.blackboard.Blackboard.storage
     storage["/procedure/weights"] = {"start": 300.0}
     plate = backend.devices["hotplate"]
-    dithered(plate, np.random.default_rng(1))
+    dithered(plate, np.random.default_rng(1), camera)
+    camera.evaporation_g_per_s = 0.1 / 60.0  # about 0.1 g a round
     plate.weight = 5.0  # the solute in the dish
     args = {
         "vessel": "dish",
@@ -98,12 +112,16 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
         assert first == pytest.approx(0.8 * 500 / estimate)
     for _ in range(40):
         planned = storage["/procedure/next_increment"]
-        plate.tare()  # the plan zeroes the dish's scale before a pour
         camera.water_g += planned["g"]  # what a pour would add ...
         plate.weight += planned["g"]
         balance.weight -= planned["g"]  # ... and what the water beaker loses
-        camera.water_g -= 0.1  # what evaporates over the round
-        plate.weight -= 0.1
+        camera.wet_since = backend.clock.now() if camera.wet_since is None else camera.wet_since
+        storage["/pours/last"] = {
+            "target": "dish",
+            "reagent": "water",
+            "done_s": backend.clock.now(),
+        }  # the pour's record
+        backend.clock.t += 30.0  # the pour, the moves back to the view
         statuses.append(run(backend, ObserveTurbidity("observe", args, context)))
         if statuses[-1] == py_trees.common.Status.SUCCESS:
             break
@@ -115,8 +133,10 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
     assert result["solubility_g_per_100g"] == pytest.approx(SOLUBILITY, rel=0.03)
     assert storage["/results/solubility_g_per_100g"] == result["solubility_g_per_100g"]
     assert result["estimate_g_per_100g"] == estimate
-    rounds = storage["/procedure/solubility"]._first_clear_index()  # wet looks up to the first clear one
-    assert result["evaporated_g"] == pytest.approx(0.1 * rounds, abs=0.2 * rounds**0.5)  # 0.06 g a round
+    first_clear = storage["/procedure/solubility"]._first_clear_index()
+    look = storage["/procedure/dish_loss"].looks[first_clear]  # one look of the dish per observation
+    truly_lost = camera.evaporation_g_per_s * (look.time_s - camera.wet_since)
+    assert truly_lost > 0.3 and result["evaporated_g"] == pytest.approx(truly_lost, abs=0.3)
     assert "literature_g_per_100g" not in result and "/results/literature_g_per_100g" not in storage
 
 

@@ -40,7 +40,7 @@ the paper's basis).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -162,6 +162,19 @@ class SolubilityProcedure:
         )
         self._decide()
         return self.dissolved
+
+    def revise_losses(self, losses_g: list[float]) -> None:
+        """The water lost by each look so far as a later fit says (:class:`~chembt.procedures.DishLoss` refits over
+        every look): each observation's water becomes what was poured by then less that loss. A list that is not
+        one loss per observation is refused (the looks and the losses must be the same)."""
+        if len(losses_g) != len(self.observations):
+            raise InputError(
+                f"solubility: {len(losses_g)} losses for {len(self.observations)} observations (one per look)"
+            )
+        for k, (o, lost) in enumerate(zip(self.observations, losses_g)):
+            poured = o.water_g + o.evaporated_g
+            lost = min(max(float(lost), 0.0), poured) if math.isfinite(lost) else o.evaporated_g
+            self.observations[k] = replace(o, water_g=poured - lost, evaporated_g=lost)
 
     @property
     def water_poured_g(self) -> float:

@@ -16,7 +16,10 @@ out): the observe_turbidity skill reads the devices and feeds them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from chembt.chemistry import substance
 from chembt.errors import InputError
@@ -153,35 +156,118 @@ def solute_mass(
     raise InputError(f"how much {name} is in {vessel}? (give solute_g)")
 
 
+@dataclass(frozen=True)
+class DishLook:
+    """One reading of the dish's own scale: when, the water the balance says was added by then, what it read."""
+
+    time_s: float
+    poured_g: float  # the water added so far (balance, by difference)
+    reading_g: float | None  # the dish's scale (the mean of a stirred read), None: not read at this look
+    zero: int  # which zero of the dish's scale it reads against (0: the search's own)
+
+
 @dataclass
 class DishLoss:
-    """The water the dish did not keep (evaporation from the open dish, and what a pour spilled past it), from
-    the dish's own scale.
+    """The water the dish did not keep (evaporation from the open dish, a drip that missed it), from the dish's own
+    scale, fitted over every look of the search.
 
-    The plan zeroes the dish's scale before each pour onto it, so at the look after a pour the scale reads what
-    the dish gained since; what the balance says left the water beaker, less that gain, is what the dish lost
-    over the round. A look without a pour in between reads against the same zero: the loss is the fall since
-    the last look. The dish's scale resolves 1 g, so each reading is the mean of many taken while the bar
-    stirs (its vibration dithers the display's last digit); what bounds the sum is the scale's noise at each
-    zeroing, about a tenth of a gram a round.
+    The dish's scale keeps ONE zero for the whole search (the plan tares it once, before the solute; a pour weighs
+    by the change of the reading from its start), so each look's reading is the dish's contents less a constant:
+    ``poured - reading = c + rate x (time the dish has held water)``. Least squares over all looks gives the rate
+    with an error that shrinks with the number of looks (one reading's noise each, not a sum of zeroings); the
+    water lost by a look is ``rate x its time wet``, never negative. A re-zero during the search (a plan that tares
+    before each pour) starts a new constant, with the tare itself a reading of 0 at the water poured by then: that
+    is the old round-by-round difference, whose error adds up over the rounds (the fit still weighs it right).
     """
 
-    poured_g: float = 0.0  # the water added by the last look (balance, by difference)
-    reading_g: float | None = None  # the dish's scale at the last look (mean)
-    loss_g: float = 0.0
-    rounds: list[tuple[float, float, float]] = field(default_factory=list)  # (added g, dish reading g, loss g)
+    looks: list[DishLook] = field(default_factory=list)
+    zeros: list[tuple[float, float, int]] = field(default_factory=list)  # re-zeros: (time s, water poured g, zero)
+    wet_since_s: float | None = None  # when water first went into the dish
+    rate_g_per_s: float = 0.0
+    rate_se_g_per_s: float | None = None  # None: not yet measurable (fewer looks than the fit's unknowns)
+    zeroed_at_s: float | None = None  # the dish scale's latest zero seen
 
-    def add(self, poured_total_g: float, dish_reading_g: float) -> float:
-        """One look: the water added so far and the dish's scale now; the loss so far (g)."""
-        added = float(poured_total_g) - self.poured_g
-        if self.reading_g is not None or added > POURED_G:
-            if added > POURED_G:  # a pour, its scale zeroed before it
-                lost = added - float(dish_reading_g)
+    def add(
+        self,
+        time_s: float,
+        poured_total_g: float,
+        dish_reading_g: float | None,
+        zeroed_at_s: float | None = None,
+        wet_since_s: float | None = None,
+    ) -> float:
+        """One look at ``time_s``: the water added so far, the dish's scale now (None: not read), when the scale was
+        last zeroed (None: unknown, taken as the search's one zero) and when the first water went in (None: between
+        the last dry look and this one). Returns the water lost by this look (g)."""
+        t, poured = float(time_s), float(poured_total_g)
+        zero = self.looks[-1].zero if self.looks else 0
+        if zeroed_at_s is not None:
+            zeroed = float(zeroed_at_s)
+            if (
+                self.looks
+                and (self.zeroed_at_s is None or zeroed > self.zeroed_at_s)
+                and zeroed > self.looks[-1].time_s
+            ):
+                zero += 1  # re-zeroed since the last look: a reading of 0 then, with the water poured by then
+                self.zeros.append((zeroed, self.looks[-1].poured_g, zero))
+            self.zeroed_at_s = zeroed if self.zeroed_at_s is None else max(self.zeroed_at_s, zeroed)
+        if self.wet_since_s is None and poured > POURED_G:
+            dry = [look.time_s for look in self.looks]
+            if wet_since_s is not None and (not dry or float(wet_since_s) >= dry[-1]):
+                self.wet_since_s = min(float(wet_since_s), t)
             else:
-                lost = self.reading_g - float(dish_reading_g)
-            if self.poured_g > 0.0 or added > POURED_G:
-                self.loss_g += lost
-                self.rounds.append((round(added, 4), round(float(dish_reading_g), 4), round(lost, 4)))
-        self.poured_g = max(self.poured_g, float(poured_total_g))
-        self.reading_g = float(dish_reading_g)
-        return self.loss_g
+                self.wet_since_s = 0.5 * (dry[-1] + t) if dry else t
+        reading = None if dish_reading_g is None or not math.isfinite(dish_reading_g) else float(dish_reading_g)
+        self.looks.append(DishLook(t, poured, reading, zero))
+        self._fit()
+        return self.loss_at(t)
+
+    def wet_s(self, time_s: float) -> float:
+        """How long the dish had held water at ``time_s``."""
+        return 0.0 if self.wet_since_s is None else max(float(time_s) - self.wet_since_s, 0.0)
+
+    def loss_at(self, time_s: float) -> float:
+        """The water lost by ``time_s`` (g), never negative."""
+        return max(self.rate_g_per_s, 0.0) * self.wet_s(time_s)
+
+    def loss_se_at(self, time_s: float) -> float | None:
+        """The standard error of :meth:`loss_at` (None while the rate is not measurable)."""
+        return None if self.rate_se_g_per_s is None else self.rate_se_g_per_s * self.wet_s(time_s)
+
+    def losses(self) -> list[float]:
+        """The water lost by each look so far, as the fit over all of them says now."""
+        return [self.loss_at(look.time_s) for look in self.looks]
+
+    @property
+    def loss_g(self) -> float:
+        """The water lost by the latest look."""
+        return self.loss_at(self.looks[-1].time_s) if self.looks else 0.0
+
+    def _fit(self) -> None:
+        """Least squares of (poured - reading) = c[zero] + rate x time wet over the looks read and the re-zeros;
+        a negative rate (no dish gains water of itself) is refitted as 0."""
+        points = [
+            (look.poured_g - look.reading_g, self.wet_s(look.time_s), look.zero)
+            for look in self.looks
+            if look.reading_g is not None
+        ]
+        points += [(poured, self.wet_s(t), zero) for t, poured, zero in self.zeros]
+        zeros = sorted({zero for _, _, zero in points})
+        spread = {z: {round(x, 6) for _, x, zz in points if zz == z} for z in zeros}
+        if not any(len(xs) > 1 for xs in spread.values()):  # no zero read at two times wet: no rate to see
+            self.rate_g_per_s, self.rate_se_g_per_s = 0.0, None
+            return
+        y = np.array([d for d, _, _ in points])
+        X = np.zeros((len(points), len(zeros) + 1))
+        for row, (_, x, zero) in enumerate(points):
+            X[row, zeros.index(zero)] = 1.0
+            X[row, -1] = x
+        coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        dof = len(points) - np.linalg.matrix_rank(X)
+        rate = float(coef[-1])
+        se = None
+        if dof > 0:
+            residual = y - X @ coef
+            sigma2 = float(residual @ residual) / dof
+            cov = sigma2 * np.linalg.pinv(X.T @ X)
+            se = math.sqrt(max(float(cov[-1, -1]), 0.0))
+        self.rate_g_per_s, self.rate_se_g_per_s = max(rate, 0.0), se

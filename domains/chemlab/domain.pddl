@@ -57,7 +57,9 @@
     :effect (and (atpose ?v ?p) (handempty) (atconf ?qpre) (canmove)
                  (not (holding ?v ?g)) (not (atconf ?qlift))))
 
-  ; Zero the scale under the target vessel just before pouring onto it (source in hand).
+  ; Zero the scale under the target vessel before the first pour onto it (source in hand). The zero then
+  ; holds: a pour weighs by the change of the reading from its start, so a scale read across many pours
+  ; (the solubility search's dish) measures what the dish holds against ONE zero, not a sum of zeroings.
   (:action tare
     :parameters (?s ?d ?pd)
     :precondition (and (scale ?s) (atpose ?d ?pd) (supported ?d ?pd ?s) (not (handempty)))
@@ -68,7 +70,7 @@
     :parameters (?v ?g ?q ?r ?d ?pd ?s)
     :precondition (and (holding ?v ?g) (atconf ?q) (pourconf ?v ?g ?d ?pd ?q) (atpose ?d ?pd)
                        (supported ?d ?pd ?s) (scale ?s) (tared ?s) (contains ?v ?r) (reagent ?r) (not (= ?v ?d)))
-    :effect (and (contains ?d ?r) (added ?r ?d) (canmove) (not (tared ?s))))
+    :effect (and (contains ?d ?r) (added ?r ?d) (canmove)))
 
   ; Read the balance ?s under ?v with the hand off it: a solid's stock is weighed before and
   ; after its pour, and the difference is what went into the dish (to the balance's 0.01 g).
