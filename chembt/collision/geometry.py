@@ -2,7 +2,8 @@
 
 For every link of the generated URDF (the same file pybullet loads), the vertices of its
 collision mesh (pybullet_data's ``meshes/collision/*.obj``, placed by the collision origin)
-become one convex polytope, their convex hull (qhull). pybullet collides a link mesh as
+become one convex polytope, their convex hull (qhull, through coal, which pinocchio loads anyway:
+scipy.spatial would add half a second of imports to every ``chembt plan``). pybullet collides a link mesh as
 its convex hull too, so both see the same solid; the Panda's collision meshes are convex
 already (every vertex is a hull vertex), so nothing is lost either. fcl tests such a
 polytope (100-150 vertices) against a primitive or another polytope by GJK in about
@@ -20,9 +21,9 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
+import coal
 import numpy as np
 from lxml import etree
-from scipy.spatial import ConvexHull
 
 from chembt.geometry import rpy_matrix
 
@@ -88,12 +89,28 @@ def bounding_box(vertices: np.ndarray) -> tuple[tuple, np.ndarray]:
     return best
 
 
+def convex_hull(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hull's vertices (indices into ``vertices``, ascending) and its triangles (F, 3), in those indices.
+
+    qhull's triangulated hull ("Qt"), as scipy.spatial.ConvexHull gives it (the same vertices and
+    triangles); coal hands back copies of the input points, found again by their exact coordinates.
+    """
+    points = coal.StdVec_Vec3s()
+    for v in np.asarray(vertices, dtype=float):
+        points.append(v)
+    hull = coal.Convex.convexHull(points, True, None)
+    position = {tuple(v): i for i, v in enumerate(np.asarray(vertices, dtype=float).tolist())}
+    index = np.array([position[tuple(hull.point(i).tolist())] for i in range(hull.num_points)])
+    triangles = np.array([[index[t[j]] for j in range(3)] for t in map(hull.polygons, range(hull.num_polygons))])
+    return np.sort(index), triangles
+
+
 def convex_piece(link: str, vertices: np.ndarray) -> Shape:
     """The convex hull of the vertices, expressed in its bounding box's frame."""
-    hull = ConvexHull(vertices)
-    points = vertices[hull.vertices]
-    index = {int(v): i for i, v in enumerate(hull.vertices)}
-    faces = np.array([[index[int(v)] for v in simplex] for simplex in hull.simplices])
+    hull_vertices, triangles = convex_hull(vertices)
+    points = vertices[hull_vertices]
+    index = {int(v): i for i, v in enumerate(hull_vertices)}
+    faces = np.array([[index[int(v)] for v in triangle] for triangle in triangles])
     size, T = bounding_box(points)
     local = (points - T[:3, 3]) @ T[:3, :3]
     return Shape(link, "convex", size, T, local, faces)

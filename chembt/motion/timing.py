@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig
 from ruckig import Trajectory as RuckigTrajectory
-from scipy.interpolate import CubicSpline
 
 from chembt import effort
 from chembt.motion.trajectory import Trajectory
@@ -97,6 +96,63 @@ def densify(path: np.ndarray, max_step: float) -> np.ndarray:
         for k in range(1, n + 1):
             out.append(a + (b - a) * (k / n))
     return np.asarray(out)
+
+
+class NaturalCubicSpline:
+    """The C2 cubic spline through knots (x, y) with zero second derivative at both ends, and its derivatives.
+
+    What scipy.interpolate.CubicSpline(x, y, axis=0, bc_type="natural") computes (the same
+    function, to rounding), written out because importing scipy.interpolate costs every
+    ``chembt plan`` about half a second of CPU, a fifth of the whole command; the moment
+    equations are tridiagonal, solved here by the Thomas algorithm over all joints at once.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray):
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if x.ndim != 1 or len(x) < 2 or len(y) != len(x) or np.any(np.diff(x) <= 0):
+            raise ValueError("a spline needs two or more knots at strictly increasing x, one y row each")
+        h = np.diff(x)
+        slope = np.diff(y, axis=0) / h[:, None]
+        m = np.zeros_like(y)  # second derivatives at the knots; natural ends: 0
+        n = len(x)
+        if n > 2:  # h[i-1] m[i-1] + 2 (h[i-1] + h[i]) m[i] + h[i] m[i+1] = 6 (slope[i] - slope[i-1])
+            rhs = 6.0 * np.diff(slope, axis=0)
+            diag = 2.0 * (h[:-1] + h[1:])
+            c = np.empty(n - 2)
+            d = np.empty_like(rhs)
+            c[0], d[0] = h[1] / diag[0], rhs[0] / diag[0]
+            for i in range(1, n - 2):
+                denom = diag[i] - h[i] * c[i - 1]
+                c[i] = h[i + 1] / denom
+                d[i] = (rhs[i] - h[i] * d[i - 1]) / denom
+            m[n - 2] = d[n - 3]
+            for i in range(n - 4, -1, -1):
+                m[i + 1] = d[i] - c[i] * m[i + 2]
+        self.x = x
+        # per interval: y = a + t (b + t (c + t d)), t = x - x_i
+        self.coef = (
+            y[:-1],
+            slope - h[:, None] * (2.0 * m[:-1] + m[1:]) / 6.0,
+            m[:-1] / 2.0,
+            np.diff(m, axis=0) / (6.0 * h[:, None]),
+        )
+
+    def __call__(self, xq, nu: int = 0) -> np.ndarray:
+        """The spline's ``nu``-th derivative (0-3) at ``xq``; beyond the knots, the end pieces extended."""
+        xq = np.asarray(xq, dtype=float)
+        i = np.clip(np.searchsorted(self.x, xq, side="right") - 1, 0, len(self.x) - 2)
+        t = (xq - self.x[i])[:, None]
+        a, b, c, d = (k[i] for k in self.coef)
+        if nu == 0:
+            return a + t * (b + t * (c + t * d))
+        if nu == 1:
+            return b + t * (2.0 * c + 3.0 * t * d)
+        if nu == 2:
+            return 2.0 * c + 6.0 * t * d
+        if nu == 3:
+            return 6.0 * d
+        raise ValueError(f"derivative order {nu}: a cubic has 0 to 3")
 
 
 def _section_limits(d1, d2, d3, v, a, j):
@@ -205,15 +261,14 @@ def time_path(
     if len(q) == 2:  # a straight segment still needs knots for a well-behaved spline
         q = densify(q, 0.02)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
-    spline = CubicSpline(s, q, axis=0, bc_type="natural")
-    dspline, ddspline, dddspline = spline.derivative(1), spline.derivative(2), spline.derivative(3)
+    spline = NaturalCubicSpline(s, q)
 
     # The local speed each knot interval allows, sampled finely inside the interval.
     fine = np.linspace(0.0, 1.0, 5)
     grid = (s[:-1, None] + np.diff(s)[:, None] * fine[None, :]).ravel()
-    d1 = dspline(grid).reshape(len(s) - 1, len(fine), -1)
-    d2 = ddspline(grid).reshape(len(s) - 1, len(fine), -1)
-    d3 = dddspline(np.repeat(0.5 * (s[:-1] + s[1:]), 1)).reshape(len(s) - 1, 1, -1)
+    d1 = spline(grid, 1).reshape(len(s) - 1, len(fine), -1)
+    d2 = spline(grid, 2).reshape(len(s) - 1, len(fine), -1)
+    d3 = spline(0.5 * (s[:-1] + s[1:]), 3).reshape(len(s) - 1, 1, -1)
     local = np.array([_section_limits(d1[i], d2[i], d3[i], v, a, j)[0] for i in range(len(s) - 1)])
     local = np.append(local, local[-1])  # one per knot
 
@@ -258,7 +313,7 @@ def time_path(
     positions = spline(s_t)
     positions[0] = q[0]
     positions[-1] = q[-1]
-    velocities = dspline(s_t) * sd_t[:, None]
+    velocities = spline(s_t, 1) * sd_t[:, None]
     info["duration_s"] = float(times[-1])
     info["sections"] = len(pieces)
     return Trajectory(list(robot.joint_names), dt, positions, velocities, info)

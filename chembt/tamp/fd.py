@@ -94,9 +94,6 @@ def solve(
     cpu_s = max(1, math.ceil(timeout_s))
     safety = effort.Budget(cpu_s)  # only its wall-clock safety stop is used here
 
-    def limit_cpu() -> None:  # in the child, before exec: RLIMIT_CPU counts that component's own CPU time
-        resource.setrlimit(resource.RLIMIT_CPU, (cpu_s, cpu_s + 1))
-
     effort.charge("fd_call")
     with tempfile.TemporaryDirectory(prefix="chembt-fd-") as tmp:
         work = Path(tmp)
@@ -115,15 +112,7 @@ def solve(
         search_cmd = [str(bin_dir / "downward"), *search, "--internal-plan-file", "sas_plan"]
         log = ""
         try:
-            proc = subprocess.run(
-                translate,
-                cwd=work,
-                env=env,
-                capture_output=True,
-                text=True,
-                timeout=safety.wall_limit,
-                preexec_fn=limit_cpu,
-            )
+            proc = _run_limited(translate, cpu_s, safety.wall_limit, cwd=work, env=env)
             log += proc.stdout + proc.stderr
             if proc.returncode in OUT_OF_TIME:
                 return FDResult(None, time.perf_counter() - start, log + "\ntranslator: CPU limit", timed_out=True)
@@ -134,14 +123,8 @@ def solve(
                     f"Fast Downward's translator failed with exit code {proc.returncode}:\n{log[-2000:]}"
                 )
             with open(work / "output.sas") as sas:
-                proc = subprocess.run(
-                    search_cmd,
-                    cwd=work,
-                    stdin=sas,
-                    capture_output=True,
-                    text=True,
-                    timeout=max(safety.wall_limit - safety.wall_s(), 0.1),
-                    preexec_fn=limit_cpu,
+                proc = _run_limited(
+                    search_cmd, cpu_s, max(safety.wall_limit - safety.wall_s(), 0.1), cwd=work, stdin=sas
                 )
             log += proc.stdout + proc.stderr
         except subprocess.TimeoutExpired:
@@ -159,6 +142,28 @@ def solve(
         if proc.returncode in (11, 12):
             return FDResult(None, time.perf_counter() - start, log)
         raise RuntimeError(f"Fast Downward's search failed with exit code {proc.returncode}:\n{log[-2000:]}")
+
+
+def _run_limited(cmd: list[str], cpu_s: int, wall_s: float, **kwargs) -> subprocess.CompletedProcess:
+    """subprocess.run with the child's CPU time limited to ``cpu_s`` (RLIMIT_CPU) and a wall-clock safety stop.
+
+    The limit is set on the started child (prlimit) rather than by a preexec_fn: a preexec_fn makes
+    Python fork the whole planner process (hundreds of MB of page tables) and run Python in the
+    child, instead of a cheap vfork: 5-10 ms per component, 12 components in a NaCl plan.
+    RLIMIT_CPU counts all the CPU the child has used, so the instants before prlimit count too.
+    """
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs) as proc:
+        try:
+            resource.prlimit(proc.pid, resource.RLIMIT_CPU, (cpu_s, cpu_s + 1))
+        except ProcessLookupError:  # it has finished already: nothing left to limit
+            pass
+        try:
+            stdout, stderr = proc.communicate(timeout=wall_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            raise
+        return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
 
 
 def parse_plan(text: str) -> list[tuple[str, tuple[str, ...]]]:
