@@ -585,3 +585,22 @@ def test_revised_losses_keep_what_was_poured_and_need_one_per_look():
     assert [(o.water_g, o.evaporated_g) for o in proc.observations] == [(0.0, 0.0), (pytest.approx(4.3), 0.2)]
     with pytest.raises(InputError, match="one per look"):
         proc.revise_losses([0.1])
+
+
+def test_an_estimate_that_makes_the_first_wet_look_nearly_clear_still_ends():
+    """The chemist's estimate 18 % low: the first wet look holds 0.1 g of solid (a reading 13 units above the
+    clear level, less than a quarter below it), so the drop from the most turbid wet look never reaches a quarter;
+    the clear plateau, far below the look at the dry solute and lower than that first look, ends the search."""
+    rng = np.random.default_rng(0)
+    proc = SolubilityProcedure("x", 5.0, estimate_g_per_100g=29.5)
+    proc.observe(0.0, 235.0, 21.0, 0.3)  # the dry solute
+    water = 0.0
+    for _ in range(40):
+        water += proc.next_increment_g
+        if proc.observe(water, turbidity(5.0, water, 36.0, rng), 21.0, 0.3):
+            break
+    assert proc.dissolved and len(proc.observations) <= 6
+    first_wet = proc.observations[1].turbidity
+    assert (first_wet - proc.observations[-1].turbidity) / first_wet < proc.policy.very_near_drop
+    low, high = proc.interval_g()
+    assert low <= 100 * 5.0 / 36.0 <= high

@@ -1,5 +1,7 @@
 """tare: zero the balance or the hotplate's scale, and wait for a stable zero."""
 
+import py_trees
+
 from chembt.backends.base import Reading
 from chembt.testing.fakes import FakeBackend
 
@@ -16,6 +18,9 @@ def test_tare_the_hotplate_scale(skill_runner):
     run = skill_runner("tare", {"device": "hotplate"})
     assert run.status == "SUCCESS", run.message
     assert "hotplate reads 0" in run.message
+    # when it was zeroed, for a measurement that reads the scale across steps (the solubility search's dish)
+    zeroed = py_trees.blackboard.Blackboard.storage["/scales/zeroed"]
+    assert set(zeroed) == {"hotplate"} and zeroed["hotplate"] >= 0.0
 
 
 def test_a_scale_that_never_settles_fails_with_its_last_reading(skill_context, skill_runner, monkeypatch):

@@ -75,12 +75,13 @@ def dithered(plate, rng, camera=None):
     plate.read_weight = read_weight
 
 
-@pytest.mark.parametrize("estimate", [None, 30.0])
-def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
+@pytest.mark.parametrize("estimate, retare", [(None, False), (30.0, False), (None, True)])
+def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate, retare):
     """Blind (the search starts from a look at the dry solute) or from the chemist's estimate (here 17 % low):
-    the answer is measured, and no handbook figure is in the results. The dish loses 0.1 g of water a round to
-    the air: its own scale (one zero for the whole search, as the plan tares it once) says how much, and the answer
-    counts the water left."""
+    the answer is measured, and no handbook figure is in the results. The dish loses about 0.1 g of water a round
+    to the air: its own scale (one zero for the whole search, as the plan tares it once) says how much, and the
+    answer counts the water left. ``retare``: a plan that zeroes the dish's scale before each pour (the tare skill
+    says when), which the loss's fit takes as a new zero each round."""
     clear_blackboard()
     lab = load_lab(tree_file("labs/paper_lab.yaml"))
     backend = FakeBackend()
@@ -112,16 +113,20 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate):
         assert first == pytest.approx(0.8 * 500 / estimate)
     for _ in range(40):
         planned = storage["/procedure/next_increment"]
+        backend.clock.t += 10.0  # to the water beaker and over the dish
         camera.water_g += planned["g"]  # what a pour would add ...
         plate.weight += planned["g"]
         balance.weight -= planned["g"]  # ... and what the water beaker loses
         camera.wet_since = backend.clock.now() if camera.wet_since is None else camera.wet_since
+        if retare:  # the scale reads zero now, and the tare skill would say when
+            plate.offset = plate.weight - planned["g"] - camera.lost_g()
+            storage["/scales/zeroed"] = {"hotplate": backend.clock.now()}
         storage["/pours/last"] = {
             "target": "dish",
             "reagent": "water",
             "done_s": backend.clock.now(),
         }  # the pour's record
-        backend.clock.t += 30.0  # the pour, the moves back to the view
+        backend.clock.t += 20.0  # back to the view
         statuses.append(run(backend, ObserveTurbidity("observe", args, context)))
         if statuses[-1] == py_trees.common.Status.SUCCESS:
             break

@@ -198,6 +198,19 @@ class SolubilityProcedure:
         peak = self.peak_turbidity
         return (peak - self.observations[-1].turbidity) / max(abs(peak), 1e-9)
 
+    def _drop_from_dry(self) -> float:
+        """Relative drop of the latest turbidity below the look at the dry solute (0 without one).
+
+        A chemist's estimate close to the truth makes the first wet look nearly clear already: measured from it
+        alone, the clear plateau after it is less than a quarter lower and the search never ends (the dish fills).
+        The dry look is brighter than a milky slurry (by about a quarter for alum), so only a long plateau at least
+        ``clear_drop`` below it counts, and only once the readings fell from the first wet look by half of
+        ``very_near_drop`` (a milky slurry's plateau does not fall; a clear solution is ~70 % below the dry look)."""
+        dry = [o.turbidity for o in self.observations if o.water_g + o.evaporated_g <= 0.0]
+        if not dry:
+            return 0.0
+        return (max(dry) - self.observations[-1].turbidity) / max(abs(max(dry)), 1e-9)
+
     def _flat_for(self, n: int) -> bool:
         """The last ``n`` changes were all below the threshold, and so was their sum.
 
@@ -234,7 +247,15 @@ class SolubilityProcedure:
         if (
             flat
             and self.water_added_g > 0
-            and (drop >= p.clear_drop or (drop >= p.very_near_drop and self._flat_for(p.long_plateau)))
+            and (
+                drop >= p.clear_drop
+                or (drop >= p.very_near_drop and self._flat_for(p.long_plateau))
+                or (  # the first wet look was nearly clear already (an estimate close to the truth)
+                    drop >= 0.5 * p.very_near_drop
+                    and self._drop_from_dry() >= p.clear_drop
+                    and self._flat_for(p.long_plateau)
+                )
+            )
         ):
             self.dissolved = True
             self.phase = "done"

@@ -202,11 +202,8 @@ class DishLoss:
         zero = self.looks[-1].zero if self.looks else 0
         if zeroed_at_s is not None:
             zeroed = float(zeroed_at_s)
-            if (
-                self.looks
-                and (self.zeroed_at_s is None or zeroed > self.zeroed_at_s)
-                and zeroed > self.looks[-1].time_s
-            ):
+            seen = self.zeroed_at_s if self.zeroed_at_s is not None else (self.looks[0].time_s if self.looks else None)
+            if seen is not None and zeroed > seen:  # zeroed since the last look (the first, when none was seen)
                 zero += 1  # re-zeroed since the last look: a reading of 0 then, with the water poured by then
                 self.zeros.append((zeroed, self.looks[-1].poured_g, zero))
             self.zeroed_at_s = zeroed if self.zeroed_at_s is None else max(self.zeroed_at_s, zeroed)
