@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import py_trees
@@ -23,6 +24,7 @@ from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
 
 LAB = load_lab(tree_file("labs/paper_lab.yaml"))
+ESTIMATED = Path(__file__).parent / "data" / "solubility_nacl_estimated.xdl"
 
 
 def tree(body: str, main_tree: str = "t") -> str:
@@ -235,9 +237,9 @@ def test_a_planned_experiment_exported_as_btcpp_runs_with_its_motions_planned_ag
     """chembt tree --format btcpp-xml of the NaCl experiment, then chembt run of that file: the trajectories
     are not in the file, so every pick, place and move plans its motion when it runs; the solubility comes out."""
     xml = tmp_path / "nacl.xml"
-    assert main(["tree", "--format", "btcpp-xml", "--out", str(xml)]) == 0
-    # a blind search: about 30 rounds
-    assert main(["run", str(xml), "--record", str(tmp_path / "rec"), "--max-sim-time", "10800"]) == 0
+    # the experiment with the chemist's estimate: a few rounds (this test is about the export, not the blind search)
+    assert main(["tree", str(ESTIMATED), "--format", "btcpp-xml", "--out", str(xml)]) == 0
+    assert main(["run", str(xml), "--record", str(tmp_path / "rec"), "--max-sim-time", "7200"]) == 0
     summary = json.loads((tmp_path / "rec" / "summary.json").read_text())
     assert summary["outcome"] == "done"
     results = summary["results"]
