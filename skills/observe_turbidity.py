@@ -135,8 +135,9 @@ class ObserveTurbidity(PhasedSkill):
             ),
             "dish_weigh_s": Param(
                 "time",
-                "solubility: read the dish's own scale this long, stirring, for the water it lost (0: not at all)",
-                default=12.0,
+                "solubility: read the dish's own scale this long, stirring, for the water it lost (0: not at all; "
+                "the simulator's IKA wanders by ~0.5 g over a 12 s mean, ~0.25 g over 30 s)",
+                default=30.0,
                 minimum=0.0,
             ),
             "temperature_wait_s": Param(
@@ -468,8 +469,10 @@ class StirOnWhileClearing(TurbidityPhase):
 
 class WeighDish(TurbidityPhase):
     """Solubility: the dish's own scale (the hotplate's, 1 g), read every 0.1 s for ``dish_weigh_s`` while the bar
-    stirs fast (its vibration dithers the last digit, so the mean resolves a tenth of a gram), onto ``dish_g``:
-    with the water the balance says was added, what the dish lost to evaporation (:class:`DishLoss`)."""
+    stirs fast (its vibration dithers the last digit), onto ``dish_g``. The scale keeps one zero for the whole
+    search, so each look's mean is an independent measurement of what the dish holds (the simulated IKA's readings
+    wander: ~0.5 g over a 12 s mean, ~0.25 g over 30 s); with the water the balance says was added, a fit over all
+    looks gives what the dish lost (:class:`DishLoss`)."""
 
     writes = ("dish_g",)
     START_S = 4.0  # the stirring's noise reaches the display (its delay and filter) before the readings count

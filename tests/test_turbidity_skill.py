@@ -135,13 +135,14 @@ def test_solubility_rounds_weigh_by_difference_and_end_dissolved(estimate, retar
     result = storage["/results/solubility"]
     low, high = result["water_interval_g"]
     assert low <= 100 * 5.0 / SOLUBILITY <= high + 0.2  # the clear band: a few mg not told from clear
-    assert result["solubility_g_per_100g"] == pytest.approx(SOLUBILITY, rel=0.03)
+    # re-zeroed each round, each round's ~1 g difference keeps the 1 g display's rounding bias (~0.05 g a round here)
+    assert result["solubility_g_per_100g"] == pytest.approx(SOLUBILITY, rel=0.05 if retare else 0.03)
     assert storage["/results/solubility_g_per_100g"] == result["solubility_g_per_100g"]
     assert result["estimate_g_per_100g"] == estimate
     first_clear = storage["/procedure/solubility"]._first_clear_index()
     look = storage["/procedure/dish_loss"].looks[first_clear]  # one look of the dish per observation
     truly_lost = camera.evaporation_g_per_s * (look.time_s - camera.wet_since)
-    assert truly_lost > 0.3 and result["evaporated_g"] == pytest.approx(truly_lost, abs=0.3)
+    assert truly_lost > 0.3 and result["evaporated_g"] == pytest.approx(truly_lost, abs=0.6 if retare else 0.3)
     assert "literature_g_per_100g" not in result and "/results/literature_g_per_100g" not in storage
 
 
