@@ -384,7 +384,7 @@ class Capture(TurbidityPhase):
     """The look: the frames' mean turbidity and its standard error onto the ``turbidity`` and ``spread`` ports,
     and the probe's temperature then (``look_c``: what the result reports)."""
 
-    writes = ("turbidity", "spread", "look_c")
+    writes = ("turbidity", "spread", "look_c", "look_t")
 
     def initialise(self) -> None:
         self.frames = Frames(self)
@@ -397,6 +397,7 @@ class Capture(TurbidityPhase):
         self.set("turbidity", done[0])
         self.set("spread", done[1])
         self.set("look_c", self.skill.temperature())
+        self.set("look_t", self.now())  # when the dish looked like this (its water then is what the look counts)
         self.feedback_message = f"turbidity {done[0]:.1f} (+-{done[1]:.1f})"
         return Status.SUCCESS
 
@@ -407,7 +408,7 @@ class StirOnWhileClearing(TurbidityPhase):
     solution still clearing near saturation is not counted as needing more water."""
 
     reads = ("turbidity", "spread")
-    writes = ("turbidity", "spread", "restirs", "cut_short", "look_c")
+    writes = ("turbidity", "spread", "restirs", "cut_short", "look_c", "look_t")
 
     def initialise(self) -> None:
         self.stirrer = self.context.stirrer_for(self.args["vessel"], required=False)
@@ -463,6 +464,7 @@ class StirOnWhileClearing(TurbidityPhase):
         self.set("turbidity", done[0])
         self.set("spread", done[1])
         self.set("look_c", self.skill.temperature())
+        self.set("look_t", self.now())  # when the dish looked like this (its water then is what the look counts)
         self.stage = "decide"
         return Status.RUNNING
 
@@ -474,15 +476,17 @@ class WeighDish(TurbidityPhase):
     wander: ~0.5 g over a 12 s mean, ~0.25 g over 30 s); with the water the balance says was added, a fit over all
     looks gives what the dish lost (:class:`DishLoss`)."""
 
-    writes = ("dish_g",)
+    writes = ("dish_g", "dish_t")
     START_S = 4.0  # the stirring's noise reaches the display (its delay and filter) before the readings count
 
     def initialise(self) -> None:
         self.set("dish_g", None)
+        self.set("dish_t", None)
         self.scale = self.context.scale_under(self.args["vessel"], required=False)
         self.stirrer = self.context.stirrer_for(self.args["vessel"], required=False)
         self.started = self.next_read = self.now()
         self.values: list[float] = []
+        self.times: list[float] = []
         self.stopping_at: float | None = None
         if self.scale is not None and self.stirrer is not None:
             self.stirrer.set_stir_speed(self.args["restir_rpm"])
@@ -503,12 +507,14 @@ class WeighDish(TurbidityPhase):
                 reading = self.scale.read_weight()
                 if reading.status in (None, "ok"):
                     self.values.append(float(reading.value))
+                    self.times.append(now)
         if now - self.started < self.START_S + self.args["dish_weigh_s"]:
             self.progress = (now - self.started, self.START_S + self.args["dish_weigh_s"], "s")
             return Status.RUNNING
         self.progress = None
         if self.values:
             self.set("dish_g", float(np.mean(self.values)))
+            self.set("dish_t", float(np.mean(self.times)))  # the mean's time (the fit's abscissa)
         if self.stirrer is None:
             return Status.SUCCESS
         self.stirrer.stop_stirrer()
@@ -585,14 +591,23 @@ class JudgeSolubility(TurbidityPhase):
     """Feed the observation to the solubility procedure: SUCCESS once dissolved (the results written), else
     FAILURE ("not yet": one more round) with the next water increment on ``/procedure/next_increment``."""
 
-    reads = ("turbidity", "spread", "cut_short", "water_g", "dish_g", "look_c")
+    reads = ("turbidity", "spread", "cut_short", "water_g", "dish_g", "dish_t", "look_c", "look_t")
 
     def update(self) -> Status:
         skill, vessel = self.skill, self.args["vessel"]
         turbidity, poured = self.get("turbidity"), self.get("water_g")
         loss = skill.read("/procedure/dish_loss") or DishLoss()
         dish = self.get("dish_g")
-        lost = loss.add(self.now(), poured, dish, self.zeroed_at(), self.wet_since())
+        now = self.now()
+        read_at, look_at = self.get("dish_t"), self.get("look_t")
+        lost = loss.add(
+            now if read_at is None else read_at,
+            poured,
+            dish,
+            self.zeroed_at(),
+            self.wet_since(),
+            look_s=now if look_at is None else look_at,
+        )
         skill.write("/procedure/dish_loss", loss)
         water = max(poured - lost, 0.0) if poured > 0 else poured
         proc = skill.read("/procedure/solubility")
@@ -623,7 +638,7 @@ class JudgeSolubility(TurbidityPhase):
             water_in_dish_g=water,
             dish_g=dish,
             loss_rate_g_per_min=round(60.0 * loss.rate_g_per_s, 5),
-            loss_se_g=loss.loss_se_at(self.now()),
+            loss_se_g=loss.loss_se_at(now if look_at is None else look_at),
             vessel=vessel,
             temperature_c=temperature,
             dissolved=dissolved,

@@ -604,3 +604,16 @@ def test_an_estimate_that_makes_the_first_wet_look_nearly_clear_still_ends():
     assert (first_wet - proc.observations[-1].turbidity) / first_wet < proc.policy.very_near_drop
     low, high = proc.interval_g()
     assert low <= 100 * 5.0 / 36.0 <= high
+
+
+def test_a_look_counts_the_water_the_dish_held_when_the_camera_saw_it():
+    """A hot dish losing 0.5 g a minute, weighed a minute after each look's frames: the fit runs on the readings'
+    times, and each look's loss is the one at its frames (a minute's evaporation earlier)."""
+    dish, rate, wet = DishLoss(), 0.5 / 60.0, 0.0
+    dish.add(-100.0, 0.0, 5.0)
+    for k in range(1, 8):
+        seen, read = 300.0 * k, 300.0 * k + 60.0
+        poured = 3.0 * k
+        lost = dish.add(read, poured, 5.0 + poured - rate * (read - wet), None, wet, look_s=seen)
+        assert lost == pytest.approx(rate * (seen - wet), abs=1e-6)
+    assert dish.losses()[1:] == pytest.approx([rate * 300.0 * k for k in range(1, 8)], abs=1e-6)

@@ -164,6 +164,11 @@ class DishLook:
     poured_g: float  # the water added so far (balance, by difference)
     reading_g: float | None  # the dish's scale (the mean of a stirred read), None: not read at this look
     zero: int  # which zero of the dish's scale it reads against (0: the search's own)
+    look_s: float | None = None  # when the turbidity the look counts was seen (default: time_s)
+
+    @property
+    def seen_s(self) -> float:
+        return self.time_s if self.look_s is None else self.look_s
 
 
 @dataclass
@@ -194,10 +199,12 @@ class DishLoss:
         dish_reading_g: float | None,
         zeroed_at_s: float | None = None,
         wet_since_s: float | None = None,
+        look_s: float | None = None,
     ) -> float:
         """One look at ``time_s``: the water added so far, the dish's scale now (None: not read), when the scale was
         last zeroed (None: unknown, taken as the search's one zero) and when the first water went in (None: between
-        the last dry look and this one). Returns the water lost by this look (g)."""
+        the last dry look and this one); ``look_s``: when the dish was seen as the look counts it (the camera's frames,
+        before the dish was weighed; default ``time_s``). Returns the water lost by then (g)."""
         t, poured = float(time_s), float(poured_total_g)
         zero = self.looks[-1].zero if self.looks else 0
         if zeroed_at_s is not None:
@@ -214,9 +221,9 @@ class DishLoss:
             else:
                 self.wet_since_s = 0.5 * (dry[-1] + t) if dry else t
         reading = None if dish_reading_g is None or not math.isfinite(dish_reading_g) else float(dish_reading_g)
-        self.looks.append(DishLook(t, poured, reading, zero))
+        self.looks.append(DishLook(t, poured, reading, zero, None if look_s is None else float(look_s)))
         self._fit()
-        return self.loss_at(t)
+        return self.loss_at(self.looks[-1].seen_s)
 
     def wet_s(self, time_s: float) -> float:
         """How long the dish had held water at ``time_s``."""
@@ -232,12 +239,12 @@ class DishLoss:
 
     def losses(self) -> list[float]:
         """The water lost by each look so far, as the fit over all of them says now."""
-        return [self.loss_at(look.time_s) for look in self.looks]
+        return [self.loss_at(look.seen_s) for look in self.looks]
 
     @property
     def loss_g(self) -> float:
         """The water lost by the latest look."""
-        return self.loss_at(self.looks[-1].time_s) if self.looks else 0.0
+        return self.loss_at(self.looks[-1].seen_s) if self.looks else 0.0
 
     def _fit(self) -> None:
         """Least squares of (poured - reading) = c[zero] + rate x time wet over the looks read and the re-zeros;
