@@ -248,7 +248,7 @@ class DishLoss:
 
     def _fit(self) -> None:
         """Least squares of (poured - reading) = c[zero] + rate x time wet over the looks read and the re-zeros;
-        a negative rate (no dish gains water of itself) is refitted as 0."""
+        a negative rate (no dish gains water of itself) is taken as 0."""
         points = [
             (look.poured_g - look.reading_g, self.wet_s(look.time_s), look.zero)
             for look in self.looks
