@@ -97,13 +97,17 @@ class DelayedScalePour:
         return round(noisy / self.resolution) * self.resolution
 
 
-def run_pour(controller, bench: DelayedScalePour, dt=0.01, limit=120.0, read_period=0.1):
+def run_pour(controller, bench: DelayedScalePour, dt=0.01, limit=120.0, read_period=0.1, commands=None):
+    """Run ``controller`` on ``bench`` until done; returns (poured, elapsed, last command). ``commands``: a list
+    that gets every command."""
     t, reading, stamp = 0.0, bench.read(), 0.0
     cmd = None
     while t < limit:
         if t - stamp >= read_period - 1e-9:
             reading, stamp = bench.read(), t
         cmd = controller.update(t, reading, stamp, bench.tilt)
+        if commands is not None:
+            commands.append(cmd)
         if cmd.done:
             break
         assert abs(cmd.tilt_rate) <= 1.5 + 1e-6, cmd
@@ -161,6 +165,22 @@ def test_a_gram_past_a_meniscus_comes_out_near_a_gram():
         assert cmd.done, cmd
         poured.append(grams)
     assert np.mean(poured) <= 1.6 and max(poured) <= 2.5, poured
+
+
+def test_a_large_pour_goes_upright_while_the_late_scale_confirms_it():
+    """Once the prediction says a large target is in, the vessel goes back upright while the scale catches up (a
+    top-up comes back to the lip); a smaller target waits at the lip as before."""
+    for target, large in ((40.0, True), (10.0, False)):
+        rng = np.random.default_rng(int(target))
+        bench = DelayedScalePour(rng, fill_ml=150.0 + rng.uniform(-4, 4), flow_gain=rng.uniform(0.8, 1.2))
+        ctrl = ShapingPourController(target, ScaleProfile.for_device("ika"), TiltVolumeModel(0.035, 0.095, 150.0))
+        commands = []
+        poured, _, cmd = run_pour(ctrl, bench, commands=commands)
+        assert cmd.done and abs(poured - target) <= 1.5, (target, poured)
+        upright_waits = [c for c in commands if c.phase == "wait" and c.tilt_rate < 0.0]
+        assert bool(upright_waits) == large, target
+        if large:  # done once the reading confirmed it, with the vessel already upright: no return after the wait
+            assert sum(c.phase == "return" for c in commands) <= 1
 
 
 def test_pd_baseline_overshoots_on_a_late_scale_and_shaping_does_not():

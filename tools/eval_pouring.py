@@ -149,7 +149,18 @@ def _axis_in_tcp(backend) -> np.ndarray:
     return R.T @ np.array([0.0, 0.0, 1.0])
 
 
-def one_pour(material: str, controller: str, scale: str, target_g: float, seed: int, workdir: Path) -> dict:
+def one_pour(
+    material: str,
+    controller: str,
+    scale: str,
+    target_g: float,
+    seed: int,
+    workdir: Path,
+    trace: bool = False,
+    calibrated: bool = False,
+) -> dict:
+    """One seeded pour; ``calibrated``: the scale's layout entry carries the bench's delay (``calibration:
+    {delay}``), as a user who timed it once with a stopwatch would store it (the seed's delay to 0.1 s)."""
     import py_trees
 
     from chembt.bt.skill import SkillContext, clear_blackboard
@@ -163,6 +174,9 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
     with SimBackend(lab, seed=seed) as backend:
         direction = hold_over(backend, source, target)
         device = backend.devices["hotplate" if scale == "ika" else "balance"]
+        true_delay = backend.parameters["ika_scale" if scale == "ika" else "balance"]["delay_s"]
+        if calibrated:
+            backend.lab.devices[device.device_id].calibration = {"delay_s": round(true_delay, 1)}
         device.tare()
         backend.step(4.0 if scale == "ika" else 1.5)
         before = backend.truth.contents(target)["mass_g"]
@@ -183,9 +197,16 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
         skill.setup()
         start = backend.clock.now()
         status = py_trees.common.Status.RUNNING
+        phases: list[list] = []  # [phase, from s, to s, reading g at the end, predicted g at the end]
         while status == py_trees.common.Status.RUNNING:
             skill.tick_once()
             status = skill.status
+            cmd = getattr(skill, "_command", None)
+            if trace and cmd is not None:
+                now = round(backend.clock.now() - start, 2)
+                if not phases or phases[-1][0] != cmd.phase:
+                    phases.append([cmd.phase, now, now, cmd.reading_g, cmd.predicted_g])
+                phases[-1][2:] = [now, round(cmd.reading_g, 2), round(cmd.predicted_g, 2)]
             backend.step(DT)
             if backend.clock.now() - start > 200.0:
                 break
@@ -193,10 +214,9 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
         backend.step(3.0)  # let what was in the air land
         poured = backend.truth.contents(target)["mass_g"] - before
         spilled = backend.truth.spilled_total_g()
-        true_delay = backend.parameters["ika_scale" if scale == "ika" else "balance"]["delay_s"]
         delay = getattr(skill.controller, "delay", None)
     error = poured - target_g
-    return {
+    row = {
         "material": material,
         "controller": controller,
         "scale": scale,
@@ -206,11 +226,37 @@ def one_pour(material: str, controller: str, scale: str, target_g: float, seed: 
         "rel_error_pct": round(100.0 * abs(error) / target_g, 3),
         "time_s": round(elapsed, 3),
         "seed": seed,
+        "calibrated": calibrated,
         "status": status.name.lower(),
         "spilled_g": round(spilled, 4),
         "scale_delay_s": round(true_delay, 3),
         "measured_delay_s": None if delay is None or not delay.known else round(delay.value, 3),
     }
+    if trace:
+        row["phases"] = phases
+        ctrl = skill.controller
+        row["bursts"] = [
+            [
+                round(b.start - start, 2),
+                round(b.from_tilt, 3),
+                round(b.from_tilt + b.amplitude, 3),
+                round(b.hold_s, 2),
+                round(b.end - start, 2),
+            ]
+            for b in getattr(ctrl, "bursts", [])
+        ]
+        pred = getattr(ctrl, "predictor", None)
+        if pred is not None:
+            row["law"] = {
+                "gain": pred.gain,
+                "exponent": pred.exponent,
+                "offset_rad": pred.offset_rad,
+                "delay_s": pred.delay_s,
+                "onset": ctrl.model.onset_tilt(),
+                "fill_ml": ctrl.model.fill_ml,
+                "radius": ctrl.model.radius_m,
+            }
+    return row
 
 
 def summarise(results: list[dict]) -> list[dict]:
@@ -314,10 +360,25 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def pour_in_tempdir(material: str, controller: str, scale: str, target: float, seed: int) -> dict:
+def pour_in_tempdir(
+    material: str, controller: str, scale: str, target: float, seed: int, trace: bool = False, calibrated: bool = False
+) -> dict:
     """One pour in a scratch folder of the worker's own (its lab layout is written there)."""
     with tempfile.TemporaryDirectory(prefix="chembt-pour-") as tmp:
-        return one_pour(material, controller, scale, target, seed, Path(tmp))
+        return one_pour(material, controller, scale, target, seed, Path(tmp), trace, calibrated)
+
+
+def print_phases(r: dict) -> None:
+    """The controller's phase timeline of one pour (``--trace``): where its time went."""
+    print(f"{r['material']} {r['scale']} {r['target_g']:g} g seed {r['seed']} (true delay {r['scale_delay_s']} s):")
+    for phase, t0, t1, reading, predicted in r["phases"]:
+        print(
+            f"  {t0:6.2f}-{t1:6.2f} s {t1 - t0:5.2f} s  {phase:8} reading {reading:7.2f} g  predicted {predicted:7.2f} g"
+        )
+    for b in r.get("bursts", []):
+        print(f"  burst from {b[0]:.2f} s: tilt {b[1]:.3f} -> {b[2]:.3f} rad, hold {b[3]:.2f} s, to {b[4]:.2f} s")
+    if "law" in r:
+        print("  law", r["law"])
 
 
 def main(argv=None) -> int:
@@ -339,6 +400,12 @@ def main(argv=None) -> int:
     parser.add_argument("--targets", default="10,20,30,40,50")
     parser.add_argument("--jobs", type=int, default=1, help="pours at once: local Ray workers (default 1)")
     parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
+    parser.add_argument("--trace", action="store_true", help="print each pour's controller phase timeline")
+    parser.add_argument(
+        "--calibrated",
+        action="store_true",
+        help="the scale's layout entry carries the bench's delay (calibration: {delay}: the seed's, to 0.1 s)",
+    )
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be at least 1")
@@ -361,7 +428,7 @@ def main(argv=None) -> int:
         for target in targets
         for k in range(args.trials)
     ]
-    jobs = [Job(str(i), pour_in_tempdir, config) for i, config in enumerate(configs)]
+    jobs = [Job(str(i), pour_in_tempdir, (*config, args.trace, args.calibrated)) for i, config in enumerate(configs)]
     done = {}
     with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as engine:
         for result in engine.run(jobs):
@@ -381,6 +448,9 @@ def main(argv=None) -> int:
                 flush=True,
             )
     results = [done[i] for i in sorted(done)]
+    if args.trace:
+        for r in results:
+            print_phases(r)
     rows = summarise(results)
     print_table(rows, results)
     print(f"\n{len(results)} pours, seeds {args.seed}..{args.seed + args.trials - 1}, wall {time.time() - wall:.0f} s")

@@ -44,6 +44,7 @@ RISE_POINTS = 12  # readings of the rises a fit of the flow law takes in
 GAIN_DIGITS = 4.0  # ... those this many digits up (a reading of a digit or two says little of a rate)
 DONE_FRACTION = 0.01  # a pour is done within this share of its target below it ...
 DONE_DIGITS = 0.3  # ... or this many of the scale's digits, whichever is more (and at most the tolerance)
+LATE_ROUND_S = 3.0  # a scale whose delay and settling take this long makes every extra round costly
 
 
 @dataclass(frozen=True)
@@ -436,6 +437,8 @@ class ShapingPourController(PourController):
         self.calibrated = False  # flow has been seen and the law fitted to it
         self.peak_tilt = 0.0
         self.observations: list[tuple[float, float]] = []
+        self._top_up_g = 0.0  # the top-up a re-approach (from upright) is for
+        self._upright = False  # it went back upright while the scale settled
 
     def predicted_g(self, tilt: float) -> float:
         return self.predictor.estimate_g()
@@ -496,6 +499,13 @@ class ShapingPourController(PourController):
         if not values or (t - since) < self.params.average_s:
             return None
         return sum(values) / len(values)
+
+    def _costly_rounds(self) -> bool:
+        """A large target on a late scale: there every round of burst and settled reading costs the delay and the
+        settling (5-7 s on the IKA), so it goes upright while the last reading settles and comes back for a top-up
+        only if that reading asks for one. On the balance (a round of about a second) and for a few grams (the
+        solubility's water steps) nothing changes."""
+        return self._large() and self.scale.delay_s + self.scale.settle_s >= LATE_ROUND_S
 
     def _large(self) -> bool:
         """A target large enough for a bold first burst and a main burst before the scale settles."""
@@ -583,19 +593,21 @@ class ShapingPourController(PourController):
         p = self.params
         self._begin_step(t, reading_value, reading_stamp)
         self.predictor.record(t, tilt)
-        self.peak_tilt = max(self.peak_tilt, tilt) if self.phase not in ("start", "approach") else self.peak_tilt
+        self.peak_tilt = (
+            max(self.peak_tilt, tilt) if self.phase not in ("start", "approach", "reapproach") else self.peak_tilt
+        )
         if self.phase in ("return", "done"):
             return self._returning(tilt, p.max_rate)
         if len(self.bursts) >= p.max_bursts or t - self.start_time > p.max_time_s:
             return self._returning(tilt, p.max_rate)
 
-        if self.phase in ("start", "approach"):
-            self.phase = "approach"
-            ready = max(self.predictor.lip_tilt() - p.approach_margin_rad, 0.0)
-            if tilt < ready - 1e-3:
-                # as fast as the wrist may, braking in time (accel-limited)
-                rate = min(p.max_rate, max(math.sqrt(2.0 * p.max_accel * (ready - tilt)), 0.05))
+        if self.phase in ("start", "approach", "reapproach"):
+            self.phase = "reapproach" if self.phase == "reapproach" else "approach"
+            rate = self._approach_rate(tilt)
+            if rate is not None:
                 return self._command(rate, tilt)
+            if self.phase == "reapproach":  # back at the lip for the top-up the settled reading asked for
+                return self._new_burst(t, tilt, self._top_up_g, self.calibrated)
             return self._new_burst(t, tilt, self.target_g, calibrated=False)
 
         last = self.bursts[-1]
@@ -614,6 +626,8 @@ class ShapingPourController(PourController):
             and self._large()
             and self.reading_g >= p.early_fit_digits * self.scale.resolution_g
             and self._cycle_rise is not None
+            # (not sooner: on a rise only partly shown a late lip and a short delay fit alike, and the burst
+            # after the fit overshoots on a scale 5 s late)
             and t >= self._shown_by(last.end) + p.early_wait_s
         ):
             # the first burst's flow has (mostly) shown, late, before the scale has settled: what it shows
@@ -628,6 +642,11 @@ class ShapingPourController(PourController):
         measured = self.settled_reading(t)
         if measured is None:
             self.phase = "wait"
+            tolerance = done_tolerance(p.tolerance_g, self.target_g, self.scale)
+            if self._costly_rounds() and error <= tolerance and tilt > 0.01:
+                # the prediction says done: go upright while the late scale confirms (a top-up comes back)
+                self._upright = True
+                return self._command(-min(p.max_rate, max(tilt * 4.0, 0.05)), tilt)
             return self._command(0.0, tilt)
         if last.fitted is False:
             last.fitted = True
@@ -650,7 +669,21 @@ class ShapingPourController(PourController):
         else:
             self.stalls = 0
         self.top_ups += 1
-        return self._new_burst(t, tilt, remaining * (1.0 + p.stall_growth * self.stalls), self.calibrated)
+        want = remaining * (1.0 + p.stall_growth * self.stalls)
+        rate = self._approach_rate(tilt) if self._upright else None
+        if rate is not None:  # it went upright while the scale settled: back to the lip first
+            self.phase, self._top_up_g, self._upright = "reapproach", want, False
+            return self._command(rate, tilt)
+        return self._new_burst(t, tilt, want, self.calibrated)
+
+    def _approach_rate(self, tilt: float) -> float | None:
+        """The tilt rate towards just before the modelled lip, as fast as the wrist may and braking in time
+        (accel-limited); None once there."""
+        p = self.params
+        ready = max(self.predictor.lip_tilt() - p.approach_margin_rad, 0.0)
+        if tilt >= ready - 1e-3:
+            return None
+        return min(p.max_rate, max(math.sqrt(2.0 * p.max_accel * (ready - tilt)), 0.05))
 
 
 def done_tolerance(tolerance_g: float, target_g: float, scale: ScaleProfile) -> float:
