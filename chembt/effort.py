@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 COST_S = {
     "collision": 5.0e-5,  # one collision query of the arm (and a held vessel) against the scene (python-fcl)
@@ -49,6 +51,18 @@ def charge(kind: str, count: int = 1) -> None:
     The meter counts whole nanoseconds (an int): a float sum would round differently after a
     different history, and a budget could then end one check earlier or later."""
     _local.ns = getattr(_local, "ns", 0) + round(COST_S[kind] * _NS) * int(count)
+
+
+@contextmanager
+def uncharged() -> Iterator[None]:
+    """Work that is not a search's own (the arm's reach, computed once per machine and cached): what it
+    charges on this thread is taken back when the block ends, so a plan's budget is spent the same
+    whether a cache was warm or cold. Budgets made inside the block see its charges as usual."""
+    before = spent_ns()
+    try:
+        yield
+    finally:
+        _local.ns = before
 
 
 def spent_ns() -> int:

@@ -23,6 +23,7 @@ from chembt.resources import tree_file
 from chembt.robots import load_robot, side_grasp
 from chembt.robots.ik import IKProblem
 from chembt.tamp import fd, plan_experiment
+from chembt.tamp.samplers import reach
 from chembt.world.layout import load_lab
 from chembt.xdl import parse_file
 
@@ -258,3 +259,18 @@ def test_same_seed_same_plan_on_a_loaded_machine_and_under_any_hash_seed(tmp_pat
         assert done.returncode == 0, done.stderr[-2000:]
         assert OMPL_SEED_ERROR not in done.stderr
         assert_same_plan(quiet, json.loads(out.read_text()), f"PYTHONHASHSEED={hash_seed}")
+
+
+def test_a_cold_reach_cache_spends_no_planning_effort(tmp_path, monkeypatch):
+    """The arm's reach is computed once per machine (IK restarts, self-collision checks) and cached: whether
+    the cache was warm or cold must not change what a plan's budget has left."""
+    robot = load_robot("panda7")
+    monkeypatch.setattr(reach, "_cache_file", lambda _robot: tmp_path / "reach.json")
+    reach._reach.cache_clear()
+    try:
+        before = effort.spent_ns()
+        cold = reach.side_grasp_reach(robot, 0.05)
+        assert effort.spent_ns() == before
+        assert (tmp_path / "reach.json").is_file() and cold.outer_m > cold.inner_m > 0
+    finally:
+        reach._reach.cache_clear()

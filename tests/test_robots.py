@@ -7,7 +7,9 @@ import numpy as np
 import pybullet as p
 import pytest
 from lxml import etree
+from scipy.spatial import ConvexHull  # the reference only: chembt itself does not import scipy (start-up time)
 
+from chembt.collision.geometry import convex_hull
 from chembt.errors import InputError
 from chembt.robots import T_tcp_grasped, load_robot, side_grasp
 from chembt.robots import urdf as robot_urdf
@@ -166,3 +168,14 @@ def test_fk_is_thread_safe(robot):
         forward, backward = pool.map(lambda order: [robot.fk(qs[i]) for i in order], [range(300), range(299, -1, -1)])
     np.testing.assert_allclose(forward, expected, atol=1e-12)
     np.testing.assert_allclose(backward[::-1], expected, atol=1e-12)
+
+
+def test_collision_hulls_are_qhulls_of_the_link_meshes():
+    """The hull chembt builds without scipy (coal's qhull) is scipy's: the same vertices and triangles."""
+    rng = np.random.default_rng(0)
+    for n in (8, 100, 900):
+        points = rng.normal(size=(n, 3))
+        vertices, triangles = convex_hull(points)
+        reference = ConvexHull(points)
+        assert np.array_equal(vertices, reference.vertices)
+        assert {tuple(sorted(t)) for t in triangles} == {tuple(sorted(t)) for t in reference.simplices}

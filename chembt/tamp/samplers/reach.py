@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from chembt import effort
 from chembt.collision import CollisionWorld
 from chembt.geometry import frame
 from chembt.robots import side_grasp
@@ -66,7 +67,8 @@ def _reach(robot, step: int) -> Reach:
     if str(step) in known:
         inner, outer = known[str(step)]
         return Reach(step * HEIGHT_STEP_M, float(inner), float(outer))
-    reach = _computed(robot, step)
+    with effort.uncharged():  # once per machine: a cold cache must not spend a plan's budget
+        reach = _computed(robot, step)
     known[str(step)] = [reach.inner_m, reach.outer_m]
     tmp = cache.with_name(f"{cache.name}.{os.getpid()}.tmp")
     try:
