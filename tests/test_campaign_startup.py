@@ -56,3 +56,14 @@ def test_the_faulted_run_entry_is_where_the_workers_start_it():
         cwd=ROOT,
     )
     assert done.returncode == 0 and "--fault-device" in done.stdout
+
+
+@pytest.mark.parametrize("argv", [["--help"], []])
+def test_chembt_help_lists_every_subcommand_though_ray_and_sila2_both_use_protobuf(argv):
+    """``chembt --help`` imports every subcommand: campaign's Ray and sila's sila2 in one process."""
+    done = subprocess.run(
+        [sys.executable, "-m", "chembt", *argv], capture_output=True, text=True, timeout=120, cwd=ROOT, check=False
+    )
+    assert done.returncode == (0 if argv else 2), done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    assert all(name in done.stdout for name in ("validate", "run", "campaign", "sila"))

@@ -34,6 +34,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     first = next((word for word in argv or [] if not word.startswith("-")), None)  # options first: --debug
+    if first not in SUBCOMMANDS:
+        # listing every subcommand imports both Ray's (campaign) and sila2's (sila) protobuf users; sila2 needs
+        # the pure-Python implementation, chosen at protobuf's first import, so choose it before Ray imports it
+        os.environ.setdefault("PROTOCOL_BUFFERS_PYTHON_IMPLEMENTATION", "python")
     for name in [first] if first in SUBCOMMANDS else SUBCOMMANDS:
         try:
             module = importlib.import_module(f"chembt.cli.{name}")
