@@ -617,3 +617,22 @@ def test_a_look_counts_the_water_the_dish_held_when_the_camera_saw_it():
         lost = dish.add(read, poured, 5.0 + poured - rate * (read - wet), None, wet, look_s=seen)
         assert lost == pytest.approx(rate * (seen - wet), abs=1e-6)
     assert dish.losses()[1:] == pytest.approx([rate * 300.0 * k for k in range(1, 8)], abs=1e-6)
+
+
+def test_a_hot_dish_is_full_by_the_water_in_it_not_by_all_that_was_poured():
+    """50 °C: a gram a round goes to the air, so the water poured passes the dish's room long before the dish is
+    full: the search goes on (the dish holds what is in it) and ends dissolved."""
+    rng = np.random.default_rng(3)
+    solute_g, truth, lost_per_round = 10.0, 37.0, 0.9
+    proc = SolubilityProcedure("nacl", solute_g, max_water_g=35.0)
+    poured = lost = 0.0
+    proc.observe(0.0, 235.0, 50.0)
+    for _ in range(80):
+        poured += proc.next_increment_g
+        lost += lost_per_round
+        in_dish = poured - lost
+        if proc.observe(in_dish, turbidity(solute_g, in_dish, truth, rng), 50.0, 0.3, evaporated_g=lost):
+            break
+    assert proc.dissolved and not proc.full
+    assert proc.water_poured_g > 35.0  # more than the dish holds went in, and as much went to the air
+    assert proc.result()["solubility_g_per_100g"] == pytest.approx(truth, rel=0.01)

@@ -277,7 +277,7 @@ class SolubilityProcedure:
         self.next_increment_g = max(min(self.next_increment_g, bound), p.min_increment_g)
         # what the dish will lose to the air over the next round comes on top (a hot dish loses grams a round)
         self.next_increment_g += self.loss_per_round_g()
-        self._bound_by_dish(self.water_poured_g)
+        self._bound_by_dish(self.water_added_g)
 
     def loss_per_round_g(self) -> float:
         """The water the dish lost per round over the last three rounds (evaporation; 0 when not measured)."""
@@ -296,11 +296,12 @@ class SolubilityProcedure:
         peak, last = max(wet, key=lambda o: o.turbidity), self.observations[-1]
         return peak.turbidity - last.turbidity > self.policy.noise_sigmas * math.hypot(peak.spread, last.spread)
 
-    def _bound_by_dish(self, poured: float) -> None:
-        """No increment past what the dish holds; none left at all: the search ends undissolved (``full``)."""
+    def _bound_by_dish(self, in_dish: float) -> None:
+        """No increment past what the dish holds; none left at all: the search ends undissolved (``full``).
+        What the dish holds is the water in it now, not all that was poured (a hot dish loses grams a round)."""
         if self.max_water_g is None:
             return
-        room = self.max_water_g - poured
+        room = self.max_water_g - in_dish
         if room < self.policy.min_increment_g:
             self.full, self.phase, self.next_increment_g = True, "full", 0.0
         else:
