@@ -437,8 +437,10 @@ class ShapingPourController(PourController):
         self.calibrated = False  # flow has been seen and the law fitted to it
         self.peak_tilt = 0.0
         self.observations: list[tuple[float, float]] = []
-        self._top_up_g = 0.0  # the top-up a re-approach (from upright) is for
-        self._upright = False  # it went back upright while the scale settled
+        self._top_up_g = 0.0  # the top-up a re-approach (from upright) is for, and the reading's rate then
+        self._top_up_rate = 0.0
+        self._upright = False  # it went back upright while the scale settled ...
+        self._upright_from = 0.0  # ... from this tilt (a top-up comes back there: it bursts from where it would have)
 
     def predicted_g(self, tilt: float) -> float:
         return self.predictor.estimate_g()
@@ -578,11 +580,15 @@ class ShapingPourController(PourController):
                 hi = mid
         return make(max(lo, p.min_step_rad))
 
-    def _new_burst(self, t: float, tilt: float, error_g: float, calibrated: bool) -> PourCommand:
+    def _new_burst(
+        self, t: float, tilt: float, error_g: float, calibrated: bool, rate_g_s: float | None = None
+    ) -> PourCommand:
+        """A burst for ``error_g`` (PD on the reading's rate, or on ``rate_g_s``: the rate when it was asked for)."""
         p = self.params
         large = self._large()
         gain = p.kp if calibrated else (p.kp_first_large if large else p.kp_first)
-        want = max(gain * error_g - p.kd * self.reading_rate(), p.min_burst_g)
+        rate = self.reading_rate() if rate_g_s is None else rate_g_s
+        want = max(gain * error_g - p.kd * rate, p.min_burst_g)
         burst = self._plan_burst(t, tilt, want)
         self._begin_cycle(t)
         self.bursts.append(burst)
@@ -603,11 +609,11 @@ class ShapingPourController(PourController):
 
         if self.phase in ("start", "approach", "reapproach"):
             self.phase = "reapproach" if self.phase == "reapproach" else "approach"
-            rate = self._approach_rate(tilt)
+            rate = self._approach_rate(tilt, self._upright_from if self.phase == "reapproach" else None)
             if rate is not None:
                 return self._command(rate, tilt)
             if self.phase == "reapproach":  # back at the lip for the top-up the settled reading asked for
-                return self._new_burst(t, tilt, self._top_up_g, self.calibrated)
+                return self._new_burst(t, tilt, self._top_up_g, self.calibrated, self._top_up_rate)
             return self._new_burst(t, tilt, self.target_g, calibrated=False)
 
         last = self.bursts[-1]
@@ -645,7 +651,8 @@ class ShapingPourController(PourController):
             tolerance = done_tolerance(p.tolerance_g, self.target_g, self.scale)
             if self._costly_rounds() and error <= tolerance and tilt > 0.01:
                 # the prediction says done: go upright while the late scale confirms (a top-up comes back)
-                self._upright = True
+                if not self._upright:
+                    self._upright, self._upright_from = True, tilt
                 return self._command(-min(p.max_rate, max(tilt * 4.0, 0.05)), tilt)
             return self._command(0.0, tilt)
         if last.fitted is False:
@@ -670,17 +677,24 @@ class ShapingPourController(PourController):
             self.stalls = 0
         self.top_ups += 1
         want = remaining * (1.0 + p.stall_growth * self.stalls)
-        rate = self._approach_rate(tilt) if self._upright else None
-        if rate is not None:  # it went upright while the scale settled: back to the lip first
-            self.phase, self._top_up_g, self._upright = "reapproach", want, False
+        rate = self._approach_rate(tilt, self._upright_from) if self._upright else None
+        if rate is not None:  # it went upright while the scale settled: back to where it was first
+            # the top-up is the one asked for now (the reading's rate on a 1 g scale is its dither: +-10 g/s)
+            self.phase, self._top_up_g, self._top_up_rate, self._upright = (
+                "reapproach",
+                want,
+                self.reading_rate(),
+                False,
+            )
             return self._command(rate, tilt)
         return self._new_burst(t, tilt, want, self.calibrated)
 
-    def _approach_rate(self, tilt: float) -> float | None:
-        """The tilt rate towards just before the modelled lip, as fast as the wrist may and braking in time
-        (accel-limited); None once there."""
+    def _approach_rate(self, tilt: float, ready: float | None = None) -> float | None:
+        """The tilt rate towards ``ready`` (default: just before the modelled lip), as fast as the wrist may and
+        braking in time (accel-limited); None once there."""
         p = self.params
-        ready = max(self.predictor.lip_tilt() - p.approach_margin_rad, 0.0)
+        if ready is None:
+            ready = max(self.predictor.lip_tilt() - p.approach_margin_rad, 0.0)
         if tilt >= ready - 1e-3:
             return None
         return min(p.max_rate, max(math.sqrt(2.0 * p.max_accel * (ready - tilt)), 0.05))
