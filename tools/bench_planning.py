@@ -19,6 +19,10 @@ optimisations on, and then with each one switched off in turn:
 ``--whole-command`` also times ``chembt plan`` as a user runs it (a fresh process:
 imports, loading, planning, printing), which is the headline figure.
 
+Each run's CPU time is reported beside its wall time (``cpu s``: this process's and its children's,
+Fast Downward included; for ``--whole-command``, the command's): on a shared machine the wall time
+measures the load as much as the planner, the CPU time much less so.
+
     python3 tools/bench_planning.py --repeats 3 --json bench.json
     python3 tools/bench_planning.py --experiments solubility_nacl --labs paper_lab --configs all --whole-command
 """
@@ -29,6 +33,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -81,7 +86,7 @@ def main(argv=None) -> int:
             for config in args.configs:
                 runs = []
                 for k in range(args.repeats):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), _cpu_s()
                     try:
                         plan = plan_experiment(
                             experiment,
@@ -95,13 +100,19 @@ def main(argv=None) -> int:
                             {
                                 "ok": True,
                                 "time_s": time.perf_counter() - t0,
+                                "cpu_s": _cpu_s() - c0,
                                 "stats": plan.stats,
                                 "actions": len(plan.actions()),
                             }
                         )
                     except ChembtError as exc:
                         runs.append(
-                            {"ok": False, "time_s": time.perf_counter() - t0, "reason": str(exc).splitlines()[0]}
+                            {
+                                "ok": False,
+                                "time_s": time.perf_counter() - t0,
+                                "cpu_s": _cpu_s() - c0,
+                                "reason": str(exc).splitlines()[0],
+                            }
                         )
                 row = _summarise(name, lab_name, config, runs)
                 results.append(row)
@@ -138,6 +149,8 @@ def _summarise(name, lab, config, runs) -> dict:
         "min_s": round(min(times), 3),
         "max_s": round(max(times), 3),
         "times_s": [round(t, 3) for t in times],
+        "cpu_median_s": round(statistics.median(r["cpu_s"] for r in runs), 3),
+        "cpu_s": [round(r["cpu_s"], 3) for r in runs],
     }
     if ok:
         stats = ok[0]["stats"]
@@ -158,7 +171,7 @@ def _summarise(name, lab, config, runs) -> dict:
 
 def _whole_command(name, lab, args) -> dict:
     """`chembt plan` in a fresh interpreter, as a user types it."""
-    times, solved = [], 0
+    times, cpus, solved = [], [], 0
     for k in range(args.repeats):
         cmd = [
             sys.executable,
@@ -174,9 +187,10 @@ def _whole_command(name, lab, args) -> dict:
             str(args.seed + k),
             "--quiet",
         ]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _children_cpu_s()
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
         times.append(time.perf_counter() - t0)
+        cpus.append(_children_cpu_s() - c0)
         solved += proc.returncode == 0
     return {
         "experiment": name,
@@ -188,25 +202,39 @@ def _whole_command(name, lab, args) -> dict:
         "min_s": round(min(times), 3),
         "max_s": round(max(times), 3),
         "times_s": [round(t, 3) for t in times],
+        "cpu_median_s": round(statistics.median(cpus), 3),
+        "cpu_s": [round(c, 3) for c in cpus],
     }
+
+
+def _children_cpu_s() -> float:
+    """User + system CPU seconds of the finished children (a waited-for command and what it started)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _cpu_s() -> float:
+    """This process's CPU seconds (all threads) plus its finished children's (Fast Downward)."""
+    return time.process_time() + _children_cpu_s()
 
 
 def _print_row(row) -> None:
     print(
         f"{row['experiment']:<24} {row['lab']:<18} {row['config']:<15} {row['solved']}/{row['runs']} "
-        f"median {row['median_s']:.2f} s" + (f"  ({row['reason']})" if row.get("reason") else ""),
+        f"median {row['median_s']:.2f} s (cpu {row['cpu_median_s']:.2f} s)"
+        + (f"  ({row['reason']})" if row.get("reason") else ""),
         flush=True,
     )
 
 
 def _print_table(results) -> None:
-    head = f"{'experiment':<24} {'lab':<18} {'config':<15} {'solved':>6} {'median s':>9} {'min s':>7} {'max s':>7} {'FD':>4} {'streams':>7} {'motions':>7}"
+    head = f"{'experiment':<24} {'lab':<18} {'config':<15} {'solved':>6} {'median s':>9} {'min s':>7} {'max s':>7} {'cpu s':>7} {'FD':>4} {'streams':>7} {'motions':>7}"
     print(head)
     print("-" * len(head))
     for r in results:
         print(
             f"{r['experiment']:<24} {r['lab']:<18} {r['config']:<15} {r['solved']:>3}/{r['runs']:<2} {r['median_s']:>9.2f} "
-            f"{r['min_s']:>7.2f} {r['max_s']:>7.2f} {r.get('fd_calls', ''):>4} {r.get('stream_calls', ''):>7} {r.get('motion_plans', ''):>7}"
+            f"{r['min_s']:>7.2f} {r['max_s']:>7.2f} {r['cpu_median_s']:>7.2f} {r.get('fd_calls', ''):>4} {r.get('stream_calls', ''):>7} {r.get('motion_plans', ''):>7}"
         )
 
 
