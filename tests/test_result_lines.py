@@ -31,4 +31,5 @@ def test_report_compares_with_the_truth_where_the_simulator_gave_one():
     reference, error = reference_of(summary_with_truth(30.0, 35.9), RESULTS["solubility"])
     assert reference == 30.0 and abs(error - 10.0) < 1e-9
     literature = {**RESULTS["solubility"], "literature_g_per_100g": 36.0, "error_pct": -8.3}
-    assert reference_of({"results": {}}, literature) == (36.0, -8.3)
+    # an old record's own literature figure: the error is recomputed from it (the record kept it rounded)
+    assert reference_of({"results": {}}, literature) == (36.0, 100.0 * (33.0 - 36.0) / 36.0)
