@@ -169,7 +169,7 @@ def test_follow_streams_the_trajectory_and_ends_on_its_last_sample(emulated):
         assert servo.stream_error is None
         assert abs(q - 0.9) <= dxl.SETTLED_RAD and abs(v) < 0.05
         assert max(errors) < 0.08  # rad (about 0.02 on an idle machine: tools/bench_servo.py)
-        assert servo.goals_sent >= 40  # about 50 a second
+        assert servo.goals_sent >= 25  # about 50 a second on an idle machine; a loaded one streams fewer (38 seen)
         n_before = len(events)
         servo.drain_events()
         assert [e for e in events if e.get("command", "").startswith("WRITE goal_position")]
