@@ -45,12 +45,19 @@ _local = threading.local()
 _NS = 1_000_000_000
 
 
+# charge() runs per collision query and constraint evaluation: its costs are rounded once, here
+_COST_NS = {kind: round(cost * _NS) for kind, cost in COST_S.items()}
+
+
 def charge(kind: str, count: int = 1) -> None:
     """Add ``count`` units of ``kind`` (a key of COST_S) to this thread's meter.
 
     The meter counts whole nanoseconds (an int): a float sum would round differently after a
     different history, and a budget could then end one check earlier or later."""
-    _local.ns = getattr(_local, "ns", 0) + round(COST_S[kind] * _NS) * int(count)
+    try:
+        _local.ns += _COST_NS[kind] * int(count)
+    except AttributeError:  # this thread's first charge
+        _local.ns = _COST_NS[kind] * int(count)
 
 
 @contextmanager
