@@ -450,20 +450,25 @@ def test_the_papers_rule_and_the_recrystallisation_condition():
         monitor.satisfies("sometime")
 
 
-def test_a_hot_dish_losing_water_gets_it_back_on_top_of_each_increment():
-    """At 50 °C the open dish loses about a gram a round: the increments make up for it, so the water in the
-    dish still grows, and the answer counts the water in the dish (added less lost), not what was poured."""
+def hot_search(proc: SolubilityProcedure, truth: float, lost_per_round: float) -> SolubilityProcedure:
+    """A search at 50 °C whose open dish loses ``lost_per_round`` grams of water each round (seeded noise)."""
     rng = np.random.default_rng(3)
-    solute_g, truth, lost_per_round = 10.0, 37.0, 0.9
-    proc = SolubilityProcedure("nacl", solute_g)
     poured = lost = 0.0
     proc.observe(0.0, 235.0, 50.0)
     for _ in range(80):
         poured += proc.next_increment_g
         lost += lost_per_round
         in_dish = poured - lost
-        if proc.observe(in_dish, turbidity(solute_g, in_dish, truth, rng), 50.0, 0.3, evaporated_g=lost):
+        if proc.observe(in_dish, turbidity(proc.solute_g, in_dish, truth, rng), 50.0, 0.3, evaporated_g=lost):
             break
+    return proc
+
+
+def test_a_hot_dish_losing_water_gets_it_back_on_top_of_each_increment():
+    """At 50 °C the open dish loses about a gram a round: the increments make up for it, so the water in the
+    dish still grows, and the answer counts the water in the dish (added less lost), not what was poured."""
+    truth, lost_per_round = 37.0, 0.9
+    proc = hot_search(SolubilityProcedure("nacl", 10.0), truth, lost_per_round)
     assert proc.dissolved
     assert proc.loss_per_round_g() == pytest.approx(lost_per_round)
     result = proc.result()
@@ -622,17 +627,8 @@ def test_a_look_counts_the_water_the_dish_held_when_the_camera_saw_it():
 def test_a_hot_dish_is_full_by_the_water_in_it_not_by_all_that_was_poured():
     """50 °C: a gram a round goes to the air, so the water poured passes the dish's room long before the dish is
     full: the search goes on (the dish holds what is in it) and ends dissolved."""
-    rng = np.random.default_rng(3)
-    solute_g, truth, lost_per_round = 10.0, 37.0, 0.9
-    proc = SolubilityProcedure("nacl", solute_g, max_water_g=35.0)
-    poured = lost = 0.0
-    proc.observe(0.0, 235.0, 50.0)
-    for _ in range(80):
-        poured += proc.next_increment_g
-        lost += lost_per_round
-        in_dish = poured - lost
-        if proc.observe(in_dish, turbidity(solute_g, in_dish, truth, rng), 50.0, 0.3, evaporated_g=lost):
-            break
+    truth = 37.0
+    proc = hot_search(SolubilityProcedure("nacl", 10.0, max_water_g=35.0), truth, 0.9)
     assert proc.dissolved and not proc.full
     assert proc.water_poured_g > 35.0  # more than the dish holds went in, and as much went to the air
     assert proc.result()["solubility_g_per_100g"] == pytest.approx(truth, rel=0.01)
