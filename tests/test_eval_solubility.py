@@ -55,5 +55,16 @@ def test_a_row_has_the_measurement_the_truth_and_the_handbook():
     failed = E.row_of("mystery", 50.0, 1, 6.0, None, "chembt run crashed")
     assert failed["measured_g_per_100g"] is None and failed["handbook_g_per_100g"] is None
     assert failed["error_vs_truth_pct"] is None and failed["outcome"] == "crashed"
+    assert failed["upper_bound_g_per_100g"] is None and failed["bound_holds"] is None
+    full = {
+        "outcome": "aborted",
+        "reason": "DeviceError: observe_turbidity: the dish holds no more water (59.2 g in it) and the mystery has "
+        "not dissolved: its solubility is below 10.4 g per 100 g water; weigh less solute",
+        "results": {},
+        "simulation": {"truth": {"undissolved": {"dish": {"solids": {"mystery": {"solubility_g_per_100g": 7.5}}}}}},
+    }
+    bounded = E.row_of("mystery", 20.0, 0, 6.0, {"summary": full, "wall_time_s": 60.0}, None)
+    assert bounded["truth_g_per_100g"] == 7.5 and bounded["upper_bound_g_per_100g"] == 10.4
+    assert bounded["bound_holds"] is True and bounded["error_vs_truth_pct"] is None  # a bound, not a measurement
     table = E.table([row, failed], ["nacl", "mystery"], [20.0, 50.0])
     assert "nacl" in table and "5.00" in table and "mystery" in table

@@ -239,3 +239,29 @@ def test_no_plan_exits_3_and_leaves_the_lab_safe(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "solubility_nacl.xdl:33: the salt is out of reach" in err and "Traceback" not in err
     assert stops
+
+
+def test_a_run_that_measured_no_solubility_still_records_the_truth_of_what_stayed_undissolved(tmp_path):
+    """A blind search that filled the dish ends with a bound ("below 10 g per 100 g"): the simulation block then
+    holds each undissolved solid's true solubility at its vessel's true temperature, to check the bound against."""
+    import yaml
+
+    from chembt.sim import SimBackend
+
+    data = yaml.safe_load(tree_file("labs/paper_lab.yaml").read_text(encoding="utf-8"))
+    for vessel in data["vessels"]:
+        if vessel["id"] == "dish":
+            vessel["contents"] = {"nacl": "20 g", "water": "20 mL"}
+    lab_file = tmp_path / "lab.yaml"
+    lab_file.write_text(yaml.safe_dump(data), encoding="utf-8")
+    backend = SimBackend(load_lab(lab_file), seed=2)
+    try:
+        truth = backend.truth.simulation_block({})["truth"]["undissolved"]
+        dish = truth["dish"]
+        expected = backend.truth.solubility_g_per_100g("nacl", dish["temperature_c"])
+    finally:
+        backend.close()
+    assert set(truth) == {"dish"}  # the stocks hold no water, the water beaker no solid
+    assert dish["water_g"] == pytest.approx(20.0, rel=0.05)  # the layout's fills, as the seed drew them
+    assert dish["solids"]["nacl"]["undissolved_g"] == pytest.approx(20.0, rel=0.05)
+    assert dish["solids"]["nacl"]["solubility_g_per_100g"] == pytest.approx(expected, rel=1e-3)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -145,6 +146,9 @@ def row_of(solute: str, temperature_c: float, seed: int, planned_g: float, out: 
     measured = results.get("solubility_g_per_100g")
     reported_c = results.get("temperature_c")
     truth = truth_block.get("solubility_g_per_100g")
+    bound = _upper_bound(summary.get("reason") or "")
+    if truth is None:  # a run that ended with a bound: the seed's truth of the solute left undissolved
+        truth = _undissolved_truth(truth_block, solute)
     handbook = None
     try:
         handbook = round(solubility_g_per_100g(solute, reported_c if reported_c is not None else temperature_c), 4)
@@ -164,6 +168,8 @@ def row_of(solute: str, temperature_c: float, seed: int, planned_g: float, out: 
         "handbook_g_per_100g": handbook,
         "error_vs_truth_pct": err(truth),
         "error_vs_handbook_pct": err(handbook),
+        "upper_bound_g_per_100g": bound,  # "its solubility is below X": the dish filled first
+        "bound_holds": None if bound is None or truth is None else bool(truth < bound),
         "reported_temperature_c": reported_c,
         "outcome": summary.get("outcome") or ("crashed" if error else None),
         "reason": reason[:300] if reason else None,
@@ -176,6 +182,20 @@ def row_of(solute: str, temperature_c: float, seed: int, planned_g: float, out: 
         "sim_time_s": summary.get("sim_time_s"),
         "wall_time_s": (out or {}).get("wall_time_s"),
     }
+
+
+def _upper_bound(reason: str) -> float | None:
+    found = re.search(r"solubility is below ([0-9.]+) g per 100 g", reason)
+    return float(found.group(1)) if found else None
+
+
+def _undissolved_truth(truth_block: dict, solute: str) -> float | None:
+    """The true solubility of ``solute`` where it stayed undissolved (summary.json's simulation block)."""
+    for vessel in (truth_block.get("undissolved") or {}).values():
+        for name, solid in (vessel.get("solids") or {}).items():
+            if _is(name, solute):
+                return solid.get("solubility_g_per_100g")
+    return None
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -270,7 +290,12 @@ def main(argv=None) -> int:
             print(
                 f"  {solute} {t} °C seed {seed}: measured {row['measured_g_per_100g']} (truth {row['truth_g_per_100g']},"
                 f" {row['error_vs_truth_pct']} %) {row['outcome']} in {row['increments']} looks,"
-                f" {row['wall_time_s']} s wall",
+                f" {row['wall_time_s']} s wall"
+                + (
+                    f"; bound 'below {row['upper_bound_g_per_100g']}' {'holds' if row['bound_holds'] else 'is wrong'}"
+                    if row["bound_holds"] is not None
+                    else ""
+                ),
                 file=sys.stderr,
                 flush=True,
             )

@@ -249,4 +249,32 @@ class SimTruth:
                 "temperature_c": round(true_c, 2),
                 "handbook_g_per_100g": handbook,
             }
+        else:
+            undissolved = self.undissolved_in_water()
+            if undissolved:  # a run that ended with a bound ("the dish is full"): the truth to check it against
+                block["truth"] = {"undissolved": undissolved}
         return block
+
+    def undissolved_in_water(self) -> dict:
+        """Per vessel holding water and undissolved solid at the end: each solid's true solubility at the
+        vessel's true temperature, and how much of it is there (g), for a run that reported no solubility."""
+        found: dict = {}
+        for vid, vp in sorted(self._b._physics.vessels.items()):
+            c = vp.contents
+            if c.free_water_g() <= 0.0:
+                continue
+            solids = {n: c.solids.get(n, 0.0) + c.hidden.get(n, 0.0) for n in {**c.solids, **c.hidden}}
+            found[vid] = {
+                "temperature_c": round(float(c.temperature_c), 2),
+                "water_g": round(c.free_water_g(), 3),
+                "solids": {
+                    n: {
+                        "undissolved_g": round(g, 4),
+                        "dissolved_g": round(float(c.dissolved.get(n, 0.0)), 4),
+                        "solubility_g_per_100g": round(self.solubility_g_per_100g(n, float(c.temperature_c)), 4),
+                    }
+                    for n, g in sorted(solids.items())
+                    if g > 0.0
+                },
+            }
+        return {v: d for v, d in found.items() if d["solids"]}
