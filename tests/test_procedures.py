@@ -190,6 +190,20 @@ def test_recrystallisation_report_sees_dissolving_hot_and_crystals_cooling():
         never.observe("boiling", 100, 100, 2.0)
 
 
+def test_a_dish_clouding_while_it_stands_hot_was_not_judged_dissolved_by_its_later_rise():
+    """The first hot looks are steady; the open dish then loses its water and clouds. Nothing fell: not dissolved."""
+    drying = RecrystallisationMonitor()
+    for t, value in enumerate([57.8, 58.4, 60.4, 67.8, 79.9, 90.5]):
+        drying.observe("hot", value, 58.0, float(t))
+        assert not drying.satisfies("dissolved"), f"look {t}"
+    # the same looks after a turbid reference before heating: the first steady pair is the clear level
+    referenced = RecrystallisationMonitor()
+    referenced.observe("heating", 141.0, 35.0, 0.0)
+    for t, value in enumerate([57.8, 58.4, 60.4], start=1):
+        referenced.observe("hot", value, 58.0, float(t))
+    assert referenced.clear_level() == 58.4
+
+
 def test_a_milky_slurry_drifting_a_few_percent_lower_is_not_dissolved():
     """Alum dissolves slowly: its slurry drifts from 157 to 140 and stays flat there, far above the clear level (~60)."""
     proc = SolubilityProcedure("alum", 8.0, estimate_g_per_100g=12.7)

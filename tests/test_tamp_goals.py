@@ -248,8 +248,11 @@ def test_recrystallize_heats_until_dissolved_cools_and_watches_the_crystals(lab)
         '<Recrystallize vessel="dish" solvent="water" solvent_volume="10 mL" dissolve_temp="60 °C" '
         'crystallize_temp="30 °C" time="20 min"/>',
     )
-    assert kinds(goals) == ["pour", "heat", "loop", "heat", "heat", "loop"]
-    pour, heat, dissolving, off, cool, crystals = goals
+    assert kinds(goals) == ["observe_turbidity", "pour", "heat", "loop", "heat", "heat", "loop"]
+    reference, pour, heat, dissolving, off, cool, crystals = goals
+    # the solid looked at before solvent and heat: the turbid level "dissolved hot" is judged against
+    assert reference.params["procedure"] == "recrystallisation" and reference.params["phase"] == "heating"
+    assert "until" not in reference.params
     assert pour.params["target_ml"] == 10.0 and heat.params["temperature_c"] == 60.0
     assert dissolving.body[0].action == "stir" and dissolving.until.params["until"] == "dissolved"
     assert dissolving.until.params["phase"] == "hot" and dissolving.until.params["threshold"] == 0.02

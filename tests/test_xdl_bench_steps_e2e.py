@@ -48,8 +48,8 @@ def check_record(record):
         return [e for e in events if e["kind"] == kind]
 
     pours = [(e["vessel"], e["target"], e["target_g"]) for e in of("pour_done")]
-    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's, the Add's and the Dissolve's 2 mL, the Recrystallize's 4 mL of water
-    water = [("water_beaker", "dish", pytest.approx(g)) for g in (1.996, 1.996, 1.996, 3.992)]
+    # 6.3 mmol x 474.39 g/mol of alum; the Transfer's, the Add's and the Dissolve's 2 mL, the Recrystallize's 10 mL of water
+    water = [("water_beaker", "dish", pytest.approx(g)) for g in (1.996, 1.996, 1.996, 9.98)]
     assert pours == [("alum_beaker", "dish", pytest.approx(2.9887, abs=1e-3))] + water
     # each pour near its target: the dish scale reads whole grams, and a small dose may overshoot by half a gram
     assert all(abs(e["reading_g"] - e["target_g"]) < 1.5 for e in of("pour_done"))
@@ -68,8 +68,7 @@ def check_record(record):
     assert len(of("heat_stop")) >= 3  # StopHeatChill; Recrystallize and Crystallize switch the heater off to cool
     recrystallisation = summary["results"]["recrystallisation"]
     assert recrystallisation["dissolved_hot"] and recrystallisation["crystals_observed"]
-    # crystals come on cooling, below the hot setpoint; not necessarily below the temperature it was judged
-    # dissolved at on the way up: the open dish loses water at 60 °C (about 30 g/h from ~10 g), which raises
-    # the saturation temperature while it stands hot
-    assert recrystallisation["crystals_at_c"] < 60.0
+    # crystals come on cooling, below the temperature it was judged dissolved at: the 16 mL outlast the water
+    # the open dish loses while it stands hot (about 25 g/h at 60 °C)
+    assert recrystallisation["crystals_at_c"] < recrystallisation["dissolved_at_c"] - 5.0
     assert len(of("loop_done")) == 4  # dissolved hot, crystals, then the Loop's and the Crystallize's look at them

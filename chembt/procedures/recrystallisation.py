@@ -35,11 +35,16 @@ class RecrystallisationMonitor:
         return [o for o in self.observations if o["phase"] in ("heating", "hot")]
 
     def clear_level(self) -> float | None:
-        """The turbidity of the hot solution once successive observations stopped changing."""
+        """The turbidity of the hot solution once successive observations stopped changing.
+
+        Two successive looks this close, well below the most turbid look *before* them (the
+        reference look before heating, or an earlier hot one): a dish that clouds later (water
+        evaporating while it stands hot) does not make an earlier steady pair "dissolved".
+        """
         hot = self._hot()
-        for a, b in zip(hot, hot[1:]):
+        for i, (a, b) in enumerate(zip(hot, hot[1:]), start=1):
             if abs(b["turbidity"] - a["turbidity"]) / max(abs(a["turbidity"]), 1e-9) < self.clear_threshold:
-                if b["turbidity"] < 0.7 * max(o["turbidity"] for o in hot):
+                if b["turbidity"] < 0.7 * max(o["turbidity"] for o in hot[: i + 1]):
                     return b["turbidity"]
         return None
 

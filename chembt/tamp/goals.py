@@ -34,7 +34,8 @@ Repeat + Monitor       LoopGoal(body goals, until: observed)      max_iterations
 (or XDL 2.0's Loop)
 Dissolve               Add solvent; HeatChillToTemp (stirred)
                        when hot; Stir for its time
-Recrystallize          Add solvent (if given); HeatChillToTemp
+Recrystallize          Monitor (the reference look, if heated);
+                       Add solvent (if given); HeatChillToTemp
                        dissolve_temp; Repeat(Stir; Monitor)
                        until dissolved; StopHeatChill;
                        HeatChillToTemp crystallize_temp
@@ -182,6 +183,7 @@ class _Builder:
         self.contents: dict[str, list[str]] = {}  # PDDL vessel -> the reagents poured into it, in order
         self.heat_phase: dict[str, str] = {}  # vessel -> "hot" / "cooling", from the heat steps so far
         self.setpoint: dict[str, float] = {}  # vessel -> the latest heating setpoint (°C)
+        self.reference_looks: set[int] = set()  # id() of the Monitors a Recrystallize adds before heating
         self.experiment = experiment
         self.binding = binding
         self.names = names
@@ -340,6 +342,8 @@ class _Builder:
                 return None
             # the chemist's estimate of a solubility (g per 100 g water), only where the experiment gives one
             params = {"threshold": step.threshold, "estimate": getattr(step, "solubility_estimate", None)}
+            if id(step) in self.reference_looks:  # the turbid dish before heating: what "dissolved" is judged against
+                params.update(procedure="recrystallisation", phase="heating")
             return (
                 StepGoal(
                     index,
@@ -419,9 +423,13 @@ class _Builder:
             return steps + [S.Stir(vessel=step.vessel, time=step.time, stir_speed=step.stir_speed, **at)]
         if isinstance(step, S.Recrystallize):
             steps = []
+            hot = step.dissolve_temp is not None and step.dissolve_temp > HOT_ABOVE_C
+            if hot:  # a look at the solid before solvent and heat: the contrast that "dissolved hot" needs
+                reference = S.Monitor(vessel=step.vessel, quantity="turbidity", threshold=OBSERVE_THRESHOLD, **at)
+                self.reference_looks.add(id(reference))
+                steps.append(reference)
             if step.solvent:
                 steps.append(S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.solvent_volume, **at))
-            hot = step.dissolve_temp is not None and step.dissolve_temp > HOT_ABOVE_C
             if hot:
                 steps.append(
                     S.HeatChillToTemp(
