@@ -68,3 +68,29 @@ def test_a_row_has_the_measurement_the_truth_and_the_handbook():
     assert bounded["bound_holds"] is True and bounded["error_vs_truth_pct"] is None  # a bound, not a measurement
     table = E.table([row, failed], ["nacl", "mystery"], [20.0, 50.0])
     assert "nacl" in table and "5.00" in table and "mystery" in table
+
+
+def test_a_coarse_or_bounded_mystery_gets_a_second_dish_and_a_known_solute_does_not():
+    """Range-finding: the first dish's answer picks the second dish's solute; measured figures only."""
+    args = E.parse_args(["--solutes", "mystery,nacl"])
+    assert args.second_dish == "unknown" and args.dishes == 3
+
+    def row(solute, measured=None, water=None, bound=None, dish=1, solute_g=6.0):
+        return {
+            "solute": solute,
+            "dish": dish,
+            "solute_g": solute_g,
+            "measured_g_per_100g": measured,
+            "water_g": water,
+            "upper_bound_g_per_100g": bound,
+        }
+
+    # dissolved in 14.5 g: each 1 g increment is 7 % of the answer; again with what 28 g dissolves at 41.4
+    assert E.next_dish(row("mystery", measured=41.4, water=14.5), args) == pytest.approx(11.59)
+    # the dish filled below 10.4 g per 100 g: half of what 28 g would take at the bound
+    assert E.next_dish(row("mystery", bound=10.4), args) == pytest.approx(1.46)
+    assert E.next_dish(row("mystery", measured=20.0, water=30.0), args) is None  # fine already
+    assert E.next_dish(row("mystery", bound=10.4, dish=3), args) is None  # at most --dishes
+    assert E.next_dish(row("nacl", measured=36.0, water=10.0), args) is None  # a handbook solute: its mass was chosen
+    everything = E.parse_args(["--solutes", "nacl", "--second-dish", "all"])
+    assert E.next_dish(row("nacl", measured=36.0, water=10.0), everything) == pytest.approx(10.08)

@@ -646,3 +646,18 @@ def test_a_hot_dish_is_full_by_the_water_in_it_not_by_all_that_was_poured():
     assert proc.dissolved and not proc.full
     assert proc.water_poured_g > 35.0  # more than the dish holds went in, and as much went to the air
     assert proc.result()["solubility_g_per_100g"] == pytest.approx(truth, rel=0.01)
+
+
+def test_a_second_dish_is_weighed_from_the_first_dishs_answer():
+    from chembt.procedures import second_dish
+
+    coarse = second_dish(6.0, 42.7, 14.5, None, target_water_g=28.0, max_solute_g=45.0)
+    assert coarse is not None and coarse.solute_g == pytest.approx(11.96) and "coarse" in coarse.why
+    full = second_dish(6.0, None, None, 10.4, target_water_g=28.0, max_solute_g=45.0)
+    assert full is not None and full.solute_g == pytest.approx(1.46) and "filled" in full.why
+    assert second_dish(6.0, 20.0, 30.0, None, target_water_g=28.0, max_solute_g=45.0) is None  # fine: it stands
+    assert second_dish(0.5, None, None, 1.0, target_water_g=28.0, max_solute_g=45.0) is None  # no less to weigh
+    # a very soluble compound: no more than the dish holds, and no second dish that holds no more solute
+    assert second_dish(45.0, 290.0, 15.0, None, target_water_g=28.0, max_solute_g=45.0) is None
+    with pytest.raises(InputError):
+        second_dish(6.0, 20.0, 5.0, None, target_water_g=0.0, max_solute_g=45.0)

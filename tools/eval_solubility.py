@@ -8,7 +8,10 @@ increments until the camera says it dissolved. The search is blind: the experime
 estimate, and the solute's mass is chosen from the handbook only so that the answer needs
 about ``--water`` g of water in the ~60 mL dish (the simulated sample is off the handbook by
 up to 15 % per seed, so the mass does not say the answer); the ``mystery`` solute, which has
-no handbook curve, gets ``MYSTERY_G``. The bench is trees/labs/paper_lab.yaml with one solid
+no handbook curve, gets ``MYSTERY_G`` and is range-found (``--second-dish``): where its first dish
+filled still turbid, or dissolved in a few coarse increments, a second dish (and a third) is weighed
+from the first one's answer (chembt.procedures.second_dish), as a chemist measures a compound
+nobody has measured; the cell's answer is its last dish's (``final`` in the JSON). The bench is trees/labs/paper_lab.yaml with one solid
 beaker holding the solute. Runs go through the campaign engine (chembt.campaign: Ray,
 ``--jobs`` workers, or the cluster at ``--address``), each in a process of its own, read back
 from its summary.json: ``results`` (the measurement) and ``simulation.truth`` (the seed's true
@@ -37,6 +40,7 @@ from chembt.campaign.engine import Engine, Job  # noqa: E402
 from chembt.campaign.runs import execute_run  # noqa: E402
 from chembt.chemistry import SUBSTANCES, solubility_g_per_100g, substance  # noqa: E402
 from chembt.errors import InputError  # noqa: E402
+from chembt.procedures import second_dish  # noqa: E402
 from chembt.resources import DEFAULT_LAB, tree_file  # noqa: E402
 
 ROOM_C = 25.0  # at or below this the dish is not heated: the room's temperature is measured as it is
@@ -114,10 +118,13 @@ def _is(name: str, solute: str) -> bool:
         return False
 
 
-def payload(solute: str, temperature_c: float, seed: int, water_g: float, robot: str) -> dict:
-    """What the campaign's worker runs (chembt.campaign.runs.execute_run): texts, not paths."""
+def payload(
+    solute: str, temperature_c: float, seed: int, water_g: float, robot: str, mass_g: float | None = None
+) -> dict:
+    """What the campaign's worker runs (chembt.campaign.runs.execute_run): texts, not paths. ``mass_g``: a second
+    dish's solute (range-finding), in place of the first dish's choice."""
     reagent = substance(solute).name
-    mass = solute_mass_g(solute, temperature_c, water_g)
+    mass = mass_g if mass_g is not None else solute_mass_g(solute, temperature_c, water_g)
     heated = temperature_c if temperature_c > ROOM_C else None
     return {
         "experiment_name": f"solubility_{reagent}_{temperature_c:g}c.xdl",
@@ -137,7 +144,9 @@ def run_one(job: dict, timeout_s: float) -> dict:
     return {key: out[key] for key in ("exit_code", "timed_out", "summary", "stderr_tail", "wall_time_s")}
 
 
-def row_of(solute: str, temperature_c: float, seed: int, planned_g: float, out: dict | None, error: str | None):
+def row_of(
+    solute: str, temperature_c: float, seed: int, planned_g: float, out: dict | None, error: str | None, dish: int = 1
+):
     """One JSON row: the measurement, the seed's truth, the handbook's figure, the errors against both."""
     summary = (out or {}).get("summary") or {}
     results = summary.get("results") or {}
@@ -163,6 +172,8 @@ def row_of(solute: str, temperature_c: float, seed: int, planned_g: float, out: 
         "solute": solute,
         "temperature_c": temperature_c,
         "seed": seed,
+        "dish": dish,  # 1, or a later dish of a range-finding (its solute chosen from the dish before)
+        "final": True,  # the cell's answer (False once a later dish measured it again)
         "measured_g_per_100g": measured,
         "truth_g_per_100g": truth,
         "handbook_g_per_100g": handbook,
@@ -229,6 +240,15 @@ def parse_args(argv=None):
     parser.add_argument("--address", help="run on the Ray cluster at this address instead (ray start --head)")
     parser.add_argument("--timeout", type=float, default=1800.0, help="wall-clock limit of one run in s")
     parser.add_argument("--json", type=Path, default=None, help="write one row per run here")
+    parser.add_argument(
+        "--second-dish",
+        default="unknown",
+        choices=("none", "unknown", "all"),
+        help="range-finding: measure again with the solute chosen from the first dish's answer where that was coarse"
+        " or a bound (chembt.procedures.second_dish), for solutes without a handbook curve (unknown, the default:"
+        " the mystery), all, or none",
+    )
+    parser.add_argument("--dishes", type=int, default=3, help="at most this many dishes a cell (default 3)")
     args = parser.parse_args(argv)
     try:
         args.seed_list = parse_seeds(args.seeds) if args.seeds else list(range(args.seed, args.seed + args.trials))
@@ -273,41 +293,85 @@ def table(rows: list[dict], solutes: list[str], temperatures: list[float]) -> st
     return "\n".join(lines)
 
 
+def needs_second_dish(solute: str, mode: str) -> bool:
+    """``--second-dish``: none, unknown (solutes without a handbook curve: the mystery) or all."""
+    if mode == "all":
+        return True
+    if mode == "unknown":
+        try:
+            solubility_g_per_100g(solute, 20.0)
+        except InputError:
+            return True
+    return False
+
+
+def next_dish(row: dict, args) -> float | None:
+    """The solute of the cell's next dish (range-finding from this row's measurement), or None: the row stands."""
+    if row["dish"] >= args.dishes or not needs_second_dish(row["solute"], args.second_dish):
+        return None
+    chosen = second_dish(
+        row["solute_g"] or 0.0,
+        row["measured_g_per_100g"],
+        row["water_g"],
+        row["upper_bound_g_per_100g"],
+        target_water_g=args.water,
+        max_solute_g=MAX_SOLUTE_G,
+    )
+    return chosen.solute_g if chosen else None
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
-    cells = [
-        (solute, t, seed) for seed in args.seed_list for solute in args.solute_list for t in args.temperature_list
+    wave = [
+        (solute, t, seed, None) for seed in args.seed_list for solute in args.solute_list for t in args.temperature_list
     ]  # seed by seed: a batch stopped early has every cell for the seeds it ran
-    payloads = {f"{s} {t:g} {seed}": payload(s, t, seed, args.water, args.robot) for s, t, seed in cells}
-    jobs = [Job(key, run_one, (p, args.timeout), timeout_s=args.timeout + 120.0) for key, p in payloads.items()]
     rows: list[dict] = []
+    dish = 1
     with Engine(workers=None if args.address else max(1, args.jobs), address=args.address, pythonpath=[ROOT]) as eng:
-        for result in eng.run(jobs):
-            solute, t, seed = result.key.split()
-            planned = payloads[result.key]["solute_g_planned"]
-            row = row_of(solute, float(t), int(seed), planned, result.value if result.ok else None, result.error)
-            rows.append(row)
-            print(
-                f"  {solute} {t} °C seed {seed}: measured {row['measured_g_per_100g']} (truth {row['truth_g_per_100g']},"
-                f" {row['error_vs_truth_pct']} %) {row['outcome']} in {row['increments']} looks,"
-                f" {row['wall_time_s']} s wall"
-                + (
-                    f"; bound 'below {row['upper_bound_g_per_100g']}' {'holds' if row['bound_holds'] else 'is wrong'}"
-                    if row["bound_holds"] is not None
-                    else ""
-                ),
-                file=sys.stderr,
-                flush=True,
-            )
-            if args.json:  # saved as each run finishes: a batch stopped early keeps what it ran
-                args.json.parent.mkdir(parents=True, exist_ok=True)
-                args.json.write_text(json.dumps({"rows": rows}, indent=1) + "\n", encoding="utf-8")
-    rows.sort(key=lambda r: (r["solute"], r["temperature_c"], r["seed"]))
-    print(table(rows, args.solute_list, args.temperature_list))
+        while wave:
+            payloads = {
+                f"{s} {t:g} {seed} {dish}": payload(s, t, seed, args.water, args.robot, mass)
+                for s, t, seed, mass in wave
+            }
+            jobs = [Job(key, run_one, (p, args.timeout), timeout_s=args.timeout + 120.0) for key, p in payloads.items()]
+            wave = []
+            for result in eng.run(jobs):
+                solute, t, seed, _ = result.key.split()
+                planned = payloads[result.key]["solute_g_planned"]
+                out = result.value if result.ok else None
+                row = row_of(solute, float(t), int(seed), planned, out, result.error, dish)
+                rows.append(row)
+                report(row)
+                mass = next_dish(row, args)
+                if mass is not None:
+                    row["final"] = False
+                    print(f"    second dish: {mass:g} g", file=sys.stderr, flush=True)
+                    wave.append((solute, float(t), int(seed), mass))
+                if args.json:  # saved as each run finishes: a batch stopped early keeps what it ran
+                    args.json.parent.mkdir(parents=True, exist_ok=True)
+                    args.json.write_text(json.dumps({"rows": rows}, indent=1) + "\n", encoding="utf-8")
+            dish += 1
+    rows.sort(key=lambda r: (r["solute"], r["temperature_c"], r["seed"], r["dish"]))
+    print(table([r for r in rows if r["final"]], args.solute_list, args.temperature_list))
     if args.json:
         args.json.write_text(json.dumps({"rows": rows}, indent=1) + "\n", encoding="utf-8")
         print(f"json: {args.json}")
     return 0
+
+
+def report(row: dict) -> None:
+    print(
+        f"  {row['solute']} {row['temperature_c']:g} °C seed {row['seed']} dish {row['dish']}:"
+        f" measured {row['measured_g_per_100g']} (truth {row['truth_g_per_100g']}, {row['error_vs_truth_pct']} %)"
+        f" {row['outcome']} in {row['increments']} looks, {row['solute_g']} g solute, {row['wall_time_s']} s wall"
+        + (
+            f"; bound 'below {row['upper_bound_g_per_100g']}' {'holds' if row['bound_holds'] else 'is wrong'}"
+            if row["bound_holds"] is not None
+            else ""
+        ),
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

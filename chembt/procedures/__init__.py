@@ -21,10 +21,12 @@ from chembt.procedures.recrystallisation import RecrystallisationMonitor
 from chembt.procedures.solubility import (
     IncrementPolicy,
     Observation,
+    SecondDish,
     SolubilityProcedure,
     StirOn,
     error_pct,
     relative_change,
+    second_dish,
     solubility_g_per_100g,
     start_solubility,
 )
@@ -42,6 +44,7 @@ __all__ = [
     "IncrementPolicy",
     "Observation",
     "RecrystallisationMonitor",
+    "SecondDish",
     "SolubilityProcedure",
     "SoluteMass",
     "StirOn",
@@ -49,6 +52,7 @@ __all__ = [
     "error_pct",
     "poured_into",
     "relative_change",
+    "second_dish",
     "solubility_g_per_100g",
     "solute_mass",
     "start_solubility",

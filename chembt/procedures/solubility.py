@@ -529,6 +529,55 @@ def start_solubility(
     )
 
 
+@dataclass(frozen=True)
+class SecondDish:
+    """The solute to weigh into a second dish, chosen from what a first (range-finding) dish measured."""
+
+    solute_g: float
+    why: str
+
+
+def second_dish(
+    solute_g: float,
+    measured_g_per_100g: float | None,
+    water_g: float | None,
+    upper_bound_g_per_100g: float | None,
+    target_water_g: float,
+    max_solute_g: float,
+    min_solute_g: float = 0.5,
+    coarse_below: float = 0.6,
+) -> SecondDish | None:
+    """Range-finding, as a chemist measures a compound nobody has measured: the first dish's mass was a guess.
+
+    The search resolves the end point to about one increment of water (1 g at least, what the dish's
+    scale sees), so the answer is as good as the water it needed is large. A first dish that
+    dissolved in less than ``coarse_below`` of ``target_water_g`` (a few coarse increments) is
+    measured again with the solute that ``target_water_g`` dissolves at its result; a dish that filled
+    still turbid (the solubility is below its bound) again with half of what the bound would take, so
+    that a solubility well below the bound still dissolves in the dish. None where the first answer stands.
+    Only measured figures go in: no handbook.
+    """
+    if target_water_g <= 0 or max_solute_g <= 0:
+        raise InputError("second dish: the target water and the most solute must be positive")
+
+    def weighed(g: float) -> float:
+        return round(min(max(g, min_solute_g), max_solute_g), 2)
+
+    if upper_bound_g_per_100g is not None:
+        g = weighed(0.5 * upper_bound_g_per_100g * target_water_g / 100.0)
+        if g >= solute_g:
+            return None  # no less to weigh: the bound is the answer this dish can give
+        return SecondDish(g, f"the dish filled: below {upper_bound_g_per_100g:g} g per 100 g; half of what that takes")
+    if measured_g_per_100g is None or water_g is None:
+        return None
+    if water_g >= coarse_below * target_water_g:
+        return None
+    g = weighed(measured_g_per_100g * target_water_g / 100.0)
+    if g <= solute_g * 1.05:
+        return None  # the dish holds no more solute than this: the answer stands
+    return SecondDish(g, f"dissolved in {water_g:.1f} g of water, coarse; what {target_water_g:g} g dissolves")
+
+
 def relative_change(history: list[float]) -> float | None:
     """The paper's rule: relative change of the last observation from the one before (None: fewer than two)."""
     if len(history) < 2:

@@ -264,6 +264,9 @@ class SimTruth:
             if c.free_water_g() <= 0.0:
                 continue
             solids = {n: c.solids.get(n, 0.0) + c.hidden.get(n, 0.0) for n in {**c.solids, **c.hidden}}
+            solids = {n: g for n, g in sorted(solids.items()) if g > 0.0}
+            if not solids:
+                continue
             found[vid] = {
                 "temperature_c": round(float(c.temperature_c), 2),
                 "water_g": round(c.free_water_g(), 3),
@@ -273,8 +276,7 @@ class SimTruth:
                         "dissolved_g": round(float(c.dissolved.get(n, 0.0)), 4),
                         "solubility_g_per_100g": round(self.solubility_g_per_100g(n, float(c.temperature_c)), 4),
                     }
-                    for n, g in sorted(solids.items())
-                    if g > 0.0
+                    for n, g in solids.items()
                 },
             }
-        return {v: d for v, d in found.items() if d["solids"]}
+        return found
