@@ -661,3 +661,20 @@ def test_a_second_dish_is_weighed_from_the_first_dishs_answer():
     assert second_dish(45.0, 290.0, 15.0, None, target_water_g=28.0, max_solute_g=45.0) is None
     with pytest.raises(InputError):
         second_dish(6.0, 20.0, 5.0, None, target_water_g=0.0, max_solute_g=45.0)
+
+
+def test_a_slurry_falling_a_little_each_dose_is_not_a_long_plateau():
+    """Alum at 25 °C, 4.8 g (a curve campaign's seed 0): each 1 g dose dissolves 0.16 g, every pair of looks and
+    the last four agree within their noise, but the line through the last seven still falls 11 %: not dissolved."""
+    looks = [(0.0, 143.6), (1.17, 135.0), (2.59, 129.1), (2.76, 129.8), (3.97, 130.9), (4.61, 130.6), (5.48, 125.4)]
+    looks += [(6.43, 127.7), (7.36, 126.5), (8.57, 124.6), (9.6, 123.8), (10.64, 116.5), (11.69, 117.5)]
+    looks += [(12.88, 119.5), (14.09, 112.4), (15.14, 112.9), (16.12, 109.7), (17.03, 108.8), (17.96, 103.7)]
+    looks += [(18.98, 104.6), (19.86, 101.3), (20.12, 100.8)]
+    proc = SolubilityProcedure("alum", 4.81)
+    for water, turbidity in looks:
+        proc.observe(water, turbidity, 25.0, spread=1.2)
+    assert not proc.dissolved
+    # then it clears, and stays clear: a flat line, dissolved
+    for water, turbidity in [(22.0, 80.0), (24.5, 60.0), (26.0, 57.0), (27.5, 56.8), (29.0, 57.1), (30.5, 56.9)]:
+        proc.observe(water, turbidity, 25.0, spread=1.2)
+    assert proc.dissolved

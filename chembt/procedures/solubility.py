@@ -75,6 +75,7 @@ class IncrementPolicy:
         3  # ... or flat this many rounds running, very_near_drop below the most turbid reading (a solution
     )
     # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
+    plateau_slope_share: float = 0.25  # a long plateau falls at most this share of the mean fall before it
     estimate_fraction: float = 0.8  # with the chemist's estimate: the first increment's share of the water it implies
     linear_below: float = 0.97  # the end point is extrapolated from turbid readings this far up the scale at most
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
@@ -223,7 +224,28 @@ class SolubilityProcedure:
         if len(obs) < n + 1:
             return False
         pairwise = all(self._unchanged(a, b) for a, b in zip(obs[-n - 1 : -1], obs[-n:]))
-        return pairwise and self._unchanged(obs[-n - 1], obs[-1])
+        return pairwise and self._unchanged(obs[-n - 1], obs[-1]) and not self._still_falling(obs[-n - 1 :])
+
+    def _still_falling(self, plateau: list[Observation]) -> bool:
+        """The least-squares line through the ``plateau`` looks (turbidity against water) falls at more than
+        ``plateau_slope_share`` of the mean rate from the most turbid wet look down to it, and by more than its
+        own standard error: a slurry still dissolving a little each dose, however small each step's change (alum
+        at 25 °C, 4.8 g: 103.7, 104.6, 101.3, 100.8, every pair and the span within their noise, the line 1.5 a
+        gram against 2.0 a gram since the peak; 1.6 g undissolved). A clear plateau is flat after a steep fall."""
+        wet = [o for o in self.observations if o.water_g > 0.0]
+        if not wet:
+            return False
+        peak = max(wet, key=lambda o: o.turbidity)
+        water = np.array([o.water_g for o in plateau])
+        level = np.array([o.turbidity for o in plateau])
+        run = float(water[0] - peak.water_g)
+        dev = water - water.mean()
+        if run <= 0.0 or float(dev @ dev) <= 0.0:
+            return False
+        slope = float(dev @ (level - level.mean()) / (dev @ dev))
+        se = float(np.sqrt(np.sum(dev**2 * np.array([o.spread for o in plateau]) ** 2)) / (dev @ dev))
+        mean_fall = (peak.turbidity - float(level[0])) / run
+        return -slope > self.policy.plateau_slope_share * mean_fall and -slope > se
 
     def _tolerance(self, a: Observation, b: Observation, base: float) -> float:
         """Relative change that two readings may differ by and still be "the same": ``base``, or their noise."""
