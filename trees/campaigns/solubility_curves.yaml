@@ -1,24 +1,25 @@
 # Solubility curves of potassium nitrate and potassium alum from 25 to 70 °C: one dish per temperature, three
-# seeds each; the campaign fits van 't Hoff (ln x against 1/T) per solute and plots the points against the
-# literature. Each point's solute is what about 35 g of water dissolves at the temperature the dish settles at
-# (30 g for alum at 70 °C, to fit the dish; the plate's proportional control holds it about 5 % of the way from
-# the room below the setpoint) and its first water 80 % of that (see trees/solubility_curve_alum.xdl).
+# seeds each, each point measured blind (trees/solubility_curve_kno3.xdl); the campaign fits van 't Hoff (ln x
+# against 1/T) per solute and plots the points against the literature. Each point's solute is what about 28 g of
+# water dissolves at that temperature by the handbook (24 g for alum at 70 °C, to fit the dish; the seed's sample
+# is off the handbook by up to 15 %), its first water a third of the solute's mass (tools/eval_solubility.py's
+# choice: what 300 g per 100 g would need).
 #   chembt campaign trees/campaigns/solubility_curves.yaml --workers 2
 name: solubility_curves
 runs:
   experiments:
     - path: trees/solubility_curve_kno3.xdl
       parameters:
-        - {temperature: 25 °C, solute_mass: 13.3 g, water: 28 mL}
-        - {temperature: 40 °C, solute_mass: 21.7 g, water: 28 mL}
-        - {temperature: 55 °C, solute_mass: 32.6 g, water: 28 mL}
-        - {temperature: 70 °C, solute_mass: 45.3 g, water: 28 mL}
+        - {temperature: 25 °C, solute_mass: 10.7 g, water: 3.6 mL}
+        - {temperature: 40 °C, solute_mass: 17.9 g, water: 6 mL}
+        - {temperature: 55 °C, solute_mass: 27.1 g, water: 9 mL}
+        - {temperature: 70 °C, solute_mass: 38.2 g, water: 12.7 mL}
     - path: trees/solubility_curve_alum.xdl
       parameters:
-        - {temperature: 25 °C, solute_mass: 5.0 g, water: 28 mL}
-        - {temperature: 40 °C, solute_mass: 9.5 g, water: 28 mL}
-        - {temperature: 55 °C, solute_mass: 20.1 g, water: 28 mL}
-        - {temperature: 70 °C, solute_mass: 39.5 g, water: 24 mL}
+        - {temperature: 25 °C, solute_mass: 4 g, water: 1.3 mL}
+        - {temperature: 40 °C, solute_mass: 7.9 g, water: 2.6 mL}
+        - {temperature: 55 °C, solute_mass: 17.6 g, water: 5.9 mL}
+        - {temperature: 70 °C, solute_mass: 36.6 g, water: 12.2 mL}
   labs: [trees/campaigns/curves_lab.yaml]
   robots: [panda8]
   seeds: [0, 1, 2]
