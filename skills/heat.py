@@ -16,7 +16,10 @@ by a fixed time: while the plate is hot the probe must keep approaching the setp
 at least ``min_rise`` every ``probe_check`` (else: a clear error, the probe is not in the
 medium or the medium does not take heat), and the time it still needs at the rate it has
 warmed over that window must fit in what is left of ``timeout`` (else: a clear error that
-says how long it would take). A slow powder that keeps warming is waited for.
+says how long it would take). A slow powder that keeps warming is waited for; one that
+settles most of the way there (the plate at its regulation's limit, the powder short of the
+setpoint by a few °C) ends the heat-up with the heater on and says so (``heat_settled``): the
+water that follows conducts far better, and a look waits for the probe again.
 
 The setpoint goes on the blackboard (``/state/heat_setpoint``) while the heater is on, so
 that a look (observe_turbidity) is judged only once the probe is back near it.
@@ -31,6 +34,8 @@ from chembt.errors import Diagnostic, InputError, Location
 
 READ_PERIOD_S = 1.0
 PLATE_CHECK_PERIOD_S = 5.0
+SETTLED_SHARE = 0.75  # a probe that stopped this far of the way to the setpoint is in a medium at its steady state
+# (a probe left in the air near a hot plate stays within a few °C of the room)
 HEAT_SETPOINT_PORT = Port(
     "/state/heat_setpoint", dict, "the heater's setpoint while it is on: device, setpoint_c (None once off)"
 )
@@ -161,10 +166,16 @@ class Heat(Skill):
         if self._start_c is None:
             self._start_c = current
         self.set("last_temperature_c", float(current))
-        if probe and self._probe_left_out(now, current):
+        verdict = self._probe_check(now, current) if probe else None
+        if verdict == "left out":
             self.device.stop_heater()
             self.set("setpoint", None)
             return Status.FAILURE
+        if verdict == "settled":  # the heater stays on at the setpoint; what follows reads the probe as it is
+            self.event(
+                "heat_settled", device=self.device.device_id, setpoint_c=self.args["temperature_c"], probe_c=current
+            )
+            return Status.SUCCESS
         target, tolerance = self.args["temperature_c"], self.args["tolerance"]
         self.progress = (current, target, "°C")
         if self._plate_hot_since is None:
@@ -185,33 +196,42 @@ class Heat(Skill):
             return Status.SUCCESS
         return Status.RUNNING
 
-    def _probe_left_out(self, now: float, probe_c: float) -> bool:
-        """The plate is hot but the probe does not approach the setpoint fast enough to get there in time."""
+    def _probe_check(self, now: float, probe_c: float) -> str | None:
+        """While the plate is hot: "left out" where the probe does not approach the setpoint fast enough to get
+        there in time; "settled" where it stopped most of the way there (``SETTLED_SHARE``: a dry powder on a plate
+        at its regulation's limit has a steady state a few °C short); None while it approaches."""
         target, tolerance = self.args["temperature_c"], self.args["tolerance"]
         if target <= self._start_c + tolerance or now - self._plate_checked_at < PLATE_CHECK_PERIOD_S:
-            return False  # nothing to see when cooling; the plate is read every few seconds
+            return None  # nothing to see when cooling; the plate is read every few seconds
         self._plate_checked_at = now
         plate_c = self.device.read_plate_temperature().value
         if plate_c < target - tolerance:
             self._plate_hot_since = None
             self._probe_history.clear()
-            return False
+            return None
         if self._plate_hot_since is None:
             self._plate_hot_since = now
         self._probe_history.append((now, probe_c))
         window = self.args["probe_check"]
         if now - self._plate_hot_since < window:
-            return False
+            return None
         past = [(t, c) for t, c in self._probe_history if t <= now - window]
         t0, c0 = past[-1]
         del self._probe_history[: len(past) - 1]
         rise = probe_c - c0
         if rise < self.args["min_rise"]:
+            if probe_c - self._start_c >= SETTLED_SHARE * (target - self._start_c):
+                self.feedback_message = (
+                    f"the medium settled at {probe_c:.1f} °C, {target - probe_c:.1f} °C below the setpoint "
+                    f"{target:g} °C, with the plate at {plate_c:.0f} °C (it rose {rise:.1f} °C in the last "
+                    f"{now - t0:.0f} s): going on with the heater on; a look reports the temperature the probe reads"
+                )
+                return "settled"
             self.feedback_message = (
                 f"the plate is at {plate_c:.0f} °C but the probe went from {c0:.1f} to {probe_c:.1f} °C "
                 f"in {now - t0:.0f} s (less than {self.args['min_rise']:g} °C): is the probe in the medium?"
             )
-            return True
+            return "left out"
         rate = rise / (now - t0)
         needed = (target - tolerance - probe_c) / rate
         left = self.args["timeout"] - (now - self._started)
@@ -221,9 +241,9 @@ class Heat(Skill):
                 f"{target - tolerance:g} °C in about {needed / 60:.0f} min, beyond the heat-up's timeout "
                 f"({self.args['timeout'] / 60:g} min; {max(left, 0) / 60:.0f} min left)"
             )
-            return True
+            return "left out"
         self.feedback_message = f"{probe_c:.1f} °C of {target:g} °C, warming {60 * rate:.2f} °C/min"
-        return False
+        return None
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "device"):

@@ -96,3 +96,23 @@ def test_a_probe_that_does_not_move_or_would_take_too_long_is_a_clear_error(skil
     run = skill_runner("heat", {"temperature_c": "50 °C", "timeout": "1 h"}, context=skill_context)
     assert run.status == "FAILURE" and "beyond the heat-up's timeout" in run.message, run.message
     assert run.sim_time_s < 400.0
+
+
+def test_a_powder_that_settles_short_of_the_setpoint_goes_on_with_the_heater_on(skill_context, skill_runner):
+    """A dry powder on a plate at its regulation's limit: it warms most of the way, then stays a few °C short (a
+    curve campaign's 38 g of KNO3 at 70 °C settled at 64.9 °C). Not a probe left out: the heat-up ends, heater on."""
+    backend = skill_context.backend = hot_plate_slow_probe(300.0)
+    plate = backend.devices["hotplate"]
+    warm = plate.read_probe_temperature
+    plate.read_probe_temperature = lambda: base.Reading(min(warm().value, 65.0), "°C", True, 0.0)
+    run = skill_runner("heat", {"temperature_c": "70 °C"}, max_sim_time_s=7200.0, context=skill_context)
+    assert run.status == "SUCCESS", run.message
+    assert "settled at 65.0 °C" in run.message
+    assert [e["probe_c"] for e in run.of_kind("heat_settled")] == [65.0]
+    commands = [e["command"] for e in run.of_kind("command")]
+    # left on for what follows: only the run's safe stop at the end switches it off
+    assert commands[:2] == ["set_temperature", "start_heater"] and commands[2:] == [
+        "stop_heater",
+        "stop_stirrer",
+        "stop",
+    ]
