@@ -74,6 +74,12 @@ def _tilt_error(a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, float]:
     return cross / s * angle, angle
 
 
+def _null_space(Jt: np.ndarray) -> np.ndarray:
+    """The projector onto the task Jacobian's null space: joint motions that keep the task (the arm's self-motion)."""
+    n = Jt.shape[1]
+    return np.eye(n) - Jt.T @ np.linalg.solve(Jt @ Jt.T + 1e-9 * np.eye(len(Jt)), Jt)
+
+
 class IKProblem:
     """One IK query bound to a robot's model and the calling thread's pinocchio Data."""
 
@@ -233,15 +239,13 @@ class IKProblem:
         """Gradient ascent on manipulability projected into the task's null space (until ``budget`` is spent)."""
         w = self.manipulability(q)
         alpha = 0.3
-        eye = np.eye(len(q))
         for _ in range(iterations):
             if budget is not None and budget.exhausted():
                 break
             R, p, J = self.pose_and_jacobian(q)
             _, Jt, _, _ = self.error(R, p, J)
             w, grad = self.manipulability_gradient(J)
-            N = eye - Jt.T @ np.linalg.solve(Jt @ Jt.T + 1e-9 * np.eye(len(Jt)), Jt)
-            direction = N @ grad
+            direction = _null_space(Jt) @ grad
             norm = math.sqrt(direction @ direction)
             if norm < 1e-9:
                 break
@@ -256,6 +260,54 @@ class IKProblem:
                 if alpha < 1e-3:
                     break
         return q, self.manipulability(q)
+
+
+def free_joint(
+    robot,
+    q,
+    target,
+    joint: int,
+    room_rad: float,
+    frame="tcp",
+    *,
+    tool=None,
+    step_rad=0.2,
+    max_steps=30,
+):
+    """``q`` moved along the arm's self-motion (the pose at ``target`` kept) until joint
+    ``joint`` is ``room_rad`` from its limits, or as far towards that as the self-motion
+    goes. Why: a 7-joint arm holding a vessel upright keeps it level with its last joint
+    while the arm moves, so a configuration that leaves that joint at its limit makes the
+    upright carry from (or to) it hard, though another point of the same self-motion holds
+    the same pose with the joint free. Returns ``q`` itself when it already has the room or no step
+    gains any; a step that would leave another joint less room than it had (or than
+    ``room_rad``) is refused. Each step is charged as IK effort (chembt.effort)."""
+    problem = IKProblem(robot, target, frame, tool, None)
+    q = np.clip(robot._q(q), problem.lower, problem.upper)
+    lower, upper = problem.lower, problem.upper
+    mid = 0.5 * (lower[joint] + upper[joint])
+
+    def room(x):
+        return min(x[joint] - lower[joint], upper[joint] - x[joint])
+
+    def others_room(x):
+        return float(np.delete(np.minimum(x - lower, upper - x), joint).min())
+
+    for _ in range(max_steps):
+        if room(q) >= room_rad:
+            break
+        R, p, J = problem.pose_and_jacobian(q)
+        _, Jt, _, _ = problem.error(R, p, J)
+        # the self-motion that turns the joint towards mid-range
+        direction = _null_space(Jt)[:, joint] * (1.0 if mid > q[joint] else -1.0)
+        norm = math.sqrt(direction @ direction)
+        if norm < 1e-9:
+            break
+        q_new, ok = problem.descend(np.clip(q + step_rad * direction / norm, lower, upper), max_iterations=20)
+        if not ok or room(q_new) <= room(q) + 1e-3 or others_room(q_new) < min(others_room(q), room_rad):
+            break
+        q = q_new
+    return q
 
 
 def solve(

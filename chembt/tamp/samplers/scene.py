@@ -22,9 +22,12 @@ import numpy as np
 from chembt.collision import CollisionWorld
 from chembt.motion.trajectory import Trajectory, thinned_path
 from chembt.robots.grasp import SideGrasp
+from chembt.robots.ik import DISTINCT_RAD, free_joint
 
 TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted where some are off the robot's branch
+LAST_JOINT_TIGHT_RAD = 0.4  # a 7-joint side grasp leaving its last joint less room than this is moved (side_grasp_ik)
+LAST_JOINT_ROOM_RAD = 0.8  # ... along its self-motion until the joint has this much, or as much as it gets
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the one from the robot's base
 
 
@@ -210,7 +213,8 @@ class SceneModel:
 
     def side_grasp_ik(self, T_world_tcp: np.ndarray, n: int = 1, rng=None) -> list[np.ndarray]:
         """Configurations holding a side grasp at ``T_world_tcp``, all on the robot's side-grasp
-        branch (an upright carry cannot join two branches), nearest the branch's seed first."""
+        branch (an upright carry cannot join two branches), nearest the branch's seed first;
+        panda7's last joint kept off its limits (below)."""
         robot = self.robot
         if not robot.side_grasp_branch_matters:
             return self.ik(T_world_tcp, robot.home, n, rng)
@@ -224,7 +228,20 @@ class SceneModel:
             rng=self.rng if rng is None else rng,
             timeout=0.08,
         )
-        return [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
+        on_branch = [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
+        # the last joint keeps the vessel level while the arm carries it: a grasp that leaves it
+        # near its limit makes every upright carry from there hard (mirrored_lab's balance: 0.12 rad,
+        # 2 s of effort and four more motions), so such a one is moved along the arm's self-motion
+        # (the same pose) until the joint has room
+        last = robot.dof - 1
+        freed: list[np.ndarray] = []
+        for q in on_branch:
+            if min(q[last] - robot.lower[last], robot.upper[last] - q[last]) < LAST_JOINT_TIGHT_RAD:
+                moved = free_joint(robot, q, T_base_tcp, last, LAST_JOINT_ROOM_RAD)
+                q = moved if robot.on_side_grasp_branch(moved) else q
+            if all(np.linalg.norm(q - f) > DISTINCT_RAD for f in freed):
+                freed.append(q)
+        return freed
 
     def valid(self, q: np.ndarray, world=None) -> bool:
         world = world or self.static_world
