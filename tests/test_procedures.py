@@ -678,3 +678,18 @@ def test_a_slurry_falling_a_little_each_dose_is_not_a_long_plateau():
     for water, turbidity in [(22.0, 80.0), (24.5, 60.0), (26.0, 57.0), (27.5, 56.8), (29.0, 57.1), (30.5, 56.9)]:
         proc.observe(water, turbidity, 25.0, spread=1.2)
     assert proc.dissolved
+
+
+def test_a_fall_stepped_over_in_one_dose_is_not_extrapolated():
+    """Alum at 70 °C (a curve campaign, seed 1): milky up to 22.15 g of water, clear at 26.72 g after a dose that came
+    out three times too large. Two milky looks give no slope: the end point is the interval's midpoint, not its far end."""
+    proc = SolubilityProcedure("alum", 36.92)
+    looks = [(0.0, 148.3), (7.89, 147.0), (10.44, 147.0), (12.94, 148.6), (14.05, 147.4), (15.52, 143.4)]
+    looks += [(17.63, 146.3), (20.42, 145.2), (22.15, 143.4), (26.72, 58.3), (28.16, 57.8)]
+    for water, turbidity in looks:
+        proc.observe(water, turbidity, 69.8, spread=0.8)
+    assert proc.dissolved
+    low, high = proc.interval_g()
+    assert (low, high) == (22.15, 26.72)
+    assert proc.water_to_dissolve_g() == pytest.approx(0.5 * (low + high))
+    assert proc.result()["end_point"] == "midpoint"

@@ -78,6 +78,9 @@ class IncrementPolicy:
     plateau_slope_share: float = 0.25  # a long plateau falls at most this share of the mean fall before it
     estimate_fraction: float = 0.8  # with the chemist's estimate: the first increment's share of the water it implies
     linear_below: float = 0.97  # the end point is extrapolated from turbid readings this far up the scale at most
+    informative_below: float = 0.9  # ... and only where the last turbid one is below this share of it: a milky look
+    # just before the first clear one says only that one step dissolved the whole fall (alum at 70 °C, a 3.6 g
+    # dose that came out 10.4 g: 143 then 58, extrapolated through two milky looks to the interval's far end)
     threshold: float = 0.02  # relative change between successive observations that means "no longer changing"
     noise_sigmas: float = 2.5  # ... or within this many standard errors of the two readings (a flickering light)
 
@@ -368,6 +371,8 @@ class SolubilityProcedure:
             return None
         contrast = self._milky_level() - clear_level
         share_a, share_b = (a.turbidity - clear_level) / contrast, (b.turbidity - clear_level) / contrast
+        if share_b > p.informative_below:
+            return None  # the last turbid look was still milky: the fall was stepped over, nothing to extrapolate
         if share_a <= p.linear_below:
             seen_a, seen_b = -math.log(1.0 - share_a), -math.log(1.0 - share_b)
         else:  # no milky reading to scale by (the first look was already clearing): the readings as they are
