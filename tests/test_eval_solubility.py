@@ -87,8 +87,9 @@ def test_a_coarse_or_bounded_mystery_gets_a_second_dish_and_a_known_solute_does_
 
     # dissolved in 14.5 g: each 1 g increment is 7 % of the answer; again with what 28 g dissolves at 41.4
     assert E.next_dish(row("mystery", measured=41.4, water=14.5), args) == pytest.approx(11.59)
-    # the dish filled below 10.4 g per 100 g: half of what 28 g would take at the bound
-    assert E.next_dish(row("mystery", bound=10.4), args) == pytest.approx(1.46)
+    # the dish filled below 10.4 g per 100 g: half of what 28 g would take at the bound (1.46 g), but no less than
+    # the dish's scale can meter
+    assert E.next_dish(row("mystery", bound=10.4), args) == pytest.approx(2.0)
     assert E.next_dish(row("mystery", measured=20.0, water=30.0), args) is None  # fine already
     assert E.next_dish(row("mystery", bound=10.4, dish=3), args) is None  # at most --dishes
     assert E.next_dish(row("nacl", measured=36.0, water=10.0), args) is None  # a handbook solute: its mass was chosen

@@ -653,10 +653,13 @@ def test_a_second_dish_is_weighed_from_the_first_dishs_answer():
 
     coarse = second_dish(6.0, 42.7, 14.5, None, target_water_g=28.0, max_solute_g=45.0)
     assert coarse is not None and coarse.solute_g == pytest.approx(11.96) and "coarse" in coarse.why
-    full = second_dish(6.0, None, None, 10.4, target_water_g=28.0, max_solute_g=45.0)
+    full = second_dish(6.0, None, None, 10.4, target_water_g=28.0, max_solute_g=45.0, min_solute_g=0.5)
     assert full is not None and full.solute_g == pytest.approx(1.46) and "filled" in full.why
+    # by default no less than the dish's 1 g scale can meter: 2 g, and none below that
+    assert second_dish(6.0, None, None, 10.4, target_water_g=28.0, max_solute_g=45.0).solute_g == 2.0
+    assert second_dish(2.0, None, None, 3.3, target_water_g=28.0, max_solute_g=45.0) is None
     assert second_dish(6.0, 20.0, 30.0, None, target_water_g=28.0, max_solute_g=45.0) is None  # fine: it stands
-    assert second_dish(0.5, None, None, 1.0, target_water_g=28.0, max_solute_g=45.0) is None  # no less to weigh
+    assert second_dish(0.5, None, None, 1.0, target_water_g=28.0, max_solute_g=45.0, min_solute_g=0.5) is None
     # a very soluble compound: no more than the dish holds, and no second dish that holds no more solute
     assert second_dish(45.0, 290.0, 15.0, None, target_water_g=28.0, max_solute_g=45.0) is None
     with pytest.raises(InputError):

@@ -556,6 +556,11 @@ def start_solubility(
     )
 
 
+SECOND_DISH_MIN_SOLUTE_G = 2.0
+"""The least solid a second dish weighs: a pour is metered on the dish's 1 g scale, which must see a couple of
+digits of it (1.43 g of the mystery solute stopped at a reading of 0, and its run aborted)."""
+
+
 @dataclass(frozen=True)
 class SecondDish:
     """The solute to weigh into a second dish, chosen from what a first (range-finding) dish measured."""
@@ -571,7 +576,7 @@ def second_dish(
     upper_bound_g_per_100g: float | None,
     target_water_g: float,
     max_solute_g: float,
-    min_solute_g: float = 0.5,
+    min_solute_g: float = SECOND_DISH_MIN_SOLUTE_G,
     coarse_below: float = 0.6,
 ) -> SecondDish | None:
     """Range-finding, as a chemist measures a compound nobody has measured: the first dish's mass was a guess.
