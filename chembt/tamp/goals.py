@@ -183,7 +183,7 @@ class _Builder:
         self.contents: dict[str, list[str]] = {}  # PDDL vessel -> the reagents poured into it, in order
         self.heat_phase: dict[str, str] = {}  # vessel -> "hot" / "cooling", from the heat steps so far
         self.setpoint: dict[str, float] = {}  # vessel -> the latest heating setpoint (°C)
-        self.reference_looks: set[int] = set()  # id() of the Monitors a Recrystallize adds before heating
+        self.reference_looks: list = []  # the Monitors a Recrystallize adds before heating (held: compared by identity)
         self.experiment = experiment
         self.binding = binding
         self.names = names
@@ -342,7 +342,8 @@ class _Builder:
                 return None
             # the chemist's estimate of a solubility (g per 100 g water), only where the experiment gives one
             params = {"threshold": step.threshold, "estimate": getattr(step, "solubility_estimate", None)}
-            if id(step) in self.reference_looks:  # the turbid dish before heating: what "dissolved" is judged against
+            # the solid before heating: what "dissolved" is judged against
+            if any(step is look for look in self.reference_looks):
                 params.update(procedure="recrystallisation", phase="heating")
             return (
                 StepGoal(
@@ -426,7 +427,7 @@ class _Builder:
             hot = step.dissolve_temp is not None and step.dissolve_temp > HOT_ABOVE_C
             if hot:  # a look at the solid before solvent and heat: the contrast that "dissolved hot" needs
                 reference = S.Monitor(vessel=step.vessel, quantity="turbidity", threshold=OBSERVE_THRESHOLD, **at)
-                self.reference_looks.add(id(reference))
+                self.reference_looks.append(reference)
                 steps.append(reference)
             if step.solvent:
                 steps.append(S.Add(vessel=step.vessel, reagent=step.solvent, volume=step.solvent_volume, **at))
