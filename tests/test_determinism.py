@@ -140,6 +140,20 @@ def test_ik_is_the_same_on_a_slow_machine(bench, monkeypatch):
         np.testing.assert_allclose(a, b, atol=1e-12)
 
 
+def test_ik_without_an_rng_gives_the_same_solutions_every_time(bench):
+    """A call that gives no rng (a run's close look, a grasp re-solved at run time) restarts from seed 0, not from
+    the OS's entropy: two runs of one seed had taken different camera motions at the same look."""
+    robot = bench[0]
+    T = robot.fk(robot.random_configuration(np.random.default_rng(3)), "tcp")
+    q_seed = robot.home
+    calls = [robot.ik(T, "tcp", q_seed=q_seed, n_solutions=3, timeout=0.05) for _ in range(3)]
+    assert len(calls[0]) == 3  # three distinct solutions: random restarts were needed
+    for other in calls[1:]:
+        assert len(other) == len(calls[0])
+        for a, b in zip(calls[0], other):
+            np.testing.assert_array_equal(a, b)
+
+
 GRIPPER_DOMAIN = """(define (domain gripper) (:requirements :strips)
   (:predicates (room ?r) (ball ?b) (at-robby ?r) (at ?b ?r) (free) (carry ?b))
   (:action move :parameters (?from ?to) :precondition (and (room ?from) (room ?to) (at-robby ?from))

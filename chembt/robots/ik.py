@@ -35,6 +35,7 @@ from chembt import effort
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
+DEFAULT_IK_SEED = 0  # the random restarts of a call that gives no rng: the same on every run
 POSITION_TOLERANCE_M = 1e-6
 ROTATION_TOLERANCE_RAD = 1e-6
 DISTINCT_RAD = 0.1  # two solutions closer than this (joint-space norm) are the same
@@ -332,7 +333,9 @@ def solve(
     if n_solutions < 1:
         raise ValueError("n_solutions must be at least 1")
     if not isinstance(rng, np.random.Generator):
-        rng = np.random.default_rng(rng)
+        # no rng given: seed 0, never the OS's entropy; a run's close look (perception) and a grasp's
+        # re-solve (pick) gave two runs of one seed different motions, and a different result
+        rng = np.random.default_rng(DEFAULT_IK_SEED if rng is None else rng)
     problem = IKProblem(robot, target, frame, tool, upright_tolerance, position_tolerance, rotation_tolerance)
     # manipulability: gather a few more candidates than asked for, keep the best
     wanted = n_solutions if objective == "pose" else max(n_solutions, 4)

@@ -161,6 +161,7 @@ class Robot:
         objective "pose" (ordered by distance to q_seed) or "manipulability" (best first).
         ``upright_tolerance`` (rad): only the target's position and z axis count, yaw free.
         An empty list means no solution within ``timeout`` (nominal seconds of effort, chembt.effort) / ``max_restarts``.
+        ``rng``: the random restarts' generator or seed (None: seed 0, so that a call is the same on every run).
         """
         return _ik.solve(
             self,
