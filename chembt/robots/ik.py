@@ -292,7 +292,7 @@ def free_joint(
         return min(x[joint] - lower[joint], upper[joint] - x[joint])
 
     def others_room(x):
-        return float(np.delete(np.minimum(x - lower, upper - x), joint).min())
+        return float(np.delete(joint_room(robot, x), joint).min())
 
     for _ in range(max_steps):
         if room(q) >= room_rad:
@@ -308,6 +308,59 @@ def free_joint(
         if not ok or room(q_new) <= room(q) + 1e-3 or others_room(q_new) < min(others_room(q), room_rad):
             break
         q = q_new
+    return q
+
+
+def joint_room(robot, q) -> np.ndarray:
+    """Each joint's distance (rad) to the nearer of its limits."""
+    return np.minimum(q - robot.lower, robot.upper - q)
+
+
+def widen_room(
+    robot,
+    q,
+    target,
+    room_rad: float,
+    frame="tcp",
+    *,
+    tool=None,
+    step_rad=0.15,
+    max_steps=30,
+    softness_rad=0.05,
+):
+    """``q`` moved along the arm's self-motion (the pose at ``target`` kept) until every joint is
+    ``room_rad`` from its limits, or until its least room grows no more. Why: a 7-joint arm
+    reaching far and low for a side grasp holds it with the shoulder (joint 2) and the turned-over
+    wrist (joint 5) both near their limits at the IK seed's end of the self-motion, and an upright
+    carry to or from such a configuration is rarely found, though the same pose is held elsewhere
+    on the self-motion with both joints free (the paper bench's balance 4 cm further out: 0.0-0.1
+    rad at the first solutions, 0.22 rad at the best). The ascent climbs a soft minimum of the
+    joints' room (the tightest joints weigh most, so two joints that trade room are balanced)
+    and keeps a step only where the least room grew. Returns ``q`` itself when no step gains.
+    Each step is charged as IK effort (chembt.effort)."""
+    problem = IKProblem(robot, target, frame, tool, None)
+    lower, upper = problem.lower, problem.upper
+    q = np.clip(robot._q(q), lower, upper)
+    least = float(joint_room(robot, q).min())
+    step = step_rad
+    for _ in range(max_steps):
+        if least >= room_rad or step < 0.01:
+            break
+        room = joint_room(robot, q)
+        towards_mid = np.where(q - lower < upper - q, 1.0, -1.0)
+        gradient = np.exp(-(room - least) / softness_rad) * towards_mid  # of -softness * log(sum(exp(-room/softness)))
+        R, p, J = problem.pose_and_jacobian(q)
+        _, Jt, _, _ = problem.error(R, p, J)
+        direction = _null_space(Jt) @ gradient
+        norm = math.sqrt(direction @ direction)
+        if norm < 1e-9:
+            break
+        q_new, ok = problem.descend(np.clip(q + step * direction / norm, lower, upper), max_iterations=20)
+        gained = float(joint_room(robot, q_new).min()) if ok else -1.0
+        if gained > least + 1e-3:
+            q, least = q_new, gained
+        else:
+            step *= 0.5
     return q
 
 

@@ -60,7 +60,7 @@ class IKSampler:
                 if not pre or not lift:
                     failures.append("no IK for the pre-grasp or lift")
                     continue
-                q_pre, q_lift = pre[0], lift[0]
+                q_pre, q_lift = pre[0], model.with_room(lift[0], T_lift)  # the lift is where carries start and end
                 if (
                     np.max(np.abs(q_pre - q_grasp)) > MAX_PRE_JUMP_RAD
                     or np.max(np.abs(q_lift - q_grasp)) > MAX_LIFT_JUMP_RAD

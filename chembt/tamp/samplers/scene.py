@@ -22,12 +22,14 @@ import numpy as np
 from chembt.collision import CollisionWorld
 from chembt.motion.trajectory import Trajectory, thinned_path
 from chembt.robots.grasp import SideGrasp
-from chembt.robots.ik import DISTINCT_RAD, free_joint
+from chembt.robots.ik import DISTINCT_RAD, free_joint, joint_room, widen_room
 
 TOLERANCE_RAD = 0.1  # the paper's upright tolerance while carrying
 SPARE_IK_SOLUTIONS = 3  # side-grasp IK solutions sought beyond those wanted where some are off the robot's branch
 LAST_JOINT_TIGHT_RAD = 0.4  # a 7-joint side grasp leaving its last joint less room than this is moved (side_grasp_ik)
 LAST_JOINT_ROOM_RAD = 0.8  # ... along its self-motion until the joint has this much, or as much as it gets
+JOINT_TIGHT_RAD = 0.15  # a 7-joint side grasp leaving any joint less room than this is moved (side_grasp_ik)...
+JOINT_ROOM_RAD = 0.3  # ... along its self-motion until every joint has this much, or its least room grows no more
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the one from the robot's base
 
 
@@ -229,19 +231,35 @@ class SceneModel:
             timeout=0.08,
         )
         on_branch = [q for q in candidates if robot.on_side_grasp_branch(q)][:n]
-        # the last joint keeps the vessel level while the arm carries it: a grasp that leaves it
-        # near its limit makes every upright carry from there hard (mirrored_lab's balance: 0.12 rad,
-        # 2 s of effort and four more motions), so such a one is moved along the arm's self-motion
-        # (the same pose) until the joint has room
-        last = robot.dof - 1
         freed: list[np.ndarray] = []
         for q in on_branch:
-            if min(q[last] - robot.lower[last], robot.upper[last] - q[last]) < LAST_JOINT_TIGHT_RAD:
-                moved = free_joint(robot, q, T_base_tcp, last, LAST_JOINT_ROOM_RAD)
-                q = moved if robot.on_side_grasp_branch(moved) else q
+            q = self.with_room(q, T_world_tcp)
             if all(np.linalg.norm(q - f) > DISTINCT_RAD for f in freed):
                 freed.append(q)
         return freed
+
+    def with_room(self, q: np.ndarray, T_world_tcp: np.ndarray) -> np.ndarray:
+        """A 7-joint side-grasp configuration moved along the arm's self-motion (the same TCP pose,
+        the same branch) where it leaves a joint near its limit; ``q`` itself for panda8 (its servo
+        holds every side grasp with the wrist straight) or where nothing needs or gains room."""
+        robot = self.robot
+        if not robot.side_grasp_branch_matters:
+            return q
+        T_base_tcp = self.to_base(T_world_tcp)
+        # the last joint keeps the vessel level while the arm carries it: a grasp that leaves it
+        # near its limit makes every upright carry from there hard (mirrored_lab's balance: 0.12 rad,
+        # 2 s of effort and four more motions)
+        last = robot.dof - 1
+        if min(q[last] - robot.lower[last], robot.upper[last] - q[last]) < LAST_JOINT_TIGHT_RAD:
+            moved = free_joint(robot, q, T_base_tcp, last, LAST_JOINT_ROOM_RAD)
+            q = moved if robot.on_side_grasp_branch(moved) else q
+        # reaching far and low, the shoulder and the turned-over wrist both end near their limits at
+        # the seed's end of the self-motion (the paper bench's balance 4 cm further out, as perception
+        # saw it: 0.0-0.1 rad); the motion planner's raised carry refuses an end pinned at a limit
+        if joint_room(robot, q).min() < JOINT_TIGHT_RAD:
+            moved = widen_room(robot, q, T_base_tcp, JOINT_ROOM_RAD)
+            q = moved if robot.on_side_grasp_branch(moved) else q
+        return q
 
     def valid(self, q: np.ndarray, world=None) -> bool:
         world = world or self.static_world
