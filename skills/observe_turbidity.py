@@ -9,7 +9,7 @@ found there, as a camera's ROI readout gives it), then:
 * ``procedure="solubility"`` (the loop's condition): weighs the water added so far by
   difference on the balance under the water beaker (cross-checked against the pours' own
   readings: when the two disagree, the beaker is not on the balance any more and the
-  pours' readings are used from then on, as the result's ``water_source`` says), feeds the observation to the
+  pours' readings carry the count on from the last look they agreed at, as the result's ``water_source`` says), feeds the observation to the
   :class:`~chembt.procedures.SolubilityProcedure` on the blackboard, sets the next water
   increment for the pour skill (``/procedure/next_increment``) and succeeds once the
   solute has dissolved, writing the solubility to the results; otherwise it fails (one
@@ -151,12 +151,16 @@ class ObserveTurbidity(PhasedSkill):
         inputs={
             "solubility": Port("/procedure/solubility", SolubilityProcedure, "the solubility search so far"),
             "recrystallisation": Port("/procedure/recrystallisation", RecrystallisationMonitor),
-            "weights": Port("/procedure/weights", dict, "the balance's readings by name (weigh)"),
+            "weights": Port(
+                "/procedure/weights", dict, "the balance's readings by name (weigh); start, water_agreed: the water's"
+            ),
             "pours_total": Port("/pours/total", dict, "what the pours read, by (target, reagent)"),
             "history": Port("/turbidity/history", list),
             "solute_source": Port("/procedure/solute_source", dict),
             "water_weighing": Port(
-                "/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"
+                "/procedure/water_source",
+                dict,
+                "how the water was weighed (water_source, water_source_why, from_water_g / from_poured_g)",
             ),
             "scene": SCENE_PORT,
             "heat_setpoint": HEAT_SETPOINT_PORT,
@@ -170,7 +174,9 @@ class ObserveTurbidity(PhasedSkill):
             "next_increment": Port("/procedure/next_increment", dict, "the water the next pour adds"),
             "solute_source": Port("/procedure/solute_source", dict),
             "water_weighing": Port(
-                "/procedure/water_source", dict, "how the water was weighed (water_source, water_source_why)"
+                "/procedure/water_source",
+                dict,
+                "how the water was weighed (water_source, water_source_why, from_water_g / from_poured_g)",
             ),
             "weights": Port("/procedure/weights", dict),
             "dish_loss": Port("/procedure/dish_loss", DishLoss),
@@ -557,8 +563,10 @@ class WeighWater(TurbidityPhase):
                     "water_source_why": f"{self.source} stands on no scale",
                 },
             )
-        if self.balance is None or skill.read("/procedure/water_source") is not None:
-            return poured or 0.0  # only the pours' own (coarser) readings
+        source = skill.read("/procedure/water_source")
+        if self.balance is None or source is not None:  # only the pours' own (coarser) readings from then on
+            source = source or {}
+            return source.get("from_water_g", 0.0) + (poured or 0.0) - source.get("from_poured_g", 0.0)
         outcome = read_stable(self, self.balance, self.args["settle_weight_s"], since=self.started)
         if outcome is None:
             return None
@@ -566,16 +574,25 @@ class WeighWater(TurbidityPhase):
         if reading is None:
             raise DeviceError(f"observe_turbidity: {why}")
         weights = dict(skill.read("/procedure/weights") or {})
-        weighing = water_by_difference(weights.get("start"), reading.value, poured, self.balance.device_id)
+        agreed = weights.get("water_agreed")  # (water, pours' readings) at the last look where the two agreed
+        weighing = water_by_difference(
+            weights.get("start"), reading.value, poured, self.balance.device_id, None if agreed is None else agreed
+        )
         if weighing.start_reconstructed:  # nobody weighed the beaker before the first pour: from that pour's reading
             weights["start"] = weighing.start_g
             weights["start_from"] = "first pour's reading"
-            skill.write("/procedure/weights", weights)
         if weighing.disagreement:
-            # the plan set the water beaker down elsewhere (to free the balance): from now on the pours' own readings
+            # the plan set the water beaker down elsewhere (to free the balance): from now on the pours' own readings,
+            # carried on from the last look the two agreed at
+            since = agreed if agreed is not None else (0.0, 0.0)
             skill.write(
                 "/procedure/water_source",
-                {"water_source": "the pours' readings (the dish's scale)", "water_source_why": weighing.disagreement},
+                {
+                    "water_source": "the pours' readings (the dish's scale)",
+                    "water_source_why": weighing.disagreement,
+                    "from_water_g": since[0],
+                    "from_poured_g": since[1],
+                },
             )
             self.event(
                 "water_weighing",
@@ -584,6 +601,9 @@ class WeighWater(TurbidityPhase):
                 used="pours' readings",
                 reason=weighing.disagreement,
             )
+        else:
+            weights["water_agreed"] = (weighing.water_g, poured or 0.0)
+        skill.write("/procedure/weights", weights)
         return weighing.water_g
 
 

@@ -405,6 +405,27 @@ def test_water_falls_back_to_the_pours_when_the_balance_no_longer_sees_the_beake
     assert water_by_difference(300.0, 290.0, 12.5, "balance").water_g == pytest.approx(10.0)
 
 
+def test_a_hot_dish_pours_readings_missing_a_gram_each_do_not_take_the_beaker_off_the_balance():
+    """At 70 °C each pour's reading on the dish's scale misses what evaporated while it poured (about 1 g): over a
+    search the readings fall behind the balance by more than a quarter (a KNO3 run at 70 °C: 61.8 g by the balance,
+    49.3 g by the pours, and the count stepped back 6 g and the run aborted). Look by look they agree."""
+    start, agreed, poured, water = 300.0, None, 0.0, 0.0
+    for _ in range(12):
+        water += 5.0
+        poured += 3.8  # each pour's reading over a gram short
+        weighing = water_by_difference(start, start - water, poured, "balance", agreed)
+        assert weighing.disagreement is None and weighing.water_g == pytest.approx(water)
+        agreed = (weighing.water_g, poured)
+    assert water_by_difference(start, start - water, poured, "balance").disagreement  # in all: a quarter apart
+
+
+def test_the_pours_readings_carry_the_count_on_from_the_last_agreeing_look():
+    """The beaker set down off the balance after 40 g: the count goes on from there with the pours' readings since
+    then, not from the pours' readings in all (which read 32 g, and would step the count back)."""
+    weighing = water_by_difference(300.0, 0.0, 35.0, "balance", since=(40.0, 32.0))
+    assert weighing.disagreement and weighing.water_g == pytest.approx(43.0)
+
+
 def test_an_unweighed_start_is_reconstructed_from_the_first_pours_reading():
     weighing = water_by_difference(None, 280.0, 5.0)
     assert weighing.start_reconstructed and weighing.start_g == 285.0 and weighing.water_g == pytest.approx(5.0)

@@ -143,3 +143,20 @@ def test_water_falls_back_to_the_pours_readings_when_the_balance_disagrees(bench
     backend.devices["balance"].weight = -2.0  # whatever the balance says now, the source stays the pours
     storage["/pours/total"] = {("dish", "water"): 25.0}
     assert _water_added(backend, ObserveTurbidity("observe", WATER_ONLY, context)) == 25.0
+
+
+def test_the_pours_readings_take_over_where_the_balance_last_agreed(bench):
+    """A hot dish's pours read less than the beaker lost (evaporation while pouring): 18 g by the balance against
+    15 g by the pours, which agree look by look. Then the beaker leaves the balance: the count goes on from 18 g
+    with what the pours read since (2 g), never back to the pours' 17 g in all."""
+    backend, context, storage = bench
+    storage["/procedure/weights"] = {"start": 300.0}
+    for reading, pours in ((291.0, 7.5), (282.0, 15.0)):
+        backend.devices["balance"].weight = reading
+        storage["/pours/total"] = {("dish", "water"): pours}
+        assert _water_added(backend, ObserveTurbidity("observe", WATER_ONLY, context)) == pytest.approx(300.0 - reading)
+    assert "/procedure/water_source" not in storage
+    backend.devices["balance"].weight = 0.0
+    storage["/pours/total"] = {("dish", "water"): 17.0}
+    assert _water_added(backend, ObserveTurbidity("observe", WATER_ONLY, context)) == pytest.approx(20.0)
+    assert storage["/procedure/water_source"]["from_water_g"] == pytest.approx(18.0)

@@ -74,25 +74,35 @@ class WaterWeighing:
 
 
 def water_by_difference(
-    start_g: float | None, reading_g: float, poured_g: float | None, balance: str = "the balance"
+    start_g: float | None,
+    reading_g: float,
+    poured_g: float | None,
+    balance: str = "the balance",
+    since: tuple[float, float] | None = None,
 ) -> WaterWeighing:
     """Water added = what the water beaker lost on the balance, unless the pours' readings disagree.
 
-    ``poured_g`` is what the pours of water read in all (None: no pour left its reading).
-    When the balance's difference and the pours' readings differ by more than a few digits
-    (or a quarter of what was poured), the beaker is not on the balance any more (the plan
-    set it down elsewhere to free the balance) and the pours' readings are the water.
+    ``poured_g`` is what the pours of water read in all (None: no pour left its reading); ``since``
+    is (water, pours' readings) at the last look where the two agreed (default: none yet, (0, 0)).
+    The two are compared over the pours since then, not in all: a pour's reading on the dish's scale
+    misses what the hot dish evaporated while it poured (about 1 g a pour at 70 °C), which adds up
+    over a search to more than any fixed share, while the beaker leaving the balance (the plan set it
+    down elsewhere to free it) changes one look's difference by the beaker's whole weight. When they
+    differ by more than a few digits (or a quarter of what was poured since), the pours' readings
+    carry the water on from the last agreeing look, so the count never steps back.
     """
     poured = poured_g or 0.0
+    agreed_water, agreed_poured = since if since is not None else (0.0, 0.0)
     reconstructed = start_g is None
     start = reading_g + poured if reconstructed else float(start_g)
     by_difference = max(start - reading_g, 0.0)
-    if poured_g is not None and abs(by_difference - poured) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * poured):
+    lost, read = by_difference - agreed_water, poured - agreed_poured
+    if poured_g is not None and abs(lost - read) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * read):
         why = (
-            f"the balance's difference ({by_difference:.2f} g) disagrees with the pours' readings ({poured:.2f} g): "
-            f"the water beaker is not on {balance}"
+            f"the balance's difference ({lost:.2f} g since the last agreeing look) disagrees with the pours' "
+            f"readings ({read:.2f} g): the water beaker is not on {balance}"
         )
-        return WaterWeighing(poured, start, reconstructed, by_difference, why)
+        return WaterWeighing(agreed_water + read, start, reconstructed, by_difference, why)
     return WaterWeighing(by_difference, start, reconstructed, by_difference)
 
 
