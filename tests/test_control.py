@@ -384,8 +384,9 @@ def test_pd_runs_through_lumps_the_granular_mode_meters():
 def test_the_shaping_controller_measures_a_scale_delay_it_was_not_told(delay):
     """Told only the IKA's datasheet (about 3 s), on a scale 2 s or 5 s late: it measures the delay from the
     readings (the filter's lag adds to it) and lands within the scale's digit."""
-    rng = np.random.default_rng(int(delay * 10))
     for target in (10.0, 40.0):
+        # a draw of each pour's own (shared, the 40 g bench was whatever the 10 g pour's readings left of the stream)
+        rng = np.random.default_rng(int(delay * 10) + int(target))
         bench = DelayedScalePour(rng, fill_ml=150.0 + rng.uniform(-4, 4), delay=delay, tau=0.4)
         ctrl = make_controller("shaping", target, "ika", TiltVolumeModel(0.035, 0.095, 150.0))
         assert ctrl.delay.value == 3.0 and not ctrl.delay.known

@@ -39,7 +39,8 @@ from chembt.control.predictor import FlowPredictor
 CONTROLLERS = ("shaping", "pd")
 RISE_DIGITS = 1.5  # a cycle of bursts has shown once the reading is this many digits above where it stood ...
 RISE_G = 0.03  # ... and this much (a balance's noise dithers its last digits)
-DELAY_FITS = 2  # the delay is measured from the first cycles' rises (later ones add little)
+DELAY_FITS = 2  # the delay is measured from the first cycles' rises (later ones add little) ...
+DELAY_FIT_DIGITS = 3.0  # ... of at least this many digits
 RISE_POINTS = 12  # readings of the rises a fit of the flow law takes in
 GAIN_DIGITS = 4.0  # ... those this many digits up (a reading of a digit or two says little of a rate)
 DONE_FRACTION = 0.01  # a pour is done within this share of its target below it ...
@@ -109,7 +110,8 @@ class ScaleDelay:
     shows at ``s1`` bounds the delay by ``s1 - t0``; once the flow has stopped, the readings
     stop rising that long after it. So a burst has shown all it poured by its end plus that
     bound (the bound, not the prior, is what a delay never seen before needs), or by its end
-    plus ``delay_max_s`` when it showed nothing. After a settled burst the controller
+    plus the least bound an earlier burst's rise gave (``delay_max_s`` before any rise) when it showed nothing.
+    After a settled burst the controller
     measures the delay itself (:meth:`measured`); from then on it is known.
     """
 
@@ -127,7 +129,7 @@ class ScaleDelay:
             return end + self.value
         if rise_stamp is not None:
             return end + min(max(rise_stamp - start, 0.0), self.max_s)
-        return end + self.max_s
+        return end + self.bound_s  # no later than the least bound an earlier rise gave (at first the longest delay)
 
     def rose(self, start: float, rise_stamp: float) -> None:
         """A burst from ``start`` first showed at ``rise_stamp``: the delay is at most the difference."""
@@ -161,8 +163,10 @@ class ShapingParams:
         3.0  # ... and before any flow was seen, for a large target (the static cap bounds what it can pour)
     )
     hold_above_fraction: float = 0.3  # a burst that pours more than this fraction of the target holds ...
-    hold_min_digits: float = 3.0  # ... unless it pours less than this many scale digits before any flow was seen: it
-    # never holds (a meniscus lets go at grams a second once it breaks, where the law said a trickle: held, 1 g poured 2-3 g)
+    small_digits: float = 6.0  # ... unless fewer scale digits than this are left and the flow gain is untold: then
+    # it never holds and probes (a meniscus lets go at grams a second once it breaks, where the law said a trickle:
+    # held, 1 g poured 2-3 g; with 3 digits the limit, 3-5 g asked poured 3.9-5.4 g; 10 digits would probe a 10 g
+    # pour for 70 s where held bursts take 30 s)
     back_s: float = 0.15  # backward lobe of s(t)
     back_off_rad: float = 0.05  # the backward lobe returns this far below the lip: the flow stops
     back_fraction: float = 1.0  # ... plus this fraction of how far past the lip the burst went
@@ -357,6 +361,7 @@ class _Burst:
     back_s: float
     from_tilt: float
     fitted: bool = False
+    excursion: float = 0.0  # the peak past the geometric lip for what had poured when it started (no fitted offset)
 
     @property
     def end(self) -> float:
@@ -437,6 +442,10 @@ class ShapingPourController(PourController):
         self.calibrated = False  # flow has been seen and the law fitted to it
         self.peak_tilt = 0.0
         self.observations: list[tuple[float, float]] = []
+        self._told: list[tuple[float, float]] = []  # the observations the law was fitted to
+        self._told_bursts = 0  # how many bursts had been made by the last of them
+        # the last probes that showed: their excursion, their dose and how many bursts had been made by then
+        self._seen: tuple[float, float, int] | None = None
         self._top_up_g = 0.0  # the top-up a re-approach (from upright) is for, and the reading's rate then
         self._top_up_rate = 0.0
         self._upright = False  # it went back upright while the scale settled ...
@@ -455,9 +464,34 @@ class ShapingPourController(PourController):
         last = self.bursts[-1] if self.bursts else None
         return -math.inf if last is None else self._shown_by(last.end) + self.scale.settle_s
 
-    def _measure_delay(self) -> None:
-        """After a settled cycle: the delay that lays the fitted law over the readings so far."""
+    def _tells(self, observation: tuple[float, float]) -> bool:
+        """Whether a settled reading says anything the law should be fitted to.
+
+        Once flow has been seen, in a small dose's probes, a top-up of less than a digit, as the law predicted it,
+        need not move a coarse
+        scale's reading at all (3.4 g and 3.9 g both read 4). A reading that did not move then tells nothing:
+        refitted to it, the law took the top-up for one that poured nothing and made the next one larger (a 5 g
+        dose came out 5.6 g). It tells once the law's doses since the last telling reading add up to a digit.
+        """
+        when, grams = observation
+        if not self.calibrated or not self._told or not self._small(self.target_g - grams):
+            return True  # (a large pour refits to every settled reading: its top-ups are told by their size)
+        since, told_g = self._told[-1]
+        digit = self.scale.resolution_g
+        if abs(grams - told_g) >= 0.5 * digit:
+            return True
+        return self.predictor.poured_between(since, when) >= digit
+
+    def _measure_delay(self, settled_g: float) -> None:
+        """After a settled cycle: the delay that lays the fitted law over the readings so far.
+
+        Only a rise of a few digits tells it: over a rise of a digit or two every delay fits about as well, and
+        the fit took 1.0 s for a scale 2.6 s late (then each reading was taken as settled before the burst had
+        shown: a 5 g dose came out 5.7 g). Until then a burst has shown all by its end plus its own rise's bound.
+        """
         if len(self.delay.estimates) >= DELAY_FITS or self._cycle_rise is None:
+            return
+        if settled_g - self._level_g < DELAY_FIT_DIGITS * self.scale.resolution_g:
             return
         hi = min(self.delay.bound_s, self.delay.max_s)
         self.delay.measured(self.predictor.fit_delay(self.readings_since_tare(), self.delay.min_s, hi))
@@ -509,6 +543,18 @@ class ShapingPourController(PourController):
         solubility's water steps) nothing changes."""
         return self._large() and self.scale.delay_s + self.scale.settle_s >= LATE_ROUND_S
 
+    def _small(self, left_g: float) -> bool:
+        """A dose of a few digits with the flow gain untold: it is probed (no hold, a little past the last peak at a
+        time, each probe read once the scale has settled), aiming short."""
+        return left_g < self.params.small_digits * self.scale.resolution_g and not self._gain_told()
+
+    def _gain_told(self) -> bool:
+        """Two settled readings the law was fitted to, above a small dose and apart, have told the flow gain (a
+        reading of a few digits says little of how fast the grams came; one reading told twice, nothing)."""
+        digit = self.scale.resolution_g
+        told = [g for _, g in self._told if g >= max(GAIN_DIGITS, self.params.small_digits) * digit]
+        return len(told) >= 2 and max(told) - min(told) >= digit
+
     def _large(self) -> bool:
         """A target large enough for a bold first burst and a main burst before the scale settles."""
         p = self.params
@@ -518,6 +564,8 @@ class ShapingPourController(PourController):
         """The smallest shaped burst the flow law says pours ``want_g``."""
         p = self.params
         lip = self.predictor.lip_tilt()
+        # the lip for what has poured, without the fitted offset: a fit moves the offset, not where the liquid is
+        geometric = self.model.tilt_for_poured(self.predictor.estimate_g())
         dt = 0.02
 
         def make(amplitude: float, hold: float | None = None) -> _Burst:
@@ -529,28 +577,38 @@ class ShapingPourController(PourController):
             if hold is None:
                 hold = p.hold_s if want_g > p.hold_above_fraction * self.target_g and not small else 0.0
             back_s = max(p.back_s, 2.0 * back / p.max_rate)
-            return _Burst(t, amplitude, back, lobe, hold, back_s, tilt)
+            return _Burst(t, amplitude, back, lobe, hold, back_s, tilt, excursion=peak - geometric)
 
         def pours(burst: _Burst) -> float:
             n = (burst.end - burst.start) / dt
             return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
 
         # what is still to pour, not the want (a stall grows the want; a meniscus is no smaller for it)
-        small = (
-            min(want_g, self.target_g - self.predictor.estimate_g()) < p.hold_min_digits * self.scale.resolution_g
-            and not self.calibrated
-        )
+        left = self.target_g - self.predictor.estimate_g()
+        small = self._small(left)
+        if small:
+            # a settled reading on a coarse scale is its digit +- half a digit: aim at what is left if the truth
+            # stood half a digit above it (short of the target rather than over it; the next top-up finds out)
+            want_g = max(min(want_g, left - 0.5 * self.scale.resolution_g), p.min_burst_g)
         lo = max(lip - tilt, 0.0)
         hi = max(p.max_tilt - tilt, lo)
-        if not self.calibrated:
+        if small and self._seen is not None:
+            # a few digits once a probe has shown: no further past the lip than the probe that showed, unless
+            # more is wanted than it poured (the lip moves on with what has poured: past the last peak, that
+            # probe's 2.2 g became 2.7 g) or probes to there have shown nothing since
+            excursion, dose, count = self._seen
+            quiet = len(self.bursts) - count  # probes since the one that showed
+            steps = max(quiet - 1, 0) + (1 if want_g > dose else 0)
+            hi = min(hi, geometric + excursion + steps * p.small_probe_step_rad - tilt)
+        elif small:  # a few digits: to the modelled lip first, then ``probe`` past the last peak at a time
+            probe = p.small_probe_step_rad
+            hi = min(hi, max(self.peak_tilt, lip - probe) + probe - tilt)
+        elif not self.calibrated:
             # the lip is a guess until flow has been seen: even if it is as early as the fill and
             # the spout allow, a still vessel at the peak must not pour more than the want
-            early = self.model.tilt_for_poured(want_g) - self.predictor.offset_rad - p.lip_uncertainty_rad
-            if small:  # a few digits: to the modelled lip first, then ``probe`` past the last peak at a time
-                probe = p.small_probe_step_rad
-                hi = min(hi, max(self.peak_tilt, lip - probe) + probe - tilt)
-            else:
-                hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
+            # (what is left, not a want a stall grew)
+            early = self.model.tilt_for_poured(min(want_g, left)) - self.predictor.offset_rad - p.lip_uncertainty_rad
+            hi = min(hi, max(early - tilt, max(self.peak_tilt - tilt, lo) + p.probe_step_rad))
         else:
             # a wrong flow gain must not pour much in one burst: a still vessel at the peak
             # would not pour more than ``static_cap`` wants
@@ -622,8 +680,14 @@ class ShapingPourController(PourController):
             return self._command(last.velocity(t), tilt)
 
         error = self.target_g - self.predictor.estimate_g()
-        if self.calibrated and len(self.observations) >= 2 and error > p.pipeline_fraction * self.target_g:
-            # (only once flow has been seen: blind bursts after a stall would pass a meniscus' break unseen)
+        if (
+            self.calibrated
+            and len(self.observations) >= 2
+            and error > p.pipeline_fraction * self.target_g
+            and not self._small(error)
+        ):
+            # (only once flow has been seen: blind bursts after a stall would pass a meniscus' break unseen; and
+            # not for a few digits, where the error is the last reading's dither and each probe must be read)
             return self._new_burst(t, tilt, error, self.calibrated)
         if (
             not self.observations
@@ -658,10 +722,17 @@ class ShapingPourController(PourController):
         if last.fitted is False:
             last.fitted = True
             self.observations.append((last.end + self.scale.settle_s, measured))
-            self.predictor.fit(self.observations)
-            self._measure_delay()
-            if self.delay.known:
-                self.predictor.fit(self._rise_observations(self.delay.value, self.observations))
+            if self._tells(self.observations[-1]):
+                dose = measured - (self._told[-1][1] if self._told else 0.0)
+                if dose >= self.scale.resolution_g:  # the probes since the last telling reading showed
+                    shown = self.bursts[self._told_bursts :]
+                    self._seen = (max(b.excursion for b in shown), dose, len(self.bursts))
+                self._told.append(self.observations[-1])
+                self._told_bursts = len(self.bursts)
+                self.predictor.fit(self.observations)
+                self._measure_delay(measured)
+                if self.delay.known:
+                    self.predictor.fit(self._rise_observations(self.delay.value, self.observations))
             self._end_cycle(measured)
             self.predictor.anchor(self.reading_g, self.reading_stamp)
             self.calibrated = self.calibrated or measured > 1.5 * self.scale.resolution_g

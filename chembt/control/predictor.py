@@ -149,6 +149,11 @@ class FlowPredictor:
         out.extend([poured] * (len(until) - len(out)))
         return out
 
+    def poured_between(self, t0: float, t1: float) -> float:
+        """What the law says left the vessel between ``t0`` and ``t1`` (on the tilt history followed)."""
+        a, b = self._simulate_history(sorted((t0, t1)))
+        return b - a
+
     def fit(self, observations: list[tuple[float, float]]) -> None:
         """Fit the lip offset and the flow gain to settled readings [(when it had poured, grams)].
 
