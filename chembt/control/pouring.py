@@ -14,6 +14,13 @@ Two controllers share one interface, so the pour skill and the evaluation can sw
   by an angle offset). The stop rule uses the same prediction: stop pouring when the
   reading plus what is still in flight reaches the target, then wait for the reading
   to settle and top up only when it says so.
+  A dose of a few digits on a coarse, late scale (the solubility's last water steps on the
+  IKA's 1 g scale) cannot tell the flow law before it is poured: its first visible gram
+  is already a good part of it, and a meniscus that breaks lets go at grams a second. It
+  is probed: short bursts with no hold, each a little past the lip, each read only once
+  the scale has settled, no further past the lip than the probe that showed unless more
+  is wanted than it poured, and aimed at what is left if the truth stood half a digit
+  above the reading. It stops short rather than over (a solubility search adds water).
   A powder leaves in avalanches, not as a stream: for ``law="granular"`` the shaping
   controller runs :class:`~chembt.control.granular.GranularPourController` (shaken bursts:
   a shaken powder trickles with the tilt).
@@ -549,11 +556,14 @@ class ShapingPourController(PourController):
         return left_g < self.params.small_digits * self.scale.resolution_g and not self._gain_told()
 
     def _gain_told(self) -> bool:
-        """Two settled readings the law was fitted to, above a small dose and apart, have told the flow gain (a
-        reading of a few digits says little of how fast the grams came; one reading told twice, nothing)."""
+        """The flow gain is told by two settled readings the law was fitted to, above a small dose and apart, or by
+        one of twice that (the law is fitted to its rise's readings too). A reading of a few digits says little of
+        how fast the grams came, and one reading told twice says nothing new; but the last grams of a large pour
+        probed as a small dose came out 2 g over (50 g, seed 1: a no-hold probe planned on the fitted law)."""
         digit = self.scale.resolution_g
-        told = [g for _, g in self._told if g >= max(GAIN_DIGITS, self.params.small_digits) * digit]
-        return len(told) >= 2 and max(told) - min(told) >= digit
+        small = max(GAIN_DIGITS, self.params.small_digits) * digit
+        told = [g for _, g in self._told if g >= small]
+        return bool(told) and (max(told) >= 2.0 * small or (len(told) >= 2 and max(told) - min(told) >= digit))
 
     def _large(self) -> bool:
         """A target large enough for a bold first burst and a main burst before the scale settles."""
