@@ -475,10 +475,10 @@ class ShapingPourController(PourController):
         """Whether a settled reading says anything the law should be fitted to.
 
         Once flow has been seen, in a small dose's probes, a top-up of less than a digit, as the law predicted it,
-        need not move a coarse
-        scale's reading at all (3.4 g and 3.9 g both read 4). A reading that did not move then tells nothing:
-        refitted to it, the law took the top-up for one that poured nothing and made the next one larger (a 5 g
-        dose came out 5.6 g). It tells once the law's doses since the last telling reading add up to a digit.
+        need not move a coarse scale's reading at all (3.86 g and 4.37 g both read 4). A reading that did not move
+        then tells nothing: refitted to it, the law took the top-up for one that poured nothing and made the next
+        one larger (a 5 g dose came out 5.6 g). It tells once the law's doses since the last telling reading add up
+        to a digit.
         """
         when, grams = observation
         if not self.calibrated or not self._told or not self._small(self.target_g - grams):
