@@ -48,6 +48,7 @@ NEXT_INCREMENT_PORT = Port(
     "/procedure/next_increment", dict, "the solubility procedure's next dose: vessel, reagent, g"
 )
 POURS_TOTAL_PORT = Port("/pours/total", dict, "(target, reagent) -> g poured so far")
+SCALE_DELAYS_PORT = Port("/scales/delay_s", dict, "scale device id -> its delay (s) as the last pour onto it measured")
 
 
 class Pour(Skill):
@@ -118,9 +119,15 @@ class Pour(Skill):
             "shake_hz": Param("frequency", "frequency of the shaking", default=8.0, minimum=1.0, maximum=15.0),
         },
         requires=("arm",),
-        inputs={"fill": FILL_PORT, "next_increment": NEXT_INCREMENT_PORT, "pours_total": POURS_TOTAL_PORT},
+        inputs={
+            "fill": FILL_PORT,
+            "next_increment": NEXT_INCREMENT_PORT,
+            "pours_total": POURS_TOTAL_PORT,
+            "scale_delays": SCALE_DELAYS_PORT,
+        },
         outputs={
             "fill": FILL_PORT,
+            "scale_delays": SCALE_DELAYS_PORT,
             "pours_last": Port("/pours/last", dict, "this pour: vessel, target, reagent, target_g, reading_g, ..."),
             "pours_total": POURS_TOTAL_PORT,
             "poured_g": result_port("poured_g", float),
@@ -281,9 +288,17 @@ class Pour(Skill):
         )
 
     def _calibration(self) -> dict | None:
-        """The scale's calibration stored in the layout for this bench (``calibration: {delay: 2.7 s}``), if any."""
+        """The scale's calibration stored in the layout for this bench (``calibration: {delay: 2.7 s}``), else the
+        delay an earlier pour of this run measured on it: a pour that must find the delay first probes dry and
+        waits out the longest delay believed possible after each probe, which on the IKA doubles a small dose's
+        time (a solubility search pours 20-30 of them onto the same scale)."""
         spec = self.context.lab.devices.get(self.scale_device.device_id)
-        return getattr(spec, "calibration", None) or None
+        calibration = getattr(spec, "calibration", None) or None
+        if calibration is None or calibration.get("delay_s") is None:
+            measured = (self.get("scale_delays") or {}).get(self.scale_device.device_id)
+            if measured is not None:
+                return {**(calibration or {}), "delay_s": float(measured)}
+        return calibration
 
     def _tilt_limit(self) -> float:
         """The tilt the vessel reaches with the wrist at its limit in the pouring direction (the controller's
@@ -470,6 +485,7 @@ class Pour(Skill):
     def _finish(self) -> Status:
         cmd = self._command
         poured = cmd.reading_g if cmd is not None else 0.0
+        delay = getattr(self.controller, "delay", None)  # what it knew of the scale's delay (a ScaleDelay)
         fills = dict(self.get("fill") or {})
         fill = fills.get(self.source.id)
         if fill is None:
@@ -487,6 +503,8 @@ class Pour(Skill):
             "done_s": self.now(),  # when the target got it (a scale read across steps dates its contents by it)
             "scale": self.scale_device.device_id,
             "controller": self.args["controller"],
+            "delay_s": None if delay is None else round(delay.value, 3),  # the scale's delay as this pour knew it
+            "delay_measured": bool(delay is not None and delay.estimates),
         }
         self.set("pours_last", record)
         totals = dict(self.get("pours_total") or {})
@@ -494,6 +512,9 @@ class Pour(Skill):
             totals.get((self.target_vessel.id, self.reagent.name), 0.0) + poured
         )
         self.set("pours_total", totals)
+        if delay is not None and delay.estimates:  # measured from this pour's readings (not a prior or a bound)
+            delays = self.get("scale_delays") or {}
+            self.set("scale_delays", {**delays, self.scale_device.device_id: delay.value})
         self.result("poured_g", round(poured, 3))
         self.event("pour_done", **record)
         if self._timed_out:

@@ -297,3 +297,30 @@ def test_the_layouts_scale_calibration_is_the_controllers_starting_point(tmp_pat
             skill.initialise()
     assert profiles[0].calibrated and profiles[0].delay_s == 4.2
     assert not profiles[1].calibrated and profiles[1].delay_s == 3.0
+
+
+def test_the_next_pour_onto_a_scale_starts_from_the_delay_the_last_one_measured(monkeypatch):
+    """A pour that finds the scale's delay leaves it on /scales/delay_s; the next pour onto that scale starts
+    from it (calibrated) instead of probing dry and waiting out the longest delay after each probe."""
+    import skills.pour as pour_module
+
+    clear_blackboard()
+    with SimBackend(LAB, seed=1) as b:
+        direction = held_over_the_tared_dish(b, "water_beaker")
+        args = {"vessel": "water_beaker", "target": "dish", "target_g": 15.0, "pour_direction": direction}
+        first = Pour("pour", args, SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        assert tick(b, first) == py_trees.common.Status.SUCCESS
+        assert first.controller.delay.estimates  # measured from its readings
+        measured = py_trees.blackboard.Blackboard.storage["/scales/delay_s"]["hotplate"]
+        assert measured == pytest.approx(first.controller.delay.value) and 1.0 <= measured <= 6.0
+        profiles = []
+
+        def recording(kind, target_g, scale, model=None, **params):
+            profiles.append(scale)
+            return _StopsAtOnce()
+
+        monkeypatch.setattr(pour_module, "make_controller", recording)
+        second = Pour("pour", args | {"target_g": 3.0}, SkillContext(backend=b, robot=b.robot, lab=b.lab))
+        second.setup()
+        second.initialise()
+    assert profiles[0].calibrated and profiles[0].delay_s == pytest.approx(measured)
