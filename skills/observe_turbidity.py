@@ -575,16 +575,14 @@ class WeighWater(TurbidityPhase):
             raise DeviceError(f"observe_turbidity: {why}")
         weights = dict(skill.read("/procedure/weights") or {})
         agreed = weights.get("water_agreed")  # (water, pours' readings) at the last look where the two agreed
-        weighing = water_by_difference(
-            weights.get("start"), reading.value, poured, self.balance.device_id, None if agreed is None else agreed
-        )
+        weighing = water_by_difference(weights.get("start"), reading.value, poured, self.balance.device_id, agreed)
         if weighing.start_reconstructed:  # nobody weighed the beaker before the first pour: from that pour's reading
             weights["start"] = weighing.start_g
             weights["start_from"] = "first pour's reading"
         if weighing.disagreement:
             # the plan set the water beaker down elsewhere (to free the balance): from now on the pours' own readings,
             # carried on from the last look the two agreed at
-            since = agreed if agreed is not None else (0.0, 0.0)
+            since = agreed or (0.0, 0.0)
             skill.write(
                 "/procedure/water_source",
                 {
