@@ -154,6 +154,22 @@ def test_ik_without_an_rng_gives_the_same_solutions_every_time(bench):
             np.testing.assert_array_equal(a, b)
 
 
+def test_a_planner_made_without_an_rng_plans_the_same_every_time(bench):
+    """No rng is a fixed default, never the OS's entropy: chembt run's run-time planner was made so for an XDL
+    experiment, and two runs of one seed took different camera motions at their first close look."""
+    robot = bench[0]
+    q1, q2 = robot.home.copy(), robot.home.copy()
+    q1[0], q2[0] = -0.8, 0.8
+    paths = []
+    for _ in range(2):
+        planner = MotionPlanner(robot, Wall(gap=True), planner="rrtconnect", line_first=False)
+        result = planner.plan_to_config(q1, q2, time_budget=2.0)
+        assert result.ok, result.message
+        paths.append(result.path)
+    assert paths[0].shape == paths[1].shape
+    np.testing.assert_array_equal(paths[1], paths[0])
+
+
 GRIPPER_DOMAIN = """(define (domain gripper) (:requirements :strips)
   (:predicates (room ?r) (ball ?b) (at-robby ?r) (at ?b ?r) (free) (carry ?b))
   (:action move :parameters (?from ?to) :precondition (and (room ?from) (room ?to) (at-robby ?from))
@@ -288,3 +304,51 @@ def test_a_cold_reach_cache_spends_no_planning_effort(tmp_path, monkeypatch):
         assert (tmp_path / "reach.json").is_file() and cold.outer_m > cold.inner_m > 0
     finally:
         reach._reach.cache_clear()
+
+
+RUN_KEYS_THAT_DIFFER = {
+    "id",
+    "parent",
+    "path",
+    "wall_s",
+    "wall_time_s",
+    "elapsed_wall_s",
+    "planning_time_s",
+    "fd_time_s",
+}
+"""Event fields that name the run (node ids, the record's own paths) or time it on the wall clock."""
+
+
+def run_events(record: Path) -> list[str]:
+    """The record's events as comparable lines: what happened and when on the run's clock, not wall time."""
+
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if k not in RUN_KEYS_THAT_DIFFER and "wall" not in k}
+        if isinstance(x, list):
+            return [strip(v) for v in x]
+        return x
+
+    lines = (json.loads(line) for line in (record / "events.jsonl").read_text().splitlines())
+    return [json.dumps(strip(e), sort_keys=True) for e in lines if e.get("kind") != "plan"]
+
+
+@pytest.mark.slow
+def test_same_seed_same_run_in_two_processes(tmp_path):
+    """Two processes run one XDL experiment with one seed: the same events, motion for motion, through the
+    look-around, the plan and the first close look before a grasp (at about 49 s on the run's clock; the run-time
+    planner that moves the camera was seeded from the OS's entropy, and the camera's motions differed there)."""
+    records = []
+    for name in ("first", "second"):
+        record = tmp_path / name
+        command = [sys.executable, "-m", "chembt", "run", str(tree_file("solubility_alum.xdl")), "--robot", "panda7"]
+        command += ["--seed", "0", "--record", str(record), "--max-sim-time", "60"]
+        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 4, done.stderr[-2000:]  # stopped by --max-sim-time, safely
+        records.append(run_events(record))
+    first, second = records
+    looks = [e for e in first if '"refine"' in e]
+    assert looks, "the run did not reach a close look before a grasp: the test no longer covers it"
+    for k, (a, b) in enumerate(zip(first, second)):
+        assert a == b, f"event {k}: {a[:300]} != {b[:300]}"
+    assert len(first) == len(second)

@@ -176,10 +176,10 @@ def make_backend(args, lab, robot_name: str):
 
 
 def make_planner(robot, lab, seed: int | None):
-    """The motion planner used to replan (and to plan hand-written trees' motions) at run time.
+    """The motion planner used to replan, to move the camera and to plan hand-written trees' motions at run time.
 
-    ``seed`` None leaves OMPL's process-wide random generator to whoever seeds it first (the
-    task planner, when it plans in this process: seeding twice makes OMPL complain).
+    Seeded by the run's seed, so that two runs of one seed move alike (each OMPL query is
+    seeded from it: chembt.motion.planner); None is the planner's own fixed default.
     """
     return MotionPlanner(robot, CollisionWorld(robot, lab), rng=seed)
 
@@ -230,7 +230,7 @@ def run(args) -> int:
         robot_name,
         build,
         experiment=plan.experiment if plan else str(loaded.path),
-        plan_seed=args.seed if plan is not None else None,
+        plan_seed=args.seed,
     )
     if planning and planning[0].error is not None:
         raise planning[0].error  # no plan (exit 3) or a plan that does not compile (exit 2); the record is kept

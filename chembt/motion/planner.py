@@ -86,6 +86,9 @@ SIMPLIFY_MIN_S, SIMPLIFY_FRACTION = 0.3, 1.0
 """Path simplification may take this much effort (nominal seconds): at least SIMPLIFY_MIN_S,
 or this share of the planning budget."""
 
+DEFAULT_PLANNER_SEED = 0
+"""The random stream of a planner made without an rng: the same on every run (as robot.ik's)."""
+
 OMPL_PROCESS_SEED = 20201
 """OMPL's process-wide seed, set once when this module is imported, before any OMPL object
 exists (so OMPL never says that random number generation already started)."""
@@ -219,8 +222,12 @@ class MotionPlanner:
             raise ValueError(f"planner must be 'auto', 'rrtconnect' or 'prmstar', got {planner!r}")
         self.robot = robot
         self.world = collision_world
-        # the one random stream of this planner: IK restarts and each OMPL query's seed
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        # the one random stream of this planner: IK restarts and each OMPL query's seed. No rng
+        # given: DEFAULT_PLANNER_SEED, never the OS's entropy (chembt run's run-time planner was
+        # made so for an XDL experiment, and two runs of one seed parted at its first camera move)
+        if not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(DEFAULT_PLANNER_SEED if rng is None else rng)
+        self.rng = rng
         self.default_planner = planner
         self.line_first = line_first  # upright queries try the projected straight line before OMPL
         self.frame = frame

@@ -142,7 +142,9 @@ class SceneModel:
         self.scene = scene
         self.base = np.asarray(lab.robot.base, dtype=float)  # the robot's base in the world (the layout's)
         self.base_from_world = np.linalg.inv(self.base)
-        self.rng = np.random.default_rng(rng)
+        self.rng = (
+            rng if isinstance(rng, np.random.Generator) else np.random.default_rng(0 if rng is None else rng)
+        )  # never the OS's entropy
         self.movable = {vid for vid, v in lab.vessels.items() if v.max_carry_ml > 0}
         self.static_world = CollisionWorld.from_lab(robot, lab)
         self.scene_world = CollisionWorld.from_lab(robot, lab)
