@@ -717,3 +717,52 @@ def test_a_fall_stepped_over_in_one_dose_is_not_extrapolated():
     assert (low, high) == (22.15, 26.72)
     assert proc.water_to_dissolve_g() == pytest.approx(0.5 * (low + high))
     assert proc.result()["end_point"] == "midpoint"
+
+
+ALUM_SLOW_SLURRY = [(0.0, 142.5, 0.82, 0.0), (0.92, 130.7, 1.23, 0.06), (1.83, 123.3, 2.57, 0.16)]
+ALUM_SLOW_SLURRY += [(2.74, 122.9, 0.88, 0.25), (3.84, 124.2, 1.97, 0.36), (4.91, 119.7, 1.44, 0.46)]
+ALUM_SLOW_SLURRY += [(5.79, 120.9, 0.48, 0.55), (7.92, 116.8, 1.32, 0.65), (8.78, 116.8, 1.38, 0.75)]
+ALUM_SLOW_SLURRY += [(9.67, 115.2, 2.35, 0.85), (9.96, 117.5, 0.62, 0.94), (10.86, 113.0, 2.44, 1.04)]
+ALUM_SLOW_SLURRY += [(10.82, 113.4, 0.67, 1.13), (11.46, 114.1, 1.35, 1.26), (12.3, 112.5, 0.74, 1.36)]
+ALUM_SLOW_SLURRY += [(13.19, 110.5, 1.21, 1.46), (14.11, 107.1, 1.03, 1.55), (15.02, 104.2, 1.3, 1.65)]
+ALUM_SLOW_SLURRY += [(15.95, 103.6, 0.91, 1.75), (17.82, 99.7, 0.66, 1.85), (18.76, 97.4, 0.58, 1.95)]
+ALUM_SLOW_SLURRY += [(19.64, 95.2, 1.55, 2.05), (20.24, 96.8, 0.74, 2.15), (20.97, 93.8, 1.13, 2.25)]
+ALUM_SLOW_SLURRY += [(22.55, 87.1, 0.81, 2.35), (23.15, 87.2, 1.15, 2.45), (24.6, 81.8, 0.83, 2.55)]
+ALUM_SLOW_SLURRY += [(25.15, 79.3, 0.72, 2.65), (25.79, 77.6, 1.38, 2.74), (26.03, 76.4, 1.2, 2.84)]
+ALUM_SLOW_SLURRY += [(27.22, 71.9, 0.88, 2.94), (28.69, 66.7, 0.46, 3.04), (28.85, 65.7, 0.44, 3.13)]
+ALUM_SLOW_SLURRY += [(29.24, 64.5, 0.66, 3.26)]
+"""Alum, 3.85 g, at 19 °C (a whole run, panda7, seed 0; water in the dish, turbidity, its standard error, water
+evaporated): each gram of water dissolves 0.12 g; the last two looks, 0.4 g of water apart, differ by 1.9 % while
+0.19 g of solid is left (the simulator's truth)."""
+
+KNO3_CLEAR_DRIFT = [(0.0, 145.7, 1.89, 0.0), (3.64, 142.3, 1.4, 0.17), (3.55, 142.0, 2.36, 0.3)]
+KNO3_CLEAR_DRIFT += [(4.6, 139.1, 2.95, 0.5), (5.71, 139.4, 1.63, 0.66), (6.79, 140.2, 2.22, 0.82)]
+KNO3_CLEAR_DRIFT += [(7.79, 139.9, 2.77, 1.03), (8.77, 138.3, 2.25, 1.25), (9.64, 140.8, 1.5, 1.46)]
+KNO3_CLEAR_DRIFT += [(10.55, 138.4, 1.95, 1.62), (12.97, 140.9, 1.31, 1.78), (13.82, 131.9, 1.46, 2.0)]
+KNO3_CLEAR_DRIFT += [(14.63, 132.7, 1.27, 2.21), (15.53, 129.6, 0.67, 2.45), (15.49, 132.4, 2.22, 2.65)]
+KNO3_CLEAR_DRIFT += [(16.38, 130.4, 2.31, 2.86), (16.48, 131.2, 1.42, 3.07), (17.94, 126.0, 1.64, 3.28)]
+KNO3_CLEAR_DRIFT += [(19.17, 121.6, 0.99, 3.5), (19.59, 120.4, 2.32, 3.7), (20.82, 117.5, 1.23, 3.92)]
+KNO3_CLEAR_DRIFT += [(22.54, 108.1, 2.25, 4.14), (25.1, 87.8, 0.93, 4.48), (25.97, 79.2, 1.72, 4.71)]
+KNO3_CLEAR_DRIFT += [(26.9, 69.2, 1.46, 4.92), (27.72, 59.4, 0.38, 5.25), (28.61, 57.1, 0.43, 5.46)]
+KNO3_CLEAR_DRIFT += [(29.59, 55.1, 1.23, 5.68)]
+"""KNO3, 11.06 g, at 25 °C (a curve campaign, seed 0): clear from 28.61 g on (the simulator's truth), the clear
+readings still drifting 2 a gram with the dilution, against 3.2 a gram on average since the most turbid look."""
+
+
+def test_a_flat_pair_past_the_clear_drop_that_falls_as_fast_as_the_slurry_did_is_not_clear():
+    proc = SolubilityProcedure("alum", 3.85)
+    for water, turbidity, spread, evaporated in ALUM_SLOW_SLURRY:
+        proc.observe(water, turbidity, 19.0, spread=spread, evaporated_g=evaporated)
+    assert proc.drop() >= proc.policy.clear_drop and not proc.dissolved
+    # then it clears: the readings level off, and the search ends
+    for water, turbidity in [(30.3, 60.8), (31.4, 59.4), (32.5, 59.1)]:
+        proc.observe(water, turbidity, 19.0, spread=0.6, evaporated_g=3.5)
+    assert proc.dissolved
+
+
+def test_a_clear_solution_drifting_with_the_dilution_is_clear():
+    proc = SolubilityProcedure("kno3", 11.06)
+    for water, turbidity, spread, evaporated in KNO3_CLEAR_DRIFT[:-1]:
+        assert not proc.observe(water, turbidity, 25.0, spread=spread, evaporated_g=evaporated)
+    water, turbidity, spread, evaporated = KNO3_CLEAR_DRIFT[-1]
+    assert proc.observe(water, turbidity, 25.0, spread=spread, evaporated_g=evaporated)

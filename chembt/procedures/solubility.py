@@ -76,6 +76,12 @@ class IncrementPolicy:
     )
     # never milky; a slowly dissolving slurry drifts a few % lower and is still milky)
     plateau_slope_share: float = 0.25  # a long plateau falls at most this share of the mean fall before it
+    clear_slope_share: float = 1.0  # a flat pair of looks past clear_drop is clear only if it falls, per gram of water,
+    # slower than the mean since the most turbid look: a slurry's solid falls by the solubility's share of each gram
+    # and the camera's opacity saturates when milky, so near its end a slurry falls at least as fast as on average
+    # (alum panda7 seed 0: 3.1 a gram against 2.3, 0.2 g undissolved, 5.8 % high); a clear solution only drifts with
+    # the dilution (KNO3 25 °C seed 0: 2.0 against 3.2). A pair is flat by its change alone: 0.16 g of water apart,
+    # a slurry's looks differ by 1 %
     estimate_fraction: float = 0.8  # with the chemist's estimate: the first increment's share of the water it implies
     linear_below: float = 0.97  # the end point is extrapolated from turbid readings this far up the scale at most
     informative_below: float = 0.9  # ... and only where the last turbid one is below this share of it: a milky look
@@ -229,9 +235,9 @@ class SolubilityProcedure:
         pairwise = all(self._unchanged(a, b) for a, b in zip(obs[-n - 1 : -1], obs[-n:]))
         return pairwise and self._unchanged(obs[-n - 1], obs[-1]) and not self._still_falling(obs[-n - 1 :])
 
-    def _still_falling(self, plateau: list[Observation]) -> bool:
+    def _still_falling(self, plateau: list[Observation], share: float | None = None) -> bool:
         """The least-squares line through the ``plateau`` looks (turbidity against water) falls at more than
-        ``plateau_slope_share`` of the mean rate from the most turbid wet look down to it, and by more than its
+        ``share`` (by default ``plateau_slope_share``) of the mean rate from the most turbid wet look down to it, and by more than its
         own standard error: a slurry still dissolving a little each dose, however small each step's change (alum
         at 25 °C, 4.8 g: 103.7, 104.6, 101.3, 100.8, every pair and the span within their noise, the line 1.5 a
         gram against 2.0 a gram since the peak; 1.6 g undissolved). A clear plateau is flat after a steep fall."""
@@ -248,7 +254,8 @@ class SolubilityProcedure:
         slope = float(dev @ (level - level.mean()) / (dev @ dev))
         se = float(np.sqrt(np.sum(dev**2 * np.array([o.spread for o in plateau]) ** 2)) / (dev @ dev))
         mean_fall = (peak.turbidity - float(level[0])) / run
-        return -slope > self.policy.plateau_slope_share * mean_fall and -slope > se
+        share = self.policy.plateau_slope_share if share is None else share
+        return -slope > share * mean_fall and -slope > se
 
     def _tolerance(self, a: Observation, b: Observation, base: float) -> float:
         """Relative change that two readings may differ by and still be "the same": ``base``, or their noise."""
@@ -273,7 +280,7 @@ class SolubilityProcedure:
             flat
             and self.water_added_g > 0
             and (
-                drop >= p.clear_drop
+                (drop >= p.clear_drop and not self._still_falling(self.observations[-2:], p.clear_slope_share))
                 or (drop >= p.very_near_drop and self._flat_for(p.long_plateau))
                 or (  # the first wet look was nearly clear already (an estimate close to the truth)
                     drop >= 0.5 * p.very_near_drop
