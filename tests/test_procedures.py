@@ -450,6 +450,20 @@ def test_the_solute_mass_trusts_the_balance_then_the_pours_then_the_layout():
         solute_mass("dish", "nacl", None, {}, {}, {})
 
 
+def test_a_solid_pour_that_missed_the_dish_is_no_solute_mass():
+    """KNO3 into a 67 mm beaker (seed 2): 62.26 g left the stock, the dish's scale read 32 g; the run had reported
+    242 g per 100 g (97.5 % off) from the stock's loss as if it were all in the dish."""
+    weights = {
+        solid_weight_key("potassium nitrate", "before"): 412.61,
+        solid_weight_key("potassium nitrate", "after"): 350.35,
+    }
+    with pytest.raises(InputError, match=r"62.26 g left the stock .* read 32.00 g .* 30.3 g missed dish"):
+        solute_mass("dish", None, None, weights, {"potassium nitrate": 32.0}, {})
+    # a digit or two apart is the 1 g scale's own reading: the balance's difference stands
+    assert solute_mass("dish", None, None, weights, {"potassium nitrate": 61.0}, {}).mass_g == pytest.approx(62.26)
+    assert solute_mass("dish", None, None, weights, {"potassium nitrate": 63.0}, {}).mass_g == pytest.approx(62.26)
+
+
 def test_the_search_is_blind_unless_the_experiment_gives_an_estimate():
     proc = start_solubility("nacl", 5.0, 0.02)
     assert proc.solute == "nacl" and proc.phase == "coarse" and proc.estimate_g_per_100g is None

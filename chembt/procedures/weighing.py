@@ -27,6 +27,11 @@ from chembt.errors import InputError
 PREFIX = "solid:"
 WATER_AGREEMENT_G = 3.0  # the balance's difference and the pours' 1 g readings agree within this (a few digits) ...
 WATER_AGREEMENT_SHARE = 0.25  # ... or this share of what was poured (a small spill, a drop on the lip)
+SOLID_AGREEMENT_G = (
+    2.0  # the stock's loss on the balance and the pours' 1 g readings agree within two digits (a settled
+)
+# reading is within half a digit; grains in flight when the pour stopped; 78 runs: -0.73..+0.79 g) ...
+SOLID_AGREEMENT_SHARE = 0.05  # ... or this share of the loss; a larger gap is solid that missed the dish
 BY_DIFFERENCE = "balance, by difference (0.01 g)"
 POURED_G = 0.05  # more water than this between two looks: a pour went in
 WHEN = ("before", "after")
@@ -133,7 +138,9 @@ def solute_mass(
     """The solute in ``vessel`` and its mass, most precise first: the ``solute_g`` given, the stock
     weighed by difference on the balance (0.01 g), the pours' own readings (the scale under the dish,
     1 g), the lab layout. ``poured`` is :func:`poured_into`'s answer; names may be the XDL's
-    ("potassium alum") or the substance's ("alum"). Raises InputError when neither is known."""
+    ("potassium alum") or the substance's ("alum"). Raises InputError when neither is known, and when the
+    stock lost more than the scale under the dish saw arrive (a solid pour that spilled: the stock's loss
+    is then no measure of what dissolves; a run had reported 242 g per 100 g, 97.5 % off, from one)."""
     solids = {r: g for r, g in poured.items() if r != "water"}
     name = solute
     if name is None and solids:
@@ -148,6 +155,14 @@ def solute_mass(
     if solute_g is not None:
         return SoluteMass(name, float(solute_g), {"solute_source": "solute_g argument"})
     if weighed is not None and weighed.mass_g > 0:
+        if by_name is not None and weighed.mass_g - by_name > max(
+            SOLID_AGREEMENT_G, SOLID_AGREEMENT_SHARE * weighed.mass_g
+        ):
+            # what left the stock is not what the dish holds: the difference is no measure of the solute
+            raise InputError(
+                f"{name}: {weighed.mass_g:.2f} g left the stock (balance, by difference) but the scale under "
+                f"{vessel} read {by_name:.2f} g poured in: {weighed.mass_g - by_name:.1f} g missed {vessel} (spilled?)"
+            )
         return SoluteMass(
             name,
             weighed.mass_g,
