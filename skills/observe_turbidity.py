@@ -605,6 +605,11 @@ class WeighWater(TurbidityPhase):
         return weighing.water_g
 
 
+def run_fault(vessel: str, exc: InputError) -> DeviceError:
+    """What the procedure refused, as the fault that stops the run (it names the dish, not an input file)."""
+    return DeviceError(f"observe_turbidity at {vessel}: " + "; ".join(d.message for d in exc.diagnostics))
+
+
 class JudgeSolubility(TurbidityPhase):
     """Feed the observation to the solubility procedure: SUCCESS once dissolved (the results written), else
     FAILURE ("not yet": one more round) with the next water increment on ``/procedure/next_increment``."""
@@ -639,14 +644,17 @@ class JudgeSolubility(TurbidityPhase):
             self.event("solute", solute=solute.name, solute_g=solute.mass_g, **solute.source)
         if len(loss.looks) == len(proc.observations) + 1:  # the fit over every look revises the earlier looks' water
             proc.revise_losses(loss.losses()[:-1])
-        dissolved = proc.observe(
-            water,
-            turbidity,
-            temperature,
-            self.get("spread"),
-            clearing=bool(self.get("cut_short")),
-            evaporated_g=poured - water,
-        )
+        try:
+            dissolved = proc.observe(
+                water,
+                turbidity,
+                temperature,
+                self.get("spread"),
+                clearing=bool(self.get("cut_short")),
+                evaporated_g=poured - water,
+            )
+        except InputError as exc:  # readings the search cannot take (the water count went down): a fault of this run
+            raise run_fault(vessel, exc) from None
         skill.write("/procedure/solubility", proc)
         skill.history(turbidity)
         self.event(
@@ -725,7 +733,7 @@ class JudgeSolubility(TurbidityPhase):
                 layout,
             )
         except InputError as exc:
-            raise DeviceError(f"observe_turbidity: {exc}") from None
+            raise run_fault(vessel, exc) from None
 
 
 class JudgeRecrystallisation(TurbidityPhase):

@@ -11,6 +11,7 @@ from test_turbidity import dish_image
 
 from chembt.backends import base
 from chembt.bt.skill import SkillContext, clear_blackboard
+from chembt.errors import DeviceError
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
@@ -178,6 +179,20 @@ def test_the_solute_poured_under_its_xdl_name_is_found_by_its_substance_name():
     skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
     solute = skill.phase(JudgeSolubility).solute()
     assert (solute.name, solute.mass_g) == ("alum", pytest.approx(2.013))
+
+
+def test_a_solid_pour_that_missed_the_dish_stops_the_run_naming_the_dish():
+    """The stock lost 62.26 g on the balance, the dish's scale read 32 g: a fault of this run (DeviceError), said
+    without an input file's place."""
+    clear_blackboard()
+    backend = FakeBackend()
+    context = SkillContext(backend=backend, lab=load_lab(tree_file("labs/paper_lab.yaml")))
+    storage = py_trees.blackboard.Blackboard.storage
+    storage["/pours/total"] = {("dish", "potassium nitrate"): 32.0}
+    storage["/procedure/weights"] = {"solid:potassium nitrate:before": 412.61, "solid:potassium nitrate:after": 350.35}
+    skill = ObserveTurbidity("observe", {"vessel": "dish", "procedure": "solubility"}, context)
+    with pytest.raises(DeviceError, match=r"^observe_turbidity at dish: kno3: 62.26 g left the stock .* missed dish"):
+        skill.phase(JudgeSolubility).solute()
 
 
 def test_plain_rule_compares_successive_observations():
