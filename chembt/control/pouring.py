@@ -21,6 +21,12 @@ Two controllers share one interface, so the pour skill and the evaluation can sw
   the scale has settled, no further past the lip than the probe that showed unless more
   is wanted than it poured, and aimed at what is left if the truth stood half a digit
   above the reading. It stops short rather than over (a solubility search adds water).
+  A large dose of a liquid on a late scale (35 digits or more on the IKA) is poured as a
+  stream instead of burst after waited-out burst (each round cost the delay and the
+  settling, 5-7 s: 50 g took 31-37 s): the first burst holds its peak until its flow has
+  shown six digits on the scale, its rise tells the lip, the delay and the flow gain, and
+  the tilt ramps on from there at a steady sweep, read as it goes (a Smith predictor),
+  until the prediction is a digit short; the settled reading and the top-ups finish it.
   A powder leaves in avalanches, not as a stream: for ``law="granular"`` the shaping
   controller runs :class:`~chembt.control.granular.GranularPourController` (shaken bursts:
   a shaken powder trickles with the tilt).
@@ -201,6 +207,17 @@ class ShapingParams:
     early_min_digits: float = 20.0  # (only for targets of at least this many digits and ``early_min_g``:
     early_min_g: float = 20.0  # a small one is poured in careful probes)
     kp_early: float = 0.9  # ... and pour this fraction of the predicted error at once, without waiting for it to settle
+    stream_min_digits: float = 35.0  # a target of this many digits, on a late scale, is poured as a stream:
+    stream_first_hold_s: float = 9.0  # its first burst holds its peak up to this long (its flow shows while it
+    # pours: the longest delay and the filter) ...
+    stream_fit_digits: float = 6.0  # ... until the reading has risen this many digits; its rise tells the law and
+    # the delay, and the pour goes on in a stream without going back for the scale to settle
+    stream_rate_g_s: float = 9.0  # the stream's tilt sweeps this much out per second (by the vessel's geometry) ...
+    stream_span: float = 1.0  # ... or slower: what is left over this many delays (plus the least rate), so that
+    stream_min_rate_g_s: float = 2.0  # the readings show the stream before it stops
+    stream_refit_s: float = 1.0  # the lip is refitted to the latest reading this often while it streams
+    stream_short_digits: float = 1.0  # the stream stops when the prediction is this many digits short of the target
+    stream_hold_s: float = 10.0  # ... or after this long (a settled reading and top-ups take it from there)
     stall_digits: float = 2.0  # a top-up that moved the settled reading less than this many digits stalled ...
     stall_growth: float = 0.5  # ... and the next one aims this much more per stall (surface tension holds small ones)
     max_bursts: int = 40
@@ -369,6 +386,7 @@ class _Burst:
     from_tilt: float
     fitted: bool = False
     excursion: float = 0.0  # the peak past the geometric lip for what had poured when it started (no fitted offset)
+    stream: bool = False  # a stream: its tilt ramps on until the readings (through the predictor) say stop
 
     @property
     def end(self) -> float:
@@ -457,6 +475,8 @@ class ShapingPourController(PourController):
         self._top_up_rate = 0.0
         self._upright = False  # it went back upright while the scale settled ...
         self._upright_from = 0.0  # ... from this tilt (a top-up comes back there: it bursts from where it would have)
+        self._stream_fit_at = -math.inf  # when the lip was last refitted to a stream's latest reading
+        self._stream_rate: float | None = None  # g/s the stream's tilt sweeps out (chosen as it starts)
 
     def predicted_g(self, tilt: float) -> float:
         return self.predictor.estimate_g()
@@ -576,22 +596,13 @@ class ShapingPourController(PourController):
         lip = self.predictor.lip_tilt()
         # the lip for what has poured, without the fitted offset: a fit moves the offset, not where the liquid is
         geometric = self.model.tilt_for_poured(self.predictor.estimate_g())
-        dt = 0.02
 
         def make(amplitude: float, hold: float | None = None) -> _Burst:
-            amplitude = min(amplitude, p.max_tilt - tilt)
-            lobe = max(p.lobe_s, 2.0 * amplitude / p.max_rate)  # the raised cosine peaks at 2 a / T
-            peak = tilt + amplitude
-            back = max(peak - lip, 0.0) * p.back_fraction + p.back_off_rad
-            back = min(back, peak)
             if hold is None:
                 hold = p.hold_s if want_g > p.hold_above_fraction * self.target_g and not small else 0.0
-            back_s = max(p.back_s, 2.0 * back / p.max_rate)
-            return _Burst(t, amplitude, back, lobe, hold, back_s, tilt, excursion=peak - geometric)
+            return self._shaped(t, tilt, amplitude, hold, lip, geometric)
 
-        def pours(burst: _Burst) -> float:
-            n = (burst.end - burst.start) / dt
-            return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
+        pours = self._pours
 
         # what is still to pour, not the want (a stall grows the want; a meniscus is no smaller for it)
         left = self.target_g - self.predictor.estimate_g()
@@ -630,7 +641,11 @@ class ShapingPourController(PourController):
                 return make(hi)  # to the cap and straight back; the next top-up goes further if it poured nothing
             # the largest allowed tilt is not enough in one short burst: hold it longer
             large = self._large()
-            short, long_ = 0.0, p.max_hold_s if self.calibrated else (p.first_hold_s if large else p.hold_s)
+            long_ = p.max_hold_s if self.calibrated else (p.first_hold_s if large else p.hold_s)
+            if self._streams() and not self.calibrated and pours(make(hi, long_)) >= self._stream_fit_g():
+                # a first burst whose flow will show on a late scale holds on until it does (it then streams on)
+                long_ = p.stream_first_hold_s
+            short = 0.0
             if pours(make(hi, long_)) < want_g:
                 return make(hi, long_)
             for _ in range(10):
@@ -647,6 +662,22 @@ class ShapingPourController(PourController):
             else:
                 hi = mid
         return make(max(lo, p.min_step_rad))
+
+    def _shaped(self, t: float, tilt: float, amplitude: float, hold: float, lip: float, geometric: float) -> _Burst:
+        """A shaped burst from ``tilt`` at ``t``: forward by ``amplitude``, held, back below the ``lip``."""
+        p = self.params
+        amplitude = min(amplitude, p.max_tilt - tilt)
+        lobe = max(p.lobe_s, 2.0 * amplitude / p.max_rate)  # the raised cosine peaks at 2 a / T
+        peak = tilt + amplitude
+        back = min(max(peak - lip, 0.0) * p.back_fraction + p.back_off_rad, peak)
+        back_s = max(p.back_s, 2.0 * back / p.max_rate)
+        return _Burst(t, amplitude, back, lobe, hold, back_s, tilt, excursion=peak - geometric)
+
+    def _pours(self, burst: _Burst) -> float:
+        """What the law says ``burst`` pours, and drains after it."""
+        dt = 0.02
+        n = (burst.end - burst.start) / dt
+        return self.predictor.simulate([burst.tilt_at(i * dt) for i in range(int(n) + 1)], dt)
 
     def _new_burst(
         self, t: float, tilt: float, error_g: float, calibrated: bool, rate_g_s: float | None = None
@@ -685,6 +716,10 @@ class ShapingPourController(PourController):
             return self._new_burst(t, tilt, self.target_g, calibrated=False)
 
         last = self.bursts[-1]
+        if t < last.end and self._stream_fit_due(t, last):
+            return self._stream_on(t, tilt, last)
+        if t < last.end and last.stream:
+            return self._streaming(t, tilt, last)
         if t < last.end:
             self.phase = "burst"
             return self._command(last.velocity(t), tilt)
@@ -769,6 +804,90 @@ class ShapingPourController(PourController):
             )
             return self._command(rate, tilt)
         return self._new_burst(t, tilt, want, self.calibrated)
+
+    def _streams(self) -> bool:
+        """A large target of a liquid on a late scale: its main pour is a stream read as it goes (each round of
+        burst and settled reading there costs the delay and the settling: 50 g took four or five, 31-37 s)."""
+        return (
+            self.predictor.law == "liquid"
+            and self._costly_rounds()
+            and self.target_g >= self.params.stream_min_digits * self.scale.resolution_g
+        )
+
+    def _stream_fit_g(self) -> float:
+        """How far the reading must rise before the first burst's rise tells the law a stream needs."""
+        return self.params.stream_fit_digits * self.scale.resolution_g
+
+    def _stream_fit_due(self, t: float, burst: _Burst) -> bool:
+        """A large target's first burst on a late scale, still at its peak, whose flow has shown for a while: its
+        rise tells the lip, the delay (bounded by the rise less the burst's start) and the flow gain, and the pour
+        goes on from there without going back and waiting for the scale to settle (that wait cost 4-6 s)."""
+        return (
+            not self.observations
+            and len(self.bursts) == 1
+            and not self.calibrated
+            and self._streams()
+            and self._cycle_rise is not None
+            and burst.start + burst.lobe_s <= t < burst.start + burst.lobe_s + burst.hold_s
+            and self.reading_g >= self._level_g + self._stream_fit_g()
+        )
+
+    def _stream_on(self, t: float, tilt: float, burst: _Burst) -> PourCommand:
+        """Cut the first burst at its peak, fit the law and the delay to its rise, and pour on in a stream."""
+        p = self.params
+        burst.hold_s, burst.back, burst.back_s = t - burst.start - burst.lobe_s, 0.0, 0.0  # it ends here, at its peak
+        self._early_fit()
+        self.calibrated = True
+        # on from here in a stream: the tilt ramps so that the lip's line sweeps the liquid out at a steady rate
+        # (what leaves is then what the geometry says, to the small head above the lip that the flow gain sets)
+        nxt = self._shaped(t, tilt, 0.0, p.stream_hold_s, self.predictor.lip_tilt(), tilt)
+        nxt.stream = True
+        self._stream_fit_at = t
+        self.bursts.append(nxt)
+        return self._streaming(t, tilt, nxt)
+
+    def _streaming(self, t: float, tilt: float, burst: _Burst) -> PourCommand:
+        """A stream, read as it goes (a Smith predictor: what is in = the latest reading + what left the vessel in
+        the delay since what it shows had poured). The tilt ramps at a steady rate that sweeps out at most
+        ``stream_rate_g_s``, slow enough that what is left takes ``stream_span`` delays (a stream shorter than the
+        delay is blind); the lip is refitted to the latest reading every ``stream_refit_s``; the stream stops once
+        what is in and what drains on the way back reach the target less ``stream_short_digits``.
+
+        What left during the stream is what the lip's line swept: in a steady stream the head above the lip stays
+        as it was, so what leaves is what the line sweeps, whatever the flow gain; before the stream (the first
+        burst's hold) it is what the law says. The law alone, fitted to the first burst's rise at another tilt,
+        was 2-6 g off by the stream's end (4.5 times the prior gain on the tests' bench: the stream stopped at
+        26 g of 40 and the top-ups after it came out 2 g over; on the simulator it lagged: 1-3 g over).
+        """
+        p = self.params
+        self.phase = "burst"
+        delay = self.predictor.delay_s
+        if t - self._stream_fit_at >= p.stream_refit_s and self.reading_g >= GAIN_DIGITS * self.scale.resolution_g:
+            self._stream_fit_at = t
+            self.predictor.fit_offset((self.reading_stamp - delay, self.reading_g))
+            self.predictor.anchor(self.reading_g, self.reading_stamp)
+        offset = self.predictor.offset_rad
+        shown = self.reading_stamp - delay  # the latest reading shows what had poured by then
+        since = max(shown, burst.start)
+        swept = self.model.poured_g(tilt + offset) - self.model.poured_g(self.predictor.tilt_at(since) + offset)
+        before = self.predictor.poured_between(shown, burst.start) if shown < burst.start else 0.0
+        estimate = self.reading_g + before + max(swept, 0.0)
+        back = self._shaped(t, tilt, 0.0, 0.0, self.predictor.lip_tilt(), self.model.tilt_for_poured(estimate))
+        back.lobe_s = 0.0  # straight back
+        goal = self.target_g - p.stream_short_digits * self.scale.resolution_g
+        if estimate + self._pours(back) >= goal or t - burst.start >= p.stream_hold_s or tilt >= p.max_tilt:
+            # the stream ends here, at its peak; the way back is a burst of its own (no forward lobe)
+            burst.amplitude, burst.hold_s, burst.back, burst.back_s = tilt - burst.from_tilt, 0.0, 0.0, 0.0
+            burst.lobe_s, burst.stream = t - burst.start, False
+            self.bursts.append(back)
+            return self._command(back.velocity(t), tilt)
+        if self._stream_rate is None:
+            # slow enough that the readings show the stream before it ends (a stream shorter than the delay is
+            # blind), and steady (a stream that slows lets its head go: more leaves than the line sweeps)
+            left = max(goal - estimate, 0.0)
+            self._stream_rate = min(p.stream_rate_g_s, left / (p.stream_span * delay) + p.stream_min_rate_g_s)
+        per_rad = max(self.model.grams_per_rad(tilt + offset), 1e-3)
+        return self._command(min(self._stream_rate / per_rad, p.max_rate), tilt)
 
     def _approach_rate(self, tilt: float, ready: float | None = None) -> float | None:
         """The tilt rate towards ``ready`` (default: just before the modelled lip), as fast as the wrist may and

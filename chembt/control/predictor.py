@@ -154,6 +154,28 @@ class FlowPredictor:
         a, b = self._simulate_history(sorted((t0, t1)))
         return b - a
 
+    def tilt_at(self, when: float) -> float:
+        """The tilt the wrist had at ``when`` (the latest recorded at or before it; the first one before them)."""
+        found = self.history[0][1] if self.history else 0.0
+        for t, tilt in self.history:
+            if t > when:
+                break
+            found = tilt
+        return found
+
+    def fit_offset(self, observation: tuple[float, float]) -> None:
+        """Fit the lip offset alone (gain and exponent kept) so that the law has poured ``observation``'s grams by
+        its time (a stream's latest reading; each gain tried in :meth:`fit`)."""
+        when, grams = observation
+        lo, hi = -0.4, 0.4
+        for _ in range(11):
+            self.offset_rad = 0.5 * (lo + hi)
+            if self._simulate_history([when])[0] < grams:
+                lo = self.offset_rad
+            else:
+                hi = self.offset_rad
+        self.offset_rad = 0.5 * (lo + hi)
+
     def fit(self, observations: list[tuple[float, float]]) -> None:
         """Fit the lip offset and the flow gain to settled readings [(when it had poured, grams)].
 
@@ -182,14 +204,7 @@ class FlowPredictor:
             self.gain, self.exponent = gain, exponent
             # nothing seen yet: put the lip where the law would just have started to pour
             goal = max(latest_g, self.resolution_g * 0.5 if latest_g <= self.resolution_g else latest_g)
-            lo, hi = -0.4, 0.4
-            for _ in range(11):
-                self.offset_rad = 0.5 * (lo + hi)
-                if self._simulate_history([latest_t])[0] < goal:
-                    lo = self.offset_rad
-                else:
-                    hi = self.offset_rad
-            self.offset_rad = 0.5 * (lo + hi)
+            self.fit_offset((latest_t, goal))
             predicted = self._simulate_history(times)
             cost = sum(
                 (p - g) ** 2 for p, (_, g) in zip(predicted, observations) if g >= GAIN_FIT_DIGITS * self.resolution_g
