@@ -1,6 +1,20 @@
 # The paper's bench for solubility curves (chembt campaign trees/campaigns/solubility_curves.yaml): paper_lab
 # with the sucrose beaker holding potassium nitrate instead, and more alum (a curve's hottest point
 # dissolves about 40 g of either in the dish).
+# Why still the Petri dish, and what it costs (issues 19.4, 22.4): the open dish loses water while hot, and the
+# crystals grow back only as fast as the solution's excess over saturation lets them, so the solution stays
+# supersaturated by about E / (W k) (E the evaporation, W the water, k the crystals' growth) and the last crystals
+# vanish with too little water: the 70 °C points come out 2.5-5.4 % high against the simulator's truth. By
+# chembt.sim.thermal.evaporation_g_per_s at 70 °C (room 21 °C, 45 % humidity, 0.05 m/s draught, 300 rpm, the open
+# surface the vessel's inner radius) this dish loses 47 g/h, a 250 mL beaker (70 mm across) 30 g/h, a 100 mL beaker
+# (52 mm) 17 g/h. The narrow beaker is the chemist's fix, but the solid's pour does not land in one yet: the pour
+# holds the stock's lip over the target's centre, and the powder, leaving it at speed, crosses the target's rim
+# 25-37 mm from the centre (all of 38 g missed a 100 mL beaker; 30 g missed a 250 mL beaker in 2 of 5 runs).
+# Nor would the narrow beaker alone make 2 %: with the powder put into a 100 mL beaker (a funnel emulated in a
+# diagnostic run) the supersaturation fell to +1..+2.7 %, and the 70 °C points then came out KNO3 +1.0 and -1.1 %,
+# alum -2.3 and -4.8 % (seeds 0, 1): the water count's own error (+0.2..+0.8 g, the water beaker's own evaporation
+# counted as poured) and the end point's extrapolation over looks that evaporation had brought to nearly the same
+# water were then the larger terms. A cover (a watch glass lifted only to pour) is the fix that needs neither.
 # The paper's bench (Yoshikawa et al., "Chemistry Lab Automation via Constrained Task and
 # Motion Planning"): a Franka Panda with the 8th joint at the wrist, an IKA RET
 # control-visc hotplate-stirrer with its built-in scale and a Petri dish with a stir bar on

@@ -4,6 +4,10 @@
 # water dissolves at that temperature by the handbook (24 g for alum at 70 °C, to fit the dish; the seed's sample
 # is off the handbook by up to 15 %), its first water a third of the solute's mass (tools/eval_solubility.py's
 # choice: what 300 g per 100 g would need).
+# Known limit (issues 19.4, 22.4): the 70 °C points come out 2.5-5.4 % high against the simulator's truth (KNO3
+# +3.7..+4.9 %, alum +2.5..+5.4 %, seeds 0-2, the fifth session's whole runs; 25 and 40 °C within 2 %): the open
+# dish loses about 47 g of water an hour at 70 °C and the solution stays supersaturated while it does.
+# curves_lab.yaml says why, and why a narrower vessel is not the bench's yet.
 #   chembt campaign trees/campaigns/solubility_curves.yaml --workers 2
 name: solubility_curves
 runs:
