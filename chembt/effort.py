@@ -4,9 +4,10 @@ Why: every planning budget used to be wall time. Two runs sharing the cores then
 half the search, and a run could end differently twice (a motion query given up, the solid
 weighed by its pour instead of on the balance). Now the planners charge the work they do
 (:func:`charge`): each collision query, each state a motion planner checks, each evaluation of the upright constraint,
-each IK iteration, each Fast Downward call and the states it evaluated. A unit costs what it
-costs on the reference machine (``COST_S``, measured in CPU time there with
-tools/calibrate_effort.py), so a budget keeps its meaning ("about this many seconds of
+each IK iteration, each Fast Downward call by its size (the problem's atoms, the translated task's
+size, the states its search evaluated: a 35 000-atom problem takes seconds to translate, a 500-atom
+one a tenth of one). A unit costs what it costs on the reference machine (``COST_S``, measured in
+CPU time there with tools/calibrate_effort.py), so a budget keeps its meaning ("about this many seconds of
 planning on a quiet 2-core machine") but is spent by the same work on any machine and any
 load: the same seed gives the same plan.
 
@@ -30,13 +31,19 @@ COST_S = {
     "ik": 3.5e-5,  # one IK iteration (pose and Jacobian, damped least-squares step)
     "timing": 2.0e-6,  # one control-rate (1 kHz) sample of a trajectory timed by Ruckig
     "instance": 5.0e-6,  # one stream instance the focused planner considers (optimistic instantiation)
-    "fd_call": 0.15,  # one Fast Downward call: starting the translator and the search binary, and their work
+    "fd_call": 0.095,  # one Fast Downward call: starting the translator and the search binary
+    "fd_atom": 2.0e-5,  # one atom of the problem given to Fast Downward (read, normalised, instantiated)
+    "fd_task": 3.0e-5,  # one unit of the translated task's size (the translator's "task size": grounding, output)
     "fd_state": 5.0e-5,  # one state Fast Downward's search evaluated
 }
 """Nominal CPU seconds of one unit of work on the reference machine (2 cores, Python 3.11);
 see tools/calibrate_effort.py. Lower than the full cost of the loop around a unit (a
 planner's own bookkeeping is not charged), so a nominal second buys at least as much search
-as a quiet wall-clock second did."""
+as a quiet wall-clock second did. Fast Downward's (2026-12-21, 5f4736c + this change, seed 0,
+46 calls of 200-17 000 atoms, load about 3): fd_call 0.094, fd_atom 1.9e-5, fd_task 3.0e-5,
+median error 11 %; on the old long-bench clearing loop's 87 calls (500-80 000 atoms, 244 s of
+CPU) these charge 167 s, a flat 0.15 s a call charged 14 s. fd_state is the earlier calibration's
+(those calls' searches evaluate 1-160 states: too few to tell)."""
 
 SAFETY_FACTOR, SAFETY_S = 10.0, 30.0
 """The wall-clock safety stop of a budget of B nominal seconds: SAFETY_FACTOR * B + SAFETY_S."""

@@ -13,7 +13,9 @@ overwrite each other.
 The time limit is CPU time (RLIMIT_CPU on each component), not wall time, so that a plan
 does not depend on what else runs on the machine; a wall-clock limit remains only as a
 safety stop (chembt.effort). The translator runs with a fixed PYTHONHASHSEED, and each call
-charges its effort (a call, plus the states the search evaluated) to chembt.effort.
+charges its effort to chembt.effort by its size: a call, the problem's atoms, the translated task's
+size and the states the search evaluated (a flat charge per call made a 35 000-fact problem, many
+seconds of translating, cost what a 500-fact one does).
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ OUT_OF_TIME = {21, 23, -signal.SIGXCPU, -signal.SIGKILL}
 SEARCH_OUT_OF_TIME, or the signals RLIMIT_CPU sends (SIGXCPU at the soft limit, SIGKILL at the hard)."""
 
 _EVALUATED = re.compile(r"Evaluated (\d+) state")
+_TASK_SIZE = re.compile(r"Translator task size: (\d+)")
 
 
 class PlannerUnavailable(ChembtError):
@@ -94,7 +97,7 @@ def solve(
     cpu_s = max(1, math.ceil(timeout_s))
     safety = effort.Budget(cpu_s)  # only its wall-clock safety stop is used here
 
-    effort.charge("fd_call")
+    charge_size(problem_text)
     with tempfile.TemporaryDirectory(prefix="chembt-fd-") as tmp:
         work = Path(tmp)
         (work / "domain.pddl").write_text(domain_text)
@@ -114,6 +117,7 @@ def solve(
         try:
             proc = _run_limited(translate, cpu_s, safety.wall_limit, cwd=work, env=env)
             log += proc.stdout + proc.stderr
+            charge_translated(proc.stdout)
             if proc.returncode in OUT_OF_TIME:
                 return FDResult(None, time.perf_counter() - start, log + "\ntranslator: CPU limit", timed_out=True)
             if proc.returncode != 0:
@@ -142,6 +146,22 @@ def solve(
         if proc.returncode in (11, 12):
             return FDResult(None, time.perf_counter() - start, log)
         raise RuntimeError(f"Fast Downward's search failed with exit code {proc.returncode}:\n{log[-2000:]}")
+
+
+def charge_size(problem_text: str) -> None:
+    """A call's effort before it runs: starting the two components, and the translator's reading and grounding
+    of the problem, by its size (one unit per atom, counted as its parentheses: a 35 000-fact problem costs
+    seconds, a 500-fact one a fraction of a second). Only the text counts, never the clock."""
+    effort.charge("fd_call")
+    effort.charge("fd_atom", problem_text.count("("))
+
+
+def charge_translated(translator_stdout: str) -> None:
+    """The translator's work that grows with the grounded task rather than with its input (its "task size":
+    variables' values, operators' and axioms' conditions and effects); deterministic (PYTHONHASHSEED fixed)."""
+    found = _TASK_SIZE.search(translator_stdout)
+    if found:
+        effort.charge("fd_task", int(found.group(1)))
 
 
 def _run_limited(cmd: list[str], cpu_s: int, wall_s: float, **kwargs) -> subprocess.CompletedProcess:
