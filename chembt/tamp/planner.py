@@ -155,14 +155,7 @@ def plan_experiment(
         elif goal.action == "weigh" and goal.weighing is not None:
             plan.goals.extend(_plan_weighing(ctx, goal))
         else:
-            for clearing in _clearing_goals(ctx, goal):
-                plan.goals.append(
-                    Goal(
-                        goal.step,
-                        clearing.description,
-                        _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))),
-                    )
-                )
+            plan.goals.extend(_clear_the_way(ctx, goal))
             plan.goals.append(
                 Goal(
                     goal.step,
@@ -326,6 +319,34 @@ def _clearing_goals(ctx: _Context, goal: StepGoal) -> list[StepGoal]:
     return out
 
 
+def _clear_the_way(ctx: _Context, goal: StepGoal) -> list[Goal]:
+    """The plans of the goals that move vessels out of the way of this goal's stocks (:func:`_clearing_goals`), in turn.
+
+    While one is moved, its placements leave approaches free to the stocks and to the blockers still to be
+    moved (ChemlabSamplers.serve): set down where only the hand's corridor is clear, a blocker can stand
+    in the way of the arm's own links to the next (panda7 on the long bench: the ethanol beaker moved
+    short of the sugar, every approach to the sugar then met it, and the loop of moving both never ended)."""
+    clearings = _clearing_goals(ctx, goal)
+    if not clearings:
+        return []
+    moved = [ctx.names.ident(c.focus[0].args[0]) for c in clearings]
+    stocks = {c.params["clears_the_way_to"] for c in clearings}
+    out = []
+    try:
+        for i, clearing in enumerate(clearings):
+            ctx.samplers.serve(frozenset(stocks | set(moved[i + 1 :])), frozenset(moved[i:]))
+            out.append(
+                Goal(
+                    goal.step,
+                    clearing.description,
+                    _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))),
+                )
+            )
+    finally:
+        ctx.samplers.serve()
+    return out
+
+
 def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
     """A reading of a solid's stock on the balance, before or after its pour.
 
@@ -347,14 +368,7 @@ def _plan_weighing(ctx: _Context, goal: StepGoal) -> list[Goal]:
     weighing.standing = tuple(a for a in _standing_on(state, weighing.balance) if a.args[0] != weighing.stock)
     out = []
     try:
-        for clearing in _clearing_goals(ctx, goal):
-            out.append(
-                Goal(
-                    goal.step,
-                    clearing.description,
-                    _items(_solve(ctx, clearing.atoms, clearing, _label(ctx, clearing))),
-                )
-            )
+        out.extend(_clear_the_way(ctx, goal))
         out.append(
             Goal(goal.step, goal.description, _items(_solve(ctx, goal.atoms, goal, label, budget_s=WEIGH_BUDGET_S)))
         )

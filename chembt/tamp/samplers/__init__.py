@@ -65,6 +65,13 @@ class ChemlabSamplers:
         """The scene's poses changed (a goal was planned): move the scene world's vessels, drop stale roadmaps."""
         self.model.scene_updated()
         self.motions.scene_changed()
+        self.placements.scene_changed()
+
+    def serve(self, serving=frozenset(), clearing=frozenset()) -> None:
+        """While vessels are moved out of a stock's way: placements leave approaches to ``serving`` (the stock,
+        the blockers still to move) free of the vessels set down; ``clearing``: the vessels being moved
+        (PlacementSampler.serve). No arguments: clearing is over."""
+        self.placements.serve(serving, clearing)
 
     def obstruction(self, vessel_id: str) -> frozenset:
         return self.ik.obstruction(vessel_id)

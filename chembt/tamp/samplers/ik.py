@@ -31,32 +31,58 @@ class IKSampler:
         self.model = model
         self.grasps = grasps
         self.collisions = collisions
+        self._found: dict[str, tuple[np.ndarray, list[PickPath]]] = {}  # vessel -> (its pose, every approach there)
 
     def provides(self) -> list[Provided]:
         return [Provided("inverse-kinematics", self.sample, cost=0.5, prefix="q")]
 
     def sample(self, vessel_id: str, pose: Pose, grasp: Grasp):
         """Pre-grasp, grasp and lifted configurations for a side grasp, approaching from the robot's side."""
+        crowded = []
+        failure = None
+        for item in self.candidates(vessel_id, pose, grasp):
+            if isinstance(item, StreamFailure):
+                failure = item
+            elif item[2].clear:
+                yield item
+            else:
+                crowded.append(item)  # the hand meets another vessel: offered after the clear ones
+        # Of the approaches that run into vessels, offer one per set of vessels in the way
+        # (fewest first): the task planner moves those, and more samples blocked by the
+        # same vessels would only cost it planning rounds.
+        offered = set()
+        for blockers, sample in sorted(
+            ((self.collisions.blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])
+        ):
+            if blockers not in offered:
+                offered.add(blockers)
+                sample[2].blockers = blockers
+                yield sample
+        if failure is not None:
+            yield failure
+
+    def candidates(self, vessel_id: str, pose: Pose, grasp: Grasp, rng=None):
+        """Every approach-and-lift found for a side grasp (``clear`` set on each), as it is found, then one
+        StreamFailure saying why the last candidate failed. ``rng``: another random stream than the samplers'."""
         model = self.model
         vessel = model.lab.vessels[vessel_id]
         bottom = pose.T[:3, 3]
         base_yaw = model.bearing(bottom)  # facing the vessel from the robot's base, wherever it stands
         T_tcp_grasped = grasp.side.T_tcp_grasped
         failures = []
-        crowded = []
         for offset in YAW_OFFSETS:
             yaw = base_yaw + offset
             T_grasped = frame(bottom + np.array([0.0, 0.0, grasp.side.height_m]), yaw)
             T_tcp = T_grasped @ np.linalg.inv(T_tcp_grasped)
             approach = T_tcp[:3, 2]
-            grasps = model.side_grasp_ik(T_tcp, n=2)
+            grasps = model.side_grasp_ik(T_tcp, n=2, rng=rng)
             for q_grasp in grasps:
                 T_pre = T_tcp.copy()
                 T_pre[:3, 3] -= APPROACH_M * approach
                 T_lift = T_tcp.copy()
                 T_lift[2, 3] += LIFT_M
-                pre = model.ik(T_pre, q_grasp)
-                lift = model.ik(T_lift, q_grasp)
+                pre = model.ik(T_pre, q_grasp, rng=rng)
+                lift = model.ik(T_lift, q_grasp, rng=rng)
                 if not pre or not lift:
                     failures.append("no IK for the pre-grasp or lift")
                     continue
@@ -96,23 +122,9 @@ class IKSampler:
                 path = PickPath(vessel_id, grasp, q_pre, q_grasp, q_lift, approach_traj, lift_traj, T_tcp, checks)
                 sample = (Conf(q_pre, f"pre-grasp {vessel_id}"), Conf(q_lift, f"lifted {vessel_id}"), path)
                 path.clear = self.clear_of_scene(checks, vessel_id, grasp)
-                if path.clear:
-                    yield sample
-                else:
-                    crowded.append(sample)  # the hand meets another vessel: offered after the clear ones
+                yield sample
             if not grasps:
                 failures.append(f"no IK for the grasp at yaw {math.degrees(yaw):.0f} deg")
-        # Of the approaches that run into vessels, offer one per set of vessels in the way
-        # (fewest first): the task planner moves those, and more samples blocked by the
-        # same vessels would only cost it planning rounds.
-        offered = set()
-        for blockers, sample in sorted(
-            ((self.collisions.blocked_by(c[2]), c) for c in crowded), key=lambda bc: len(bc[0])
-        ):
-            if blockers not in offered:
-                offered.add(blockers)
-                sample[2].blockers = blockers
-                yield sample
         yield StreamFailure(
             f"{vessel_id} at {np.round(bottom[:2], 3).tolist()}: " + (failures[-1] if failures else "no IK")
         )
@@ -149,24 +161,46 @@ class IKSampler:
                     return True
         return False
 
+    def approaches(self, vessel_id: str, rng=None) -> list[PickPath]:
+        """Every approach-and-lift of ``vessel_id`` where it stands now, over all its grasps, each with
+        the movable vessels it runs into now (``blockers``; ``clear`` when none). ``rng``: another random
+        stream than the samplers' (a probe that must not shift what the streams draw). Those found at this
+        pose before (by :meth:`obstruction` too) are reused: the arm's states do not change, only what
+        stands in their way."""
+        T = self.model.scene.poses[vessel_id]
+        known = self._found.get(vessel_id)
+        paths = known[1] if known is not None and np.array_equal(known[0], T) else list(self._paths(vessel_id, rng))
+        self._found[vessel_id] = (T.copy(), paths)
+        for path in paths:
+            path.blockers = self.collisions.blocked_by(path)
+            path.clear = not path.blockers
+        return paths
+
+    def _paths(self, vessel_id: str, rng=None):
+        """The approach-and-lift candidates of ``vessel_id`` where it stands, grasp after grasp, as found."""
+        pose = Pose(vessel_id, self.model.scene.poses[vessel_id])
+        for item in self.grasps.sample(vessel_id):
+            if isinstance(item, StreamFailure):
+                continue
+            for sample in self.candidates(vessel_id, pose, item[0], rng=rng):
+                if not isinstance(sample, StreamFailure):
+                    yield sample[2]
+
     def obstruction(self, vessel_id: str) -> frozenset:
         """The vessels that stand in the way of every grasp of ``vessel_id`` now (the fewest
         found), or an empty set when some grasp reaches it. The planner moves these first:
         the paper's "reposition obstacles if necessary", as a goal of its own."""
-        model = self.model
-        pose = Pose(vessel_id, model.scene.poses[vessel_id])
+        paths = []
+        for path in self._paths(vessel_id):
+            if path.clear:
+                return frozenset()
+            paths.append(path)
+        self._found[vessel_id] = (self.model.scene.poses[vessel_id].copy(), paths)
         best = None
-        for item in self.grasps.sample(vessel_id):
-            if isinstance(item, StreamFailure):
-                continue
-            for sample in self.sample(vessel_id, pose, item[0]):
-                if isinstance(sample, StreamFailure):
-                    continue
-                path = sample[2]
-                if path.clear:
-                    return frozenset()
-                if best is None or len(path.blockers) < len(best):
-                    best = path.blockers
+        for path in paths:
+            path.blockers = self.collisions.blocked_by(path)
+            if best is None or len(path.blockers) < len(best):
+                best = path.blockers
         found = best or frozenset()
-        model.blockers |= found
+        self.model.blockers |= found
         return found

@@ -32,6 +32,17 @@ class PlacementSampler:
     def __init__(self, model: SceneModel, ik: IKSampler):
         self.model = model
         self.ik = ik
+        self._kept: dict[str, list] = {}  # served vessel -> the approaches a placement must leave free
+
+    def serve(self, serving: frozenset, clearing: frozenset) -> None:
+        """Placements from now on leave approaches to ``serving`` free, those that only ``clearing`` blocks now
+        (the vessels being moved out of the way): see :meth:`blocks`."""
+        self.model.serving, self.model.clearing = frozenset(serving), frozenset(clearing)
+        self._kept.clear()
+
+    def scene_changed(self) -> None:
+        """Vessels moved: the approaches found free before may not be."""
+        self._kept.clear()
 
     def provides(self) -> list[Provided]:
         return [
@@ -60,6 +71,24 @@ class PlacementSampler:
         model.rng.shuffle(spots)
         spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
         tried = 0
+        for pose in self.leaving_approaches(vessel_id, spots):
+            tried += 1
+            if self.ik.graspable_at(vessel_id, pose):
+                yield (pose,)
+            elif tried % SPOTS_PER_CALL == 0:
+                yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
+        served = sorted(model.serving - {vessel_id})
+        leaving = f" that leaves {', '.join(served)} an approach" if served else ""
+        yield StreamFailure(f"no free spot on the {surface} for {vessel_id}{leaving} ({tried} tried)")
+
+    def leaving_approaches(self, vessel_id: str, spots):
+        """The table poses among ``spots`` (x, y) out of every other vessel's way: clear of the hand's corridors
+        (:func:`in_the_way`), then, while ways are cleared, of the approaches the vessels still to be picked up
+        need (:meth:`blocks`): those that block none first, then those that leave each of them one."""
+        model = self.model
+        vessels = model.lab.vessels
+        r = vessels[vessel_id].radius_m + 0.02
+        later = []
         for x, y in spots:
             if any(
                 in_the_way(
@@ -67,7 +96,7 @@ class PlacementSampler:
                     y,
                     r,
                     T[:3, 3],
-                    lab.vessels[o].radius_m,
+                    vessels[o].radius_m,
                     model.base[:2, 3],
                     o in model.movable,
                     o in model.keep_clear,
@@ -77,12 +106,42 @@ class PlacementSampler:
             ):
                 continue
             pose = Pose(vessel_id, frame((float(x), float(y), 0.0)))
-            tried += 1
-            if self.ik.graspable_at(vessel_id, pose):
-                yield (pose,)
-            elif tried % SPOTS_PER_CALL == 0:
-                yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
-        yield StreamFailure(f"no free spot on the {surface} for {vessel_id} ({tried} tried)")
+            blocked = self.blocks(vessel_id, pose)
+            if blocked == 0:
+                yield pose
+            elif blocked is not None:
+                later.append(pose)
+        yield from later
+
+    def blocks(self, vessel_id: str, pose: Pose) -> int | None:
+        """How many approaches of the vessels still to be picked up while ways are cleared (``model.serving``:
+        the stock, the blockers not yet moved) ``vessel_id`` set down at ``pose`` would run into; None when it
+        would block every one of a vessel's. 0 outside a clearing.
+
+        The corridor rule (:func:`in_the_way`) keeps the hand's way free; the arm's links sweep wider, and
+        how much wider is the robot's: on the long bench panda7's turned-over wrist (links 5-7) met an
+        ethanol beaker set down 24 cm short of the sugar on every approach to it, and the task planner moved
+        the ethanol, the alum and new sugar samples in turn. Only approaches that the vessels being moved
+        (``model.clearing``) alone block now count: one that something staying put blocks is no way anyway.
+        Collision queries only (the served vessels' approaches are found once per clearing goal)."""
+        served = sorted(self.model.serving - {vessel_id})
+        hit = self.ik.collisions.hit
+        count = 0
+        for other in served:
+            paths = self.kept(other)
+            blocked = sum(hit(path, vessel_id, pose.T) is not None for path in paths)
+            if paths and blocked == len(paths):
+                return None
+            count += blocked
+        return count
+
+    def kept(self, vessel_id: str) -> list:
+        """``vessel_id``'s approaches where it stands that no vessel blocks but those being moved out of the way
+        (found from the model's probe stream, so that asking does not shift what the streams draw)."""
+        if vessel_id not in self._kept:
+            paths = self.ik.approaches(vessel_id, rng=self.model.probe_rng)
+            self._kept[vessel_id] = [p for p in paths if p.blockers <= self.model.clearing]
+        return self._kept[vessel_id]
 
     def on_device(self, vessel_id: str, device):
         """Spots on ``device``'s top (a beaker set on the balance to be weighed), the nearest first.

@@ -30,6 +30,7 @@ LAST_JOINT_TIGHT_RAD = 0.4  # a 7-joint side grasp leaving its last joint less r
 LAST_JOINT_ROOM_RAD = 0.8  # ... along its self-motion until the joint has this much, or as much as it gets
 JOINT_TIGHT_RAD = 0.15  # a 7-joint side grasp leaving any joint less room than this is moved (side_grasp_ik)...
 JOINT_ROOM_RAD = 0.3  # ... along its self-motion until every joint has this much, or its least room grows no more
+PROBE_SEED = 7  # the probes' stream where the samplers' generator cannot jump ahead
 YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the one from the robot's base
 
 
@@ -145,6 +146,10 @@ class SceneModel:
         self.rng = (
             rng if isinstance(rng, np.random.Generator) else np.random.default_rng(0 if rng is None else rng)
         )  # never the OS's entropy
+        # probes that must not shift what the streams draw (a clearing placement's look at the approaches it
+        # must leave free) draw from a stream jumped far ahead of the samplers' own, fixed by the seed too
+        jumped = getattr(self.rng.bit_generator, "jumped", None)  # PCG64's (default_rng) and the others that jump
+        self.probe_rng = np.random.Generator(jumped()) if jumped is not None else np.random.default_rng(PROBE_SEED)
         self.movable = {vid for vid, v in lab.vessels.items() if v.max_carry_ml > 0}
         self.static_world = CollisionWorld.from_lab(robot, lab)
         self.scene_world = CollisionWorld.from_lab(robot, lab)
@@ -162,6 +167,10 @@ class SceneModel:
         self.stats = {"motion_plans": 0, "motion_time_s": 0.0}
         self.blockers: set[str] = set()  # movable vessels some trajectory was found to hit
         self.keep_clear: set[str] = set()  # vessels whose reach placements must stay out of
+        # while vessels are moved out of a stock's way: the vessels still to be picked up (the stock, the
+        # blockers not yet moved), whose approaches a placement must leave free, and the vessels being moved
+        self.serving: frozenset[str] = frozenset()
+        self.clearing: frozenset[str] = frozenset()
 
     # -- frames: scene poses are in the world, the robot's FK, IK and collision worlds in its base frame
 
