@@ -11,10 +11,11 @@
 # holds the stock's lip over the target's centre, and the powder, leaving it at speed, crosses the target's rim
 # 25-37 mm from the centre (all of 38 g missed a 100 mL beaker; 30 g missed a 250 mL beaker in 2 of 5 runs).
 # Nor would the narrow beaker alone make 2 %: with the powder put into a 100 mL beaker (a funnel emulated in a
-# diagnostic run) the supersaturation fell to +1..+2.7 %, and the 70 °C points then came out KNO3 +1.0, -1.1 and
-# +1.9 %, alum -4.8, -2.3 and +0.0 % (seeds 0, 1, 2): the bias is gone, but the water count's own error (+0.2..+0.8 g, the water beaker's own evaporation
-# counted as poured) and the end point's extrapolation over looks that evaporation had brought to nearly the same
-# water were then the larger terms. A cover (a watch glass lifted only to pour) is the fix that needs neither.
+# diagnostic run) the supersaturation fell to +1..+2.7 %, and the 70 °C points came out KNO3 +1.0, -1.1 and +1.9 %,
+# alum -4.8, -2.3 and +0.0 % (seeds 0, 1, 2): no longer high, but the water count's own error (+0.2..+0.8 g: the
+# water beaker's own evaporation counted as poured) and the end point's extrapolation over looks that evaporation
+# had left at nearly the same water were then the larger terms. A cover (a watch glass lifted only to pour) is the
+# fix that needs no narrow mouth.
 # The paper's bench (Yoshikawa et al., "Chemistry Lab Automation via Constrained Task and
 # Motion Planning"): a Franka Panda with the 8th joint at the wrist, an IKA RET
 # control-visc hotplate-stirrer with its built-in scale and a Petri dish with a stir bar on
