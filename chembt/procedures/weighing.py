@@ -27,10 +27,9 @@ from chembt.errors import InputError
 PREFIX = "solid:"
 WATER_AGREEMENT_G = 3.0  # the balance's difference and the pours' 1 g readings agree within this (a few digits) ...
 WATER_AGREEMENT_SHARE = 0.25  # ... or this share of what was poured (a small spill, a drop on the lip)
-SOLID_AGREEMENT_G = (
-    2.0  # the stock's loss on the balance and the pours' 1 g readings agree within two digits (a settled
-)
-# reading is within half a digit; grains in flight when the pour stopped; 78 runs: -0.73..+0.79 g) ...
+# the stock's loss on the balance and the pours' 1 g readings agree within two digits (a settled reading is within
+# half a digit; grains in flight when the pour stopped; 78 runs: -0.73..+0.79 g) ...
+SOLID_AGREEMENT_G = 2.0
 SOLID_AGREEMENT_SHARE = 0.05  # ... or this share of the loss; a larger gap is solid that missed the dish
 BY_DIFFERENCE = "balance, by difference (0.01 g)"
 POURED_G = 0.05  # more water than this between two looks: a pour went in

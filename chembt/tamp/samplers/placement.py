@@ -33,11 +33,15 @@ class PlacementSampler:
         self.model = model
         self.ik = ik
         self._kept: dict[str, list] = {}  # served vessel -> the approaches a placement must leave free
+        # while vessels are moved out of a stock's way: the vessels still to be picked up (the stock, the blockers
+        # not yet moved), whose approaches a placement must leave free, and the vessels being moved
+        self.serving: frozenset[str] = frozenset()
+        self.clearing: frozenset[str] = frozenset()
 
     def serve(self, serving: frozenset, clearing: frozenset) -> None:
         """Placements from now on leave approaches to ``serving`` free, those that only ``clearing`` blocks now
         (the vessels being moved out of the way): see :meth:`blocks`."""
-        self.model.serving, self.model.clearing = frozenset(serving), frozenset(clearing)
+        self.serving, self.clearing = frozenset(serving), frozenset(clearing)
         self._kept.clear()
 
     def scene_changed(self) -> None:
@@ -77,7 +81,7 @@ class PlacementSampler:
                 yield (pose,)
             elif tried % SPOTS_PER_CALL == 0:
                 yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
-        served = sorted(model.serving - {vessel_id})
+        served = sorted(self.serving - {vessel_id})
         leaving = f" that leaves {', '.join(served)} an approach" if served else ""
         yield StreamFailure(f"no free spot on the {surface} for {vessel_id}{leaving} ({tried} tried)")
 
@@ -114,7 +118,7 @@ class PlacementSampler:
         yield from later
 
     def blocks(self, vessel_id: str, pose: Pose) -> int | None:
-        """How many approaches of the vessels still to be picked up while ways are cleared (``model.serving``:
+        """How many approaches of the vessels still to be picked up while ways are cleared (``serving``:
         the stock, the blockers not yet moved) ``vessel_id`` set down at ``pose`` would run into; None when it
         would block every one of a vessel's. 0 outside a clearing.
 
@@ -122,9 +126,9 @@ class PlacementSampler:
         how much wider is the robot's: on the long bench panda7's turned-over wrist (links 5-7) met an
         ethanol beaker set down 24 cm short of the sugar on every approach to it, and the task planner moved
         the ethanol, the alum and new sugar samples in turn. Only approaches that the vessels being moved
-        (``model.clearing``) alone block now count: one that something staying put blocks is no way anyway.
+        (``clearing``) alone block now count: one that something staying put blocks is no way anyway.
         Collision queries only (the served vessels' approaches are found once per clearing goal)."""
-        served = sorted(self.model.serving - {vessel_id})
+        served = sorted(self.serving - {vessel_id})
         hit = self.ik.collisions.hit
         count = 0
         for other in served:
@@ -140,7 +144,7 @@ class PlacementSampler:
         (found from the model's probe stream, so that asking does not shift what the streams draw)."""
         if vessel_id not in self._kept:
             paths = self.ik.approaches(vessel_id, rng=self.model.probe_rng)
-            self._kept[vessel_id] = [p for p in paths if p.blockers <= self.model.clearing]
+            self._kept[vessel_id] = [p for p in paths if p.blockers <= self.clearing]
         return self._kept[vessel_id]
 
     def on_device(self, vessel_id: str, device):

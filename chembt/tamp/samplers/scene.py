@@ -167,10 +167,6 @@ class SceneModel:
         self.stats = {"motion_plans": 0, "motion_time_s": 0.0}
         self.blockers: set[str] = set()  # movable vessels some trajectory was found to hit
         self.keep_clear: set[str] = set()  # vessels whose reach placements must stay out of
-        # while vessels are moved out of a stock's way: the vessels still to be picked up (the stock, the
-        # blockers not yet moved), whose approaches a placement must leave free, and the vessels being moved
-        self.serving: frozenset[str] = frozenset()
-        self.clearing: frozenset[str] = frozenset()
 
     # -- frames: scene poses are in the world, the robot's FK, IK and collision worlds in its base frame
 
