@@ -40,7 +40,9 @@ Every value goes to the run record, and each image too when the record has a fol
 
 from __future__ import annotations
 
+from dataclasses import astuple
 from pathlib import Path
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -53,6 +55,8 @@ from chembt.chemistry import substance
 from chembt.errors import DeviceError, InputError
 from chembt.perception.turbidity import measure_turbidity
 from chembt.procedures import (
+    BeakerLedger,
+    BeakerReading,
     DishLoss,
     RecrystallisationMonitor,
     SolubilityProcedure,
@@ -199,7 +203,11 @@ class ObserveTurbidity(PhasedSkill):
 
     def phases(self) -> list[Phase]:
         procedure = self.args["procedure"]
-        phases: list[Phase] = [AtTemperature("at temperature", self)] if procedure == "solubility" else []
+        phases: list[Phase] = (
+            [WeighBeaker("weigh the water beaker", self), AtTemperature("at temperature", self)]
+            if procedure == "solubility"
+            else []
+        )
         phases += [
             Settle(f"settle {self.args['settle_s']:g} s", self),
             Capture(f"capture {self.args['frames']} frames", self),
@@ -532,7 +540,7 @@ class WeighWater(TurbidityPhase):
     """Solubility: the water added so far (``water_g``), by difference on the balance under the water beaker,
     cross-checked against the pours' own readings (:func:`~chembt.procedures.water_by_difference`)."""
 
-    writes = ("water_g",)
+    writes: ClassVar[tuple[str, ...]] = ("water_g",)
 
     def initialise(self) -> None:
         lab = self.context.lab
@@ -574,8 +582,15 @@ class WeighWater(TurbidityPhase):
         if reading is None:
             raise DeviceError(f"observe_turbidity: {why}")
         weights = dict(skill.read("/procedure/weights") or {})
+        ledger = self.ledger(weights, reading.value, poured)
         agreed = weights.get("water_agreed")  # (water, pours' readings) at the last look where the two agreed
-        weighing = water_by_difference(weights.get("start"), reading.value, poured, self.balance.device_id, agreed)
+        first = ledger.readings[0]
+        if weights.get("start") is None and first.poured_g == 0.0 and first.pour_done_s is None:
+            weights["start"] = first.reading_g  # the beaker's first reading, at a look before any pour
+            weights["start_from"] = "first reading, before any pour"
+        weighing = water_by_difference(
+            weights.get("start"), reading.value, poured, self.balance.device_id, agreed, ledger.own_loss_g()
+        )
         if weighing.start_reconstructed:  # nobody weighed the beaker before the first pour: from that pour's reading
             weights["start"] = weighing.start_g
             weights["start_from"] = "first pour's reading"
@@ -603,6 +618,39 @@ class WeighWater(TurbidityPhase):
             weights["water_agreed"] = (weighing.water_g, poured or 0.0)
         skill.write("/procedure/weights", weights)
         return weighing.water_g
+
+    def ledger(self, weights: dict, reading_g: float, poured_g: float | None) -> BeakerLedger:
+        """The water beaker's readings so far (kept in ``weights["water_readings"]``) with this one added."""
+        ledger = BeakerLedger([BeakerReading(*r) for r in weights.get("water_readings") or ()])
+        last = self.skill.read("/pours/last") or {}
+        done = last.get("done_s") if last.get("vessel") == self.source else None
+        ledger.add(BeakerReading(self.now(), float(reading_g), float(poured_g or 0.0), done))
+        weights["water_readings"] = [astuple(r) for r in ledger.readings]
+        return ledger
+
+
+class WeighBeaker(WeighWater):
+    """Solubility: the balance under the water beaker at the start of the look, just after the pour before it (its
+    end-of-look reading is the one just before the next pour), so that the beaker's own evaporation while it stands
+    idle through the look is not counted as water poured (:class:`~chembt.procedures.BeakerLedger`). No stable
+    reading within ``settle_weight_s``: the look goes on without it."""
+
+    writes = ()
+
+    def update(self) -> Status:
+        skill = self.skill
+        if self.balance is None or skill.read("/procedure/water_source") is not None:
+            return Status.SUCCESS  # the water is not weighed on the balance (or no longer)
+        outcome = read_stable(self, self.balance, self.args["settle_weight_s"], since=self.started)
+        if outcome is None:
+            return Status.RUNNING
+        reading, _ = outcome
+        if reading is not None:
+            weights = dict(skill.read("/procedure/weights") or {})
+            poured = poured_into(skill.read("/pours/total") or {}, self.args["vessel"]).get("water")
+            self.ledger(weights, reading.value, poured)
+            skill.write("/procedure/weights", weights)
+        return Status.SUCCESS
 
 
 def run_fault(vessel: str, exc: InputError) -> DeviceError:

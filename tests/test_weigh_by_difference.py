@@ -8,11 +8,11 @@ import py_trees
 import pytest
 
 from chembt.bt.skill import SkillContext, clear_blackboard
-from chembt.procedures.weighing import solid_by_difference, solid_weight_key
+from chembt.procedures.weighing import BeakerLedger, BeakerReading, solid_by_difference, solid_weight_key
 from chembt.resources import tree_file
 from chembt.testing.fakes import FakeBackend
 from chembt.world.layout import load_lab
-from skills.observe_turbidity import JudgeSolubility, ObserveTurbidity, WeighWater
+from skills.observe_turbidity import JudgeSolubility, ObserveTurbidity, WeighBeaker, WeighWater
 from skills.weigh import Weigh
 
 Status = py_trees.common.Status
@@ -160,3 +160,64 @@ def test_the_pours_readings_take_over_where_the_balance_last_agreed(bench):
     storage["/pours/total"] = {("dish", "water"): 17.0}
     assert _water_added(backend, ObserveTurbidity("observe", WATER_ONLY, context)) == pytest.approx(20.0)
     assert storage["/procedure/water_source"]["from_water_g"] == pytest.approx(18.0)
+
+
+def _look(backend, storage, evaporate_g_per_s, look_s=200.0):
+    """One look of the search: the water beaker read at its start and at its end, evaporating meanwhile."""
+    balance = backend.devices["balance"]
+    skill = ObserveTurbidity("observe", WATER_ONLY, backend.context)
+    skill.setup()
+    skill.initialise()
+    first = skill.phase(WeighBeaker)
+    first.initialise()
+    while first.update() == Status.RUNNING:
+        backend.step(0.05)
+    backend.step(look_s)
+    balance.weight -= evaporate_g_per_s * look_s
+    last = skill.phase(WeighWater)
+    last.initialise()
+    while (water := last.water_added()) is None:
+        backend.step(0.05)
+    return water
+
+
+def test_the_water_beakers_own_evaporation_is_not_counted_as_water_poured(bench):
+    """The water beaker stands open on the balance for a 1.5 h search and loses ~0.8 g/h to the air (1.2-1.45 g a
+    70 °C run, counted as poured: 0.2-0.75 g too much water at the end). Read at the start and the end of each look,
+    its idle loss is told from the pours: 3 pours of 5 g with the beaker evaporating 7.2 g/h (exaggerated) count
+    15.00 g, where its loss since the start is 17.2 g."""
+    backend, context, storage = bench
+    backend.context = context
+    rate = 0.002  # g/s
+    balance = backend.devices["balance"]
+    balance.weight = 300.0
+    assert _look(backend, storage, rate) == 0.0  # the dry look: nothing poured
+    for k in range(1, 4):
+        backend.step(100.0)  # to the pour, the pour, the stir: the beaker evaporates throughout
+        balance.weight -= 5.0 + rate * 100.0
+        storage["/pours/total"] = {("dish", "water"): 5.0 * k - 0.3}  # the dish's 1 g scale reads a little less
+        storage["/pours/last"] = {
+            "vessel": "water_beaker",
+            "target": "dish",
+            "reagent": "water",
+            "done_s": backend.clock.now() - 60.0,
+        }
+        water = _look(backend, storage, rate)
+        assert water == pytest.approx(5.0 * k, abs=0.02)
+    assert 300.0 - balance.weight == pytest.approx(17.2)  # what the old count (since the start) said
+    assert storage["/procedure/weights"]["start_from"] == "first reading, before any pour"
+
+
+def test_the_beakers_idle_rate_pools_its_idle_readings_and_leaves_out_jumps():
+    """Idle pairs (no pour between) give the rate; a pair that lost more than open water evaporates is no measure."""
+    ledger = BeakerLedger()
+    for reading in (
+        BeakerReading(0.0, 300.0, 0.0),
+        BeakerReading(100.0, 299.9, 0.0),  # idle: 0.001 g/s
+        BeakerReading(200.0, 289.9, 10.0, 150.0),  # a pour: 10 g, of which 0.1 g to the air
+        BeakerReading(300.0, 289.8, 10.0, 150.0),  # idle
+        BeakerReading(400.0, 285.0, 10.0, 150.0),  # 4.8 g with no pour seen: no measure of evaporation
+    ):
+        ledger.add(reading)
+    assert ledger.idle_rate_g_per_s == pytest.approx(0.001)
+    assert ledger.own_loss_g() == pytest.approx(0.1 + 0.1 + 0.1 + 0.1)

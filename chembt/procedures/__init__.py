@@ -31,6 +31,8 @@ from chembt.procedures.solubility import (
     start_solubility,
 )
 from chembt.procedures.weighing import (
+    BeakerLedger,
+    BeakerReading,
     DishLoss,
     SoluteMass,
     WaterWeighing,
@@ -40,6 +42,8 @@ from chembt.procedures.weighing import (
 )
 
 __all__ = [
+    "BeakerLedger",
+    "BeakerReading",
     "DishLoss",
     "IncrementPolicy",
     "Observation",

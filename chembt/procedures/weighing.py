@@ -33,6 +33,7 @@ SOLID_AGREEMENT_G = 2.0
 SOLID_AGREEMENT_SHARE = 0.05  # ... or this share of the loss; a larger gap is solid that missed the dish
 BY_DIFFERENCE = "balance, by difference (0.01 g)"
 POURED_G = 0.05  # more water than this between two looks: a pour went in
+IDLE_LOSS_MAX_G = 0.5  # the water beaker idle between two readings loses less (~0.8 g/h at room temperature)
 WHEN = ("before", "after")
 
 
@@ -77,12 +78,64 @@ class WaterWeighing:
     disagreement: str | None = None  # set when the balance no longer sees the beaker: the pours' readings are used
 
 
+@dataclass(frozen=True)
+class BeakerReading:
+    """One stable reading of the balance under the water beaker: when, what it read, what the pours into the dish had
+    read by then and when the last pour ended (None: none yet)."""
+
+    time_s: float
+    reading_g: float
+    poured_g: float
+    pour_done_s: float | None = None
+
+
+@dataclass
+class BeakerLedger:
+    """The water beaker's readings over a search, to tell the water it poured from the water it lost to the air.
+
+    The beaker stands open on the balance for the whole search (a 70 °C search: 1.5 h, 1.2-1.45 g evaporated at room
+    temperature), and its loss since the start counted that as poured water. It is read at the start of each look
+    (just after the pour before it) and at its end (just before the next pour): a pair of readings with no pour between
+    them is the beaker's own loss, idle; their pooled rate, times the time between the readings around each pour, is
+    what it lost to the air while pouring. The water poured is what it lost across the pours less that."""
+
+    readings: list[BeakerReading] = field(default_factory=list)
+
+    def add(self, reading: BeakerReading) -> None:
+        self.readings.append(reading)
+
+    def _intervals(self) -> list[tuple[bool, float, float]]:
+        """(a pour between them, the beaker's loss, seconds) for each pair of successive readings."""
+        out = []
+        for a, b in zip(self.readings, self.readings[1:]):
+            poured = b.poured_g != a.poured_g or (b.pour_done_s is not None and b.pour_done_s > a.time_s)
+            lost = a.reading_g - b.reading_g
+            # an "idle" loss beyond what open water evaporates is something else (a pour the dish's scale missed, the
+            # beaker lifted): no measure of evaporation, counted as poured
+            out.append((poured or abs(lost) > IDLE_LOSS_MAX_G, lost, max(b.time_s - a.time_s, 0.0)))
+        return out
+
+    @property
+    def idle_rate_g_per_s(self) -> float:
+        """The beaker's own loss rate, pooled over the idle pairs (0 before there is one; never negative)."""
+        idle = [(lost, dt) for poured, lost, dt in self._intervals() if not poured]
+        time = sum(dt for _, dt in idle)
+        return max(sum(lost for lost, _ in idle) / time, 0.0) if time > 0 else 0.0
+
+    def own_loss_g(self) -> float:
+        """What the beaker lost to the air since its first reading: idle pairs as read, around the pours the idle
+        rate times their time."""
+        rate = self.idle_rate_g_per_s
+        return sum(rate * dt if poured else lost for poured, lost, dt in self._intervals())
+
+
 def water_by_difference(
     start_g: float | None,
     reading_g: float,
     poured_g: float | None,
     balance: str = "the balance",
     since: tuple[float, float] | None = None,
+    own_loss_g: float = 0.0,
 ) -> WaterWeighing:
     """Water added = what the water beaker lost on the balance, unless the pours' readings disagree.
 
@@ -93,13 +146,14 @@ def water_by_difference(
     over a search to more than any fixed share, while the beaker leaving the balance (the plan set it
     down elsewhere to free it) changes one look's difference by the beaker's whole weight. When they
     differ by more than a few digits (or a quarter of what was poured since), the pours' readings
-    carry the water on from the last agreeing look, so the count never steps back.
+    carry the water on from the last agreeing look, so the count never steps back. ``own_loss_g``: what the
+    beaker itself lost to the air since the start (:meth:`BeakerLedger.own_loss_g`), not poured.
     """
     poured = poured_g or 0.0
     agreed_water, agreed_poured = since if since is not None else (0.0, 0.0)
     reconstructed = start_g is None
     start = reading_g + poured if reconstructed else float(start_g)
-    by_difference = max(start - reading_g, 0.0)
+    by_difference = max(start - reading_g - (0.0 if reconstructed else own_loss_g), 0.0)
     lost, read = by_difference - agreed_water, poured - agreed_poured
     if poured_g is not None and abs(lost - read) > max(WATER_AGREEMENT_G, WATER_AGREEMENT_SHARE * read):
         why = (
