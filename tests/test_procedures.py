@@ -780,3 +780,42 @@ def test_a_clear_solution_drifting_with_the_dilution_is_clear():
         assert not proc.observe(water, turbidity, 25.0, spread=spread, evaporated_g=evaporated)
     water, turbidity, spread, evaporated = KNO3_CLEAR_DRIFT[-1]
     assert proc.observe(water, turbidity, 25.0, spread=spread, evaporated_g=evaporated)
+
+
+ALUM_HOT_NEAR_EQUAL_WATER = [
+    # alum 70 °C seed 0 in a 100 mL beaker (status6-hot's emulated funnel): the looks of the whole run, (water in the
+    # dish, turbidity, its standard error, evaporated by then). Over looks 13-16 the doses just made up what evaporated
+    # (21.02, 20.97, 20.85, 21.19 g) while the slurry still dissolved with time; the truth's end is 21.67 g
+    (0.00, 145.3, 1.95, 0.00),
+    (9.25, 142.4, 2.31, 0.74),
+    (10.24, 148.1, 0.87, 1.79),
+    (11.71, 143.0, 2.46, 2.86),
+    (12.34, 143.8, 3.13, 3.92),
+    (13.55, 145.2, 1.16, 4.98),
+    (14.58, 145.9, 1.55, 6.05),
+    (15.62, 146.5, 2.87, 7.10),
+    (16.20, 145.6, 1.63, 8.51),
+    (17.31, 145.6, 2.18, 9.57),
+    (18.74, 144.6, 1.85, 10.73),
+    (19.51, 147.4, 1.58, 11.82),
+    (20.30, 146.4, 2.02, 12.88),
+    (21.02, 132.4, 2.23, 14.68),
+    (20.97, 127.7, 2.43, 16.93),
+    (20.85, 112.0, 1.38, 19.66),
+    (21.19, 107.6, 0.52, 22.01),
+    (23.23, 78.6, 0.90, 23.82),
+    (25.12, 79.4, 0.99, 25.47),
+    (26.11, 78.6, 0.83, 27.36),
+    (27.05, 78.0, 1.20, 28.93),
+]
+
+
+def test_the_end_is_extrapolated_only_through_looks_a_real_dose_of_water_apart():
+    """The last two turbid looks 0.34 g apart made a nearly flat line: the end at 22.77 g (161.3 g per 100 g, the
+    simulator's truth 169.47, 4.8 % low). Through the last turbid look and the latest one at least half a dose less
+    water the end is 21.85 g (168.1, -0.8 %)."""
+    proc = SolubilityProcedure("alum", 36.73)
+    for water, turbidity, spread, evaporated in ALUM_HOT_NEAR_EQUAL_WATER:
+        proc.observe(water, turbidity, 70.0, spread=spread, evaporated_g=evaporated)
+    assert proc.dissolved and proc.result()["end_point"] == "extrapolated"
+    assert proc.result()["solubility_g_per_100g"] == pytest.approx(169.47, rel=0.015)

@@ -83,6 +83,10 @@ class IncrementPolicy:
     # the dilution (KNO3 25 °C seed 0: 2.0 against 3.2). A pair is flat by its change alone: 0.16 g of water apart,
     # a slurry's looks differ by 1 %
     estimate_fraction: float = 0.8  # with the chemist's estimate: the first increment's share of the water it implies
+    extrapolate_min_g: float = 0.5  # ... through two turbid looks at least this much water apart (half the smallest
+    # dose): a hot dish's dose can just make up what evaporated, and two looks at nearly the same water (the slurry
+    # still dissolving with time) make a nearly flat line that throws the end far out (alum 70 °C seed 0 in a 100 mL
+    # beaker: looks 0.34 g apart, the end at 22.77 g for the truth's 21.67 g, 4.8 % low)
     linear_below: float = 0.97  # the end point is extrapolated from turbid readings this far up the scale at most
     informative_below: float = 0.9  # ... and only where the last turbid one is below this share of it: a milky look
     # just before the first clear one says only that one step dissolved the whole fall (alum at 70 °C, a 3.6 g
@@ -358,8 +362,8 @@ class SolubilityProcedure:
         return min(max(end, low), high)
 
     def _extrapolated_end(self) -> float | None:
-        """Where the solid seen, extrapolated through the last two turbid observations, reaches zero (None: no such
-        line).
+        """Where the solid seen, extrapolated through the last turbid observation and the latest one before it at least
+        ``extrapolate_min_g`` less water, reaches zero (None: no such line).
 
         The undissolved solid falls linearly with the water added. The camera sees it as Beer-Lambert does a
         layer of crystals (opacity 1 - exp(-k m), linear at zero, saturating for a milky slurry), so each reading
@@ -373,8 +377,12 @@ class SolubilityProcedure:
             return None
         obs = self.observations
         clear_level = float(np.mean([o.turbidity for o in obs[clear_at:]]))
-        a, b = obs[clear_at - 2], obs[clear_at - 1]
-        if a.water_g <= 0 or b.water_g <= a.water_g or not a.turbidity > b.turbidity > clear_level:
+        b = obs[clear_at - 1]
+        earlier = [o for o in obs[: clear_at - 1] if o.water_g <= b.water_g - p.extrapolate_min_g]
+        if not earlier:
+            return None
+        a = earlier[-1]
+        if a.water_g <= 0 or not a.turbidity > b.turbidity > clear_level:
             return None
         contrast = self._milky_level() - clear_level
         share_a, share_b = (a.turbidity - clear_level) / contrast, (b.turbidity - clear_level) / contrast
