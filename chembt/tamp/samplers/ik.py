@@ -5,6 +5,7 @@ be picked up where it stands, and which vessels are in the way of every grasp.""
 from __future__ import annotations
 
 import math
+from itertools import chain
 
 import numpy as np
 
@@ -40,7 +41,10 @@ class IKSampler:
         """Pre-grasp, grasp and lifted configurations for a side grasp, approaching from the robot's side."""
         crowded = []
         failure = None
-        for item in self.candidates(vessel_id, pose, grasp):
+        known = pose.reached.get(grasp)
+        if known is not None:  # the pick a placement sampler found here: what stands in its way now
+            known[2].clear = self.clear_of_scene(known[2].check_states, vessel_id, grasp)
+        for item in chain([known] if known is not None else [], self.candidates(vessel_id, pose, grasp)):
             if isinstance(item, StreamFailure):
                 failure = item
             elif item[2].clear:
@@ -150,14 +154,19 @@ class IKSampler:
             if had:
                 model.restore(world, vessel_id)
 
-    def graspable_at(self, vessel_id: str, pose: Pose) -> bool:
-        """Some side grasp reaches the vessel there without meeting another vessel: a spot
-        to put it down is worth offering only if it can be picked up from there again."""
-        for item in self.grasps.sample(vessel_id):
-            if isinstance(item, StreamFailure):
-                continue
-            for sample in self.sample(vessel_id, pose, item[0]):
+    def graspable_at(self, vessel_id: str, pose: Pose, grasps=None) -> bool:
+        """Some side grasp (of ``grasps``; default: every one) reaches the vessel there without meeting
+        another vessel: a spot to put it down is worth offering only if it can be picked up from there
+        again. The pick found is kept with the pose (``Pose.reached``): the IK stream offers it first for
+        that grasp, since a fresh draw of the same grasp may miss it (panda8, the long bench's hotplate
+        corner: one IK draw in four)."""
+        if grasps is None:
+            made = self.grasps.grasps(vessel_id)
+            grasps = [] if isinstance(made, StreamFailure) else made
+        for grasp in grasps:
+            for sample in self.sample(vessel_id, pose, grasp):
                 if not isinstance(sample, StreamFailure) and sample[2].clear:
+                    pose.reached[grasp] = sample
                     return True
         return False
 
@@ -179,10 +188,9 @@ class IKSampler:
     def _paths(self, vessel_id: str, rng=None):
         """The approach-and-lift candidates of ``vessel_id`` where it stands, grasp after grasp, as found."""
         pose = Pose(vessel_id, self.model.scene.poses[vessel_id])
-        for item in self.grasps.sample(vessel_id):
-            if isinstance(item, StreamFailure):
-                continue
-            for sample in self.candidates(vessel_id, pose, item[0], rng=rng):
+        made = self.grasps.grasps(vessel_id)
+        for grasp in [] if isinstance(made, StreamFailure) else made:
+            for sample in self.candidates(vessel_id, pose, grasp, rng=rng):
                 if not isinstance(sample, StreamFailure):
                     yield sample[2]
 

@@ -74,16 +74,43 @@ class PlacementSampler:
         here = model.scene.poses[vessel_id][:2, 3]
         model.rng.shuffle(spots)
         spots.sort(key=lambda s: int(math.hypot(s[0] - here[0], s[1] - here[1]) / PLACEMENT_BAND_M))
-        tried = 0
-        for pose in self.leaving_approaches(vessel_id, spots):
-            tried += 1
-            if self.ik.graspable_at(vessel_id, pose):
-                yield (pose,)
-            elif tried % SPOTS_PER_CALL == 0:
-                yield StreamFailure(f"{vessel_id} could not be grasped at {tried} free spots tried")
         served = sorted(self.serving - {vessel_id})
         leaving = f" that leaves {', '.join(served)} an approach" if served else ""
-        yield StreamFailure(f"no free spot on the {surface} for {vessel_id}{leaving} ({tried} tried)")
+        yield from self.reachable(
+            vessel_id,
+            self.leaving_approaches(vessel_id, spots),
+            SPOTS_PER_CALL,
+            lambda n: f"{vessel_id} could not be grasped at {n} free spots tried",
+            lambda n: f"no free spot on the {surface} for {vessel_id}{leaving} ({n} tried)",
+        )
+
+    def reachable(self, vessel_id: str, poses, every: int, why, last, fits=None):
+        """The poses (that also ``fits``) from which ``vessel_id`` can be picked up again, as stream samples:
+        first those a grasp the plan can hold it by reaches (GraspSampler.bound: a plan sets a vessel down by
+        the grasp it picked it up with), then those only its other grasps reach; a StreamFailure ``why(n)``
+        every ``every`` poses tried that gave none, and ``last(n)`` at the end (``n``: poses tried).
+
+        On the long bench panda8's first spot for the ethanol, past the hotplate, was reachable by the
+        ethanol's higher grasp; the plan held it by the lower one, whose IK there failed, and Fast Downward
+        was called three more times (2.7 -> 7.0 s of effort)."""
+        grasps = self.ik.grasps
+        later = []
+        tried = 0
+        for pose in poses:
+            tried += 1
+            made, bound = grasps.grasps(vessel_id), grasps.bound(vessel_id)
+            others = [g for g in made if all(g is not b for b in bound)] if isinstance(made, list) else []
+            held = self.ik.graspable_at(vessel_id, pose, bound)
+            if (held or (others and self.ik.graspable_at(vessel_id, pose, others))) and (fits is None or fits(pose)):
+                if held:
+                    yield (pose,)
+                    continue
+                later.append(pose)
+            if tried % every == 0:
+                yield StreamFailure(why(tried))
+        for pose in later:
+            yield (pose,)
+        yield StreamFailure(last(tried))
 
     def leaving_approaches(self, vessel_id: str, spots):
         """The table poses among ``spots`` (x, y) out of every other vessel's way: clear of the hand's corridors
@@ -197,21 +224,16 @@ class PlacementSampler:
         # the roomier spots beyond the water beaker, and gave up weighing the salt by difference)
         here = model.scene.poses[vessel_id][:2, 3]
         spots.sort(key=lambda s: math.hypot(s[0] - here[0], s[1] - here[1]))
-        tried = 0
-        for x, y in spots:
-            pose = Pose(vessel_id, frame((x, y, top)))
-            tried += 1
-            if self.ik.graspable_at(vessel_id, pose) and all(
-                self.still_graspable(o, vessel_id, pose) for o in sorted(sharing & model.movable)
-            ):
-                yield (pose,)
-            elif tried % 4 == 0:
-                yield StreamFailure(
-                    f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
-                    f"({tried} tried)"
-                )
-        yield StreamFailure(
-            f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {tried} tried)"
+        yield from self.reachable(
+            vessel_id,
+            (Pose(vessel_id, frame((x, y, top))) for x, y in spots),
+            4,
+            lambda n: (
+                f"{vessel_id}: no spot on the top of {device.id} that leaves it and its neighbours graspable "
+                f"({n} tried)"
+            ),
+            lambda n: f"no room on the top of {device.id} for {vessel_id} ({len(spots)} free spots, {n} tried)",
+            lambda pose: all(self.still_graspable(o, vessel_id, pose) for o in sorted(sharing & model.movable)),
         )
 
     def reach_band(self, vessel_id: str, support_z: float) -> tuple[float, float]:

@@ -41,6 +41,9 @@ YAW_OFFSETS = (0.0, 0.35, -0.35, 0.7, -0.7)  # headings tried about the one from
 class Pose:
     vessel: str
     T: np.ndarray  # the vessel's bottom centre in the world
+    # grasp -> the clear pick (pre-grasp, lifted, PickPath) that showed a placement sampler the spot is reachable
+    # by that grasp; the IK stream offers it first (a fresh IK draw may not find it again)
+    reached: dict = field(default_factory=dict, repr=False)
 
     def to_json(self):
         return np.round(self.T, 6).tolist()
