@@ -48,6 +48,10 @@ def _pose(distance, tilt_deg, yaw_deg, offset=(0.0, 0.0)):
     return T
 
 
+def _angle_deg(R_a, R_b):
+    return math.degrees(math.acos(np.clip((np.trace(R_a.T @ R_b) - 1) / 2, -1, 1)))
+
+
 @pytest.mark.parametrize("distance", [0.3, 0.4, 0.5])
 @pytest.mark.parametrize("tilt", [0, 30, 50])
 def test_pose_within_3mm_and_1deg_at_working_distances(distance, tilt):
@@ -56,10 +60,25 @@ def test_pose_within_3mm_and_1deg_at_working_distances(distance, tilt):
     (det,) = detect_tags(render_tag(7, 0.03, truth, rng=rng), K, tag_sizes={7: 0.03})
     assert det.tag_id == 7
     assert np.linalg.norm(det.T_camera_tag[:3, 3] - truth[:3, 3]) < 0.003
-    R_err = det.T_camera_tag[:3, :3].T @ truth[:3, :3]
-    angle = math.degrees(math.acos(np.clip((np.trace(R_err) - 1) / 2, -1, 1)))
+    angle = _angle_deg(det.T_camera_tag[:3, :3], truth[:3, :3])
     assert angle < 1.0 or tilt == 0  # face-on tags are ambiguous in angle; position still holds
     assert det.reprojection_error_px < 1.0
+
+
+def test_a_small_far_tilted_tag_within_1_5mm_and_half_a_degree():
+    """A 25 mm tag at 0.5 m, turned 50 degrees: a cell is 2-4 pixels wide.
+
+    Lines fitted to the outer square's four edges (the previous estimator) were pulled by
+    the data bits and the margin at that size: up to 5.9 mm off, and one of these eight
+    poses came out as the planar ambiguity's flip (94 degrees). The whole pattern aligned
+    to the image holds both.
+    """
+    for k in range(8):
+        rng = np.random.default_rng(k)
+        truth = _pose(0.5, 50, rng.uniform(-30, 30), offset=(rng.uniform(-0.05, 0.05), rng.uniform(-0.04, 0.04)))
+        (det,) = detect_tags(render_tag(5, 0.025, truth, noise=3.0, rng=rng), K, tag_sizes={5: 0.025})
+        assert 1000 * np.linalg.norm(det.T_camera_tag[:3, 3] - truth[:3, 3]) < 1.5, k
+        assert _angle_deg(det.T_camera_tag[:3, :3], truth[:3, :3]) < 0.5, k
 
 
 def test_unknown_size_is_skipped_and_no_tag_gives_nothing():

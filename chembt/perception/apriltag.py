@@ -1,11 +1,13 @@
 """AprilTag 36h11 detection and pose from one camera image, with OpenCV.
 
-Detection is ``cv2.aruco.ArucoDetector``, corners refined by fitting lines to sub-pixel
-edge points (``refine_corners``: the detector alone is off by up to a pixel); pose is
-``cv2.solvePnPGeneric`` with ``SOLVEPNP_IPPE_SQUARE``, which returns both solutions of the
-planar ambiguity: we keep the one with the smaller reprojection error, and reject a
-detection whose two solutions are too close to call (a tag seen nearly face-on from far
-away flips between them) unless one clearly faces the camera.
+Detection is ``cv2.aruco.ArucoDetector``. Its corners are then refined by aligning the
+tag's whole known pattern (black frame, data bits and half the white border) to the
+image (``align_to_pattern``: ECC image alignment under a homography), which averages
+hundreds of edge pixels where fitting lines to the outer square's edges
+(``refine_corners``, the fallback) sees four edges only and is pulled by the data bits
+and the margin when a cell spans a few pixels. Pose is ``cv2.solvePnPGeneric`` with
+``SOLVEPNP_IPPE_SQUARE``, which returns both solutions of the planar ambiguity: we keep
+the one with the smaller reprojection error among those facing the camera.
 
 Tag frame (facts.md): x right, y up in the printed tag, z out of the tag towards the
 viewer; corners ordered (-L/2, L/2), (L/2, L/2), (L/2, -L/2), (-L/2, -L/2).
@@ -14,6 +16,7 @@ viewer; corners ordered (-L/2, L/2), (L/2, L/2), (L/2, -L/2), (-L/2, -L/2).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -107,6 +110,57 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, samples: int = 24, rea
     return refined
 
 
+MARKER_CELLS = 8  # the 36h11 marker's side in cells, its black frame included (the tag size measures this)
+_MARGIN_CELLS = 0.5  # of the one-cell white border every 36h11 tag has: what lies beyond it is unknown
+_ECC_CRITERIA = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+
+
+@lru_cache(maxsize=64)
+def _pattern(tag_id: int, cell_px: int) -> np.ndarray:
+    """The tag as a camera would see it face-on, ``cell_px`` pixels a cell: marker and half its white border.
+
+    Drawn 16 times finer and area-averaged down, so an edge falls between pixels as it
+    does on a sensor. Float32, 0 black to 255 white.
+    """
+    fine = 16
+    marker = cv2.aruco.generateImageMarker(_DICTIONARY, tag_id, MARKER_CELLS * cell_px * fine)
+    pad = _pattern_pad(cell_px) * fine
+    padded = cv2.copyMakeBorder(marker, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+    side = padded.shape[0] // fine
+    return cv2.resize(padded, (side, side), interpolation=cv2.INTER_AREA).astype(np.float32)
+
+
+def _pattern_pad(cell_px: int) -> int:
+    return max(int(round(_MARGIN_CELLS * cell_px)), 1)
+
+
+def align_to_pattern(gray: np.ndarray, corners: np.ndarray, tag_id: int) -> np.ndarray | None:
+    """The outer corners (4, 2) of the tag's black square, from its whole pattern aligned to the (float32) image.
+
+    ``cv2.findTransformECC`` finds the homography that maps the known pattern onto the
+    image, starting from ``corners``; its correlation ignores the lighting's gain and
+    offset. The pattern is drawn at least as finely as the tag appears (8 pixels a cell at
+    the least) and blurred by a camera pixel's footprint (0.4 px, as the image is), so that
+    neither image is sharper than the other. None when ECC does not converge or moves a
+    corner by more than 2 pixels (it locked onto something else).
+    """
+    side_px = float(np.mean(np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)))
+    cell_px = int(np.clip(np.ceil(side_px / MARKER_CELLS), 8, 24))
+    pattern = cv2.GaussianBlur(_pattern(tag_id, cell_px), (0, 0), 0.4 * cell_px * MARKER_CELLS / max(side_px, 1.0))
+    o = _pattern_pad(cell_px) - 0.5  # the black square's corner: pixel centres are at integers
+    far = o + MARKER_CELLS * cell_px
+    square = np.array([[o, o], [far, o], [far, far], [o, far]], np.float32)
+    H = cv2.getPerspectiveTransform(square, corners.astype(np.float32))
+    try:
+        _, H = cv2.findTransformECC(pattern, gray, H.astype(np.float32), cv2.MOTION_HOMOGRAPHY, _ECC_CRITERIA, None, 1)
+    except cv2.error:  # not converged: a tag too blurred, dark or cut by the image border
+        return None
+    aligned = cv2.perspectiveTransform(square.reshape(-1, 1, 2), H).reshape(4, 2).astype(np.float64)
+    if np.max(np.linalg.norm(aligned - corners, axis=1)) > 2.0:
+        return None
+    return aligned
+
+
 def tag_object_points(size_m: float) -> np.ndarray:
     h = size_m / 2.0
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
@@ -138,13 +192,17 @@ def detect_tags(
     if ids is None:
         return []
     dist = np.zeros(5) if dist is None else np.asarray(dist, dtype=float)
+    gray_f = gray.astype(np.float32)
     out: list[TagDetection] = []
     for quad, raw_id in zip(corners, ids.ravel()):
         tag_id = int(raw_id)
         size = (tag_sizes or {}).get(tag_id, default_size_m)
         if size is None:
             continue
-        image_points = refine_corners(gray, quad.reshape(4, 2).astype(np.float64))
+        detected = quad.reshape(4, 2).astype(np.float64)
+        image_points = align_to_pattern(gray_f, detected, tag_id)
+        if image_points is None:
+            image_points = refine_corners(gray, detected)
         perimeter = float(np.sum(np.linalg.norm(np.roll(image_points, -1, axis=0) - image_points, axis=1)))
         if perimeter < min_perimeter_px:
             continue
