@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from chembt.perception.apriltag import detect_tags
+from chembt.perception.apriltag import align_to_pattern, detect_tags, tag_object_points
 
 K = np.array([[617.0, 0.0, 320.0], [0.0, 617.0, 240.0], [0.0, 0.0, 1.0]])
 DICT = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
@@ -79,6 +79,20 @@ def test_a_small_far_tilted_tag_within_1_5mm_and_half_a_degree():
         (det,) = detect_tags(render_tag(5, 0.025, truth, noise=3.0, rng=rng), K, tag_sizes={5: 0.025})
         assert 1000 * np.linalg.norm(det.T_camera_tag[:3, 3] - truth[:3, 3]) < 1.5, k
         assert _angle_deg(det.T_camera_tag[:3, :3], truth[:3, :3]) < 0.5, k
+
+
+def test_alignment_recovers_corners_the_detector_put_2_5_pixels_off():
+    """The detector's quad can be over 2 px off at 0.4 m; the aligned pattern still lands on the tag."""
+    truth = _pose(0.4, 35, 10.0, offset=(-0.04, 0.01))
+    gray = cv2.cvtColor(render_tag(2, 0.025, truth, rng=np.random.default_rng(3)), cv2.COLOR_RGB2GRAY)
+    R, t = truth[:3, :3], truth[:3, 3]
+    projected = (K @ (R @ tag_object_points(0.025).T + t[:, None])).T
+    corners = projected[:, :2] / projected[:, 2:]
+    off = corners + np.array([[-2.5, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 1.0]])
+    aligned = align_to_pattern(gray.astype(np.float32), off, 2)
+    assert aligned is not None
+    assert np.max(np.linalg.norm(aligned - corners, axis=1)) < 0.1
+    assert align_to_pattern(gray.astype(np.float32), off, 3) is None  # another tag's pattern does not fit
 
 
 def test_unknown_size_is_skipped_and_no_tag_gives_nothing():

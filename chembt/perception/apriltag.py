@@ -134,15 +134,19 @@ def _pattern_pad(cell_px: int) -> int:
     return max(int(round(_MARGIN_CELLS * cell_px)), 1)
 
 
-def align_to_pattern(gray: np.ndarray, corners: np.ndarray, tag_id: int) -> np.ndarray | None:
+def align_to_pattern(
+    gray: np.ndarray, corners: np.ndarray, tag_id: int, min_correlation: float = 0.8
+) -> np.ndarray | None:
     """The outer corners (4, 2) of the tag's black square, from its whole pattern aligned to the (float32) image.
 
     ``cv2.findTransformECC`` finds the homography that maps the known pattern onto the
     image, starting from ``corners``; its correlation ignores the lighting's gain and
     offset. The pattern is drawn at least as finely as the tag appears (8 pixels a cell at
     the least) and blurred by a camera pixel's footprint (0.4 px, as the image is), so that
-    neither image is sharper than the other. None when ECC does not converge or moves a
-    corner by more than 2 pixels (it locked onto something else).
+    neither image is sharper than the other. None when ECC does not converge, or the
+    aligned pattern correlates less than ``min_correlation`` with the image, or a corner
+    moved by more than a cell (it locked onto something else). The detector's corners can
+    be 2 pixels off: so far is not a failure.
     """
     side_px = float(np.mean(np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)))
     cell_px = int(np.clip(np.ceil(side_px / MARKER_CELLS), 8, 24))
@@ -152,11 +156,14 @@ def align_to_pattern(gray: np.ndarray, corners: np.ndarray, tag_id: int) -> np.n
     square = np.array([[o, o], [far, o], [far, far], [o, far]], np.float32)
     H = cv2.getPerspectiveTransform(square, corners.astype(np.float32))
     try:
-        _, H = cv2.findTransformECC(pattern, gray, H.astype(np.float32), cv2.MOTION_HOMOGRAPHY, _ECC_CRITERIA, None, 1)
+        correlation, H = cv2.findTransformECC(
+            pattern, gray, H.astype(np.float32), cv2.MOTION_HOMOGRAPHY, _ECC_CRITERIA, None, 1
+        )
     except cv2.error:  # not converged: a tag too blurred, dark or cut by the image border
         return None
     aligned = cv2.perspectiveTransform(square.reshape(-1, 1, 2), H).reshape(4, 2).astype(np.float64)
-    if np.max(np.linalg.norm(aligned - corners, axis=1)) > 2.0:
+    moved = np.max(np.linalg.norm(aligned - corners, axis=1))
+    if correlation < min_correlation or moved > max(2.0, side_px / MARKER_CELLS):
         return None
     return aligned
 
