@@ -154,14 +154,19 @@ def align_to_pattern(
     o = _pattern_pad(cell_px) - 0.5  # the black square's corner: pixel centres are at integers
     far = o + MARKER_CELLS * cell_px
     square = np.array([[o, o], [far, o], [far, far], [o, far]], np.float32)
-    H = cv2.getPerspectiveTransform(square, corners.astype(np.float32))
+    # ECC takes the image's gradients everywhere: give it the tag's surroundings only
+    reach = side_px / 4.0 + 4.0
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0) - reach), 0).astype(int)
+    x1, y1 = np.ceil(corners.max(axis=0) + reach).astype(int) + 1
+    window = gray[y0:y1, x0:x1]
+    H = cv2.getPerspectiveTransform(square, (corners - [x0, y0]).astype(np.float32))
     try:
         correlation, H = cv2.findTransformECC(
-            pattern, gray, H.astype(np.float32), cv2.MOTION_HOMOGRAPHY, _ECC_CRITERIA, None, 1
+            pattern, window, H.astype(np.float32), cv2.MOTION_HOMOGRAPHY, _ECC_CRITERIA, None, 1
         )
     except cv2.error:  # not converged: a tag too blurred, dark or cut by the image border
         return None
-    aligned = cv2.perspectiveTransform(square.reshape(-1, 1, 2), H).reshape(4, 2).astype(np.float64)
+    aligned = cv2.perspectiveTransform(square.reshape(-1, 1, 2), H).reshape(4, 2).astype(np.float64) + [x0, y0]
     moved = np.max(np.linalg.norm(aligned - corners, axis=1))
     if correlation < min_correlation or moved > max(2.0, side_px / MARKER_CELLS):
         return None
