@@ -38,6 +38,10 @@ SETTLE_RAD = 0.002  # the wrist is back when within this of where it started
 RETURN_GAIN = 4.0  # 1/s, the last few milliradians back to the start angle
 SPOUT_ALLOWANCE_M = 0.002  # a lab beaker's spout dips a millimetre or few below its rim (the controller fits the rest)
 LIMIT_MARGIN_RAD = 0.01  # the wrist stops this short of its joint limit
+FOLLOW_GAIN = 8.0  # 1/s: the hand closes on where a powder's offsets want it ...
+FOLLOW_MAX_M_S = 0.15  # ... at most this fast
+FOLLOW_BACK_M = 0.002  # back at the pour pose within this, the joints return to where the pour started
+FOLLOW_WAIT_M = 0.004  # the wrist tilts further only while the hand is this close to where its offsets want it
 LIMIT_HOLD_S = 40.0  # held at the limit this long without reaching the target: the source cannot pour more
 SHORT_FAIL_FRACTION = 0.5  # a pour that stops below this share of its target failed (the step did not happen);
 # above it the step goes on with what was weighed (the solubility uses the measured mass). A procedure's increment
@@ -85,6 +89,12 @@ class Pour(Skill):
                 maximum=1,
             ),
             "q": Param("json", "the pour configuration (planner data)", default=None),
+            "offsets": Param(
+                "json",
+                "a powder's pour: (tilt rad, dx, dy, dz m) the hand follows from the pour pose so that the stream "
+                "lands on the target's centre (planner data: chembt.tamp.samplers.pour.PourSampler.landing_offsets)",
+                default=None,
+            ),
             "grasp": Param("json", "the side grasp (planner data)", default=None),
             "kp": Param(
                 "fraction",
@@ -141,6 +151,7 @@ class Pour(Skill):
                 "scale": "?s",
                 "q": "?q",
                 "pour_direction": lambda bound: getattr(bound["?q"], "pour_direction", 1),
+                "offsets": lambda bound: getattr(bound["?q"], "offsets", None),
                 "grasp": "?g",
             }
         ),
@@ -240,8 +251,12 @@ class Pour(Skill):
         self.q0 = np.array(state.positions, dtype=float)
         self.direction = 1.0 if self.args["pour_direction"] >= 0 else -1.0
         # the vessel is upright now: its axis, in the hand's frame, is the world's vertical
-        R = self.context.robot.fk(self.q0, "tcp")[:3, :3]
+        T0 = self.context.robot.fk(self.q0, "tcp")
+        R = T0[:3, :3]
         self.axis_in_tcp = R.T @ np.array([0.0, 0.0, 1.0])
+        self.p0 = T0[:3, 3].copy()  # the hand at the pour pose (the robot's base frame)
+        rows = self.args["offsets"]
+        self.offsets = np.array(rows, dtype=float).reshape(-1, 4) if rows else None
         max_tilt = min(DEFAULTS.max_tilt, self._tilt_limit())
         if kind == "shaping":
             self.controller = make_controller(
@@ -401,8 +416,11 @@ class Pour(Skill):
                 self._timed_out = True
             self._returning_home = True
             return self._settle(q)
-        velocity = self._shake_velocity(q, cmd.shake, tap=cmd.phase == "tap")
+        follow = self._follow(q, tilt)
+        velocity = self._shake_velocity(q, cmd.shake, tap=cmd.phase == "tap", follow=follow)
         velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
+        if follow is not None and cmd.tilt_rate > 0 and np.linalg.norm(follow) > FOLLOW_GAIN * FOLLOW_WAIT_M:
+            velocity[self.wrist] = 0.0  # the wrist tilts on once the hand is where the stream lands on the centre
         robot = self.context.robot
         if (
             velocity[self.wrist] < 0
@@ -434,8 +452,23 @@ class Pour(Skill):
         )
         return Status.RUNNING
 
-    def _shake_velocity(self, q, shake: bool, tap: bool = False) -> np.ndarray:
-        """Joint velocities of the hand's vertical shaking (zeros when not shaking).
+    def _follow(self, q, tilt: float | None) -> np.ndarray | None:
+        """The hand's velocity (the robot's base frame) towards where the offsets want it at ``tilt`` (None: back to the
+        pour pose), or None when this pour has no offsets."""
+        if self.offsets is None:
+            return None
+        rows = self.offsets
+        want = np.zeros(3)
+        if tilt is not None and tilt >= rows[0, 0]:
+            want = np.array([np.interp(tilt, rows[:, 0], rows[:, k]) for k in (1, 2, 3)])
+        error = self.p0 + want - self.context.robot.fk(q, "tcp")[:3, 3]
+        velocity = FOLLOW_GAIN * error
+        speed = float(np.linalg.norm(velocity))
+        return velocity * (FOLLOW_MAX_M_S / speed) if speed > FOLLOW_MAX_M_S else velocity
+
+    def _shake_velocity(self, q, shake: bool, tap: bool = False, follow: np.ndarray | None = None) -> np.ndarray:
+        """Joint velocities of the hand's vertical shaking (zeros when not shaking), plus its ``follow`` velocity
+        (m/s, the robot's base frame: a powder's pour following its offsets).
 
         v_z = A w sin(w tau) from tau = 0: the hand rises A (1 - cos) and is back at every
         whole cycle, where a shaking the controller no longer asks for ends. A tap (at the
@@ -444,14 +477,15 @@ class Pour(Skill):
         velocity = np.zeros(len(q))
         amplitude, hz = self.args["shake_amplitude_m"], self.args["shake_hz"]
         now = self.now()
+        linear = np.zeros(3) if follow is None else np.asarray(follow, dtype=float)
+        if self._shake_since is None and (not shake or amplitude <= 0.0):
+            return self._hand_velocity(q, linear, velocity) if follow is not None else velocity
         if self._shake_since is None:
-            if not shake or amplitude <= 0.0:
-                return velocity
             self._shake_since = now
         tau = now - self._shake_since
         if not shake and math.floor(tau * hz) > math.floor((tau - self._tick_period()) * hz):
             self._shake_since = None  # a whole cycle is complete: stop here
-            return velocity
+            return self._hand_velocity(q, linear, velocity) if follow is not None else velocity
         omega = 2.0 * math.pi * hz
         along = np.array([0.0, 0.0, 1.0])
         if tap:
@@ -460,7 +494,11 @@ class Pour(Skill):
             norm = float(np.linalg.norm(horizontal))
             if norm > 1e-6:
                 along = (along + horizontal / norm) / math.sqrt(2.0)
-        twist = np.r_[along * (amplitude * omega * math.sin(omega * tau)), 0.0, 0.0, 0.0]
+        return self._hand_velocity(q, linear + along * (amplitude * omega * math.sin(omega * tau)), velocity)
+
+    def _hand_velocity(self, q, linear: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """``velocity`` with the joints other than the wrist moving the hand at ``linear`` (m/s), not turning it."""
+        twist = np.r_[linear, 0.0, 0.0, 0.0]
         others = [j for j in range(len(q)) if j != self.wrist]
         J = self.context.robot.jacobian(q, "tcp")[:, others]
         velocity[others] = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), twist)
@@ -471,8 +509,14 @@ class Pour(Skill):
         return float(getattr(self.backend, "control_period", 0.01))
 
     def _settle(self, q) -> Status:
-        """Bring the arm back to its start configuration exactly (the shaking's leftovers too), then report."""
+        """Bring the arm back to its start configuration exactly (the shaking's leftovers too), then report. A hand
+        that followed offsets goes back to the pour pose first, still tilted (lowered over the target, the vessel's
+        bottom edge would dip onto the rim as it turned upright)."""
         arm = self.backend.arm
+        follow = self._follow(q, None)
+        if follow is not None and np.linalg.norm(follow) > FOLLOW_GAIN * FOLLOW_BACK_M:
+            arm.set_joint_velocities(self._hand_velocity(q, follow, np.zeros(len(q))))
+            return Status.RUNNING
         error = self.q0 - q
         if np.abs(error).max() > SETTLE_RAD:
             rate = np.clip(np.abs(error) * RETURN_GAIN, 0.02, self.args["max_rate"])

@@ -292,3 +292,53 @@ def test_the_same_vessels_left_in_place_are_not_refused(tmp_path, capsys):
     path = tmp_path / "lab.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     assert glassware.carry_refusals(load_lab(path)) == []
+
+
+def _narrow_beaker_bench(tmp_path):
+    """The curves bench with a 100 mL beaker (inner radius 24.5 mm) on the hotplate instead of its Petri dish."""
+    data = yaml.safe_load((Path(__file__).parents[1] / "trees" / "campaigns" / "curves_lab.yaml").read_text())
+    dish = next(v for v in data["vessels"] if v["id"] == "dish")
+    dish.update({"kind": "beaker", "radius": "26 mm", "height": "70 mm", "wall": "1.5 mm", "capacity": "100 mL"})
+    dish["tag"] = {"id": 0, "size": "25 mm"}
+    path = tmp_path / "narrow.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    lab = load_lab(path)
+    robot = load_robot(lab.robot.model)
+    scene = Scene.from_lab(lab, robot.home)
+    return ChemlabSamplers(robot, lab, scene, rng=0), lab, scene
+
+
+@pytest.mark.parametrize("stock", ["kno3_beaker", "alum_beaker"])
+def test_a_powders_pour_lands_in_a_narrow_beaker_at_every_tilt_it_may_reach(tmp_path, stock):
+    """A powder leaves the lip at speed (0.25 m/s): from the pour pose a stock's lip is 45-56 mm above a 100 mL
+    beaker's rim and the stream lands 23-42 mm from its centre, outside its 24.5 mm opening, on either side of 90
+    degrees of tilt. The pour pose's offsets lower the stock at each tilt until its body over the target is a few mm
+    above the rim and move it sideways by what is left of the throw: from the onset to the controllers' tilt limit
+    the modelled stream lands near the centre, and no part of the stock comes down on the rim."""
+    cs, lab, scene = _narrow_beaker_bench(tmp_path)
+    ((grasp,),), _ = found(cs.grasps.sample(stock), 1)
+    (((q,),)), failures = found(cs.pours.sample(stock, grasp, "dish", Pose("dish", scene.poses["dish"])), 1)
+    assert q.offsets, failures
+    target = lab.vessels["dish"]
+    centre = scene.poses["dish"][:3, 3]
+    rim_z = centre[2] + target.height_m
+    opening = target.radius_m - target.wall_m - 0.002  # the simulator's landing margin
+    rows = np.array(q.offsets)
+    rows[:, 1:] = (cs.model.base[:3, :3] @ rows[:, 1:].T).T
+    onset = cs.pours.onset_tilt(stock)
+    unaided, aimed = [], []
+    for tilt, body, lip, radial in cs.pours.path(q.q, lab.vessels[stock], grasp, q.pour_direction):
+        offset = (
+            np.zeros(3) if tilt < rows[0, 0] else np.array([np.interp(tilt, rows[:, 0], rows[:, k]) for k in (1, 2, 3)])
+        )
+        moved = body + offset
+        over = np.hypot(moved[:, 0] - centre[0], moved[:, 1] - centre[1]) <= target.radius_m
+        assert not over.any() or moved[over, 2].min() > rim_z + 0.005, math.degrees(tilt)
+        if tilt < onset:
+            continue
+        for shift, out in ((np.zeros(3), unaided), (offset, aimed)):
+            fall = lip[2] + shift[2] - rim_z
+            landing = lip[:2] + shift[:2] + 0.25 * math.sqrt(2 * fall / 9.81) * radial
+            out.append(float(np.hypot(*(landing - centre[:2]))))
+    assert max(unaided) > opening  # held where the pour pose is, the powder would miss
+    assert max(aimed) < 0.6 * opening

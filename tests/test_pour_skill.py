@@ -324,3 +324,43 @@ def test_the_next_pour_onto_a_scale_starts_from_the_delay_the_last_one_measured(
         second.setup()
         second.initialise()
     assert profiles[0].calibrated and profiles[0].delay_s == pytest.approx(measured)
+
+
+def test_a_powders_pour_follows_its_offsets_and_comes_back_to_where_it_started():
+    """The planner's offsets (PourSampler.landing_offsets) move the hand with the tilt so that a powder's stream
+    lands on the target's centre; here 12 mm lower from the first tilt on. The wrist waits while the hand gets
+    there, the hand is back at the pour pose before the vessel turns upright, and the arm ends where it started."""
+    clear_blackboard()
+    with SimBackend(LAB, seed=1) as b:
+        direction = held_over_the_tared_dish(b, "nacl_beaker")
+        skill = Pour(
+            "pour",
+            {
+                "vessel": "nacl_beaker",
+                "target": "dish",
+                "target_g": 5.0,
+                "pour_direction": direction,
+                "offsets": [[0.0, 0.0, 0.0, -0.012], [2.3, 0.0, 0.0, -0.012]],
+            },
+            SkillContext(backend=b, robot=b.robot, lab=b.lab),
+        )
+        q0 = np.array(b.arm.joint_state().positions)
+        z0 = b.robot.fk(q0, "tcp")[2, 3]
+        skill.setup()
+        lowest, flowing_at = 0.0, []
+        while True:
+            skill.tick_once()
+            if skill.status != py_trees.common.Status.RUNNING:
+                break
+            b.step(0.01)
+            q = np.array(b.arm.joint_state().positions)
+            dz = b.robot.fk(q, "tcp")[2, 3] - z0
+            lowest = min(lowest, dz)
+            if skill.tilt(q) > 1.2:
+                flowing_at.append(dz)
+            assert b.clock.now() < 160.0
+        q1 = np.array(b.arm.joint_state().positions)
+    assert skill.status == py_trees.common.Status.SUCCESS
+    assert lowest == pytest.approx(-0.012, abs=0.002)
+    assert flowing_at and max(abs(dz + 0.012) for dz in flowing_at[len(flowing_at) // 4 :]) < 0.003
+    assert np.abs(q1 - q0).max() <= 0.003

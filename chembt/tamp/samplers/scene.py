@@ -66,6 +66,7 @@ class Conf:
     q: np.ndarray
     label: str = ""
     pour_direction: int | None = None  # pour poses only: the way the pouring joint turns (+1 or -1)
+    offsets: list | None = None  # powder pour poses only: (tilt, dx, dy, dz) the hand follows (PourSampler)
 
     def to_json(self):
         return np.round(self.q, 6).tolist()
