@@ -1,28 +1,22 @@
 # The paper's bench for solubility curves (chembt campaign trees/campaigns/solubility_curves.yaml): paper_lab
 # with the sucrose beaker holding potassium nitrate instead, and more alum (a curve's hottest point
 # dissolves about 40 g of either in the dish).
-# Why still the Petri dish, and what it costs (issues 19.4, 22.4): the open dish loses water while hot, and the
-# crystals grow back only as fast as the solution's excess over saturation lets them, so the solution stays
-# supersaturated by about E / (W k) (E the evaporation, W the water, k the crystals' growth) and the last crystals
-# vanish with too little water: the 70 °C points come out 2.5-5.4 % high against the simulator's truth. By
-# chembt.sim.thermal.evaporation_g_per_s at 70 °C (room 21 °C, 45 % humidity, 0.05 m/s draught, 300 rpm, the open
-# surface the vessel's inner radius) this dish loses 47 g/h, a 250 mL beaker (70 mm across) 30 g/h, a 100 mL beaker
-# (52 mm) 17 g/h. The narrow beaker is the chemist's fix, but the solid's pour does not land in one yet: the pour
-# holds the stock's lip over the target's centre, and the powder, leaving it at speed, crosses the target's rim
-# 25-37 mm from the centre (all of 38 g missed a 100 mL beaker; 30 g missed a 250 mL beaker in 2 of 5 runs).
-# Nor would the narrow beaker alone make 2 %: with the powder put into a 100 mL beaker (a funnel emulated in a
-# diagnostic run) the supersaturation fell to +1..+2.7 %, and the 70 °C points came out KNO3 +1.0, -1.1 and +1.9 %,
-# alum -4.8, -2.3 and +0.0 % (seeds 0, 1, 2): no longer high, but the water count's own error (+0.2..+0.8 g: the
-# water beaker's own evaporation counted as poured) and the end point's extrapolation over looks that evaporation
-# had left at nearly the same water were then the larger terms. A cover (a watch glass lifted only to pour) is the
-# fix that needs no narrow mouth.
+# The heated vessel is a 100 mL beaker, not the paper's Petri dish: a chemist's choice to limit evaporation (issues
+# 19.4, 22.4). The open dish loses water while hot, and the crystals grow back only as fast as the solution's excess
+# over saturation lets them, so the solution stays supersaturated by about E / (W k) (E the evaporation, W the water,
+# k the crystals' growth) and the last crystals vanish with too little water: in the dish the 70 °C points came out
+# 2.5-5.4 % high against the simulator's truth. By chembt.sim.thermal.evaporation_g_per_s at 70 °C (room 21 °C, 45 %
+# humidity, 0.05 m/s draught, 300 rpm, the open surface the vessel's inner radius) the dish loses 47 g/h, a 250 mL
+# beaker (70 mm across) 30 g/h, this 100 mL beaker (52 mm) 17 g/h. Its 24.5 mm opening catches the solid's pour since
+# the pour aims a powder's stream (chembt/tamp/samplers/pour.py landing_offsets: 38 g of KNO3 or alum, seeds 0-4,
+# nothing spilled; before, all of it missed); 38 g of solid and the 30 g of water a point needs fill it about half.
 # The paper's bench (Yoshikawa et al., "Chemistry Lab Automation via Constrained Task and
 # Motion Planning"): a Franka Panda with the 8th joint at the wrist, an IKA RET
-# control-visc hotplate-stirrer with its built-in scale and a Petri dish with a stir bar on
+# control-visc hotplate-stirrer with its built-in scale and a Petri dish (here the beaker) with a stir bar on
 # it, a Sartorius precision balance with the water beaker on it, and beakers of solid.
 # World frame: robot base at the origin, x away from the robot, z up, table top at z = 0.
 name: curves_lab
-description: Panda arm, IKA hotplate-stirrer-scale with a Petri dish, Sartorius balance, beakers of water and solids.
+description: Panda arm, IKA hotplate-stirrer-scale with a 100 mL beaker, Sartorius balance, beakers of water and solids.
 
 table:
   size: [1.4 m, 1.4 m]
@@ -60,14 +54,14 @@ devices:
     size: [300 mm, 220 mm, 80 mm]
 
 vessels:
-  - id: dish
-    kind: petri_dish
-    radius: 45 mm
-    height: 16 mm
+  - id: dish  # the experiments' name for the heated vessel: a 100 mL beaker with a stir bar (see the top)
+    kind: beaker
+    radius: 26 mm
+    height: 70 mm
     wall: 1.5 mm
-    capacity: 70 mL
+    capacity: 100 mL
     max_carry: 0 mL
-    tag: {id: 0, size: 30 mm}
+    tag: {id: 0, size: 25 mm}
     stands_on: hotplate
     stir_bar: true
     max_temperature: 120 °C
