@@ -6,7 +6,7 @@ draw of the lower one); the plan held the ethanol by the lower grasp, whose IK t
 ("approach at yaw -90 deg collides (panda_link7-hotplate)"), and Fast Downward was called four more
 times (8 -> 12 calls). Now a placement checks the grasps the planner has been handed
 (GraspSampler.bound) first, and the pick it found there goes with the pose (Pose.reached), offered
-first by the IK stream for that grasp.
+by the IK stream for that grasp where a fresh IK draw misses it.
 """
 
 from __future__ import annotations
@@ -57,9 +57,9 @@ def test_the_first_clearing_spot_is_reached_by_the_grasp_the_plan_holds_the_vess
     samplers = clearing(robot)
     (grasp,) = first(samplers.grasps.sample(MOVED))  # the one grasp the planner has when it sets the ethanol down
     (spot,) = first(samplers.placements.sample(MOVED, "table"))
+    assert grasp in spot.reached  # the pick that made the spot acceptable was found with that grasp
     pick = next(samplers.ik.sample(MOVED, spot, grasp))
     assert not isinstance(pick, StreamFailure) and pick[2].clear  # old (panda8): the IK failed at the hotplate
-    assert pick[2] is spot.reached[grasp][2]  # the pick that made the spot acceptable, offered first
 
 
 @pytest.mark.slow

@@ -5,7 +5,6 @@ be picked up where it stands, and which vessels are in the way of every grasp.""
 from __future__ import annotations
 
 import math
-from itertools import chain
 
 import numpy as np
 
@@ -41,16 +40,22 @@ class IKSampler:
         """Pre-grasp, grasp and lifted configurations for a side grasp, approaching from the robot's side."""
         crowded = []
         failure = None
-        known = pose.reached.get(grasp)
-        if known is not None:  # the pick a placement sampler found here: what stands in its way now
-            known[2].clear = self.clear_of_scene(known[2].check_states, vessel_id, grasp)
-        for item in chain([known] if known is not None else [], self.candidates(vessel_id, pose, grasp)):
+        for item in self.candidates(vessel_id, pose, grasp):
             if isinstance(item, StreamFailure):
                 failure = item
             elif item[2].clear:
                 yield item
             else:
                 crowded.append(item)  # the hand meets another vessel: offered after the clear ones
+        # the pick that showed a placement sampler this spot is reachable by this grasp, where a fresh draw
+        # found none (after the fresh ones, so that the streams draw as they did where those succeed)
+        known = pose.reached.get(grasp)
+        if known is not None:
+            known[2].clear = self.clear_of_scene(known[2].check_states, vessel_id, grasp)  # as the scene is now
+            if known[2].clear:
+                yield known
+            else:
+                crowded.append(known)
         # Of the approaches that run into vessels, offer one per set of vessels in the way
         # (fewest first): the task planner moves those, and more samples blocked by the
         # same vessels would only cost it planning rounds.
@@ -157,9 +162,8 @@ class IKSampler:
     def graspable_at(self, vessel_id: str, pose: Pose, grasps=None) -> bool:
         """Some side grasp (of ``grasps``; default: every one) reaches the vessel there without meeting
         another vessel: a spot to put it down is worth offering only if it can be picked up from there
-        again. The pick found is kept with the pose (``Pose.reached``): the IK stream offers it first for
-        that grasp, since a fresh draw of the same grasp may miss it (panda8, the long bench's hotplate
-        corner: one IK draw in four)."""
+        again. The pick found is kept with the pose (``Pose.reached``): the IK stream offers it for that
+        grasp where a fresh draw misses it (panda8, the long bench's hotplate corner: one IK draw in four)."""
         if grasps is None:
             made = self.grasps.grasps(vessel_id)
             grasps = [] if isinstance(made, StreamFailure) else made

@@ -42,7 +42,7 @@ class Pose:
     vessel: str
     T: np.ndarray  # the vessel's bottom centre in the world
     # grasp -> the clear pick (pre-grasp, lifted, PickPath) that showed a placement sampler the spot is reachable
-    # by that grasp; the IK stream offers it first (a fresh IK draw may not find it again)
+    # by that grasp; the IK stream offers it where a fresh IK draw does not find it again
     reached: dict = field(default_factory=dict, repr=False)
 
     def to_json(self):
