@@ -122,7 +122,7 @@ def whole_run(over: str) -> dict:
     record = Path(tempfile.mkdtemp(prefix=f"bench-sila-{over}-")) / "rec"
     try:
         start = time.perf_counter()
-        code = main(["run", "--record", str(record), "--max-sim-time", "3600"])
+        code = main(["run", "--record", str(record), "--max-sim-time", "10800"])
         wall = time.perf_counter() - start
     finally:
         run_cli.make_backend = original

@@ -257,20 +257,8 @@ class SimCamera(Camera):
         self._projection = self._projection_of(0, 0, spec.width, spec.height)
 
     def _projection_of(self, x0: int, y0: int, width: int, height: int) -> np.ndarray:
-        """The OpenGL projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of a frame, supersampled.
-
-        SUPERSAMPLE times larger, to be averaged down: a real sensor integrates light over each
-        pixel, the TinyRenderer samples its centre (aliased edges would put AprilTag corners off
-        by up to half a pixel). Pixel centres map as u' = s u + (s-1)/2.
-        """
-        s = SUPERSAMPLE
-        K_big = self._K.copy()
-        K_big[0, 2] -= x0
-        K_big[1, 2] -= y0
-        K_big[:2, :] *= s
-        K_big[0, 2] += (s - 1) / 2.0
-        K_big[1, 2] += (s - 1) / 2.0
-        return cam.projection_matrix(K_big, width * s, height * s, self.spec.near_m, self.spec.far_m)
+        """The projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of a frame, supersampled."""
+        return cam.region_projection(self._K, x0, y0, width, height, self.spec.near_m, self.spec.far_m, SUPERSAMPLE)
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics(self.spec.width, self.spec.height, self._K.copy())

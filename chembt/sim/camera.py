@@ -36,6 +36,32 @@ def projection_matrix(K: np.ndarray, width: int, height: int, near: float, far: 
     return P
 
 
+TINY_RENDERER_ROW_SHIFT = 1.0
+"""Rendered rows the TinyRenderer's image sits high by (its flip of OpenGL's bottom-up rows): a box edge swept
+over 16 sub-pixel places came out -1.06 px at 1 rendered pixel per image pixel, -0.56 at 2 and -0.31 at 4, its
+columns right; without the shift a camera's own K put every corner half an image pixel off."""
+
+
+def region_projection(
+    K: np.ndarray, x0: int, y0: int, width: int, height: int, near: float, far: float, supersample: int
+) -> np.ndarray:
+    """The OpenGL projection that renders the pixels [x0, x0 + width) x [y0, y0 + height) of K's frame.
+
+    ``supersample`` times larger, to be averaged down: a real sensor integrates light over each
+    pixel, the TinyRenderer samples its centre (aliased edges would put AprilTag corners off by up
+    to half a pixel). Pixel centres map as u' = s u + (s-1)/2, rows then moved down by
+    :data:`TINY_RENDERER_ROW_SHIFT`.
+    """
+    s = supersample
+    K_big = K.copy()
+    K_big[0, 2] -= x0
+    K_big[1, 2] -= y0
+    K_big[:2, :] *= s
+    K_big[0, 2] += (s - 1) / 2.0
+    K_big[1, 2] += (s - 1) / 2.0 + TINY_RENDERER_ROW_SHIFT
+    return projection_matrix(K_big, width * s, height * s, near, far)
+
+
 def view_matrix(T_world_camera: np.ndarray) -> np.ndarray:
     """OpenGL view matrix of a camera whose pose (OpenCV axes) in the world is given."""
     return np.linalg.inv(T_world_camera @ GL_FROM_CV)
