@@ -753,11 +753,15 @@ class JudgeSolubility(TurbidityPhase):
         return None if scale is None else zeroed.get(scale.device_id)
 
     def wet_since(self) -> float | None:
-        """When the last pour of water into the dish ended (the pour's record; None: unknown)."""
+        """When the last pour of water into the dish began (the pour's record: its end less its time; None: unknown).
+        The dish evaporates from its first water on, over the whole surface: counted from the pour's end, a 10 g
+        first dose that took 42 s left 0.25 g of a 100 mL beaker's 70 °C loss uncounted (alum seed 0, truth log)."""
         last = self.skill.read("/pours/last") or {}
         if last.get("target") != self.args["vessel"] or last.get("done_s") is None:
             return None
-        return float(last["done_s"]) if substance(last.get("reagent") or "water").name == "water" else None
+        if substance(last.get("reagent") or "water").name != "water":
+            return None
+        return float(last["done_s"]) - float(last.get("time_s") or 0.0)
 
     def dish_room_g(self, solute) -> float | None:
         """The most water the dish takes with the solute in it: 90 % of its capacity less the solid's volume."""

@@ -221,3 +221,14 @@ def test_the_beakers_idle_rate_pools_its_idle_readings_and_leaves_out_jumps():
         ledger.add(reading)
     assert ledger.idle_rate_g_per_s == pytest.approx(0.001)
     assert ledger.own_loss_g() == pytest.approx(0.1 + 0.1 + 0.1 + 0.1)
+
+
+def test_the_dish_is_wet_from_the_start_of_the_first_water_pour(bench):
+    """The dish evaporates from its first water on: a 42 s first pour that ended at 673.7 s wet it from 631.7 s (its
+    end had left 0.25 g of a 100 mL beaker's loss at 70 °C uncounted, alum seed 0)."""
+    backend, context, storage = bench
+    storage["/pours/last"] = {"target": "dish", "reagent": "water", "done_s": 673.7, "time_s": 42.0}
+    skill = ObserveTurbidity("observe", WATER_ONLY, context)
+    skill.setup()
+    skill.initialise()
+    assert skill.phase(JudgeSolubility).wet_since() == pytest.approx(631.7)
