@@ -86,6 +86,7 @@ class PickPath:
     T_world_tcp: np.ndarray
     check_states: list = field(default_factory=list)  # (q, holding?) pairs for the collision tests
     clear: bool = True  # misses every other vessel where it stands now
+    close_in: bool = False  # the pre-grasp at the vessel's own stand-off, not APPROACH_M (IKSampler.candidates)
     blockers: frozenset = frozenset()  # when not clear: the vessels in the way
 
 
