@@ -15,6 +15,14 @@ def tick(backend, seconds):
         time.sleep(0)
 
 
+def applied(backend, done, wall_s=20.0):
+    """Tick until the emulator's thread has acted on the line: the OS may run it late on a loaded machine."""
+    deadline = time.monotonic() + wall_s
+    while not done(backend._twins["hotplate"]):
+        assert time.monotonic() < deadline, "the emulator did not act on the commands"
+        tick(backend, 0.01)
+
+
 @pytest.fixture(scope="module")
 def serial_backend():
     pytest.importorskip("chembt.devices.emulators.pty")
@@ -44,11 +52,13 @@ def test_commands_over_the_wire_drive_the_simulated_physics(serial_backend):
     hotplate.set_temperature(45)
     hotplate.start_heater()
     tick(b, 0.3)  # the commands travel the line
+    applied(b, lambda twin: twin.heating and twin.stirring)
     b.step(3.7)
     assert b.truth.stir_rpm("hotplate") == pytest.approx(400.0)
     assert hotplate.read_stir_speed().value == pytest.approx(400.0, abs=10)
     assert b.truth.temperatures()["plates"]["hotplate"] > b.parameters["thermal"]["ambient_c"] + 1.0
     b.safe_stop()
     tick(b, 0.3)
+    applied(b, lambda twin: not twin.heating and not twin.stirring)
     twin = b._twins["hotplate"]
     assert not twin.heating and not twin.stirring
