@@ -48,6 +48,7 @@ def test_the_salt_is_reached_from_its_own_stand_off_where_the_10_cm_approaches_a
     stand_off = approach_distance(lab.vessels["nacl_beaker"].radius_m)
     assert stand_off < APPROACH_M
     for path in clear:  # each clear one stands off by the vessel's own distance, along the approach
+        assert path.close_in
         p_pre = arm.fk(path.q_pre, "tcp")[:3, 3]
         p_grasp = arm.fk(path.q_grasp, "tcp")[:3, 3]
         assert np.linalg.norm(p_grasp - p_pre) == pytest.approx(stand_off, abs=2e-3)
