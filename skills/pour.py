@@ -92,7 +92,7 @@ class Pour(Skill):
             "offsets": Param(
                 "json",
                 "a powder's pour: (tilt rad, dx, dy, dz m) the hand follows from the pour pose so that the stream "
-                "lands on the target's centre (planner data: chembt.tamp.samplers.pour.PourSampler.landing_offsets)",
+                "falls a short way onto the target (planner data: chembt.tamp.samplers.pour.PourSampler.landing_offsets)",
                 default=None,
             ),
             "grasp": Param("json", "the side grasp (planner data)", default=None),

@@ -18,6 +18,7 @@ from chembt.robots import load_robot
 from chembt.robots.grasp import MAX_OPENING_M
 from chembt.robots.robot import PANDA7_SIDE_GRASP_SEED
 from chembt.sim import meshes
+from chembt.sim.physics import STREAM_SPEED_SOLID_M_S  # the simulator's stream, to judge where the powder lands
 from chembt.tamp.samplers import ChemlabSamplers, Pose, Scene
 from chembt.tamp.streams import StreamFailure
 from chembt.world import glassware, markers
@@ -310,11 +311,11 @@ def _narrow_beaker_bench(tmp_path):
 
 @pytest.mark.parametrize("stock", ["kno3_beaker", "alum_beaker"])
 def test_a_powders_pour_lands_in_a_narrow_beaker_at_every_tilt_it_may_reach(tmp_path, stock):
-    """A powder leaves the lip at speed (0.25 m/s): from the pour pose a stock's lip is 45-56 mm above a 100 mL
-    beaker's rim and the stream lands 23-42 mm from its centre, outside its 24.5 mm opening, on either side of 90
-    degrees of tilt. The pour pose's offsets lower the stock at each tilt until its body over the target is a few mm
-    above the rim and move it sideways by what is left of the throw: from the onset to the controllers' tilt limit
-    the modelled stream lands near the centre, and no part of the stock comes down on the rim."""
+    """A powder leaves the lip at speed (the simulator's stream: the planner does not know it): from the pour pose a
+    stock's lip is 45-56 mm above a 100 mL beaker's rim and the stream lands 23-42 mm from its centre, outside its
+    24.5 mm opening, on either side of 90 degrees of tilt. The pour pose's offsets lower the stock at each tilt until
+    its body over the target is a few mm above the rim, the lip over the centre: from the onset to the controllers'
+    tilt limit the simulator's stream lands inside the opening, and no part of the stock comes down on the rim."""
     cs, lab, scene = _narrow_beaker_bench(tmp_path)
     ((grasp,),), _ = found(cs.grasps.sample(stock), 1)
     (((q,),)), failures = found(cs.pours.sample(stock, grasp, "dish", Pose("dish", scene.poses["dish"])), 1)
@@ -338,7 +339,7 @@ def test_a_powders_pour_lands_in_a_narrow_beaker_at_every_tilt_it_may_reach(tmp_
             continue
         for shift, out in ((np.zeros(3), unaided), (offset, aimed)):
             fall = lip[2] + shift[2] - rim_z
-            landing = lip[:2] + shift[:2] + 0.25 * math.sqrt(2 * fall / 9.81) * radial
+            landing = lip[:2] + shift[:2] + STREAM_SPEED_SOLID_M_S * math.sqrt(2 * fall / 9.81) * radial
             out.append(float(np.hypot(*(landing - centre[:2]))))
     assert max(unaided) > opening  # held where the pour pose is, the powder would miss
-    assert max(aimed) < 0.6 * opening
+    assert max(aimed) < 0.8 * opening, (max(aimed), opening)

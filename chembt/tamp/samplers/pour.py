@@ -6,10 +6,11 @@ Everything here follows from the two vessels and what the source holds: how high
 chembt.world.glassware.pour_clearance), where its lip is once it has tilted to the onset of
 flow (from its radius, height and fill, chembt.control.geometry.TiltVolumeModel), how far the
 pouring joint must be free to turn (to pour a quarter of its contents) and how close to over the
-target's centre the lip must come (a fraction of the target's opening). A powder is thrown off the lip:
-its pour pose also says where the hand goes as the stock tilts (``Conf.offsets``: lower, as far as the
-stock's body clears the target's rim, and aside by what is left of the throw), so that it lands on the
-target's centre (:meth:`PourSampler.landing_offsets`).
+target's centre the lip must come (a fraction of the target's opening). A powder leaves the lip with
+some speed and flies sideways as it falls, by an amount nobody has measured for a chemist's powder: its
+pour pose also says where the hand goes as the stock tilts (``Conf.offsets``: lower, as far as the
+stock's body clears the target's rim, with the lip kept over the target's centre), so that the fall, and
+with it the throw, is short (:meth:`PourSampler.landing_offsets`).
 """
 
 from __future__ import annotations
@@ -34,19 +35,11 @@ MAX_TILT_RAD = ShapingParams().max_tilt  # the pour controllers' tilt limit
 """The pouring joint must reach the tilt that pours this share of the source's contents: one step of an
 experiment takes a portion of a stock, not all of it (the paper's 4-12 g of 40-60 g; 10 mL increments)."""
 FIRST_GUESS_LIP = 0.9  # the first pose puts the axis this many radii from the centre: lip_over then refines it
-POWDER_RELEASE_M_S = 0.25
-"""A powder slides off the tilted lip at about this speed, horizontally along the held vessel's radius there (the
-stream model of chembt.sim.physics): falling d to the target's rim it lands 0.25 sqrt(2 d / g) from the lip, 24 mm
-after a 45 mm drop, which is the whole opening of a 100 mL beaker. Poured from higher than a few millimetres, it
-has to be aimed."""
-G = 9.81
 BODY_GAP_M = 0.008  # the held vessel, however tilted, stays this far above the target's rim where it is over the
 # target (the hand follows its offsets within a millimetre or two)
 FOOTPRINT_MARGIN_M = 0.005  # ... over the target: within its outer radius and this much more
 FOLLOW_BEFORE_RAD = math.radians(30.0)  # the hand follows its offsets from this far short of the modelled onset (a
 # seed's powder may start a little earlier)
-FLIP_BAND_RAD = math.radians(6.0)  # within this of 90 degrees the throw is allowed for only in part: it reverses at
-# 90 degrees, and a hand that aimed it fully on one side would throw it twice as far on the other while it moves
 MAX_OFFSET_M = 0.08  # a pour that needs the hand moved further than this is left as it is
 TILT_STEP_RAD = math.radians(2.0)
 
@@ -171,34 +164,31 @@ class PourSampler:
         return q
 
     def landing_offsets(self, q, vessel, target, grasp: Grasp, side: float, onset: float, centre) -> list | None:
-        """Where the hand goes, by tilt, so that a powder's stream lands on the target's centre: rows (tilt rad,
+        """Where the hand goes, by tilt, so that a powder's stream falls a short way onto the target: rows (tilt rad,
         dx, dy, dz m of the TCP from the pour pose, the robot's base frame) from :data:`FOLLOW_BEFORE_RAD` short of
         the onset to the controllers' tilt limit (None: the offsets would take the hand further than
         :data:`MAX_OFFSET_M`).
 
-        A powder leaves the lip at :data:`POWDER_RELEASE_M_S` along the held vessel's radius there and lands that
-        speed x its fall time from the lip: from the pour pose (its bottom clear of the rim upright) a stock's lip is
-        45-56 mm above the rim, the stream lands 21-29 mm from the lip, and past 90 degrees of tilt the radius at
-        the lip points back over the vessel, so the stream lands on either side of a lip held over the centre, past
-        a 100 mL beaker's opening (24.5 mm). So at each tilt the vessel is lowered until its lowest point over the
-        target (within its outer radius) is :data:`BODY_GAP_M` above the rim, which shortens the fall, and moved
-        sideways by what is left of the throw. Below the rows' first tilt the hand stays at the pour pose (the
-        bottom's edge dips over the rim as it tilts). Near 90 degrees the throw reverses (:data:`FLIP_BAND_RAD`): the
-        lip is held nearer the centre there, so that the stream lands within one throw of it on either side."""
+        From the pour pose (its bottom clear of the rim upright) a stock's lip is 45-56 mm above the rim, and a
+        powder sliding off it flies sideways as it falls: from that height even a slow stream lands beyond a 100 mL
+        beaker's opening (24.5 mm), on either side of the lip once the stock is past 90 degrees. How fast a powder
+        leaves the lip is not known here (it depends on the powder), so it is not aimed: at each tilt the vessel is
+        lowered until its lowest point over the target (within its outer radius) is :data:`BODY_GAP_M` above the
+        rim, which shortens the fall and the throw with it, and moved so that the lip stays over the target's
+        centre. Below the rows' first tilt the hand stays at the pour pose (the bottom's edge dips over the rim as it
+        tilts)."""
         rim_z = centre[2] + target.height_m
         reach = target.radius_m + FOOTPRINT_MARGIN_M
         start = max(onset - FOLLOW_BEFORE_RAD, 0.0)
         rows = []
-        for tilt, body, lip, radial in self.path(q, vessel, grasp, side, start):
+        for tilt, body, lip, _ in self.path(q, vessel, grasp, side, start):
             offset = np.zeros(3)
             for _ in range(4):  # the lowest point over the target depends on where the vessel is moved to
                 moved = body + offset
                 over = np.hypot(moved[:, 0] - centre[0], moved[:, 1] - centre[1]) <= reach
                 lowest = float(moved[over, 2].min()) if over.any() else rim_z + BODY_GAP_M
                 offset[2] += rim_z + BODY_GAP_M - lowest
-                fall = max(lip[2] + offset[2] - rim_z, 0.0)
-                aim = min(abs(tilt - 0.5 * math.pi) / FLIP_BAND_RAD, 1.0)
-                offset[:2] = centre[:2] - lip[:2] - aim * POWDER_RELEASE_M_S * math.sqrt(2.0 * fall / G) * radial
+                offset[:2] = centre[:2] - lip[:2]
             if np.linalg.norm(offset) > MAX_OFFSET_M:
                 return None
             in_base = self.model.base[:3, :3].T @ offset  # the hand follows them in the robot's base frame
