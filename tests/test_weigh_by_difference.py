@@ -223,6 +223,26 @@ def test_the_beakers_idle_rate_pools_its_idle_readings_and_leaves_out_jumps():
     assert ledger.own_loss_g() == pytest.approx(0.1 + 0.1 + 0.1 + 0.1)
 
 
+def test_a_later_idle_rate_takes_no_water_back_from_pours_already_counted():
+    """The beaker's first idle pairs read almost nothing and a later one 0.03 g: recomputed over every pour, the
+    grown rate took water back from pours already counted (the main job, seed 0, once stopped on "water added went
+    down from 5.16 g to 5.09 g"). An idle pair adds its own loss to the beaker's and no more."""
+    ledger = BeakerLedger()
+    for reading in (
+        BeakerReading(0.0, 300.0, 0.0),
+        BeakerReading(100.0, 300.0, 0.0),  # idle, nothing lost yet (the balance's 0.01 g)
+        BeakerReading(200.0, 295.0, 5.0, 150.0),  # a pour
+        BeakerReading(300.0, 295.0, 5.0, 150.0),  # idle
+        BeakerReading(400.0, 290.0, 10.0, 350.0),  # a pour
+    ):
+        ledger.add(reading)
+    before = ledger.own_loss_g()
+    ledger.add(BeakerReading(500.0, 289.97, 10.0, 350.0))  # idle: 0.03 g to the air
+    assert ledger.own_loss_g() == pytest.approx(before + 0.03)  # the old ledger charged both pours again: +0.05 g
+    ledger.add(BeakerReading(600.0, 284.96, 15.0, 550.0))  # the next pour is charged at the rate known now
+    assert ledger.own_loss_g() == pytest.approx(before + 0.03 + 100.0 * 0.03 / 300.0)
+
+
 def test_the_dish_is_wet_from_the_start_of_the_first_water_pour(bench):
     """The dish evaporates from its first water on: a 42 s first pour that ended at 673.7 s wet it from 631.7 s (its
     end had left 0.25 g of a 100 mL beaker's loss at 70 °C uncounted, alum seed 0)."""

@@ -123,10 +123,19 @@ class BeakerLedger:
         return max(sum(lost for lost, _ in idle) / time, 0.0) if time > 0 else 0.0
 
     def own_loss_g(self) -> float:
-        """What the beaker lost to the air since its first reading: idle pairs as read, around the pours the idle
-        rate times their time."""
-        rate = self.idle_rate_g_per_s
-        return sum(rate * dt if poured else lost for poured, lost, dt in self._intervals())
+        """What the beaker lost to the air since its first reading: idle pairs as read, around each pour the idle
+        rate known by then times its time. A later idle pair never revises what an earlier pour was charged: a rate
+        that grew with more looks would take water back from pours already counted, and the count must not step
+        back (the search stops on that)."""
+        lost_idle = time_idle = charged = 0.0
+        for poured, lost, dt in self._intervals():
+            if poured:
+                charged += dt * max(lost_idle / time_idle, 0.0) if time_idle > 0 else 0.0
+            else:
+                charged += lost
+                lost_idle += lost
+                time_idle += dt
+        return charged
 
 
 def water_by_difference(
