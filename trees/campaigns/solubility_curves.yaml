@@ -1,13 +1,13 @@
-# Solubility curves of potassium nitrate and potassium alum from 25 to 70 °C: one dish per temperature, three
+# Solubility curves of potassium nitrate and potassium alum from 25 to 70 °C: one vessel per temperature, three
 # seeds each, each point measured blind (trees/solubility_curve_kno3.xdl); the campaign fits van 't Hoff (ln x
 # against 1/T) per solute and plots the points against the literature. Each point's solute is what about 28 g of
-# water dissolves at that temperature by the handbook (24 g for alum at 70 °C, to fit the dish; the seed's sample
-# is off the handbook by up to 15 %), its first water a third of the solute's mass (tools/eval_solubility.py's
-# choice: what 300 g per 100 g would need).
-# Known limit (issues 19.4, 22.4): the 70 °C points come out 2.5-5.4 % high against the simulator's truth (KNO3
-# +3.7..+4.9 %, alum +2.5..+5.4 %, seeds 0-2, the fifth session's whole runs; 25 and 40 °C within 2 %): the open
-# dish loses about 47 g of water an hour at 70 °C and the solution stays supersaturated while it does.
-# curves_lab.yaml says why, and why a narrower vessel is not the bench's yet.
+# water dissolves at that temperature by the handbook (24 g for alum at 70 °C, to fit the Petri dish the bench had;
+# the seed's sample is off the handbook by up to 15 %), its first water a third of the solute's mass
+# (tools/eval_solubility.py's choice: what 300 g per 100 g would need).
+# The hot points (issues 19.4, 22.4): in the open Petri dish (47 g of water an hour at 70 °C) the solution stayed
+# supersaturated and the 70 °C points came out 2.5-5.4 % high; curves_lab.yaml heats each point in a 100 mL beaker
+# (17 g/h) instead. Whole runs of the 70 °C points on it (simulator truth, seeds 0-2, code d34fdda): KNO3 -0.5,
+# -0.6, +0.4 %, alum +0.8, +0.4, +0.4 % (status7-hot2.md).
 #   chembt campaign trees/campaigns/solubility_curves.yaml --workers 2
 name: solubility_curves
 runs:
