@@ -327,8 +327,8 @@ def test_the_next_pour_onto_a_scale_starts_from_the_delay_the_last_one_measured(
 
 
 def test_a_powders_pour_follows_its_offsets_and_comes_back_to_where_it_started():
-    """The planner's offsets (PourSampler.landing_offsets) move the hand with the tilt so that a powder's stream
-    lands on the target's centre; here 12 mm lower from the first tilt on. The wrist waits while the hand gets
+    """The planner's offsets (PourSampler.landing_offsets) move the hand with the tilt so that a powder falls a short
+    way onto the target; here 12 mm lower from the first tilt on. The wrist waits while the hand gets
     there, the hand is back at the pour pose before the vessel turns upright, and the arm ends where it started."""
     clear_blackboard()
     with SimBackend(LAB, seed=1) as b:
