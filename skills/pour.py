@@ -420,7 +420,7 @@ class Pour(Skill):
         velocity = self._shake_velocity(q, cmd.shake, tap=cmd.phase == "tap", follow=follow)
         velocity[self.wrist] = self.direction * cmd.tilt_rate / self._tilt_gain(q)
         if follow is not None and cmd.tilt_rate > 0 and np.linalg.norm(follow) > FOLLOW_GAIN * FOLLOW_WAIT_M:
-            velocity[self.wrist] = 0.0  # the wrist tilts on once the hand is where the stream lands on the centre
+            velocity[self.wrist] = 0.0  # the wrist tilts on once the hand is where its offsets want it
         robot = self.context.robot
         if (
             velocity[self.wrist] < 0
