@@ -20,6 +20,7 @@ from chembt.robots.robot import PANDA7_SIDE_GRASP_SEED
 from chembt.sim import meshes
 from chembt.sim.physics import STREAM_SPEED_SOLID_M_S  # the simulator's stream, to judge where the powder lands
 from chembt.tamp.samplers import ChemlabSamplers, Pose, Scene
+from chembt.tamp.samplers.pour import RIM_POINTS
 from chembt.tamp.streams import StreamFailure
 from chembt.world import glassware, markers
 from chembt.world.layout import load_lab
@@ -328,7 +329,10 @@ def test_a_powders_pour_lands_in_a_narrow_beaker_at_every_tilt_it_may_reach(tmp_
     rows[:, 1:] = (cs.model.base[:3, :3] @ rows[:, 1:].T).T
     onset = cs.pours.onset_tilt(stock)
     unaided, aimed = [], []
-    for tilt, body, lip, radial in cs.pours.path(q.q, lab.vessels[stock], grasp, q.pour_direction):
+    for tilt, body, lip in cs.pours.path(q.q, lab.vessels[stock], grasp, q.pour_direction):
+        # the simulator throws a powder along the vessel's radius at the lip (past 90 degrees it points back)
+        radial = lip[:2] - body[-RIM_POINTS:, :2].mean(axis=0)
+        radial /= np.linalg.norm(radial)
         offset = (
             np.zeros(3) if tilt < rows[0, 0] else np.array([np.interp(tilt, rows[:, 0], rows[:, k]) for k in (1, 2, 3)])
         )

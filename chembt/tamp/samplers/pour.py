@@ -97,7 +97,7 @@ class PourSampler:
                         failures.append("collides with the fixed scene")
                         continue
                     offsets = None
-                    if tilts is not None and tilts.repose_rad > 0.0:  # a powder: thrown off the lip, it is aimed
+                    if tilts is not None and tilts.repose_rad > 0.0:  # a powder: flies off the lip, it is poured low
                         offsets = self.landing_offsets(q, vessel, target, grasp, side, tilt, centre)
                     yield (Conf(q, f"pour {vessel_id} into {target_id}", pour_direction=int(side), offsets=offsets),)
                 failures.append(f"no IK at yaw {math.degrees(yaw):.0f} deg")
@@ -181,14 +181,13 @@ class PourSampler:
         reach = target.radius_m + FOOTPRINT_MARGIN_M
         start = max(onset - FOLLOW_BEFORE_RAD, 0.0)
         rows = []
-        for tilt, body, lip, _ in self.path(q, vessel, grasp, side, start):
-            offset = np.zeros(3)
-            for _ in range(4):  # the lowest point over the target depends on where the vessel is moved to
+        for tilt, body, lip in self.path(q, vessel, grasp, side, start):
+            offset = np.array([centre[0] - lip[0], centre[1] - lip[1], 0.0])  # the lip over the centre
+            for _ in range(4):  # the lowest point over the target depends on how far the vessel is lowered
                 moved = body + offset
                 over = np.hypot(moved[:, 0] - centre[0], moved[:, 1] - centre[1]) <= reach
                 lowest = float(moved[over, 2].min()) if over.any() else rim_z + BODY_GAP_M
                 offset[2] += rim_z + BODY_GAP_M - lowest
-                offset[:2] = centre[:2] - lip[:2]
             if np.linalg.norm(offset) > MAX_OFFSET_M:
                 return None
             in_base = self.model.base[:3, :3].T @ offset  # the hand follows them in the robot's base frame
@@ -197,9 +196,8 @@ class PourSampler:
 
     def path(self, q, vessel, grasp: Grasp, side: float, start: float = 0.0):
         """The held vessel tilted from ``start`` to the controllers' limit, :data:`TILT_STEP_RAD` at a time: (tilt,
-        points of its body (world), the lip where a powder leaves it (the inner rim's lowest point), the horizontal
-        direction it is thrown in there (the vessel's radius at the lip: past 90 degrees it points back over the
-        vessel))."""
+        points of its body (world; the last :data:`RIM_POINTS` are its rim), the lip where a powder leaves it (the
+        inner rim's lowest point))."""
         model = self.model
         last = len(q) - 1
         g, inner = grasp.side.height_m, vessel.radius_m - vessel.wall_m
@@ -215,8 +213,5 @@ class PourSampler:
             q_tilted[last] += side * tilt
             T = model.base @ model.robot.fk(q_tilted, "tcp") @ grasp.side.T_tcp_grasped
             rim = (T @ lips.T).T
-            k = int(np.argmin(rim[:, 2]))
-            radial = (T[:3, :3] @ np.array([ring[k, 0], ring[k, 1], 0.0]))[:2]
-            norm = float(np.linalg.norm(radial))
-            out.append((float(tilt), (T @ body.T).T[:, :3], rim[k, :3], radial / norm if norm > 1e-9 else np.zeros(2)))
+            out.append((float(tilt), (T @ body.T).T[:, :3], rim[int(np.argmin(rim[:, 2])), :3]))
         return out
